@@ -47,3 +47,24 @@ class InfeasibleStressError(YieldingError, ValueError):
 
 class YieldingWarning(UserWarning):
     """Base warning class of :mod:`yielding`."""
+
+
+class InvalidStressError(YieldingError, ValueError):
+    """A requested stress (tau, or a 2x2 stress tensor) is not a finite real
+    number / a finite symmetric 2x2 array: the message names the argument and value."""
+
+
+class InvalidNetworkError(YieldingError, ValueError):
+    """An object passed as a contact network lacks a field or has inconsistent
+    fields (shapes, indices of removed rattlers, non-unit normals...)."""
+
+
+class EmptyForceSpaceError(YieldingError, ValueError):
+    """No repulsive force network balances every grain and carries the isotropic
+    stress sigma_xx = sigma_yy = 1/2 (the force space F itself is empty), so no
+    shear stress tau is feasible at all."""
+
+
+class InvalidOptionError(YieldingError, ValueError):
+    """A keyword option (tolerance, backend list...) has a bad value: the
+    message names the option and the value."""

@@ -1,0 +1,50 @@
+"""Statistics of sampled force networks: the observables of Snoeijer et al.,
+Phys. Rev. Lett. 96, 098001 (2006), doi:10.1103/PhysRevLett.96.098001.
+
+Every public function returns tidy :class:`pandas.DataFrame` tables (one row
+per point; a column per quantity and ``<quantity>_stderr`` for its error; the
+parameters N, z, tau, seed when known).
+
+Modules
+-------
+angular       P_phi(f), P(f), fbar(phi), Fourier series, b2 fit, the 2/3 bound
+size          L(tau) from the sampler's mean squared distance, tau sweeps
+ellipse       the ellipse law (L/L_m)^2 + (tau/tau_m)^2 = 1
+scaling       L_m ~ sqrt(N(z-4)), tau_m ~ 2(z-4)/z across z
+coordination  z_eff(tau) from the Threshold observable
+ensemble      packing-to-packing spread vs sampling error
+convergence   error against run time, the 1/sqrt(t) law
+plotting      plot_x(df, ax=None) -> Axes helpers (matplotlib imported lazily)
+"""
+
+from .angular import (SecondOrderBound, angle_bin_centres, angle_bin_edges, angle_labels,
+                      b2_sweep, fabric_moments, fbar_binned, fbar_truncated, fit_b2, force_edges,
+                      fourier_basis, fourier_coefficients, fourier_names, limit_curve,
+                      min_over_phi, p_f, p_phi_f, second_order_bound, tau_bound_given_b2)
+from .convergence import continued_runs, convergence_table, fit_sqrt_law, pool_chunks
+from .coordination import (DEFAULT_THRESHOLD, DEFAULT_THRESHOLDS, threshold_name,
+                           threshold_observables, z_eff, z_eff_from_counts, z_eff_from_forces,
+                           z_eff_sensitivity, z_eff_sweep)
+from .ellipse import EllipseFit, ellipse_L, fit_ellipse
+from .ensemble import combine_estimates, combine_packings, packing_spread
+from .errors import AnalysisError, AnalysisWarning, FitError, InvalidInputError
+from .scaling import (Z_C, L_m_prediction, fit_proportional, fit_scalings, scaling_table,
+                      scaling_study, tau_m_prediction, tau_sweep_study)
+from .size import (default_taus, observables_for, run_tau_sweep, size_from_l2, size_row,
+                   size_sweep)
+
+__all__ = [
+    "SecondOrderBound", "angle_bin_centres", "angle_bin_edges", "angle_labels", "b2_sweep",
+    "fabric_moments", "fbar_binned", "fbar_truncated", "fit_b2", "force_edges", "fourier_basis",
+    "fourier_coefficients", "fourier_names", "limit_curve", "min_over_phi", "p_f", "p_phi_f",
+    "second_order_bound", "tau_bound_given_b2",
+    "continued_runs", "convergence_table", "fit_sqrt_law", "pool_chunks",
+    "DEFAULT_THRESHOLD", "DEFAULT_THRESHOLDS", "threshold_name", "threshold_observables",
+    "z_eff", "z_eff_from_counts", "z_eff_from_forces", "z_eff_sensitivity", "z_eff_sweep",
+    "EllipseFit", "ellipse_L", "fit_ellipse",
+    "combine_estimates", "combine_packings", "packing_spread",
+    "AnalysisError", "AnalysisWarning", "FitError", "InvalidInputError",
+    "Z_C", "L_m_prediction", "fit_proportional", "fit_scalings", "scaling_table",
+    "tau_m_prediction", "tau_sweep_study", "scaling_study",
+    "default_taus", "observables_for", "run_tau_sweep", "size_from_l2", "size_row", "size_sweep",
+]

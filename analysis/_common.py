@@ -1,0 +1,208 @@
+"""Shared private helpers of :mod:`analysis`: input validation, tidy-frame
+parameters, and the weighted linear least-squares core used by every fit."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .errors import FitError, InvalidInputError
+
+#: parameter columns that a tidy table carries when they are known
+PARAM_COLUMNS = ("N", "z", "tau", "seed")
+
+
+def as_float_array(x, name: str, *, ndim: int | None = 1, finite: bool = True,
+                   nonneg: bool = False) -> np.ndarray:
+    """Return a float64 private copy of `x`, validated; the error names `name`."""
+    try:
+        a = np.array(x, dtype=np.float64, copy=True)
+    except (TypeError, ValueError) as e:
+        raise InvalidInputError(f"{name} must be convertible to a float array; got {x!r:.80}") from e
+    if ndim is not None and a.ndim != ndim:
+        raise InvalidInputError(f"{name} must be {ndim}-dimensional; got shape {a.shape}")
+    if finite and not np.all(np.isfinite(a)):
+        bad = np.flatnonzero(~np.isfinite(a.ravel()))[:5]
+        raise InvalidInputError(f"{name} must be finite; non-finite entries at flat indices {bad.tolist()}")
+    if nonneg and np.any(a < 0):
+        raise InvalidInputError(f"{name} must be >= 0; minimum is {a.min()!r}")
+    return a
+
+
+def as_positive_int(n, name: str, *, minimum: int = 1) -> int:
+    """Validate an integer argument >= `minimum`."""
+    if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)):
+        raise InvalidInputError(f"{name} must be an integer >= {minimum}; got {n!r}")
+    if n < minimum:
+        raise InvalidInputError(f"{name} must be an integer >= {minimum}; got {n!r}")
+    return int(n)
+
+
+def check_same_length(**arrays) -> int:
+    """All arrays share their first dimension; return it."""
+    lengths = {k: len(v) for k, v in arrays.items() if v is not None}
+    if len(set(lengths.values())) > 1:
+        raise InvalidInputError(f"arguments must have the same length; got {lengths}")
+    return next(iter(lengths.values()))
+
+
+def get_attr(obj, attr: str, what: str):
+    """`obj.attr` or a named error saying which object lacks which field."""
+    try:
+        return getattr(obj, attr)
+    except AttributeError as e:
+        raise InvalidInputError(
+            f"{what} has no attribute {attr!r} (got an object of type {type(obj).__name__})") from e
+
+
+def get_observable(result, name: str, required: tuple[str, ...]):
+    """Fetch ``result.observables[name]`` (or accept the observable itself).
+
+    `result` is a :class:`polytope.sampling.SampleResult` (anything with an
+    ``observables`` mapping) or directly an observable result carrying the
+    attributes in `required`.
+    """
+    if hasattr(result, "observables"):
+        obs = result.observables
+        if name not in obs:
+            raise InvalidInputError(
+                f"observable {name!r} is not in the sample result; available: {sorted(obs)}")
+        obj = obs[name]
+    else:
+        obj = result
+    missing = [a for a in required if not hasattr(obj, a)]
+    if missing:
+        raise InvalidInputError(
+            f"observable {name!r} lacks the fields {missing} (type {type(obj).__name__})")
+    return obj
+
+
+def add_params(df: pd.DataFrame, params: Mapping[str, Any] | None) -> pd.DataFrame:
+    """Prepend parameter columns (N, z, tau, seed, ... when known) to `df`.
+
+    Columns already present are not overwritten.
+    """
+    if not params:
+        return df
+    if not isinstance(params, Mapping):
+        raise InvalidInputError(f"params must be a mapping (e.g. dict(N=1024, z=5.0)); got {params!r}")
+    df = df.copy()
+    front = []
+    for k, v in params.items():
+        if v is None or k in df.columns:
+            continue
+        df.insert(len(front), k, v)
+        front.append(k)
+    return df
+
+
+@dataclass(frozen=True)
+class LinearFit:
+    """Result of a (weighted) linear least-squares fit ``y ~ X beta``.
+
+    Attributes
+    ----------
+    coef : (p,) float
+    cov : (p, p) float
+        Covariance from the given standard errors, ``(X^T W X)^{-1}`` with
+        ``W = diag(1/sigma^2)``; ``nan`` when no errors were given.
+    cov_robust : (p, p) float
+        Heteroscedasticity-consistent (HC1 sandwich) covariance built from the
+        residuals; valid whatever the weights, includes scatter the given
+        errors do not describe.
+    residuals : (n,) float
+        ``y - X coef``.
+    chi2 : float
+        ``sum(residuals^2 / sigma^2)`` (``nan`` without errors).
+    dof : int
+        ``n - p``.
+    """
+
+    coef: np.ndarray
+    cov: np.ndarray
+    cov_robust: np.ndarray
+    residuals: np.ndarray
+    chi2: float
+    dof: int
+
+    @property
+    def stderr(self) -> np.ndarray:
+        return np.sqrt(np.diag(self.cov))
+
+    @property
+    def stderr_robust(self) -> np.ndarray:
+        return np.sqrt(np.diag(self.cov_robust))
+
+    @property
+    def chi2_dof(self) -> float:
+        return self.chi2 / self.dof if self.dof > 0 else np.nan
+
+    @property
+    def stderr_scaled(self) -> np.ndarray:
+        """Errors inflated by the Birge ratio ``sqrt(max(1, chi2/dof))``."""
+        r = self.chi2_dof
+        return self.stderr * (np.sqrt(max(1.0, r)) if np.isfinite(r) else np.nan)
+
+
+def linear_fit(X, y, sigma=None, *, fit_weights=None, what: str = "fit") -> LinearFit:
+    """Weighted linear least squares with model and sandwich covariances.
+
+    Parameters
+    ----------
+    X : (n, p) float
+        Design matrix.
+    y : (n,) float
+    sigma : (n,) float, optional
+        Standard errors of `y` (> 0). They define the model covariance and chi2.
+    fit_weights : (n,) float, optional
+        Weights used to *solve* the fit; default ``1/sigma^2`` (or ones).
+    what : str
+        Name used in error messages.
+
+    Raises
+    ------
+    FitError
+        Fewer points than parameters, or a rank-deficient design.
+    """
+    X = np.asarray(X, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    n, p = X.shape
+    if n < p:
+        raise FitError(f"{what}: {n} points cannot determine {p} parameters")
+    if sigma is not None:
+        sigma = np.asarray(sigma, dtype=np.float64)
+        if np.any(~(sigma > 0)) or not np.all(np.isfinite(sigma)):
+            raise FitError(f"{what}: standard errors must be finite and > 0; got min {np.min(sigma)!r}")
+    if fit_weights is None:
+        w = 1.0 / sigma**2 if sigma is not None else np.ones(n)
+    else:
+        w = np.asarray(fit_weights, dtype=np.float64)
+    sw = np.sqrt(w)
+    Xw = X * sw[:, None]
+    # Solve through a QR-based lstsq; (X^T W X)^{-1} from the pseudo-inverse of Xw
+    coef, _, rank, sv = np.linalg.lstsq(Xw, y * sw, rcond=None)
+    if rank < p or sv[-1] <= 1e-12 * sv[0]:
+        raise FitError(f"{what}: design matrix is rank deficient (rank {rank} < {p} parameters)")
+    bread = np.linalg.inv(Xw.T @ Xw)              # (X^T W X)^{-1}
+    resid = y - X @ coef
+    # Sandwich: bread X^T W diag(r^2) W X bread, with the HC1 small-sample factor
+    meat = (X * (w * resid)[:, None]).T @ (X * (w * resid)[:, None])
+    hc1 = n / (n - p) if n > p else np.nan
+    cov_robust = hc1 * bread @ meat @ bread
+    if sigma is not None:
+        if fit_weights is None:
+            cov = bread
+        else:
+            # solved with other weights: propagate the given errors exactly
+            A = bread @ (X * w[:, None]).T          # coef = A y
+            cov = (A * sigma**2) @ A.T
+        chi2 = float(np.sum((resid / sigma) ** 2))
+    else:
+        cov = np.full((p, p), np.nan)
+        chi2 = np.nan
+    return LinearFit(coef=coef, cov=cov, cov_robust=cov_robust, residuals=resid,
+                     chi2=chi2, dof=n - p)

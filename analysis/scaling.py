@@ -1,0 +1,241 @@
+r"""Scalings across coordination number: ``L_m ~ sqrt(N (z - z_c))`` and
+``tau_m ~ 2 (z - z_c) / z`` (Snoeijer et al. 2006,
+doi:10.1103/PhysRevLett.96.098001, Eqs. 8-9, z_c = 4 for frictionless disks).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ._common import add_params, as_float_array, linear_fit
+from .errors import FitError, InvalidInputError
+
+__all__ = ["Z_C", "L_m_prediction", "tau_m_prediction", "scaling_table", "fit_proportional",
+           "fit_scalings", "tau_sweep_study", "scaling_study"]
+
+#: isostatic coordination number of frictionless disks in 2D
+Z_C = 4.0
+
+
+def L_m_prediction(N, z, z_c: float = Z_C) -> np.ndarray:
+    """``sqrt(N (z - z_c))`` (force units); nan where z < z_c."""
+    N = np.asarray(N, dtype=np.float64)
+    z = np.asarray(z, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        return np.sqrt(N * (z - z_c))
+
+
+def tau_m_prediction(z, z_c: float = Z_C) -> np.ndarray:
+    """``2 (z - z_c) / z``."""
+    z = np.asarray(z, dtype=np.float64)
+    return 2.0 * (z - z_c) / z
+
+
+def scaling_table(rows: pd.DataFrame | Sequence[Mapping[str, Any]], *, z_c: float = Z_C,
+                  N_col: str = "N_particles") -> pd.DataFrame:
+    r"""The closing table ``(z, tau_m LP, tau_m fit, 2(z-4)/z, L_m, sqrt(N(z-4)))``.
+
+    Parameters
+    ----------
+    rows : DataFrame or sequence of mappings
+        One row per packing with at least ``z`` and ``N`` (particles in the
+        packing, for labels) and any of ``tau_m_exact``, ``tau_m_fit``,
+        ``tau_m_fit_stderr``, ``L_m``, ``L_m_stderr`` (e.g. the rows of
+        :meth:`EllipseFit.table` with ``params=dict(N=..., z=...)``).
+        ``z`` should be the measured coordination of the non-rattler network.
+    N_col : str
+        Column giving the particle number used in ``sqrt(N (z - z_c))``: the
+        paper's N counts the grains that carry the forces, so by default the
+        non-rattlers ``N_particles`` when present, else ``N``.
+
+    Returns
+    -------
+    DataFrame
+        The input columns plus ``tau_m_pred = 2 (z - z_c)/z``,
+        ``L_m_pred = sqrt(N (z - z_c))`` and the ratios ``tau_m_exact_ratio``,
+        ``tau_m_fit_ratio``, ``L_m_ratio`` (measured / predicted), with errors
+        where the measured value has one; sorted by z.
+    """
+    df = pd.DataFrame(list(rows)) if not isinstance(rows, pd.DataFrame) else rows.copy()
+    for col in ("z", "N"):
+        if col not in df.columns:
+            raise InvalidInputError(f"scaling_table: rows lack column {col!r}; have {list(df.columns)}")
+    n_used = df[N_col] if N_col in df.columns else df["N"]
+    df["tau_m_pred"] = tau_m_prediction(df["z"].to_numpy(float), z_c)
+    df["L_m_pred"] = L_m_prediction(n_used.to_numpy(float), df["z"].to_numpy(float), z_c)
+    if "tau_m_exact" in df.columns:
+        df["tau_m_exact_ratio"] = df["tau_m_exact"] / df["tau_m_pred"]
+    if "tau_m_fit" in df.columns:
+        df["tau_m_fit_ratio"] = df["tau_m_fit"] / df["tau_m_pred"]
+        if "tau_m_fit_stderr" in df.columns:
+            df["tau_m_fit_ratio_stderr"] = df["tau_m_fit_stderr"] / df["tau_m_pred"]
+    if "L_m" in df.columns:
+        df["L_m_ratio"] = df["L_m"] / df["L_m_pred"]
+        if "L_m_stderr" in df.columns:
+            df["L_m_ratio_stderr"] = df["L_m_stderr"] / df["L_m_pred"]
+    return df.sort_values("z", ignore_index=True)
+
+
+def fit_proportional(x, y, y_stderr=None, *, what: str = "y = A x") -> dict[str, float]:
+    r"""One-parameter fit ``y = A x`` (through the origin).
+
+    Parameters
+    ----------
+    x, y : (n,) float
+    y_stderr : (n,) float, optional
+        Errors of y. With errors: weighted least squares, ``A_stderr`` from
+        the errors and ``A_stderr_scaled`` inflated by ``sqrt(max(1,
+        chi2/dof))``. Without (exact values such as the LP tau_m): ordinary
+        least squares, ``A_stderr`` from the residual scatter
+        (``s^2 / sum x^2``), i.e. how well a single A describes the points.
+
+    Returns
+    -------
+    dict
+        ``A, A_stderr, A_stderr_scaled, chi2, dof, chi2_dof, rms_rel_dev, n_points``.
+    """
+    x = as_float_array(x, "x")
+    y = as_float_array(y, "y")
+    if x.shape != y.shape:
+        raise InvalidInputError(f"x and y must have one shape; got {x.shape}, {y.shape}")
+    if x.size < 1 or not np.any(x != 0):
+        raise FitError(f"{what}: needs at least one point with x != 0")
+    if y_stderr is not None:
+        s = as_float_array(y_stderr, "y_stderr", nonneg=True)
+        fit = linear_fit(x[:, None], y, s, what=what)
+        A, se, sc, chi2 = fit.coef[0], fit.stderr[0], fit.stderr_scaled[0], fit.chi2
+    else:
+        fit = linear_fit(x[:, None], y, what=what)
+        A = fit.coef[0]
+        chi2 = np.nan
+        if fit.dof > 0:
+            s2 = float(fit.residuals @ fit.residuals) / fit.dof
+            se = np.sqrt(s2 / float(x @ x))
+        else:
+            se = np.nan
+        sc = se
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = (y - A * x) / (A * x)
+    return dict(A=float(A), A_stderr=float(se), A_stderr_scaled=float(sc), chi2=float(chi2),
+                dof=int(fit.dof), chi2_dof=float(chi2 / fit.dof) if fit.dof > 0 else np.nan,
+                rms_rel_dev=float(np.sqrt(np.nanmean(rel**2))), n_points=int(x.size))
+
+
+def fit_scalings(table: pd.DataFrame, *, params: Mapping[str, Any] | None = None) -> pd.DataFrame:
+    """One-parameter fits of the scaling laws on a :func:`scaling_table`.
+
+    Returns
+    -------
+    DataFrame
+        One row per law present: ``law`` in ``{"L_m = A sqrt(N(z-4))",
+        "tau_m_fit = A 2(z-4)/z", "tau_m_exact = A 2(z-4)/z"}`` with the
+        columns of :func:`fit_proportional`. ``A = 1`` is the paper's claim.
+    """
+    out = []
+    if "L_m" in table.columns:
+        r = fit_proportional(table["L_m_pred"], table["L_m"],
+                             table["L_m_stderr"] if "L_m_stderr" in table.columns else None,
+                             what="L_m scaling")
+        out.append(dict(law="L_m = A sqrt(N(z-4))", **r))
+    if "tau_m_fit" in table.columns:
+        r = fit_proportional(table["tau_m_pred"], table["tau_m_fit"],
+                             table["tau_m_fit_stderr"] if "tau_m_fit_stderr" in table.columns else None,
+                             what="tau_m (fit) scaling")
+        out.append(dict(law="tau_m_fit = A 2(z-4)/z", **r))
+    if "tau_m_exact" in table.columns:
+        r = fit_proportional(table["tau_m_pred"], table["tau_m_exact"], None,
+                             what="tau_m (LP) scaling")
+        out.append(dict(law="tau_m_exact = A 2(z-4)/z", **r))
+    if not out:
+        raise InvalidInputError("fit_scalings: table has none of L_m, tau_m_fit, tau_m_exact")
+    return add_params(pd.DataFrame(out), params)
+
+
+def tau_sweep_study(network, *, n_tau: int = 8, taus=None, n_angle_bins: int = 16, rng=None,
+                    params: Mapping[str, Any] | None = None, progress: bool = False,
+                    **sample_kwargs) -> dict[str, Any]:
+    r"""Everything the paper measures on one contact network over a tau sweep.
+
+    Samples ``F_tau`` at `n_tau` shear stresses in ``[0, tau_m)`` (plus the
+    exact point ``L(tau_m) = 0``) with the observables of
+    :func:`analysis.observables_for`, then tabulates.
+
+    Parameters
+    ----------
+    network : ContactNetwork
+    n_tau, taus : see :func:`analysis.run_tau_sweep`
+    rng : seed or Generator
+    params : mapping, optional
+        Added to every table (e.g. ``dict(N=1024, seed=1)``); ``z`` (the
+        network's) and ``N_particles`` are added automatically.
+    **sample_kwargs
+        For :func:`polytope.sample` (e.g. ``method="billiard",
+        target_rel_error=0.005, time_budget=120``).
+
+    Returns
+    -------
+    dict
+        ``"size"`` (:func:`size_sweep`), ``"ellipse"`` (one row of
+        :meth:`EllipseFit.table`), ``"fit"`` (:class:`EllipseFit`), ``"fourier"``
+        and ``"b2"`` (one row per sampled tau), ``"z_eff"`` (all thresholds,
+        exact point at tau_m from the LP network), ``"tau_m"``, ``"items"``.
+    """
+    from yielding import yield_stress  # noqa: PLC0415
+
+    from .angular import fit_b2, fourier_coefficients  # noqa: PLC0415
+    from .coordination import z_eff_sweep  # noqa: PLC0415
+    from .ellipse import fit_ellipse  # noqa: PLC0415
+    from .size import observables_for, run_tau_sweep, size_sweep  # noqa: PLC0415
+
+    p = dict(params or {})
+    p.setdefault("z", float(network.z))
+    p.setdefault("N_particles", int(network.n_particles))
+
+    def obs(net, tau):
+        return observables_for(net, tau, n_angle_bins=n_angle_bins)
+    tau_m, items = run_tau_sweep(network, taus, n_tau=n_tau, observables=obs, rng=rng,
+                                 progress=progress, **sample_kwargs)
+    size = size_sweep(items, tau_m=tau_m, params=p)
+    fit = fit_ellipse(size, tau_m_exact=tau_m)
+    fourier = pd.concat([fourier_coefficients(r, network, tau=t) for t, r in items], ignore_index=True)
+    b2 = pd.concat([fit_b2(r, network, t) for t, r in items], ignore_index=True)
+    ys = yield_stress(network)
+    zeff = z_eff_sweep(list(items) + [(tau_m, np.asarray(ys.f_max))], network)
+    return dict(size=size, ellipse=fit.table(params=p), fit=fit, fourier=add_params(fourier, p),
+                b2=add_params(b2, p), z_eff=add_params(zeff, p), tau_m=tau_m, items=items)
+
+
+def scaling_study(N: int, z_values: Sequence[float], *, seed: int = 1, n_tau: int = 8,
+                  n_angle_bins: int = 16, potential: str = "wca", progress: bool = False,
+                  **sample_kwargs) -> dict[str, Any]:
+    r"""The closing table across z: one packing per z, a tau sweep on each.
+
+    For each z: ``generate_packing(N, z=z, rng=seed)``, its contact network,
+    :func:`tau_sweep_study` (the sampler's random stream is seeded from
+    ``(seed, index of z)``), then :func:`scaling_table` and
+    :func:`fit_scalings` on the ellipse fits.
+
+    Returns
+    -------
+    dict
+        ``"table"``: one row per z with ``z_target, z (measured), N,
+        N_particles, tau_m_exact, tau_m_fit(_stderr), tau_m_pred, L_m(_stderr),
+        L_m_pred`` and the fit quality; ``"laws"``: the one-parameter fits;
+        ``"studies"``: the per-z dicts of :func:`tau_sweep_study`.
+    """
+    from yielding import contact_network, generate_packing  # noqa: PLC0415
+
+    rows, studies = [], {}
+    for i, z in enumerate(z_values):
+        net = contact_network(generate_packing(N, z=float(z), rng=seed, potential=potential))
+        st = tau_sweep_study(net, n_tau=n_tau, n_angle_bins=n_angle_bins, rng=[seed, i],
+                             params=dict(N=N, z_target=float(z), seed=seed), progress=progress,
+                             **sample_kwargs)
+        studies[float(z)] = st
+        rows.append(st["ellipse"])
+    table = scaling_table(pd.concat(rows, ignore_index=True))
+    return dict(table=table, laws=fit_scalings(table), studies=studies)

@@ -1,0 +1,294 @@
+"""Benchmark of the force-space polytope at N = 1024 (issue 3, item 5).
+
+For z in {4.25, 4.5, 5.0, 5.5, 6.0} (one WCA packing each, generated once and
+cached in benchmarks/out/), and for each LP backend:
+
+* reduction time: ``P.hull`` of a fresh ``F_0 = force_space(net, 0)``
+  (backend-independent: the reduction is not an LP front end);
+* tau_m time: ``F.maximize(2 c_xy)`` (one LP), and the full interval
+  ``yield_stress`` (two LPs + bookkeeping);
+* Chebyshev-centre time of F_0 (F at the interval midpoint if 0 is infeasible);
+* facet-bounds time (2 n LPs): HiGHS by default; ``--facet-backends`` adds
+  others (scipy re-solves 2 n cold LPs and cvxpy pays its canonicalisation per
+  LP: about 10^3 s per packing, so they are off by default);
+* agreement of tau_m across backends (relative difference to HiGHS).
+
+Targets (issue 3): reduction < 5 s, tau_m < 0.5 s, Chebyshev < 2 s, facet
+bounds < 30 s, backends agree to 1e-7.
+
+Run::
+
+    OMP_NUM_THREADS=1 python benchmarks/bench_polytope.py            # all five z
+    OMP_NUM_THREADS=1 python benchmarks/bench_polytope.py --z 4.5 --N 256
+
+Results are printed and written to benchmarks/out/bench_polytope_N{N}.json.
+Timings are wall-clock single runs on a shared machine: treat them as noisy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+import yielding
+from polytope.lp import BACKENDS, solve_lp
+from polytope.polytope import _chebyshev_lp
+from yielding.errors import EmptyForceSpaceError
+from yielding.force_space import force_space, force_space_free_shear
+from yielding.yield_stress import _polish_vertex, _solve, yield_stress
+
+OUT = Path(__file__).parent / "out"
+TARGETS = {"reduction": 5.0, "tau_m": 0.5, "chebyshev": 2.0, "facets": 30.0, "agree": 1e-7}
+Z_VALUES = (4.25, 4.5, 5.0, 5.5, 6.0)
+
+
+def get_packing(N: int, z: float, seed: int):
+    """Generate (once) and cache the packing of N disks at target z."""
+    OUT.mkdir(exist_ok=True)
+    path = OUT / f"force_packing_N{N}_z{z:.2f}_seed{seed}.npz"
+    if path.exists():
+        return yielding.load_packing(path), 0.0
+    t = time.perf_counter()
+    p = yielding.generate_packing(N, z=z, rng=seed)
+    dt = time.perf_counter() - t
+    p.save(path)
+    return p, dt
+
+
+def _facets_child(path, tau, backend, conn):
+    net = yielding.contact_network(yielding.load_packing(path))
+    P = force_space(net, tau)
+    _ = P.hull
+    t, c = time.perf_counter(), time.process_time()
+    fb = P.facet_bounds(backend=backend)
+    dt, dc = time.perf_counter() - t, time.process_time() - c
+    w = fb.hi - fb.lo
+    conn.send(dict(t_facets=dt, t_facets_cpu=dc, facets_n_lp=int(fb.n_lp),
+                   facets_not_optimal=int(sum(s.name != "OPTIMAL" for s in fb.statuses.ravel())),
+                   mean_width=float(np.mean(w)), n_zero_width=int(np.sum(w <= 1e-9))))
+    conn.close()
+
+
+def facet_bounds_with_timeout(path, tau, backend, timeout):
+    """Time P.facet_bounds in a child process (spawned), killed after `timeout` s."""
+    ctx = mp.get_context("spawn")
+    parent, child = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_facets_child, args=(str(path), tau, backend, child))
+    proc.start()
+    child.close()
+    out = None
+    if parent.poll(timeout + 30.0):     # + start-up of the child (imports, hull)
+        out = parent.recv()
+    proc.join(5.0)
+    if proc.is_alive():
+        proc.kill()
+        proc.join()
+    if out is None:
+        out = dict(t_facets=float("nan"), t_facets_cpu=float("nan"), facets_timeout=timeout)
+    return out
+
+
+def warm_up():
+    """First calls of each backend pay imports and set-up: keep them out of the timings."""
+    A = np.array([[1.0, 1.0, 1.0]])
+    for be in BACKENDS:
+        solve_lp(np.array([1.0, 2.0, 3.0]), A_eq=A, b_eq=np.ones(1), maximize=True, backend=be)
+
+
+def timed(rec, key, fn, *a, **kw):
+    """Call fn; store wall time in rec[key] and process CPU time in rec[key + '_cpu'].
+
+    On a loaded machine (load average ~10 on 2 cores during the runs of the
+    report) wall time is inflated by waiting; CPU time is what the same run
+    takes on an idle core, so targets are compared with CPU time.
+    """
+    t, c = time.perf_counter(), time.process_time()
+    out = fn(*a, **kw)
+    rec[key] = time.perf_counter() - t
+    rec[key + "_cpu"] = time.process_time() - c
+    return out
+
+
+def tau_max_lp(F, obj, backend):
+    """The tau_m part of yield_stress: the max LP (same options) + vertex polish."""
+    r = _solve(F, obj, +1, backend)
+    return r, (_polish_vertex(F, r.x) if r.x is not None else None)
+
+
+def bench_one(N, z, seed, facet_backends, facet_timeout):
+    packing, t_gen = get_packing(N, z, seed)
+    path = OUT / f"force_packing_N{N}_z{z:.2f}_seed{seed}.npz"
+    net = yielding.contact_network(packing)
+    row = dict(z_target=z, seed=seed, t_generate=t_gen, n_particles=net.n_particles,
+               n_rattlers=int(net.n_total - net.n_particles), n_contacts=net.n_contacts,
+               z=net.z, backends={})
+    F, c_xy = force_space_free_shear(net)
+    obj = 2.0 * np.asarray(c_xy)
+
+    ys = yield_stress(net, backend="highs")
+    tau0 = 0.0 if ys.contains_zero else 0.5 * (ys.tau_min + ys.tau_max)
+    row.update(tau_min=ys.tau_min, tau_max=ys.tau_max, contains_zero=ys.contains_zero,
+               tau_cheb=tau0, z_eff_max=ys.z_eff_max, z_eff_min=ys.z_eff_min,
+               n_eff_max=ys.n_eff_max, n_active_max=ys.n_active_max)
+
+    P = force_space(net, tau0, interval=ys)
+    hull = timed(row, "t_reduction", lambda: P.hull)
+    row.update(dim=P.dim, rank=int(hull.rank),
+               n_implicit_zeros=int((~np.asarray(hull.free)).sum()),
+               dim_count=(net.z - 4) * net.n_particles / 2,
+               # stress normalisation (see yielding.stress_rows): prefactor
+               # N_c <|r|> / box area, i.e. 1 / (mean force if V were the box area)
+               prefactor_box=float(np.sum(net.length) / np.prod(net.box)))
+    # the other end of the interval is a single point
+    P_end = force_space(net, ys.tau_max, interval=ys)
+    try:
+        row["dim_at_tau_max"] = P_end.dim
+    except Exception as e:          # report, do not hide: the reduction failed
+        row["dim_at_tau_max"] = f"{type(e).__name__}: {e}"
+
+    for be in BACKENDS:
+        r = {}
+        res, x = timed(r, "t_tau_m", tau_max_lp, F, obj, be)
+        timed(r, "t_tau_m_default", F.maximize, obj, backend=be)   # Polytope.maximize, no options
+        r["tau_m_status"] = res.status.name
+        r["tau_m"] = float(obj @ x) if x is not None else float("nan")
+        r["tau_m_rel_diff"] = abs(r["tau_m"] - ys.tau_max) / abs(ys.tau_max)
+        timed(r, "t_interval", yield_stress, net, backend=be)
+        Pb = force_space(net, tau0, interval=ys)
+        _ = Pb.hull                                    # reduction outside the timing
+        cheb = timed(r, "t_chebyshev", Pb.chebyshev_center, backend=be)
+        if be == "highs":
+            # the reduction already solved (and cached) the HiGHS Chebyshev LP
+            # for its interior point: time a fresh solve of the same LP
+            timed(r, "t_chebyshev", _chebyshev_lp, Pb.hull, None, "highs")
+        r["cheb_status"] = cheb.status.name
+        r["cheb_radius"] = float(cheb.radius)
+        if be == "highs":
+            c = np.asarray(cheb.center)
+            row["mean_force_cheb"] = float(c.mean())
+            row["wmean_force_cheb"] = float(c @ net.length / net.length.sum())
+            row["mean_force_fmax"] = float(np.mean(ys.f_max))
+        if facet_timeout > 0 and (be == "highs" or be in facet_backends):
+            r.update(facet_bounds_with_timeout(path, tau0, be, facet_timeout))
+        row["backends"][be] = r
+    row["cheb_radius"] = row["backends"]["highs"]["cheb_radius"]
+    rr = [row["backends"][b]["cheb_radius"] for b in BACKENDS]
+    row["cheb_radius_rel_spread"] = (max(rr) - min(rr)) / max(rr) if max(rr) > 0 else 0.0
+    return row
+
+
+def _flag(t, target):
+    return "ok " if t <= target else "SLOW"
+
+
+def report(rows, N):
+    lines = []
+    lines.append(f"\nTimings, N = {N}: CPU seconds (wall seconds in brackets); single runs on a "
+                 "shared 2-core machine: wall is inflated by other jobs, CPU is the comparable figure")
+    lines.append(f"{'z':>5} {'backend':>7} {'reduce':>14} {'tau_m':>14} {'tau_m dflt':>11} "
+                 f"{'[min,max]':>14} {'cheb':>14} {'facets':>16} {'rel d tau_m':>11}")
+
+    def tw(r, k, w=6, p=2):
+        return f"{r[k + '_cpu']:{w}.{p}f} ({r[k]:{w - 1}.{p}f})"
+
+    for row in rows:
+        for be, r in row["backends"].items():
+            if "t_facets" in r and np.isfinite(r["t_facets"]):
+                fac = f"{r['t_facets_cpu']:7.1f} ({r['t_facets']:6.1f})"
+            elif "facets_timeout" in r:
+                fac = f"{'killed >':>8}{r['facets_timeout']:.0f} s"
+            else:
+                fac = f"{'-':>16}"
+            lines.append(f"{row['z_target']:5.2f} {be:>7} {tw(row, 't_reduction')} {tw(r, 't_tau_m', 6, 3)} "
+                         f"{r['t_tau_m_default_cpu']:11.3f} {tw(r, 't_interval', 6, 3)} "
+                         f"{tw(r, 't_chebyshev', 6, 3)} {fac:>16} {r['tau_m_rel_diff']:11.2e}")
+    lines.append("reduce = P.hull of F_0 (HiGHS inside, same for every backend); tau_m = the max LP of "
+                 "yield_stress + vertex polish (HiGHS: IPM + crossover); tau_m dflt = Polytope.maximize "
+                 "with default options (HiGHS: dual simplex); [min,max] = whole yield_stress; "
+                 "cheb = Chebyshev LP of F_0; facets = facet_bounds of F_0 (own process).")
+
+    def worst(key, where):
+        vals = []
+        for r in rows:
+            for b in (r["backends"].values() if where == "be" else [r]):
+                if key + "_cpu" in b and np.isfinite(b[key + "_cpu"]):
+                    vals.append(b[key + "_cpu"])
+                elif key == "t_facets" and "facets_timeout" in b:
+                    vals.append(float("inf"))
+        return max(vals, default=float("nan"))
+
+    worst_ = {
+        "reduction": worst("t_reduction", "row"),
+        "tau_m": worst("t_tau_m", "be"),
+        "chebyshev": worst("t_chebyshev", "be"),
+        "facets": worst("t_facets", "be"),
+        "agree": max(b["tau_m_rel_diff"] for r in rows for b in r["backends"].values()),
+    }
+    lines.append("\nWorst case (CPU s; agree = max relative difference of tau_m to HiGHS) vs target:")
+    for k, v in worst_.items():
+        lines.append(f"  {k:10s} {v:10.3g}  target {TARGETS[k]:g}  ratio {v / TARGETS[k]:.3g}  "
+                     f"{_flag(v, TARGETS[k])}")
+    lines.append(f"\nClosing table, N = {N} disks (n_particles after rattler removal):")
+    lines.append(f"{'z_tgt':>5} {'z':>6} {'N_p':>5} {'n_c':>5} {'dim':>5} {'(z-4)N/2':>8} "
+                 f"{'tau_min':>9} {'tau_m':>8} {'2(z-4)/z':>8} {'z_eff':>6} {'R_cheb':>8} {'0 in I':>6}")
+    for r in rows:
+        lines.append(f"{r['z_target']:5.2f} {r['z']:6.3f} {r['n_particles']:5d} {r['n_contacts']:5d} "
+                     f"{r['dim']:5d} {r['dim_count']:8.0f} {r['tau_min']:9.4f} {r['tau_max']:8.4f} "
+                     f"{2 * (r['z'] - 4) / r['z']:8.4f} {r['z_eff_max']:6.3f} {r['cheb_radius']:8.4f} "
+                     f"{str(r['contains_zero']):>6}")
+    lines.append("\nStress normalisation check (V = sum|r|): plain mean force at the Chebyshev centre of F_0 "
+                 "and at f_max; N_c<|r|>/box area (= 1/mean force if V were the box area):")
+    for r in rows:
+        lines.append(f"  z = {r['z']:.3f}: mean f (cheb) {r['mean_force_cheb']:.4f}, weighted {r['wmean_force_cheb']:.6f}, "
+                     f"mean f (f_max) {r['mean_force_fmax']:.4f}, N_c<|r|>/A = {r['prefactor_box']:.3f}, "
+                     f"z_eff over all particles {2 * r['n_eff_max'] / r['n_particles']:.3f} "
+                     f"({r['n_active_max']} of {r['n_particles']} keep a contact), dim(F_tau_max) = {r['dim_at_tau_max']}, "
+                     f"seeds skipped (F empty): {r.get('skipped_seeds', [])}")
+    lines.append("dim = dim F_tau at tau = 0 (or the midpoint if 0 is infeasible) = (z-4)N/2 - 1 "
+                 "for a generic network; R_cheb = Chebyshev radius of that F_tau (HiGHS).")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--N", type=int, default=1024)
+    ap.add_argument("--z", type=float, nargs="*", default=list(Z_VALUES))
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--facet-backends", nargs="*", default=[], choices=[b for b in BACKENDS if b != "highs"])
+    ap.add_argument("--facet-timeout", type=float, default=300.0,
+                    help="kill a facet-bounds run after this many seconds (reported as '>'); 0 = skip")
+    args = ap.parse_args(argv)
+    warm_up()
+    rows = []
+    for z in args.z:
+        t = time.perf_counter()
+        skipped = []
+        for seed in range(args.seed, args.seed + 5):
+            try:
+                row = bench_one(args.N, z, seed, set(args.facet_backends), args.facet_timeout)
+                break
+            except EmptyForceSpaceError as e:    # near z = 4: no tau feasible at all
+                skipped.append([seed, str(e)])
+        else:
+            raise RuntimeError(f"z = {z}: F empty for 5 seeds: {skipped}")
+        row["skipped_seeds"] = skipped
+        rows.append(row)
+        print(f"z = {z}: done in {time.perf_counter() - t:.1f} s "
+              f"(packing generated in {row['t_generate']:.1f} s; 0 = cached)", flush=True)
+    text = report(rows, args.N)
+    print(text)
+    OUT.mkdir(exist_ok=True)
+    out = OUT / f"bench_polytope_N{args.N}.json"
+    out.write_text(json.dumps(dict(N=args.N, omp=os.environ.get("OMP_NUM_THREADS"), rows=rows),
+                              indent=1, default=str))
+    (OUT / f"bench_polytope_N{args.N}.txt").write_text(text + "\n")
+
+
+if __name__ == "__main__":
+    main()

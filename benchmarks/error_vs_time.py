@@ -1,0 +1,251 @@
+"""Relative error of L against CPU time, per sampling method (issue 5, item 5).
+
+For N = 1024 force spaces F_tau (one WCA packing per z), z in {5, 6} and
+tau in {0, 0.5 tau_m, 0.9 tau_m} (``tau_m = yield_stress(net).tau_max``):
+
+1. Reference: ``--ref-chains`` independent billiard chains (m = 8, from
+   dispersed starts, first 20 % of each discarded), run for ``--tref``
+   CPU-seconds each; ``L_ref = sqrt(2 sum_c Var(x_c))`` from the pooled
+   moments, with the standard error from the spread of the per-chain values.
+2. For each method, ``--chains`` further independent chains from dispersed
+   starts (other seeds), each run for ``--tmax`` CPU-seconds.  At log-spaced
+   checkpoints ``t`` (CPU time since the start, burn-in included) the running
+   estimate ``L_k(t)`` (moments of the samples after a fixed burn-in) gives the
+   relative error ``e(t) = rms_k (L_k(t) - L_ref) / L_ref``.
+   Note: a variance about an estimated mean is biased low by a factor
+   ``1 - tau_int / n``, so at short times (ESS below ~ the inverse squared
+   relative fluctuation of g) the error falls like 1/t, not 1/sqrt(t); the
+   free-exponent fit shows which regime was reached.
+3. The law ``e = c / sqrt(t)`` is fitted on the second half of the
+   checkpoints (free-exponent fit of ``log e`` on ``log t`` reported too);
+   ``(c / 0.01)^2`` is the CPU time one chain needs for 1 %.
+
+Methods: ``billiard`` (m = 4, the kernel default), ``billiard_m8``,
+``chr_pilot`` (coordinate hit-and-run in the principal axes of the reference
+samples' covariance: a rounding CHR gets for free here).
+
+Run::
+
+    OMP_NUM_THREADS=1 python benchmarks/error_vs_time.py --quick       # ~2 min
+    OMP_NUM_THREADS=1 python benchmarks/error_vs_time.py                # ~15 min
+
+Writes ``benchmarks/out/error_vs_time[_quick].csv`` and ``.png``.  The
+reference error is reported next to each case: errors below ~2x the
+reference's own relative error are not resolved.  CPU times are
+``time.process_time`` on a shared machine: noisy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_billiard import OUT, force_space_case  # noqa: E402
+
+
+def _moments_L(S, n):
+    """L from accumulated (count, sum, sumsq) of the free coordinates."""
+    mean = S[1] / n
+    var = S[2] / n - mean ** 2
+    return float(np.sqrt(2.0 * np.maximum(var, 0.0).sum()))
+
+
+def run_chain(kernel, x, thin, rng, tmax, burn_steps, checkpoints, block):
+    """One chain; returns the running L at each checkpoint (nan if no sample yet)."""
+    n = x.size
+    out = np.empty((block, n))
+    # sums in float64 around a fixed shift (the start) to avoid cancellation
+    shift = x.copy()
+    S = [0, np.zeros(n), np.zeros(n)]
+    cnt = 0
+    res = np.full(len(checkpoints), np.nan)
+    ci = 0
+    t0 = time.process_time()
+    steps = 0
+    while ci < len(checkpoints):
+        kernel.run(x, block, thin, rng, out)
+        steps += block
+        if steps > burn_steps:
+            Y = out - shift
+            S[1] += Y.sum(axis=0)
+            S[2] += (Y * Y).sum(axis=0)
+            cnt += block
+        t = time.process_time() - t0
+        while ci < len(checkpoints) and t >= checkpoints[ci]:
+            res[ci] = _moments_L(S, cnt) if cnt > 1 else np.nan
+            ci += 1
+    return res
+
+
+def make_kernel(name, geom, geom_r):
+    from polytope.sampling.kernels import KERNELS
+
+    if name == "billiard":
+        return KERNELS["billiard"](geom, tune=False), 1, 4, 20
+    if name.startswith("billiard_m"):
+        return KERNELS["billiard"](geom, tune=False, m=float(name[len("billiard_m"):])), 1, 4, 20
+    if name == "chr_pilot":
+        return KERNELS["chr"](geom_r), geom.D, 8, 20
+    if name == "chr":
+        return KERNELS["chr"](geom), geom.D, 8, 20
+    raise ValueError(f"unknown method {name!r}")
+
+
+def run_case(z, tf, a, methods):
+    from polytope.sampling.driver import dispersed_starts
+    from polytope.sampling.geometry import build_geometry
+    from polytope.sampling.kernels import KERNELS
+    from polytope.sampling.rounding import pilot_rounding
+
+    F, info = force_space_case(a.N, z, tf)
+    geom = build_geometry(F)
+    label = f"z{z:g}_tau{tf:g}tau_m"
+    print(f"\n== {label}: D={geom.D} n_free={geom.n_free} r_cheb={geom.r_cheb:.4g}", flush=True)
+    # ---- reference
+    kref = KERNELS["billiard"](geom, tune=False, m=8.0)
+    starts = dispersed_starts(F, geom, a.ref_chains, np.random.default_rng(int(1e4 * z + 100 * tf)))
+    Ls, pooled, kept = [], None, []
+    for k in range(a.ref_chains):
+        x = starts[k].copy()
+        rng = np.random.default_rng([int(1e4 * z + 100 * tf), k])
+        out = np.empty((4, geom.n_free))
+        chunks = []
+        t0 = time.process_time()
+        while time.process_time() - t0 < a.tref:
+            kref.run(x, 4, 1, rng, out)
+            chunks.append(out.copy())
+        X = np.concatenate(chunks)
+        X = X[X.shape[0] // 5:]
+        kept.append(X[:: max(1, X.shape[0] // 200)])
+        Ls.append(float(np.sqrt(2 * X.var(axis=0).sum())))
+        s = (X.shape[0], X.sum(axis=0), (X * X).sum(axis=0))
+        pooled = s if pooled is None else tuple(p + q for p, q in zip(pooled, s))
+    L_ref = _moments_L((0, pooled[1], pooled[2]), pooled[0])
+    # error of the reference: spread of the per-chain values, plus its own
+    # bias.  A variance about an estimated mean is low by a factor
+    # (1 - tau_int / n): per chain by K times more than pooled, so
+    # (L_ref - mean L_chain) / (K - 1) estimates the pooled bias.
+    K = len(Ls)
+    L_ref_spread = float(np.std(Ls, ddof=1) / np.sqrt(K)) if K > 1 else np.nan
+    L_ref_bias = float((L_ref - np.mean(Ls)) / (K - 1)) if K > 1 else np.nan
+    L_ref_se = float(np.hypot(L_ref_spread, L_ref_bias))
+    print(f"reference L = {L_ref:.6g} +- {L_ref_se:.2g} (rel {L_ref_se / L_ref:.2e}: spread "
+          f"{L_ref_spread:.2g}, bias {L_ref_bias:.2g}); per chain {np.round(Ls, 5)}", flush=True)
+    T = pilot_rounding(geom, np.concatenate(kept))
+    geom_r = geom.with_rounding(T)
+    checkpoints = np.geomspace(a.tmax / 40, a.tmax, 12)
+    rows = []
+    starts = dispersed_starts(F, geom, a.chains, np.random.default_rng(int(2e4 * z + 100 * tf)))
+    for name in methods:
+        kern, thin, block, burn = make_kernel(name, geom, geom_r)
+        kern.run(starts[0].copy(), 1, thin, np.random.default_rng(0), np.empty((1, geom.n_free)))  # compile
+        E = []
+        for k in range(a.chains):
+            Lk = run_chain(kern, starts[k].copy(), thin, np.random.default_rng([7, k, int(100 * z + tf * 10)]),
+                           a.tmax, burn, checkpoints, block)
+            E.append((Lk - L_ref) / L_ref)
+        E = np.array(E)
+        have = np.isfinite(E).any(axis=0)
+        rms = np.full(E.shape[1], np.nan)
+        mean_e = np.full(E.shape[1], np.nan)
+        rms[have] = np.sqrt(np.nanmean(E[:, have] ** 2, axis=0))
+        mean_e[have] = np.nanmean(E[:, have], axis=0)
+        half = checkpoints >= checkpoints[len(checkpoints) // 2]
+        ok = half & np.isfinite(rms) & (rms > 0)
+        c = float(np.exp(np.mean(np.log(rms[ok]) + 0.5 * np.log(checkpoints[ok])))) if ok.any() else np.nan
+        slope = float(np.polyfit(np.log(checkpoints[ok]), np.log(rms[ok]), 1)[0]) if ok.sum() > 2 else np.nan
+        below = np.flatnonzero(np.isfinite(rms) & (rms <= 0.01))
+        t1 = float(checkpoints[below[0]]) if below.size and np.all(rms[below[0]:] <= 0.01) else np.nan
+        print(f"{name:12s} e(t_max)={rms[-1]:.3e}  c=e*sqrt(t)={c:.3e} s^0.5  fitted slope={slope:+.2f}  "
+              f"1 % reached (one chain) at {t1:.3g} CPU-s; c/sqrt(t) law: {(c / 0.01) ** 2:.3g} CPU-s",
+              flush=True)
+        for t, e, sgn in zip(checkpoints, rms, mean_e):
+            rows.append({"case": label, "z": z, "tau_frac": tf, "tau": info["tau"], "method": name,
+                         "cpu_s": float(t), "rms_rel_err": float(e), "mean_rel_err": float(sgn),
+                         "chains": a.chains, "L_ref": L_ref, "L_ref_rel_se": L_ref_se / L_ref,
+                         "fit_c": c, "fit_slope": slope, "t_1pct_observed": t1})
+    return rows
+
+
+def plot(rows, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cases = list(dict.fromkeys(r["case"] for r in rows))
+    nc = len(cases)
+    ncol = min(3, nc)
+    nrow = (nc + ncol - 1) // ncol
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.4 * nrow), squeeze=False)
+    for ax, case in zip(axes.flat, cases):
+        rr = [r for r in rows if r["case"] == case]
+        for j, m in enumerate(dict.fromkeys(r["method"] for r in rr)):
+            q = [r for r in rr if r["method"] == m]
+            t = np.array([r["cpu_s"] for r in q])
+            e = np.array([r["rms_rel_err"] for r in q])
+            (ln,) = ax.loglog(t, e, "o-", ms=3, label=m)
+            c = q[0]["fit_c"]
+            if np.isfinite(c):
+                ax.loglog(t, c / np.sqrt(t), "--", color=ln.get_color(), lw=0.8)
+        ax.axhline(rr[0]["L_ref_rel_se"], color="gray", lw=0.6, ls=":")
+        ax.axhline(0.01, color="k", lw=0.6)
+        ax.set_title(case, fontsize=9)
+        ax.set_xlabel("CPU seconds (one chain)")
+        ax.set_ylabel("rms relative error of L")
+        ax.legend(fontsize=7)
+    for ax in list(axes.flat)[nc:]:
+        ax.set_visible(False)
+    fig.suptitle("N = 1024: error of L vs CPU time (dashed: c / sqrt(t) fit; dotted: reference error)",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--N", type=int, default=1024)
+    ap.add_argument("--cases", default=None, help="z:tau_frac pairs, e.g. 6:0,6:0.9")
+    ap.add_argument("--methods", default="billiard,billiard_m8,chr_pilot")
+    ap.add_argument("--chains", type=int, default=None)
+    ap.add_argument("--ref-chains", type=int, default=None)
+    ap.add_argument("--tmax", type=float, default=None, help="CPU-s per chain per method")
+    ap.add_argument("--tref", type=float, default=None, help="CPU-s per reference chain")
+    a = ap.parse_args(argv)
+    if a.quick:
+        a.cases = a.cases or "6:0,6:0.9"
+        a.chains = a.chains or 2
+        a.ref_chains = a.ref_chains or 2
+        a.tmax = a.tmax or 4.0
+        a.tref = a.tref or 8.0
+    else:
+        a.cases = a.cases or "5:0,5:0.5,5:0.9,6:0,6:0.5,6:0.9"
+        a.chains = a.chains or 3
+        a.ref_chains = a.ref_chains or 3
+        a.tmax = a.tmax or 12.0
+        a.tref = a.tref or 20.0
+    methods = a.methods.split(",")
+    rows = []
+    for case in a.cases.split(","):
+        z, tf = (float(s) for s in case.split(":"))
+        rows += run_case(z, tf, a, methods)
+    OUT.mkdir(parents=True, exist_ok=True)
+    stem = "error_vs_time_quick" if a.quick else "error_vs_time"
+    with open(OUT / f"{stem}.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    plot(rows, OUT / f"{stem}.png")
+    print(f"\nwrote {OUT / (stem + '.csv')} and .png")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

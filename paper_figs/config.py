@@ -1,0 +1,195 @@
+"""Run configurations of ``python -m paper_figs``: the paper's scale, ``--quick``, and tiny.
+
+A :class:`RunConfig` fixes every number a build depends on (system size, the
+z values, the tau grids, the sampler settings, the histogram binning).  The
+figure modules read it to declare what they need; the task layer turns those
+needs into content-keyed tasks, so two builds with equal configurations share
+their cache entries.
+
+Budget of the default build (2 cores, target under 30 minutes = 3600 CPU-s):
+5 packings at N = 1024 (under 60 s each), then about 45 sampling tasks
+(5 z x 7 sampled tau fractions, the absolute tau values of Figs. 2 and 3, and
+the run-time ladder of the convergence figure), each given ``time_per_task``
+= 45 CPU-s of sampling plus a few seconds of set-up (force-space reduction,
+pilot run).  tau = tau_m itself is never sampled: F_tau is then a single point
+(the LP optimum) and L = 0 exactly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+__all__ = ["RunConfig", "default_config", "quick_config", "tiny_config", "TAU_FRACTIONS"]
+
+#: Default tau grid, as fractions of the exact (LP) tau_m of each packing.
+TAU_FRACTIONS = (0.0, 0.2, 0.4, 0.6, 0.8, 0.9, 0.95, 1.0)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Every parameter of one build of the paper's figures.
+
+    Parameters
+    ----------
+    name : str
+        ``"paper"``, ``"quick"`` or ``"tiny"`` (printed in the report).
+    N : int
+        Number of disks per packing.
+    z_values : tuple of float
+        Target coordination numbers (after rattler removal) of the packings.
+    seed : int
+        Master seed: packing seeds and sampler seeds are derived from it and
+        from the task's content, so a task's random stream does not depend on
+        which other tasks run.
+    potential : str
+        Pair potential of the packings (``"wca"`` as in the paper).
+    tau_fractions : tuple of float
+        tau grid of Figs. 1a, 4a and 4e as fractions of the exact tau_m.
+    fig2_z : float
+        z of Fig. 2.
+    fig2_taus : tuple of float
+        The four absolute tau of Fig. 2b (capped below tau_m, see ``tau_cap``).
+    fig2c_tau : float
+        tau of Fig. 2c.
+    fig2c_phis : tuple of float
+        Contact angles (radians) whose P_phi(f) Fig. 2c draws.
+    fig3_z : tuple of float
+        z values of Figs. 3a,c and 3b,d.
+    fig3_taus : dict-like tuple of (z, taus)
+        Absolute tau values of Fig. 3 per z.
+    fig1_points : tuple of (z, tau fraction)
+        The three (z, tau/tau_m) points of Figs. 1b-d.
+    tau_cap : float
+        An absolute tau at or above ``tau_cap * tau_m`` is replaced by
+        ``tau_cap * tau_m`` (and the report says so): F_tau is empty beyond
+        tau_m.
+    time_per_task : float
+        Sampling budget per task, seconds (passed as ``time_budget``).
+    target_rel_error : float
+        Relative standard error of L^2 (``mean_sq_distance``) at which the
+        sampler may stop before its time budget.
+    chains : int
+        Independent chains per task (R-hat needs at least 2).
+    method : str
+        Sampler method (``"auto"``: billiard for dim > 50, else CHR).
+    n_phi_bins : int
+        Contact-angle bins over [0, pi).
+    n_f_bins : int
+        Force bins over [0, f_hist_max) above the near-zero bin.
+    f_hist_max : float
+        Upper edge of the force histograms (in units of the mean force).
+    zero_threshold : float
+        Forces below it count as broken contacts: the near-zero bin of the
+        histograms and the threshold of z_eff (documented choice: 1e-3 of the
+        mean force, which is 1 by the stress normalisation).
+    convergence_points : tuple of (z, tau fraction)
+        Estimates whose error against run time the convergence figure shows.
+    convergence_budgets : tuple of float
+        Fractions of ``time_per_task`` for the convergence ladder.
+    draw_window : float
+        Fraction of the box side drawn in Figs. 1b-d ("parts of the networks").
+    """
+
+    name: str = "paper"
+    N: int = 1024
+    z_values: tuple = (4.25, 4.5, 5.0, 5.5, 6.0)
+    seed: int = 0
+    potential: str = "wca"
+    tau_fractions: tuple = TAU_FRACTIONS
+    fig2_z: float = 5.0
+    fig2_taus: tuple = (0.0, 0.1, 0.2, 0.3)
+    fig2c_tau: float = 0.2
+    fig2c_phis: tuple = (0.785398, 1.570796, 2.356194, 0.0)
+    fig3_z: tuple = (5.0, 6.0)
+    fig3_taus: tuple = ((5.0, (0.0, 0.1, 0.2, 0.3)), (6.0, (0.0, 0.2, 0.4, 0.5, 0.6)))
+    fig1_points: tuple = ((4.5, 0.0), (5.0, 0.6), (6.0, 0.9))
+    tau_cap: float = 0.97
+    time_per_task: float = 45.0
+    target_rel_error: float = 0.01
+    chains: int = 4
+    method: str = "auto"
+    n_phi_bins: int = 16
+    n_f_bins: int = 40
+    f_hist_max: float = 4.0
+    zero_threshold: float = 1e-3
+    convergence_points: tuple = ((5.0, 0.0), (6.0, 0.9))
+    convergence_budgets: tuple = (0.125, 0.25, 0.5, 1.0)
+    draw_window: float = 0.5
+
+    def __post_init__(self):
+        from .errors import ConfigError
+
+        if int(self.N) != self.N or self.N < 8:
+            raise ConfigError(f"N must be an integer >= 8, got {self.N!r}")
+        if not self.z_values:
+            raise ConfigError("z_values must not be empty")
+        for z in self.z_values:
+            if not (4.0 < float(z) <= 7.0):
+                raise ConfigError(f"z_values entries must lie in (4, 7], got {z!r}")
+        for t in self.tau_fractions:
+            if not (0.0 <= float(t) <= 1.0):
+                raise ConfigError(f"tau_fractions entries must lie in [0, 1], got {t!r}")
+        if not (self.time_per_task > 0):
+            raise ConfigError(f"time_per_task must be > 0 seconds, got {self.time_per_task!r}")
+        if not (0 < self.target_rel_error < 1):
+            raise ConfigError(f"target_rel_error must lie in (0, 1), got {self.target_rel_error!r}")
+        if int(self.chains) != self.chains or self.chains < 1:
+            raise ConfigError(f"chains must be a positive integer, got {self.chains!r}")
+        if not (0 < self.tau_cap < 1):
+            raise ConfigError(f"tau_cap must lie in (0, 1), got {self.tau_cap!r}")
+        if not (0 < self.zero_threshold < self.f_hist_max / self.n_f_bins):
+            raise ConfigError(
+                f"zero_threshold must lie in (0, f_hist_max / n_f_bins), got {self.zero_threshold!r}")
+
+    def replace(self, **changes) -> "RunConfig":
+        """Return a copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def fig3_taus_for(self, z: float) -> tuple:
+        """Absolute tau values of Fig. 3 at ``z`` (empty if z is not in Fig. 3)."""
+        for zz, taus in self.fig3_taus:
+            if float(zz) == float(z):
+                return tuple(taus)
+        return ()
+
+    def as_dict(self) -> dict:
+        """Plain dict of the configuration (for the report)."""
+        return dataclasses.asdict(self)
+
+
+def default_config(**changes) -> RunConfig:
+    """The paper's scale: N = 1024, z in {4.25, 4.5, 5, 5.5, 6}, 8 tau per z."""
+    return RunConfig(**changes)
+
+
+def quick_config(**changes) -> RunConfig:
+    """``--quick``: N = 256, fewer tau values and short budgets (under 3 min on 2 cores)."""
+    base = dict(
+        name="quick", N=256, z_values=(4.5, 5.0, 5.5, 6.0),
+        tau_fractions=(0.0, 0.5, 0.8, 0.95, 1.0),
+        fig2_taus=(0.0, 0.1, 0.2, 0.3),
+        fig3_taus=((5.0, (0.0, 0.2, 0.3)), (6.0, (0.0, 0.3, 0.6))),
+        fig1_points=((4.5, 0.0), (5.0, 0.5), (6.0, 0.8)),
+        time_per_task=4.0, chains=4, n_phi_bins=10, n_f_bins=30,
+        convergence_points=((5.0, 0.0),), convergence_budgets=(0.25, 0.5, 1.0),
+        draw_window=1.0,
+    )
+    base.update(changes)
+    return RunConfig(**base)
+
+
+def tiny_config(**changes) -> RunConfig:
+    """A very small build for the test suite (N = 64, sub-second budgets)."""
+    base = dict(
+        name="tiny", N=64, z_values=(5.0, 6.0),
+        tau_fractions=(0.0, 0.5, 1.0),
+        fig2_taus=(0.0, 0.2), fig2c_tau=0.2, fig2c_phis=(0.785398, 2.356194),
+        fig3_taus=((5.0, (0.0, 0.2)), (6.0, (0.0, 0.3))),
+        fig1_points=((5.0, 0.0), (5.0, 0.5), (6.0, 0.5)),
+        time_per_task=0.3, target_rel_error=0.05, chains=2, n_phi_bins=6, n_f_bins=10,
+        convergence_points=((5.0, 0.0),), convergence_budgets=(0.5, 1.0),
+        draw_window=1.0,
+    )
+    base.update(changes)
+    return RunConfig(**base)

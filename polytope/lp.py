@@ -1,0 +1,344 @@
+"""One front end for the linear programs of :mod:`polytope`.
+
+Every LP in the package goes through :func:`solve_lp`, which poses
+
+    min (or max)  c . x
+    s.t.          A_eq x == b_eq,   A_ub x <= b_ub,   lb <= x <= ub
+
+on one of three backends and returns an :class:`LPResult` whose status is one
+:class:`LPStatus` whatever the backend said:
+
+``"highs"``
+    HiGHS called directly through :mod:`highspy` (dual simplex by default).
+    Huangfu & Hall, Math. Prog. Comp. 10, 119 (2018),
+    doi:10.1007/s12532-017-0130-5.
+``"scipy"``
+    :func:`scipy.optimize.linprog` with ``method="highs"`` (the copy of HiGHS
+    bundled with SciPy, through SciPy's own status mapping).
+``"cvxpy"``
+    cvxpy with the interior-point solver CLARABEL (Goulart & Chen 2024,
+    arXiv:2405.12762), i.e. an algorithm and code base independent of HiGHS,
+    so that agreement is a real cross-check. Diamond & Boyd, JMLR 17, 1
+    (2016).
+"""
+
+from __future__ import annotations
+
+import enum
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from . import _highs
+from .errors import InvalidPolytopeError, LPError, NumericalWarning
+
+__all__ = ["LPStatus", "LPResult", "BACKENDS", "solve_lp", "check_backend"]
+
+#: The LP backends understood by every function taking ``backend=``.
+BACKENDS = ("highs", "scipy", "cvxpy")
+
+
+class LPStatus(enum.Enum):
+    """How an LP ended, whatever the backend."""
+
+    OPTIMAL = "optimal"
+    INFEASIBLE = "infeasible"
+    UNBOUNDED = "unbounded"
+    LIMIT = "limit"          # time / iteration limit reached
+    NUMERICAL = "numerical"  # solver error, "inaccurate" or "unknown" answer
+
+
+@dataclass(frozen=True, eq=False)
+class LPResult:
+    """Outcome of one LP.
+
+    Attributes
+    ----------
+    status : LPStatus
+    x : (n,) float or None
+        Primal solution. Given when ``status`` is OPTIMAL, and also for LIMIT
+        or NUMERICAL when the backend returned a (possibly inaccurate) point;
+        None otherwise.
+    fun : float
+        Objective value in the caller's sense (the maximum for a
+        maximisation); nan if there is no point, +inf (max) or -inf (min)
+        when UNBOUNDED.
+    message : str
+        The backend's own message.
+    backend : str
+        ``"highs"``, ``"scipy"`` or ``"cvxpy"``.
+    """
+
+    status: LPStatus
+    x: np.ndarray | None
+    fun: float
+    message: str
+    backend: str
+
+    def __post_init__(self):
+        if self.x is not None:
+            x = np.array(self.x, dtype=np.float64, copy=True)
+            x.setflags(write=False)
+            object.__setattr__(self, "x", x)
+
+    @property
+    def ok(self) -> bool:
+        """True iff the status is OPTIMAL."""
+        return self.status is LPStatus.OPTIMAL
+
+    def strict(self) -> "LPResult":
+        """Return ``self`` if OPTIMAL, else raise :class:`~polytope.errors.LPError`."""
+        if self.status is not LPStatus.OPTIMAL:
+            raise LPError(self.status, self.message, self.backend)
+        return self
+
+
+def check_backend(backend) -> str:
+    """Validate a ``backend=`` argument; return it."""
+    if backend not in BACKENDS:
+        raise InvalidPolytopeError(
+            f"backend must be one of {BACKENDS}, got backend={backend!r}")
+    return backend
+
+
+def _vec(v, name: str, n: int | None, *, allow_inf=False) -> np.ndarray:
+    try:
+        arr = np.array(v, dtype=np.float64, copy=True)
+    except (TypeError, ValueError) as e:
+        raise InvalidPolytopeError(f"{name} must be a float array, got {name}={v!r}") from e
+    if arr.ndim == 0 and n is not None:
+        arr = np.full(n, float(arr))
+    if arr.ndim != 1 or (n is not None and arr.shape[0] != n):
+        raise InvalidPolytopeError(
+            f"{name} must have shape ({n if n is not None else 'k'},), got shape {arr.shape}")
+    bad = np.isnan(arr) if allow_inf else ~np.isfinite(arr)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise InvalidPolytopeError(f"{name} must be finite, got {name}[{i}]={float(arr[i])}")
+    return arr
+
+
+def _mat(A, name: str, n: int) -> sp.csr_array:
+    try:
+        M = sp.csr_array(A, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise InvalidPolytopeError(f"{name} must be a 2-D float matrix, got {type(A).__name__}") from e
+    if M.ndim != 2 or M.shape[1] != n:
+        raise InvalidPolytopeError(f"{name} must have shape (k, {n}), got shape {M.shape}")
+    if not np.all(np.isfinite(M.data)):
+        raise InvalidPolytopeError(f"{name} must be finite, got a non-finite entry")
+    return M
+
+
+def solve_lp(c, *, A_eq=None, b_eq=None, A_ub=None, b_ub=None, lb=0.0, ub=np.inf,
+             maximize: bool = False, backend: str = "highs",
+             options: dict | None = None) -> LPResult:
+    """Solve ``min/max c.x s.t. A_eq x = b_eq, A_ub x <= b_ub, lb <= x <= ub``.
+
+    Parameters
+    ----------
+    c : (n,) float
+        Objective.
+    A_eq : (m_eq, n) sparse or dense, optional
+    b_eq : (m_eq,) float, optional
+    A_ub : (m_ub, n) sparse or dense, optional
+    b_ub : (m_ub,) float, optional
+    lb, ub : float or (n,) float
+        Bounds on x; ``-inf`` / ``inf`` allowed. Default ``x >= 0``.
+    maximize : bool
+        Maximise instead of minimise; ``fun`` is then the maximum.
+    backend : {"highs", "scipy", "cvxpy"}
+    options : dict, optional
+        Backend options: HiGHS option names for ``"highs"`` (e.g.
+        ``{"primal_feasibility_tolerance": 1e-9}``), ``linprog`` options for
+        ``"scipy"``, solver keyword arguments for ``"cvxpy"``.
+
+    Returns
+    -------
+    LPResult
+        Never raises because of the solver: failures are statuses. A status
+        NUMERICAL also emits a :class:`~polytope.errors.NumericalWarning`.
+
+    Notes
+    -----
+    When a backend can only say "infeasible or unbounded" (HiGHS after
+    presolve), or says "unbounded" from a dual certificate only (cvxpy), the
+    same backend is asked the feasibility problem (c = 0) to decide.
+    """
+    backend = check_backend(backend)
+    c = _vec(c, "c", None)
+    n = c.shape[0]
+    rows_eq = (A_eq is not None) or (b_eq is not None)
+    if rows_eq:
+        if A_eq is None or b_eq is None:
+            raise InvalidPolytopeError("A_eq and b_eq must be given together")
+        A_eq = _mat(A_eq, "A_eq", n)
+        b_eq = _vec(b_eq, "b_eq", A_eq.shape[0])
+    else:
+        A_eq, b_eq = sp.csr_array((0, n)), np.zeros(0)
+    if (A_ub is not None) or (b_ub is not None):
+        if A_ub is None or b_ub is None:
+            raise InvalidPolytopeError("A_ub and b_ub must be given together")
+        A_ub = _mat(A_ub, "A_ub", n)
+        b_ub = _vec(b_ub, "b_ub", A_ub.shape[0])
+    else:
+        A_ub, b_ub = sp.csr_array((0, n)), np.zeros(0)
+    lb = _vec(lb, "lb", n, allow_inf=True)
+    ub = _vec(ub, "ub", n, allow_inf=True)
+    if np.any(lb == np.inf) or np.any(ub == -np.inf):
+        raise InvalidPolytopeError("lb must be < inf and ub > -inf")
+
+    res = _dispatch(backend, c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options)
+    if res.status == "UNBOUNDED" and backend == "cvxpy":
+        # A conic solver's "unbounded" is a dual-infeasibility certificate,
+        # which does not prove that a feasible point exists: check.
+        res = _Raw("AMBIGUOUS", None, np.nan, res.message)
+    if res.status == "AMBIGUOUS":
+        feas = _dispatch(backend, np.zeros(n), A_eq, b_eq, A_ub, b_ub, lb, ub, False, options)
+        if feas.status == "OPTIMAL":
+            res = _Raw("UNBOUNDED", None, np.nan, res.message + "; feasible, so unbounded")
+        elif feas.status == "INFEASIBLE":
+            res = _Raw("INFEASIBLE", None, np.nan, res.message + "; feasibility LP infeasible")
+        else:
+            res = _Raw("NUMERICAL", None, np.nan,
+                       res.message + f"; feasibility LP ended {feas.status}: {feas.message}")
+    status = LPStatus[res.status]
+    fun = res.fun
+    x = res.x
+    if status in (LPStatus.INFEASIBLE, LPStatus.UNBOUNDED):
+        x = None     # HiGHS may return a feasible point with "unbounded": drop it
+    if status is LPStatus.UNBOUNDED:
+        fun = np.inf if maximize else -np.inf
+    elif x is None:
+        fun = np.nan
+    elif not np.isfinite(fun):
+        fun = float(c @ x)
+    if status is LPStatus.NUMERICAL:
+        warnings.warn(f"{backend}: LP ended with a numerical problem: {res.message}",
+                      NumericalWarning, stacklevel=2)
+    return LPResult(status, x, float(fun), res.message, backend)
+
+
+@dataclass
+class _Raw:
+    status: str    # LPStatus member name or "AMBIGUOUS"
+    x: np.ndarray | None
+    fun: float
+    message: str
+
+
+def _dispatch(backend, c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options) -> _Raw:
+    if c.shape[0] == 0:
+        return _empty_problem(b_eq, b_ub)
+    if backend == "highs":
+        return _solve_highs(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options)
+    if backend == "scipy":
+        return _solve_scipy(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options)
+    return _solve_cvxpy(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options)
+
+
+def _empty_problem(b_eq, b_ub) -> _Raw:
+    # No variables: feasible iff 0 == b_eq and 0 <= b_ub.
+    if np.all(b_eq == 0) and np.all(b_ub >= 0):
+        return _Raw("OPTIMAL", np.zeros(0), 0.0, "no variables; constraints hold at x = []")
+    return _Raw("INFEASIBLE", None, np.nan, "no variables; constraints violated at x = []")
+
+
+def _solve_highs(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options) -> _Raw:
+    h = _highs.new_highs(options)
+    A = sp.vstack([A_eq, A_ub], format="csc")
+    row_lo = np.concatenate([b_eq, np.full(b_ub.shape[0], -np.inf)])
+    row_hi = np.concatenate([b_eq, b_ub])
+    _highs.pass_lp(h, c, A, row_lo, row_hi, lb, ub, maximize=maximize)
+    name, x, fun, message = _highs.run(h)
+    return _Raw(name, x, fun, message)
+
+
+def _solve_scipy(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options) -> _Raw:
+    from scipy.optimize import linprog
+
+    sign = -1.0 if maximize else 1.0
+    bounds = np.column_stack([np.where(np.isinf(lb), None, lb),
+                              np.where(np.isinf(ub), None, ub)])
+    kw = {}
+    if A_eq.shape[0]:
+        kw.update(A_eq=A_eq, b_eq=b_eq)
+    if A_ub.shape[0]:
+        kw.update(A_ub=A_ub, b_ub=b_ub)
+    try:
+        r = linprog(sign * c, bounds=bounds, method="highs", options=options or {}, **kw)
+    except (ValueError, RuntimeError) as e:  # SciPy's own input/solver errors
+        return _Raw("NUMERICAL", None, np.nan, f"linprog raised {type(e).__name__}: {e}")
+    message = str(r.message)
+    if r.status == 0:
+        return _Raw("OPTIMAL", np.asarray(r.x, dtype=float), sign * float(r.fun), message)
+    if r.status == 1:
+        x = None if r.x is None else np.asarray(r.x, dtype=float)
+        return _Raw("LIMIT", x, np.nan, message)
+    if r.status == 2:
+        return _Raw("INFEASIBLE", None, np.nan, message)
+    if r.status == 3:
+        return _Raw("UNBOUNDED", None, np.nan, message)
+    if "unbounded or infeasible" in message.lower():
+        return _Raw("AMBIGUOUS", None, np.nan, message)
+    x = None if getattr(r, "x", None) is None else np.asarray(r.x, dtype=float)
+    return _Raw("NUMERICAL", x, np.nan, message)
+
+
+#: Tolerances asked of CLARABEL (its defaults are 1e-8): the cross-check is
+#: meant to agree with simplex answers to about 1e-7 relative.
+CLARABEL_OPTIONS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10,
+                    "max_iter": 400}
+
+
+def _solve_cvxpy(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options) -> _Raw:
+    import cvxpy as cp
+
+    n = c.shape[0]
+    x = cp.Variable(n)
+    cons = []
+    if A_eq.shape[0]:
+        cons.append(sp.csr_matrix(A_eq) @ x == b_eq)
+    if A_ub.shape[0]:
+        cons.append(sp.csr_matrix(A_ub) @ x <= b_ub)
+    fl = np.flatnonzero(np.isfinite(lb))
+    fu = np.flatnonzero(np.isfinite(ub))
+    if fl.size == n:
+        cons.append(x >= lb)
+    elif fl.size:
+        cons.append(x[fl] >= lb[fl])
+    if fu.size == n:
+        cons.append(x <= ub)
+    elif fu.size:
+        cons.append(x[fu] <= ub[fu])
+    obj = cp.Maximize(c @ x) if maximize else cp.Minimize(c @ x)
+    prob = cp.Problem(obj, cons)
+    opts = dict(CLARABEL_OPTIONS)
+    opts.update(options or {})
+    solver = opts.pop("solver", "CLARABEL")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            prob.solve(solver=solver, **opts)
+        except cp.error.SolverError as e:
+            return _Raw("NUMERICAL", None, np.nan, f"cvxpy/{solver} SolverError: {e}")
+    status = prob.status
+    message = f"cvxpy/{solver}: {status}"
+    if caught:
+        message += " [" + "; ".join(str(w.message) for w in caught) + "]"
+    xv = None if x.value is None else np.asarray(x.value, dtype=float).reshape(n)
+    val = np.nan if prob.value is None else float(prob.value)
+    if status == cp.OPTIMAL:
+        return _Raw("OPTIMAL", xv, val, message)
+    if status == cp.INFEASIBLE:
+        return _Raw("INFEASIBLE", None, np.nan, message)
+    if status == cp.UNBOUNDED:
+        return _Raw("UNBOUNDED", None, np.nan, message)
+    if status == getattr(cp, "INFEASIBLE_OR_UNBOUNDED", "infeasible_or_unbounded"):
+        return _Raw("AMBIGUOUS", None, np.nan, message)
+    if status == cp.USER_LIMIT:
+        return _Raw("LIMIT", xv, val, message)
+    # optimal_inaccurate, infeasible_inaccurate, unbounded_inaccurate, solver_error
+    return _Raw("NUMERICAL", xv, val if xv is not None else np.nan, message)

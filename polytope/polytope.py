@@ -1,0 +1,955 @@
+r"""Polytopes in standard form, :math:`P = \{x \in \mathbb{R}^n : A x = b,\ x \ge 0\}`.
+
+The geometry (affine hull, dimension, implicit equalities, Chebyshev centre,
+coordinate ranges) is computed by linear programming and one rank-revealing
+QR factorisation; nothing here knows about grains.
+
+References
+----------
+.. [1] Fukuda, "Polyhedral computation", ETH lecture notes (2020), ch. 7
+   (implicit equalities and the affine hull of a polyhedron),
+   doi:10.3929/ethz-b-000426218.
+.. [2] Boyd & Vandenberghe, "Convex Optimization" (2004), sec. 8.5.1
+   (Chebyshev centre of a polyhedron by one LP).
+.. [3] Businger & Golub, "Linear least squares solutions by Householder
+   transformations", Numer. Math. 7, 269 (1965), doi:10.1007/BF01436084
+   (QR with column pivoting as a rank-revealing factorisation).
+.. [4] Stellato et al., "OSQP: an operator splitting solver for quadratic
+   programs", Math. Prog. Comp. 12, 637 (2020), doi:10.1007/s12532-020-00179-2.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg  # noqa: F401  (sp.linalg.norm)
+
+from . import _highs
+from .errors import InfeasiblePolytopeError, InvalidPolytopeError, LPError, NumericalWarning
+from .lp import LPResult, LPStatus, check_backend, solve_lp
+from .qp import project_nonneg
+
+__all__ = ["Polytope", "AffineHull", "ChebyshevResult", "FacetBounds", "ProjectionResult"]
+
+#: HiGHS tolerances for the LPs that decide the geometry (defaults are 1e-7):
+#: a coordinate is declared free when it exceeds ``tol`` (default 1e-7 of the
+#: typical coordinate), which must stay well above the feasibility slack.
+_GEOM_OPTIONS = {"primal_feasibility_tolerance": 1e-9, "dual_feasibility_tolerance": 1e-9}
+
+#: Relative tolerance on |R_kk| / |R_00| of the pivoted QR, as in
+#: ``numpy.linalg.matrix_rank`` (max(shape) * eps), times 10 for safety
+#: against the slightly weaker rank revelation of pivoted QR versus SVD.
+_RANK_RTOL_FACTOR = 10.0
+
+#: Above this many columns the from-scratch LPs of the reduction (first
+#: implicit-equality round, Chebyshev centre) go to HiGHS' interior point
+#: solver (IPX) instead of the dual simplex.
+_IPM_MIN_COLS = 1000
+
+#: HiGHS simplex_strategy after a cost change (4: primal simplex, the basis
+#: being primal feasible).
+_WARM_STRATEGY = 4
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class AffineHull:
+    r"""The affine hull of a polytope ``P = {x : A x = b, x >= 0}``.
+
+    ``aff P = {x : A x = b, x[~free] = 0} = x0 + range(basis)``.
+
+    Attributes
+    ----------
+    n : int
+        Ambient dimension.
+    free : (n,) bool
+        False for the implicit equalities: coordinates equal to 0 on all of P.
+    x0 : (n,) float
+        A point of the relative interior (the Chebyshev centre within the
+        hull when it is bounded); ``x0[~free] == 0``. nan if P is empty.
+    basis : (n, D) float
+        Orthonormal columns spanning ``{d : A d = 0, d[~free] = 0}``; rows of
+        implicit zeros are 0.
+    rank : int
+        Rank of ``A[:, free]``.
+    dim : int
+        ``D = n_free - rank``; 0 for a single point, -1 if P is empty.
+    row_norms : (n,) float
+        ``||basis[i, :]||``: the distance, within the hull, from a point x to
+        the facet ``x_i = 0`` is ``x_i / row_norms[i]``. 0 on implicit zeros
+        (and on coordinates constant over P).
+    A_red : scipy.sparse.csr_array (rank, n_free)
+        Linearly independent rows of ``A[:, free]``, each scaled to unit
+        Euclidean norm, in the pivot order of the QR.
+    b_red : (rank,) float
+        The matching entries of b, scaled with their rows.
+    empty : bool
+    scale : float
+        Typical size of a positive coordinate of P (median of the positive
+        entries of a feasible vertex); the unit of the tolerances.
+    rows : (rank,) int
+        Indices into the rows of A of the rows kept in ``A_red``.
+    n_lp : int
+        LPs solved to find the implicit equalities.
+    """
+
+    n: int
+    free: np.ndarray
+    x0: np.ndarray
+    basis: np.ndarray
+    rank: int
+    dim: int
+    row_norms: np.ndarray
+    A_red: sp.csr_array
+    b_red: np.ndarray
+    empty: bool
+    scale: float
+    rows: np.ndarray
+    n_lp: int
+    # R factor (rank, rank) of the pivoted QR, A_red^T = Q1 R11, so that
+    # A_red A_red^T = R11^T R11 (least-squares corrections without Q1).
+    _R11: np.ndarray = field(repr=False)
+    # Coordinates seen at (numerically) 0 in some feasible LP solution.
+    _zero_seen: np.ndarray = field(repr=False)
+
+    @property
+    def n_free(self) -> int:
+        """Number of free coordinates."""
+        return int(self.free.sum())
+
+    @property
+    def implicit_zeros(self) -> np.ndarray:
+        """(k,) int: indices of the coordinates that are 0 on all of P."""
+        return np.flatnonzero(~self.free)
+
+    def resync(self, x) -> np.ndarray:
+        """Orthogonal projection of x (n,) onto the affine hull.
+
+        Parameters
+        ----------
+        x : (n,) float
+
+        Returns
+        -------
+        (n,) float
+            ``x`` moved the least Euclidean distance to satisfy ``A x = b``
+            and ``x[~free] = 0`` (to rounding). Non-negativity is not enforced.
+        """
+        if self.empty:
+            raise InfeasiblePolytopeError("the polytope is empty: it has no affine hull")
+        x = np.array(x, dtype=np.float64, copy=True)
+        out = np.zeros(self.n)
+        xf = x[self.free]
+        if self.rank:
+            # x <- x - A^T (A A^T)^{-1} (A x - b) with A A^T = R^T R; a second
+            # pass (iterative refinement) brings the residual to rounding.
+            for _ in range(2):
+                z = sla.solve_triangular(self._R11, self.A_red @ xf - self.b_red, trans="T",
+                                         check_finite=False)
+                xf = xf - self.A_red.T @ sla.solve_triangular(self._R11, z, check_finite=False)
+        out[self.free] = xf
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class ChebyshevResult:
+    """Centre and radius of the largest ball in P within its affine hull.
+
+    Attributes
+    ----------
+    center : (n,) float
+        nan-free whenever status is OPTIMAL.
+    radius : float
+        Same units as x; 0 for a single point (dim 0); inf if UNBOUNDED.
+    status : LPStatus
+    message : str
+    backend : str
+    """
+
+    center: np.ndarray
+    radius: float
+    status: LPStatus
+    message: str
+    backend: str
+
+
+@dataclass(frozen=True, eq=False)
+class FacetBounds:
+    """Range of every coordinate over P: ``lo[i] = min x_i``, ``hi[i] = max x_i``.
+
+    Attributes
+    ----------
+    lo, hi : (n,) float
+        ``hi`` is inf for a coordinate unbounded above; nan where the LP
+        failed (see ``statuses``).
+    statuses : (2, n) object array of LPStatus
+        ``statuses[0]`` for ``lo``, ``statuses[1]`` for ``hi``; values known
+        without an LP (implicit zeros, coordinates seen at 0) count as OPTIMAL.
+    n_lp : int
+        LPs actually solved.
+    backend : str
+    """
+
+    lo: np.ndarray
+    hi: np.ndarray
+    statuses: np.ndarray
+    n_lp: int
+    backend: str
+
+    @property
+    def width(self) -> np.ndarray:
+        """(n,) float: ``hi - lo``."""
+        return self.hi - self.lo
+
+    @property
+    def ok(self) -> bool:
+        """True iff every bound is OPTIMAL."""
+        return all(s is LPStatus.OPTIMAL for s in self.statuses.ravel())
+
+
+@dataclass(frozen=True, eq=False)
+class ProjectionResult:
+    """Nearest point of P to a given point.
+
+    Attributes
+    ----------
+    x : (n,) float
+        The projection, after the exact clean-up (in P to rounding).
+    distance : float
+        ``||x - x_in||``.
+    eq_residual : float
+        ``max|A x - b| / max(1, |b|_inf)`` after clean-up.
+    min_x : float
+        ``min x`` after clean-up (>= 0).
+    status : LPStatus
+        OSQP's status mapped (OPTIMAL for "solved").
+    message : str
+        OSQP's status string ("(polished)" appended if polishing succeeded).
+    """
+
+    x: np.ndarray
+    distance: float
+    eq_residual: float
+    min_x: float
+    status: LPStatus
+    message: str
+
+
+@dataclass(frozen=True, eq=False)
+class Polytope:
+    r"""The polytope ``P = {x in R^n : A x = b, x >= 0}``.
+
+    Parameters
+    ----------
+    A : (m, n) scipy.sparse matrix/array or dense array_like
+        Equality constraints. Stored as a private read-only
+        ``scipy.sparse.csr_array`` float64 copy.
+    b : (m,) array_like
+        Right-hand side (private read-only float64 copy).
+    tol : float, optional
+        Relative tolerance of the geometry, in units of the typical positive
+        coordinate (``hull.scale``): a coordinate whose largest value over P
+        is below ``tol * scale`` counts as an implicit zero. Default 1e-7.
+
+    Raises
+    ------
+    InvalidPolytopeError
+        On wrong shapes, non-finite entries, or n == 0.
+
+    Notes
+    -----
+    The reduction (:attr:`hull`) runs three steps [1]_:
+
+    1. *Implicit equalities.* With U the undecided coordinates, solve
+       ``max sum_{i in U} s_i  s.t.  A x = b, x_i >= s_i, 0 <= s_i <= 1``
+       (b scaled so that a typical coordinate is 1); every coordinate with
+       ``s_i`` or ``x_i`` above ``tol`` is free (positive somewhere on P).
+       Repeat over the rest, warm-started, until no new one is found: those
+       are 0 on all of P. Infeasibility here means P is empty.
+    2. *Rank.* QR with column pivoting of ``A[:, free]^T`` (rows of A first
+       scaled to unit norm) gives the rank ``r`` [3]_, the independent rows
+       (the first r pivots) and an orthonormal null-space basis (the trailing
+       columns of the full Q).
+    3. *Interior point.* The Chebyshev centre within the hull [2]_,
+       ``max r  s.t.  A x = b, x_i >= r * row_norms[i] (i free)``.
+    """
+
+    A: sp.csr_array
+    b: np.ndarray
+    tol: float = 1e-7
+
+    def __post_init__(self):
+        A, b = self.A, self.b
+        if sp.issparse(A):
+            try:
+                A = sp.csr_array(A, dtype=np.float64, copy=True)
+            except (TypeError, ValueError) as e:
+                raise InvalidPolytopeError(f"A must be a real matrix, got A of dtype {A.dtype}") from e
+        else:
+            try:
+                Ad = np.array(A, dtype=np.float64, copy=True)
+            except (TypeError, ValueError) as e:
+                raise InvalidPolytopeError(f"A must be a real 2-D array, got A={A!r:.80}") from e
+            if Ad.ndim != 2:
+                raise InvalidPolytopeError(f"A must be 2-D, got A with shape {Ad.shape}")
+            A = sp.csr_array(Ad)
+        if A.ndim != 2:
+            raise InvalidPolytopeError(f"A must be 2-D, got A with shape {A.shape}")
+        m, n = A.shape
+        if n == 0:
+            raise InvalidPolytopeError(f"A must have at least one column, got A with shape {A.shape}")
+        A.sum_duplicates()
+        A.eliminate_zeros()
+        if not np.all(np.isfinite(A.data)):
+            k = int(np.flatnonzero(~np.isfinite(A.data))[0])
+            row = int(np.searchsorted(A.indptr, k, side="right") - 1)
+            raise InvalidPolytopeError(
+                f"A must be finite, got A[{row}, {int(A.indices[k])}]={float(A.data[k])}")
+        try:
+            b = np.array(b, dtype=np.float64, copy=True)
+        except (TypeError, ValueError) as e:
+            raise InvalidPolytopeError(f"b must be a real 1-D array, got b={b!r:.80}") from e
+        if b.ndim != 1 or b.shape[0] != m:
+            raise InvalidPolytopeError(
+                f"b must have shape ({m},) to match A with shape {A.shape}, got b with shape {b.shape}")
+        if not np.all(np.isfinite(b)):
+            i = int(np.flatnonzero(~np.isfinite(b))[0])
+            raise InvalidPolytopeError(f"b must be finite, got b[{i}]={float(b[i])}")
+        tol = self.tol
+        if not (isinstance(tol, (int, float, np.floating)) and 0 < float(tol) < 1):
+            raise InvalidPolytopeError(f"tol must be a float in (0, 1), got tol={tol!r}")
+        A.data.setflags(write=False)
+        A.indices.setflags(write=False)
+        A.indptr.setflags(write=False)
+        object.__setattr__(self, "A", A)
+        object.__setattr__(self, "b", _readonly(b))
+        object.__setattr__(self, "tol", float(tol))
+        object.__setattr__(self, "_cache", {})
+
+    # ------------------------------------------------------------------ basics
+    @property
+    def n(self) -> int:
+        """Ambient dimension (number of coordinates)."""
+        return int(self.A.shape[1])
+
+    @property
+    def m(self) -> int:
+        """Number of equality rows (redundant ones included)."""
+        return int(self.A.shape[0])
+
+    @property
+    def dim(self) -> int:
+        """Dimension of P (-1 if empty)."""
+        return self.hull.dim
+
+    @property
+    def is_empty(self) -> bool:
+        """True iff no x >= 0 satisfies A x = b."""
+        return self.hull.empty
+
+    def __repr__(self) -> str:
+        return f"Polytope(m={self.m}, n={self.n}, nnz={self.A.nnz})"
+
+    def _vector(self, x, name: str) -> np.ndarray:
+        try:
+            v = np.array(x, dtype=np.float64, copy=True)
+        except (TypeError, ValueError) as e:
+            raise InvalidPolytopeError(f"{name} must be a real array of shape ({self.n},), got {name}={x!r:.80}") from e
+        if v.shape != (self.n,):
+            raise InvalidPolytopeError(f"{name} must have shape ({self.n},), got shape {v.shape}")
+        if not np.all(np.isfinite(v)):
+            i = int(np.flatnonzero(~np.isfinite(v))[0])
+            raise InvalidPolytopeError(f"{name} must be finite, got {name}[{i}]={float(v[i])}")
+        return v
+
+    def residuals(self, x) -> tuple[float, float]:
+        """Feasibility of a point.
+
+        Parameters
+        ----------
+        x : (n,) float
+
+        Returns
+        -------
+        eq_rel : float
+            ``max|A x - b| / max(1, |b|_inf)``.
+        min_x : float
+            ``min_i x_i`` (negative means outside the orthant).
+        """
+        x = self._vector(x, "x")
+        r = self.A @ x - self.b
+        eq = float(np.max(np.abs(r))) if r.size else 0.0
+        return eq / max(1.0, float(np.max(np.abs(self.b))) if self.b.size else 1.0), float(x.min())
+
+    def contains(self, x, tol: float = 1e-9) -> bool:
+        """True iff ``eq_rel <= tol`` and ``min x >= -tol * max(1, |x|_inf)``."""
+        eq, mn = self.residuals(x)
+        x = np.asarray(x, dtype=float)
+        return bool(eq <= tol and mn >= -tol * max(1.0, float(np.max(np.abs(x)))))
+
+    # -------------------------------------------------------------- linear obj
+    def maximize(self, c, *, backend: str = "highs") -> LPResult:
+        """Maximise ``c . x`` over P.
+
+        Parameters
+        ----------
+        c : (n,) float
+        backend : {"highs", "scipy", "cvxpy"}
+
+        Returns
+        -------
+        LPResult
+            ``fun`` is the maximum. Solver failures are statuses, never
+            exceptions; use ``.strict()`` to raise.
+
+        Notes
+        -----
+        Posed on the original (A, b), so that it needs no hull reduction and
+        checks the reduction when compared with :meth:`facet_bounds`.
+        """
+        c = self._vector(c, "c")
+        return solve_lp(c, A_eq=self.A, b_eq=self.b, lb=0.0, maximize=True,
+                        backend=check_backend(backend))
+
+    def minimize(self, c, *, backend: str = "highs") -> LPResult:
+        """Minimise ``c . x`` over P; see :meth:`maximize`."""
+        c = self._vector(c, "c")
+        return solve_lp(c, A_eq=self.A, b_eq=self.b, lb=0.0, maximize=False,
+                        backend=check_backend(backend))
+
+    @cached_property
+    def is_bounded(self) -> bool:
+        """True iff P is bounded (empty counts as bounded).
+
+        P is bounded iff its recession cone ``{d >= 0 : A d = 0}`` is {0},
+        i.e. iff ``max sum d  s.t.  A d = 0, d >= 0, sum d <= 1`` is 0.
+        """
+        if self.is_empty:
+            return True
+        h = self.hull
+        n_f = h.n_free
+        if n_f == 0:
+            return True
+        ones = np.ones(n_f)
+        res = solve_lp(ones, A_eq=h.A_red, b_eq=np.zeros(h.rank),
+                       A_ub=ones[None, :], b_ub=np.ones(1), lb=0.0, maximize=True,
+                       options=_GEOM_OPTIONS)
+        res.strict()
+        return bool(res.fun <= 1e-7)
+
+    # ------------------------------------------------------------------- hull
+    @cached_property
+    def hull(self) -> AffineHull:
+        """The affine hull (:class:`AffineHull`), computed once."""
+        return _compute_hull(self)
+
+    # -------------------------------------------------------------- chebyshev
+    def chebyshev_center(self, *, backend: str = "highs") -> ChebyshevResult:
+        """Centre and radius of the largest ball inside P within its affine hull.
+
+        Parameters
+        ----------
+        backend : {"highs", "scipy", "cvxpy"}
+
+        Returns
+        -------
+        ChebyshevResult
+            For dim 0 the centre is the single point and the radius 0. If the
+            ball can be arbitrarily large the status is UNBOUNDED, the radius
+            inf and the centre ``hull.x0``.
+
+        Raises
+        ------
+        InfeasiblePolytopeError
+            If P is empty.
+
+        Notes
+        -----
+        ``max r  s.t.  A_red x_F = b_red,  x_i >= r ||B_i||  (i free),  r >= 0``
+        with B = ``hull.basis``: within the hull the distance from x to the
+        facet ``x_i = 0`` is ``x_i / ||B_i||`` [2]_. Solved in units where
+        the typical coordinate is 1.
+        """
+        backend = check_backend(backend)
+        key = ("cheb", backend)
+        if key in self._cache:
+            return self._cache[key]
+        h = self.hull
+        if h.empty:
+            raise InfeasiblePolytopeError(
+                f"the polytope is empty (A x = b, x >= 0 has no solution; m={self.m}, n={self.n})")
+        if h.dim == 0:
+            res = ChebyshevResult(_readonly(h.x0.copy()), 0.0, LPStatus.OPTIMAL,
+                                  "single point (dim 0): radius 0 by convention", backend)
+        else:
+            lp = _chebyshev_lp(h, cap=None, backend=backend)
+            res = _chebyshev_result(h, lp, backend)
+        self._cache[key] = res
+        return res
+
+    # ----------------------------------------------------------- facet bounds
+    def facet_bounds(self, *, backend: str = "highs", progress: bool = False) -> FacetBounds:
+        """Minimum and maximum of every coordinate over P.
+
+        Parameters
+        ----------
+        backend : {"highs", "scipy", "cvxpy"}
+            ``"highs"`` keeps one HiGHS model and only changes the objective
+            between LPs, so each re-solve starts from the previous optimal
+            basis (primal feasible: a few primal simplex pivots).
+        progress : bool
+            Show a tqdm bar.
+
+        Returns
+        -------
+        FacetBounds
+
+        Raises
+        ------
+        InfeasiblePolytopeError
+            If P is empty.
+
+        Notes
+        -----
+        Known without an LP: implicit zeros (lo = hi = 0); ``lo = 0`` for any
+        coordinate found at 0 (below ``tol * scale``) in an optimal vertex
+        met so far, the vertices of the hull reduction included; a vertex of
+        a D-dimensional polytope has at least D zero coordinates, so nearly
+        all minimisations are pruned.
+        """
+        backend = check_backend(backend)
+        key = ("bounds", backend)
+        if key in self._cache:
+            return self._cache[key]
+        h = self.hull
+        if h.empty:
+            raise InfeasiblePolytopeError(
+                f"the polytope is empty (A x = b, x >= 0 has no solution; m={self.m}, n={self.n})")
+        res = _facet_bounds(self, h, backend, progress)
+        self._cache[key] = res
+        return res
+
+    # ---------------------------------------------------------------- project
+    def projection(self, x, *, eps: float = 1e-10, max_iter: int = 20000) -> ProjectionResult:
+        """Nearest point of P to x in the Euclidean norm, with diagnostics.
+
+        Parameters
+        ----------
+        x : (n,) float
+            Finite.
+        eps : float
+            OSQP absolute and relative tolerance (before polishing).
+        max_iter : int
+            OSQP iteration limit.
+
+        Returns
+        -------
+        ProjectionResult
+
+        Raises
+        ------
+        InvalidPolytopeError
+            If x has the wrong shape or a non-finite entry.
+        InfeasiblePolytopeError
+            If P is empty.
+
+        Notes
+        -----
+        ``min ||y - x||^2  s.t.  A_red y_F = b_red, y_F >= 0, y[~free] = 0``
+        by OSQP with solution polishing [4]_ (active-set refinement), then an
+        exact clean-up: orthogonal projection onto the affine hull (least
+        squares through the QR factor of the hull) and clipping of the tiny
+        negatives this creates, twice.
+        """
+        x = self._vector(x, "x")
+        h = self.hull
+        if h.empty:
+            raise InfeasiblePolytopeError("the polytope is empty: nothing to project onto")
+        free = h.free
+        y = np.zeros(self.n)
+        status, message = LPStatus.OPTIMAL, "single point (dim 0): exact"
+        if h.dim > 0:
+            s = h.scale
+            # Scaled so that a typical coordinate is 1 (OSQP tolerances are absolute).
+            qp = project_nonneg(h.A_red, h.b_red / s, x[free] / s, eps=eps, max_iter=max_iter)
+            status, message = qp.status, qp.message + (" (polished)" if qp.polished else "")
+            if qp.x is None:
+                raise LPError(qp.status, f"projection QP failed: {qp.message}", "osqp")
+            y[free] = qp.x * s
+        else:
+            y = h.x0.copy()
+        for _ in range(2):
+            y = h.resync(y)
+            y[free] = np.maximum(y[free], 0.0)
+        eq, mn = self.residuals(y)
+        return ProjectionResult(_readonly(y), float(np.linalg.norm(y - x)), eq, mn, status, message)
+
+    def project(self, x) -> np.ndarray:
+        """Nearest point of P to x; ``projection(x).x``. See :meth:`projection`."""
+        return self.projection(x).x
+
+
+# =====================================================================
+# Hull reduction
+# =====================================================================
+
+def _row_normalise(A: sp.csr_array, b: np.ndarray):
+    norms = sp.linalg.norm(A, axis=1) if A.shape[0] else np.zeros(0)
+    norms = np.asarray(norms, dtype=float)
+    safe = np.where(norms > 0, norms, 1.0)
+    D = sp.diags_array(1.0 / safe)
+    return sp.csr_array(D @ A), b / safe
+
+
+def _empty_hull(P: Polytope, n_lp: int) -> AffineHull:
+    n = P.n
+    return AffineHull(
+        n=n, free=_readonly(np.zeros(n, bool)), x0=_readonly(np.full(n, np.nan)),
+        basis=_readonly(np.zeros((n, 0))), rank=0, dim=-1,
+        row_norms=_readonly(np.zeros(n)), A_red=sp.csr_array((0, 0)),
+        b_red=_readonly(np.zeros(0)), empty=True, scale=float("nan"),
+        rows=_readonly(np.zeros(0, int)), n_lp=n_lp,
+        _R11=np.zeros((0, 0)), _zero_seen=_readonly(np.zeros(n, bool)))
+
+
+def _compute_hull(P: Polytope) -> AffineHull:
+    n, m = P.n, P.m
+    An, bn = _row_normalise(P.A, P.b)
+    # Rows with A_i = 0: consistent iff b_i = 0 (HiGHS would also say so).
+    zero_rows = np.asarray(sp.linalg.norm(P.A, axis=1) == 0) if m else np.zeros(0, bool)
+    if np.any(zero_rows & (P.b != 0)):
+        return _empty_hull(P, 0)
+
+    tol = P.tol
+    # --- phase 1: implicit equalities. Rounds of
+    #   max sum_{undecided} s_i  s.t.  A (s + t) = b / s0,  0 <= s_i <= u_i,  t >= 0
+    # (x = s + t, so x_i >= s_i without n extra rows), one HiGHS model whose
+    # basis carries over between rounds. s0 is the LP unit: the first round
+    # measures the typical positive coordinate `scale` (median of the positive
+    # entries of its solution) and, if far from the unit, the LP is re-posed
+    # with b / scale so that s_i <= 1 means "a typical coordinate".
+    big = sp.hstack([An, An], format="csc")
+    idx_s = np.arange(n, dtype=np.int32)
+    free = np.zeros(n, bool)
+    zero_seen = np.zeros(n, bool)
+    undecided = np.ones(n, bool)
+    s0, scale, n_lp = 1.0, None, 0
+    points = []          # feasible points met (LP units), for x0 at dim 0
+
+    def build(s0):
+        opts = dict(_GEOM_OPTIONS)
+        if n > _IPM_MIN_COLS:
+            # From scratch IPX + crossover beats the dual simplex 2-3x here;
+            # later rounds are warm-started simplex from the crossover basis.
+            opts["solver"] = "ipm"
+        hh = _highs.new_highs(opts)
+        u = undecided.astype(float)
+        _highs.pass_lp(hh, np.concatenate([u, np.zeros(n)]), big, bn / s0, bn / s0,
+                       np.zeros(2 * n), np.concatenate([u, np.full(n, np.inf)]), maximize=True)
+        return hh
+
+    h = build(s0)
+    while undecided.any():
+        name, sol, fun, msg = _highs.run(h)
+        n_lp += 1
+        if scale is None and name in ("INFEASIBLE", "AMBIGUOUS"):
+            # The objective is bounded (s <= 1, t costs 0): "unbounded or
+            # infeasible" can only mean infeasible.
+            return _empty_hull(P, n_lp)
+        if name != "OPTIMAL":
+            raise _lp_failure("implicit-equality LP of the hull reduction", name, msg)
+        xs = sol[:n] + sol[n:]
+        if scale is None:
+            pos = xs[xs > 1e-12 * max(1.0, float(np.max(xs)))]
+            rel = float(np.median(pos)) if pos.size else 1.0
+            scale = s0 * rel
+            if not 1e-2 <= rel <= 1e2:
+                # Decisions of this round stay valid (x_i > tol*scale proves i free).
+                free |= xs > tol * rel
+                undecided &= ~free
+                zero_seen |= xs <= tol * rel
+                points.append(xs * s0)
+                s0 = scale
+                h = build(s0)
+                continue
+        thr = tol * scale / s0
+        zero_seen |= xs <= thr
+        points.append(xs * s0)
+        new = undecided & ((sol[:n] > thr) | (xs > thr))
+        if not new.any():
+            break
+        free |= new
+        undecided &= ~new
+        # Only the costs change (decided s_i keep their bounds, harmless as
+        # x = s + t): the optimal basis stays primal feasible, a warm start.
+        h.changeColsCost(n, idx_s, undecided.astype(float))
+        h.setOptionValue("solver", "simplex")
+        h.setOptionValue("simplex_strategy", _WARM_STRATEGY)
+    if scale is None:       # n_free == n decided without any LP: impossible, but be safe
+        scale = 1.0
+    x = points[-1] if points else np.zeros(n)
+    # Anything still undecided is 0 on all of P.
+
+    # --- phase 2: rank and null space of A[:, free]
+    fidx = np.flatnonzero(free)
+    n_f = fidx.size
+    Af = sp.csr_array(An[:, fidx])
+    keep_rows = np.flatnonzero(sp.linalg.norm(Af, axis=1) > 0) if m else np.zeros(0, int)
+    if n_f == 0 or keep_rows.size == 0:
+        rank, rows = 0, np.zeros(0, int)
+        R11 = np.zeros((0, 0))
+        N = np.eye(n_f)
+    else:
+        rank, piv, R11, N = _pivoted_qr_null_space(Af[keep_rows].toarray().T)
+        rows = keep_rows[piv[:rank]]
+    A_red = sp.csr_array(An[rows][:, fidx])
+    b_red = bn[rows].copy()
+    D = n_f - rank
+    basis = np.zeros((n, D))
+    basis[fidx] = N
+    row_norms = np.linalg.norm(basis, axis=1)
+
+    hull = AffineHull(
+        n=n, free=_readonly(free.copy()), x0=np.zeros(n), basis=_readonly(basis), rank=rank,
+        dim=D, row_norms=_readonly(row_norms), A_red=A_red, b_red=_readonly(b_red),
+        empty=False, scale=scale, rows=_readonly(rows), n_lp=n_lp,
+        _R11=_readonly(R11), _zero_seen=_readonly(zero_seen & True))
+
+    # --- phase 3: a relative-interior point
+    if D == 0:
+        x0 = hull.resync(np.where(free, x, 0.0))
+    else:
+        lp = _chebyshev_lp(hull, cap=1e4, backend="highs")
+        if lp.x is None:
+            raise _lp_failure("Chebyshev LP of the hull reduction", lp.status.name, lp.message)
+        x0 = np.zeros(n)
+        x0[fidx] = lp.x[:n_f] * scale
+        x0 = hull.resync(x0)
+        r = lp.x[n_f]
+        if r <= tol:
+            warnings.warn(
+                f"the Chebyshev radius within the affine hull is {r * scale:.3g} "
+                f"(<= tol * scale = {tol * scale:.3g}): an implicit equality may have been missed",
+                NumericalWarning, stacklevel=3)
+        # Keep the LP for chebyshev_center(backend="highs") if the cap did not bind.
+        if lp.status is LPStatus.OPTIMAL and r < 1e4 * (1 - 1e-9):
+            P._cache[("cheb", "highs")] = _chebyshev_result(hull, lp, "highs")
+    object.__setattr__(hull, "x0", _readonly(x0))
+    return hull
+
+
+def _pivoted_qr_null_space(M: np.ndarray):
+    """Rank, row pivots, R11 and an orthonormal null-space basis of ``M^T``.
+
+    Parameters
+    ----------
+    M : (n_f, k) float
+        ``A_free^T`` (rows of A as columns).
+
+    Returns
+    -------
+    rank : int
+    piv : (k,) int
+        Column pivots of M (rows of A): the first ``rank`` are independent.
+    R11 : (rank, rank) upper triangular
+    N : (n_f, n_f - rank)
+        Orthonormal basis of ``{d : M^T d = 0}``.
+
+    Notes
+    -----
+    LAPACK dgeqp3 (QR with column pivoting, ``M P = Q R``) [3]_; the rank is
+    the number of ``|R_kk| > rtol |R_00|``. The null space is spanned by the
+    trailing columns of ``Q``; only the first ``rank`` Householder reflectors
+    matter for them (the others act on the numerically-zero block), so
+    ``N = H_1 ... H_rank [0; I]`` by dormqr, about 5x fewer flops than forming
+    the full Q.
+    """
+    from scipy.linalg import lapack
+
+    n_f, k = M.shape
+    qr, jpvt, tau, _, info = lapack.dgeqp3(np.asfortranarray(M), overwrite_a=True)
+    if info != 0:
+        raise RuntimeError(f"LAPACK dgeqp3 failed with info={info}")
+    d = np.abs(np.diag(qr))
+    rtol = _RANK_RTOL_FACTOR * max(M.shape) * np.finfo(float).eps
+    rank = int(np.sum(d > rtol * d[0])) if d.size and d[0] > 0 else 0
+    D = n_f - rank
+    C = np.zeros((n_f, D), order="F")
+    C[rank:] = np.eye(D)
+    if rank and D:
+        _, work, info = lapack.dormqr("L", "N", qr[:, :rank], tau[:rank], C, lwork=-1)
+        cq, _, info = lapack.dormqr("L", "N", qr[:, :rank], tau[:rank], C,
+                                    lwork=int(work[0]), overwrite_c=True)
+        if info != 0:
+            raise RuntimeError(f"LAPACK dormqr failed with info={info}")
+        N = np.ascontiguousarray(cq)
+    else:
+        N = np.ascontiguousarray(C)
+    R11 = np.triu(qr[:rank, :rank])
+    return rank, jpvt[:k] - 1, R11, N
+
+
+def _lp_failure(what: str, status: str, message: str):
+    return LPError(status, f"{what}: {message}", "highs")
+
+
+def _chebyshev_lp(h: AffineHull, cap: float | None, backend: str) -> LPResult:
+    """Solve the Chebyshev LP in scaled units; the solution is (x_free, r).
+
+    Posed with ``x = t + w r`` (w = row norms on the free coordinates,
+    t >= 0), i.e. ``max r  s.t.  A_red t + (A_red w) r = b_red / scale``:
+    rank rows instead of rank + n_free.
+    """
+    n_f = h.n_free
+    w = h.row_norms[h.free]
+    a = h.A_red @ w
+    A_eq = sp.hstack([h.A_red, sp.csr_array(a[:, None])], format="csr")
+    c = np.zeros(n_f + 1)
+    c[-1] = 1.0
+    ub = np.full(n_f + 1, np.inf)
+    if cap is not None:
+        ub[-1] = cap
+    opts = None
+    if backend == "highs":
+        opts = dict(_GEOM_OPTIONS)
+        if n_f > _IPM_MIN_COLS:
+            # One dense column (a) slows the simplex; IPX is accurate to ~1e-12 here.
+            opts.update(solver="ipm", run_crossover="off")
+    lp = solve_lp(c, A_eq=A_eq, b_eq=h.b_red / h.scale, lb=0.0, ub=ub, maximize=True,
+                  backend=backend, options=opts)
+    if lp.x is None:
+        return lp
+    xr = np.array(lp.x, copy=True)
+    xr[:n_f] += w * xr[n_f]
+    return LPResult(lp.status, xr, lp.fun, lp.message, lp.backend)
+
+
+def _chebyshev_result(h: AffineHull, lp: LPResult, backend: str) -> ChebyshevResult:
+    n_f = h.n_free
+    if lp.status is LPStatus.UNBOUNDED:
+        return ChebyshevResult(_readonly(np.array(h.x0, copy=True)), float("inf"),
+                               lp.status, lp.message, backend)
+    if lp.x is None:
+        return ChebyshevResult(_readonly(np.full(h.n, np.nan)), float("nan"),
+                               lp.status, lp.message, backend)
+    c = np.zeros(h.n)
+    c[h.free] = lp.x[:n_f] * h.scale
+    c = h.resync(c)
+    return ChebyshevResult(_readonly(c), float(lp.x[n_f] * h.scale), lp.status, lp.message,
+                           backend)
+
+
+# =====================================================================
+# Facet bounds
+# =====================================================================
+
+def _facet_bounds(P: Polytope, h: AffineHull, backend: str, progress: bool) -> FacetBounds:
+    n = P.n
+    s = h.scale
+    tol = P.tol
+    fidx = np.flatnonzero(h.free)
+    n_f = fidx.size
+    lo = np.zeros(n)
+    hi = np.zeros(n)
+    st = np.full((2, n), LPStatus.OPTIMAL, dtype=object)
+    lo_known = ~h.free | h._zero_seen
+    hi_known = ~h.free.copy()
+    if h.dim == 0:
+        lo[:] = hi[:] = h.x0
+        return FacetBounds(_readonly(lo), _readonly(hi), st, 0, backend)
+    # Local (free-coordinate) bookkeeping.
+    lo_k = lo_known[fidx].copy()
+    hi_k = hi_known[fidx].copy()
+    lo_f = np.zeros(n_f)
+    hi_f = np.zeros(n_f)
+    st_f = np.full((2, n_f), LPStatus.OPTIMAL, dtype=object)
+    b = h.b_red / s
+    n_lp = 0
+
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=2 * n_f, desc="facet bounds", initial=int(lo_k.sum()))
+
+    def absorb(x):
+        # A feasible point with x_j ~ 0 proves lo_j = 0.
+        z = (x <= tol) & ~lo_k
+        if z.any():
+            lo_k[z] = True
+            lo_f[z] = 0.0
+            if bar is not None:
+                bar.update(int(z.sum()))
+
+    if backend == "highs":
+        hs = _highs.new_highs(_GEOM_OPTIONS)
+        _highs.pass_lp(hs, np.zeros(n_f), h.A_red, b, b, np.zeros(n_f), np.full(n_f, np.inf),
+                       maximize=True)
+        prev = None
+
+        def solve(j, sense):
+            nonlocal prev
+            if prev is not None:
+                hs.changeColCost(prev, 0.0)
+            hs.changeColCost(int(j), float(sense))
+            prev = int(j)
+            name, x, fun, msg = _highs.run(hs)
+            if name == "AMBIGUOUS":
+                name = "UNBOUNDED"    # P is known to be non-empty
+            return name, x, fun, msg
+    else:
+        def solve(j, sense):
+            c = np.zeros(n_f)
+            c[j] = sense
+            r = solve_lp(c, A_eq=h.A_red, b_eq=b, lb=0.0, maximize=True, backend=backend)
+            return r.status.name, r.x, r.fun, r.message
+
+    try:
+        for j in range(n_f):
+            if not hi_k[j]:
+                name, x, fun, msg = solve(j, +1.0)
+                n_lp += 1
+                st_f[1, j] = LPStatus[name]
+                if name == "OPTIMAL":
+                    hi_f[j] = fun
+                    absorb(x)
+                elif name == "UNBOUNDED":
+                    hi_f[j] = np.inf
+                else:
+                    hi_f[j] = np.nan
+                hi_k[j] = True
+                if bar is not None:
+                    bar.update(1)
+            if not lo_k[j]:
+                name, x, fun, msg = solve(j, -1.0)
+                n_lp += 1
+                st_f[0, j] = LPStatus[name]
+                if name == "OPTIMAL":
+                    lo_f[j] = max(0.0, -fun)
+                    absorb(x)
+                else:
+                    lo_f[j] = np.nan
+                lo_k[j] = True
+                if bar is not None:
+                    bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    lo[fidx] = lo_f * s
+    hi[fidx] = hi_f * s
+    st[:, fidx] = st_f
+    # A NUMERICAL/LIMIT status from HiGHS above did not warn (solve_lp was
+    # bypassed): say it once here.
+    bad = [x for x in st_f.ravel() if x not in (LPStatus.OPTIMAL, LPStatus.UNBOUNDED)]
+    if bad and backend == "highs":
+        warnings.warn(f"facet_bounds: {len(bad)} LPs did not end OPTIMAL/UNBOUNDED "
+                      f"(e.g. {bad[0].name}); their bounds are nan", NumericalWarning, stacklevel=3)
+    return FacetBounds(_readonly(lo), _readonly(hi), st, n_lp, backend)

@@ -1,0 +1,694 @@
+"""The sampling driver: :func:`sample`.
+
+Responsibilities (kernels only move one chain, see ``kernels/base.py``):
+validation, geometry, dispersed start points, burn-in (with optional pilot
+rounding and kernel adaptation), thinning, re-synchronisation on a fixed
+schedule, streaming observables, diagnostics, stopping rules and
+continuation.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from polytope.errors import (
+    ConvergenceWarning,
+    InfeasiblePolytopeError,
+    SamplingError,
+    StartPointError,
+)
+
+from . import diagnostics as dg
+from .geometry import SamplerGeometry, build_geometry
+from .kernels import KERNELS
+from .observables import OBSERVABLE_TYPES, BatchMeans, Moments, pooled_batch_stderr
+from .result import ChainState, SampleResult
+from .rounding import rounding_matrix
+
+__all__ = ["sample", "dispersed_starts"]
+
+#: flops of kernel work per driver block (~0.1 s); blocks are the unit of
+#: re-sync, time checks and observable updates.
+BLOCK_WORK = 2e8
+#: re-sync at least every this many steps: incremental updates drift off the
+#: hull by ~1e-16 |x| per step as a random walk, i.e. ~1e-13 after 1e6 steps.
+MAX_BLOCK_STEPS = 1 << 20
+#: memory of one block's output buffer (doubles)
+MAX_BLOCK_DOUBLES = 1 << 21
+#: default numbers of kept samples (per chain)
+DEFAULT_BURN_SAMPLES = 200
+DEFAULT_SAMPLES = 1000
+#: a kept trace longer than this (per chain) is decimated by 2 (memory bound)
+TRACE_CAP = 1 << 22
+#: fraction of the way from the Chebyshev centre to a random vertex for the
+#: dispersed starts: stays at distance >= (1 - START_FRACTION) r_cheb from
+#: every facet.
+START_FRACTION = 0.5
+#: user start points are moved this fraction of the way to the Chebyshev centre
+START_NUDGE = 1e-9
+RHAT_MAX = 1.01
+ESS_MIN = 400.0
+_TARGETS_BUILTIN = ("mean_sq_distance", "L")
+
+
+# --------------------------------------------------------------------------
+# per-chain work (module level so that it pickles for jobs > 1)
+# --------------------------------------------------------------------------
+@dataclass
+class _Chain:
+    x: np.ndarray                  # (n_free,)
+    rng: np.random.Generator
+    params: dict
+    counter: int = 0               # kept samples in the current phase (block alignment)
+    moments: Moments | None = None
+    bm: BatchMeans | None = None
+    obs: list = field(default_factory=list)
+    trace: list = field(default_factory=list)
+    trace_len: int = 0
+    trace_stride: int = 1
+    trace_seen: int = 0
+    kept: list = field(default_factory=list)
+    collected: list = field(default_factory=list)
+    counters: dict = field(default_factory=dict)
+    max_corr: float = 0.0
+
+
+def _add_counters(acc: dict, c: dict) -> None:
+    """Sum counters; keys starting with ``max_`` are maxima, ``min_`` minima."""
+    for k, v in c.items():
+        if isinstance(v, (int, float, np.integer, np.floating)):
+            if k.startswith("max_"):
+                acc[k] = max(acc.get(k, -np.inf), v)
+            elif k.startswith("min_"):
+                acc[k] = min(acc.get(k, np.inf), v)
+            else:
+                acc[k] = acc.get(k, 0) + v
+
+
+def _advance(ch: _Chain, geom: SamplerGeometry, method: str, n_samples: int, thin: int,
+             block_samples: int, m: np.ndarray | None, *, burn: bool = False,
+             collect: bool = False, keep: bool = False) -> _Chain:
+    """Advance one chain by ``n_samples`` kept samples (``n_samples * thin`` steps)."""
+    kernel = KERNELS[method](geom, **ch.params)
+    if burn:
+        # short blocks during burn-in so that adaptive kernels get ~20 updates
+        blk = max(1, min(block_samples, math.ceil(n_samples / 20)))
+    else:
+        blk = block_samples
+    out = np.empty((max(1, min(blk, n_samples)), geom.n_free))
+    done = 0
+    while done < n_samples:
+        pos = ch.counter % blk
+        r = min(n_samples - done, blk - pos)
+        c = kernel.run(ch.x, r, thin, ch.rng, out)
+        _add_counters(ch.counters, c)
+        X = out[:r]
+        if burn:
+            if collect:
+                ch.collected.append(X.copy())
+            kernel.adapt(c, (done + r) / n_samples)
+        else:
+            ch.moments.update(X)
+            ch.bm.update(X)
+            for a in ch.obs:
+                a.update(X)
+            g = ((X - m) ** 2).sum(axis=1)
+            idx = ch.trace_seen + np.arange(r)
+            ch.trace.append(g[idx % ch.trace_stride == 0])
+            ch.trace_len += ch.trace[-1].size
+            ch.trace_seen += r
+            if ch.trace_len > TRACE_CAP:
+                t = np.concatenate(ch.trace)[::2]
+                ch.trace, ch.trace_len, ch.trace_stride = [t], t.size, 2 * ch.trace_stride
+            if keep:
+                ch.kept.append(X.copy())
+        ch.counter += r
+        done += r
+        if ch.counter % blk == 0:
+            xn, corr = geom.resync(ch.x)
+            ch.x = np.ascontiguousarray(xn)
+            ch.max_corr = max(ch.max_corr, corr)
+    ch.params = kernel.params
+    return ch
+
+
+def _advance_group(chs, geom, method, n_samples, thin, block_samples, m, burn, collect, keep):
+    return [_advance(c, geom, method, n_samples, thin, block_samples, m,
+                     burn=burn, collect=collect, keep=keep) for c in chs]
+
+
+class _Runner:
+    """Runs all chains for a number of samples, serially or in processes."""
+
+    def __init__(self, jobs: int, chains: int):
+        self.jobs = max(1, min(int(jobs), chains))
+        self.pool = None
+        if self.jobs > 1:
+            import concurrent.futures as cf
+            import multiprocessing as mp
+
+            # one BLAS thread per worker: set before the spawned interpreters
+            # import numpy (they copy os.environ at start-up)
+            keys = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+            old = {k: os.environ.get(k) for k in keys}
+            try:
+                for k in keys:
+                    os.environ[k] = "1"
+                self.pool = cf.ProcessPoolExecutor(self.jobs, mp_context=mp.get_context("spawn"))
+                # start the workers now, while the environment is set
+                list(self.pool.map(_noop, range(self.jobs)))
+            finally:
+                for k, v in old.items():
+                    if v is None:
+                        os.environ.pop(k, None)
+                    else:
+                        os.environ[k] = v
+
+    def run(self, chs, *args):
+        if self.pool is None:
+            return _advance_group(chs, *args)
+        groups = [list(range(i, len(chs), self.jobs)) for i in range(self.jobs)]
+        futs = [self.pool.submit(_advance_group, [chs[i] for i in g], *args) for g in groups]
+        out = list(chs)
+        for g, f in zip(groups, futs):
+            for i, c in zip(g, f.result()):
+                out[i] = c
+        return out
+
+    def close(self):
+        if self.pool is not None:
+            self.pool.shutdown()
+
+
+def _noop(i):
+    return i
+
+
+# --------------------------------------------------------------------------
+# start points
+# --------------------------------------------------------------------------
+def dispersed_starts(P, geom: SamplerGeometry, chains: int, rng) -> np.ndarray:
+    """Start points ``(chains, n_free)`` strictly inside ``P``.
+
+    Chain 0 starts at the Chebyshev centre ``c``; chain k > 0 at
+    ``c + START_FRACTION (v_k - c)`` with ``v_k`` the vertex maximising a
+    random Gaussian linear functional (one LP each).  By convexity these lie at
+    distance >= ``(1 - START_FRACTION) r_cheb`` from every facet.
+    """
+    rng = np.random.default_rng(rng)
+    c = np.asarray(geom.center, dtype=np.float64)
+    out = np.empty((chains, geom.n_free))
+    out[0] = c
+    for k in range(1, chains):
+        g = rng.standard_normal(P.n)
+        res = P.maximize(g)
+        ok = getattr(getattr(res, "status", None), "name", "") == "OPTIMAL" and res.x is not None
+        if ok:
+            v = np.asarray(res.x, dtype=np.float64)[geom.free]
+            out[k] = c + START_FRACTION * (v - c)
+        else:  # pragma: no cover - LP failure on a polytope with a centre
+            out[k] = c
+    out, _ = geom.resync(out)
+    return np.maximum(out, 0.0)
+
+
+def _residuals(P, geom, x_full):
+    if hasattr(P, "residuals"):
+        eq, mn = P.residuals(x_full)
+        return float(eq), float(mn)
+    r = P.A @ x_full - P.b
+    return float(np.max(np.abs(r)) / max(1.0, np.max(np.abs(P.b)))), float(np.min(x_full))
+
+
+def _check_start_points(P, geom, X, tol=1e-9) -> np.ndarray:
+    """Validate user start points ``X (chains, n)``; return them in free coordinates."""
+    X = np.asarray(X, dtype=np.float64)
+    if not np.all(np.isfinite(X)):
+        raise StartPointError(f"state: start points must be finite; got {X!r}")
+    out = []
+    scale = max(1.0, float(np.max(np.abs(geom.x0))) if geom.n_free else 1.0)
+    for k, x in enumerate(X):
+        eq, mn = _residuals(P, geom, x)
+        fixed = float(np.max(np.abs(x[~geom.free]))) if (~geom.free).any() else 0.0
+        if eq > tol or mn < -tol * scale or fixed > tol * scale:
+            raise StartPointError(
+                f"state: start point {k} is outside the polytope: relative equality residual "
+                f"{eq:.3g} (tol {tol:g}), min coordinate {mn:.3g} (must be >= {-tol * scale:.3g}), "
+                f"max |x| on coordinates fixed to 0: {fixed:.3g}"
+            )
+        out.append(x[geom.free])
+    Xf, _ = geom.resync(np.array(out))
+    Xf = np.maximum(Xf, 0.0)
+    # a start exactly on a facet is legal, but at a vertex CHR can be stuck for
+    # ever (no coordinate direction enters the vertex cone): move a fraction
+    # START_NUDGE of the way toward the Chebyshev centre (strictly inside)
+    return np.ascontiguousarray(Xf + START_NUDGE * (geom.center - Xf))
+
+
+# --------------------------------------------------------------------------
+# assembling results
+# --------------------------------------------------------------------------
+def _conservative_se(chs):
+    """Between-chain standard error of 2 sum Var (used when not converged)."""
+    if len(chs) < 2:
+        return np.inf
+    per = np.array([2.0 * np.nansum(c.moments.var) for c in chs])
+    return float(per.std(ddof=1) / np.sqrt(len(chs)))
+
+
+def _estimates(chs, geom):
+    mom = chs[0].moments
+    for c in chs[1:]:
+        mom = mom.merge(c.moments)
+    var = mom.var
+    msd = float(2.0 * var.sum())
+    traces = np.array([np.concatenate(c.trace) if c.trace else np.zeros(0) for c in chs])
+    n = traces.shape[1]
+    if n >= 4:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ess = dg.ess_bulk(traces)
+            rh = dg.rhat(traces)
+            se = 2.0 * dg.mcse_mean(traces)
+    else:
+        ess, rh, se = float("nan"), float("nan"), float("nan")
+    if not np.isfinite(ess):
+        ess = 0.0
+    if np.all(traces == traces.flat[0]) if traces.size else False:
+        rh, se = 1.0, 0.0
+    converged = bool(np.isfinite(rh) and rh < RHAT_MAX and ess >= ESS_MIN)
+    return mom, msd, se, ess, rh, converged
+
+
+def _target_rel(target, msd, se, obs_results):
+    if target == "mean_sq_distance":
+        return se / msd if msd > 0 else np.inf
+    if target == "L":
+        return 0.5 * se / msd if msd > 0 else np.inf
+    r = obs_results[target]
+    mean = np.atleast_1d(np.asarray(r.mean, dtype=float))
+    err = np.atleast_1d(np.asarray(r.stderr, dtype=float))
+    ok = np.isfinite(mean) & (mean != 0)
+    if not ok.any():
+        return np.inf
+    return float(np.nanmax(err[ok] / np.abs(mean[ok])))
+
+
+def _finalize_obs(chs, specs):
+    out = {}
+    for i, s in enumerate(specs):
+        accs = [c.obs[i] for c in chs]
+        out[s.name] = type(accs[0]).finalize(accs)
+    return out
+
+
+def _point_result(P, hull, method, chains, keep_samples, t0, c0):
+    """dim == 0: the polytope is one point."""
+    x = np.array(hull.x0, dtype=np.float64)
+    eq, mn = _residuals(P, None, x) if hasattr(P, "residuals") else (0.0, float(x.min()))
+    z = np.zeros_like(x)
+    for a in (x, z):
+        a.setflags(write=False)
+    return SampleResult(
+        method=method, chains=chains, dim=0, n_steps=0, n_samples=1,
+        mean=x, var=z, mean_stderr=z, mean_sq_distance=0.0, mean_sq_distance_stderr=0.0,
+        ess=float("inf"), rhat=1.0, converged=True, stopped_by="n_steps",
+        wall_time=time.perf_counter() - t0, cpu_time=time.process_time() - c0,
+        max_eq_residual=eq, min_x=mn, observables={}, state=None,
+        samples=np.broadcast_to(x, (chains, 1, x.size)) if keep_samples else None,
+        warnings=("dim == 0: the polytope is a single point; no sampling was done",),
+    )
+
+
+def _check_int(name, v, lo):
+    if v is None:
+        return None
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)) or v < lo:
+        raise SamplingError(f"{name} must be an int >= {lo} or None; got {v!r}")
+    return int(v)
+
+
+# --------------------------------------------------------------------------
+# the public entry point
+# --------------------------------------------------------------------------
+def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = None,
+           burn_in: int | None = None, thin: int | None = None,
+           time_budget: float | None = None, target_rel_error: float | None = None,
+           target: str = "mean_sq_distance", observables=(), rounding=None, state=None,
+           keep_samples: bool = False, jobs: int = 1, progress: bool = False, rng=None,
+           options: dict | None = None) -> SampleResult:
+    """Sample a bounded polytope ``{x : A x = b, x >= 0}`` uniformly (MCMC).
+
+    Parameters
+    ----------
+    P : Polytope
+    method : {"auto", "chr", "har", "ball", "billiard", ...}
+        A key of ``polytope.sampling.KERNELS``; ``"auto"`` is ``"billiard"``
+        when ``dim > 50`` and that kernel is registered, else ``"chr"``.
+    chains : int
+        Independent chains (each with its own generator spawned from ``rng``).
+    n_steps : int, optional
+        Kernel steps per chain after burn-in (rounded up to a multiple of
+        ``thin``).  With ``time_budget`` / ``target_rel_error`` it is a cap.
+        Default, when no stopping rule is given: 1000 kept samples.
+    burn_in : int, optional
+        Steps per chain discarded first.  Default ``200 * thin`` for a fresh
+        run, 0 when continuing from a :class:`ChainState`.
+    thin : int, optional
+        Steps per kept sample; default ``Kernel.default_thin`` (``D`` for
+        CHR: one sweep).
+    time_budget : float, optional, seconds
+        Wall time of the whole call (burn-in included); the run stops in
+        rounds once it is spent.
+    target_rel_error : float, optional
+        Stop once the relative standard error of ``target`` is at most this
+        *and* the run has converged.
+    target : str
+        ``"mean_sq_distance"``, ``"L"`` (= sqrt of it) or the name of a
+        ``LabelMean`` / ``Threshold`` observable (max relative error over labels).
+    observables : sequence of LabelHistogram | LabelMean | Threshold
+    rounding : None, "pilot", "ellipsoid" or (D, D) array
+        Affine rounding of the directions: ``"pilot"`` = principal axes (and
+        scales) of the covariance of the first half of burn-in (shrunk toward
+        a multiple of the identity); ``"ellipsoid"`` = maximum-volume
+        inscribed ellipsoid (cvxpy, D <= 200).  Estimates are always in the
+        original coordinates.
+    state : ChainState or array_like, optional
+        A ``ChainState`` continues a previous run exactly (rng streams,
+        rounding, kernel options, pilot mean); an array ``(n,)`` or
+        ``(chains, n)`` gives start points (checked: ``StartPointError``).
+    keep_samples : bool
+        Also return all kept samples ``(chains, n_samples, n)``.
+    jobs : int
+        Processes (chains are split into groups; one BLAS thread each).
+        Results are identical to ``jobs=1``.
+    progress : bool
+        Show a tqdm bar over rounds.
+    rng : seed or Generator
+    options : dict, optional
+        Kernel options (e.g. ``{"delta": 0.1}`` for the ball walk).
+
+    Returns
+    -------
+    SampleResult
+
+    Raises
+    ------
+    InfeasiblePolytopeError, UnboundedPolytopeError, StartPointError, SamplingError
+
+    Notes
+    -----
+    **Error of L^2.**  ``mean_sq_distance = 2 sum_c Var(x_c)`` is computed from
+    exact streaming moments.  Its influence function is
+    ``2 |x - mu|^2`` up to a constant, so to first order its Monte Carlo
+    error is ``2 MCSE(mean of g)`` with the scalar trace
+    ``g_t = |x_t - m|^2`` stored per kept sample, ``m`` the mean at the end of
+    burn-in.  ``E g = sum Var + |m - mu|^2``; only fluctuations of g matter
+    and the term from ``m != mu`` changes them by ``2 (m - mu).(x - mu)``,
+    negligible when the burn-in mean is close to mu.  MCSE(mean g) =
+    ``sd(g) / sqrt(ESS_mean(g))``, ESS from Geyer's initial monotone
+    sequence over split chains (Vehtari et al. 2021, doi:10.1214/20-BA1221).
+
+    **Convergence.**  ``converged = rhat < 1.01 and ess >= 400`` with the
+    rank-normalised split R-hat and bulk ESS of g.  When not converged a
+    :class:`ConvergenceWarning` is issued, ``converged=False`` and the
+    reported error is the larger of the ESS-based one and the between-chain
+    standard error of the per-chain estimates of 2 sum Var, so a
+    non-converged run never reports a small error bar.
+
+    **Numerics.**  Chains are re-synchronised onto the affine hull
+    (``x <- x0 + Q Q^T (x - x0)``) at the end of every driver block
+    (<= 2^20 steps), on the chain's own sample counter, so that continuation
+    is exact.  ``max_eq_residual`` and ``min_x`` are measured on the final
+    points.
+    """
+    t0 = time.perf_counter()
+    c0 = time.process_time()
+    # ---- validation -------------------------------------------------------
+    chains = _check_int("chains", chains, 1)
+    n_steps = _check_int("n_steps", n_steps, 0)
+    burn_in = _check_int("burn_in", burn_in, 0)
+    thin = _check_int("thin", thin, 1)
+    jobs = _check_int("jobs", jobs, 1)
+    if time_budget is not None and not (np.isfinite(time_budget) and time_budget > 0):
+        raise SamplingError(f"time_budget must be a positive number of seconds or None; got {time_budget!r}")
+    if target_rel_error is not None and not (np.isfinite(target_rel_error) and target_rel_error > 0):
+        raise SamplingError(f"target_rel_error must be positive or None; got {target_rel_error!r}")
+    obs_specs = tuple(observables or ())
+    for o in obs_specs:
+        if not isinstance(o, OBSERVABLE_TYPES):
+            raise SamplingError(f"observables: expected LabelHistogram, LabelMean or Threshold; got {o!r}")
+    names = [o.name for o in obs_specs]
+    if len(set(names)) != len(names):
+        raise SamplingError(f"observables: names must be unique; got {names}")
+    if target not in _TARGETS_BUILTIN:
+        allowed = [o.name for o in obs_specs if not hasattr(o, "edges")]
+        if target not in allowed:
+            raise SamplingError(
+                f"target must be 'mean_sq_distance', 'L' or the name of a LabelMean/Threshold "
+                f"observable {allowed}; got {target!r}"
+            )
+    options = dict(options or {})
+
+    hull = P.hull
+    if getattr(hull, "empty", False) or hull.dim < 0:
+        raise InfeasiblePolytopeError(f"the polytope (n={P.n}) is empty: nothing to sample")
+    continuing = isinstance(state, ChainState)
+    if continuing:
+        if method not in ("auto", state.method):
+            raise SamplingError(f"method={method!r} differs from the state's method {state.method!r}")
+        method = state.method
+        chains = state.chains if chains in (None, 4) else chains
+        if chains != state.chains:
+            raise SamplingError(f"chains={chains} differs from the state's {state.chains} chains")
+    elif method == "auto":
+        method = "billiard" if (hull.dim > 50 and "billiard" in KERNELS) else "chr"
+    if method not in KERNELS:
+        raise SamplingError(f"method must be 'auto' or one of {sorted(KERNELS)}; got {method!r}")
+    if hull.dim == 0:
+        return _point_result(P, hull, method, chains, keep_samples, t0, c0)
+
+    geom = build_geometry(P)
+    kcls = KERNELS[method]
+    rng = np.random.default_rng(rng)
+
+    # ---- chains -----------------------------------------------------------
+    if continuing:
+        if state.x.shape[1] != P.n or state.dim != hull.dim:
+            raise StartPointError(
+                f"state: chain state for n={state.x.shape[1]}, dim={state.dim} does not match "
+                f"the polytope (n={P.n}, dim={hull.dim})"
+            )
+        geom = geom.with_rounding(state.T)
+        thin_ = state.thin
+        if thin is not None and thin != thin_:
+            raise SamplingError(f"thin={thin} differs from the state's thin={thin_}")
+        thin = thin_
+        X0 = _check_start_points(P, geom, state.x)
+        # the stored points are the chain: keep them bit-exact (checked above)
+        X0 = np.ascontiguousarray(np.asarray(state.x, dtype=np.float64)[:, geom.free])
+        rngs = []
+        for st in state.rng_states:
+            bg = getattr(np.random, state.bit_generator)()
+            bg.state = st
+            rngs.append(np.random.Generator(bg))
+        params = [dict(p) for p in state.kernel_params]
+        m = np.asarray(state.pilot_mean, dtype=np.float64)[geom.free]
+        block_samples = state.block_samples
+        counter0 = state.samples_done
+        burn = 0 if burn_in is None else burn_in
+    else:
+        if isinstance(rounding, str) and rounding not in ("pilot", "ellipsoid"):
+            raise SamplingError(f"rounding must be None, 'pilot', 'ellipsoid' or a (D, D) array; got {rounding!r}")
+        if rounding is not None and not isinstance(rounding, str):
+            geom = geom.with_rounding(np.asarray(rounding, dtype=np.float64))
+        elif rounding == "ellipsoid":
+            geom = geom.with_rounding(rounding_matrix(geom, "ellipsoid"))
+        if state is not None:
+            Xs = np.asarray(state, dtype=np.float64)
+            if Xs.ndim == 1:
+                Xs = np.broadcast_to(Xs, (chains, Xs.size))
+            if Xs.shape != (chains, P.n):
+                raise StartPointError(f"state: start points must have shape ({P.n},) or ({chains}, {P.n}); got {Xs.shape}")
+            X0 = _check_start_points(P, geom, Xs)
+        else:
+            X0 = dispersed_starts(P, geom, chains, rng)
+        thin = thin if thin is not None else kcls.default_thin(geom)
+        rngs = rng.spawn(chains)
+        params = [dict(options) for _ in range(chains)]
+        m = None
+        counter0 = 0
+        burn = DEFAULT_BURN_SAMPLES * thin if burn_in is None else burn_in
+        steps_blk = BLOCK_WORK / max(1.0, kcls.cost_per_step(geom))
+        steps_blk = int(min(MAX_BLOCK_STEPS, max(thin, steps_blk)))
+        block_samples = max(1, min(steps_blk // thin, MAX_BLOCK_DOUBLES // max(1, geom.n_free)))
+    if continuing and options:
+        raise SamplingError("options cannot be changed when continuing from a ChainState")
+
+    chs = [_Chain(x=np.ascontiguousarray(X0[i].copy()), rng=rngs[i], params=params[i]) for i in range(chains)]
+    runner = _Runner(jobs, chains)
+    warn_msgs = []
+    try:
+        # ---- burn-in -----------------------------------------------------
+        burn_samples = math.ceil(burn / thin) if burn else 0
+        if burn_samples:
+            if rounding == "pilot" and not continuing:
+                nA = max(1, burn_samples // 2)
+                chs = runner.run(chs, geom, method, nA, thin, block_samples, None, True, True, False)
+                Y = np.concatenate([np.concatenate(c.collected) for c in chs])
+                geom = geom.with_rounding(rounding_matrix(geom, "pilot", samples=Y))
+                for c in chs:
+                    c.collected = []
+                    c.counter = 0
+                nB = burn_samples - nA
+            else:
+                nB = burn_samples
+            if nB:
+                chs = runner.run(chs, geom, method, nB, thin, block_samples, None, True, True, False)
+            if m is None:
+                tail = []
+                for c in chs:
+                    Xc = np.concatenate(c.collected) if c.collected else c.x[None]
+                    tail.append(Xc[Xc.shape[0] // 2:])
+                m = np.concatenate(tail).mean(axis=0)
+            for c in chs:
+                c.collected = []
+                xn, corr = geom.resync(c.x)
+                c.x = np.ascontiguousarray(xn)
+                c.max_corr = max(c.max_corr, corr)
+        if m is None:
+            m = np.asarray(geom.center, dtype=np.float64)
+        burn_counters = {}
+        for c in chs:
+            _add_counters(burn_counters, c.counters)
+            c.counters = {}
+            c.counter = counter0
+            c.moments = Moments(geom.n_free)
+            c.bm = BatchMeans(geom.n_free)
+            c.obs = [o.bind(geom.free, P.n) for o in obs_specs]
+
+        # ---- main rounds -------------------------------------------------
+        if n_steps is not None:
+            max_samples = math.ceil(n_steps / thin) if n_steps else 0
+        elif time_budget is None and target_rel_error is None:
+            max_samples = DEFAULT_SAMPLES
+        else:
+            max_samples = None
+        adaptive = time_budget is not None or target_rel_error is not None
+        if max_samples is not None and not adaptive:
+            first = max_samples
+        else:
+            first = max(8, min(block_samples, 256))
+            if max_samples is not None:
+                first = min(first, max_samples)
+        done = 0
+        r = first
+        stopped_by = "n_steps"
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=max_samples, unit="sample", desc=f"sample[{method}]")
+        while True:
+            if r > 0:
+                ts = time.perf_counter()
+                chs = runner.run(chs, geom, method, r, thin, block_samples, m, False, False, keep_samples)
+                dt = time.perf_counter() - ts
+                done += r
+                if bar is not None:
+                    bar.update(r)
+            if max_samples is not None and done >= max_samples:
+                stopped_by = "n_steps"
+                if not adaptive:
+                    break
+            if target_rel_error is not None and done >= 4:
+                _, msd, se, ess, rh, conv = _estimates(chs, geom)
+                obs_res = _finalize_obs(chs, obs_specs) if target not in _TARGETS_BUILTIN else {}
+                rel = _target_rel(target, msd, se, obs_res)
+                if conv and rel <= target_rel_error:
+                    stopped_by = "target_rel_error"
+                    break
+            else:
+                rel = np.inf
+            if max_samples is not None and done >= max_samples:
+                stopped_by = "n_steps"
+                break
+            elapsed = time.perf_counter() - t0
+            if time_budget is not None and elapsed >= time_budget:
+                stopped_by = "time_budget"
+                break
+            rate = r / max(dt, 1e-9) if r > 0 else 1.0
+            nxt = max(done, 8)  # geometric growth by default
+            if target_rel_error is not None and np.isfinite(rel) and rel > target_rel_error:
+                nxt = min(nxt * 4, max(8, int(done * ((rel / target_rel_error) ** 2 - 1) * 1.1)))
+            if time_budget is not None:
+                left = (time_budget - elapsed) * rate
+                if left < 1:
+                    stopped_by = "time_budget"
+                    break
+                nxt = min(nxt, max(1, int(left)))
+            if max_samples is not None:
+                nxt = min(nxt, max_samples - done)
+            r = max(1, nxt)
+        if bar is not None:
+            bar.close()
+    finally:
+        runner.close()
+
+    # ---- results ----------------------------------------------------------
+    mom, msd, se, ess, rh, converged = _estimates(chs, geom)
+    n_samples = int(mom.count // chains)
+    if n_samples < 2:
+        raise SamplingError(f"n_steps={n_steps} with thin={thin} gives {n_samples} kept sample(s) per chain; need >= 2")
+    mean_se = pooled_batch_stderr([c.bm for c in chs])
+    if not converged:
+        se = float(max(se if np.isfinite(se) else np.inf, _conservative_se(chs)))
+        msg = (f"not converged: R-hat {rh:.4f} (need < {RHAT_MAX}), bulk ESS {ess:.0f} (need >= {ESS_MIN:.0f}) "
+               f"after {n_samples} samples x {chains} chains; the error of mean_sq_distance is the larger of "
+               "the ESS-based and the between-chain one and may still be optimistic: run longer")
+        warn_msgs.append(msg)
+        warnings.warn(msg, ConvergenceWarning, stacklevel=2)
+    obs_res = _finalize_obs(chs, obs_specs)
+    eqs, mins = [], []
+    for c in chs:
+        eq, mn = _residuals(P, geom, geom.to_full(c.x))
+        eqs.append(eq)
+        mins.append(mn)
+    counters = {}
+    for c in chs:
+        _add_counters(counters, c.counters)
+    counters["max_resync_correction"] = max(c.max_corr for c in chs)
+    counters["burn_in"] = burn_counters
+    full = lambda v: _ro(geom.to_full(v))  # noqa: E731
+    samples = None
+    if keep_samples:
+        samples = geom.to_full(np.stack([np.concatenate(c.kept) for c in chs]))
+        samples.setflags(write=False)
+    st = ChainState(
+        method=method, x=_ro(geom.to_full(np.stack([c.x for c in chs]))),
+        rng_states=tuple(c.rng.bit_generator.state for c in chs),
+        bit_generator=type(chs[0].rng.bit_generator).__name__,
+        kernel_params=tuple(dict(c.params) for c in chs),
+        T=geom.T, pilot_mean=_ro(geom.to_full(m)), thin=thin, block_samples=block_samples,
+        samples_done=chs[0].counter, dim=hull.dim,
+    )
+    return SampleResult(
+        method=method, chains=chains, dim=hull.dim, n_steps=n_samples * thin, n_samples=n_samples,
+        mean=full(mom.mean), var=full(mom.var), mean_stderr=full(mean_se),
+        mean_sq_distance=msd, mean_sq_distance_stderr=float(se), ess=float(ess), rhat=float(rh),
+        converged=converged, stopped_by=stopped_by,
+        wall_time=time.perf_counter() - t0, cpu_time=time.process_time() - c0,
+        max_eq_residual=float(max(eqs)), min_x=float(min(mins)), observables=obs_res, state=st,
+        samples=samples, warnings=tuple(warn_msgs), counters=counters,
+    )
+
+
+def _ro(a):
+    a = np.array(a, dtype=np.float64, copy=True)
+    a.setflags(write=False)
+    return a

@@ -1,0 +1,176 @@
+"""Kernel contract shared by every sampling method.
+
+A kernel advances **one** chain of a uniform sampler on a polytope
+``{x in R^n_free : x >= 0, A_red x = b_red}`` written in the free coordinates
+of its affine hull (see :class:`polytope.sampling.geometry.SamplerGeometry`).
+The driver (:func:`polytope.sampling.sample`) owns everything else: start
+points, burn-in, thinning, re-synchronisation, observables and diagnostics.
+
+Contract (binding, docs/contracts.md, "Kernel contract")
+--------------------------------------------------------
+- ``Kernel(geom, **options)`` precomputes whatever the method needs.
+- ``run(x, n_out, thin, rng, out) -> dict`` advances ``x`` in place by
+  ``n_out * thin`` kernel steps, writing every ``thin``-th iterate into
+  ``out[k]`` (``k < n_out``).  Random numbers are drawn from ``rng`` so that
+  the stream consumed by one call of ``n_out`` outputs is exactly the stream
+  consumed by two calls of ``a`` and ``n_out - a`` outputs (draw one fixed
+  pattern per step from a single ``rng.random`` / ``rng.standard_normal``
+  call, never mix two calls whose sizes depend on the block length).
+- ``adapt(counters, fraction)`` is called by the driver after each burn-in
+  block only (``fraction`` = share of burn-in done); adaptive kernels tune
+  their options there.  After burn-in the options are frozen, so the
+  post-burn-in chain is a time-homogeneous Markov chain.
+- ``params`` returns the (frozen) options such that ``type(k)(geom,
+  **k.params)`` rebuilds an identical kernel; it is stored in
+  :class:`polytope.sampling.result.ChainState` for continuation.
+- ``default_thin(geom)`` is the default number of steps per kept sample, and
+  ``cost_per_step(geom)`` a rough flop count used to size driver blocks.
+
+New kernels register with :func:`register_kernel`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+KERNELS: dict[str, type["Kernel"]] = {}
+
+#: Number of random doubles a step may need at most, per dimension (for docs).
+_STATUS_OK = 0
+_STATUS_UNBOUNDED = 1
+
+
+def register_kernel(cls: type["Kernel"]) -> type["Kernel"]:
+    """Class decorator: add a kernel to :data:`KERNELS` under ``cls.name``."""
+    if not isinstance(getattr(cls, "name", None), str) or not cls.name:
+        raise TypeError(f"kernel class {cls!r} needs a non-empty str `name`")
+    KERNELS[cls.name] = cls
+    return cls
+
+
+class Kernel:
+    """Base class of the Markov kernels (see module docstring for the contract).
+
+    Parameters
+    ----------
+    geom : SamplerGeometry
+        The polytope in free coordinates (``geom.W`` is the direction matrix
+        ``Q T``, shape ``(n_free, D)``).
+    **options
+        Method-specific options; unknown ones raise ``TypeError``.
+    """
+
+    name: str = "base"
+    #: options accepted by ``__init__`` with their defaults
+    option_defaults: dict = {}
+
+    def __init__(self, geom, **options):
+        unknown = set(options) - set(self.option_defaults)
+        if unknown:
+            raise TypeError(
+                f"kernel {self.name!r} got unknown option(s) {sorted(unknown)}; "
+                f"accepted: {sorted(self.option_defaults)}"
+            )
+        self.geom = geom
+        self.options = {**self.option_defaults, **options}
+
+    # -- the contract -------------------------------------------------------
+    def run(self, x: np.ndarray, n_out: int, thin: int,
+            rng: np.random.Generator, out: np.ndarray) -> dict:
+        """Advance one chain in place; write every ``thin``-th iterate to ``out``.
+
+        Parameters
+        ----------
+        x : (n_free,) float64, C-contiguous
+            Current state, modified in place.
+        n_out : int
+            Number of kept iterates (``n_out * thin`` steps are taken).
+        thin : int
+            Steps per kept iterate (>= 1).
+        rng : numpy.random.Generator
+            The chain's generator (consumed in a chunk-invariant way).
+        out : (>= n_out, n_free) float64
+            Receives the kept iterates.
+
+        Returns
+        -------
+        dict
+            Counters, at least ``{"steps": n_out * thin}``.
+        """
+        raise NotImplementedError
+
+    def adapt(self, counters: dict, fraction: float) -> None:
+        """Tune options from burn-in counters (default: nothing to tune)."""
+
+    @property
+    def params(self) -> dict:
+        """Options that rebuild this kernel exactly (after tuning)."""
+        return dict(self.options)
+
+    @classmethod
+    def default_thin(cls, geom) -> int:
+        """Default number of kernel steps per kept sample."""
+        return max(1, geom.D)
+
+    @classmethod
+    def cost_per_step(cls, geom) -> float:
+        """Rough cost of one step in flops (sizes the driver's blocks)."""
+        return float(max(1, geom.n_free))
+
+
+def check_status(status: int, name: str) -> None:
+    """Turn a status code returned by a compiled loop into a named error."""
+    if status == _STATUS_OK:
+        return
+    from polytope.errors import UnboundedPolytopeError, SamplingError
+
+    if status == _STATUS_UNBOUNDED:
+        raise UnboundedPolytopeError(
+            f"{name}: a chord of the polytope is unbounded (a direction with no "
+            "bounding facet); the polytope must be bounded to be sampled uniformly"
+        )
+    raise SamplingError(f"{name}: compiled loop returned status {status}")
+
+
+#: rows per matrix product when forming random directions ``Z W^T``
+DIRECTION_BLOCK = 64
+
+
+def blocked_directions(W: np.ndarray, Z: np.ndarray, step0: int, block: int = DIRECTION_BLOCK) -> np.ndarray:
+    """Directions ``Z W^T`` computed bit-reproducibly, whatever the chunking.
+
+    BLAS products give results that depend (in the last bits) on the number of
+    rows of the call and on a row's position in it, which would break "N steps
+    then N more == 2N steps".  Here every product has exactly ``block`` rows,
+    aligned to the chain's global step counter: the row of global step ``s``
+    is always row ``s % block`` of a ``(block, D)`` product (unused rows zero).
+
+    Parameters
+    ----------
+    W : (n, D)
+    Z : (r, D)
+        Random coefficients of ``r`` consecutive steps.
+    step0 : int
+        Global index of the first of those steps.
+
+    Returns
+    -------
+    (r, n) array
+    """
+    r, D = Z.shape
+    out = np.empty((r, W.shape[0]))
+    WT = W.T
+    i = 0
+    buf = np.zeros((block, D))
+    while i < r:
+        g = step0 + i
+        p0 = g % block
+        m = min(block - p0, r - i)
+        if p0 == 0 and m == block:
+            out[i:i + m] = Z[i:i + m] @ WT
+        else:
+            buf[:] = 0.0
+            buf[p0:p0 + m] = Z[i:i + m]
+            out[i:i + m] = (buf @ WT)[p0:p0 + m]
+        i += m
+    return out

@@ -1,0 +1,614 @@
+"""Billiard walk: uniform sampling by specular reflections inside the polytope.
+
+From ``x`` in the polytope draw a direction ``d`` uniform on the unit sphere
+of the affine hull, a length ``L = ell * E`` with ``E ~ Exp(1)``, and move
+along ``d``; at the first facet ``x_i = 0`` hit (smallest ``t_i = -x_i / d_i``
+over ``d_i < 0``) reflect specularly within the hull,
+
+    d <- d - 2 (d . n_i) n_i ,   n_i = P e_i / |P e_i| ,
+
+and continue with the remaining length (Gryazina & Polyak 2014,
+doi:10.1134/S0005117914060056; Polyak & Gryazina's billiard walk as
+implemented in volesti, ``include/random_walks/uniform_billiard_walk.hpp``).
+The uniform distribution is invariant: the billiard flow preserves phase-space
+volume and is time-reversible, and the direction is refreshed isotropically
+at every trajectory.
+
+Implementation
+--------------
+* ``P = W W^T`` with ``W = Q T`` (``geom.W``; ``T = None``: the orthogonal
+  projector onto the hull, so ``P e_i`` is column ``i`` of ``P``).  With a
+  rounding map ``T`` the walk runs in the whitened coordinates
+  ``y = T^{-1} Q^T (x - x0)`` (uniform stays uniform under a linear map);
+  in x-space only the facet normals change and the same formulas hold with
+  the "metric projector" ``W W^T``: ``d <- d - 2 d_i / P_ii P[:, i]``
+  (``d . (P e_i) = d_i`` because ``d`` is in the range of ``W``).
+  A bounce is then one fused pass over the ``n`` coordinates (move, reflect,
+  select ``d_j < 0`` and arg-min ``-x_j / d_j``): O(n) instead of the
+  O(n D) of forming ``Q Q_i`` on the fly.
+* Every iterate is feasible: the hit coordinate is set to exactly 0, other
+  coordinates that round-off pushes below 0 are clipped (counted in
+  ``"clipped"``, largest magnitude in ``"max_clip"``), and ``x`` is
+  re-projected onto the affine hull in float64 after a random 1 in
+  ``resync_every`` trajectories (see the random-stream layout below).
+* Capped trajectories: after ``max_bounces`` reflections (default ``50 D``,
+  volesti's ``50 * n`` cap in ``BilliardWalk::apply``) the trajectory is
+  abandoned and the chain stays at its start (volesti restores ``p0``).
+  Since the reversed trajectory has the same number of bounces this is a
+  symmetric rejection and keeps the uniform distribution invariant; it is
+  counted in ``"capped"``.  It is a safety net: measured trajectories have
+  ~0.9 to 1.6 D bounces at m = 4 (cube: ~1.6 D; N = 1024 force spaces:
+  0.9 to 1.3 D), and the length is exponential, so P(cap) ~ exp(-25) or less.
+* Trajectory length: ``ell = m * r * sqrt(D)`` with ``r`` the inscribed
+  radius in the walk's metric (``geom.r_cheb`` without rounding; with
+  rounding ``min_i c_i / sqrt(P_ii)``, the distance of the Chebyshev centre
+  ``c`` to the nearest facet in the whitened metric) and ``m = 4`` by
+  default.
+* Tuning of ``m`` (``tune=True``, during burn-in only, through
+  :meth:`adapt`): the burn-in blocks cycle through ``m`` in
+  ``TUNE_GRID = (1, 2, 4, 8, 16)`` (after the first ``TUNE_WARMUP = 10 %``
+  of burn-in, a transient run at the default); each block measures the expected squared
+  jump of ``g = |x - c|^2`` between consecutive trajectories (``c`` the
+  running mean of the burn-in samples) per unit of *modelled* cost
+  (``n D`` per direction + ``BOUNCE_COST * n`` per bounce: deterministic, so
+  the tuned value and the chain are reproducible for a seed).  Once every
+  candidate has been measured and half of the burn-in is done, ``m`` is
+  frozen at the best score.  For an AR(1)-like trace ``E (dg)^2 = 2 var(g)
+  (1 - rho_1)``, so this maximises (1 - rho_1) per cost, a proxy of the ESS
+  of ``g`` per CPU-second.  Without enough burn-in blocks ``m`` stays 4.
+* ``p_dtype="float32"`` stores ``P`` in float32 for the reflections (half
+  the memory traffic per bounce); directions, positions and the re-sync stay
+  float64.
+* Large polytopes (``n_free > DENSE_MAX_N``: a dense ``P`` above 2 GB; or
+  ``route="sparse"``) use
+  :class:`polytope.sampling.sparse.SparseProjector`: no dense array at all,
+  one sparse solve per direction and per bounce.
+
+Random stream (chunk-invariant)
+-------------------------------
+Each trajectory consumes one row of ``rng.standard_normal((k, ncol + 2))``
+(``ncol = D``, or ``n_free`` when directions are drawn as ``P g / |P g|``:
+``direction="projector"`` and the sparse route): ``u = z[:ncol]`` gives the
+direction, ``E = (z[ncol]^2 + z[ncol+1]^2) / 2 ~ Exp(1)`` the length, and the
+angle ``atan2(z[ncol+1], z[ncol])`` (uniform, independent of ``E``) decides
+the re-sync.  Blocks of k and k' trajectories thus consume the stream exactly
+as one block of k + k'.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+
+import numpy as np
+from numba import njit
+
+from polytope.errors import SamplingError
+
+from .base import Kernel, register_kernel
+
+__all__ = ["BilliardKernel", "billiard_dense", "N_STATS", "TUNE_GRID", "BOUNCE_COST"]
+
+N_STATS = 7
+_TWO_PI = 2.0 * math.pi
+#: candidate trajectory-length multipliers scanned during burn-in
+TUNE_GRID = (1.0, 2.0, 4.0, 8.0, 16.0)
+#: share of burn-in run at the default m before scoring starts
+TUNE_WARMUP = 0.1
+#: modelled cost of a bounce in units of n (a direction costs n D units);
+#: measured ~3 on the development machine (fused pass: branchy, 3 streams)
+BOUNCE_COST = 3.0
+#: random doubles per block (memory bound of one z block)
+_BLOCK_DOUBLES = 1 << 20
+@njit(cache=True)
+def _first_hit(x, d):
+    """Smallest positive ``t = -x_j / d_j`` over ``d_j < 0`` and its index."""
+    tmin = np.inf
+    imin = -1
+    for j in range(x.shape[0]):
+        dj = d[j]
+        if dj < 0.0:
+            t = -x[j] / dj
+            if t < tmin:
+                tmin = t
+                imin = j
+    if tmin < 0.0:  # x_j == -0.0 style round-off: a zero-length bounce
+        tmin = 0.0
+    return tmin, imin
+
+
+@njit(cache=True)
+def _resync_dense(x, x0, Q, stats):
+    """x <- x0 + Q Q^T (x - x0) in float64; clip round-off negatives."""
+    n, D = Q.shape
+    y = np.zeros(D)
+    for j in range(n):
+        r = x[j] - x0[j]
+        if r != 0.0:
+            for k in range(D):
+                y[k] += Q[j, k] * r
+    corr = 0.0
+    for j in range(n):
+        s = x0[j]
+        for k in range(D):
+            s += Q[j, k] * y[k]
+        c = abs(s - x[j])
+        if c > corr:
+            corr = c
+        if s < 0.0:
+            stats[3] += 1.0
+            if -s > stats[4]:
+                stats[4] = -s
+            s = 0.0
+        x[j] = s
+    stats[5] += 1.0
+    if corr > stats[6]:
+        stats[6] = corr
+
+
+@njit(cache=True)
+def _direction_basis(B, u, d):
+    """d = B u / |u| (B = Q or Q T): uniform on the unit sphere of the hull
+    (in the metric that makes ``T`` whitening)."""
+    n, D = B.shape
+    nu = 0.0
+    for k in range(D):
+        nu += u[k] * u[k]
+    inv = 1.0 / math.sqrt(nu)
+    for j in range(n):
+        s = 0.0
+        for k in range(D):
+            s += B[j, k] * u[k]
+        d[j] = s * inv
+
+
+@njit(cache=True)
+def _direction_projector(P, g, d):
+    """d = P g / |P g| with the orthogonal projector P onto the hull."""
+    n = P.shape[0]
+    nrm = 0.0
+    for j in range(n):
+        s = 0.0
+        for k in range(n):
+            s += P[j, k] * g[k]
+        d[j] = s
+        nrm += s * s
+    inv = 1.0 / math.sqrt(nrm)
+    for j in range(n):
+        d[j] *= inv
+
+
+@njit(cache=True)
+def _fused_bounce(x, d, prow, coef, t, hit, stats):
+    """One pass over n: move by ``t``, reflect ``d -= coef * P[hit]`` and
+    return the next first hit (fused select-and-argmin).
+
+    The hit coordinate is set to exactly 0: the step was computed to land on
+    the facet, and leaving ``+-1e-17`` there would make the next hit spurious
+    or the iterate infeasible.
+    """
+    tmin = np.inf
+    imin = -1
+    for j in range(x.shape[0]):
+        xj = x[j] + t * d[j]
+        dj = d[j] - coef * prow[j]
+        if j == hit:
+            xj = 0.0
+        elif xj < 0.0:
+            # round-off on a (nearly) simultaneous hit: clip, count, and let
+            # the next bounce (t = 0) reflect off facet j.
+            stats[3] += 1.0
+            if -xj > stats[4]:
+                stats[4] = -xj
+            xj = 0.0
+        x[j] = xj
+        d[j] = dj
+        if dj < 0.0:
+            tj = -xj / dj
+            if tj < tmin:
+                tmin = tj
+                imin = j
+    return tmin, imin
+
+
+@njit(cache=True)
+def _move_reflect(x, d, prow, coef, t):
+    # branch-free, SIMD-vectorised pass: x += t d ; d -= coef P[hit]
+    for j in range(x.shape[0]):
+        x[j] += t * d[j]
+        d[j] -= coef * prow[j]
+
+
+@njit(cache=True)
+def _split_bounce(x, d, prow, coef, t, hit, stats):
+    """Same result as :func:`_fused_bounce` in two passes: a vectorised
+    move-and-reflect, then the fused select-and-argmin (with the round-off
+    clip).  Measured faster than the single branchy pass (see benchmarks)."""
+    _move_reflect(x, d, prow, coef, t)
+    x[hit] = 0.0
+    tmin = np.inf
+    imin = -1
+    for j in range(x.shape[0]):
+        dj = d[j]
+        if dj < 0.0:
+            xj = x[j]
+            if xj < 0.0:
+                stats[3] += 1.0
+                if -xj > stats[4]:
+                    stats[4] = -xj
+                xj = 0.0
+                x[j] = 0.0
+            tj = -xj / dj
+            if tj < tmin:
+                tmin = tj
+                imin = j
+    return tmin, imin
+
+
+#: the bounce used by :func:`billiard_dense` (switchable for benchmarks)
+_BOUNCE = _split_bounce
+
+
+@njit(cache=True)
+def billiard_dense(x, B, P, pdiag, Q, x0, ell, cap, resync_every, z,
+                   thin, out, stats, projector_dirs, c, gtrace):
+    """Run ``z.shape[0]`` trajectories from ``x`` (in place) on the dense route.
+
+    Parameters
+    ----------
+    x : (n,) float64, modified in place
+    B : (n, D) float64
+        Direction map, ``Q`` or ``Q T``.
+    P : (n, n) float64 or float32
+        Metric projector ``B B^T`` (row ``i`` = column ``i`` by symmetry).
+    pdiag : (n,) float64
+        ``diag(B B^T)`` in float64.
+    Q, x0 : (n, D), (n,)
+        Orthonormal hull basis and a hull point, for the float64 re-sync.
+    ell : float
+        Mean trajectory length (in the whitened metric).
+    cap : int
+        Maximal number of bounces; a capped trajectory is restored to its
+        start (volesti's ``BilliardWalk::apply``).
+    resync_every : int
+        Mean period of the re-synchronisation onto the hull (0: never).
+    z : (k, D + 2) or (k, n + 2) float64
+        Standard normals, one row per trajectory.
+    thin : int
+        Every ``thin``-th iterate is written to ``out``.
+    out : (k // thin, n) float64
+    stats : (N_STATS,) float64, accumulated in place
+    projector_dirs : bool
+        Draw ``d = P g / |P g|`` (``g = z[:n]``) instead of ``B u / |u|``.
+    c : (n,) float64
+        Centre of the tuning trace ``g = |x - c|^2``.
+    gtrace : (k,) or (0,) float64
+        Receives ``g`` after each trajectory (skipped if empty).
+
+    Returns
+    -------
+    int
+        Number of iterates written to ``out``.
+    """
+    n = x.shape[0]
+    k_traj = z.shape[0]
+    ncol = z.shape[1] - 2
+    d = np.empty(n)
+    xstart = np.empty(n)
+    window = _TWO_PI / resync_every if resync_every > 0 else -1.0
+    k_out = 0
+    for it in range(k_traj):
+        zr = z[it]
+        if projector_dirs:
+            _direction_projector(P, zr[:ncol], d)
+        else:
+            _direction_basis(B, zr[:ncol], d)
+        a = zr[ncol]
+        b = zr[ncol + 1]
+        length = ell * 0.5 * (a * a + b * b)
+        for j in range(n):
+            xstart[j] = x[j]
+        tmin, imin = _first_hit(x, d)
+        nb = 0
+        while True:
+            if length <= tmin:
+                for j in range(n):
+                    xj = x[j] + length * d[j]
+                    if xj < 0.0:
+                        stats[3] += 1.0
+                        if -xj > stats[4]:
+                            stats[4] = -xj
+                        xj = 0.0
+                    x[j] = xj
+                break
+            if nb >= cap:
+                for j in range(n):
+                    x[j] = xstart[j]
+                stats[2] += 1.0
+                break
+            coef = 2.0 * d[imin] / pdiag[imin]
+            length -= tmin
+            tmin, imin = _BOUNCE(x, d, P[imin], coef, tmin, imin, stats)
+            nb += 1
+        stats[0] += 1.0
+        stats[1] += nb
+        if window > 0.0:
+            ang = math.atan2(b, a) + math.pi
+            if ang < window:
+                _resync_dense(x, x0, Q, stats)
+        if gtrace.shape[0] > 0:
+            g = 0.0
+            for j in range(n):
+                g += (x[j] - c[j]) ** 2
+            gtrace[it] = g
+        if (it + 1) % thin == 0:
+            for j in range(n):
+                out[k_out, j] = x[j]
+            k_out += 1
+    return k_out
+
+
+
+
+# The driver rebuilds a kernel per chain and phase: the O(n^2 D) products are
+# cached per geometry object (frozen, identity-hashed; entries die with it).
+_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _dense_arrays(geom, p_dtype):
+    """(W, P = W W^T, diag P) of a geometry, cached per geometry and dtype."""
+    entry = _CACHE.setdefault(geom, {})
+    key = ("dense", p_dtype)
+    if key not in entry:
+        W = np.ascontiguousarray(geom.W, dtype=np.float64)
+        pdiag = np.einsum("ij,ij->i", W, W)
+        # a coordinate constant on the hull (P_ii ~ 0, only round-off left in
+        # its row) can never be hit: zero its row so that d_i == 0 exactly.
+        fixed = pdiag <= 1e-24 * max(1.0, float(np.max(pdiag)))
+        if np.any(fixed):
+            W = W.copy()
+            W[fixed] = 0.0
+            pdiag[fixed] = 1.0
+        P = np.ascontiguousarray(W @ W.T, dtype=np.float32 if p_dtype == "float32" else np.float64)
+        for a in (W, P, pdiag):
+            a.setflags(write=False)
+        entry[key] = (W, P, pdiag)
+    return entry[key]
+
+
+def _sparse_projector(geom, cls):
+    entry = _CACHE.setdefault(geom, {})
+    if "sparse" not in entry:
+        sp_ = getattr(geom, "sparse", None)
+        entry["sparse"] = sp_ if isinstance(sp_, cls) else cls(geom.A_red, geom.b_red)
+    return entry["sparse"]
+
+
+def _radius_in_metric(center, pdiag):
+    """Distance of ``center`` to the nearest facet in the metric of ``W``."""
+    ok = pdiag > 0.0
+    if not np.any(ok):
+        return 0.0
+    return float(np.min(center[ok] / np.sqrt(pdiag[ok])))
+
+
+@register_kernel
+class BilliardKernel(Kernel):
+    """Billiard walk (see the module docstring for the algorithm and options).
+
+    Parameters
+    ----------
+    geom : SamplerGeometry
+        Uses ``W (n_free, D)``, ``Q``, ``x0``, ``T``, ``r_cheb``, ``center``;
+        on the sparse route ``A_red (rank, n_free)`` and ``b_red``.
+    m : float, default 4
+        Trajectory-length multiplier: mean length ``m r sqrt(D)``.
+    tune : bool, default True
+        Tune ``m`` in burn-in (:meth:`adapt`); frozen afterwards.
+    max_bounces : int or None
+        Bounce cap per trajectory (default ``50 D``).
+    resync_every : int, default 16
+        Mean number of trajectories between float64 re-syncs onto the hull
+        (0: never).
+    route : {"auto", "dense", "sparse"}
+        ``"auto"``: dense if ``n_free <= DENSE_MAX_N`` (15 811: the dense
+        ``P`` within 2 GB), else sparse.
+    p_dtype : {"float64", "float32"}
+        Storage of the dense ``P`` used by the reflections.
+    direction : {"basis", "projector"}
+        Dense route: ``d = W u / |u|`` (O(n D), default) or ``d = P g / |P g|``
+        (O(n^2); same random stream as the sparse route; needs ``T = None``).
+
+    Raises
+    ------
+    SamplingError
+        On bad option values (the message names the option and the value).
+    """
+
+    name = "billiard"
+    option_defaults = {"m": 4.0, "tune": True, "max_bounces": None, "resync_every": 16,
+                       "route": "auto", "p_dtype": "float64", "direction": "basis"}
+
+    def __init__(self, geom, **options):
+        super().__init__(geom, **options)
+        o = self.options
+        try:
+            m = float(o["m"])
+        except (TypeError, ValueError) as e:
+            raise SamplingError(f"billiard: option m must be a positive number, got {o['m']!r}") from e
+        if not (np.isfinite(m) and m > 0):
+            raise SamplingError(f"billiard: option m must be a positive number, got {o['m']!r}")
+        if o["route"] not in ("auto", "dense", "sparse"):
+            raise SamplingError(f"billiard: option route must be 'auto', 'dense' or 'sparse', got {o['route']!r}")
+        if o["p_dtype"] not in ("float64", "float32"):
+            raise SamplingError(f"billiard: option p_dtype must be 'float64' or 'float32', got {o['p_dtype']!r}")
+        if o["direction"] not in ("basis", "projector"):
+            raise SamplingError(f"billiard: option direction must be 'basis' or 'projector', got {o['direction']!r}")
+        re = o["resync_every"]
+        if not (isinstance(re, (int, np.integer)) and re >= 0):
+            raise SamplingError(f"billiard: option resync_every must be an int >= 0, got {re!r}")
+        from polytope.sampling.sparse import DENSE_MAX_N, SparseProjector
+
+        n, D = geom.n_free, geom.D
+        if D < 1:
+            raise SamplingError(f"billiard: needs dim >= 1, got dim {D}")
+        route = o["route"]
+        if route == "auto":
+            route = "dense" if n <= DENSE_MAX_N else "sparse"
+        self.route = route
+        cap = o["max_bounces"]
+        if cap is None:
+            cap = 50 * D
+        if not (isinstance(cap, (int, np.integer)) and cap >= 1):
+            raise SamplingError(f"billiard: option max_bounces must be an int >= 1, got {cap!r}")
+        self.cap = int(cap)
+        self.m = m
+        self._center = np.ascontiguousarray(geom.center, dtype=np.float64)
+        if route == "dense":
+            if o["direction"] == "projector" and geom.T is not None:
+                raise SamplingError("billiard: direction='projector' needs T = None (no rounding)")
+            W, P, pdiag = _dense_arrays(geom, o["p_dtype"])
+            self._W, self._P, self._pdiag = W, P, pdiag
+            self._Q = np.ascontiguousarray(geom.Q, dtype=np.float64)
+            self._x0 = np.ascontiguousarray(geom.x0, dtype=np.float64)
+            self._ncol = n if o["direction"] == "projector" else D
+            self._projector_dirs = o["direction"] == "projector"
+            self.radius = float(geom.r_cheb) if geom.T is None else _radius_in_metric(self._center, pdiag)
+        else:
+            if geom.T is not None:
+                raise SamplingError("billiard: the sparse route does not support rounding (T must be None)")
+            if getattr(geom, "A_red", None) is None or getattr(geom, "b_red", None) is None:
+                raise SamplingError("billiard: the sparse route needs geom.A_red and geom.b_red")
+            self._sparse = _sparse_projector(geom, SparseProjector)
+            if self._sparse.n != n:
+                raise SamplingError(f"billiard: A_red has {self._sparse.n} columns, expected n_free = {n}")
+            self._ncol = n
+            self.radius = float(geom.r_cheb)
+        if not (np.isfinite(self.radius) and self.radius > 0):
+            raise SamplingError(f"billiard: inscribed radius must be > 0, got {self.radius!r} (flat polytope?)")
+        self.ell = self.m * self.radius * math.sqrt(D)
+        # burn-in tuning state (not part of the Markov chain)
+        self._tuning = bool(o["tune"])
+        self._scores: dict[float, list[float]] = {}
+        self._g_c = self._center.copy()
+        self._g_n = 0
+        self._block_g: list[np.ndarray] = []
+        self._block_cost = 0.0
+        self._block_traj = 0.0
+
+    # -------------------------------------------------------------- contract
+    def run(self, x, n_out, thin, rng, out):
+        """Advance one chain by ``n_out * thin`` trajectories (see :class:`Kernel`).
+
+        Returns
+        -------
+        dict
+            ``steps`` (trajectories), ``bounces``, ``capped``, ``clipped``,
+            ``max_clip``, ``resyncs``, ``max_resync``, ``m``.
+        """
+        n_out, thin = int(n_out), int(thin)
+        if n_out < 0 or thin < 1:
+            raise SamplingError(f"billiard.run: need n_out >= 0 and thin >= 1, got n_out={n_out}, thin={thin}")
+        n = self.geom.n_free
+        if x.shape != (n,) or out.shape[0] < n_out or out.shape[1:] != (n,):
+            raise SamplingError(f"billiard.run: x must be ({n},) and out (>= {n_out}, {n}); got {x.shape}, {out.shape}")
+        xc = np.ascontiguousarray(x, dtype=np.float64)
+        if xc is x and not x.flags.writeable:
+            raise SamplingError("billiard.run: x must be writeable")
+        stats = np.zeros(N_STATS)
+        ncol = self._ncol
+        per_block = max(1, _BLOCK_DOUBLES // ((ncol + 2) * thin))
+        k_done = 0
+        record = self._tuning
+        while k_done < n_out:
+            k = min(per_block, n_out - k_done)
+            s0 = stats.copy()
+            z = rng.standard_normal((k * thin, ncol + 2))
+            g = np.empty(k * thin) if record else np.empty(0)
+            dst = out[k_done:k_done + k]
+            buf = dst if dst.flags.c_contiguous and dst.dtype == np.float64 else np.empty((k, n))
+            if self.route == "dense":
+                billiard_dense(xc, self._W, self._P, self._pdiag, self._Q, self._x0, self.ell,
+                               self.cap, int(self.options["resync_every"]), z, thin, buf, stats,
+                               self._projector_dirs, self._g_c, g)
+            else:
+                self._sparse.run_billiard(xc, self.ell, self.cap, int(self.options["resync_every"]),
+                                          z, thin, buf, stats, self._g_c, g)
+            if buf is not dst:
+                dst[...] = buf
+            if record:
+                self._record(g, stats - s0, buf)
+            k_done += k
+        if xc is not x:
+            x[...] = xc
+        return {"steps": int(stats[0]), "bounces": int(stats[1]), "capped": int(stats[2]),
+                "clipped": int(stats[3]), "max_clip": float(stats[4]), "resyncs": int(stats[5]),
+                "max_resync": float(stats[6]), "m": self.m}
+
+    # --------------------------------------------------------------- tuning
+    def _traj_cost(self):
+        return float(self.geom.n_free) * self._ncol
+
+    def _record(self, g, stats, samples):
+        # squared jumps of g between consecutive trajectories of this block
+        if g.size >= 2:
+            self._block_g.append(np.diff(g) ** 2)
+        self._block_cost += stats[0] * self._traj_cost() + stats[1] * BOUNCE_COST * self.geom.n_free
+        self._block_traj += stats[0]
+        # running centre of g: mean of the burn-in samples
+        if samples.shape[0]:
+            k = samples.shape[0]
+            self._g_c = (self._g_c * self._g_n + samples.sum(axis=0)) / (self._g_n + k)
+            self._g_n += k
+
+    def adapt(self, counters, fraction):
+        """Burn-in tuning of ``m`` (see module docstring); frozen once done."""
+        if not self._tuning:
+            return
+        if fraction < TUNE_WARMUP:
+            # the start of burn-in is a transient (g drifts): its jumps are
+            # not those of the stationary chain, so they are not scored
+            self._block_g, self._block_cost, self._block_traj = [], 0.0, 0.0
+            return
+        jumps = np.concatenate(self._block_g) if self._block_g else np.empty(0)
+        if jumps.size >= 2 and self._block_cost > 0:
+            # cost per trajectory of this block, and jump per cost
+            score = float(jumps.mean()) / (self._block_cost / self._block_traj)
+            self._scores.setdefault(self.m, []).append(score)
+        self._block_g, self._block_cost, self._block_traj = [], 0.0, 0.0
+        untried = [c for c in TUNE_GRID if c not in self._scores]
+        if fraction >= 0.5 and not untried:
+            best = max(self._scores, key=lambda c: float(np.mean(self._scores[c])))
+            self._set_m(best)
+            self._tuning = False
+        elif fraction >= 1.0:
+            self._set_m(float(self.options["m"]) if not self._scores else
+                        max(self._scores, key=lambda c: float(np.mean(self._scores[c]))))
+            self._tuning = False
+        else:
+            self._set_m(untried[0] if untried else
+                        max(self._scores, key=lambda c: float(np.mean(self._scores[c]))))
+
+    def _set_m(self, m):
+        self.m = float(m)
+        self.ell = self.m * self.radius * math.sqrt(self.geom.D)
+
+    @property
+    def params(self):
+        """Options that rebuild this kernel exactly: the current ``m``, tuning off."""
+        p = dict(self.options)
+        p["m"] = self.m
+        p["tune"] = False
+        return p
+
+    @classmethod
+    def default_thin(cls, geom):
+        """One trajectory per kept sample (a trajectory is ~D bounces)."""
+        return 1
+
+    @classmethod
+    def cost_per_step(cls, geom):
+        """Flops of a trajectory at m = 4: ``n D`` (direction) plus ~``D``
+        bounces of ``BOUNCE_COST n`` each."""
+        n, D = geom.n_free, geom.D
+        return float(n * D * (1.0 + BOUNCE_COST))

@@ -1,0 +1,81 @@
+"""Rounding maps ``T (D, D)`` that make the polytope near-isotropic.
+
+Directions become ``d = Q T u``; the estimates stay in the original
+coordinates (the map only changes how the chain moves).
+
+- ``"pilot"``: eigen-decomposition of the covariance ``C`` of pilot samples
+  in hull coordinates ``y = Q^T (x - x0)``, shrunk toward ``(tr C / D) I``
+  with weight ``D / (D + n_samples)`` so that it stays well conditioned with
+  few samples; ``T = V diag(sqrt(lambda / mean(lambda)))``.  For CHR only the
+  rotation ``V`` matters (a chord is scale-free); HAR and the ball walk also
+  use the scales.
+- ``"ellipsoid"``: maximum-volume inscribed ellipsoid ``{c + B u : |u| <= 1}``
+  of ``{y : -Q_i y <= x0_i}`` (Boyd & Vandenberghe, Convex Optimization,
+  sec. 8.4.2), solved with cvxpy; ``T = B / mean(eig B)``.  Only for
+  ``D <= 200`` (an SDP in D^2 unknowns).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from polytope.errors import SamplingError
+
+__all__ = ["rounding_matrix", "pilot_rounding", "ellipsoid_rounding"]
+
+MAX_ELLIPSOID_DIM = 200
+
+
+def pilot_rounding(geom, samples: np.ndarray) -> np.ndarray:
+    """Rounding map from pilot samples ``(k, n_free)``; returns ``T (D, D)``."""
+    Y = geom.to_hull(np.asarray(samples, dtype=np.float64))
+    D = geom.D
+    k = Y.shape[0]
+    if k < 2:
+        raise SamplingError(f"rounding='pilot' needs >= 2 pilot samples; got {k} (increase burn_in)")
+    C = np.cov(Y, rowvar=False).reshape(D, D)
+    mu = np.trace(C) / D
+    if not mu > 0:
+        raise SamplingError("rounding='pilot': pilot samples have zero spread (chains did not move)")
+    a = D / (D + k)
+    C = (1 - a) * C + a * mu * np.eye(D)
+    lam, V = np.linalg.eigh(C)
+    lam = np.maximum(lam, 1e-12 * lam.max())
+    return V * np.sqrt(lam / lam.mean())[None, :]
+
+
+def ellipsoid_rounding(geom) -> np.ndarray:
+    """Rounding map from the maximum-volume inscribed ellipsoid; ``T (D, D)``."""
+    D = geom.D
+    if D > MAX_ELLIPSOID_DIM:
+        raise SamplingError(
+            f"rounding='ellipsoid' is limited to dim <= {MAX_ELLIPSOID_DIM}; got dim={D} (use 'pilot')"
+        )
+    import cvxpy as cp
+
+    A = -np.asarray(geom.Q)
+    b = np.asarray(geom.x0)
+    B = cp.Variable((D, D), PSD=True)
+    c = cp.Variable(D)
+    cons = [cp.norm(B @ A[i], 2) + A[i] @ c <= b[i] for i in range(A.shape[0])]
+    prob = cp.Problem(cp.Maximize(cp.log_det(B)), cons)
+    try:
+        prob.solve()
+    except cp.error.SolverError as e:
+        raise SamplingError(f"rounding='ellipsoid': cvxpy failed ({e})") from e
+    if prob.status not in ("optimal", "optimal_inaccurate") or B.value is None:
+        raise SamplingError(f"rounding='ellipsoid': cvxpy status {prob.status!r}")
+    Bv = 0.5 * (B.value + B.value.T)
+    lam = np.linalg.eigvalsh(Bv)
+    if not lam.min() > 0:
+        raise SamplingError("rounding='ellipsoid': degenerate ellipsoid")
+    return Bv / lam.mean()
+
+
+def rounding_matrix(geom, kind: str, samples=None) -> np.ndarray:
+    """``T (D, D)`` for ``kind`` in ``{"pilot", "ellipsoid"}``."""
+    if kind == "pilot":
+        return pilot_rounding(geom, samples)
+    if kind == "ellipsoid":
+        return ellipsoid_rounding(geom)
+    raise SamplingError(f"rounding must be 'pilot' or 'ellipsoid'; got {kind!r}")

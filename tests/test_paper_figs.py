@@ -1,0 +1,258 @@
+"""Tests of paper_figs: planning (union of needs, dedup, subsets), the build with injected
+task functions, the command line, and one real end-to-end build at N = 64."""
+
+import math
+import re
+import types
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from paper_figs import cli, fig1, fig2, fig3, fig4, fig_convergence
+from paper_figs.cache import Cache
+from paper_figs.config import default_config, quick_config, tiny_config
+from paper_figs.errors import ConfigError
+from paper_figs.executors import make_executor
+from paper_figs.report import FigureResult, fmt
+from paper_figs.tasks import Need, Tau, plan_packings, plan_samples, resolve
+
+MODULES = {"fig1": fig1, "fig2": fig2, "fig3": fig3, "fig4": fig4, "convergence": fig_convergence}
+
+
+def fake_tau_m(config, factor=0.9):
+    # 0.9 x 2(z-4)/z: no absolute tau of Figs. 2, 3 coincides with a fraction of tau_m
+    return {float(z): factor * 2 * (z - 4) / z for z in config.z_values}
+
+
+def plan(names, config, factor=0.9):
+    needs = [n for name in names for n in MODULES[name].needs(config)]
+    return plan_samples(config, needs, fake_tau_m(config, factor))
+
+
+# --------------------------------------------------------------------- planning
+
+def test_fig4_alone_plans_one_task_per_z_and_tau_with_only_zeff():
+    cfg = default_config()
+    tasks, index, notes = plan(["fig4"], cfg)
+    assert len(tasks) == len(cfg.z_values) * len(cfg.tau_fractions) == 40
+    assert all(t.observables == frozenset({"zeff"}) for t in tasks)
+    assert sum(t.exact for t in tasks) == len(cfg.z_values)        # tau = tau_m: no sampling
+    assert notes == []
+
+
+def test_union_of_needs_is_deduplicated_and_carries_the_union_of_observables():
+    cfg = default_config()
+    t4, _, _ = plan(["fig4"], cfg)
+    t14, idx, _ = plan(["fig1", "fig4"], cfg)
+    assert len(t14) == len(t4)               # fig1's sweep and snapshot points are fig4's points
+    snap = [t for t in t14 if "snapshot" in t.observables]
+    assert len(snap) == len(cfg.fig1_points)
+    assert all(t.observables == {"zeff", "snapshot"} for t in snap)
+    assert all("zeff" in t.observables for t in t14)
+    # every need maps to a planned point
+    points = {t.point for t in t14}
+    assert set(idx.values()) == points
+
+
+def test_each_figure_requests_only_what_it_draws():
+    cfg = default_config()
+    assert {o for t in plan(["fig3"], cfg)[0] for o in t.observables} == {"fbar"}
+    assert {o for t in plan(["fig2"], cfg)[0] for o in t.observables} == {"hist"}
+    assert {o for t in plan(["convergence"], cfg)[0] for o in t.observables} == set()
+    t2 = plan(["fig2"], cfg)[0]
+    assert {t.packing.z for t in t2} == {5.0} and len(t2) == 4   # fig2c's tau = 0.2 is in fig2b
+    t3 = plan(["fig3"], cfg)[0]
+    assert {t.packing.z for t in t3} == {5.0, 6.0}
+    assert [p.z for p in plan_packings(cfg, fig3.needs(cfg))] == [5.0, 6.0]
+
+
+def test_all_figures_count_and_quick_is_smaller():
+    cfg = default_config()
+    tasks, _, notes = plan(list(MODULES), cfg)
+    # 40 sweep points + fig2 (0.1, 0.2, 0.3 at z=5, 0 is shared) + fig3 (z=5: same as fig2;
+    # z=6: 0.2, 0.4, 0.5, and 0.6 capped to 0.97 tau_m = 0.582) + the convergence ladder
+    # (4 budgets x 2 points, independent runs without the target-error stop)
+    assert len(tasks) == 40 + 3 + 4 + 8
+    ladder = [t for t in tasks if t.replicate > 0]
+    assert len(ladder) == 8 and all(t.target_rel_error is None for t in ladder)
+    assert all(t.target_rel_error == cfg.target_rel_error for t in tasks if t.replicate == 0)
+    assert notes == ["z = 6: tau = 0.6 is not below 0.97 tau_m = 0.582: capped to 0.97 tau_m"]
+    # an absolute tau equal to a fraction of tau_m is one ensemble, not two
+    coincide, _, _ = plan(list(MODULES), cfg, factor=1.0)   # tau_m(6) = 2/3: 0.4 = 0.6 tau_m
+    assert len(coincide) == len(tasks) - 2
+    q, _, _ = plan(list(MODULES), quick_config())
+    assert len(q) < len(tasks) / 2
+
+
+def test_absolute_tau_beyond_the_cap_is_capped_and_reported():
+    t, exact, note = resolve(Tau.abs(0.9), tau_m=0.5, cap=0.97)
+    assert t == pytest.approx(0.485) and not exact and "capped" in note
+    assert resolve(Tau.frac(1.0), 0.5, 0.97) == (0.5, True, "")
+    assert resolve(Tau.frac(0.5), 0.5, 0.97) == (0.25, False, "")
+
+
+def test_bad_needs_and_configs_are_named_errors():
+    with pytest.raises(ConfigError, match="unknown observables"):
+        Need(5.0, Tau.abs(0.1), frozenset({"histogram"}))
+    with pytest.raises(ConfigError, match="z = 7.5"):
+        plan_packings(default_config(), [Need(7.5, Tau.abs(0.0))])
+    with pytest.raises(ConfigError, match="time_per_task"):
+        default_config(time_per_task=0)
+    with pytest.raises(ConfigError, match="z_values"):
+        default_config(z_values=(3.5,))
+
+
+# ------------------------------------------------ build with injected task functions
+
+def dummy_packing(task):
+    n = 8
+    return {"positions": np.zeros((n, 2)), "radii": np.ones(n), "box": np.ones(2), "meta_json": "{}",
+            "z_reached": task.z, "n_contacts": 20, "n_particles": n, "n_rattlers": 0,
+            "tau_min": -0.3, "tau_max": 2 * (task.z - 4) / task.z, "f_at_tau_max": np.ones(20),
+            "z_eff_max": 4.0, "yield_status": "OPTIMAL", "packing_seconds": 0.0,
+            "yield_seconds": 0.0, "cpu_seconds": 0.0}
+
+
+SAMPLED = []
+
+
+def dummy_sample(task, packing):
+    SAMPLED.append((task.packing.z, task.tau, task.observables))
+    L2 = 0.0 if task.exact else 100.0 * (1 - (task.tau / task.tau_m) ** 2)
+    return {"L2": L2, "L2_stderr": 0.0 if task.exact else 1.0, "rhat": 1.0, "ess": 1000.0,
+            "converged": True, "stopped_by": "n_steps", "n_steps": 10, "n_samples": 10, "dim": 3,
+            "method": "dummy", "cpu_time": 0.01}
+
+
+def dummy_module(real, missing=()):
+    """A figure module with the real module's needs but a trivial compute/draw."""
+    def compute(config, data):
+        vals = [data.get(n).L for n in real.needs(config)]
+        return FigureResult(tables={"t": pd.DataFrame({"L": vals})}, max_rel_error=0.01,
+                            max_rel_error_what="dummy")
+
+    def draw(res, out_dir):
+        p = Path(out_dir) / f"{real.NAME}.png"
+        p.write_bytes(b"png")
+        return [p]
+    return types.SimpleNamespace(TITLE=real.TITLE, REQUIRES=tuple(missing), needs=real.needs,
+                                 compute=compute, draw=draw)
+
+
+def run_dummy(names, tmp_path, cfg=None, modules=None):
+    SAMPLED.clear()
+    cfg = cfg or tiny_config()
+    mods = modules or {n: dummy_module(MODULES[n]) for n in names}
+    with make_executor(1) as ex:
+        return cli.build(names, cfg, out_dir=tmp_path / "out", cache=Cache(tmp_path / "cache"), executor=ex,
+                         figures=mods, packing_fn=dummy_packing, sample_fn=dummy_sample)
+
+
+def test_subset_build_computes_only_the_needed_tasks(tmp_path):
+    cfg = tiny_config()
+    s = run_dummy(["fig3"], tmp_path, cfg)
+    assert s.exit_code == 0 and s.statuses[0].state == "built"
+    want = {(z, t) for z in cfg.fig3_z for t in cfg.fig3_taus_for(z)}
+    assert {(z, round(t, 9)) for z, t, _ in SAMPLED} == want
+    assert all(o == {"fbar"} for _, _, o in SAMPLED)
+    assert s.n_packing_tasks == 2 and s.n_sample_tasks == len(want)
+    assert (tmp_path / "out" / "fig3.csv").exists() and (tmp_path / "out" / "report.md").exists()
+
+
+def test_second_build_comes_from_the_cache_and_a_superset_is_reused(tmp_path):
+    run_dummy(["fig1", "fig4"], tmp_path)
+    n_first = len(SAMPLED)
+    assert n_first == len(plan(["fig1", "fig4"], tiny_config())[0])
+    s = run_dummy(["fig4"], tmp_path)       # fig4's points were computed with zeff+snapshot
+    assert SAMPLED == [] and s.n_computed == 0
+    s = run_dummy(["fig4", "fig2"], tmp_path)    # only fig2's points are new (they carry hist)
+    assert len(SAMPLED) == len(fig2.needs(tiny_config())) == 2
+    # both fig2 points (tau = 0, 0.2 = 0.5 tau_m here) are fig4 points: one run serves both
+    assert all(o == {"hist", "zeff"} for _, _, o in SAMPLED)
+    assert s.n_sample_tasks == len(plan(["fig4"], tiny_config())[0])
+
+
+def test_missing_dependency_is_reported_not_faked(tmp_path):
+    mods = {"fig4": dummy_module(fig4, missing=("analysis.no_such_function",)),
+            "fig3": dummy_module(fig3)}
+    s = run_dummy(["fig4", "fig3"], tmp_path, modules=mods)
+    st = {x.name: x for x in s.statuses}
+    assert st["fig4"].state == "not built yet"
+    assert st["fig4"].missing == ("analysis.no_such_function",)
+    assert st["fig3"].state == "built"
+    assert s.exit_code == 3
+    assert all(o == {"fbar"} for _, _, o in SAMPLED)    # nothing sampled for fig4
+    text = (tmp_path / "out" / "report.md").read_text()
+    assert "not built yet: missing analysis.no_such_function" in text
+    assert not (tmp_path / "out" / "fig4.png").exists()
+
+
+def test_missing_names_resolves_alternatives():
+    assert cli.missing_names(["numpy.linalg.svd", "numpy.nope|numpy.sum"]) == ()
+    assert cli.missing_names(["numpy.nope", "no_such_pkg_xyz.f"]) == ("numpy.nope", "no_such_pkg_xyz.f")
+
+
+# -------------------------------------------------------------------- command line
+
+def test_help_documents_every_option(capsys):
+    with pytest.raises(SystemExit) as e:
+        cli.parse_args(["--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    for opt in ("--quick", "--out", "--seed", "--jobs", "--scheduler", "--cache-dir", "--no-cache",
+                "--time-per-task", "fig1", "convergence"):
+        assert opt in out
+
+
+@pytest.mark.parametrize("argv", [["fig9"], ["--jobs", "0"], ["--time-per-task", "-1"]])
+def test_bad_command_lines_exit_2(argv, capsys):
+    with pytest.raises(SystemExit) as e:
+        cli.parse_args(argv)
+    assert e.value.code == 2
+
+
+def test_fmt_keeps_nonfinite_values_visible():
+    assert fmt(None) == "\u2014" and fmt(float("nan")) == "nan" and fmt(3) == "3"
+    assert fmt(0.123456) == "0.1235"
+
+
+# ------------------------------------------------------------ real end-to-end build
+
+NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?(?![\w.])")
+
+
+def test_end_to_end_tiny_build_writes_every_file_with_finite_numbers(tmp_path):
+    """The whole chain (packings, LPs, sampling, analysis, figures) at N = 64."""
+    cfg = tiny_config()
+    out = tmp_path / "figs"
+    cache = Cache(tmp_path / "cache")
+    with make_executor(1) as ex:
+        s = cli.build(list(cli.FIGURE_NAMES), cfg, out_dir=out, cache=cache, executor=ex)
+    st = {x.name: x for x in s.statuses}
+    assert {n: x.state for n, x in st.items()} == {n: "built" for n in cli.FIGURE_NAMES}, \
+        {n: x.reason() for n, x in st.items()}
+    for n in cli.FIGURE_NAMES:
+        for ext in ("png", "pdf", "csv"):
+            p = out / f"{n}.{ext}"
+            assert p.exists() and p.stat().st_size > 0, p
+    text = (out / "report.md").read_text()
+    assert not re.search(r"\b(nan|inf|NaN|Inf)\b", text)
+    nums = [float(x) for x in NUMBER.findall(text)]
+    assert len(nums) > 200 and all(math.isfinite(x) for x in nums)
+    assert "panel (b" in text.lower() or "Panel (b)" in text          # 4b left out, said so
+    for n in cli.FIGURE_NAMES:
+        assert re.search(rf"^- {n}: built from \d+ ensemble", text, re.M), n
+    # the numbers the figures plot are finite, with finite errors
+    L = pd.read_csv(out / "fig4.csv")
+    L = L[L["panel"] == "a_L_of_tau"]
+    assert np.all(np.isfinite(L[["L", "L_stderr"]].to_numpy()))
+    assert np.all(L.loc[~L["exact"].astype(bool), "L_stderr"] > 0)
+    assert np.all(L.loc[L["exact"].astype(bool), "L"] == 0)
+    f3 = pd.read_csv(out / "fig3.csv")
+    assert np.all(np.isfinite(f3.loc[f3["panel"] == "ab_fbar", ["fbar", "fbar_stderr"]].to_numpy()))
+    # a rerun is served from the cache entirely
+    with make_executor(1) as ex:
+        s2 = cli.build(["fig4"], cfg, out_dir=tmp_path / "again", cache=Cache(tmp_path / "cache"), executor=ex)
+    assert s2.n_computed == 0 and s2.statuses[0].state == "built"

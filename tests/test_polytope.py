@@ -1,0 +1,421 @@
+"""Tests of polytope.Polytope: canonical cases with exact answers on every backend."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from polytope import BACKENDS, LPStatus, Polytope
+from polytope.errors import InfeasiblePolytopeError, InvalidPolytopeError, LPError
+
+# Simplex answers are exact to ~1e-12; CLARABEL (interior point, tolerances
+# 1e-10) to ~1e-8 relative. The bounds below are ~100x those.
+TOL = {"highs": 1e-9, "scipy": 1e-9, "cvxpy": 1e-6}
+
+INF = np.inf
+
+
+@dataclass
+class Case:
+    name: str
+    A: np.ndarray
+    b: np.ndarray
+    dim: int
+    zeros: tuple            # implicit zeros
+    radius: float           # Chebyshev radius within the affine hull (inf: unbounded)
+    center: np.ndarray | None
+    lo: np.ndarray | None
+    hi: np.ndarray | None
+    c: np.ndarray           # a functional to maximise ...
+    cmax: float             # ... and its maximum (inf: unbounded)
+
+
+def _cube(k):
+    # [0, 1]^k as {x + s = 1, (x, s) >= 0} in R^{2k}. The hull directions are
+    # (e_i, -e_i)/sqrt 2, so the facet x_i = 0 is at distance x_i * sqrt 2
+    # within the hull: radius 0.5 * sqrt 2.
+    A = np.hstack([np.eye(k), np.eye(k)])
+    c = np.r_[np.arange(1.0, k + 1), np.zeros(k)]
+    return Case(f"cube{k}", A, np.ones(k), k, (), np.sqrt(2) / 2, np.full(2 * k, 0.5),
+                np.zeros(2 * k), np.ones(2 * k), c, k * (k + 1) / 2)
+
+
+def _simplex(n):
+    # sum x = 1: centroid 1/n, row norm of the hull basis sqrt(1 - 1/n),
+    # radius (1/n) / sqrt(1 - 1/n) = 1 / sqrt(n (n - 1)).
+    c = np.arange(1.0, n + 1)
+    return Case(f"simplex{n}", np.ones((1, n)), np.ones(1), n - 1, (), 1 / np.sqrt(n * (n - 1)),
+                np.full(n, 1 / n), np.zeros(n), np.ones(n), c, float(n))
+
+
+CASES = [
+    _cube(1),
+    _cube(3),
+    _simplex(2),
+    _simplex(4),
+    # Flat: two rows force x3 = 0 although neither says so (difference of rows);
+    # what is left is the 2-simplex in (x0, x1, x2).
+    Case("flat", np.array([[1.0, 1, 1, 0], [1, 1, 1, 1]]), np.array([1.0, 1]), 2, (3,),
+         1 / np.sqrt(6), np.r_[np.full(3, 1 / 3), 0], np.zeros(4), np.r_[1.0, 1, 1, 0],
+         np.array([1.0, 2, 3, 4]), 3.0),
+    # Flat with the implicit zeros hidden behind a sign: x0 + x1 = 1, x0 - x2 = 1
+    # gives x1 = -x2, so x1 = x2 = 0: a single point (1, 0, 0) of dimension 0
+    # although n - rank = 1.
+    Case("point-implicit", np.array([[1.0, 1, 0], [1, 0, -1]]), np.array([1.0, 1]), 0, (1, 2),
+         0.0, np.array([1.0, 0, 0]), np.array([1.0, 0, 0]), np.array([1.0, 0, 0]),
+         np.array([1.0, 5, 7]), 1.0),
+    Case("point", np.array([[2.0, 0], [0, 4]]), np.array([1.0, 2]), 0, (), 0.0,
+         np.array([0.5, 0.5]), np.array([0.5, 0.5]), np.array([0.5, 0.5]),
+         np.array([1.0, 1]), 1.0),
+    Case("origin", np.array([[1.0, 1]]), np.array([0.0]), 0, (0, 1), 0.0, np.zeros(2),
+         np.zeros(2), np.zeros(2), np.array([1.0, -1]), 0.0),
+    # Unbounded: x0 = 1 + x1, a ray; the ball can be as large as wanted? No:
+    # the ray is 1-D, its "ball" is a segment, unbounded.
+    Case("ray", np.array([[1.0, -1]]), np.array([1.0]), 1, (), INF, None,
+         np.array([1.0, 0]), np.array([INF, INF]), np.array([1.0, 0]), INF),
+    # Unbounded with a finite Chebyshev radius: the half-strip
+    # {x0 + x1 = 1, x2 free >= 0}: radius 1/sqrt 2 (half the width sqrt 2).
+    Case("half-strip", np.array([[1.0, 1, 0]]), np.array([1.0]), 2, (), np.sqrt(2) / 2, None,
+         np.zeros(3), np.array([1.0, 1, INF]), np.array([1.0, 0, 0]), 1.0),
+]
+EMPTY = [
+    ("negative", np.array([[1.0, 1]]), np.array([-1.0])),
+    ("contradiction", np.array([[1.0, 1, 0], [1, 1, 0]]), np.array([1.0, 2])),
+    ("zero-row", np.array([[0.0, 0], [1, 1]]), np.array([1.0, 1])),
+]
+
+
+def _ids(cases):
+    return [c.name for c in cases]
+
+
+@pytest.mark.parametrize("case", CASES, ids=_ids(CASES))
+def test_hull_exact(case):
+    P = Polytope(case.A, case.b)
+    h = P.hull
+    assert P.dim == h.dim == case.dim
+    assert tuple(h.implicit_zeros) == case.zeros
+    assert h.basis.shape == (P.n, case.dim)
+    np.testing.assert_allclose(h.basis.T @ h.basis, np.eye(case.dim), atol=1e-12)
+    np.testing.assert_allclose(case.A @ h.basis, 0, atol=1e-12)
+    np.testing.assert_allclose(h.basis[~h.free], 0, atol=0)
+    np.testing.assert_allclose(h.row_norms, np.linalg.norm(h.basis, axis=1))
+    assert h.rank == h.n_free - h.dim
+    assert not P.is_empty
+    # x0 in the relative interior: feasible, and positive on the free coordinates
+    # that are not constant over P.
+    eq, mn = P.residuals(h.x0)
+    assert eq < 1e-12 and mn >= 0
+    assert np.all(h.x0[~h.free] == 0)
+    moving = h.free & (h.row_norms > 0)
+    assert np.all(h.x0[moving] > 1e-3)
+    assert P.is_bounded == bool(np.isfinite(case.cmax) and np.all(np.isfinite(case.hi)))
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("case", CASES, ids=_ids(CASES))
+def test_chebyshev_exact(case, backend):
+    P = Polytope(case.A, case.b)
+    res = P.chebyshev_center(backend=backend)
+    assert res.backend == backend
+    if np.isinf(case.radius):
+        assert res.status is LPStatus.UNBOUNDED and res.radius == INF
+        return
+    assert res.status is LPStatus.OPTIMAL
+    tol = TOL[backend]
+    assert res.radius == pytest.approx(case.radius, rel=tol, abs=tol)
+    if case.center is not None:
+        np.testing.assert_allclose(res.center, case.center, atol=10 * tol)
+    # The ball of that radius around the centre lies in P within the hull.
+    h = P.hull
+    assert np.all(res.center[h.free] >= res.radius * h.row_norms[h.free] * (1 - 10 * tol) - tol)
+    assert P.residuals(res.center)[0] < 1e-12
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("case", CASES, ids=_ids(CASES))
+def test_facet_bounds_exact(case, backend):
+    P = Polytope(case.A, case.b)
+    fb = P.facet_bounds(backend=backend)
+    tol = TOL[backend]
+    st_hi = np.array([s is LPStatus.UNBOUNDED for s in fb.statuses[1]])
+    np.testing.assert_array_equal(st_hi, np.isinf(case.hi))
+    np.testing.assert_allclose(fb.lo, case.lo, atol=tol)
+    np.testing.assert_allclose(fb.hi, case.hi, atol=tol, rtol=tol)
+    assert all(s in (LPStatus.OPTIMAL, LPStatus.UNBOUNDED) for s in fb.statuses.ravel())
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("case", CASES, ids=_ids(CASES))
+def test_maximize_exact(case, backend):
+    P = Polytope(case.A, case.b)
+    r = P.maximize(case.c, backend=backend)
+    assert r.backend == backend
+    if np.isinf(case.cmax):
+        assert r.status is LPStatus.UNBOUNDED and r.fun == INF and r.x is None
+        with pytest.raises(LPError):
+            r.strict()
+        return
+    r.strict()
+    tol = TOL[backend]
+    assert r.fun == pytest.approx(case.cmax, rel=tol, abs=tol)
+    assert P.contains(r.x, tol=10 * tol)
+    # minimize(c) == -maximize(-c)
+    r2 = P.minimize(-case.c, backend=backend).strict()
+    assert r2.fun == pytest.approx(-case.cmax, rel=tol, abs=tol)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("case", CASES, ids=_ids(CASES))
+def test_implicit_zeros_on_backend(case, backend):
+    # Independent check of the hull's implicit zeros with each backend: the
+    # maximum of x_i is 0 exactly on the implicit zeros.
+    P = Polytope(case.A, case.b)
+    for i in range(P.n):
+        e = np.zeros(P.n)
+        e[i] = 1.0
+        r = P.maximize(e, backend=backend)
+        if i in case.zeros:
+            assert r.status is LPStatus.OPTIMAL and abs(r.fun) <= TOL[backend]
+        else:
+            assert r.status is LPStatus.UNBOUNDED or r.fun > 1e-3
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("name,A,b", EMPTY, ids=[e[0] for e in EMPTY])
+def test_empty(name, A, b, backend):
+    P = Polytope(A, b)
+    assert P.is_empty and P.dim == -1
+    h = P.hull
+    assert h.empty and h.basis.shape == (2 if name != "contradiction" else 3, 0)
+    assert np.all(np.isnan(h.x0)) and not h.free.any()
+    with pytest.raises(InfeasiblePolytopeError):
+        P.chebyshev_center(backend=backend)
+    with pytest.raises(InfeasiblePolytopeError):
+        P.facet_bounds(backend=backend)
+    with pytest.raises(InfeasiblePolytopeError):
+        P.project(np.zeros(P.n))
+    r = P.maximize(np.ones(P.n), backend=backend)
+    assert r.status is LPStatus.INFEASIBLE and r.x is None and np.isnan(r.fun)
+    with pytest.raises(LPError) as ei:
+        r.strict()
+    assert ei.value.backend == backend
+
+
+# ---------------------------------------------------------------- invariance
+
+def _random_polytope(m, n, seed, nnz_per_col=3):
+    """Sparse A (m, n) with O(1) entries and a dense positive row; b = A x*, x* > 0."""
+    rng = np.random.default_rng(seed)
+    rows = np.stack([rng.choice(m - 1, size=nnz_per_col, replace=False) for _ in range(n)])
+    A = sp.coo_array((rng.normal(size=n * nnz_per_col),
+                      (rows.ravel(), np.repeat(np.arange(n), nnz_per_col))), shape=(m - 1, n))
+    A = sp.vstack([A, sp.csr_array(rng.uniform(0.5, 1.5, size=(1, n)))], format="csr")
+    return A, A @ rng.uniform(0.5, 1.5, size=n)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_random_generic_dim_is_n_minus_rank(seed):
+    m, n = 30 + 5 * seed, 60
+    A, b = _random_polytope(m, n, seed)
+    P = Polytope(A, b)
+    rank = np.linalg.matrix_rank(A.toarray())
+    assert P.hull.rank == rank
+    assert P.dim == n - rank
+    assert P.hull.free.all()
+    assert P.is_bounded
+    np.testing.assert_allclose(A @ P.hull.basis, 0, atol=1e-12)
+    assert P.hull.x0.min() > 0
+    # Chebyshev radius agrees across backends.
+    r = [P.chebyshev_center(backend=be).radius for be in BACKENDS]
+    assert r[1] == pytest.approx(r[0], rel=1e-9)
+    assert r[2] == pytest.approx(r[0], rel=1e-6)
+
+
+def test_redundant_rows_same_hull():
+    A, b = _random_polytope(20, 40, 11)
+    Ad = A.toarray()
+    rng = np.random.default_rng(3)
+    combo = rng.normal(size=(5, 20))
+    A2 = np.vstack([Ad, Ad[:4], combo @ Ad])          # duplicates and combinations
+    b2 = np.concatenate([b, b[:4], combo @ b])
+    P1, P2 = Polytope(A, b), Polytope(A2, b2)
+    assert P2.m == P1.m + 9
+    assert P2.hull.rank == P1.hull.rank and P2.dim == P1.dim
+    # Same subspace: projectors agree.
+    B1, B2 = P1.hull.basis, P2.hull.basis
+    np.testing.assert_allclose(B1 @ B1.T, B2 @ B2.T, atol=1e-10)
+    assert P2.chebyshev_center().radius == pytest.approx(P1.chebyshev_center().radius, rel=1e-9)
+    np.testing.assert_allclose(P2.facet_bounds().hi, P1.facet_bounds().hi, rtol=1e-9)
+
+
+@pytest.mark.parametrize("factor", [1e-6, 1e6])
+def test_scaled_rows_and_rhs(factor):
+    A, b = _random_polytope(20, 40, 5)
+    rng = np.random.default_rng(1)
+    d = factor * rng.uniform(0.1, 10, size=A.shape[0])     # row scaling: same P
+    P1, P2 = Polytope(A, b), Polytope(sp.diags_array(d) @ A, d * b)
+    assert P2.dim == P1.dim
+    assert P2.chebyshev_center().radius == pytest.approx(P1.chebyshev_center().radius, rel=1e-9)
+    # Scaling b scales P: radius and bounds scale, dimension does not.
+    P3 = Polytope(A, factor * b)
+    assert P3.dim == P1.dim
+    assert P3.chebyshev_center().radius == pytest.approx(factor * P1.chebyshev_center().radius,
+                                                         rel=1e-8)
+    np.testing.assert_allclose(P3.facet_bounds().hi, factor * P1.facet_bounds().hi, rtol=1e-8)
+
+
+def test_facet_bounds_warm_start_matches_independent_lps():
+    A, b = _random_polytope(25, 50, 7)
+    P = Polytope(A, b)
+    fb = P.facet_bounds(backend="highs")
+    assert fb.ok and fb.n_lp < 2 * P.n       # pruning did something
+    fs = P.facet_bounds(backend="scipy")
+    np.testing.assert_allclose(fb.lo, fs.lo, atol=1e-9)
+    np.testing.assert_allclose(fb.hi, fs.hi, rtol=1e-9)
+    for i in (0, 17, 49):
+        e = np.zeros(P.n)
+        e[i] = 1
+        assert P.maximize(e).fun == pytest.approx(fb.hi[i], rel=1e-9)
+        assert P.minimize(e).fun == pytest.approx(fb.lo[i], abs=1e-9)
+    assert np.all(fb.lo <= P.hull.x0) and np.all(P.hull.x0 <= fb.hi)
+    np.testing.assert_allclose(fb.width, fb.hi - fb.lo)
+
+
+def test_facet_bounds_progress_bar(capsys):
+    P = Polytope(*_random_polytope(10, 20, 2))
+    fb = P.facet_bounds(progress=True)
+    assert fb.ok
+    assert "facet bounds" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------- project
+
+def test_project_cube_exact():
+    P = Polytope(*[(np.hstack([np.eye(3), np.eye(3)]), np.ones(3))][0])
+    x = np.array([2.0, -1.0, 0.5, 0, 0, 0])
+    # Per pair (x_i, s_i): nearest point of the segment x + s = 1, x, s >= 0.
+    expect = np.array([1.0, 0.0, 0.75, 0.0, 1.0, 0.25])
+    r = P.projection(x)
+    np.testing.assert_allclose(r.x, expect, atol=1e-9)
+    assert r.eq_residual < 1e-14 and r.min_x >= 0
+    assert r.distance == pytest.approx(np.linalg.norm(expect - x), rel=1e-9)
+    np.testing.assert_allclose(P.project(expect), expect, atol=1e-12)
+
+
+def test_project_random_matches_cvxpy():
+    import cvxpy as cp
+
+    A, b = _random_polytope(15, 30, 4)
+    P = Polytope(A, b)
+    rng = np.random.default_rng(0)
+    x = P.hull.x0 + rng.normal(size=P.n)
+    y = P.project(x)
+    assert P.contains(y, tol=1e-12)
+    z = cp.Variable(P.n)
+    cp.Problem(cp.Minimize(cp.sum_squares(z - x)), [sp.csr_matrix(A) @ z == b, z >= 0]).solve(
+        solver="CLARABEL", tol_gap_abs=1e-11, tol_gap_rel=1e-11, tol_feas=1e-11)
+    np.testing.assert_allclose(y, z.value, atol=1e-6)
+    # Implicit zeros are projected to exactly 0.
+    Pf = Polytope(np.array([[1.0, 1, 1, 0], [1, 1, 1, 1]]), np.array([1.0, 1]))
+    yf = Pf.project(np.array([0.2, 0.3, 0.1, 5.0]))
+    assert yf[3] == 0.0 and Pf.contains(yf, tol=1e-12)
+
+
+def test_project_dim0():
+    P = Polytope(np.array([[1.0, 1, 0], [1, 0, -1]]), np.array([1.0, 1]))
+    np.testing.assert_allclose(P.project(np.array([3.0, 3, 3])), [1.0, 0, 0], atol=1e-14)
+
+
+def test_project_rejects_nan():
+    P = Polytope(np.ones((1, 3)), np.ones(1))
+    with pytest.raises(InvalidPolytopeError, match=r"x\[1\]=nan"):
+        P.project(np.array([0.0, np.nan, 1.0]))
+    with pytest.raises(InvalidPolytopeError, match="shape"):
+        P.project(np.zeros(4))
+
+
+# ---------------------------------------------------------- inputs & errors
+
+def test_inputs_not_modified_and_readonly():
+    A = np.array([[1.0, 1, 1, 0], [1, 1, 1, 1]])
+    b = np.array([1.0, 1])
+    A0, b0 = A.copy(), b.copy()
+    As = sp.csr_array(A)
+    P = Polytope(A, b)
+    Ps = Polytope(As, b)
+    for Q in (P, Ps):
+        Q.hull, Q.chebyshev_center(), Q.facet_bounds(), Q.project(np.ones(4))
+    np.testing.assert_array_equal(A, A0)
+    np.testing.assert_array_equal(b, b0)
+    np.testing.assert_array_equal(As.toarray(), A0)
+    A[0, 0] = 99.0
+    b[0] = 99.0
+    assert P.A[0, 0] == 1.0 and P.b[0] == 1.0       # private copies
+    assert Ps.A is not As
+    with pytest.raises(ValueError):
+        P.b[0] = 2.0
+    with pytest.raises(ValueError):
+        P.A.data[0] = 2.0
+    with pytest.raises(ValueError):
+        P.hull.basis[0, 0] = 2.0
+    with pytest.raises(AttributeError):
+        P.b = np.zeros(2)
+    assert isinstance(P.A, sp.csr_array) and P.A.dtype == np.float64
+    assert P.n == 4 and P.m == 2
+
+
+@pytest.mark.parametrize("A,b,match", [
+    (np.array([[1.0, np.nan]]), [1.0], r"A must be finite, got A\[0, 1\]=nan"),
+    (sp.csr_array(np.array([[1.0, np.inf]])), [1.0], r"A\[0, 1\]=inf"),
+    (np.array([[1.0, 1.0]]), [np.inf], r"b\[0\]=inf"),
+    (np.array([[1.0, 1.0]]), [1.0, 2.0], r"b must have shape \(1,\)"),
+    (np.array([1.0, 1.0]), [1.0], "A must be 2-D"),
+    (np.zeros((1, 0)), [1.0], "at least one column"),
+    ([["a", "b"]], [1.0], "A must be a real"),
+    (np.ones((1, 2)), [[1.0]], "b must have shape"),
+])
+def test_bad_inputs(A, b, match):
+    with pytest.raises(InvalidPolytopeError, match=match):
+        Polytope(A, b)
+
+
+def test_bad_arguments():
+    P = Polytope(np.ones((1, 3)), np.ones(1))
+    with pytest.raises(InvalidPolytopeError, match="backend"):
+        P.maximize(np.ones(3), backend="gurobi")
+    with pytest.raises(InvalidPolytopeError, match=r"c must have shape \(3,\)"):
+        P.maximize(np.ones(2))
+    with pytest.raises(InvalidPolytopeError, match=r"c\[0\]=nan"):
+        P.minimize(np.array([np.nan, 0, 0]))
+    with pytest.raises(InvalidPolytopeError, match="tol"):
+        Polytope(np.ones((1, 3)), np.ones(1), tol=-1.0)
+    with pytest.raises(InvalidPolytopeError, match="backend"):
+        P.chebyshev_center(backend="nope")
+
+
+def test_residuals_and_contains():
+    P = Polytope(np.ones((1, 3)), np.array([2.0]))
+    eq, mn = P.residuals(np.array([1.0, 1.0, 0.0]))
+    assert eq == 0.0 and mn == 0.0
+    assert P.contains(np.array([1.0, 1.0, 0.0]))
+    eq, mn = P.residuals(np.array([1.0, 1.5, -0.5]))
+    assert eq == 0.0 and mn == -0.5
+    assert not P.contains(np.array([1.0, 1.5, -0.5]))
+    eq, _ = P.residuals(np.array([1.0, 1.0, 1.0]))
+    assert eq == pytest.approx(0.5)      # |3 - 2| / max(1, 2)
+    assert not P.contains(np.array([1.0, 1.0, 1.0]))
+
+
+def test_resync_projects_onto_hull():
+    A, b = _random_polytope(10, 20, 9)
+    P = Polytope(A, b)
+    rng = np.random.default_rng(0)
+    x = P.hull.x0 + rng.normal(size=20)
+    y = P.hull.resync(x)
+    assert P.residuals(y)[0] < 1e-13
+    # Orthogonal: the correction is normal to the hull.
+    np.testing.assert_allclose(P.hull.basis.T @ (x - y), 0, atol=1e-12)

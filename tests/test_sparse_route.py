@@ -1,0 +1,113 @@
+"""Sparse projector route: factorised P = I - M^T (M M^T)^{-1} M.
+
+The sparse and dense routes consume the random stream identically (dense with
+``direction="projector"``), so for the same seed they must give the same
+chain to round-off; polytope billiards have zero Lyapunov exponent (flat
+walls), so round-off differences grow only slowly along a chain.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from polytope.errors import SamplingError
+from polytope.sampling import sparse as spmod
+from polytope.sampling.kernels.billiard import BilliardKernel
+from polytope.sampling.sparse import SparseProjector
+
+from test_billiard import assert_within, cube, geom_from_standard_form, random_polytope
+
+
+def sparse_polytope(n=60, m=20, seed=1):
+    """Force-space-like: 3 non-zeros per column plus one dense (sum) row."""
+    r = np.random.default_rng(seed)
+    rows = np.concatenate([r.choice(m - 1, 3, replace=False) + 1 for _ in range(n)])
+    cols = np.repeat(np.arange(n), 3)
+    A = sp.coo_array((r.standard_normal(3 * n), (rows, cols)), shape=(m, n)).toarray()
+    A[0] = r.uniform(0.5, 1.5, n)
+    xf = r.uniform(0.5, 1.5, n)
+    return A, A @ xf
+
+
+def test_projector_matches_dense():
+    A, b = sparse_polytope()
+    spj = SparseProjector(sp.csr_array(A), b)
+    Q = sla.null_space(A)
+    P = Q @ Q.T
+    v = np.random.default_rng(0).standard_normal(A.shape[1])
+    assert np.allclose(spj.project(v), P @ v, atol=1e-12, rtol=0)
+    for i in (0, 7, A.shape[1] - 1):
+        assert np.allclose(spj.column(i), P[:, i], atol=1e-12, rtol=0)
+    r = np.random.default_rng(1).standard_normal(A.shape[0])
+    MMT = sp.csc_array(A @ A.T)
+    assert np.allclose(spj.solve(r), spla.spsolve(MMT, r), rtol=1e-10, atol=1e-12)
+    assert spj.solve_residual < 1e-12
+    x = np.random.default_rng(2).uniform(size=A.shape[1])
+    xs, corr = spj.resync(x)
+    assert np.abs(A @ xs - b).max() < 1e-12 * max(1, np.abs(b).max())
+    assert corr > 0
+
+
+@pytest.mark.parametrize("maker", [sparse_polytope, random_polytope])
+def test_same_chain_as_dense(maker):
+    A, b = maker()
+    geom = geom_from_standard_form(A, b)
+    kd = BilliardKernel(geom, tune=False, route="dense", direction="projector")
+    ks = BilliardKernel(geom, tune=False, route="sparse")
+    assert ks.route == "sparse" and kd.route == "dense"
+    n = geom.n_free
+    xd, xs = geom.center.copy(), geom.center.copy()
+    od, os_ = np.empty((300, n)), np.empty((300, n))
+    cd = kd.run(xd, 300, 1, np.random.default_rng(5), od)
+    cs = ks.run(xs, 300, 1, np.random.default_rng(5), os_)
+    assert cd["bounces"] == cs["bounces"] and cd["bounces"] > 1000
+    scale = np.abs(od).max()
+    assert np.abs(od - os_).max() < 1e-9 * scale
+    assert os_.min() >= 0 and np.abs(os_ @ A.T - b).max() < 1e-11 * np.abs(b).max()
+
+
+def test_sparse_route_cube_moments():
+    D = 4
+    A, b = cube(D)
+    geom = geom_from_standard_form(A, b)
+    k = BilliardKernel(geom, tune=False, route="sparse")
+    x = geom.center.copy()
+    out = np.empty((10000, 2 * D))
+    k.run(x, 10000, 1, np.random.default_rng(3), out)
+    X = out[:, :D]
+    assert_within(X, np.full(D, 0.5))
+    assert_within((X - 0.5) ** 2, np.full(D, 1 / 12))
+
+
+def test_auto_route_by_size(monkeypatch):
+    A, b = sparse_polytope()
+    geom = geom_from_standard_form(A, b)
+    assert BilliardKernel(geom, tune=False).route == "dense"
+    monkeypatch.setattr(spmod, "DENSE_MAX_N", A.shape[1] - 1)
+    assert BilliardKernel(geom, tune=False).route == "sparse"
+
+
+def test_rank_deficient_named():
+    A, b = sparse_polytope()
+    A2 = np.vstack([A, A[1] + A[2]])
+    with pytest.raises(SamplingError, match="full row rank"):
+        SparseProjector(sp.csr_array(A2), np.append(b, b[1] + b[2]))
+
+
+def test_bad_b_named():
+    A, b = sparse_polytope()
+    with pytest.raises(SamplingError, match="b: expected shape"):
+        SparseProjector(sp.csr_array(A), b[:-1])
+
+
+def test_sparse_refuses_rounding():
+    A, b = cube(3)
+    import dataclasses
+
+    geom = dataclasses.replace(geom_from_standard_form(A, b), T=np.eye(3))
+    with pytest.raises(SamplingError, match="rounding"):
+        BilliardKernel(geom, route="sparse")

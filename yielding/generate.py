@@ -1,0 +1,411 @@
+"""Jammed 50:50 bidisperse disk packings by FIRE energy minimisation.
+
+:func:`generate_packing` builds the kind of packing the force ensemble of
+Snoeijer et al. (PRL 96, 098001 (2006), doi:10.1103/PhysRevLett.96.098001)
+starts from: ``N`` frictionless disks, half of radius 0.5 and half of radius
+0.7 (diameter ratio 1.4), in a periodic square box, interacting by a purely
+repulsive potential (repulsive Lennard-Jones/WCA, or harmonic), relaxed to an
+energy minimum.
+
+How ``z`` is set
+----------------
+The coordination number is controlled by the packing fraction. Contacts are
+the pairs inside the potential's range ``lambda (R_i + R_j)``
+(``lambda = 2^(1/6)`` for WCA, 1 for harmonic), so ``z`` depends only on
+``phi_eff = lambda^2 phi``, the packing fraction of disks whose diameter is
+that range (``phi = sum(pi R_i^2) / L^2`` of the stored radii). Rattlers are
+removed before counting (see :mod:`yielding.contacts`). ``z`` rises from
+about 4 at jamming (``phi_eff ~ 0.84``) as the soft disks are compressed; with
+WCA, z = 6 needs ``phi_eff ~ 1.7`` (strong compression), which is what the
+paper's "different densities" of a purely repulsive LJ system amount to.
+Given a target ``z`` the generator searches ``phi`` (secant steps inside a
+bracket, falling back to bisection); each new trial starts from the previous
+minimised configuration rescaled to the new box, which is both faster and
+follows ``z(phi)`` continuously. The returned packing is an evaluated trial
+whose measured ``z`` is within ``z_tol`` of the target.
+
+Minimisation
+------------
+FIRE (Bitzek et al. 2006, doi:10.1103/PhysRevLett.97.170201, with the
+FIRE 2.0 details of Guenole et al. 2020, doi:10.1016/j.commatsci.2020.109584)
+from uniformly random positions, until the largest net force on any disk is
+below ``1e-12`` of the mean contact force, or below the float64 round-off
+floor ``4 eps_mach <k r>`` (``k`` contact stiffness, ``r`` contact length:
+the force change of a one-ulp change of a separation). The floor matters only
+close to jamming, where forces are small: at z = 4.1, N = 1024 the minimiser
+stops at ``max|F| / <f>`` of about 1.5e-12, and the stored float64
+positions (rounded to ulp(L)) balance to a few 1e-11 (``meta`` reports both).
+Random starts are first relaxed
+with a harmonic potential of the same range (WCA forces at random overlaps
+diverge). Neighbour lists come from ``scipy.spatial.cKDTree(boxsize=...)``
+with a skin of 0.2 and are rebuilt when a disk has moved more than half the
+skin; the force loop is compiled with numba.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import time
+
+import numpy as np
+
+from . import _fire
+from ._neighbours import candidate_pairs
+from ._potentials import POTENTIALS
+from .contacts import contact_network
+from .errors import PackingGenerationError
+from .packing import Packing
+
+__all__ = ["generate_packing", "SMALL_RADIUS", "DIAMETER_RATIO", "FTOL_REL"]
+
+SMALL_RADIUS = 0.5
+DIAMETER_RATIO = 1.4
+#: Convergence: max |net force| < FTOL_REL * mean contact force.
+FTOL_REL = 1e-12
+SKIN = 0.2
+#: dt_max = DT_FACTOR / sqrt(stiffness bound); 2 / sqrt(lambda_max) is the
+#: stability limit of the integrator and the bound overestimates lambda_max.
+DT_FACTOR = 0.5
+#: Mean contact force below this (units epsilon / sigma_small) = unjammed:
+#: such a state relaxes to zero energy (z of a jammed state there is 4 + O(1e-4)).
+FORCE_FLOOR = 1e-9
+MAX_STEPS = 1_000_000
+MIN_N = 16
+MAX_TRIALS = 60
+
+# Starting guesses phi_eff(z) for the search (from the measurements quoted in
+# issue 2 for N = 1024); only where the search starts, never the answer.
+_GUESS = {
+    "wca": ([4.0, 4.5, 5.0, 5.5, 6.0, 6.5], [0.843, 0.868, 0.93, 1.11, 1.70, 2.6]),
+    "harmonic": ([4.0, 4.5, 5.0, 5.5, 6.0, 6.5], [0.843, 0.87, 0.95, 1.08, 1.30, 1.8]),
+}
+_PHI_EFF_MAX = {"wca": 3.0, "harmonic": 2.5}
+_PHI_EFF_MIN = 0.5
+
+
+def _radii(n: int) -> np.ndarray:
+    r = np.full(n, SMALL_RADIUS * DIAMETER_RATIO)
+    r[: n // 2] = SMALL_RADIUS
+    return r
+
+
+def _box_for(radii: np.ndarray, phi: float) -> float:
+    return math.sqrt(math.pi * float(np.sum(radii ** 2)) / phi)
+
+
+class _Minimiser:
+    """FIRE minimisation of one configuration with a rebuilt Verlet list."""
+
+    def __init__(self, radii: np.ndarray, potential: str, epsilon: float = 1.0):
+        self.radii = radii
+        self.code, self.lam = POTENTIALS[potential]
+        self.eps = epsilon
+        self.steps = 0
+        self.rebuilds = 0
+
+    def run(self, x: np.ndarray, L: float, *, code: int | None = None,
+            range_scale: float = 1.0, ftol: float = FTOL_REL,
+            max_steps: int = MAX_STEPS) -> tuple[np.ndarray, dict]:
+        """Minimise from x (N, 2) in the box (L, L); returns (x, info)."""
+        code = self.code if code is None else code
+        box = np.array([L, L])
+        # sigma used by the kernel; the pre-relaxation uses harmonic disks
+        # whose sigma is the WCA range (range_scale = lambda).
+        n = x.shape[0]
+        cut_max = self.lam * 2.0 * self.radii.max()
+        if cut_max + SKIN >= 0.5 * L:
+            raise PackingGenerationError(
+                f"box L = {L:.4g} too small for N = {n} at this density: the "
+                f"neighbour range {cut_max + SKIN:.4g} reaches half the box; use more disks")
+        u = np.zeros_like(x)
+        v = np.zeros_like(x)
+        state = np.array([np.nan, _fire.ALPHA0, 0.0])
+        remaining = max_steps
+        while True:
+            x = np.mod(x, box)
+            x[x >= box] = 0.0
+            i, j, dref, dist = candidate_pairs(x, box, cut_max + SKIN)
+            sig_pair = self.radii[i] + self.radii[j]
+            keep = dist < self.lam * sig_pair + SKIN
+            i, j, dref, sig_pair = i[keep], j[keep], np.ascontiguousarray(dref[keep]), sig_pair[keep]
+            rc2 = (self.lam * sig_pair) ** 2
+            sig_k = sig_pair * range_scale
+            self.rebuilds += 1
+            kmax = _fire.stiffness_bound(u, i, j, dref, sig_k, rc2, code, self.eps, n)
+            dt_max = DT_FACTOR / math.sqrt(kmax) if kmax > 0 else DT_FACTOR
+            if not np.isfinite(state[0]):
+                state[0] = 0.1 * dt_max
+            state[0] = min(state[0], dt_max)
+            res = _fire.fire_block(u, v, i, j, dref, sig_k, rc2, code, self.eps, state,
+                                   dt_max, remaining, 0.5 * SKIN, ftol, 0.1 * SMALL_RADIUS,
+                                   FORCE_FLOOR * self.eps)
+            status, steps, energy, fmean, fmax, nc, floor = res
+            remaining -= steps
+            self.steps += steps
+            x = x + u
+            u[:] = 0.0
+            if status == _fire.REBUILD and remaining > 0:
+                continue
+            break
+        x = np.mod(x, box)
+        x[x >= box] = 0.0
+        info = dict(status=int(status), energy=float(energy), mean_force=float(fmean),
+                    max_force=float(fmax), n_overlaps=int(nc), roundoff_floor=float(floor))
+        return x, info
+
+
+def _as_int_seed(rng):
+    return int(rng) if isinstance(rng, numbers.Integral) else None
+
+
+def generate_packing(N: int, *, z: float | None = None, phi: float | None = None,
+                     potential: str = "wca", rng=None, progress: bool = False,
+                     z_tol: float = 0.05) -> Packing:
+    """Generate a jammed 50:50 bidisperse packing of disks (periodic square box).
+
+    Parameters
+    ----------
+    N : int
+        Number of disks, ``N >= 16``: ``N // 2`` of radius 0.5 and the rest of
+        radius 0.7 (diameter ratio 1.4). Lengths in units of the small
+        diameter; energies in units of ``epsilon = 1``.
+    z : float, optional
+        Target coordination number after rattler removal (contacts = pairs
+        inside the potential's range). The packing fraction is searched until
+        ``|z_reached - z| <= z_tol / 2``; if the search ends (bracket
+        collapsed, trial budget spent) the nearest trial is returned when it is
+        within ``z_tol``, else PackingGenerationError.
+    phi : float, optional
+        Nominal packing fraction ``sum(pi R_i^2) / L^2`` of the stored radii
+        (``phi_eff = lambda^2 phi``). Give exactly one of ``z`` and ``phi``.
+    potential : {"wca", "harmonic"}
+        ``"wca"``: ``V = 4 [(sigma/r)^12 - (sigma/r)^6] + 1`` for
+        ``r < 2^(1/6) sigma``; ``"harmonic"``: ``V = (1 - r/sigma)^2 / 2`` for
+        ``r < sigma``; ``sigma = R_i + R_j``.
+    rng : None, int or numpy.random.Generator
+        Randomness of the initial positions. The same seed gives the same
+        packing, bit for bit, on the same machine.
+    progress : bool
+        Show a tqdm bar over the phi trials.
+    z_tol : float
+        Largest accepted ``|z_reached - z|`` (default 0.05; the search aims at
+        half of it).
+
+    Returns
+    -------
+    Packing
+        With ``meta``: ``potential``, ``epsilon``, ``range_factor`` (lambda),
+        ``phi``, ``phi_eff``, ``z_target``, ``z``, ``n_rattlers``,
+        ``n_contacts``, ``energy`` (total, units epsilon), ``pressure``
+        (virial ``sum_c f_c r_c / (2 L^2)``), ``mean_force``,
+        ``max_force_ratio`` (max net force / mean contact force reached by the
+        minimiser), ``max_force_ratio_stored`` (the same recomputed from the
+        stored float64 positions), ``fire_steps``, ``trials`` (list of
+        ``[phi_eff, z]`` evaluated), ``seconds``, ``seed`` (the int seed, or
+        None), ``generator``.
+
+    Raises
+    ------
+    ValueError
+        Bad arguments (the message names the argument and its value).
+    PackingGenerationError
+        The target ``z`` cannot be reached (below jamming, ``z < ~4``, or
+        beyond the largest density tried), or a minimisation did not converge.
+
+    Notes
+    -----
+    FIRE: Bitzek et al., PRL 97, 170201 (2006), doi:10.1103/PhysRevLett.97.170201.
+    Convergence: ``max_i |F_i| < max(1e-12 <f>, 4 eps_mach <k r>)`` (round-off
+    floor, see the module docstring). See the module docstring for the
+    ``phi`` search. Cost: N = 1024 takes about 1-25 s on a shared 2-core
+    machine (z = 4.1 the slowest: FIRE slows down near jamming).
+
+    """
+    t0 = time.perf_counter()
+    if isinstance(N, bool) or not isinstance(N, numbers.Integral):
+        raise ValueError(f"N must be an integer >= {MIN_N}, got N={N!r}")
+    N = int(N)
+    if N < MIN_N:
+        raise ValueError(f"N must be an integer >= {MIN_N}, got N={N}")
+    if potential not in POTENTIALS:
+        raise ValueError(f"potential must be one of {sorted(POTENTIALS)}, got potential={potential!r}")
+    if (z is None) == (phi is None):
+        raise ValueError(f"give exactly one of z and phi, got z={z!r}, phi={phi!r}")
+    if z is not None:
+        z = float(z)
+        if not (math.isfinite(z) and 0 < z < 12):
+            raise ValueError(f"z must be a finite coordination number in (0, 12), got z={z!r}")
+    if phi is not None:
+        phi = float(phi)
+        if not (math.isfinite(phi) and phi > 0):
+            raise ValueError(f"phi must be finite and > 0, got phi={phi!r}")
+    z_tol = float(z_tol)
+    if not (math.isfinite(z_tol) and z_tol > 0):
+        raise ValueError(f"z_tol must be > 0, got z_tol={z_tol!r}")
+    seed = _as_int_seed(rng)
+    rng = np.random.default_rng(rng)
+
+    lam = POTENTIALS[potential][1]
+    radii = _radii(N)
+    mini = _Minimiser(radii, potential)
+    trials: list[list[float]] = []
+
+    def random_start(phi_nom: float) -> tuple[np.ndarray, float]:
+        L = _box_for(radii, phi_nom)
+        x = rng.uniform(0.0, L, size=(N, 2))
+        # soft pre-relaxation: harmonic disks with the full range as diameter
+        x, _ = mini.run(x, L, code=1, range_scale=lam, ftol=1e-3)
+        return x, L
+
+    def evaluate(x: np.ndarray, L: float):
+        x, info = mini.run(x, L)
+        if info["status"] == _fire.MAX_STEPS:
+            raise PackingGenerationError(
+                f"FIRE did not converge in {MAX_STEPS} steps at phi_eff = "
+                f"{lam ** 2 * np.pi * np.sum(radii ** 2) / L ** 2:.6g} "
+                f"(max force / mean force = {info['max_force'] / max(info['mean_force'], 1e-300):.3g})")
+        pk = Packing(x, radii, np.array([L, L]), {"potential": potential, "epsilon": 1.0})
+        if info["status"] == _fire.UNJAMMED:
+            zz = 0.0
+            net = None
+        else:
+            net = contact_network(pk)
+            zz = net.z
+        phi_eff = lam ** 2 * pk.phi
+        trials.append([phi_eff, zz])
+        return x, L, pk, net, info, zz
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(desc=f"generate_packing N={N}", unit="trial")
+
+    def tick(zz, phi_eff):
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(phi_eff=f"{phi_eff:.5g}", z=f"{zz:.4g}")
+
+    try:
+        if phi is not None:
+            x, L = random_start(phi)
+            x, L, pk, net, info, zz = evaluate(x, L)
+            tick(zz, lam ** 2 * phi)
+            z_target = None
+        else:
+            z_target = z
+            pk, net, info, zz = _search_z(z, potential, lam, radii, random_start, evaluate, tick, z_tol)
+    finally:
+        if bar is not None:
+            bar.close()
+
+    return _finish(pk, net, info, potential, lam, z_target, seed, mini, trials, t0)
+
+
+def _search_z(z, potential, lam, radii, random_start, evaluate, tick, z_tol):
+    """Search phi for the target z: bracket, then safeguarded secant steps."""
+    phi_of_L = lambda L: np.pi * np.sum(radii ** 2) / L ** 2  # noqa: E731
+    zs, ps = _GUESS[potential]
+    phi_eff = float(np.interp(z, zs, ps))
+    phi_eff = min(max(phi_eff, _PHI_EFF_MIN), _PHI_EFF_MAX[potential])
+    x, L = random_start(phi_eff / lam ** 2)
+    lo = hi = None   # (phi_eff, z, x, L) with z below / above the target
+    best = None      # the evaluated trial nearest to the target
+    for _ in range(MAX_TRIALS):
+        x, L, pk, net, info, zz = evaluate(x, L)
+        pe = lam ** 2 * phi_of_L(L)
+        tick(zz, pe)
+        if best is None or abs(zz - z) < abs(best[3] - z):
+            best = (pk, net, info, zz)
+        # aim at half the tolerance; the result is guaranteed within z_tol
+        if abs(zz - z) <= 0.5 * z_tol:
+            return best
+        if zz < z:
+            lo = (pe, zz, x, L)
+        else:
+            hi = (pe, zz, x, L)
+        if lo is not None and hi is not None:
+            if hi[0] - lo[0] < 1e-7 * hi[0]:
+                if abs(best[3] - z) <= z_tol:
+                    return best
+                raise PackingGenerationError(
+                    f"z = {z} is not reachable: z jumps from {lo[1]:.4g} to {hi[1]:.4g} "
+                    f"between phi_eff = {lo[0]:.8g} and {hi[0]:.8g} (jamming: z < ~4 has no "
+                    "mechanically stable packing)")
+            # secant (linear interpolation) inside the bracket, kept 10% away from its ends
+            w = hi[0] - lo[0]
+            t = (z - lo[1]) / (hi[1] - lo[1]) if hi[1] > lo[1] else 0.5
+            if lo[1] == 0.0:
+                t = 0.5   # unjammed side: z(phi) jumps, interpolation is meaningless
+            t = min(max(t, 0.1), 0.9)
+            new = lo[0] + t * w
+            # start from the trial nearest in phi (continuation)
+            start = lo if abs(lo[0] - new) < abs(hi[0] - new) else hi
+        else:
+            # expand: secant extrapolation from the latest point, step clipped to [0.3%, 25%]
+            side = 1.0 if zz < z else -1.0
+            slope = _slope_guess(zz, potential)
+            step = (z - zz) / slope / pe if slope > 0 else 0.05 * side
+            step = side * min(max(abs(step), 0.003), 0.25)
+            new = pe * (1.0 + step)
+            start = lo if lo is not None else hi
+        if new > _PHI_EFF_MAX[potential] or new < _PHI_EFF_MIN:
+            raise PackingGenerationError(
+                f"z = {z} is not reachable with potential {potential!r}: z = {zz:.4g} at "
+                f"phi_eff = {pe:.5g}, next trial phi_eff = {new:.5g} is outside "
+                f"[{_PHI_EFF_MIN}, {_PHI_EFF_MAX[potential]}]")
+        L_new = math.sqrt(np.pi * np.sum(radii ** 2) * lam ** 2 / new)
+        x = start[2] * (L_new / start[3])
+        L = L_new
+    if abs(best[3] - z) <= z_tol:
+        return best
+    raise PackingGenerationError(
+        f"z = {z}: no trial within z_tol = {z_tol} in {MAX_TRIALS} trials "
+        f"(nearest: z = {best[3]:.4g})")
+
+
+def _slope_guess(zz: float, potential: str) -> float:
+    """dz/dphi_eff of the starting-guess table at z (for the bracket search)."""
+    zs, ps = _GUESS[potential]
+    zq = min(max(zz, zs[0]), zs[-1] - 1e-9)
+    k = int(np.searchsorted(zs, zq, side="right")) - 1
+    k = min(k, len(zs) - 2)
+    return (zs[k + 1] - zs[k]) / (ps[k + 1] - ps[k])
+
+
+def _finish(pk, net, info, potential, lam, z_target, seed, mini, trials, t0):
+    if net is None:
+        net = contact_network(pk)
+    # force balance on the stored float64 positions (all disks, rattlers too)
+    full = contact_network(pk, remove_rattlers=False)
+    fnet = full.net_forces(full.md_forces)
+    pos_f = full.md_forces[full.md_forces > 0]
+    mean_f = float(pos_f.mean()) if pos_f.size else 0.0
+    stored_ratio = float(np.sqrt((fnet ** 2).sum(axis=1)).max() / mean_f) if mean_f > 0 else float("nan")
+    pressure = float(np.sum(full.md_forces * full.length) / (2.0 * pk.volume))
+    meta = {
+        "generator": "yielding.generate_packing",
+        "potential": potential,
+        "epsilon": 1.0,
+        "range_factor": lam,
+        "diameter_ratio": DIAMETER_RATIO,
+        "n_small": int(pk.n // 2),
+        "phi": pk.phi,
+        "phi_eff": lam ** 2 * pk.phi,
+        "z_target": z_target,
+        "z": net.z,
+        "n_rattlers": net.n_rattlers,
+        "n_contacts": net.n_contacts,
+        "energy": info["energy"],
+        "pressure": pressure,
+        "mean_force": info["mean_force"],
+        "max_force_ratio": info["max_force"] / info["mean_force"] if info["mean_force"] > 0 else None,
+        "max_force_ratio_stored": stored_ratio,
+        "ftol_rel": FTOL_REL,
+        "roundoff_floor_ratio": info["roundoff_floor"] / info["mean_force"] if info["mean_force"] > 0 else None,
+        "fire_steps": mini.steps,
+        "trials": trials,
+        "seconds": time.perf_counter() - t0,
+        "seed": seed,
+    }
+    return Packing(pk.positions, pk.radii, pk.box, meta)
