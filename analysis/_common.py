@@ -33,6 +33,16 @@ def as_float_array(x, name: str, *, ndim: int | None = 1, finite: bool = True,
     return a
 
 
+def as_finite_real(x, name: str) -> float:
+    """A finite real scalar as float; strings, complex, bools, nan and inf are refused."""
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
+        raise InvalidInputError(f"{name} must be finite, a real number; got {x!r} ({type(x).__name__})")
+    v = float(x)
+    if not np.isfinite(v):
+        raise InvalidInputError(f"{name} must be finite, a real number; got {x!r}")
+    return v
+
+
 def as_positive_int(n, name: str, *, minimum: int = 1) -> int:
     """Validate an integer argument >= `minimum`."""
     if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)):

@@ -30,7 +30,7 @@ import numpy as np
 import pandas as pd
 from scipy import optimize
 
-from ._common import (add_params, as_float_array, as_positive_int, check_same_length,
+from ._common import (add_params, as_finite_real, as_float_array, as_positive_int, check_same_length,
                       get_attr, get_observable, linear_fit)
 from .errors import FitError, InvalidInputError
 
@@ -487,8 +487,7 @@ def fourier_coefficients(result, phi, *, kmax: int = 2, tau: float | None = None
     row.update(chi2=chi2, dof=dof, rms_residual=float(np.sqrt(np.mean(resid**2))),
                n_contacts=n_c, kmax=kmax, method=method)
     if tau is not None:
-        if not np.isfinite(tau):
-            raise InvalidInputError(f"tau must be finite; got {tau!r}")
+        tau = as_finite_real(tau, "tau")
         row["tau"] = float(tau)
         for c, v in _expected(float(tau)).items():
             d = row[c] - v
@@ -512,8 +511,7 @@ def fit_b2(result, phi, tau: float, *, method: str = "contacts", name: str = "fb
         One row: ``tau, b2, b2_stderr, b2_stderr_sampling, (b2_stderr_scaled),
         chi2, dof, rms_residual, n_contacts, method`` and `params`.
     """
-    if not np.isfinite(tau):
-        raise InvalidInputError(f"tau must be finite; got {tau!r}")
+    tau = as_finite_real(tau, "tau")
     p = _phi_array(phi)
     n_c = p.size
     if method == "contacts":
@@ -595,7 +593,8 @@ def fabric_moments(network, *, params: Mapping[str, Any] | None = None) -> pd.Da
 
 def fbar_truncated(phi, tau: float, b2: float) -> np.ndarray:
     """``1 + 2 tau sin 2phi - b2 cos 4phi`` (Snoeijer et al. 2006, Eq. 3)."""
-    p = np.asarray(phi, dtype=np.float64)
+    p = as_float_array(phi, "phi", ndim=None)
+    tau, b2 = as_finite_real(tau, "tau"), as_finite_real(b2, "b2")
     return 1.0 + 2.0 * tau * np.sin(2 * p) - b2 * np.cos(4 * p)
 
 
@@ -609,6 +608,8 @@ def min_over_phi(tau: float, b2: float, *, n_grid: int = 2048) -> tuple[float, f
     -------
     (phi_min, fbar_min) : tuple of float
     """
+    tau, b2 = as_finite_real(tau, "tau"), as_finite_real(b2, "b2")
+    n_grid = as_positive_int(n_grid, "n_grid", minimum=4)
     grid = np.linspace(0.0, np.pi, n_grid, endpoint=False)
     vals = fbar_truncated(grid, tau, b2)
     h = np.pi / n_grid

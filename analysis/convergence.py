@@ -36,6 +36,8 @@ def pool_chunks(results: Sequence[Any]) -> tuple[float, float, int]:
     -------
     (L2, L2_stderr, n_total_samples)
     """
+    if len(results) == 0:
+        raise InvalidInputError("pool_chunks needs at least one result; got none")
     m = np.array([int(get_attr(r, "chains", "result")) * int(get_attr(r, "n_samples", "result"))
                   for r in results], dtype=np.float64)
     means = np.stack([np.asarray(get_attr(r, "mean", "result"), dtype=np.float64) for r in results])

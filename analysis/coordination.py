@@ -52,7 +52,8 @@ def _check_thresholds(thresholds) -> np.ndarray:
 
 def threshold_name(threshold: float) -> str:
     """Observable name for a threshold, e.g. ``"below_0.001"``."""
-    return f"below_{float(threshold):.6g}"
+    t = float(as_float_array(threshold, "threshold", ndim=0))
+    return f"below_{t:.6g}"
 
 
 def threshold_observables(thresholds=DEFAULT_THRESHOLDS, *, mean_force: float = 1.0) -> tuple:
@@ -83,8 +84,8 @@ def z_eff_from_counts(n_broken, n_broken_stderr, n_contacts: int, n_particles: i
 
     The map is linear, so ``z_eff_stderr = 2 n_broken_stderr / n_particles``.
     """
-    nb = np.asarray(n_broken, dtype=np.float64)
-    se = np.asarray(n_broken_stderr, dtype=np.float64)
+    nb = as_float_array(n_broken, "n_broken", ndim=None)
+    se = as_float_array(n_broken_stderr, "n_broken_stderr", ndim=None, nonneg=True)
     if np.any(nb < 0) or np.any(nb > n_contacts):
         raise InvalidInputError(f"n_broken must lie in [0, n_contacts={n_contacts}]; got {nb}")
     return 2.0 * (n_contacts - nb) / n_particles, 2.0 * se / n_particles

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ._common import LinearFit, add_params, as_float_array, linear_fit
+from ._common import LinearFit, add_params, as_finite_real, as_float_array, linear_fit
 from .errors import FitError, InvalidInputError
 
 __all__ = ["EllipseFit", "fit_ellipse", "ellipse_L"]
@@ -25,7 +25,10 @@ __all__ = ["EllipseFit", "fit_ellipse", "ellipse_L"]
 
 def ellipse_L(tau, L_m: float, tau_m: float) -> np.ndarray:
     """``L(tau) = L_m sqrt(1 - (tau/tau_m)^2)`` (0 beyond tau_m)."""
-    t = np.asarray(tau, dtype=np.float64)
+    t = as_float_array(tau, "tau", ndim=None)
+    L_m, tau_m = as_finite_real(L_m, "L_m"), as_finite_real(tau_m, "tau_m")
+    if not (L_m >= 0 and tau_m > 0):
+        raise InvalidInputError(f"ellipse_L needs L_m >= 0 and tau_m > 0; got L_m={L_m!r}, tau_m={tau_m!r}")
     return L_m * np.sqrt(np.clip(1.0 - (t / tau_m) ** 2, 0.0, None))
 
 
@@ -137,6 +140,8 @@ def fit_ellipse(tau, L2=None, L2_stderr=None, *, tau_m_exact: float | None = Non
     t = as_float_array(t, "tau")
     y = as_float_array(y, "L2")
     s = as_float_array(s, "L2_stderr", nonneg=True)
+    if tau_m_exact is not None:
+        tau_m_exact = as_finite_real(tau_m_exact, "tau_m_exact")
     if not (t.shape == y.shape == s.shape):
         raise InvalidInputError(f"tau, L2, L2_stderr must have one shape; got {t.shape}, {y.shape}, {s.shape}")
     used = s > 0

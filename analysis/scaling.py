@@ -23,15 +23,19 @@ Z_C = 4.0
 
 def L_m_prediction(N, z, z_c: float = Z_C) -> np.ndarray:
     """``sqrt(N (z - z_c))`` (force units); nan where z < z_c."""
-    N = np.asarray(N, dtype=np.float64)
-    z = np.asarray(z, dtype=np.float64)
+    N = as_float_array(N, "N", ndim=None)
+    z = as_float_array(z, "z", ndim=None)
+    if np.any(N <= 0):
+        raise InvalidInputError(f"N must be > 0; got {N!r}")
     with np.errstate(invalid="ignore"):
         return np.sqrt(N * (z - z_c))
 
 
 def tau_m_prediction(z, z_c: float = Z_C) -> np.ndarray:
     """``2 (z - z_c) / z``."""
-    z = np.asarray(z, dtype=np.float64)
+    z = as_float_array(z, "z", ndim=None)
+    if np.any(z <= 0):
+        raise InvalidInputError(f"z must be > 0; got {z!r}")
     return 2.0 * (z - z_c) / z
 
 

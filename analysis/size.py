@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ._common import add_params, as_float_array, get_attr
+from ._common import add_params, as_finite_real, as_float_array, get_attr
 from .errors import InvalidInputError
 
 __all__ = ["size_from_l2", "size_row", "size_sweep", "default_taus", "observables_for",
@@ -58,8 +58,7 @@ def size_row(result, tau: float, *, params: Mapping[str, Any] | None = None) -> 
         rhat, converged, n_steps, n_samples, chains, dim, method, cpu_time,
         wall_time`` and `params`.
     """
-    if not np.isfinite(tau):
-        raise InvalidInputError(f"tau must be finite; got {tau!r}")
+    tau = as_finite_real(tau, "tau")
     L2 = float(get_attr(result, "mean_sq_distance", "result"))
     se = float(get_attr(result, "mean_sq_distance_stderr", "result"))
     L, Lse = size_from_l2(L2, se)
@@ -122,7 +121,8 @@ def default_taus(tau_m: float, n_tau: int = 8) -> np.ndarray:
     The end point tau_m itself is exact (a single network) and is added by
     :func:`size_sweep`.
     """
-    if not (np.isfinite(tau_m) and tau_m > 0):
+    tau_m = as_finite_real(tau_m, "tau_m")
+    if not tau_m > 0:
         raise InvalidInputError(f"tau_m must be finite and > 0; got {tau_m!r}")
     if int(n_tau) != n_tau or n_tau < 1:
         raise InvalidInputError(f"n_tau must be an integer >= 1; got {n_tau!r}")

@@ -23,6 +23,7 @@ Run::
 
     OMP_NUM_THREADS=1 python benchmarks/bench_billiard.py --quick      # ~3 min
     OMP_NUM_THREADS=1 python benchmarks/bench_billiard.py --budget 20   # ~15 min
+    OMP_NUM_THREADS=1 python benchmarks/bench_billiard.py --big 4096:5:0 --budget 900 --jobs 2
 
 Polytopes (with their affine hull) are cached in ``benchmarks/out/cache/``;
 results go to ``benchmarks/out/bench_billiard.csv``.  CPU times are
@@ -191,6 +192,54 @@ def run_case(label, F, info, budget, methods, chains=2, seed=0):
     return rows
 
 
+def run_big(N, z, tf, budget, route, jobs):
+    """L of one large force space through ``polytope.sample`` (the driver's
+    defaults: 4 dispersed chains, tuned m), plus the per-bounce cost of the
+    dense and sparse routes side by side."""
+    import warnings
+
+    from polytope.sampling import sample
+    from polytope.sampling.geometry import build_geometry
+    from polytope.sampling.kernels.billiard import BilliardKernel
+
+    t0 = time.perf_counter()
+    F, info = force_space_case(N, z, tf)
+    t_build = time.perf_counter() - t0
+    geom = build_geometry(F)
+    print(f"\n== N={N} z={info['z']:.3f} tau={info['tau']:.4g}: n_free={geom.n_free} D={geom.D} "
+          f"r_cheb={geom.r_cheb:.4g} (build {t_build:.0f} s)", flush=True)
+    rows = []
+    for rt in ("dense", "sparse"):
+        t = time.perf_counter()
+        k = BilliardKernel(geom, tune=False, route=rt)
+        t_init = time.perf_counter() - t
+        x = geom.center.copy()
+        rng = np.random.default_rng(0)
+        k.run(x, 1, 1, rng, np.empty((1, geom.n_free)))
+        c0 = time.process_time()
+        cnt = k.run(x, 2, 1, rng, np.empty((2, geom.n_free)))
+        dc = time.process_time() - c0
+        extra = f" nnz(L+U)={k._sparse.nnz_factor}" if rt == "sparse" else ""
+        print(f"  route={rt:6s} init {t_init:6.1f} s  {1e6 * dc / cnt['bounces']:8.1f} us/bounce  "
+              f"{cnt['bounces'] / 2:.0f} bounces/trajectory{extra}", flush=True)
+        rows.append({"case": f"N{N}_z{z:g}_tau{tf:g}", "method": f"billiard_{rt}", "n_free": geom.n_free,
+                     "D": geom.D, "us_per_bounce": 1e6 * dc / cnt["bounces"], "init_s": t_init})
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        r = sample(F, "billiard", chains=4, time_budget=budget, jobs=jobs, rng=1,
+                   options={"route": route})
+    L = float(np.sqrt(r.mean_sq_distance))
+    Lse = 0.5 * r.mean_sq_distance_stderr / L
+    print(f"  sample(route={route}, jobs={jobs}, time_budget={budget}): L = {L:.5f} +- {Lse:.5f} "
+          f"(rel {Lse / L:.2e}), R-hat {r.rhat:.4f}, ESS {r.ess:.0f}, {r.n_steps} trajectories/chain, "
+          f"wall {r.wall_time:.0f} s, cpu {r.cpu_time:.0f} s, converged={r.converged}, "
+          f"m per chain {[p.get('m') for p in r.state.kernel_params]}", flush=True)
+    rows.append({"case": f"N{N}_z{z:g}_tau{tf:g}", "method": f"sample_{route}", "n_free": geom.n_free,
+                 "D": geom.D, "L": L, "L_stderr": Lse, "rhat": r.rhat, "ess": r.ess,
+                 "wall_s": r.wall_time, "cpu_s": r.cpu_time, "converged": r.converged})
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="short budget, fewer methods")
@@ -198,7 +247,23 @@ def main(argv=None):
     ap.add_argument("--N", type=int, default=1024)
     ap.add_argument("--cases", default="5:0,6:0.9", help="z:tau_frac pairs")
     ap.add_argument("--methods", default=None)
+    ap.add_argument("--big", default=None, metavar="N:z:tau_frac",
+                    help="instead: L of one large force space via sample(), e.g. 4096:5:0")
+    ap.add_argument("--route", default="auto", help="billiard route for --big")
+    ap.add_argument("--jobs", type=int, default=1)
     a = ap.parse_args(argv)
+    if a.big:
+        N, z, tf = a.big.split(":")
+        rows = run_big(int(N), float(z), float(tf), a.budget or 600.0, a.route, a.jobs)
+        OUT.mkdir(parents=True, exist_ok=True)
+        path = OUT / f"bench_billiard_big_N{N}.csv"
+        with open(path, "w", newline="") as fh:
+            keys = list(dict.fromkeys(k_ for r in rows for k_ in r))
+            w = csv.DictWriter(fh, fieldnames=keys)
+            w.writeheader()
+            w.writerows(rows)
+        print(f"\nwrote {path}")
+        return 0
     budget = a.budget if a.budget is not None else (4.0 if a.quick else 15.0)
     if a.methods:
         methods = a.methods.split(",")

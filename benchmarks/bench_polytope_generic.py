@@ -28,6 +28,22 @@ def random_polytope_data(m: int, n: int, *, nnz_per_col: int = 4, rng=None):
     return A, A @ x_star
 
 
+class _Timer:
+    """Wall and CPU time of a block (CPU is the better number on a shared machine)."""
+
+    def __enter__(self):
+        self.w, self.c = time.perf_counter(), time.process_time()
+        return self
+
+    def __exit__(self, *exc):
+        self.wall = time.perf_counter() - self.w
+        self.cpu = time.process_time() - self.c
+        return False
+
+    def __str__(self):
+        return f"wall {self.wall:6.2f} s  cpu {self.cpu:6.2f} s"
+
+
 def main(argv=None):
     from polytope import Polytope
 
@@ -35,38 +51,42 @@ def main(argv=None):
     ap.add_argument("--m", type=int, default=2051)
     ap.add_argument("--n", type=int, default=2560)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--skip-bounds", action="store_true")
+    ap.add_argument("--bounds", type=int, default=100,
+                    help="facet bounds of this many coordinates (0: none, -1: all)")
     args = ap.parse_args(argv)
     A, b = random_polytope_data(args.m, args.n, rng=args.seed)
     P = Polytope(A, b)
-    # Warm up HiGHS once (library load) on a tiny problem, outside the timings.
-    Polytope(np.ones((1, 2)), [1.0]).hull
+    # Warm up HiGHS/OSQP once (library load) on a tiny problem, outside the timings.
+    Q = Polytope(np.ones((1, 2)), [1.0])
+    Q.hull, Q.project(np.zeros(2))
 
-    t = time.perf_counter()
-    h = P.hull
-    t_hull = time.perf_counter() - t
+    with _Timer() as t:
+        h = P.hull
     print(f"m={P.m} n={P.n} nnz={P.A.nnz}: rank={h.rank} dim={h.dim} "
           f"implicit zeros={int((~h.free).sum())} LPs={h.n_lp}")
-    print(f"hull (implicit eqs + QR + x0): {t_hull:.2f} s")
+    print(f"hull (implicit eqs + pivoted QR + Chebyshev x0): {t}  cpu by step: "
+          + ", ".join(f"{k} {v:.2f} s" for k, v in h.timings.items()))
     for backend in ("highs", "scipy", "cvxpy"):
-        t = time.perf_counter()
-        c = P.chebyshev_center(backend=backend)
-        print(f"chebyshev[{backend}]: {time.perf_counter() - t:.2f} s  radius={c.radius:.10g} "
-              f"status={c.status.name}  (highs cached from hull)" if backend == "highs" else
-              f"chebyshev[{backend}]: {time.perf_counter() - t:.2f} s  radius={c.radius:.10g} "
-              f"status={c.status.name}")
-    t = time.perf_counter()
-    r = P.maximize(np.ones(P.n))
-    print(f"maximize sum x: {time.perf_counter() - t:.2f} s  fun={r.fun:.10g}")
-    if not args.skip_bounds:
-        t = time.perf_counter()
-        fb = P.facet_bounds()
-        print(f"facet_bounds[highs]: {time.perf_counter() - t:.2f} s  LPs={fb.n_lp} "
-              f"ok={fb.ok} mean width={fb.width.mean():.4g}")
-    t = time.perf_counter()
-    y = P.projection(P.hull.x0 + 0.5 * np.random.default_rng(1).normal(size=P.n))
-    print(f"projection: {time.perf_counter() - t:.2f} s  eq_res={y.eq_residual:.2e} "
-          f"min_x={y.min_x:.2e} status={y.status}")
+        with _Timer() as t:
+            c = P.chebyshev_center(backend=backend)
+        note = "  (solved inside hull, cached)" if backend == "highs" else ""
+        print(f"chebyshev[{backend}]: {t}  radius={c.radius:.12g} {c.status.name}{note}")
+    with _Timer() as t:
+        r = P.maximize(np.ones(P.n))
+    print(f"maximize sum x [highs]: {t}  fun={r.fun:.12g}")
+    if args.bounds:
+        idx = None if args.bounds < 0 else np.arange(min(args.bounds, P.n))
+        with _Timer() as t:
+            fb = P.facet_bounds(indices=idx)
+        k = P.n if idx is None else idx.size
+        print(f"facet_bounds[highs] of {k} coordinates: {t}  LPs={fb.n_lp} ok={fb.ok}  "
+              f"cpu/LP={t.cpu / max(fb.n_lp, 1):.3f} s -> all {P.n}: ~"
+              f"{t.cpu / max(k, 1) * P.n:.0f} s cpu (extrapolated)" if idx is not None else
+              f"facet_bounds[highs] of all {k} coordinates: {t}  LPs={fb.n_lp} ok={fb.ok}")
+    x = P.hull.x0 + 0.5 * np.random.default_rng(1).normal(size=P.n)
+    with _Timer() as t:
+        y = P.projection(x)
+    print(f"projection: {t}  eq_res={y.eq_residual:.2e} min_x={y.min_x:.2e} {y.message}")
 
 
 if __name__ == "__main__":

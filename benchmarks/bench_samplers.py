@@ -44,9 +44,9 @@ from polytope.sampling import KERNELS, sample
 from polytope.sampling.geometry import build_geometry
 
 OUT = Path(__file__).parent / "out"
-METHODS = ["chr", "har", "ball"]
+METHODS = ["chr", "har", "ball", "billiard"]
 #: kernel steps timed per method (about 1-5 s each at N = 1024)
-STEPS = {"chr": 400_000, "har": 4_000, "ball": 4_000}
+STEPS = {"chr": 400_000, "har": 4_000, "ball": 4_000, "billiard": 200}  # billiard: trajectories (~D bounces each)
 Z = 5.0
 SEED = 1
 

@@ -9,9 +9,9 @@ tau in {0, 0.5 tau_m, 0.9 tau_m} (``tau_m = yield_stress(net).tau_max``):
    moments, with the standard error from the spread of the per-chain values.
 2. For each method, ``--chains`` further independent chains from dispersed
    starts (other seeds), each run for ``--tmax`` CPU-seconds.  At log-spaced
-   checkpoints ``t`` (CPU time since the start, burn-in included) the running
-   estimate ``L_k(t)`` (moments of the samples after a fixed burn-in) gives the
-   relative error ``e(t) = rms_k (L_k(t) - L_ref) / L_ref``.
+   checkpoints ``t`` (CPU time since the start, burn-in included) the
+   estimate ``L_k(t)`` from the samples of ``[0.2 t, t]`` gives the relative
+   error ``e(t) = rms_k (L_k(t) - L_ref) / L_ref``.
    Note: a variance about an estimated mean is biased low by a factor
    ``1 - tau_int / n``, so at short times (ESS below ~ the inverse squared
    relative fluctuation of g) the error falls like 1/t, not 1/sqrt(t); the
@@ -49,37 +49,36 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_billiard import OUT, force_space_case  # noqa: E402
 
 
-def _moments_L(S, n):
+def _moments_L(S, n):  # pooled reference
     """L from accumulated (count, sum, sumsq) of the free coordinates."""
     mean = S[1] / n
     var = S[2] / n - mean ** 2
     return float(np.sqrt(2.0 * np.maximum(var, 0.0).sum()))
 
 
-def run_chain(kernel, x, thin, rng, tmax, burn_steps, checkpoints, block):
-    """One chain; returns the running L at each checkpoint (nan if no sample yet)."""
+def run_chain(kernel, x, thin, rng, tmax, checkpoints, block, burn_frac=0.2):
+    """One chain for ``tmax`` CPU-s; the estimate of L at each checkpoint ``t``
+    uses the samples of ``[burn_frac t, t]`` (the usual "discard the first
+    part of the run"), nan if fewer than 2."""
     n = x.size
     out = np.empty((block, n))
-    # sums in float64 around a fixed shift (the start) to avoid cancellation
-    shift = x.copy()
-    S = [0, np.zeros(n), np.zeros(n)]
-    cnt = 0
-    res = np.full(len(checkpoints), np.nan)
-    ci = 0
+    chunks, times = [], []
     t0 = time.process_time()
-    steps = 0
-    while ci < len(checkpoints):
+    while True:
         kernel.run(x, block, thin, rng, out)
-        steps += block
-        if steps > burn_steps:
-            Y = out - shift
-            S[1] += Y.sum(axis=0)
-            S[2] += (Y * Y).sum(axis=0)
-            cnt += block
         t = time.process_time() - t0
-        while ci < len(checkpoints) and t >= checkpoints[ci]:
-            res[ci] = _moments_L(S, cnt) if cnt > 1 else np.nan
-            ci += 1
+        chunks.append(out.copy())
+        times.append(np.full(block, t))
+        if t >= tmax:
+            break
+    X = np.concatenate(chunks)
+    tt = np.concatenate(times)
+    res = np.full(len(checkpoints), np.nan)
+    for ci, tc in enumerate(checkpoints):
+        k = int(np.searchsorted(tt, tc, side="right"))
+        k0 = int(burn_frac * k)
+        if k - k0 >= 2:
+            res[ci] = float(np.sqrt(2.0 * X[k0:k].var(axis=0).sum()))
     return res
 
 
@@ -87,13 +86,13 @@ def make_kernel(name, geom, geom_r):
     from polytope.sampling.kernels import KERNELS
 
     if name == "billiard":
-        return KERNELS["billiard"](geom, tune=False), 1, 4, 20
+        return KERNELS["billiard"](geom, tune=False), 1, 4
     if name.startswith("billiard_m"):
-        return KERNELS["billiard"](geom, tune=False, m=float(name[len("billiard_m"):])), 1, 4, 20
+        return KERNELS["billiard"](geom, tune=False, m=float(name[len("billiard_m"):])), 1, 4
     if name == "chr_pilot":
-        return KERNELS["chr"](geom_r), geom.D, 8, 20
+        return KERNELS["chr"](geom_r), geom.D, 4
     if name == "chr":
-        return KERNELS["chr"](geom), geom.D, 8, 20
+        return KERNELS["chr"](geom), geom.D, 4
     raise ValueError(f"unknown method {name!r}")
 
 
@@ -143,12 +142,12 @@ def run_case(z, tf, a, methods):
     rows = []
     starts = dispersed_starts(F, geom, a.chains, np.random.default_rng(int(2e4 * z + 100 * tf)))
     for name in methods:
-        kern, thin, block, burn = make_kernel(name, geom, geom_r)
+        kern, thin, block = make_kernel(name, geom, geom_r)
         kern.run(starts[0].copy(), 1, thin, np.random.default_rng(0), np.empty((1, geom.n_free)))  # compile
         E = []
         for k in range(a.chains):
             Lk = run_chain(kern, starts[k].copy(), thin, np.random.default_rng([7, k, int(100 * z + tf * 10)]),
-                           a.tmax, burn, checkpoints, block)
+                           a.tmax, checkpoints, block)
             E.append((Lk - L_ref) / L_ref)
         E = np.array(E)
         have = np.isfinite(E).any(axis=0)

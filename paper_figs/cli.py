@@ -438,9 +438,11 @@ def parse_args(argv=None) -> argparse.Namespace:
     bad = [f for f in args.figures if f not in FIGURE_NAMES]
     if bad:
         ap.error(f"unknown figure(s) {bad}; choose from {list(FIGURE_NAMES)}")
+    if args.seed < 0:
+        ap.error(f"--seed must be >= 0, got {args.seed}")
     if args.jobs is not None and args.jobs < 1:
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
-    if args.time_per_task is not None and not (args.time_per_task > 0):
+    if args.time_per_task is not None and not (0 < args.time_per_task < float("inf")):
         ap.error(f"--time-per-task must be > 0 seconds, got {args.time_per_task}")
     return args
 

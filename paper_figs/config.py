@@ -118,8 +118,17 @@ class RunConfig:
     draw_window: float = 0.5
 
     def __post_init__(self):
+        import math
+        import numbers
+
         from .errors import ConfigError
 
+        for name in ("N", "chains", "seed"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
+                raise ConfigError(f"{name} must be an integer, got {name}={v!r}")
+        if int(self.seed) != self.seed or self.seed < 0:
+            raise ConfigError(f"seed must be an integer >= 0, got {self.seed!r}")
         if int(self.N) != self.N or self.N < 8:
             raise ConfigError(f"N must be an integer >= 8, got {self.N!r}")
         if not self.z_values:
@@ -130,7 +139,7 @@ class RunConfig:
         for t in self.tau_fractions:
             if not (0.0 <= float(t) <= 1.0):
                 raise ConfigError(f"tau_fractions entries must lie in [0, 1], got {t!r}")
-        if not (self.time_per_task > 0):
+        if not (math.isfinite(self.time_per_task) and self.time_per_task > 0):
             raise ConfigError(f"time_per_task must be > 0 seconds, got {self.time_per_task!r}")
         if not (0 < self.target_rel_error < 1):
             raise ConfigError(f"target_rel_error must lie in (0, 1), got {self.target_rel_error!r}")

@@ -432,7 +432,11 @@ def run_packing_task(task: PackingTask, existing: dict | None = None) -> dict:
                n_rattlers=int(len(net.rattlers)))
     ys = yielding.yield_stress(net)
     f_max = getattr(ys, "f_max", None)
-    status = getattr(ys, "status", None)
+    # YieldStress has one status per end point; report the worse of the two
+    # (any status other than OPTIMAL marks the packing as uncertain)
+    sts = [getattr(ys, k, None) for k in ("status_min", "status_max")]
+    bad = [s_ for s_ in sts if s_ is not None and getattr(s_, "name", s_) != "OPTIMAL"]
+    status = bad[0] if bad else getattr(ys, "status", None)
     pay.update(tau_min=float(ys.tau_min), tau_max=float(ys.tau_max),
                f_at_tau_max=None if f_max is None else np.asarray(f_max, dtype=float),
                z_eff_max=float(getattr(ys, "z_eff_max", float("nan"))),

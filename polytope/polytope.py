@@ -20,6 +20,7 @@ References
 
 from __future__ import annotations
 
+import time
 import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -100,6 +101,8 @@ class AffineHull:
         Indices into the rows of A of the rows kept in ``A_red``.
     n_lp : int
         LPs solved to find the implicit equalities.
+    timings : dict
+        CPU seconds of the three steps ``"implicit"``, ``"qr"``, ``"x0"``.
     """
 
     n: int
@@ -120,6 +123,8 @@ class AffineHull:
     _R11: np.ndarray = field(repr=False)
     # Coordinates seen at (numerically) 0 in some feasible LP solution.
     _zero_seen: np.ndarray = field(repr=False)
+    #: CPU seconds of the steps ("implicit", "qr", "x0"), for benchmarks.
+    timings: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def n_free(self) -> int:
@@ -193,7 +198,8 @@ class FacetBounds:
         failed (see ``statuses``).
     statuses : (2, n) object array of LPStatus
         ``statuses[0]`` for ``lo``, ``statuses[1]`` for ``hi``; values known
-        without an LP (implicit zeros, coordinates seen at 0) count as OPTIMAL.
+        without an LP (implicit zeros, coordinates seen at 0) count as
+        OPTIMAL; None for coordinates not asked for (``indices=``).
     n_lp : int
         LPs actually solved.
     backend : str
@@ -212,8 +218,8 @@ class FacetBounds:
 
     @property
     def ok(self) -> bool:
-        """True iff every bound is OPTIMAL."""
-        return all(s is LPStatus.OPTIMAL for s in self.statuses.ravel())
+        """True iff every bound asked for is OPTIMAL."""
+        return all(s is LPStatus.OPTIMAL for s in self.statuses.ravel() if s is not None)
 
 
 @dataclass(frozen=True, eq=False)
@@ -392,6 +398,9 @@ class Polytope:
 
     def contains(self, x, tol: float = 1e-9) -> bool:
         """True iff ``eq_rel <= tol`` and ``min x >= -tol * max(1, |x|_inf)``."""
+        if isinstance(tol, bool) or not isinstance(tol, (int, float, np.integer, np.floating)) \
+                or not (np.isfinite(tol) and tol >= 0):
+            raise InvalidPolytopeError(f"tol must be a finite number >= 0, got tol={tol!r}")
         eq, mn = self.residuals(x)
         x = np.asarray(x, dtype=float)
         return bool(eq <= tol and mn >= -tol * max(1.0, float(np.max(np.abs(x)))))
@@ -497,7 +506,8 @@ class Polytope:
         return res
 
     # ----------------------------------------------------------- facet bounds
-    def facet_bounds(self, *, backend: str = "highs", progress: bool = False) -> FacetBounds:
+    def facet_bounds(self, *, backend: str = "highs", indices=None,
+                     progress: bool = False) -> FacetBounds:
         """Minimum and maximum of every coordinate over P.
 
         Parameters
@@ -506,6 +516,9 @@ class Polytope:
             ``"highs"`` keeps one HiGHS model and only changes the objective
             between LPs, so each re-solve starts from the previous optimal
             basis (primal feasible: a few primal simplex pivots).
+        indices : sequence of int, optional
+            Only these coordinates (the others get nan and status None);
+            default all. Each costs up to two LPs.
         progress : bool
             Show a tqdm bar.
 
@@ -527,14 +540,25 @@ class Polytope:
         all minimisations are pruned.
         """
         backend = check_backend(backend)
-        key = ("bounds", backend)
+        if indices is not None:
+            try:
+                idx = np.unique(np.asarray(indices, dtype=np.int64).ravel())
+            except (TypeError, ValueError) as e:
+                raise InvalidPolytopeError(f"indices must be integers, got indices={indices!r:.80}") from e
+            if idx.size and (idx[0] < 0 or idx[-1] >= self.n):
+                raise InvalidPolytopeError(
+                    f"indices must lie in [0, {self.n}), got indices with range [{idx[0]}, {idx[-1]}]")
+            key = ("bounds", backend, idx.tobytes())
+        else:
+            idx = None
+            key = ("bounds", backend)
         if key in self._cache:
             return self._cache[key]
         h = self.hull
         if h.empty:
             raise InfeasiblePolytopeError(
                 f"the polytope is empty (A x = b, x >= 0 has no solution; m={self.m}, n={self.n})")
-        res = _facet_bounds(self, h, backend, progress)
+        res = _facet_bounds(self, h, backend, progress, idx)
         self._cache[key] = res
         return res
 
@@ -571,6 +595,11 @@ class Polytope:
         negatives this creates, twice.
         """
         x = self._vector(x, "x")
+        if isinstance(eps, bool) or not isinstance(eps, (int, float, np.integer, np.floating)) \
+                or not (np.isfinite(eps) and eps > 0):
+            raise InvalidPolytopeError(f"eps must be a finite number > 0, got eps={eps!r}")
+        if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
+            raise InvalidPolytopeError(f"max_iter must be an int >= 1, got max_iter={max_iter!r}")
         h = self.hull
         if h.empty:
             raise InfeasiblePolytopeError("the polytope is empty: nothing to project onto")
@@ -637,6 +666,7 @@ def _compute_hull(P: Polytope) -> AffineHull:
     # measures the typical positive coordinate `scale` (median of the positive
     # entries of its solution) and, if far from the unit, the LP is re-posed
     # with b / scale so that s_i <= 1 means "a typical coordinate".
+    t0 = time.process_time()
     big = sp.hstack([An, An], format="csc")
     idx_s = np.arange(n, dtype=np.int32)
     free = np.zeros(n, bool)
@@ -661,6 +691,15 @@ def _compute_hull(P: Polytope) -> AffineHull:
     while undecided.any():
         name, sol, fun, msg = _highs.run(h)
         n_lp += 1
+        if name == "NUMERICAL" and n_lp > 1:
+            # A warm-started primal simplex can end "optimal" with a primal
+            # infeasibility just above the 1e-9 tolerance after unscaling
+            # (measured 2.3e-9 at tau = 0.9999 tau_m, N = 256, z = 6):
+            # re-solve this round from scratch with the dual simplex.
+            h.clearSolver()
+            h.setOptionValue("simplex_strategy", 1)
+            name, sol, fun, msg = _highs.run(h)
+            n_lp += 1
         if scale is None and name in ("INFEASIBLE", "AMBIGUOUS"):
             # The objective is bounded (s <= 1, t costs 0): "unbounded or
             # infeasible" can only mean infeasible.
@@ -700,6 +739,7 @@ def _compute_hull(P: Polytope) -> AffineHull:
     # Anything still undecided is 0 on all of P.
 
     # --- phase 2: rank and null space of A[:, free]
+    t1 = time.process_time()
     fidx = np.flatnonzero(free)
     n_f = fidx.size
     Af = sp.csr_array(An[:, fidx])
@@ -725,6 +765,7 @@ def _compute_hull(P: Polytope) -> AffineHull:
         _R11=_readonly(R11), _zero_seen=_readonly(zero_seen & True))
 
     # --- phase 3: a relative-interior point
+    t2 = time.process_time()
     if D == 0:
         x0 = hull.resync(np.where(free, x, 0.0))
     else:
@@ -744,6 +785,7 @@ def _compute_hull(P: Polytope) -> AffineHull:
         if lp.status is LPStatus.OPTIMAL and r < 1e4 * (1 - 1e-9):
             P._cache[("cheb", "highs")] = _chebyshev_result(hull, lp, "highs")
     object.__setattr__(hull, "x0", _readonly(x0))
+    hull.timings.update(implicit=t1 - t0, qr=t2 - t1, x0=time.process_time() - t2)
     return hull
 
 
@@ -852,8 +894,13 @@ def _chebyshev_result(h: AffineHull, lp: LPResult, backend: str) -> ChebyshevRes
 # Facet bounds
 # =====================================================================
 
-def _facet_bounds(P: Polytope, h: AffineHull, backend: str, progress: bool) -> FacetBounds:
+def _facet_bounds(P: Polytope, h: AffineHull, backend: str, progress: bool,
+                  indices: np.ndarray | None) -> FacetBounds:
     n = P.n
+    want = np.ones(n, bool)
+    if indices is not None:
+        want[:] = False
+        want[indices] = True
     s = h.scale
     tol = P.tol
     fidx = np.flatnonzero(h.free)
@@ -865,7 +912,7 @@ def _facet_bounds(P: Polytope, h: AffineHull, backend: str, progress: bool) -> F
     hi_known = ~h.free.copy()
     if h.dim == 0:
         lo[:] = hi[:] = h.x0
-        return FacetBounds(_readonly(lo), _readonly(hi), st, 0, backend)
+        return _masked_bounds(lo, hi, st, 0, backend, want)
     # Local (free-coordinate) bookkeeping.
     lo_k = lo_known[fidx].copy()
     hi_k = hi_known[fidx].copy()
@@ -878,7 +925,8 @@ def _facet_bounds(P: Polytope, h: AffineHull, backend: str, progress: bool) -> F
     bar = None
     if progress:
         from tqdm.auto import tqdm
-        bar = tqdm(total=2 * n_f, desc="facet bounds", initial=int(lo_k.sum()))
+        bar = tqdm(total=2 * int(want[fidx].sum()), desc="facet bounds",
+                   initial=int((lo_k & want[fidx]).sum()))
 
     def absorb(x):
         # A feasible point with x_j ~ 0 proves lo_j = 0.
@@ -887,7 +935,7 @@ def _facet_bounds(P: Polytope, h: AffineHull, backend: str, progress: bool) -> F
             lo_k[z] = True
             lo_f[z] = 0.0
             if bar is not None:
-                bar.update(int(z.sum()))
+                bar.update(int((z & want[fidx]).sum()))
 
     if backend == "highs":
         hs = _highs.new_highs(_GEOM_OPTIONS)
@@ -913,7 +961,7 @@ def _facet_bounds(P: Polytope, h: AffineHull, backend: str, progress: bool) -> F
             return r.status.name, r.x, r.fun, r.message
 
     try:
-        for j in range(n_f):
+        for j in np.flatnonzero(want[fidx]):
             if not hi_k[j]:
                 name, x, fun, msg = solve(j, +1.0)
                 n_lp += 1
@@ -952,4 +1000,11 @@ def _facet_bounds(P: Polytope, h: AffineHull, backend: str, progress: bool) -> F
     if bad and backend == "highs":
         warnings.warn(f"facet_bounds: {len(bad)} LPs did not end OPTIMAL/UNBOUNDED "
                       f"(e.g. {bad[0].name}); their bounds are nan", NumericalWarning, stacklevel=3)
+    return _masked_bounds(lo, hi, st, n_lp, backend, want)
+
+
+def _masked_bounds(lo, hi, st, n_lp, backend, want) -> FacetBounds:
+    lo[~want] = np.nan
+    hi[~want] = np.nan
+    st[:, ~want] = None
     return FacetBounds(_readonly(lo), _readonly(hi), st, n_lp, backend)

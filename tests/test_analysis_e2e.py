@@ -128,3 +128,14 @@ def test_continued_runs_convergence_table(network, tau_m):
     L2 = tab["L2"].iloc[-1]
     for c in chunks:
         assert abs(c.mean_sq_distance - L2) < 4 * c.mean_sq_distance_stderr
+
+
+@pytest.mark.slow
+def test_tau_sweep_study_tables(network):
+    st = an.tau_sweep_study(network, n_tau=3, n_angle_bins=8, rng=1, params=dict(N=64, seed=1),
+                            method="billiard", n_steps=1_000)
+    assert len(st["size"]) == 4 and st["size"]["exact"].iloc[-1]
+    assert {"L_m", "tau_m_fit", "tau_m_exact", "N", "z", "N_particles"} <= set(st["ellipse"].columns)
+    assert len(st["fourier"]) == 3 and len(st["b2"]) == 3
+    ze = st["z_eff"]
+    assert ze.loc[ze["exact"], "tau"].iloc[0] == pytest.approx(st["tau_m"])

@@ -313,3 +313,16 @@ def test_driver_auto_is_billiard_above_dim_50():
         warnings.simplefilter("ignore")
         r = sample(Polytope(A, b), chains=2, n_steps=20, burn_in=20, rng=0)
     assert r.method == "billiard"
+
+
+def test_short_burn_in_phase_keeps_tuning_on():
+    """A phase too short to measure every candidate: default m, tuning stays on."""
+    A, b = random_polytope()
+    geom = geom_from_standard_form(A, b)
+    k = BilliardKernel(geom, m=4.0)
+    x = geom.center.copy()
+    rng = np.random.default_rng(0)
+    out = np.empty((5, geom.n_free))
+    for f in (0.3, 0.6, 1.0):
+        k.adapt(k.run(x, 5, 1, rng, out), f)
+    assert k.m == 4.0 and k.params["tune"] is True and k.params["m"] == 4.0

@@ -419,3 +419,17 @@ def test_resync_projects_onto_hull():
     assert P.residuals(y)[0] < 1e-13
     # Orthogonal: the correction is normal to the hull.
     np.testing.assert_allclose(P.hull.basis.T @ (x - y), 0, atol=1e-12)
+
+
+def test_facet_bounds_subset():
+    P = Polytope(*_random_polytope(12, 24, 8))
+    full = P.facet_bounds()
+    sub = P.facet_bounds(indices=[3, 5, 5, 20])
+    want = np.zeros(24, bool)
+    want[[3, 5, 20]] = True
+    np.testing.assert_allclose(sub.hi[want], full.hi[want], rtol=1e-12)
+    np.testing.assert_allclose(sub.lo[want], full.lo[want], atol=1e-12)
+    assert np.all(np.isnan(sub.hi[~want])) and all(s is None for s in sub.statuses[1, ~want])
+    assert sub.ok and sub.n_lp <= 6
+    with pytest.raises(InvalidPolytopeError, match="indices"):
+        P.facet_bounds(indices=[24])

@@ -34,13 +34,15 @@ reaction); the loop runs until no rattler is left.
 from __future__ import annotations
 
 import functools
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
 
 from ._neighbours import candidate_pairs
 from ._potentials import POTENTIALS, pair_force
-from .errors import DegenerateGeometryError, InvalidPackingError
+from .errors import (DegenerateGeometryError, InvalidNetworkError, InvalidOptionError,
+                     InvalidPackingError, InvalidTypeError)
 from .packing import Packing
 
 __all__ = ["ContactNetwork", "contact_network", "DEFAULT_TOL", "HALF_PLANE_TOL",
@@ -159,9 +161,17 @@ class ContactNetwork:
             ``sum_c f_c n_c`` on the first disk of each contact minus the same
             on the second (rattlers get 0).
         """
-        f = np.asarray(f, dtype=np.float64)
+        if np.iscomplexobj(f):
+            raise InvalidNetworkError(f"f must be real force magnitudes, got complex values {f!r:.80}")
+        try:
+            f = np.asarray(f, dtype=np.float64)
+        except (TypeError, ValueError) as e:
+            raise InvalidNetworkError(f"f must be an array of numbers, got {f!r:.80}") from e
         if f.shape != (self.n_contacts,):
-            raise ValueError(f"f must have shape ({self.n_contacts},), got {f.shape}")
+            raise InvalidNetworkError(f"f must have shape ({self.n_contacts},), got {f.shape}")
+        if not np.all(np.isfinite(f)):
+            k = int(np.flatnonzero(~np.isfinite(f))[0])
+            raise InvalidNetworkError(f"f must be finite, got f[{k}] = {float(f[k])!r}")
         fn = f[:, None] * self.normal
         out = np.zeros((self.n_total, 2))
         np.add.at(out, self.pairs[:, 0], fn)
@@ -262,8 +272,10 @@ def contact_network(packing: Packing, *, remove_rattlers: bool = True,
     InvalidPackingError
         The box is too small for minimum-image contacts (a contact range
         reaching half a box side), or an unknown ``meta["potential"]``.
-    ValueError
-        Bad ``tol``.
+    InvalidTypeError
+        (a ``TypeError``) ``packing`` is not a :class:`~yielding.Packing`.
+    InvalidOptionError
+        (a ``ValueError``) Bad ``tol``.
 
     Notes
     -----
@@ -274,10 +286,12 @@ def contact_network(packing: Packing, *, remove_rattlers: bool = True,
     them does not unbalance their neighbours.
     """
     if not isinstance(packing, Packing):
-        raise TypeError(f"packing must be a yielding.Packing, got {type(packing).__name__}")
+        raise InvalidTypeError(f"packing must be a yielding.Packing, got {type(packing).__name__}")
+    if isinstance(tol, (bool, np.bool_)) or not isinstance(tol, numbers.Real):
+        raise InvalidOptionError(f"tol must be a relative tolerance in [0, 0.1), got tol={tol!r}")
     tol = float(tol)
     if not (0.0 <= tol < 0.1):
-        raise ValueError(f"tol must be a relative tolerance in [0, 0.1), got tol={tol!r}")
+        raise InvalidOptionError(f"tol must be a relative tolerance in [0, 0.1), got tol={tol!r}")
     potential = packing.meta.get("potential")
     if potential is not None and potential not in POTENTIALS:
         raise InvalidPackingError(

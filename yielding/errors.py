@@ -68,3 +68,9 @@ class EmptyForceSpaceError(YieldingError, ValueError):
 class InvalidOptionError(YieldingError, ValueError):
     """A keyword option (tolerance, backend list...) has a bad value: the
     message names the option and the value."""
+
+
+class InvalidTypeError(YieldingError, TypeError):
+    """An argument has the wrong type (e.g. ``contact_network`` given something
+    that is not a :class:`~yielding.Packing`): the message names the argument
+    and the type received."""

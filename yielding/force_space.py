@@ -28,7 +28,6 @@ Stress normalisation
 from __future__ import annotations
 
 import numbers
-from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse as sp
@@ -37,9 +36,6 @@ from polytope import Polytope
 
 from .errors import (EmptyNetworkError, InfeasibleStressError,
                      InvalidNetworkError, InvalidStressError)
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .yield_stress import YieldStress
 
 __all__ = [
     "force_balance_matrix",
@@ -229,10 +225,18 @@ def stress_tensor(network, f) -> np.ndarray:
         :func:`stress_rows` (symmetric by construction).
     """
     rows = _stress_rows_dense(network)
-    f = np.asarray(f, dtype=np.float64)
+    if np.iscomplexobj(f):
+        raise InvalidNetworkError(f"f must be real force magnitudes; got complex values {f!r:.80}")
+    try:
+        f = np.asarray(f, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise InvalidNetworkError(f"f must be an array of numbers; got {f!r:.80}") from e
     if f.shape != (rows.shape[1],):
         raise InvalidNetworkError(f"f must have shape ({rows.shape[1]},) = (n_contacts,); "
                                   f"got {f.shape}")
+    if not np.all(np.isfinite(f)):
+        k = int(np.flatnonzero(~np.isfinite(f))[0])
+        raise InvalidNetworkError(f"f must be finite; got f[{k}] = {float(f[k])!r}")
     s = rows @ f
     return np.array([[s[0], s[2]], [s[2], s[1]]])
 
@@ -278,6 +282,8 @@ def force_space_stress(network, sigma) -> Polytope:
     InvalidStressError
         ``sigma`` is not a finite symmetric (2, 2) array.
     """
+    if np.iscomplexobj(sigma):   # the cast would drop the imaginary part silently
+        raise InvalidStressError(f"sigma must be real; got complex values {sigma!r}")
     try:
         s = np.array(sigma, dtype=np.float64)
     except (TypeError, ValueError) as e:

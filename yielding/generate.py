@@ -54,7 +54,7 @@ from . import _fire
 from ._neighbours import candidate_pairs
 from ._potentials import POTENTIALS
 from .contacts import contact_network
-from .errors import PackingGenerationError
+from .errors import InvalidOptionError, PackingGenerationError
 from .packing import Packing
 
 __all__ = ["generate_packing", "SMALL_RADIUS", "DIAMETER_RATIO", "FTOL_REL"]
@@ -155,6 +155,13 @@ class _Minimiser:
         return x, info
 
 
+def _real(v, name: str) -> float:
+    """A real number argument as float; strings, complex and bools are refused."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
+        raise InvalidOptionError(f"{name} must be a real number, got {name}={v!r} ({type(v).__name__})")
+    return float(v)
+
+
 def _as_int_seed(rng):
     return int(rng) if isinstance(rng, numbers.Integral) else None
 
@@ -207,8 +214,9 @@ def generate_packing(N: int, *, z: float | None = None, phi: float | None = None
 
     Raises
     ------
-    ValueError
-        Bad arguments (the message names the argument and its value).
+    InvalidOptionError
+        (a ``ValueError``) Bad arguments: not a real number, non-finite, out
+        of range (the message names the argument and its value).
     PackingGenerationError
         The target ``z`` cannot be reached (below jamming, ``z < ~4``, or
         beyond the largest density tried), or a minimisation did not converge.
@@ -224,25 +232,25 @@ def generate_packing(N: int, *, z: float | None = None, phi: float | None = None
     """
     t0 = time.perf_counter()
     if isinstance(N, bool) or not isinstance(N, numbers.Integral):
-        raise ValueError(f"N must be an integer >= {MIN_N}, got N={N!r}")
+        raise InvalidOptionError(f"N must be an integer >= {MIN_N}, got N={N!r}")
     N = int(N)
     if N < MIN_N:
-        raise ValueError(f"N must be an integer >= {MIN_N}, got N={N}")
-    if potential not in POTENTIALS:
-        raise ValueError(f"potential must be one of {sorted(POTENTIALS)}, got potential={potential!r}")
+        raise InvalidOptionError(f"N must be an integer >= {MIN_N}, got N={N}")
+    if not isinstance(potential, str) or potential not in POTENTIALS:
+        raise InvalidOptionError(f"potential must be one of {sorted(POTENTIALS)}, got potential={potential!r}")
     if (z is None) == (phi is None):
-        raise ValueError(f"give exactly one of z and phi, got z={z!r}, phi={phi!r}")
+        raise InvalidOptionError(f"give exactly one of z and phi, got z={z!r}, phi={phi!r}")
     if z is not None:
-        z = float(z)
+        z = _real(z, "z")
         if not (math.isfinite(z) and 0 < z < 12):
-            raise ValueError(f"z must be a finite coordination number in (0, 12), got z={z!r}")
+            raise InvalidOptionError(f"z must be a finite coordination number in (0, 12), got z={z!r}")
     if phi is not None:
-        phi = float(phi)
+        phi = _real(phi, "phi")
         if not (math.isfinite(phi) and phi > 0):
-            raise ValueError(f"phi must be finite and > 0, got phi={phi!r}")
-    z_tol = float(z_tol)
+            raise InvalidOptionError(f"phi must be finite and > 0, got phi={phi!r}")
+    z_tol = _real(z_tol, "z_tol")
     if not (math.isfinite(z_tol) and z_tol > 0):
-        raise ValueError(f"z_tol must be > 0, got z_tol={z_tol!r}")
+        raise InvalidOptionError(f"z_tol must be > 0, got z_tol={z_tol!r}")
     seed = _as_int_seed(rng)
     rng = np.random.default_rng(rng)
 

@@ -208,7 +208,9 @@ class Packing:
         ----------
         path : str or path-like
             Target file; its suffix chooses the format (see the module
-            docstring). Parent directories must exist.
+            docstring). Parent directories must exist. The write is atomic
+            (temporary file in the same directory, then ``os.replace``): if it
+            fails, an existing file at ``path`` is left intact.
 
         Returns
         -------
@@ -218,20 +220,53 @@ class Packing:
         path = Path(path)
         meta_json = json.dumps(dict(self.meta), allow_nan=True)
         if path.suffix.lower() == ".npz":
-            with open(path, "wb") as fh:
+            def write(fh):
                 np.savez(fh, positions=self.positions, radii=self.radii, box=self.box,
                          meta=np.array(meta_json))
-            return path
-        lines = [_TEXT_HEADER,
-                 f"# box {self.box[0]:.17g} {self.box[1]:.17g}",
-                 f"# meta {meta_json}"]
-        data = np.column_stack([self.positions, self.radii])
-        lines.extend(f"{x:.17g} {y:.17g} {r:.17g}" for x, y, r in data)
-        path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+        else:
+            lines = [_TEXT_HEADER,
+                     f"# box {self.box[0]:.17g} {self.box[1]:.17g}",
+                     f"# meta {meta_json}"]
+            data = np.column_stack([self.positions, self.radii])
+            lines.extend(f"{x:.17g} {y:.17g} {r:.17g}" for x, y, r in data)
+            text = ("\n".join(lines) + "\n").encode("utf-8")
+
+            def write(fh):
+                fh.write(text)
+        _atomic_write(path, write)
         return path
 
 
+def _atomic_write(path: Path, write) -> None:
+    """Write a file through ``write(fh)`` atomically.
+
+    The data go to a temporary file in the target's directory, are flushed and
+    fsync'ed, and the temporary file is moved onto ``path`` with
+    :func:`os.replace` (atomic on POSIX and Windows): a failure at any point
+    leaves an existing file at ``path`` untouched and no partial file behind.
+    """
+    import tempfile
+
+    fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".",
+                               prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
 def _as_float_array(a, name: str) -> np.ndarray:
+    # complex input would be cast with only a ComplexWarning: a silent wrong number
+    if np.iscomplexobj(a):
+        raise InvalidPackingError(f"{name} must be real numbers, got complex values {a!r:.80}")
     try:
         return np.array(a, dtype=np.float64)
     except (TypeError, ValueError) as e:

@@ -307,9 +307,11 @@ def yield_stress(network, *, backend: str = "highs", cross_check=(), strict: boo
     optimal vertex (see ``_polish_vertex``), and tau recomputed from it. The interval is not symmetric about 0 at finite N,
     and need not contain 0 near z = 4 (see :attr:`YieldStress.contains_zero`).
     """
-    zero_tol = float(zero_tol)
-    if not (np.isfinite(zero_tol) and zero_tol >= 0):
-        raise InvalidOptionError(f"zero_tol must be a finite non-negative number; got {zero_tol!r}")
+    for name, v in (("zero_tol", zero_tol), ("cross_check_rtol", cross_check_rtol)):
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                or not (np.isfinite(v) and v >= 0):
+            raise InvalidOptionError(f"{name} must be a finite non-negative number; got {v!r}")
+    zero_tol, cross_check_rtol = float(zero_tol), float(cross_check_rtol)
     if isinstance(cross_check, str):
         raise InvalidOptionError(f"cross_check must be a sequence of backend names, e.g. "
                                  f"('scipy',); got the string {cross_check!r}")

@@ -50,6 +50,8 @@ TRACE_CAP = 1 << 22
 #: dispersed starts: stays at distance >= (1 - START_FRACTION) r_cheb from
 #: every facet.
 START_FRACTION = 0.5
+#: phases of the first half of burn-in with rounding="pilot" (map refitted after each)
+PILOT_ROUNDS = 3
 #: user start points are moved this fraction of the way to the Chebyshev centre
 START_NUDGE = 1e-9
 RHAT_MAX = 1.01
@@ -374,8 +376,9 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
     observables : sequence of LabelHistogram | LabelMean | Threshold
     rounding : None, "pilot", "ellipsoid" or (D, D) array
         Affine rounding of the directions: ``"pilot"`` = principal axes (and
-        scales) of the covariance of the first half of burn-in (shrunk toward
-        a multiple of the identity); ``"ellipsoid"`` = maximum-volume
+        scales) of the sample covariance (shrunk toward a multiple of the
+        identity), refitted after each of ``PILOT_ROUNDS`` = 3 phases of the
+        first half of burn-in, each phase using the map of the previous one; ``"ellipsoid"`` = maximum-volume
         inscribed ellipsoid (cvxpy, D <= 200).  Estimates are always in the
         original coordinates.
     state : ChainState or array_like, optional
@@ -435,6 +438,13 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
     burn_in = _check_int("burn_in", burn_in, 0)
     thin = _check_int("thin", thin, 1)
     jobs = _check_int("jobs", jobs, 1)
+    if not (hasattr(P, "hull") and hasattr(P, "A") and hasattr(P, "b")):
+        raise SamplingError(f"P must be a polytope.Polytope; got {type(P).__name__}")
+    for _name, _v in (("time_budget", time_budget), ("target_rel_error", target_rel_error)):
+        if _v is not None and (isinstance(_v, (bool, np.bool_))
+                               or not isinstance(_v, (int, float, np.integer, np.floating))):
+            raise SamplingError(f"{_name} must be a positive real number or None; got {_v!r} "
+                                f"({type(_v).__name__})")
     if time_budget is not None and not (np.isfinite(time_budget) and time_budget > 0):
         raise SamplingError(f"time_budget must be a positive number of seconds or None; got {time_budget!r}")
     if target_rel_error is not None and not (np.isfinite(target_rel_error) and target_rel_error > 0):
@@ -538,13 +548,19 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
         burn_samples = math.ceil(burn / thin) if burn else 0
         if burn_samples:
             if rounding == "pilot" and not continuing:
+                # iterated pilot rounding: each phase moves in the map fitted to
+                # the previous phase, so a chain that first crawled along a
+                # needle-like polytope gets better-aligned directions each time
                 nA = max(1, burn_samples // 2)
-                chs = runner.run(chs, geom, method, nA, thin, block_samples, None, True, True, False)
-                Y = np.concatenate([np.concatenate(c.collected) for c in chs])
-                geom = geom.with_rounding(rounding_matrix(geom, "pilot", samples=Y))
-                for c in chs:
-                    c.collected = []
-                    c.counter = 0
+                sizes = [nA // PILOT_ROUNDS + (1 if i < nA % PILOT_ROUNDS else 0) for i in range(PILOT_ROUNDS)]
+                for nk in (s_ for s_ in sizes if s_ > 0):
+                    chs = runner.run(chs, geom, method, nk, thin, block_samples, None, True, True, False)
+                    Y = np.concatenate([np.concatenate(c.collected) for c in chs])
+                    if Y.shape[0] >= 2:
+                        geom = geom.with_rounding(rounding_matrix(geom, "pilot", samples=Y))
+                    for c in chs:
+                        c.collected = []
+                        c.counter = 0
                 nB = burn_samples - nA
             else:
                 nB = burn_samples

@@ -57,7 +57,8 @@ def ellipsoid_rounding(geom) -> np.ndarray:
     b = np.asarray(geom.x0)
     B = cp.Variable((D, D), PSD=True)
     c = cp.Variable(D)
-    cons = [cp.norm(B @ A[i], 2) + A[i] @ c <= b[i] for i in range(A.shape[0])]
+    # one vectorised SOC block (a Python list of m constraints canonicalises slowly)
+    cons = [cp.norm(A @ B, 2, axis=1) + A @ c <= b]
     prob = cp.Problem(cp.Maximize(cp.log_det(B)), cons)
     try:
         prob.solve()

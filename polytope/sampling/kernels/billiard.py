@@ -23,9 +23,12 @@ Implementation
   in x-space only the facet normals change and the same formulas hold with
   the "metric projector" ``W W^T``: ``d <- d - 2 d_i / P_ii P[:, i]``
   (``d . (P e_i) = d_i`` because ``d`` is in the range of ``W``).
-  A bounce is then one fused pass over the ``n`` coordinates (move, reflect,
-  select ``d_j < 0`` and arg-min ``-x_j / d_j``): O(n) instead of the
-  O(n D) of forming ``Q Q_i`` on the fly.
+  A bounce is O(n) instead of the O(n D) of forming ``Q Q_i`` on the fly:
+  a branch-free (SIMD) move-and-reflect pass ``x += t d; d -= c P[i]``, then
+  one fused select-and-arg-min pass (``d_j < 0``, min of ``-x_j / d_j``).
+  The single fully fused pass (:func:`_fused_bounce`) measured the same or
+  slower (branchy loop, no SIMD; 10-11 us per bounce at n = 3076 either way
+  on the loaded development machine).
 * Every iterate is feasible: the hit coordinate is set to exactly 0, other
   coordinates that round-off pushes below 0 are clipped (counted in
   ``"clipped"``, largest magnitude in ``"max_clip"``), and ``x`` is
@@ -50,15 +53,24 @@ Implementation
   of burn-in, a transient run at the default); each block measures the expected squared
   jump of ``g = |x - c|^2`` between consecutive trajectories (``c`` the
   running mean of the burn-in samples) per unit of *modelled* cost
-  (``n D`` per direction + ``BOUNCE_COST * n`` per bounce: deterministic, so
-  the tuned value and the chain are reproducible for a seed).  Once every
+  (dense route: ``n D`` per direction + ``BOUNCE_COST * n`` per bounce;
+  sparse route: one solve each; deterministic, so the tuned value and the
+  chain are reproducible for a seed).  Once every
   candidate has been measured and half of the burn-in is done, ``m`` is
   frozen at the best score.  For an AR(1)-like trace ``E (dg)^2 = 2 var(g)
   (1 - rho_1)``, so this maximises (1 - rho_1) per cost, a proxy of the ESS
-  of ``g`` per CPU-second.  Without enough burn-in blocks ``m`` stays 4.
+  of ``g`` per CPU-second.  A burn-in phase too short to measure every
+  candidate leaves ``m`` at its default (4) and tuning on for the next
+  phase (the driver's pilot-rounding phases are short: the last, longest
+  burn-in phase then does the tuning, in the rounded metric).
 * ``p_dtype="float32"`` stores ``P`` in float32 for the reflections (half
-  the memory traffic per bounce); directions, positions and the re-sync stay
-  float64.
+  the memory); directions, positions and the re-sync stay float64.  Measured
+  at N = 1024, z = 6 (n = 3076, 3 interleaved repeats, loaded machine):
+  9.6 against 12.3 us per bounce (~20 % faster), but the float32 normals
+  move the direction off the hull, so between re-syncs the iterates violate
+  ``A x = b`` by up to 1e-5 (re-sync corrections 4e-6 to 1.3e-5 against
+  1e-13 in float64).  Moments agree within errors (tested on the cube), but
+  iterates are not feasible to 1e-9: off by default, not recommended.
 * Large polytopes (``n_free > DENSE_MAX_N``: a dense ``P`` above 2 GB; or
   ``route="sparse"``) use
   :class:`polytope.sampling.sparse.SparseProjector`: no dense array at all,
@@ -96,7 +108,8 @@ TUNE_GRID = (1.0, 2.0, 4.0, 8.0, 16.0)
 #: share of burn-in run at the default m before scoring starts
 TUNE_WARMUP = 0.1
 #: modelled cost of a bounce in units of n (a direction costs n D units);
-#: measured ~3 on the development machine (fused pass: branchy, 3 streams)
+#: measured ~3.3 at N = 1024, z = 6 (11 us per bounce at n = 3076 against
+#: ~1.1 ns per multiply-add of the direction product)
 BOUNCE_COST = 3.0
 #: random doubles per block (memory bound of one z block)
 _BLOCK_DOUBLES = 1 << 20
@@ -504,7 +517,8 @@ class BilliardKernel(Kernel):
         -------
         dict
             ``steps`` (trajectories), ``bounces``, ``capped``, ``clipped``,
-            ``max_clip``, ``resyncs``, ``max_resync``, ``m``.
+            ``max_clip``, ``resyncs``, ``max_resync`` (the two ``max_*`` are
+            maxima over this call; the tuned ``m`` is in :attr:`params`).
         """
         n_out, thin = int(n_out), int(thin)
         if n_out < 0 or thin < 1:
@@ -543,17 +557,23 @@ class BilliardKernel(Kernel):
             x[...] = xc
         return {"steps": int(stats[0]), "bounces": int(stats[1]), "capped": int(stats[2]),
                 "clipped": int(stats[3]), "max_clip": float(stats[4]), "resyncs": int(stats[5]),
-                "max_resync": float(stats[6]), "m": self.m}
+                "max_resync": float(stats[6])}
 
     # --------------------------------------------------------------- tuning
-    def _traj_cost(self):
-        return float(self.geom.n_free) * self._ncol
+    def _costs(self):
+        """Modelled (direction, bounce) costs: dense ``(n ncol, BOUNCE_COST n)``;
+        sparse: one solve each, ``(1, 1)``."""
+        if self.route == "sparse":
+            return 1.0, 1.0
+        n = float(self.geom.n_free)
+        return n * self._ncol, BOUNCE_COST * n
 
     def _record(self, g, stats, samples):
         # squared jumps of g between consecutive trajectories of this block
         if g.size >= 2:
             self._block_g.append(np.diff(g) ** 2)
-        self._block_cost += stats[0] * self._traj_cost() + stats[1] * BOUNCE_COST * self.geom.n_free
+        c_dir, c_bounce = self._costs()
+        self._block_cost += stats[0] * c_dir + stats[1] * c_bounce
         self._block_traj += stats[0]
         # running centre of g: mean of the burn-in samples
         if samples.shape[0]:
@@ -571,7 +591,7 @@ class BilliardKernel(Kernel):
             self._block_g, self._block_cost, self._block_traj = [], 0.0, 0.0
             return
         jumps = np.concatenate(self._block_g) if self._block_g else np.empty(0)
-        if jumps.size >= 2 and self._block_cost > 0:
+        if jumps.size >= 1 and self._block_cost > 0:
             # cost per trajectory of this block, and jump per cost
             score = float(jumps.mean()) / (self._block_cost / self._block_traj)
             self._scores.setdefault(self.m, []).append(score)
@@ -582,9 +602,10 @@ class BilliardKernel(Kernel):
             self._set_m(best)
             self._tuning = False
         elif fraction >= 1.0:
-            self._set_m(float(self.options["m"]) if not self._scores else
-                        max(self._scores, key=lambda c: float(np.mean(self._scores[c]))))
-            self._tuning = False
+            # this burn-in phase ended before every candidate was measured
+            # (e.g. the driver's short pilot-rounding phases): back to the
+            # default m, and `params` keeps tuning on for the next phase.
+            self._set_m(float(self.options["m"]))
         else:
             self._set_m(untried[0] if untried else
                         max(self._scores, key=lambda c: float(np.mean(self._scores[c]))))
@@ -595,10 +616,17 @@ class BilliardKernel(Kernel):
 
     @property
     def params(self):
-        """Options that rebuild this kernel exactly: the current ``m``, tuning off."""
+        """Options that rebuild this kernel exactly.
+
+        After a completed tuning: the tuned ``m`` with tuning off.  If tuning
+        is still on (burn-in phase too short): the original options, so that
+        the next burn-in phase tunes afresh and a production run uses the
+        default ``m`` (constant: the chain stays time-homogeneous).
+        """
         p = dict(self.options)
-        p["m"] = self.m
-        p["tune"] = False
+        if not self._tuning:
+            p["m"] = self.m
+            p["tune"] = False
         return p
 
     @classmethod
