@@ -3,6 +3,7 @@ parameters, and the weighted linear least-squares core used by every fit."""
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -10,7 +11,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .errors import FitError, InvalidInputError
+from .errors import AnalysisWarning, FitError, InvalidInputError
 
 #: parameter columns that a tidy table carries when they are known
 PARAM_COLUMNS = ("N", "z", "tau", "seed")
@@ -30,6 +31,17 @@ def as_float_array(x, name: str, *, ndim: int | None = 1, finite: bool = True,
         raise InvalidInputError(f"{name} must be finite; non-finite entries at flat indices {bad.tolist()}")
     if nonneg and np.any(a < 0):
         raise InvalidInputError(f"{name} must be >= 0; minimum is {a.min()!r}")
+    return a
+
+
+def as_stderr_array(x, name: str, *, ndim: int | None = 1) -> np.ndarray:
+    """Standard errors: >= 0, ``inf`` allowed (the sampler's "unknown" for an
+    unconverged run), ``nan`` refused."""
+    a = as_float_array(x, name, ndim=ndim, finite=False)
+    if np.any(np.isnan(a)) or np.any(a < 0):
+        bad = np.flatnonzero(np.isnan(a.ravel()) | (a.ravel() < 0))[:5]
+        raise InvalidInputError(f"{name} must be >= 0 (inf allowed, nan not); bad entries at flat "
+                                f"indices {bad.tolist()}")
     return a
 
 
@@ -155,7 +167,9 @@ class LinearFit:
     def stderr_scaled(self) -> np.ndarray:
         """Errors inflated by the Birge ratio ``sqrt(max(1, chi2/dof))``."""
         r = self.chi2_dof
-        return self.stderr * (np.sqrt(max(1.0, r)) if np.isfinite(r) else np.nan)
+        if not np.isfinite(r):
+            return np.where(np.isinf(self.stderr), np.inf, np.nan)
+        return self.stderr * np.sqrt(max(1.0, r))
 
 
 def linear_fit(X, y, sigma=None, *, fit_weights=None, what: str = "fit") -> LinearFit:
@@ -216,3 +230,41 @@ def linear_fit(X, y, sigma=None, *, fit_weights=None, what: str = "fit") -> Line
         chi2 = np.nan
     return LinearFit(coef=coef, cov=cov, cov_robust=cov_robust, residuals=resid,
                      chi2=chi2, dof=n - p)
+
+
+def fit_with_known_errors(X, y, sigma, *, what: str, stacklevel: int = 3
+                          ) -> tuple[LinearFit, np.ndarray]:
+    """Weighted fit on the points whose error is known (finite).
+
+    A run that did not converge reports infinite errors (``polytope.sample``).
+    Such points get no weight: they are left out, with an
+    :class:`AnalysisWarning`. If fewer points with a finite error remain than
+    there are parameters, the fit is made unweighted on all points and every
+    error of the result is ``inf`` (the values are estimates, their
+    uncertainty is unknown).
+
+    Returns
+    -------
+    (fit, used) : LinearFit and the (n,) bool mask of the points fitted.
+    """
+    X = np.asarray(X, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    sigma = np.asarray(sigma, dtype=np.float64)
+    if np.any(np.isnan(sigma)) or np.any(sigma <= 0):
+        raise FitError(f"{what}: standard errors must be > 0 (or inf); got {sigma.tolist()}")
+    known = np.isfinite(sigma)
+    p = X.shape[1]
+    if known.all():
+        return linear_fit(X, y, sigma, what=what), known
+    n_unknown = int((~known).sum())
+    if known.sum() >= p and np.linalg.matrix_rank(X[known]) == p:
+        warnings.warn(f"{what}: {n_unknown} point(s) with an infinite standard error (runs that did "
+                      "not converge) are left out of the fit", AnalysisWarning, stacklevel=stacklevel)
+        return linear_fit(X[known], y[known], sigma[known], what=what), known
+    warnings.warn(f"{what}: {n_unknown} of {sigma.size} points have an infinite standard error (runs "
+                  "that did not converge); unweighted fit, all errors reported as inf",
+                  AnalysisWarning, stacklevel=stacklevel)
+    fit = linear_fit(X, y, what=what)
+    inf = np.full((p, p), np.inf)
+    return LinearFit(coef=fit.coef, cov=inf, cov_robust=inf, residuals=fit.residuals,
+                     chi2=np.nan, dof=fit.dof), np.ones(y.size, bool)

@@ -30,8 +30,9 @@ import numpy as np
 import pandas as pd
 from scipy import optimize
 
-from ._common import (add_params, as_finite_real, as_float_array, as_positive_int, check_same_length,
-                      get_attr, get_observable, linear_fit)
+from ._common import (add_params, as_finite_real, as_float_array, as_positive_int,
+                      as_stderr_array, check_same_length, fit_with_known_errors, get_attr,
+                      get_observable, linear_fit)
 from .errors import FitError, InvalidInputError
 
 __all__ = [
@@ -363,7 +364,7 @@ def fourier_basis(phi, kmax: int) -> np.ndarray:
 def _contact_means(result, n_contacts):
     mean = as_float_array(get_attr(result, "mean", "result"), "result.mean")
     se = getattr(result, "mean_stderr", None)
-    se = None if se is None else as_float_array(se, "result.mean_stderr", nonneg=True)
+    se = None if se is None else as_stderr_array(se, "result.mean_stderr")
     if mean.shape != (n_contacts,):
         raise InvalidInputError(
             f"result.mean has shape {mean.shape} but there are {n_contacts} contact angles")
@@ -404,6 +405,9 @@ def fourier_coefficients(result, phi, *, kmax: int = 2, tau: float | None = None
         average of the basis over the contacts of each bin (no bin-width
         attenuation). ``*_stderr`` is then the error propagated from the bin
         errors and ``*_stderr_scaled`` that times ``sqrt(max(1, chi2/dof))``.
+        Bins with an infinite error (a run that did not converge) get no
+        weight; if too few remain the fit is unweighted and its errors are
+        inf (:func:`analysis._common.fit_with_known_errors`).
 
     Returns
     -------
@@ -471,10 +475,7 @@ def fourier_coefficients(result, phi, *, kmax: int = 2, tau: float | None = None
         Xc = fourier_basis(p, kmax)
         Xb = np.stack([np.bincount(lab, weights=Xc[:, j], minlength=n_bins)
                        for j in range(Xc.shape[1])], axis=1)[keep] / cnt[keep, None]
-        if np.any(~(se[keep] > 0)):
-            raise FitError(f"{name}.stderr must be > 0 in every bin with contacts; got "
-                           f"min {np.min(se[keep])!r}")
-        fit = linear_fit(Xb, mean[keep], se[keep], what="Fourier fit over angle bins")
+        fit, _ = fit_with_known_errors(Xb, mean[keep], se[keep], what="Fourier fit over angle bins")
         for i, c in enumerate(names):
             row[c] = fit.coef[i]
             row[f"{c}_stderr"] = fit.stderr[i]
@@ -493,7 +494,8 @@ def fourier_coefficients(result, phi, *, kmax: int = 2, tau: float | None = None
             d = row[c] - v
             row[f"d{c}"] = d
             row[f"d{c}_stderr"] = row[f"{c}_stderr"]
-            row[f"d{c}_pull"] = d / row[f"{c}_stderr"] if row[f"{c}_stderr"] > 0 else np.nan
+            se_c = row[f"{c}_stderr"]
+            row[f"d{c}_pull"] = d / se_c if (np.isfinite(se_c) and se_c > 0) else np.nan
     return add_params(pd.DataFrame([row]), params)
 
 
@@ -537,9 +539,7 @@ def fit_b2(result, phi, tau: float, *, method: str = "contacts", name: str = "fb
             return np.bincount(lab, weights=v, minlength=n_bins)[keep] / cnt[keep]
         x = bavg(-np.cos(4 * p))
         r = mean[keep] - 1.0 - 2.0 * tau * bavg(np.sin(2 * p))
-        if np.any(~(se[keep] > 0)):
-            raise FitError(f"{name}.stderr must be > 0 in every bin with contacts")
-        fit = linear_fit(x[:, None], r, se[keep], what="b2 fit over angle bins")
+        fit, _ = fit_with_known_errors(x[:, None], r, se[keep], what="b2 fit over angle bins")
         row = dict(tau=float(tau), b2=fit.coef[0], b2_stderr=fit.stderr[0],
                    b2_stderr_sampling=fit.stderr[0], b2_stderr_scaled=fit.stderr_scaled[0],
                    chi2=fit.chi2)

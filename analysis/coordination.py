@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ._common import add_params, as_float_array, get_attr, get_observable
+from ._common import add_params, as_float_array, as_stderr_array, get_attr, get_observable
 from .errors import InvalidInputError
 
 __all__ = ["DEFAULT_THRESHOLD", "DEFAULT_THRESHOLDS", "threshold_name", "threshold_observables",
@@ -85,7 +85,7 @@ def z_eff_from_counts(n_broken, n_broken_stderr, n_contacts: int, n_particles: i
     The map is linear, so ``z_eff_stderr = 2 n_broken_stderr / n_particles``.
     """
     nb = as_float_array(n_broken, "n_broken", ndim=None)
-    se = as_float_array(n_broken_stderr, "n_broken_stderr", ndim=None, nonneg=True)
+    se = as_stderr_array(n_broken_stderr, "n_broken_stderr", ndim=None)
     if np.any(nb < 0) or np.any(nb > n_contacts):
         raise InvalidInputError(f"n_broken must lie in [0, n_contacts={n_contacts}]; got {nb}")
     return 2.0 * (n_contacts - nb) / n_particles, 2.0 * se / n_particles

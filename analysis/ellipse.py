@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ._common import LinearFit, add_params, as_finite_real, as_float_array, linear_fit
+from ._common import LinearFit, add_params, as_finite_real, as_float_array, fit_with_known_errors
 from .errors import FitError, InvalidInputError
 
 __all__ = ["EllipseFit", "fit_ellipse", "ellipse_L"]
@@ -80,12 +80,15 @@ class EllipseFit:
         (use them when the law is only approximate, chi2/dof >> 1).
         """
         birge = np.sqrt(max(1.0, self.chi2_dof)) if np.isfinite(self.chi2_dof) else np.nan
+        if not np.isfinite(self.tau_m_stderr):
+            birge = 1.0       # unknown errors stay inf
         ex = np.nan if self.tau_m_exact is None else float(self.tau_m_exact)
         row = dict(L_m=self.L_m, L_m_stderr=self.L_m_stderr, L_m_stderr_scaled=self.L_m_stderr * birge,
                    tau_m_fit=self.tau_m, tau_m_fit_stderr=self.tau_m_stderr,
                    tau_m_fit_stderr_scaled=self.tau_m_stderr * birge,
                    tau_m_exact=ex, tau_m_diff=self.tau_m - ex,
-                   tau_m_pull=(self.tau_m - ex) / self.tau_m_stderr,
+                   tau_m_pull=((self.tau_m - ex) / self.tau_m_stderr
+                               if np.isfinite(self.tau_m_stderr) else np.nan),
                    chi2=self.chi2, dof=self.dof, chi2_dof=self.chi2_dof,
                    n_points=int(self.residuals["used"].sum()))
         return add_params(pd.DataFrame([row]), params)
@@ -114,7 +117,10 @@ def fit_ellipse(tau, L2=None, L2_stderr=None, *, tau_m_exact: float | None = Non
     Points with ``L2_stderr == 0`` (the exact ``L(tau_m) = 0`` of a single
     network) are not fitted, since they would pin ``tau_m^fit`` to the LP
     value that the fit is meant to be compared with; their residual is
-    reported. Model: WLS on ``(1, tau^2)`` with weights ``1/L2_stderr^2``;
+    reported. Points with an infinite error (a run that did not converge)
+    are left out with an :class:`AnalysisWarning`; with fewer than two
+    finite errors the fit is unweighted and ``L_m, tau_m`` carry infinite
+    errors. Model: WLS on ``(1, tau^2)`` with weights ``1/L2_stderr^2``;
     ``cov(c) = (X^T W X)^{-1}``. Delta method:
     ``var L_m = var c_0 / (4 c_0)``;
     ``grad tau_m = (1 / (2 tau_m)) (-1/c_1, c_0/c_1^2)``.
@@ -139,16 +145,22 @@ def fit_ellipse(tau, L2=None, L2_stderr=None, *, tau_m_exact: float | None = Non
         t, y, s = tau, L2, L2_stderr
     t = as_float_array(t, "tau")
     y = as_float_array(y, "L2")
-    s = as_float_array(s, "L2_stderr", nonneg=True)
+    # an infinite error is allowed (a run that did not converge); nan and < 0 are not
+    s = as_float_array(s, "L2_stderr", finite=False)
+    if np.any(np.isnan(s)) or np.any(s < 0):
+        raise InvalidInputError(f"L2_stderr must be >= 0 (or inf); got {s.tolist()}")
     if tau_m_exact is not None:
         tau_m_exact = as_finite_real(tau_m_exact, "tau_m_exact")
     if not (t.shape == y.shape == s.shape):
         raise InvalidInputError(f"tau, L2, L2_stderr must have one shape; got {t.shape}, {y.shape}, {s.shape}")
-    used = s > 0
-    if np.unique(t[used] ** 2).size < 2:
-        raise FitError(f"fit_ellipse needs >= 2 distinct |tau| with L2_stderr > 0; got {t[used].tolist()}")
-    X = np.stack([np.ones(used.sum()), t[used] ** 2], axis=1)
-    fit = linear_fit(X, y[used], s[used], what="ellipse fit")
+    # zero-error points are exact (L(tau_m) = 0 of a single network): not fitted
+    cand = s > 0
+    if np.unique(t[cand] ** 2).size < 2:
+        raise FitError(f"fit_ellipse needs >= 2 distinct |tau| with L2_stderr > 0; got {t[cand].tolist()}")
+    X = np.stack([np.ones(cand.sum()), t[cand] ** 2], axis=1)
+    fit, used_c = fit_with_known_errors(X, y[cand], s[cand], what="fit_ellipse")
+    used = np.zeros(t.size, bool)
+    used[np.flatnonzero(cand)[used_c]] = True
     c0, c1 = fit.coef
     if not (c0 > 0 and c1 < 0):
         raise FitError(f"ellipse fit gives L^2 = {c0:.6g} + ({c1:.6g}) tau^2: no ellipse "
@@ -158,14 +170,20 @@ def fit_ellipse(tau, L2=None, L2_stderr=None, *, tau_m_exact: float | None = Non
     tau_m = np.sqrt(-c0 / c1)
     g_L = np.array([1.0 / (2.0 * L_m), 0.0])
     g_t = np.array([-1.0 / c1, c0 / c1**2]) / (2.0 * tau_m)
+    if not np.all(np.isfinite(C)):
+        # unweighted fallback: the values stand, their errors are unknown
+        var_L = var_t = np.inf
+        cov_lt = np.nan
+    else:
+        var_L, var_t, cov_lt = g_L @ C @ g_L, g_t @ C @ g_t, g_L @ C @ g_t
     y_fit = c0 + c1 * t**2
     with np.errstate(divide="ignore", invalid="ignore"):
         pull = np.where(s > 0, (y - y_fit) / s, np.nan)
     resid = pd.DataFrame({"tau": t, "L2": y, "L2_stderr": s, "L2_fit": y_fit,
                           "residual": y - y_fit, "pull": pull, "used": used})
-    return EllipseFit(L_m=float(L_m), L_m_stderr=float(np.sqrt(g_L @ C @ g_L)),
-                      tau_m=float(tau_m), tau_m_stderr=float(np.sqrt(g_t @ C @ g_t)),
-                      cov_Lm_taum=float(g_L @ C @ g_t), c=fit.coef.copy(), c_cov=C.copy(),
+    return EllipseFit(L_m=float(L_m), L_m_stderr=float(np.sqrt(var_L)),
+                      tau_m=float(tau_m), tau_m_stderr=float(np.sqrt(var_t)),
+                      cov_Lm_taum=float(cov_lt), c=fit.coef.copy(), c_cov=C.copy(),
                       chi2=fit.chi2, dof=fit.dof,
                       tau_m_exact=None if tau_m_exact is None else float(tau_m_exact),
                       residuals=resid, fit=fit)

@@ -65,9 +65,12 @@ def combine_estimates(values, stderrs=None) -> dict[str, float]:
     out: dict[str, float] = dict(n_packings=n, mean=float(x.mean()),
                                  mean_sampling_stderr=float(np.sqrt(np.sum(s**2)) / n))
     if np.all(s > 0):
-        w = 1.0 / s**2
-        out["weighted_mean"] = float(np.sum(w * x) / np.sum(w))
-        out["weighted_mean_stderr"] = float(1.0 / np.sqrt(np.sum(w)))
+        w = 1.0 / s**2                     # inf errors (unconverged runs) get weight 0
+        if np.sum(w) > 0:
+            out["weighted_mean"] = float(np.sum(w * x) / np.sum(w))
+            out["weighted_mean_stderr"] = float(1.0 / np.sqrt(np.sum(w)))
+        else:
+            out["weighted_mean"], out["weighted_mean_stderr"] = np.nan, np.inf
     else:
         out["weighted_mean"] = out["mean"] if np.all(s == 0) else np.nan
         out["weighted_mean_stderr"] = 0.0 if np.all(s == 0) else np.nan

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ._common import add_params, as_float_array, linear_fit
+from ._common import add_params, as_float_array, as_stderr_array, fit_with_known_errors, linear_fit
 from .errors import FitError, InvalidInputError
 
 __all__ = ["Z_C", "L_m_prediction", "tau_m_prediction", "scaling_table", "fit_proportional",
@@ -91,7 +91,7 @@ def fit_proportional(x, y, y_stderr=None, *, what: str = "y = A x") -> dict[str,
     ----------
     x, y : (n,) float
     y_stderr : (n,) float, optional
-        Errors of y. With errors: weighted least squares, ``A_stderr`` from
+        Errors of y (inf = unknown: no weight). With errors: weighted least squares, ``A_stderr`` from
         the errors and ``A_stderr_scaled`` inflated by ``sqrt(max(1,
         chi2/dof))``. Without (exact values such as the LP tau_m): ordinary
         least squares, ``A_stderr`` from the residual scatter
@@ -109,8 +109,11 @@ def fit_proportional(x, y, y_stderr=None, *, what: str = "y = A x") -> dict[str,
     if x.size < 1 or not np.any(x != 0):
         raise FitError(f"{what}: needs at least one point with x != 0")
     if y_stderr is not None:
-        s = as_float_array(y_stderr, "y_stderr", nonneg=True)
-        fit = linear_fit(x[:, None], y, s, what=what)
+        s = as_stderr_array(y_stderr, "y_stderr")
+        if s.shape != y.shape:
+            raise InvalidInputError(f"y_stderr must have shape {y.shape}; got {s.shape}")
+        # points with an infinite error (unconverged runs) get no weight
+        fit, _ = fit_with_known_errors(x[:, None], y, s, what=what)
         A, se, sc, chi2 = fit.coef[0], fit.stderr[0], fit.stderr_scaled[0], fit.chi2
     else:
         fit = linear_fit(x[:, None], y, what=what)

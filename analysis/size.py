@@ -36,10 +36,14 @@ def size_from_l2(L2, L2_stderr) -> tuple[np.ndarray, np.ndarray]:
         good while the relative error of L^2 is small (the bias of sqrt is
         ``-L2_stderr^2 / (8 L^3)``, second order). ``L2 == 0`` with zero error
         is an exact point (``L = 0 +- 0``); ``L2 == 0`` with a non-zero error
-        has no first-order error (``nan``).
+        has no first-order error (``nan``). A non-finite ``L2_stderr`` (the
+        sampler could not estimate it) gives a non-finite ``L_stderr``.
     """
     L2 = as_float_array(np.atleast_1d(L2), "L2", nonneg=True)
-    se = as_float_array(np.atleast_1d(L2_stderr), "L2_stderr", nonneg=True)
+    # a sampler may report an unknown error (nan/inf, e.g. too few batches): propagate it
+    se = as_float_array(np.atleast_1d(L2_stderr), "L2_stderr", finite=False)
+    if np.any(se < 0):
+        raise InvalidInputError(f"L2_stderr must be >= 0; got {se.tolist()}")
     if L2.shape != se.shape:
         raise InvalidInputError(f"L2 and L2_stderr must have the same shape; got {L2.shape}, {se.shape}")
     L = np.sqrt(L2)

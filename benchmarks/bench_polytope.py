@@ -117,7 +117,7 @@ def timed(rec, key, fn, *a, **kw):
 
 def tau_max_lp(F, obj, backend):
     """The tau_m part of yield_stress: the max LP (same options) + vertex polish."""
-    r = _solve(F, obj, +1, backend)
+    r = _solve(F, obj * obj.size, +1, backend)     # as in yield_stress (objective scaling)
     return r, (_polish_vertex(F, r.x) if r.x is not None else None)
 
 

@@ -27,7 +27,11 @@ samples' covariance: a rounding CHR gets for free here).
 Run::
 
     OMP_NUM_THREADS=1 python benchmarks/error_vs_time.py --quick       # ~2 min
-    OMP_NUM_THREADS=1 python benchmarks/error_vs_time.py                # ~15 min
+    OMP_NUM_THREADS=1 python benchmarks/error_vs_time.py                # ~15 CPU-min
+    # the run reported for issue 5 (~4.5 CPU-min, 35 min wall on a loaded machine):
+    OMP_NUM_THREADS=1 python benchmarks/error_vs_time.py --methods billiard,chr_pilot \
+        --chains 2 --ref-chains 2 --tmax 6 --tref 10
+    OMP_NUM_THREADS=1 python benchmarks/error_vs_time.py --replot benchmarks/out/error_vs_time.csv
 
 Writes ``benchmarks/out/error_vs_time[_quick].csv`` and ``.png``.  The
 reference error is reported next to each case: errors below ~2x the
@@ -177,6 +181,7 @@ def plot(rows, path):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     cases = list(dict.fromkeys(r["case"] for r in rows))
     nc = len(cases)
@@ -193,6 +198,7 @@ def plot(rows, path):
             c = q[0]["fit_c"]
             if np.isfinite(c):
                 ax.loglog(t, c / np.sqrt(t), "--", color=ln.get_color(), lw=0.8)
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.axhline(rr[0]["L_ref_rel_se"], color="gray", lw=0.6, ls=":")
         ax.axhline(0.01, color="k", lw=0.6)
         ax.set_title(case, fontsize=9)
@@ -218,7 +224,14 @@ def main(argv=None):
     ap.add_argument("--ref-chains", type=int, default=None)
     ap.add_argument("--tmax", type=float, default=None, help="CPU-s per chain per method")
     ap.add_argument("--tref", type=float, default=None, help="CPU-s per reference chain")
+    ap.add_argument("--replot", default=None, metavar="CSV", help="only redraw the PNG from a CSV")
     a = ap.parse_args(argv)
+    if a.replot:
+        import pandas as pd
+
+        rows = pd.read_csv(a.replot).to_dict("records")
+        plot(rows, Path(a.replot).with_suffix(".png"))
+        return 0
     if a.quick:
         a.cases = a.cases or "6:0,6:0.9"
         a.chains = a.chains or 2

@@ -19,8 +19,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import sys
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -116,6 +118,8 @@ class SampleView:
         if self.exact:
             return ""
         why = []
+        if not math.isfinite(float(self.p["L2_stderr"])):
+            why.append("no finite error estimate (the sampler's verdict: not converged)")
         if not (self.p["rhat"] <= 1.01):
             why.append(f"R-hat = {self.p['rhat']:.4g} > 1.01")
         if not self.p["converged"]:
@@ -360,9 +364,17 @@ def build(names, config, *, out_dir, cache, executor, progress: bool = False, fi
         st.task_cpu_seconds = float(sum(float(data.samples[p].p.get("cpu_time", 0.0)) for p in pts))
         t0 = time.perf_counter()
         try:
-            res = figures[n].compute(config, data)
-            st.result = res
-            st.files = [Path(f) for f in figures[n].draw(res, out_dir)]
+            # warnings of the analysis (e.g. a fit over points with infinite
+            # errors) are uncertainties of this figure: recorded, not raised
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                res = figures[n].compute(config, data)
+                st.result = res
+                st.files = [Path(f) for f in figures[n].draw(res, out_dir)]
+            for w in caught:
+                msg = f"{w.category.__name__}: {w.message}"
+                if msg not in res.uncertain:
+                    res.uncertain.append(msg)
             st.state = "built"
         except MissingDependencyError as e:
             st.state, st.missing = "not built yet", e.missing

@@ -89,6 +89,10 @@ class RunConfig:
         Fractions of ``time_per_task`` for the convergence ladder.
     draw_window : float
         Fraction of the box side drawn in Figs. 1b-d ("parts of the networks").
+    n_steps : int or None
+        If set, every ensemble runs exactly this many kernel steps per chain
+        (times its budget fraction) instead of a wall-time budget: a
+        deterministic build, independent of the machine's load (tests).
     """
 
     name: str = "paper"
@@ -116,6 +120,7 @@ class RunConfig:
     convergence_points: tuple = ((5.0, 0.0), (6.0, 0.9))
     convergence_budgets: tuple = (0.125, 0.25, 0.5, 1.0)
     draw_window: float = 0.5
+    n_steps: int | None = None
 
     def __post_init__(self):
         import math
@@ -196,7 +201,7 @@ def tiny_config(**changes) -> RunConfig:
         fig2_taus=(0.0, 0.2), fig2c_tau=0.2, fig2c_phis=(0.785398, 2.356194),
         fig3_taus=((5.0, (0.0, 0.2)), (6.0, (0.0, 0.3))),
         fig1_points=((5.0, 0.0), (5.0, 0.5), (6.0, 0.5)),
-        time_per_task=0.3, target_rel_error=0.05, chains=2, n_phi_bins=6, n_f_bins=10,
+        time_per_task=0.6, n_steps=6000, method="billiard", target_rel_error=0.05, chains=2, n_phi_bins=6, n_f_bins=10,
         convergence_points=((5.0, 0.0),), convergence_budgets=(0.5, 1.0),
         draw_window=1.0,
     )

@@ -123,8 +123,12 @@ def summary_line(st: FigureStatus) -> str:
     if st.state != "built":
         return f"{st.name}: {st.reason()}"
     r = st.result
-    err = ("largest relative error " + (f"{100 * r.max_rel_error:.2g} % ({r.max_rel_error_what})"
-                                        if r and r.max_rel_error is not None else "\u2014 (exact values only)"))
+    if r is None or r.max_rel_error is None:
+        err = "largest relative error \u2014 (exact values only)"
+    elif not math.isfinite(r.max_rel_error):
+        err = f"largest relative error unbounded: infinite error of {r.max_rel_error_what} (run not converged)"
+    else:
+        err = f"largest relative error {100 * r.max_rel_error:.2g} % ({r.max_rel_error_what})"
     unc = f"; {len(r.uncertain)} uncertain result(s)" if r and r.uncertain else ""
     return (f"{st.name}: built from {st.n_tasks} ensemble(s) ({st.n_cached} from cache), "
             f"{st.task_cpu_seconds:.1f} CPU-s of tasks + {st.draw_seconds:.1f} s analysis/drawing; "
@@ -266,7 +270,9 @@ def max_rel(values, errors, what):
 
     v = np.asarray(values, dtype=float)
     e = np.asarray(errors, dtype=float)
-    ok = np.isfinite(v) & np.isfinite(e) & (v != 0)
+    # an infinite error (the sampler's verdict on a run that did not converge)
+    # counts: the largest relative error is then unbounded, never understated
+    ok = np.isfinite(v) & ~np.isnan(e) & (v != 0)
     if not ok.any():
         return None, ""
     r = np.where(ok, np.abs(e) / np.where(ok, np.abs(v), 1.0), -np.inf)

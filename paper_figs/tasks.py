@@ -140,6 +140,7 @@ class SampleTask:
     n_f_bins: int
     f_hist_max: float
     zero_threshold: float
+    n_steps: int | None = None
     kind = "sample"
 
     def inputs(self) -> dict:
@@ -154,6 +155,8 @@ class SampleTask:
         if not self.exact:
             d.update(time_budget=float(self.time_budget), method=self.method, chains=int(self.chains),
                      target_rel_error=None if self.target_rel_error is None else float(self.target_rel_error))
+            if self.n_steps is not None:
+                d.update(n_steps=int(self.n_steps), time_budget=None)
         return d
 
     @property
@@ -250,7 +253,10 @@ def plan_samples(config, needs: list, tau_m: dict) -> tuple[list, dict, list]:
             target_rel_error=float(config.target_rel_error) if target else None,
             n_phi_bins=int(config.n_phi_bins),
             n_f_bins=int(config.n_f_bins), f_hist_max=float(config.f_hist_max),
-            zero_threshold=float(config.zero_threshold)))
+            zero_threshold=float(config.zero_threshold),
+            n_steps=None if config.n_steps is None else max(1, int(round(config.n_steps * budget
+                                                                          / config.time_per_task))),
+            ))
     return tasks, index, notes
 
 
@@ -545,9 +551,10 @@ def run_sample_task(task: SampleTask, packing_payload: dict) -> dict:
     # reported as UNCERTAIN in the report; keep them out of the worker's stderr
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        res = sample(P, task.method, chains=task.chains, time_budget=task.time_budget,
-                     target_rel_error=task.target_rel_error, observables=tuple(obs),
-                     keep_samples=False, rng=rng)
+        res = sample(P, task.method, chains=task.chains, n_steps=task.n_steps,
+                     time_budget=task.time_budget if task.n_steps is None else None,
+                     target_rel_error=task.target_rel_error if task.n_steps is None else None,
+                     observables=tuple(obs), keep_samples=False, rng=rng)
     base.update(L2=float(res.mean_sq_distance), L2_stderr=float(res.mean_sq_distance_stderr),
                 rhat=float(res.rhat), ess=float(res.ess), converged=bool(res.converged),
                 stopped_by=str(res.stopped_by), n_steps=int(res.n_steps), n_samples=int(res.n_samples),

@@ -279,8 +279,10 @@ class Polytope:
        ``max sum_{i in U} s_i  s.t.  A x = b, x_i >= s_i, 0 <= s_i <= 1``
        (b scaled so that a typical coordinate is 1); every coordinate with
        ``s_i`` or ``x_i`` above ``tol`` is free (positive somewhere on P).
-       Repeat over the rest, warm-started, until no new one is found: those
-       are 0 on all of P. Infeasibility here means P is empty.
+       Repeat over the rest, warm-started, with the cap on s_i lowered to
+       1e-2, 1e-3, ... (down to 100 tol), until no new one is found: those
+       are 0 on all of P. Infeasibility here means P is empty. (Force spaces
+       at N = 1024 need 2 rounds with the lowered caps, 7-9 with caps of 1.)
     2. *Rank.* QR with column pivoting of ``A[:, free]^T`` (rows of A first
        scaled to unit norm) gives the rank ``r`` [3]_, the independent rows
        (the first r pivots) and an orthonormal null-space basis (the trailing
@@ -507,7 +509,7 @@ class Polytope:
 
     # ----------------------------------------------------------- facet bounds
     def facet_bounds(self, *, backend: str = "highs", indices=None,
-                     progress: bool = False) -> FacetBounds:
+                     time_limit: float | None = None, progress: bool = False) -> FacetBounds:
         """Minimum and maximum of every coordinate over P.
 
         Parameters
@@ -519,6 +521,9 @@ class Polytope:
         indices : sequence of int, optional
             Only these coordinates (the others get nan and status None);
             default all. Each costs up to two LPs.
+        time_limit : float, optional
+            Wall-clock seconds; bounds not reached by then are nan with status
+            LIMIT (and the result is not cached).
         progress : bool
             Show a tqdm bar.
 
@@ -533,6 +538,12 @@ class Polytope:
 
         Notes
         -----
+        Cost: one warm-started primal simplex per maximum; measured (CPU,
+        shared machine) 0.32 s per LP on a force space with N = 1024
+        (n = 2558, ~1600 pivots per LP: the maximisers of different contacts
+        are ~300 basis changes apart), i.e. ~14 CPU-minutes for all; use
+        ``indices=`` or ``time_limit=`` for large n.
+
         Known without an LP: implicit zeros (lo = hi = 0); ``lo = 0`` for any
         coordinate found at 0 (below ``tol * scale``) in an optimal vertex
         met so far, the vertices of the hull reduction included; a vertex of
@@ -540,6 +551,11 @@ class Polytope:
         all minimisations are pruned.
         """
         backend = check_backend(backend)
+        if time_limit is not None and not (isinstance(time_limit, (int, float, np.floating))
+                                           and not isinstance(time_limit, bool)
+                                           and float(time_limit) > 0):
+            raise InvalidPolytopeError(
+                f"time_limit must be a number > 0 or None, got time_limit={time_limit!r}")
         if indices is not None:
             try:
                 idx = np.unique(np.asarray(indices, dtype=np.int64).ravel())
@@ -558,8 +574,9 @@ class Polytope:
         if h.empty:
             raise InfeasiblePolytopeError(
                 f"the polytope is empty (A x = b, x >= 0 has no solution; m={self.m}, n={self.n})")
-        res = _facet_bounds(self, h, backend, progress, idx)
-        self._cache[key] = res
+        res = _facet_bounds(self, h, backend, progress, idx, time_limit)
+        if all(st is not LPStatus.LIMIT for st in res.statuses.ravel()):
+            self._cache[key] = res
         return res
 
     # ---------------------------------------------------------------- project
@@ -672,7 +689,7 @@ def _compute_hull(P: Polytope) -> AffineHull:
     free = np.zeros(n, bool)
     zero_seen = np.zeros(n, bool)
     undecided = np.ones(n, bool)
-    s0, scale, n_lp = 1.0, None, 0
+    s0, scale, n_lp, n_round = 1.0, None, 0, 1
     points = []          # feasible points met (LP units), for x0 at dim 0
 
     def build(s0):
@@ -728,9 +745,17 @@ def _compute_hull(P: Polytope) -> AffineHull:
             break
         free |= new
         undecided &= ~new
-        # Only the costs change (decided s_i keep their bounds, harmless as
-        # x = s + t): the optimal basis stays primal feasible, a warm start.
+        # The coordinates left are those a vertex with s ~ 1 could not lift: ask
+        # for less (u = 1e-2, 1e-3, ... of the typical coordinate, down to
+        # 100 tol), so that one interior-ish point lifts them all at once. Only
+        # costs and the bounds of undecided s_i (now at 0) change: the basis
+        # stays primal feasible, a warm start (decided s_i keep their bounds,
+        # harmless as x = s + t).
+        n_round += 1
+        u_lp = max(10.0 ** (-n_round), 100 * tol) * scale / s0
+        und = np.flatnonzero(undecided).astype(np.int32)
         h.changeColsCost(n, idx_s, undecided.astype(float))
+        h.changeColsBounds(und.size, und, np.zeros(und.size), np.full(und.size, u_lp))
         h.setOptionValue("solver", "simplex")
         h.setOptionValue("simplex_strategy", _WARM_STRATEGY)
     if scale is None:       # n_free == n decided without any LP: impossible, but be safe
@@ -895,7 +920,7 @@ def _chebyshev_result(h: AffineHull, lp: LPResult, backend: str) -> ChebyshevRes
 # =====================================================================
 
 def _facet_bounds(P: Polytope, h: AffineHull, backend: str, progress: bool,
-                  indices: np.ndarray | None) -> FacetBounds:
+                  indices: np.ndarray | None, time_limit: float | None = None) -> FacetBounds:
     n = P.n
     want = np.ones(n, bool)
     if indices is not None:
@@ -948,8 +973,14 @@ def _facet_bounds(P: Polytope, h: AffineHull, backend: str, progress: bool,
             if prev is not None:
                 hs.changeColCost(prev, 0.0)
             hs.changeColCost(int(j), float(sense))
+            first = prev is None
             prev = int(j)
             name, x, fun, msg = _highs.run(hs)
+            if first:
+                # From scratch the dual simplex is fastest; afterwards only the
+                # cost changes, the basis stays primal feasible: primal simplex
+                # (measured 640 vs 1050 pivots per LP, m = 820).
+                hs.setOptionValue("simplex_strategy", _WARM_STRATEGY)
             if name == "AMBIGUOUS":
                 name = "UNBOUNDED"    # P is known to be non-empty
             return name, x, fun, msg
@@ -960,34 +991,60 @@ def _facet_bounds(P: Polytope, h: AffineHull, backend: str, progress: bool,
             r = solve_lp(c, A_eq=h.A_red, b_eq=b, lb=0.0, maximize=True, backend=backend)
             return r.status.name, r.x, r.fun, r.message
 
+    # Order of the maximisations: next the coordinate that is largest, relative
+    # to its value at the interior point x0, at the vertex just found -- its
+    # maximiser is likely a few pivots away (measured on a force space,
+    # N = 1024: ~1700 primal simplex pivots per LP against ~2400 in index
+    # order). All minimisations come last: by then nearly all are pruned.
+    x0f = np.maximum(h.x0[fidx] / s, 1e-300)
+    todo = want[fidx] & ~hi_k
+    v = x0f
+    deadline = None if time_limit is None else time.perf_counter() + float(time_limit)
+
+    def out_of_time():
+        return deadline is not None and time.perf_counter() > deadline
+
     try:
-        for j in np.flatnonzero(want[fidx]):
-            if not hi_k[j]:
-                name, x, fun, msg = solve(j, +1.0)
-                n_lp += 1
-                st_f[1, j] = LPStatus[name]
-                if name == "OPTIMAL":
-                    hi_f[j] = fun
-                    absorb(x)
-                elif name == "UNBOUNDED":
-                    hi_f[j] = np.inf
-                else:
-                    hi_f[j] = np.nan
-                hi_k[j] = True
-                if bar is not None:
-                    bar.update(1)
-            if not lo_k[j]:
-                name, x, fun, msg = solve(j, -1.0)
-                n_lp += 1
-                st_f[0, j] = LPStatus[name]
-                if name == "OPTIMAL":
-                    lo_f[j] = max(0.0, -fun)
-                    absorb(x)
-                else:
-                    lo_f[j] = np.nan
-                lo_k[j] = True
-                if bar is not None:
-                    bar.update(1)
+        while todo.any():
+            if out_of_time():
+                hi_f[todo] = np.nan
+                st_f[1, todo] = LPStatus.LIMIT
+                break
+            j = int(np.argmax(np.where(todo, v / x0f, -np.inf)))
+            name, x, fun, msg = solve(j, +1.0)
+            n_lp += 1
+            st_f[1, j] = LPStatus[name]
+            if name == "OPTIMAL":
+                hi_f[j] = fun
+                absorb(x)
+                v = x
+            elif name == "UNBOUNDED":
+                hi_f[j] = np.inf
+            else:
+                hi_f[j] = np.nan
+            hi_k[j] = True
+            todo[j] = False
+            if bar is not None:
+                bar.update(1)
+        for j in np.flatnonzero(want[fidx] & ~lo_k):
+            if lo_k[j]:
+                continue
+            if out_of_time():
+                rest = want[fidx] & ~lo_k
+                lo_f[rest] = np.nan
+                st_f[0, rest] = LPStatus.LIMIT
+                break
+            name, x, fun, msg = solve(j, -1.0)
+            n_lp += 1
+            st_f[0, j] = LPStatus[name]
+            if name == "OPTIMAL":
+                lo_f[j] = max(0.0, -fun)
+                absorb(x)
+            else:
+                lo_f[j] = np.nan
+            lo_k[j] = True
+            if bar is not None:
+                bar.update(1)
     finally:
         if bar is not None:
             bar.close()
@@ -996,7 +1053,8 @@ def _facet_bounds(P: Polytope, h: AffineHull, backend: str, progress: bool,
     st[:, fidx] = st_f
     # A NUMERICAL/LIMIT status from HiGHS above did not warn (solve_lp was
     # bypassed): say it once here.
-    bad = [x for x in st_f.ravel() if x not in (LPStatus.OPTIMAL, LPStatus.UNBOUNDED)]
+    bad = [x for x in st_f.ravel()
+           if x not in (LPStatus.OPTIMAL, LPStatus.UNBOUNDED, LPStatus.LIMIT)]
     if bad and backend == "highs":
         warnings.warn(f"facet_bounds: {len(bad)} LPs did not end OPTIMAL/UNBOUNDED "
                       f"(e.g. {bad[0].name}); their bounds are nan", NumericalWarning, stacklevel=3)

@@ -376,3 +376,26 @@ def test_tau_bound_given_b2_analytic(b2):
 def test_tau_bound_bad_b2():
     with pytest.raises(InvalidInputError, match="b2"):
         tau_bound_given_b2(1.5)
+
+
+def test_bins_fit_with_unconverged_bins():
+    """Infinite bin errors (unconverged run): left out, or an unweighted fit with inf errors."""
+    from analysis import AnalysisWarning
+    phi = np.linspace(0, np.pi, 240, endpoint=False)
+    y = fbar_truncated(phi, 0.2, 0.1)
+    lab = angle_labels(phi, 12)
+    mean = np.bincount(lab, weights=y) / np.bincount(lab)
+    se = np.full(12, 1e-3)
+    se[3] = np.inf
+    r = FakeResult(y, np.zeros_like(y), {"fbar": SimpleNamespace(mean=mean, stderr=se)})
+    with pytest.warns(AnalysisWarning, match="left out"):
+        df = fit_b2(r, phi, 0.2, method="bins")
+    assert df["b2"].item() == pytest.approx(0.1, abs=1e-12) and np.isfinite(df["b2_stderr"].item())
+    r = FakeResult(y, np.zeros_like(y), {"fbar": SimpleNamespace(mean=mean, stderr=np.full(12, np.inf))})
+    with pytest.warns(AnalysisWarning, match="unweighted"):
+        df = fourier_coefficients(r, phi, method="bins")
+    assert df["a1"].item() == pytest.approx(0.4, abs=1e-12)
+    assert np.isinf(df["a1_stderr"].item()) and np.isinf(df["a1_stderr_scaled"].item())
+    with pytest.warns(AnalysisWarning, match="unweighted"):
+        df = fourier_coefficients(r, phi, method="bins", tau=0.2)
+    assert np.isnan(df["da1_pull"].item())          # not 0: the comparison is unknown

@@ -294,6 +294,8 @@ def test_driver_cube_and_continuation():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # short runs may warn about R-hat
         r = sample(P, "billiard", chains=4, n_steps=1500, rng=3)
+        # a non-converged run reports an infinite error: require convergence
+        assert r.converged and np.isfinite(r.mean_sq_distance_stderr)
         assert abs(r.mean_sq_distance - 1.0) < 4 * r.mean_sq_distance_stderr
         assert r.min_x >= 0 and r.max_eq_residual < 1e-12
         r1 = sample(P, "billiard", chains=2, n_steps=100, rng=5)

@@ -57,3 +57,24 @@ def test_combine_packings_groups():
         combine_packings(df, "nope")
     with pytest.raises(InvalidInputError, match="stderrs"):
         combine_estimates([1.0, 2.0], [0.1, -0.1])
+
+
+def test_unconverged_packings_get_no_weight():
+    r = combine_estimates([1.0, 2.0, 5.0], [0.1, 0.1, np.inf])
+    assert r["weighted_mean"] == pytest.approx(1.5)
+    assert r["weighted_mean_stderr"] == pytest.approx(0.1 / np.sqrt(2))
+    assert np.isinf(r["mean_sampling_stderr"])          # the plain mean includes the unknown one
+    r = combine_estimates([1.0, 2.0], [np.inf, np.inf])
+    assert np.isnan(r["weighted_mean"]) and np.isinf(r["weighted_mean_stderr"])
+
+
+@pytest.mark.slow
+def test_packing_spread_cli_small(capsys, tmp_path):
+    from analysis.__main__ import main
+    assert main(["spread", "--N", "64", "--z", "5", "--seeds", "1", "2", "--n-steps", "1000",
+                 "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "tau_m_exact" in out and "dominant" in out
+    comb = pd.read_csv(tmp_path / "combined.csv")
+    row = comb[comb.quantity == "tau_m_exact"].iloc[0]
+    assert row["n_packings"] == 2 and row["mean_sampling_stderr"] == 0.0

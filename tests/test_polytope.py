@@ -433,3 +433,58 @@ def test_facet_bounds_subset():
     assert sub.ok and sub.n_lp <= 6
     with pytest.raises(InvalidPolytopeError, match="indices"):
         P.facet_bounds(indices=[24])
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_hidden_implicit_zeros(seed):
+    # b = A x* with x*_S = 0 and x* > 0 elsewhere, plus the row sum_S x = 0:
+    # exactly S are implicit zeros (x* shows that the others are free) and
+    # dim = (n - |S|) - rank A[:, ~S]. Rows are mixed so that no single row
+    # reveals S.
+    rng = np.random.default_rng(seed)
+    m, n = 20, 50
+    A, _ = _random_polytope(m, n, 100 + seed)
+    S = np.sort(rng.choice(n, size=8, replace=False))
+    xs = rng.uniform(0.5, 1.5, size=n)
+    xs[S] = 0.0
+    rowS = np.zeros(n)
+    rowS[S] = 1.0
+    A2 = np.vstack([A.toarray(), rowS])
+    mix = rng.normal(size=(m + 1, m + 1))
+    A3, b3 = mix @ A2, mix @ (A2 @ xs)
+    P = Polytope(A3, b3)
+    assert tuple(P.hull.implicit_zeros) == tuple(S)
+    keep = np.setdiff1d(np.arange(n), S)
+    assert P.dim == n - S.size - np.linalg.matrix_rank(A.toarray()[:, keep])
+    assert P.contains(P.hull.x0, tol=1e-10) and P.hull.x0[keep].min() > 1e-3
+    fb = P.facet_bounds()
+    assert np.all(fb.hi[S] == 0) and np.all(fb.hi[keep] > 1e-3)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_optimal_face_is_a_point(seed):
+    # The optimal face of a generic objective is one vertex v: adding the row
+    # c.x = min c.x leaves {v}, of dimension 0, whose zeros (at least D of
+    # them) are all implicit equalities found by the LP rounds.
+    A, b = _random_polytope(20, 45, 200 + seed)
+    c = np.random.default_rng(seed).uniform(0.5, 1.5, size=45)
+    v = Polytope(A, b).minimize(c).strict()
+    P = Polytope(sp.vstack([A, sp.csr_array(c[None, :])]), np.r_[b, v.fun])
+    assert P.dim == 0
+    np.testing.assert_allclose(P.hull.x0, v.x, atol=1e-8)
+    assert set(P.hull.implicit_zeros) == set(np.flatnonzero(v.x <= 1e-9))
+    # A sliver just above the optimum is full-dimensional again (within P).
+    Q = Polytope(sp.vstack([A, sp.csr_array(c[None, :])]), np.r_[b, v.fun * (1 + 1e-3)])
+    assert Q.dim == Polytope(A, b).dim - 1 and Q.hull.free.all()
+
+
+def test_facet_bounds_time_limit():
+    P = Polytope(*_random_polytope(12, 24, 8))
+    fb = P.facet_bounds(time_limit=1e-9)       # expires before the first LP
+    assert not fb.ok
+    hit = np.array([s is LPStatus.LIMIT for s in fb.statuses[1]])
+    assert hit.any() and np.all(np.isnan(fb.hi[hit]))
+    full = P.facet_bounds()                    # the truncated result was not cached
+    assert full.ok and not np.isnan(full.hi).any()
+    with pytest.raises(InvalidPolytopeError, match="time_limit"):
+        P.facet_bounds(time_limit=-1)

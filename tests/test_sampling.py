@@ -16,7 +16,7 @@ from polytope.errors import (
     UnboundedPolytopeError,
 )
 from polytope.polytope import Polytope
-from polytope.sampling import KERNELS, LabelHistogram, sample
+from polytope.sampling import KERNELS, LabelHistogram, LabelMean, sample
 from polytope.sampling import driver as drv
 
 METHODS = ("chr", "har", "ball")
@@ -215,16 +215,24 @@ def test_auto_is_chr_in_low_dim():
     assert res.method == "chr"
 
 
-def test_not_converged_warns_and_widens_error():
+def test_not_converged_warns_and_reports_no_finite_error():
     P = cube(3)
+    lm = LabelMean(np.array([0, 0, 0, 1, 1, 1]), name="lm")
     with pytest.warns(ConvergenceWarning, match="not converged"):
-        res = sample(P, "chr", n_steps=30, burn_in=30, rng=0, keep_samples=True)
+        res = sample(P, "chr", n_steps=30, burn_in=30, rng=0, observables=[lm])
     assert not res.converged
-    assert res.warnings and "not converged" in res.warnings[0]
-    # never smaller than the between-chain spread of the per-chain estimates
-    per = [2 * np.sum(np.var(c, axis=0, ddof=1)) for c in res.samples]
-    between = np.std(per, ddof=1) / np.sqrt(len(per))
-    assert res.mean_sq_distance_stderr >= between * (1 - 1e-12)
+    assert res.warnings and "not converged" in res.warnings[-1]
+    assert res.mean_sq_distance_stderr == np.inf
+    assert np.all(res.mean_stderr[res.var > 0] == np.inf)
+    assert np.all(res.observables["lm"].stderr == np.inf)
+    assert np.isfinite(res.mean_sq_distance)
+
+
+def test_default_burn_in_adapts_and_is_reported():
+    P = simplex(4)
+    res = sample(P, "chr", n_steps=3000, rng=1)
+    assert res.counters["burn_in_steps"] >= 200 * 3
+    assert res.counters["burn_in_rhat"] < 1.05
 
 
 def test_target_rel_error_and_time_budget():

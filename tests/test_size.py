@@ -184,3 +184,38 @@ def test_plot_helpers_return_axes():
     assert isinstance(plotting.plot_size(df, fit=fit), Axes)
     conv = pd.DataFrame(dict(t=[1.0, 2.0, 4.0], rel_error=[0.1, 0.07, 0.05]))
     assert isinstance(plotting.plot_convergence(conv, fit=pd.DataFrame(dict(c_half=[0.1]))), Axes)
+
+
+def test_unknown_sampler_error_is_propagated_not_hidden():
+    L, se = size_from_l2([4.0, 4.0], [np.nan, np.inf])
+    assert np.isnan(se[0]) and np.isinf(se[1])
+    with pytest.raises(InvalidInputError, match="L2_stderr must be >= 0"):
+        size_from_l2(4.0, -1.0)
+
+
+def test_ellipse_leaves_out_unconverged_points_with_a_warning():
+    from analysis import AnalysisWarning
+    tau = default_taus(0.4, 6)
+    L2 = ellipse_L(tau, 10.0, 0.4) ** 2
+    s = np.full_like(L2, 0.5)
+    s[2] = np.inf                               # a run that did not converge
+    L2_bad = L2.copy()
+    L2_bad[2] *= 3.0                            # its value must not matter
+    with pytest.warns(AnalysisWarning, match="1 point"):
+        fit = fit_ellipse(tau, L2_bad, s)
+    assert fit.L_m == pytest.approx(10.0, rel=1e-12) and fit.tau_m == pytest.approx(0.4, rel=1e-12)
+    assert not fit.residuals["used"].iloc[2]
+    with pytest.raises(InvalidInputError, match="L2_stderr must be >= 0"):
+        fit_ellipse(tau, L2, np.where(np.arange(6) == 1, np.nan, 0.5))
+
+
+def test_ellipse_without_any_known_error_is_unweighted_with_inf_errors():
+    from analysis import AnalysisWarning
+    tau = default_taus(0.4, 5)
+    L2 = ellipse_L(tau, 10.0, 0.4) ** 2
+    with pytest.warns(AnalysisWarning, match="unweighted fit"):
+        fit = fit_ellipse(tau, L2, np.full_like(L2, np.inf), tau_m_exact=0.41)
+    assert fit.L_m == pytest.approx(10.0, rel=1e-10) and fit.tau_m == pytest.approx(0.4, rel=1e-10)
+    row = fit.table()
+    assert np.isinf(row["L_m_stderr"].item()) and np.isinf(row["tau_m_fit_stderr_scaled"].item())
+    assert np.isnan(row["tau_m_pull"].item())       # not 0: the comparison is unknown

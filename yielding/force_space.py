@@ -400,9 +400,15 @@ def force_space(network, tau, *, interval=None, backend: str = "highs") -> Polyt
     extra internal contacts carry zero force, switching them on is such a
     direction, and the face at ``tau_max`` has that dimension. Measured: the
     N = 256, z = 6 packing of the tests has ``dim 3`` at ``tau_max`` (two
-    clusters of 8 and 6 grains, 25 contacts) and ``dim 0`` at ``tau_min``.
-    The end point itself is always feasible: ``yield_stress`` re-solves the
-    equalities on the support of the optimal vertex, so ``tau_max`` and
+    clusters of 8 and 6 grains, 25 contacts, face width 0.08) and ``dim 0``
+    at ``tau_min``; the N = 128..256 packings at z = 4.25, 4.5 and the
+    perturbed crystals have ``dim 0`` at both ends. At N = 1024 (z >= 5) the
+    hull reduction reports end faces of dim 9 to 34 whose Chebyshev radius
+    (~1e-7) is at its tolerance, so their dimension is not resolved
+    numerically (local self-stress circuits of 9 and 17 contacts were found
+    in them); in 2 of 8 end points it ended with an LPError.
+    The end point itself is feasible to rounding: ``yield_stress`` re-solves
+    the equalities on the support of the optimal vertex, so ``tau_max`` and
     ``f_max`` are consistent to ~1e-15.
     """
     t = _check_tau(tau)

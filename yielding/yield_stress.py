@@ -317,11 +317,17 @@ def yield_stress(network, *, backend: str = "highs", cross_check=(), strict: boo
                                  f"('scipy',); got the string {cross_check!r}")
     F, c_xy = force_space_free_shear(network)
     obj = 2.0 * np.asarray(c_xy)
+    # c_xy has entries O(1 / n_contacts): solvers' absolute dual / gap
+    # tolerances (1e-7 .. 1e-10) are then loose relative to the objective.
+    # The LP is posed with the objective scaled to entries O(1) (the optimum
+    # is the same; tau is recomputed from the vertex): measured at N = 1024,
+    # z = 5, the CLARABEL-vs-HiGHS difference drops from 1.6e-7 to 1.3e-9.
+    lp_obj = obj * obj.size
 
     def solve_both(be):
         out = []
         for sense in (-1, +1):
-            r = _solve(F, obj, sense, be)
+            r = _solve(F, lp_obj, sense, be)
             if r.status is LPStatus.INFEASIBLE:
                 raise EmptyForceSpaceError(
                     f"no repulsive force network balances every grain with "

@@ -54,6 +54,10 @@ START_FRACTION = 0.5
 PILOT_ROUNDS = 3
 #: user start points are moved this fraction of the way to the Chebyshev centre
 START_NUDGE = 1e-9
+#: adaptive default burn-in: double while the R-hat of g over the last burn-in
+#: phase is at least BURN_RHAT, at most MAX_BURN_DOUBLINGS times (<= 2^8 x 200 sweeps)
+BURN_RHAT = 1.05
+MAX_BURN_DOUBLINGS = 8
 RHAT_MAX = 1.01
 ESS_MIN = 400.0
 _TARGETS_BUILTIN = ("mean_sq_distance", "L")
@@ -281,8 +285,8 @@ def _estimates(chs, geom):
         ess, rh, se = float("nan"), float("nan"), float("nan")
     if not np.isfinite(ess):
         ess = 0.0
-    if np.all(traces == traces.flat[0]) if traces.size else False:
-        rh, se = 1.0, 0.0
+    if traces.size and np.all(traces == traces.flat[0]):
+        rh, se = 1.0, 0.0  # a constant trace (dim-0-like chain): nothing to mix
     converged = bool(np.isfinite(rh) and rh < RHAT_MAX and ess >= ESS_MIN)
     return mom, msd, se, ess, rh, converged
 
@@ -307,6 +311,18 @@ def _finalize_obs(chs, specs):
         accs = [c.obs[i] for c in chs]
         out[s.name] = type(accs[0]).finalize(accs)
     return out
+
+
+def _inf_errors(r):
+    """Copy of an observable result with every standard error set to inf."""
+    import dataclasses
+
+    out = {}
+    for f in dataclasses.fields(r):
+        if f.name.endswith("stderr"):
+            v = getattr(r, f.name)
+            out[f.name] = np.full_like(np.asarray(v, dtype=float), np.inf) if np.ndim(v) else float("inf")
+    return dataclasses.replace(r, **out)
 
 
 def _point_result(P, hull, method, chains, keep_samples, t0, c0):
@@ -359,8 +375,11 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
         ``thin``).  With ``time_budget`` / ``target_rel_error`` it is a cap.
         Default, when no stopping rule is given: 1000 kept samples.
     burn_in : int, optional
-        Steps per chain discarded first.  Default ``200 * thin`` for a fresh
-        run, 0 when continuing from a :class:`ChainState`.
+        Steps per chain discarded first.  Default for a fresh run: adaptive,
+        ``200 * thin`` steps doubled (up to 8 times, and within a third of
+        ``time_budget``) while the chains disagree over the last burn-in phase
+        (rank-normalised split R-hat of g >= 1.05); 0 when continuing from a
+        :class:`ChainState`.
     thin : int, optional
         Steps per kept sample; default ``Kernel.default_thin`` (``D`` for
         CHR: one sweep).
@@ -369,7 +388,9 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
         rounds once it is spent.
     target_rel_error : float, optional
         Stop once the relative standard error of ``target`` is at most this
-        *and* the run has converged.
+        *and* the run has converged.  Rounds are sized from the missing
+        error / ESS (growing 1.25x to 4x).  Give ``time_budget`` or
+        ``n_steps`` as a cap: without one a chain that never mixes runs on.
     target : str
         ``"mean_sq_distance"``, ``"L"`` (= sqrt of it) or the name of a
         ``LabelMean`` / ``Threshold`` observable (max relative error over labels).
@@ -379,7 +400,7 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
         scales) of the sample covariance (shrunk toward a multiple of the
         identity), refitted after each of ``PILOT_ROUNDS`` = 3 phases of the
         first half of burn-in, each phase using the map of the previous one; ``"ellipsoid"`` = maximum-volume
-        inscribed ellipsoid (cvxpy, D <= 200).  Estimates are always in the
+        inscribed ellipsoid (cvxpy, D <= 50).  Estimates are always in the
         original coordinates.
     state : ChainState or array_like, optional
         A ``ChainState`` continues a previous run exactly (rng streams,
@@ -419,10 +440,13 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
 
     **Convergence.**  ``converged = rhat < 1.01 and ess >= 400`` with the
     rank-normalised split R-hat and bulk ESS of g.  When not converged a
-    :class:`ConvergenceWarning` is issued, ``converged=False`` and the
-    reported error is the larger of the ESS-based one and the between-chain
-    standard error of the per-chain estimates of 2 sum Var, so a
-    non-converged run never reports a small error bar.
+    :class:`ConvergenceWarning` is issued, ``converged=False`` and every
+    standard error (``mean_sq_distance_stderr``, ``mean_stderr``, the
+    observables' ``*stderr``) is ``inf``: chains that have not mixed can agree
+    with each other and still be far from the answer (seen at
+    tau = 0.999 tau_m: the ESS-based error was 8x too small), so no finite
+    error bar is offered; the warning quotes the ESS-based and between-chain
+    values.
 
     **Numerics.**  Chains are re-synchronised onto the affine hull
     (``x <- x0 + Q Q^T (x - x0)``) at the end of every driver block
@@ -546,12 +570,20 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
     try:
         # ---- burn-in -----------------------------------------------------
         burn_samples = math.ceil(burn / thin) if burn else 0
-        if burn_samples:
+        # default burn-in adapts: it doubles until the chains agree on the
+        # trace g over its last phase (split R-hat < BURN_RHAT), within
+        # MAX_BURN_DOUBLINGS and half of any time budget
+        adaptive_burn = burn_in is None and not continuing
+        burn_done = 0
+        burn_rhat = float("nan")
+        nb = burn_samples
+        doublings = 0
+        while nb:
             if rounding == "pilot" and not continuing:
                 # iterated pilot rounding: each phase moves in the map fitted to
                 # the previous phase, so a chain that first crawled along a
                 # needle-like polytope gets better-aligned directions each time
-                nA = max(1, burn_samples // 2)
+                nA = max(1, nb // 2)
                 sizes = [nA // PILOT_ROUNDS + (1 if i < nA % PILOT_ROUNDS else 0) for i in range(PILOT_ROUNDS)]
                 for nk in (s_ for s_ in sizes if s_ > 0):
                     chs = runner.run(chs, geom, method, nk, thin, block_samples, None, True, True, False)
@@ -561,22 +593,38 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
                     for c in chs:
                         c.collected = []
                         c.counter = 0
-                nB = burn_samples - nA
+                nB = nb - nA
             else:
-                nB = burn_samples
+                nB = nb
             if nB:
                 chs = runner.run(chs, geom, method, nB, thin, block_samples, None, True, True, False)
-            if m is None:
-                tail = []
-                for c in chs:
-                    Xc = np.concatenate(c.collected) if c.collected else c.x[None]
-                    tail.append(Xc[Xc.shape[0] // 2:])
-                m = np.concatenate(tail).mean(axis=0)
+            burn_done += nb
+            tails = []
             for c in chs:
+                Xc = np.concatenate(c.collected) if c.collected else c.x[None]
+                tails.append(Xc[Xc.shape[0] // 2:])
                 c.collected = []
+                c.counter = 0
                 xn, corr = geom.resync(c.x)
                 c.x = np.ascontiguousarray(xn)
                 c.max_corr = max(c.max_corr, corr)
+            if not continuing:
+                m = np.concatenate(tails).mean(axis=0)
+            k = min(t.shape[0] for t in tails)
+            if k >= 4:
+                G = np.array([((t[-k:] - m) ** 2).sum(axis=1) for t in tails])
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    burn_rhat = dg.rhat(G)
+            if not adaptive_burn or not (burn_rhat >= BURN_RHAT):
+                break
+            spent = time.perf_counter() - t0
+            if doublings >= MAX_BURN_DOUBLINGS or (time_budget is not None and 3 * spent > time_budget):
+                warn_msgs.append(
+                    f"burn-in stopped after {burn_done * thin} steps per chain with the chains still "
+                    f"disagreeing (R-hat of g over its last phase {burn_rhat:.3f} >= {BURN_RHAT})")
+                break
+            doublings += 1
+            nb = 2 * nb
         if m is None:
             m = np.asarray(geom.center, dtype=np.float64)
         burn_counters = {}
@@ -604,6 +652,7 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
                 first = min(first, max_samples)
         done = 0
         r = first
+        ess, rh = 0.0, float("nan")
         stopped_by = "n_steps"
         bar = None
         if progress:
@@ -640,8 +689,18 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
                 break
             rate = r / max(dt, 1e-9) if r > 0 else 1.0
             nxt = max(done, 8)  # geometric growth by default
-            if target_rel_error is not None and np.isfinite(rel) and rel > target_rel_error:
-                nxt = min(nxt * 4, max(8, int(done * ((rel / target_rel_error) ** 2 - 1) * 1.1)))
+            if target_rel_error is not None:
+                # size the next round from what is missing (error ~ 1/sqrt(n),
+                # ESS ~ n), growing by at least 25 % and at most 4x per round
+                need = []
+                if np.isfinite(rel) and rel > target_rel_error:
+                    need.append(done * ((rel / target_rel_error) ** 2 - 1) * 1.1)
+                if ess < ESS_MIN:
+                    need.append(done * (ESS_MIN / max(ess, 1.0) - 1) * 1.1)
+                if not (rh < RHAT_MAX):
+                    need.append(done * 0.5)
+                if need:
+                    nxt = int(min(4 * done, max(max(need), done / 4, 8)))
             if time_budget is not None:
                 left = (time_budget - elapsed) * rate
                 if left < 1:
@@ -662,14 +721,19 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
     if n_samples < 2:
         raise SamplingError(f"n_steps={n_steps} with thin={thin} gives {n_samples} kept sample(s) per chain; need >= 2")
     mean_se = pooled_batch_stderr([c.bm for c in chs])
+    obs_res = _finalize_obs(chs, obs_specs)
     if not converged:
-        se = float(max(se if np.isfinite(se) else np.inf, _conservative_se(chs)))
+        se_ess = se
+        se_between = _conservative_se(chs)
         msg = (f"not converged: R-hat {rh:.4f} (need < {RHAT_MAX}), bulk ESS {ess:.0f} (need >= {ESS_MIN:.0f}) "
-               f"after {n_samples} samples x {chains} chains; the error of mean_sq_distance is the larger of "
-               "the ESS-based and the between-chain one and may still be optimistic: run longer")
+               f"after {n_samples} samples x {chains} chains; every standard error is reported as inf "
+               f"(for mean_sq_distance the ESS-based one would be {se_ess:.3g} and the between-chain one "
+               f"{se_between:.3g}, neither trustworthy): run longer")
+        se = np.inf
+        mean_se = np.full_like(mean_se, np.inf)
+        obs_res = {k: _inf_errors(v) for k, v in obs_res.items()}
         warn_msgs.append(msg)
         warnings.warn(msg, ConvergenceWarning, stacklevel=2)
-    obs_res = _finalize_obs(chs, obs_specs)
     eqs, mins = [], []
     for c in chs:
         eq, mn = _residuals(P, geom, geom.to_full(c.x))
@@ -680,6 +744,8 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
         _add_counters(counters, c.counters)
     counters["max_resync_correction"] = max(c.max_corr for c in chs)
     counters["burn_in"] = burn_counters
+    counters["burn_in_steps"] = burn_done * thin
+    counters["burn_in_rhat"] = burn_rhat
     full = lambda v: _ro(geom.to_full(v))  # noqa: E731
     samples = None
     if keep_samples:

@@ -156,7 +156,8 @@ class SampleResult:
         ``2 sum_c var_c`` = E|X - X'|^2 for two independent uniform points
         (L^2 of a force space).
     mean_sq_distance_stderr : float
-        Monte Carlo standard error (delta method, see ``sample`` Notes).
+        Monte Carlo standard error (delta method, see ``sample`` Notes);
+        ``inf`` when ``converged`` is False (so are all other errors).
     ess : float
         Bulk effective sample size of the trace ``g = |x - m|^2``.
     rhat : float
@@ -166,6 +167,8 @@ class SampleResult:
     stopped_by : str
         ``"n_steps"``, ``"time_budget"`` or ``"target_rel_error"``.
     wall_time, cpu_time : float, seconds
+        ``cpu_time`` is this process's (with ``jobs > 1`` the workers' CPU
+        time is not included).
     max_eq_residual : float
         ``max |A x - b| / max(1, |b|_inf)`` over the final chain points.
     min_x : float

@@ -12,7 +12,7 @@ coordinates (the map only changes how the chain moves).
 - ``"ellipsoid"``: maximum-volume inscribed ellipsoid ``{c + B u : |u| <= 1}``
   of ``{y : -Q_i y <= x0_i}`` (Boyd & Vandenberghe, Convex Optimization,
   sec. 8.4.2), solved with cvxpy; ``T = B / mean(eig B)``.  Only for
-  ``D <= 200`` (an SDP in D^2 unknowns).
+  ``D <= 50`` (an SDP in D^2 unknowns: at D = 124 cvxpy needs > 5 min).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from polytope.errors import SamplingError
 
 __all__ = ["rounding_matrix", "pilot_rounding", "ellipsoid_rounding"]
 
-MAX_ELLIPSOID_DIM = 200
+MAX_ELLIPSOID_DIM = 50
 
 
 def pilot_rounding(geom, samples: np.ndarray) -> np.ndarray:

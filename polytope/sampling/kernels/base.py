@@ -35,7 +35,7 @@ import numpy as np
 
 KERNELS: dict[str, type["Kernel"]] = {}
 
-#: Number of random doubles a step may need at most, per dimension (for docs).
+#: status codes returned by compiled loops
 _STATUS_OK = 0
 _STATUS_UNBOUNDED = 1
 
