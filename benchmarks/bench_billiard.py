@@ -192,7 +192,7 @@ def run_case(label, F, info, budget, methods, chains=2, seed=0):
     return rows
 
 
-def run_big(N, z, tf, budget, route, jobs):
+def run_big(N, z, tf, budget, route, jobs, probe=True):
     """L of one large force space through ``polytope.sample`` (the driver's
     defaults: 4 dispersed chains, tuned m), plus the per-bounce cost of the
     dense and sparse routes side by side."""
@@ -209,7 +209,7 @@ def run_big(N, z, tf, budget, route, jobs):
     print(f"\n== N={N} z={info['z']:.3f} tau={info['tau']:.4g}: n_free={geom.n_free} D={geom.D} "
           f"r_cheb={geom.r_cheb:.4g} (build {t_build:.0f} s)", flush=True)
     rows = []
-    for rt in ("dense", "sparse"):
+    for rt in ("dense", "sparse") if probe else ():
         t = time.perf_counter()
         k = BilliardKernel(geom, tune=False, route=rt)
         t_init = time.perf_counter() - t
@@ -251,12 +251,14 @@ def main(argv=None):
                     help="instead: L of one large force space via sample(), e.g. 4096:5:0")
     ap.add_argument("--route", default="auto", help="billiard route for --big")
     ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--skip-probe", action="store_true", help="--big: skip the per-bounce route timing")
     a = ap.parse_args(argv)
     if a.big:
         N, z, tf = a.big.split(":")
-        rows = run_big(int(N), float(z), float(tf), a.budget or 600.0, a.route, a.jobs)
+        rows = run_big(int(N), float(z), float(tf), a.budget or 600.0, a.route, a.jobs,
+                       probe=not a.skip_probe)
         OUT.mkdir(parents=True, exist_ok=True)
-        path = OUT / f"bench_billiard_big_N{N}.csv"
+        path = OUT / f"bench_billiard_big_N{N}_z{z}_t{tf}_jobs{a.jobs}.csv"
         with open(path, "w", newline="") as fh:
             keys = list(dict.fromkeys(k_ for r in rows for k_ in r))
             w = csv.DictWriter(fh, fieldnames=keys)

@@ -532,7 +532,10 @@ def run_sample_task(task: SampleTask, packing_payload: dict) -> dict:
         w1, c1 = _wall_cpu()
         base.update(wall_time=w1 - w0, cpu_time=c1 - c0, setup_seconds=w1 - w0)
         return base
-    P = yielding.force_space(net, float(task.tau))
+    # the exact interval was computed with the packing: passing it saves the
+    # two LPs force_space would otherwise solve to decide feasibility
+    P = yielding.force_space(net, float(task.tau), interval=(float(packing_payload["tau_min"]),
+                                                            float(packing_payload["tau_max"])))
     LabelHistogram, LabelMean, Threshold = _observable_classes()
     obs = []
     if "hist" in task.observables:

@@ -348,6 +348,12 @@ def yield_stress(network, *, backend: str = "highs", cross_check=(), strict: boo
 
     tau_min, f_min = end(r_min)
     tau_max, f_max = end(r_max)
+    if tau_min > tau_max and tau_min - tau_max <= 1e-12 * max(1.0, abs(tau_max)):
+        # F is a single point (e.g. n_contacts = 2 n_particles): the two polished
+        # vertices coincide and their tau differ by rounding only (measured
+        # 1.2e-16, in either order); an interval with tau_min > tau_max would be
+        # refused by force_space as malformed instead of deciding feasibility.
+        tau_min = tau_max
 
     def zeff(f):
         if f is None:
