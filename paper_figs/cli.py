@@ -124,6 +124,10 @@ class SampleView:
             why.append(f"R-hat = {self.p['rhat']:.4g} > 1.01")
         if not self.p["converged"]:
             why.append("converged = False (R-hat >= 1.01 or ESS < 400)")
+        elif self.p.get("warnings"):
+            # a converged run that still raised warnings (e.g. a NumericalWarning
+            # from an LP inside the task) is reported, not silently plotted
+            why.append(f"warnings: {str(self.p['warnings'])[:300]}")
         return "; ".join(why)
 
     def describe(self) -> str:

@@ -112,11 +112,9 @@ def test_box_too_small_for_few_disks_at_high_density():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("z", [4.1, 5.0, 6.0])
-def test_n1024_under_a_minute(z):
-    import time
-    t = time.perf_counter()
+def test_n1024_reaches_target(z):
+    # the time target (< 60 s) is measured by benchmarks/bench_packing.py, not asserted here
     p = generate_packing(1024, z=z, rng=0)
-    assert time.perf_counter() - t < 60
     assert abs(contact_network(p).z - z) <= 0.05
 
 

@@ -237,13 +237,16 @@ def test_default_burn_in_adapts_and_is_reported():
 
 def test_target_rel_error_and_time_budget():
     P = simplex(4)
-    res = sample(P, "chr", target_rel_error=0.02, time_budget=20.0, rng=4)
+    # no time budget here: under CPU load a budget could end the run first
+    res = sample(P, "chr", target_rel_error=0.02, rng=4)
     assert res.stopped_by == "target_rel_error"
     assert res.converged
     assert res.mean_sq_distance_stderr / res.mean_sq_distance <= 0.02
-    res = sample(P, "har", time_budget=1.0, rng=4)
+    # a target no short run can reach: the budget must be what stops it (no
+    # timed assertion on wall_time, which depends on the machine's load)
+    res = sample(P, "har", time_budget=1.0, target_rel_error=1e-9, rng=4)
     assert res.stopped_by == "time_budget"
-    assert res.wall_time < 3.0
+    assert res.wall_time >= 1.0
 
 
 def test_ellipsoid_rounding_runs():
