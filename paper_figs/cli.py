@@ -448,7 +448,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--no-cache", action="store_true",
                     help="neither read nor write the cache (everything is recomputed)")
     ap.add_argument("--time-per-task", type=float, default=None, metavar="SECONDS",
-                    help="sampling time budget per ensemble (default: 45 s, --quick: 4 s)")
+                    help="sampling time budget per ensemble (default: 90 s, --quick: 4 s)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
     args = ap.parse_args(argv)
     bad = [f for f in args.figures if f not in FIGURE_NAMES]

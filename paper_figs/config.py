@@ -10,8 +10,10 @@ Budget of the default build (2 cores, target under 30 minutes = 3600 CPU-s):
 5 packings at N = 1024 (under 60 s each), then about 45 sampling tasks
 (5 z x 7 sampled tau fractions, the absolute tau values of Figs. 2 and 3, and
 the run-time ladder of the convergence figure), each given ``time_per_task``
-= 45 CPU-s of sampling plus a few seconds of set-up (force-space reduction,
-pilot run).  tau = tau_m itself is never sampled: F_tau is then a single point
+= 90 s of sampling plus a few seconds of set-up (force-space reduction,
+pilot run); most tasks stop earlier at ``target_rel_error``.  Measured on 2
+cores: 16 min wall for the whole build (45 s per task: 14 min, but 9 instead
+of 4 of the 35 sampled L(tau) points did not converge).  tau = tau_m itself is never sampled: F_tau is then a single point
 (the LP optimum) and L = 0 exactly.
 """
 
@@ -109,7 +111,7 @@ class RunConfig:
     fig3_taus: tuple = ((5.0, (0.0, 0.1, 0.2, 0.3)), (6.0, (0.0, 0.2, 0.4, 0.5, 0.6)))
     fig1_points: tuple = ((4.5, 0.0), (5.0, 0.6), (6.0, 0.9))
     tau_cap: float = 0.97
-    time_per_task: float = 45.0
+    time_per_task: float = 90.0
     target_rel_error: float = 0.01
     chains: int = 4
     method: str = "auto"
