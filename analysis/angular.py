@@ -376,6 +376,22 @@ def _expected(tau):
     return {"a0": 1.0, "a1": 2.0 * tau, "b1": 0.0}
 
 
+
+def _binned_label_mean(result, name, p):
+    """The LabelMean observable ``name`` and the angle bins of the contacts at ``p``.
+
+    Returns mean, stderr (n_bins,), n_bins, the bin label of every contact,
+    the contacts per bin and the mask of non-empty bins.
+    """
+    obs = get_observable(result, name, ("mean", "stderr"))
+    mean = as_float_array(obs.mean, f"{name}.mean", finite=False)
+    se = as_float_array(obs.stderr, f"{name}.stderr", finite=False)
+    n_bins = check_same_length(mean=mean, stderr=se)
+    lab = angle_labels(p, n_bins)
+    cnt = np.bincount(lab, minlength=n_bins)
+    return mean, se, n_bins, lab, cnt, cnt > 0
+
+
 def fourier_coefficients(result, phi, *, kmax: int = 2, tau: float | None = None,
                          method: str = "contacts", name: str = "fbar",
                          params: Mapping[str, Any] | None = None) -> pd.DataFrame:
@@ -465,13 +481,7 @@ def fourier_coefficients(result, phi, *, kmax: int = 2, tau: float | None = None
         chi2, dof = np.nan, fit.dof
         resid = fit.residuals
     elif method == "bins":
-        obs = get_observable(result, name, ("mean", "stderr"))
-        mean = as_float_array(obs.mean, f"{name}.mean", finite=False)
-        se = as_float_array(obs.stderr, f"{name}.stderr", finite=False)
-        n_bins = check_same_length(mean=mean, stderr=se)
-        lab = angle_labels(p, n_bins)
-        cnt = np.bincount(lab, minlength=n_bins)
-        keep = cnt > 0
+        mean, se, n_bins, lab, cnt, keep = _binned_label_mean(result, name, p)
         Xc = fourier_basis(p, kmax)
         Xb = np.stack([np.bincount(lab, weights=Xc[:, j], minlength=n_bins)
                        for j in range(Xc.shape[1])], axis=1)[keep] / cnt[keep, None]
@@ -527,13 +537,7 @@ def fit_b2(result, phi, tau: float, *, method: str = "contacts", name: str = "fb
                                        if y_se is not None else np.nan),
                    chi2=np.nan)
     elif method == "bins":
-        obs = get_observable(result, name, ("mean", "stderr"))
-        mean = as_float_array(obs.mean, f"{name}.mean", finite=False)
-        se = as_float_array(obs.stderr, f"{name}.stderr", finite=False)
-        n_bins = check_same_length(mean=mean, stderr=se)
-        lab = angle_labels(p, n_bins)
-        cnt = np.bincount(lab, minlength=n_bins)
-        keep = cnt > 0
+        mean, se, n_bins, lab, cnt, keep = _binned_label_mean(result, name, p)
 
         def bavg(v):
             return np.bincount(lab, weights=v, minlength=n_bins)[keep] / cnt[keep]
