@@ -23,10 +23,19 @@ Run::
 
     OMP_NUM_THREADS=1 python benchmarks/bench_billiard.py --quick      # ~3 min
     OMP_NUM_THREADS=1 python benchmarks/bench_billiard.py --budget 20   # ~15 min
-    OMP_NUM_THREADS=1 python benchmarks/bench_billiard.py --big 4096:5:0 --budget 900 --jobs 2
+    OMP_NUM_THREADS=1 python benchmarks/bench_billiard.py --big 4096:5:0 --budget 900 --jobs 2 --target 0
+
+    # issue 5's headline: L at N = 1024, z = 6, 0.9 tau_m to 1 %, R-hat < 1.01,
+    # 4 dispersed chains, < 5 min on both cores -> PASS/FAIL (exit status 0/1)
+    OMP_NUM_THREADS=1 python benchmarks/bench_billiard.py --big 1024:6:0.9 --budget 300 --jobs 2
+    # the closing-note table: z in {4.5, 5, 5.5, 6} x tau in {0, 0.9 tau_m}, each to 1 %
+    # (or --budget s), with error, R-hat, wall time and PASS/FAIL
+    OMP_NUM_THREADS=1 python benchmarks/bench_billiard.py --table --budget 300 --jobs 2
 
 Polytopes (with their affine hull) are cached in ``benchmarks/out/cache/``;
-results go to ``benchmarks/out/bench_billiard.csv``.  CPU times are
+results go to ``benchmarks/out/bench_billiard.csv`` (``--big``:
+``bench_billiard_big_N*_z*_t*_jobs*.csv``; ``--table``:
+``bench_billiard_L_table_N{N}.csv`` and ``.md``).  CPU times are
 ``time.process_time`` on a machine shared by several users: noisy.
 """
 
@@ -192,24 +201,44 @@ def run_case(label, F, info, budget, methods, chains=2, seed=0):
     return rows
 
 
-def run_big(N, z, tf, budget, route, jobs, probe=True):
-    """L of one large force space through ``polytope.sample`` (the driver's
-    defaults: 4 dispersed chains, tuned m), plus the per-bounce cost of the
-    dense and sparse routes side by side."""
+def run_big(N, z, tf, budget, route, jobs, probe=False, *, chains=4, target=0.01, limit=300.0, seed=1,
+            method="auto"):
+    """L of one force space through ``polytope.sample`` with its defaults.
+
+    ``sample(F, method, chains=chains, jobs=jobs, time_budget=budget,
+    target="L", target_rel_error=target, rng=seed)`` (``"auto"``: the
+    billiard walk for dim > 50): dispersed starts, adaptive burn-in, tuned
+    trajectory length; the run stops once L is known
+    to ``target`` (relative) *and* the chains have converged (split R-hat
+    < 1.01, bulk ESS >= 400), or when ``budget`` seconds are spent
+    (``target=0``: always the full budget).  ``route`` other than ``"auto"``
+    is passed as the billiard's ``route`` option; ``probe`` adds the
+    per-bounce cost of the dense and sparse routes (kernel internals).
+
+    The verdict is PASS iff converged, R-hat < 1.01, relative error of L
+    <= ``target`` and the sampling wall time <= ``limit`` seconds (issue 5:
+    1 %, 4 chains, under 5 minutes at N = 1024, z = 6, tau = 0.9 tau_m).
+
+    Returns
+    -------
+    list of dict (CSV rows); the last is the sampling run.
+    """
     import warnings
 
     from polytope.sampling import sample
     from polytope.sampling.geometry import build_geometry
-    from polytope.sampling.kernels.billiard import BilliardKernel
 
     t0 = time.perf_counter()
     F, info = force_space_case(N, z, tf)
     t_build = time.perf_counter() - t0
     geom = build_geometry(F)
-    print(f"\n== N={N} z={info['z']:.3f} tau={info['tau']:.4g}: n_free={geom.n_free} D={geom.D} "
-          f"r_cheb={geom.r_cheb:.4g} (build {t_build:.0f} s)", flush=True)
+    case = f"N{N}_z{z:g}_tau{tf:g}"
+    print(f"\n== N={N} z={info['z']:.3f} tau={info['tau']:.4g} ({tf:g} tau_m): n_free={geom.n_free} "
+          f"D={geom.D} r_cheb={geom.r_cheb:.4g} (load/build {t_build:.0f} s)", flush=True)
     rows = []
     for rt in ("dense", "sparse") if probe else ():
+        from polytope.sampling.kernels.billiard import BilliardKernel
+
         t = time.perf_counter()
         k = BilliardKernel(geom, tune=False, route=rt)
         t_init = time.perf_counter() - t
@@ -222,50 +251,123 @@ def run_big(N, z, tf, budget, route, jobs, probe=True):
         extra = f" nnz(L+U)={k._sparse.nnz_factor}" if rt == "sparse" else ""
         print(f"  route={rt:6s} init {t_init:6.1f} s  {1e6 * dc / cnt['bounces']:8.1f} us/bounce  "
               f"{cnt['bounces'] / 2:.0f} bounces/trajectory{extra}", flush=True)
-        rows.append({"case": f"N{N}_z{z:g}_tau{tf:g}", "method": f"billiard_{rt}", "n_free": geom.n_free,
+        rows.append({"case": case, "method": f"billiard_{rt}", "n_free": geom.n_free,
                      "D": geom.D, "us_per_bounce": 1e6 * dc / cnt["bounces"], "init_s": t_init})
-    with warnings.catch_warnings(record=True):
+    kw = {} if route == "auto" else {"options": {"route": route}}
+    if target:
+        kw.update(target="L", target_rel_error=target)
+    with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
-        r = sample(F, "billiard", chains=4, time_budget=budget, jobs=jobs, rng=1,
-                   options={"route": route})
-    L = float(np.sqrt(r.mean_sq_distance))
-    Lse = 0.5 * r.mean_sq_distance_stderr / L
-    print(f"  sample(route={route}, jobs={jobs}, time_budget={budget}): L = {L:.5f} +- {Lse:.5f} "
-          f"(rel {Lse / L:.2e}), R-hat {r.rhat:.4f}, ESS {r.ess:.0f}, {r.n_steps} trajectories/chain, "
-          f"wall {r.wall_time:.0f} s, cpu {r.cpu_time:.0f} s, converged={r.converged}, "
-          f"m per chain {[p.get('m') for p in r.state.kernel_params]}", flush=True)
-    rows.append({"case": f"N{N}_z{z:g}_tau{tf:g}", "method": f"sample_{route}", "n_free": geom.n_free,
-                 "D": geom.D, "L": L, "L_stderr": Lse, "rhat": r.rhat, "ess": r.ess,
-                 "wall_s": r.wall_time, "cpu_s": r.cpu_time, "converged": r.converged})
+        r = sample(F, method, chains=chains, time_budget=budget, jobs=jobs, rng=seed, **kw)
+    L, Lse = r.L, r.L_stderr
+    rel = Lse / L
+    ok = bool(r.converged and r.rhat < 1.01 and rel <= (target or np.inf) and r.wall_time <= limit)
+    verdict = "PASS" if ok else "FAIL"
+    print(f"  sample({r.method!r}, chains={chains}, jobs={jobs}, time_budget={budget:g}, target_rel_error={target or None}): "
+          f"L = {L:.5f} +- {Lse:.3g} (rel {rel:.2e}), R-hat {r.rhat:.4f}, ESS {r.ess:.0f}, "
+          f"{r.n_steps} trajectories/chain, stopped by {r.stopped_by}, wall {r.wall_time:.0f} s "
+          f"(+ {t_build:.0f} s load), cpu {r.cpu_time:.0f} s (parent only), converged={r.converged}", flush=True)
+    print(f"  {verdict}: target rel error <= {target or 'n/a'}, split R-hat < 1.01, {chains} dispersed chains, "
+          f"wall <= {limit:g} s", flush=True)
+    rows.append({"case": case, "method": f"sample_{r.method}", "N": N, "z": info["z"], "tau": info["tau"],
+                 "tau_frac": tf, "n_free": geom.n_free, "D": geom.D, "chains": chains, "jobs": jobs,
+                 "budget_s": budget, "target_rel_error": target, "L": L, "L_stderr": Lse, "rel_err": rel,
+                 "rhat": r.rhat, "ess": r.ess, "n_steps_per_chain": r.n_steps, "stopped_by": r.stopped_by,
+                 "wall_s": r.wall_time, "cpu_s_parent": r.cpu_time, "load_s": t_build,
+                 "converged": r.converged, "n_warnings": len(w), "verdict": verdict,
+                 "m_per_chain": str([p.get("m") for p in r.state.kernel_params])})
     return rows
+
+
+TABLE_Z = (4.5, 5.0, 5.5, 6.0)
+TABLE_TAU = (0.0, 0.9)
+
+
+def run_table(N, zs, tfs, budget, jobs, *, chains=4, target=0.01, limit=300.0, method="auto"):
+    """The closing-note L table: ``run_big`` for every (z, tau_frac); writes CSV + markdown."""
+    t0 = time.perf_counter()
+    rows = []
+    for z in zs:
+        for tf in tfs:
+            rows.append(run_big(N, z, tf, budget, "auto", jobs, chains=chains, target=target, limit=limit,
+                                method=method)[-1])
+    OUT.mkdir(parents=True, exist_ok=True)
+    csv_path = OUT / f"bench_billiard_L_table_N{N}.csv"
+    _write_csv(csv_path, rows)
+    cmd = "OMP_NUM_THREADS=1 python benchmarks/bench_billiard.py " + " ".join(sys.argv[1:])
+    lines = [f"# L at N = {N} (`sample(F, {method!r})` defaults, {chains} dispersed chains, jobs = {jobs})", "",
+             f"Command: `{cmd.strip()}`", "",
+             f"Each run stops at a relative error of L <= {target or 'n/a'} with R-hat < 1.01 and ESS >= 400, "
+             f"or after {budget:g} s wall. PASS = converged, R-hat < 1.01, rel. error <= target, wall <= {limit:g} s. "
+             "Errors of non-converged runs are inf (the sampler's contract). Wall time of `sample` only "
+             "(polytopes cached). Shared, loaded machine: noisy.", "",
+             "| z | tau/tau_m | tau | D | L | stderr | rel | R-hat | ESS | wall s | stopped by | verdict |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['z']:.3f} | {r['tau_frac']:g} | {r['tau']:.4g} | {r['D']} | {r['L']:.4f} | "
+                     f"{r['L_stderr']:.3g} | {r['rel_err']:.2e} | {r['rhat']:.4f} | {r['ess']:.0f} | "
+                     f"{r['wall_s']:.0f} | {r['stopped_by']} | {r['verdict']} |")
+    head = [r for r in rows if abs(r["z"] - 6) < 0.1 and r["tau_frac"] == 0.9]
+    if head:
+        h = head[0]
+        lines += ["", f"Headline (N = {N}, z = 6, 0.9 tau_m, 1 %, R-hat < 1.01, {chains} chains, < {limit:g} s): "
+                      f"**{h['verdict']}** (L = {h['L']:.4f} ± {h['L_stderr']:.3g}, rel {h['rel_err']:.2e}, "
+                      f"R-hat {h['rhat']:.4f}, {h['wall_s']:.0f} s wall)."]
+    lines += ["", f"Total wall time {time.perf_counter() - t0:.0f} s (including polytope builds)."]
+    md = "\n".join(lines) + "\n"
+    (OUT / f"bench_billiard_L_table_N{N}.md").write_text(md)
+    print("\n" + md)
+    print(f"wrote {csv_path} and .md")
+    return rows
+
+
+def _write_csv(path, rows):
+    with open(path, "w", newline="") as fh:
+        keys = list(dict.fromkeys(k_ for r in rows for k_ in r))
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="short budget, fewer methods")
-    ap.add_argument("--budget", type=float, default=None, help="CPU-s per chain per method")
+    ap.add_argument("--budget", type=float, default=None,
+                    help="CPU-s per chain per method; --big/--table: wall s cap of each sample() call (default 300)")
+    ap.add_argument("--method", default="auto", help="--big/--table: sampling method (auto: billiard for dim > 50)")
     ap.add_argument("--N", type=int, default=1024)
     ap.add_argument("--cases", default="5:0,6:0.9", help="z:tau_frac pairs")
     ap.add_argument("--methods", default=None)
     ap.add_argument("--big", default=None, metavar="N:z:tau_frac",
-                    help="instead: L of one large force space via sample(), e.g. 4096:5:0")
-    ap.add_argument("--route", default="auto", help="billiard route for --big")
-    ap.add_argument("--jobs", type=int, default=1)
-    ap.add_argument("--skip-probe", action="store_true", help="--big: skip the per-bounce route timing")
+                    help="instead: L of one force space via sample() with PASS/FAIL, e.g. 1024:6:0.9")
+    ap.add_argument("--table", action="store_true",
+                    help="instead: the L table at --N for z in --zs and tau/tau_m in --tau-fracs via sample()")
+    ap.add_argument("--zs", default=",".join(f"{v:g}" for v in TABLE_Z), help="--table: z values")
+    ap.add_argument("--tau-fracs", default=",".join(f"{v:g}" for v in TABLE_TAU), help="--table: tau/tau_m values")
+    ap.add_argument("--target", type=float, default=0.01,
+                    help="--big/--table: stop at this relative error of L (and convergence); 0: full budget")
+    ap.add_argument("--limit", type=float, default=300.0, help="--big/--table: wall seconds allowed for PASS")
+    ap.add_argument("--chains", type=int, default=4, help="--big/--table: chains (dispersed starts)")
+    ap.add_argument("--route", default="auto", help="billiard route for --big (auto: the sampler's choice)")
+    ap.add_argument("--jobs", type=int, default=1, help="--big/--table: processes for the chains (2: both cores)")
+    ap.add_argument("--probe", action="store_true", help="--big: also time a bounce of the dense and sparse routes")
+    ap.add_argument("--skip-probe", action="store_true", help=argparse.SUPPRESS)  # old default, kept for scripts
     a = ap.parse_args(argv)
+    if a.table:
+        run_table(a.N, [float(v) for v in a.zs.split(",")], [float(v) for v in a.tau_fracs.split(",")],
+                  a.budget or 300.0, a.jobs, chains=a.chains, target=a.target, limit=a.limit,
+                  method=a.method)
+        return 0
     if a.big:
         N, z, tf = a.big.split(":")
-        rows = run_big(int(N), float(z), float(tf), a.budget or 600.0, a.route, a.jobs,
-                       probe=not a.skip_probe)
+        rows = run_big(int(N), float(z), float(tf), a.budget or 300.0, a.route, a.jobs,
+                       probe=a.probe and not a.skip_probe, chains=a.chains, target=a.target, limit=a.limit,
+                       method=a.method)
         OUT.mkdir(parents=True, exist_ok=True)
         path = OUT / f"bench_billiard_big_N{N}_z{z}_t{tf}_jobs{a.jobs}.csv"
-        with open(path, "w", newline="") as fh:
-            keys = list(dict.fromkeys(k_ for r in rows for k_ in r))
-            w = csv.DictWriter(fh, fieldnames=keys)
-            w.writeheader()
-            w.writerows(rows)
+        _write_csv(path, rows)
         print(f"\nwrote {path}")
-        return 0
+        return 0 if rows[-1]["verdict"] == "PASS" else 1
     budget = a.budget if a.budget is not None else (4.0 if a.quick else 15.0)
     if a.methods:
         methods = a.methods.split(",")

@@ -16,15 +16,27 @@ N = 1024.  For each method (``METHODS``; the billiard engineer appends rows):
    each method's L against CHR (agreement within the reported errors).
 3. ``--long``: one CHR chain of 1e8 steps at N = 256: feasibility after the
    run (``max|A f - b|`` relative, ``min f``) and peak memory.
+4. ``--side-by-side`` (issue 5, item 4): on the N = 1024 force spaces
+   (z = 5, tau = 0) and (z = 6, tau = 0.9 tau_m), every method through
+   ``sample`` with its defaults (chr, chr_pilot, har, ball, billiard) and
+   hopsy's coordinate hit-and-run on the same reduced polytope (hopsy_chr,
+   hopsy_chr_pilot): cost per step (and per bounce), integrated
+   autocorrelation time of g in steps and CPU-seconds, ESS of g per
+   CPU-second (the package's bulk ESS for all, hopsy included) and the
+   ratio billiard / method; see :func:`side_by_side`.  hopsy is the
+   ``bench`` extra (``pip install -e ".[bench]"``), never a runtime
+   dependency.
 
 Run::
 
     OMP_NUM_THREADS=1 python benchmarks/bench_samplers.py
     OMP_NUM_THREADS=1 python benchmarks/bench_samplers.py --N 256 --skip-L
     OMP_NUM_THREADS=1 python benchmarks/bench_samplers.py --long
+    OMP_NUM_THREADS=1 python benchmarks/bench_samplers.py --side-by-side --budget 30   # ~9 min
 
 Writes benchmarks/out/bench_samplers_speed.csv, bench_samplers_L.csv (and
-bench_samplers_long.csv).  Timings are single runs on a shared 2-core machine:
+bench_samplers_long.csv; ``--side-by-side``: bench_samplers_side_by_side.csv
+and .md).  Timings are single runs on a shared 2-core machine:
 noisy; the load average is recorded with each row.
 """
 
@@ -33,6 +45,7 @@ from __future__ import annotations
 import argparse
 import os
 import resource
+import sys
 import time
 import warnings
 from pathlib import Path
@@ -146,6 +159,252 @@ def bench_long(N=256, steps=100_000_000):
     return pd.DataFrame([row])
 
 
+# ------------------------------------------------------------------ side by side (issue 5, item 4)
+#: the two N = 1024 force spaces of issue 5 (z, tau / tau_m)
+SBS_CASES = ((5.0, 0.0), (6.0, 0.9))
+#: methods of the side-by-side table; ``*_pilot`` = the package's pilot rotation
+SBS_METHODS = ("chr", "chr_pilot", "har", "ball", "billiard", "hopsy_chr", "hopsy_chr_pilot")
+#: sampling CPU per method after its warm-up, as a fraction of ``--budget``
+WARM_FRACTION = 0.25
+
+
+def _sbs_case(N, z, tau_frac):
+    """``F_tau`` of the issue-5 packing (cached by benchmarks/bench_billiard.py)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_billiard import force_space_case
+
+    return force_space_case(N, z, tau_frac)
+
+
+def _package_method(F, method, budget, seed, chains, warm_fraction=None):
+    """Warm-up run (the driver's default burn-in), then a continued run.
+
+    The continued run (``sample(F, state=warm.state, time_budget=budget)``)
+    has no burn-in, so its ``cpu_time`` is sampling CPU only and its ``ess``
+    (bulk ESS of ``g = |x - m|^2``, ``m`` the warm-up's pilot mean) is the
+    ESS of those samples alone.
+
+    Returns
+    -------
+    (warm, run) : two SampleResult
+    """
+    base = method[:-len("_pilot")] if method.endswith("_pilot") else method
+    kw = {"rounding": "pilot"} if method.endswith("_pilot") else {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a short warm-up / a slow method need not converge
+        wf = WARM_FRACTION if warm_fraction is None else warm_fraction
+        warm = sample(F, base, chains=chains, time_budget=max(1.0, wf * budget), rng=seed, **kw)
+        run = sample(F, base, state=warm.state, time_budget=budget)
+    return warm, run
+
+
+def _hopsy_chains(geom, T, starts_y, budget, seed):
+    """hopsy's uniform coordinate hit-and-run on ``-Q y <= x0`` (y-space).
+
+    With a rounding map ``T (D, D)`` (``y = T u``) the polytope is handed to
+    hopsy already rotated, ``-(Q T) u <= x0``, and samples are mapped back
+    with ``y = T u`` here: hopsy's own ``Problem(transformation=T)`` route
+    gives the same chain but applies ``T`` at every step (118 us per step
+    against 7 us at N = 1024, z = 5; measured with hopsy 1.7.0, loaded).
+
+    Chains start at ``starts_y (chains, D)`` (equilibrated billiard states:
+    no burn-in is charged to hopsy) and run, one after another in this
+    process, until ``budget`` CPU-seconds are spent in total.
+
+    Returns
+    -------
+    dict with ``Y (chains, k, D)`` kept samples in y-space, ``cpu`` seconds,
+    ``steps`` per chain, ``thin``.
+    """
+    import hopsy
+
+    Q = np.asarray(geom.Q)
+    x0 = np.asarray(geom.x0)
+    D = geom.D
+    if T is None:
+        A, to_u, to_y = -Q, (lambda y: y), (lambda u: u)
+    else:
+        T = np.asarray(T)
+        Tinv = np.linalg.inv(T)
+        A, to_u, to_y = -(Q @ T), (lambda y: y @ Tinv.T), (lambda u: u @ T.T)
+    prob = hopsy.Problem(np.ascontiguousarray(A), np.ascontiguousarray(x0))
+    mcs = [hopsy.MarkovChain(prob, hopsy.UniformCoordinateHitAndRunProposal,
+                             starting_point=np.ascontiguousarray(to_u(y))) for y in starts_y]
+    rngs = [hopsy.RandomNumberGenerator(int(seed) * 100 + i) for i in range(len(mcs))]
+    # cost probe (also warms caches), then a thinning that leaves >= ~200 kept samples per chain
+    c = time.process_time()
+    hopsy.sample(mcs[0], rngs[0], n_samples=1, thinning=2000)
+    probe_cpu = time.process_time() - c
+    per_step = probe_cpu / 2000
+    affordable = budget / max(per_step, 1e-9) / len(mcs)
+    thin = int(max(1, min(D, affordable // 200)))
+    # calls of ~min(2, budget / (4 chains)) CPU-s, so the budget is not overshot by much
+    block = max(1, int(min(2.0, budget / (4 * len(mcs))) / max(per_step * thin, 1e-9)))
+    chunks = [[] for _ in mcs]
+    cpu = 0.0
+    steps = 0
+    while cpu < budget:
+        for i, (mc, r) in enumerate(zip(mcs, rngs)):
+            c = time.process_time()
+            _, s = hopsy.sample(mc, r, n_samples=block, thinning=thin)
+            cpu += time.process_time() - c
+            chunks[i].append(np.asarray(s)[0])
+        steps += block * thin
+    Y = np.stack([to_y(np.concatenate(ch)) for ch in chunks])
+    return {"Y": Y, "cpu": cpu, "steps": steps, "thin": thin, "probe_us_per_step": 1e6 * per_step}
+
+
+def side_by_side(N=1024, cases=SBS_CASES, methods=SBS_METHODS, budget=30.0, chains=4, seed=SEED,
+                 warm_fraction=WARM_FRACTION):
+    """Cost, autocorrelation time and ESS of g per CPU-second, every method side by side.
+
+    For each force space ``F_tau`` (N, z, tau = tau_frac tau_m) and method:
+    the package's methods run through ``polytope.sampling.sample`` with its
+    defaults (``chains`` dispersed chains, adaptive burn-in, the billiard's
+    tuned trajectory length; ``*_pilot``: ``rounding="pilot"``), first a
+    warm-up of ``WARM_FRACTION * budget`` s, then ``budget`` s continued from
+    its state; hopsy's CHR runs on the same reduced polytope (hull
+    coordinates, ``-Q y <= x0``) from the billiard's final (equilibrated)
+    states for ``budget`` CPU-s.  hopsy's rounding (PolyRound) is not used
+    (it did not finish in 120 s at n = 639); ``hopsy_chr_pilot`` uses the
+    package's pilot rotation of ``chr_pilot`` (or of a short pilot run).
+
+    ``g = |x - m|^2`` with ``m`` the pilot mean of each package run; for
+    hopsy, ``m`` of the billiard run.  ESS is the package's bulk ESS
+    (``polytope.sampling.diagnostics.ess_bulk``, rank-normalised split
+    chains, Vehtari et al. 2021) for every method, hopsy included.
+    ``tau_int`` in kept samples is ``chains * samples / ESS``; in CPU-seconds
+    it is ``CPU / ESS`` (CPU of all chains).  When a run has not converged
+    (R-hat >= 1.01 or ESS < 400) its ESS is not reliable (the chains have
+    not explored the polytope: correlations longer than the run are invisible
+    to Geyer's sequence, so it typically overestimates), and the billiard's
+    ratio to it is likely a lower bound: column ``ess_unreliable``.
+
+    Returns
+    -------
+    pandas.DataFrame, one row per (case, method), with ``ratio_billiard_over``
+    = ESS/CPU-s of the billiard divided by the method's.
+    """
+    from polytope.sampling import diagnostics as dg
+    from polytope.sampling.geometry import build_geometry
+
+    rows = []
+    for z, tf in cases:
+        F, info = _sbs_case(N, z, tf)
+        geom = build_geometry(F)
+        label = f"N{N}_z{z:g}_tau{tf:g}tau_m"
+        print(f"\n== {label}: n_free={geom.n_free} D={geom.D} tau={info['tau']:.4g} "
+              f"(tau_m {info['tau_max']:.4g})", flush=True)
+        order = sorted(methods, key=lambda m: (m.startswith("hopsy"), m != "billiard"))
+        if any(m.startswith("hopsy") for m in order) and "billiard" not in order:
+            order.insert(0, "billiard")  # hopsy starts from the billiard's states
+        runs = {}
+        for m in order:
+            t_wall = time.perf_counter()
+            if not m.startswith("hopsy"):
+                warm, run = _package_method(F, m, budget, seed, chains, warm_fraction)
+                runs[m] = run
+                ess = run.ess
+                cpu = run.cpu_time
+                steps = run.n_steps
+                thin = run.state.thin
+                samples = run.n_samples
+                ctr = run.counters
+                bounces = ctr.get("bounces")
+                extra = dict(rhat=run.rhat, converged=run.converged, L=run.L,
+                             warm_cpu_s=warm.cpu_time, burn_in_steps=warm.counters.get("burn_in_steps"),
+                             kernel_params=str(run.state.kernel_params[0]))
+            else:
+                try:
+                    import hopsy  # noqa: F401
+                except ImportError as e:
+                    print(f"  {m}: hopsy not importable ({e}); pip install -e '.[bench]'", flush=True)
+                    continue
+                bil = runs["billiard"]
+                T = None
+                if m == "hopsy_chr_pilot":
+                    if "chr_pilot" in runs:
+                        T = runs["chr_pilot"].state.T
+                    else:
+                        with warnings.catch_warnings():
+                            warnings.simplefilter("ignore")
+                            T = sample(F, "chr", rounding="pilot", n_steps=20 * geom.D, chains=2,
+                                       rng=seed).state.T
+                starts = geom.to_hull(np.asarray(bil.state.x)[:, geom.free])
+                h = _hopsy_chains(geom, T, starts, budget, seed)
+                mfree = np.asarray(bil.state.pilot_mean)[geom.free]
+                X = geom.x0 + h["Y"] @ np.asarray(geom.Q).T  # (chains, k, n_free)
+                G = ((X - mfree) ** 2).sum(axis=2)
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    ess = float(dg.ess_bulk(G))
+                    rh = float(dg.rhat(G))
+                cpu, steps, thin, samples = h["cpu"], h["steps"], h["thin"], G.shape[1]
+                bounces = None
+                var = X.reshape(-1, X.shape[-1]).var(axis=0, ddof=1)
+                extra = dict(rhat=rh, converged=bool(rh < 1.01 and ess >= 400), L=float(np.sqrt(2 * var.sum())),
+                             warm_cpu_s=0.0, burn_in_steps=0, kernel_params=f"rotation={'pilot' if T is not None else 'none'}",
+                             min_x=float(X.min()))
+            tau_samples = chains * samples / ess if ess > 0 else np.inf
+            row = dict(case=label, N=N, z=info["z"], tau=info["tau"], tau_frac=tf, n_free=geom.n_free,
+                       D=geom.D, method=m, chains=chains, thin=thin, samples_per_chain=samples,
+                       steps_per_chain=steps, cpu_s=cpu,
+                       us_per_step=1e6 * cpu / max(1, chains * steps),
+                       bounces_per_step=(bounces / (chains * steps)) if bounces else np.nan,
+                       us_per_bounce=(1e6 * cpu / bounces) if bounces else np.nan,
+                       ess=ess, tau_int_samples=tau_samples, tau_int_steps=tau_samples * thin,
+                       tau_int_cpu_s=cpu / ess if ess > 0 else np.inf,
+                       ess_per_cpu_s=ess / cpu if cpu > 0 else np.nan,
+                       wall_s=time.perf_counter() - t_wall, loadavg=os.getloadavg()[0], **extra)
+            row["ess_unreliable"] = not row["converged"]
+            rows.append(row)
+            print(f"  {m:16s} {row['us_per_step']:10.2f} us/step  tau_int {row['tau_int_steps']:10.4g} steps "
+                  f"= {row['tau_int_cpu_s']:8.4g} CPU-s  ESS/CPU-s {row['ess_per_cpu_s']:9.4g}  "
+                  f"R-hat {row['rhat']:.3f}  L {row['L']:.4f}  ({row['wall_s']:.0f} s wall)", flush=True)
+    df = pd.DataFrame(rows)
+    if len(df):
+        bil = df[df.method == "billiard"].set_index("case").ess_per_cpu_s
+        df["ratio_billiard_over"] = df.ess_per_cpu_s.rdiv(df.case.map(bil))
+    return df
+
+
+def side_by_side_markdown(df, budget, command):
+    """Markdown summary: one table per case and the ratio lines."""
+    lines = [f"# Samplers side by side (N = {int(df.N.iloc[0]) if len(df) else '?'}; budget {budget:g} s per method)", "",
+             f"Command: `{command}`", "",
+             "ESS of g = |f - fbar|^2 (package bulk ESS for every method, hopsy included) per CPU-second "
+             "of sampling after burn-in; tau_int in kernel steps (CHR/HAR/ball step, billiard trajectory) "
+             "and in CPU-seconds (= CPU / ESS). `*` = not converged (R-hat >= 1.01 or ESS < 400): its ESS "
+             "is not reliable, typically an overestimate (correlations longer than the run are invisible "
+             "to the estimator), so the billiard's ratio to it is likely a lower bound when the billiard "
+             "itself has converged (and not reliable when it has not). hopsy: coordinate hit-and-run "
+             "on the same hull coordinates (-Q y <= x0), no PolyRound; `hopsy_chr_pilot` on the polytope "
+             "rotated by the package's pilot map; hopsy starts from the billiard run's final states "
+             "(equilibrated when the billiard converged; no burn-in charged to hopsy). Timings on a shared, loaded 2-core machine: noisy.", ""]
+    for case, d in df.groupby("case", sort=False):
+        r0 = d.iloc[0]
+        bil = d[d.method == "billiard"]
+        bil_ok = bool(len(bil)) and not bool(bil.iloc[0].ess_unreliable)
+        lines += [f"## {case} (n_free = {r0.n_free}, D = {r0.D}, z = {r0.z:.3f}, tau = {r0.tau:.4g})", "",
+                  "| method | us/step | us/bounce | tau_int (steps) | tau_int (CPU-s) | ESS/CPU-s | R-hat | L | billiard / method |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for _, r in d.iterrows():
+            star = "*" if r.ess_unreliable else ""
+            ub = "" if np.isnan(r.us_per_bounce) else f"{r.us_per_bounce:.3g}"
+            note = ("" if r.method == "billiard" or (bil_ok and not star)
+                    else " (likely a lower bound)" if bil_ok else " (billiard not converged: not reliable)")
+            lines.append(f"| {r.method} | {r.us_per_step:.3g} | {ub} | {r.tau_int_steps:.4g}{star} | "
+                         f"{r.tau_int_cpu_s:.4g}{star} | {r.ess_per_cpu_s:.4g}{star} | {r.rhat:.4f} | "
+                         f"{r.L:.4f} | {r.ratio_billiard_over:.3g}x{note} |")
+        lines.append("")
+        rat = {r.method: r.ratio_billiard_over for _, r in d.iterrows()}
+        parts = [f"billiard/{k} = {rat[k]:.3g}x" for k in ("chr", "chr_pilot", "hopsy_chr", "hopsy_chr_pilot")
+                 if k in rat]
+        lines += ["Ratios (target >= 20x vs chr and vs hopsy): " + ", ".join(parts)
+                  + ("" if bil_ok else " -- the billiard itself has not converged here (raise --budget / "
+                     "--warm): these ratios are not reliable"), ""]
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--N", type=int, nargs="+", default=[256, 1024])
@@ -154,9 +413,40 @@ def main(argv=None):
     ap.add_argument("--skip-L", action="store_true")
     ap.add_argument("--skip-speed", action="store_true")
     ap.add_argument("--long", action="store_true", help="1e8-step CHR feasibility run at N=256")
+    ap.add_argument("--side-by-side", action="store_true",
+                    help="issue 5: every method and hopsy's CHR on the N = 1024 force spaces (z=5, tau=0) "
+                         "and (z=6, tau=0.9 tau_m); writes bench_samplers_side_by_side.csv/.md")
+    ap.add_argument("--budget", type=float, default=30.0,
+                    help="--side-by-side: sampling seconds per method and case (plus a warm-up of "
+                         "--warm x that); total ~ 2 cases x (7.5 x budget + ~40 s) with the defaults")
+    ap.add_argument("--cases", default="5:0,6:0.9", help="--side-by-side: z:tau_frac pairs")
+    ap.add_argument("--sbs-methods", default=",".join(SBS_METHODS),
+                    help="--side-by-side: comma-separated subset of " + ",".join(SBS_METHODS))
+    ap.add_argument("--seed", type=int, default=SEED, help="--side-by-side: rng seed of every run")
+    ap.add_argument("--tag", default="", help="--side-by-side: suffix of the output file names")
+    ap.add_argument("--warm", type=float, default=WARM_FRACTION,
+                    help="--side-by-side: warm-up (burn-in) run per method, as a fraction of --budget")
     a = ap.parse_args(argv)
     OUT.mkdir(exist_ok=True)
     pd.set_option("display.width", 200)
+    if a.side_by_side:
+        cases = tuple(tuple(float(v) for v in c.split(":")) for c in a.cases.split(","))
+        methods = tuple(m for m in a.sbs_methods.split(",") if m)
+        bad = [m for m in methods if m not in SBS_METHODS]
+        if bad:
+            ap.error(f"--sbs-methods: unknown {bad}; choose from {SBS_METHODS}")
+        t0 = time.perf_counter()
+        df = side_by_side(N=a.N[0] if a.N != [256, 1024] else 1024, cases=cases, methods=methods,
+                          budget=a.budget, seed=a.seed, warm_fraction=a.warm)
+        tag = ("" if a.N == [256, 1024] or a.N[0] == 1024 else f"_N{a.N[0]}") + (f"_{a.tag}" if a.tag else "")
+        df.to_csv(OUT / f"bench_samplers_side_by_side{tag}.csv", index=False)
+        cmd = "OMP_NUM_THREADS=1 python benchmarks/bench_samplers.py " + " ".join(sys.argv[1:] if argv is None else argv)
+        md = side_by_side_markdown(df, a.budget, cmd.strip())
+        (OUT / f"bench_samplers_side_by_side{tag}.md").write_text(md)
+        print()
+        print(md)
+        print(f"total wall {time.perf_counter() - t0:.0f} s; wrote {OUT / f'bench_samplers_side_by_side{tag}.csv'} and .md")
+        return
     if not a.skip_speed:
         print("step cost (pilot-rotated basis):")
         sp = bench_speed(a.N, a.methods)

@@ -1,17 +1,23 @@
 """Relative error of L against CPU time, per sampling method (issue 5, item 5).
 
-For N = 1024 force spaces F_tau (one WCA packing per z), z in {5, 6} and
-tau in {0, 0.5 tau_m, 0.9 tau_m} (``tau_m = yield_stress(net).tau_max``):
+For N = 1024 force spaces F_tau (one WCA packing per z, the one of
+benchmarks/bench_billiard.py), z in {5, 6} and tau in {0, 0.5 tau_m,
+0.9 tau_m} (``tau_m = yield_stress(net).tau_max``).  Default (public API:
+everything through ``polytope.sample`` with its defaults, so this measures
+what the package currently does):
 
-1. Reference: ``--ref-chains`` independent billiard chains (m = 8, from
-   dispersed starts, first 20 % of each discarded), run for ``--tref``
-   CPU-seconds each; ``L_ref = sqrt(2 sum_c Var(x_c))`` from the pooled
-   moments, with the standard error from the spread of the per-chain values.
-2. For each method, ``--chains`` further independent chains from dispersed
-   starts (other seeds), each run for ``--tmax`` CPU-seconds.  At log-spaced
-   checkpoints ``t`` (CPU time since the start, burn-in included) the
-   estimate ``L_k(t)`` from the samples of ``[0.2 t, t]`` gives the relative
-   error ``e(t) = rms_k (L_k(t) - L_ref) / L_ref``.
+1. Reference: ``sample(F, chains=--ref-chains, time_budget=--tref)``
+   (method ``"auto"``, dispersed starts); ``L_ref`` with the sampler's own
+   error (``inf`` and flagged when the reference has not converged).
+2. For each method (``billiard``, ``chr_pilot`` = CHR with
+   ``rounding="pilot"``; any ``sample`` method, ``_pilot`` for pilot
+   rounding), ``--chains`` independent single chains, each a first call
+   ``sample(F, method, chains=1, time_budget=t_1, rng=seed)`` (burn-in
+   included) continued by ``sample(F, state=res.state, time_budget=dt)`` up
+   to 8 log-spaced checkpoints ``t_1 = tmax / 20 .. tmax``; the estimate at a
+   checkpoint pools all its post-burn-in samples exactly; its time is the
+   cumulative ``cpu_time`` of the calls (burn-in and each call's set-up of
+   ~0.2 s at N = 1024 included).  ``e(t) = rms_k (L_k(t) - L_ref) / L_ref``.
    Note: a variance about an estimated mean is biased low by a factor
    ``1 - tau_int / n``, so at short times (ESS below ~ the inverse squared
    relative fluctuation of g) the error falls like 1/t, not 1/sqrt(t); the
@@ -20,21 +26,25 @@ tau in {0, 0.5 tau_m, 0.9 tau_m} (``tau_m = yield_stress(net).tau_max``):
    checkpoints (free-exponent fit of ``log e`` on ``log t`` reported too);
    ``(c / 0.01)^2`` is the CPU time one chain needs for 1 %.
 
-Methods: ``billiard`` (m = 4, the kernel default), ``billiard_m8``,
-``chr_pilot`` (coordinate hit-and-run in the principal axes of the reference
-samples' covariance: a rounding CHR gets for free here).
+``--kernel-level``: the previous runner, which drives the kernels directly
+(billiard with fixed m = 4 or 8 and no tuning, CHR in the principal axes of
+the reference samples; reference = billiard m = 8 chains, first 20 %
+discarded, each estimate from the samples of ``[0.2 t, t]``).  It uses
+kernel internals (``KERNELS[...]`` options ``tune``, ``m``) and may need
+updating when those change.
 
 Run::
 
-    OMP_NUM_THREADS=1 python benchmarks/error_vs_time.py --quick       # ~2 min
-    OMP_NUM_THREADS=1 python benchmarks/error_vs_time.py                # ~15 CPU-min
-    # the run reported for issue 5 (~4.5 CPU-min, 35 min wall on a loaded machine):
-    OMP_NUM_THREADS=1 python benchmarks/error_vs_time.py --methods billiard,chr_pilot \
+    OMP_NUM_THREADS=1 python benchmarks/error_vs_time.py --quick       # ~2 min, reference not converged
+    OMP_NUM_THREADS=1 python benchmarks/error_vs_time.py                # ~6 x (240 + 72) s ~ 31 min
+    OMP_NUM_THREADS=1 python benchmarks/error_vs_time.py --cases 6:0.9 --tref 300 --tmax 20
+    # the run reported for issue 5 in session 1 (~4.5 CPU-min, 35 min wall on a loaded machine):
+    OMP_NUM_THREADS=1 python benchmarks/error_vs_time.py --kernel-level --methods billiard,chr_pilot \
         --chains 2 --ref-chains 2 --tmax 6 --tref 10
     OMP_NUM_THREADS=1 python benchmarks/error_vs_time.py --replot benchmarks/out/error_vs_time.csv
 
-Writes ``benchmarks/out/error_vs_time[_quick].csv`` and ``.png``.  The
-reference error is reported next to each case: errors below ~2x the
+Writes ``benchmarks/out/error_vs_time[_quick][_kernel].csv`` and ``.png``.
+The reference error is reported next to each case: errors below ~2x the
 reference's own relative error are not resolved.  CPU times are
 ``time.process_time`` on a shared machine: noisy.
 """
@@ -176,6 +186,114 @@ def run_case(z, tf, a, methods):
     return rows
 
 
+# ------------------------------------------------------------------ public-API path (default)
+def _pool(segments):
+    """L from consecutive segments of one chain: exact pooling of their moments.
+
+    Parameters
+    ----------
+    segments : list of (n_samples, mean (n,), var (n,) with ddof = 1)
+
+    Returns
+    -------
+    float : ``sqrt(2 sum_i Var_i)`` of all samples (nan for fewer than 2)
+    """
+    n = np.array([s[0] for s in segments], dtype=float)
+    N = n.sum()
+    if N < 2:
+        return float("nan")
+    M = np.array([s[1] for s in segments])
+    V = np.array([np.nan_to_num(s[2]) for s in segments])
+    m = (n[:, None] * M).sum(axis=0) / N
+    M2 = ((n[:, None] - 1.0) * V).sum(axis=0) + (n[:, None] * (M - m) ** 2).sum(axis=0)
+    return float(np.sqrt(2.0 * (M2 / (N - 1.0)).sum()))
+
+
+def api_chain(F, method, seed, checkpoints):
+    """One chain through ``polytope.sample`` and its continuation, L at each checkpoint.
+
+    ``sample(F, base, chains=1, time_budget=checkpoints[0], rng=seed)``
+    (its default burn-in, tuning and, for ``*_pilot``, ``rounding="pilot"``),
+    then ``sample(F, state=res.state, time_budget=dt)`` up to each next
+    checkpoint.  The estimate at a checkpoint pools every post-burn-in sample
+    so far (exact moments); its time is the cumulative ``cpu_time`` of the
+    calls (burn-in and the ~0.2 s set-up of each call included).
+
+    Returns
+    -------
+    (t (k,), L (k,)) : CPU seconds reached and the estimate there.
+    """
+    import warnings
+
+    from polytope.sampling import sample
+
+    base = method[:-len("_pilot")] if method.endswith("_pilot") else method
+    kw = {"rounding": "pilot"} if method.endswith("_pilot") else {}
+    segs, ts, Ls = [], [], []
+    cpu = 0.0
+    res = None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a single chain has no R-hat: never "converged"
+        for tc in checkpoints:
+            dt = max(0.05, tc - cpu)
+            if res is None:
+                res = sample(F, base, chains=1, time_budget=dt, rng=seed, **kw)
+            else:
+                res = sample(F, state=res.state, time_budget=dt)
+            cpu += res.cpu_time
+            segs.append((res.n_samples, np.asarray(res.mean), np.asarray(res.var)))
+            ts.append(cpu)
+            Ls.append(_pool(segs))
+    return np.array(ts), np.array(Ls)
+
+
+def run_case_api(z, tf, a, methods):
+    """Reference and per-method error curves through the public API (see module docstring)."""
+    import warnings
+
+    from polytope.sampling import sample
+
+    F, info = force_space_case(a.N, z, tf)
+    label = f"z{z:g}_tau{tf:g}tau_m"
+    print(f"\n== {label}: dim={F.hull.dim} n={F.n} tau={info['tau']:.4g}", flush=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = sample(F, chains=a.ref_chains, time_budget=a.tref, rng=int(1e4 * z + 100 * tf))
+    L_ref, L_ref_se = ref.L, ref.L_stderr
+    print(f"reference ({ref.method}, {a.ref_chains} chains, {ref.wall_time:.0f} s wall): L = {L_ref:.6g} "
+          f"+- {L_ref_se:.2g} (rel {L_ref_se / L_ref:.2e}), R-hat {ref.rhat:.4f}, converged {ref.converged}"
+          + ("" if ref.converged else "  -- NOT converged: errors below the reference's own spread are not "
+             "resolved"), flush=True)
+    checkpoints = np.geomspace(a.tmax / 20, a.tmax, 8)
+    rows = []
+    for name in methods:
+        E, T = [], []
+        for k in range(a.chains):
+            t, Lk = api_chain(F, name, [7, k, int(100 * z + tf * 10)], checkpoints)
+            E.append((Lk - L_ref) / L_ref)
+            T.append(t)
+        E, T = np.array(E), np.array(T)
+        tm = T.mean(axis=0)  # checkpoints actually reached (CPU), averaged over chains
+        rms = np.sqrt(np.nanmean(E ** 2, axis=0))
+        mean_e = np.nanmean(E, axis=0)
+        half = np.arange(tm.size) >= tm.size // 2
+        ok = half & np.isfinite(rms) & (rms > 0)
+        c = float(np.exp(np.mean(np.log(rms[ok]) + 0.5 * np.log(tm[ok])))) if ok.any() else np.nan
+        slope = float(np.polyfit(np.log(tm[ok]), np.log(rms[ok]), 1)[0]) if ok.sum() > 2 else np.nan
+        below = np.flatnonzero(np.isfinite(rms) & (rms <= 0.01))
+        t1 = float(tm[below[0]]) if below.size and np.all(rms[below[0]:] <= 0.01) else np.nan
+        print(f"{name:12s} e(t_max)={rms[-1]:.3e}  c=e*sqrt(t)={c:.3e} s^0.5  fitted slope={slope:+.2f}  "
+              f"1 % reached (one chain) at {t1:.3g} CPU-s; c/sqrt(t) law: {(c / 0.01) ** 2:.3g} CPU-s",
+              flush=True)
+        for t, e, sgn in zip(tm, rms, mean_e):
+            rows.append({"case": label, "z": z, "tau_frac": tf, "tau": info["tau"], "method": name,
+                         "cpu_s": float(t), "rms_rel_err": float(e), "mean_rel_err": float(sgn),
+                         "chains": a.chains, "L_ref": L_ref, "L_ref_rel_se": L_ref_se / L_ref,
+                         "ref_converged": ref.converged, "ref_method": ref.method,
+                         "fit_c": c, "fit_slope": slope, "t_1pct_observed": t1})
+    return rows
+
+
 def plot(rows, path):
     import matplotlib
 
@@ -219,11 +337,16 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--N", type=int, default=1024)
     ap.add_argument("--cases", default=None, help="z:tau_frac pairs, e.g. 6:0,6:0.9")
-    ap.add_argument("--methods", default="billiard,billiard_m8,chr_pilot")
+    ap.add_argument("--methods", default=None,
+                    help="default billiard,chr_pilot (public API: any sample() method, '_pilot' = "
+                         "rounding='pilot'); --kernel-level: billiard,billiard_m8,chr_pilot")
+    ap.add_argument("--kernel-level", action="store_true",
+                    help="the previous kernel-level runner (fixed m, own reference; kernel internals)")
     ap.add_argument("--chains", type=int, default=None)
     ap.add_argument("--ref-chains", type=int, default=None)
     ap.add_argument("--tmax", type=float, default=None, help="CPU-s per chain per method")
-    ap.add_argument("--tref", type=float, default=None, help="CPU-s per reference chain")
+    ap.add_argument("--tref", type=float, default=None,
+                    help="reference: CPU-s per chain (--kernel-level) or wall s of the sample() call")
     ap.add_argument("--replot", default=None, metavar="CSV", help="only redraw the PNG from a CSV")
     a = ap.parse_args(argv)
     if a.replot:
@@ -241,16 +364,18 @@ def main(argv=None):
     else:
         a.cases = a.cases or "5:0,5:0.5,5:0.9,6:0,6:0.5,6:0.9"
         a.chains = a.chains or 3
-        a.ref_chains = a.ref_chains or 3
+        a.ref_chains = a.ref_chains or 4
         a.tmax = a.tmax or 12.0
-        a.tref = a.tref or 20.0
-    methods = a.methods.split(",")
+        a.tref = a.tref or (20.0 if a.kernel_level else 240.0)
+    methods = (a.methods or ("billiard,billiard_m8,chr_pilot" if a.kernel_level else "billiard,chr_pilot")).split(",")
+    if not a.kernel_level:
+        a.ref_chains = max(2, a.ref_chains)
     rows = []
     for case in a.cases.split(","):
         z, tf = (float(s) for s in case.split(":"))
-        rows += run_case(z, tf, a, methods)
+        rows += (run_case if a.kernel_level else run_case_api)(z, tf, a, methods)
     OUT.mkdir(parents=True, exist_ok=True)
-    stem = "error_vs_time_quick" if a.quick else "error_vs_time"
+    stem = ("error_vs_time_quick" if a.quick else "error_vs_time") + ("_kernel" if a.kernel_level else "")
     with open(OUT / f"{stem}.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
