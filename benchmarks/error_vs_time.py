@@ -164,26 +164,37 @@ def run_case(z, tf, a, methods):
                            a.tmax, checkpoints, block)
             E.append((Lk - L_ref) / L_ref)
         E = np.array(E)
-        have = np.isfinite(E).any(axis=0)
-        rms = np.full(E.shape[1], np.nan)
-        mean_e = np.full(E.shape[1], np.nan)
-        rms[have] = np.sqrt(np.nanmean(E[:, have] ** 2, axis=0))
-        mean_e[have] = np.nanmean(E[:, have], axis=0)
-        half = checkpoints >= checkpoints[len(checkpoints) // 2]
-        ok = half & np.isfinite(rms) & (rms > 0)
-        c = float(np.exp(np.mean(np.log(rms[ok]) + 0.5 * np.log(checkpoints[ok])))) if ok.any() else np.nan
-        slope = float(np.polyfit(np.log(checkpoints[ok]), np.log(rms[ok]), 1)[0]) if ok.sum() > 2 else np.nan
-        below = np.flatnonzero(np.isfinite(rms) & (rms <= 0.01))
-        t1 = float(checkpoints[below[0]]) if below.size and np.all(rms[below[0]:] <= 0.01) else np.nan
-        print(f"{name:12s} e(t_max)={rms[-1]:.3e}  c=e*sqrt(t)={c:.3e} s^0.5  fitted slope={slope:+.2f}  "
-              f"1 % reached (one chain) at {t1:.3g} CPU-s; c/sqrt(t) law: {(c / 0.01) ** 2:.3g} CPU-s",
-              flush=True)
-        for t, e, sgn in zip(checkpoints, rms, mean_e):
-            rows.append({"case": label, "z": z, "tau_frac": tf, "tau": info["tau"], "method": name,
-                         "cpu_s": float(t), "rms_rel_err": float(e), "mean_rel_err": float(sgn),
-                         "chains": a.chains, "L_ref": L_ref, "L_ref_rel_se": L_ref_se / L_ref,
-                         "fit_c": c, "fit_slope": slope, "t_1pct_observed": t1})
+        rows.extend(_law_rows(E, np.asarray(checkpoints, float), name,
+                              {"case": label, "z": z, "tau_frac": tf, "tau": info["tau"], "method": name,
+                               "chains": a.chains, "L_ref": L_ref, "L_ref_rel_se": L_ref_se / L_ref}))
     return rows
+
+
+def _law_rows(E, t, name, base):
+    """Rows of the error table for one method: rms relative error per CPU checkpoint.
+
+    ``E (chains, checkpoints)`` relative errors of L (nan where a chain has no
+    estimate yet), ``t (checkpoints,)`` CPU seconds.  Fits ``e = c / sqrt(t)``
+    (c from the second half of the checkpoints) and the free log-log slope, and
+    finds the first checkpoint after which the error stays below 1 %.
+    """
+    have = np.isfinite(E).any(axis=0)
+    rms = np.full(E.shape[1], np.nan)
+    mean_e = np.full(E.shape[1], np.nan)
+    rms[have] = np.sqrt(np.nanmean(E[:, have] ** 2, axis=0))
+    mean_e[have] = np.nanmean(E[:, have], axis=0)
+    half = np.arange(t.size) >= t.size // 2
+    ok = half & np.isfinite(rms) & (rms > 0)
+    c = float(np.exp(np.mean(np.log(rms[ok]) + 0.5 * np.log(t[ok])))) if ok.any() else np.nan
+    slope = float(np.polyfit(np.log(t[ok]), np.log(rms[ok]), 1)[0]) if ok.sum() > 2 else np.nan
+    below = np.flatnonzero(np.isfinite(rms) & (rms <= 0.01))
+    t1 = float(t[below[0]]) if below.size and np.all(rms[below[0]:] <= 0.01) else np.nan
+    print(f"{name:12s} e(t_max)={rms[-1]:.3e}  c=e*sqrt(t)={c:.3e} s^0.5  fitted slope={slope:+.2f}  "
+          f"1 % reached (one chain) at {t1:.3g} CPU-s; c/sqrt(t) law: {(c / 0.01) ** 2:.3g} CPU-s",
+          flush=True)
+    return [{**base, "cpu_s": float(tk), "rms_rel_err": float(e), "mean_rel_err": float(sgn),
+             "fit_c": c, "fit_slope": slope, "t_1pct_observed": t1}
+            for tk, e, sgn in zip(t, rms, mean_e)]
 
 
 # ------------------------------------------------------------------ public-API path (default)
@@ -274,23 +285,10 @@ def run_case_api(z, tf, a, methods):
             T.append(t)
         E, T = np.array(E), np.array(T)
         tm = T.mean(axis=0)  # checkpoints actually reached (CPU), averaged over chains
-        rms = np.sqrt(np.nanmean(E ** 2, axis=0))
-        mean_e = np.nanmean(E, axis=0)
-        half = np.arange(tm.size) >= tm.size // 2
-        ok = half & np.isfinite(rms) & (rms > 0)
-        c = float(np.exp(np.mean(np.log(rms[ok]) + 0.5 * np.log(tm[ok])))) if ok.any() else np.nan
-        slope = float(np.polyfit(np.log(tm[ok]), np.log(rms[ok]), 1)[0]) if ok.sum() > 2 else np.nan
-        below = np.flatnonzero(np.isfinite(rms) & (rms <= 0.01))
-        t1 = float(tm[below[0]]) if below.size and np.all(rms[below[0]:] <= 0.01) else np.nan
-        print(f"{name:12s} e(t_max)={rms[-1]:.3e}  c=e*sqrt(t)={c:.3e} s^0.5  fitted slope={slope:+.2f}  "
-              f"1 % reached (one chain) at {t1:.3g} CPU-s; c/sqrt(t) law: {(c / 0.01) ** 2:.3g} CPU-s",
-              flush=True)
-        for t, e, sgn in zip(tm, rms, mean_e):
-            rows.append({"case": label, "z": z, "tau_frac": tf, "tau": info["tau"], "method": name,
-                         "cpu_s": float(t), "rms_rel_err": float(e), "mean_rel_err": float(sgn),
-                         "chains": a.chains, "L_ref": L_ref, "L_ref_rel_se": L_ref_se / L_ref,
-                         "ref_converged": ref.converged, "ref_method": ref.method,
-                         "fit_c": c, "fit_slope": slope, "t_1pct_observed": t1})
+        rows.extend(_law_rows(E, tm, name,
+                              {"case": label, "z": z, "tau_frac": tf, "tau": info["tau"], "method": name,
+                               "chains": a.chains, "L_ref": L_ref, "L_ref_rel_se": L_ref_se / L_ref,
+                               "ref_converged": ref.converged, "ref_method": ref.method}))
     return rows
 
 
