@@ -234,6 +234,8 @@ def _tasks_table(samples: dict):
             rel_err_L=v.rel_err_L, rhat=None if v.exact else p.get("rhat"),
             ess=None if v.exact else p.get("ess"), n_samples=p.get("n_samples"),
             stopped_by=p.get("stopped_by"), budget_s=None if v.exact else v.task.time_budget,
+            cap_s=None if v.exact else v.task.max_time, passes=p.get("passes", 1),
+            pass1_rhat=None if v.exact or p.get("passes", 1) < 2 else p.get("pass1_rhat"),
             cpu_s=p.get("cpu_time"), cached=v.cached, ok=not v.uncertain))
     return pd.DataFrame(rows)
 
@@ -343,7 +345,10 @@ def build(names, config, *, out_dir, cache, executor, progress: bool = False, fi
     notes.extend(cap_notes)
     data.index = index
     by_point = {t.point: t for t in s_tasks}
-    s_out = execute(s_tasks, sample_fn, executor, cache, progress=progress, desc="ensembles",
+    # longest first (a cost hint: z and closeness to tau_m), so that the tasks that
+    # need their continuation do not end up alone in the tail while workers idle
+    order = sorted(s_tasks, key=lambda t: -t.cost_hint())
+    s_out = execute(order, sample_fn, executor, cache, progress=progress, desc="ensembles",
                     args_for=lambda t: (data.packings[float(t.packing.z)],)) if s_tasks else {}
     failed_points = {}
     for pt, t in by_point.items():
@@ -393,8 +398,10 @@ def build(names, config, *, out_dir, cache, executor, progress: bool = False, fi
     header = {"command": command or "(library call)", "configuration": config.name,
               "N": config.N, "z values": ", ".join(f"{z:g}" for z in config.z_values),
               "seed": config.seed, "sampler": f"method={config.method}, chains={config.chains}, "
-              f"time budget {config.time_per_task:g} s per task, target relative error of L^2 "
-              f"{config.target_rel_error:g}",
+              f"first pass {config.time_per_task:g} s per task, continued (if not converged) up "
+              f"to {config.max_time_per_task:g} s, target relative error of L^2 "
+              f"{config.target_rel_error:g}, rounding "
+              f"{config.rounding if config.rounding is not None else 'sampler default'}",
               "executor": executor.description, "package version": package_version(),
               "figures requested": ", ".join(names),
               "tasks": f"{len(pk_tasks)} packing(s), {len(s_tasks)} ensemble(s) "
@@ -433,7 +440,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--quick", action="store_true",
                     help="reduced run: N = 256, z in {4.5, 5, 5.5, 6}, fewer tau values, short "
                          "sampling budgets (under 3 minutes on 2 cores). Default: the paper's "
-                         "N = 1024, z in {4.25, 4.5, 5, 5.5, 6} (about 30 minutes on 2 cores).")
+                         "N = 1024, z in {4.25, 4.5, 5, 5.5, 6} (estimated 24 minutes, at most 27, on 2 cores).")
     ap.add_argument("--out", default="figures", metavar="DIR",
                     help="output directory for PNG, PDF, CSV and report.md (default: figures)")
     ap.add_argument("--seed", type=int, default=0, metavar="S",
@@ -449,6 +456,15 @@ def parse_args(argv=None) -> argparse.Namespace:
                     help="neither read nor write the cache (everything is recomputed)")
     ap.add_argument("--time-per-task", type=float, default=None, metavar="SECONDS",
                     help="sampling time budget per ensemble (default: 90 s, --quick: 4 s)")
+    ap.add_argument("--max-time-per-task", type=float, default=None, metavar="SECONDS",
+                    help="total sampling cap per ensemble: an ensemble whose first pass "
+                         "(--time-per-task) has not converged is continued exactly (same chains, "
+                         "no new burn-in) up to this many seconds in all, stopping once converged "
+                         "at the target error (default: 300 s, --quick: 12 s; at least "
+                         "--time-per-task)")
+    ap.add_argument("--rounding", default=None, metavar="NAME",
+                    help="rounding passed to the sampler's first pass (e.g. 'pilot'); default: "
+                         "the sampler's own default")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
     args = ap.parse_args(argv)
     bad = [f for f in args.figures if f not in FIGURE_NAMES]
@@ -460,6 +476,12 @@ def parse_args(argv=None) -> argparse.Namespace:
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
     if args.time_per_task is not None and not (0 < args.time_per_task < float("inf")):
         ap.error(f"--time-per-task must be > 0 seconds, got {args.time_per_task}")
+    if args.max_time_per_task is not None and not (0 < args.max_time_per_task < float("inf")):
+        ap.error(f"--max-time-per-task must be > 0 seconds, got {args.max_time_per_task}")
+    if (args.max_time_per_task is not None and args.time_per_task is not None
+            and args.max_time_per_task < args.time_per_task):
+        ap.error(f"--max-time-per-task ({args.max_time_per_task}) must be >= --time-per-task "
+                 f"({args.time_per_task})")
     return args
 
 
@@ -477,8 +499,16 @@ def main(argv=None) -> int:
     changes = {"seed": args.seed}
     if args.time_per_task is not None:
         changes["time_per_task"] = args.time_per_task
+    if args.max_time_per_task is not None:
+        changes["max_time_per_task"] = args.max_time_per_task
+    if args.rounding is not None:
+        changes["rounding"] = args.rounding
     try:
-        config = (quick_config if args.quick else default_config)(**changes)
+        make = quick_config if args.quick else default_config
+        if args.time_per_task is not None and args.max_time_per_task is None:
+            # a longer first pass raises the cap with it (never below the first pass)
+            changes["max_time_per_task"] = max(make().max_time_per_task, args.time_per_task)
+        config = make(**changes)
         out = Path(args.out)
         cache = Cache(Path(args.cache_dir) if args.cache_dir else out / ".cache", enabled=not args.no_cache)
         jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)

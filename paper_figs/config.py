@@ -6,14 +6,21 @@ figure modules read it to declare what they need; the task layer turns those
 needs into content-keyed tasks, so two builds with equal configurations share
 their cache entries.
 
-Budget of the default build (2 cores, target under 30 minutes = 3600 CPU-s):
-5 packings at N = 1024 (under 60 s each), then about 45 sampling tasks
-(5 z x 7 sampled tau fractions, the absolute tau values of Figs. 2 and 3, and
-the run-time ladder of the convergence figure), each given ``time_per_task``
-= 90 s of sampling plus a few seconds of set-up (force-space reduction,
-pilot run); most tasks stop earlier at ``target_rel_error``.  Measured on 2
-cores: 16 min wall for the whole build (45 s per task: 14 min, but 9 instead
-of 4 of the 35 sampled L(tau) points did not converge).  tau = tau_m itself is never sampled: F_tau is then a single point
+Budget of the default build (2 cores; issue target under 30 minutes, aimed
+at about 25): 5 packings at N = 1024 (about 10 s in all), then 49 sampling
+tasks (5 z x 7 sampled tau fractions, the absolute tau values of Figs. 2 and
+3, two convergence ladders).  Each task's first pass gets ``time_per_task`` =
+90 s and stops earlier at ``target_rel_error`` once converged (most stop
+after 5-50 s); a first pass that has not converged is continued exactly up
+to ``max_time_per_task`` = 300 s in all.  Estimate from the measured 90 s
+build (``/tmp/run90``: 957 s wall on 2 cores for 1824 CPU-s of tasks, i.e.
+1.905 CPU-s per wall-s): the 41 converged first passes of the figures cost
+938 CPU-s; the 6 that did not converge (z >= 5, within 0.2 tau_m of yield)
+cost at most 300 s each (1800); the two ladders about 190 s each (a 15-20 s
+warm-up, rungs of 11 + 22 + 45 + 90 s).  Worst case 3118 CPU-s = 27 min wall;
+expected, with the continued tasks converging after 180-300 s, about 2780
+CPU-s = 24 min.  The tasks are submitted longest first (``cost_hint``), so a
+300 s task does not run alone at the end.  tau = tau_m itself is never sampled: F_tau is then a single point
 (the LP optimum) and L = 0 exactly.
 """
 
@@ -67,7 +74,29 @@ class RunConfig:
         ``tau_cap * tau_m`` (and the report says so): F_tau is empty beyond
         tau_m.
     time_per_task : float
-        Sampling budget per task, seconds (passed as ``time_budget``).
+        Sampling budget of a task's first pass, seconds (passed as
+        ``time_budget``).  Most tasks stop earlier at ``target_rel_error``.
+    max_time_per_task : float
+        Total sampling cap per task, seconds (first pass included).  A task
+        whose first pass has not converged is *continued* exactly
+        (``sample(P, state=res.state, ...)``: same chains, no new burn-in) for
+        up to ``max_time_per_task - elapsed`` more seconds, stopping at
+        ``target_rel_error`` once converged.  The continued segment's samples
+        carry the estimate; the first pass serves as its burn-in (the
+        sampler's ChainState carries positions, generators and kernel
+        options, not the accumulated moments, and samples of a run that had
+        not converged are the ones to discard).  Equal to ``time_per_task``:
+        no continuation.  With ``n_steps`` the cap is the same multiple of
+        ``n_steps``.
+    continue_short_burn_in : bool
+        Also continue a *converged* first pass whose burn-in the time budget
+        cut short (the sampler warns, and the report would flag the run as
+        UNCERTAIN): the first pass then serves as a longer burn-in and the
+        continued segment has none.  If that segment does not converge within
+        the cap, the converged first pass stands.
+    rounding : str or None
+        Passed to ``sample(rounding=...)`` on a task's first pass; None (the
+        default) does not pass it, so the sampler's own default applies.
     target_rel_error : float
         Relative standard error of L^2 (``mean_sq_distance``) at which the
         sampler may stop before its time budget.
@@ -88,7 +117,11 @@ class RunConfig:
     convergence_points : tuple of (z, tau fraction)
         Estimates whose error against run time the convergence figure shows.
     convergence_budgets : tuple of float
-        Fractions of ``time_per_task`` for the convergence ladder.
+        Rung lengths of the convergence ladder as fractions of
+        ``time_per_task``: after a warm-up (a normal task, continued until
+        converged within ``max_time_per_task``), each rung continues the same
+        chains for its length without the target-error stop and is estimated
+        from its own samples only.
     draw_window : float
         Fraction of the box side drawn in Figs. 1b-d ("parts of the networks").
     n_steps : int or None
@@ -112,6 +145,9 @@ class RunConfig:
     fig1_points: tuple = ((4.5, 0.0), (5.0, 0.6), (6.0, 0.9))
     tau_cap: float = 0.97
     time_per_task: float = 90.0
+    max_time_per_task: float = 300.0
+    continue_short_burn_in: bool = True
+    rounding: str | None = None
     target_rel_error: float = 0.01
     chains: int = 4
     method: str = "auto"
@@ -119,7 +155,7 @@ class RunConfig:
     n_f_bins: int = 40
     f_hist_max: float = 4.0
     zero_threshold: float = 1e-3
-    convergence_points: tuple = ((5.0, 0.0), (6.0, 0.9))
+    convergence_points: tuple = ((5.0, 0.0), (5.0, 0.8))
     convergence_budgets: tuple = (0.125, 0.25, 0.5, 1.0)
     draw_window: float = 0.5
     n_steps: int | None = None
@@ -148,6 +184,17 @@ class RunConfig:
                 raise ConfigError(f"tau_fractions entries must lie in [0, 1], got {t!r}")
         if not (math.isfinite(self.time_per_task) and self.time_per_task > 0):
             raise ConfigError(f"time_per_task must be > 0 seconds, got {self.time_per_task!r}")
+        mt = self.max_time_per_task
+        if isinstance(mt, bool) or not isinstance(mt, numbers.Real) or not (
+                math.isfinite(mt) and mt >= self.time_per_task):
+            raise ConfigError(f"max_time_per_task must be a number of seconds >= time_per_task = "
+                              f"{self.time_per_task!r}, got max_time_per_task={mt!r}")
+        if self.rounding is not None and not isinstance(self.rounding, str):
+            raise ConfigError(f"rounding must be None or a string naming a sampler rounding "
+                              f"(e.g. 'pilot'), got rounding={self.rounding!r}")
+        for b in self.convergence_budgets:
+            if not (isinstance(b, numbers.Real) and math.isfinite(b) and b > 0):
+                raise ConfigError(f"convergence_budgets entries must be > 0, got {b!r}")
         if not (0 < self.target_rel_error < 1):
             raise ConfigError(f"target_rel_error must lie in (0, 1), got {self.target_rel_error!r}")
         if int(self.chains) != self.chains or self.chains < 1:
@@ -187,7 +234,7 @@ def quick_config(**changes) -> RunConfig:
         fig2_taus=(0.0, 0.1, 0.2, 0.3),
         fig3_taus=((5.0, (0.0, 0.2, 0.3)), (6.0, (0.0, 0.3, 0.6))),
         fig1_points=((4.5, 0.0), (5.0, 0.5), (6.0, 0.8)),
-        time_per_task=4.0, chains=4, n_phi_bins=10, n_f_bins=30,
+        time_per_task=4.0, max_time_per_task=12.0, chains=4, n_phi_bins=10, n_f_bins=30,
         convergence_points=((5.0, 0.0),), convergence_budgets=(0.25, 0.5, 1.0),
         draw_window=1.0,
     )
@@ -203,7 +250,7 @@ def tiny_config(**changes) -> RunConfig:
         fig2_taus=(0.0, 0.2), fig2c_tau=0.2, fig2c_phis=(0.785398, 2.356194),
         fig3_taus=((5.0, (0.0, 0.2)), (6.0, (0.0, 0.3))),
         fig1_points=((5.0, 0.0), (5.0, 0.5), (6.0, 0.5)),
-        time_per_task=0.6, n_steps=6000, method="billiard", target_rel_error=0.05, chains=2, n_phi_bins=6, n_f_bins=10,
+        time_per_task=0.6, max_time_per_task=1.2, n_steps=6000, method="billiard", target_rel_error=0.05, chains=2, n_phi_bins=6, n_f_bins=10,
         convergence_points=((5.0, 0.0),), convergence_budgets=(0.5, 1.0),
         draw_window=1.0,
     )

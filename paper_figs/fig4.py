@@ -89,12 +89,21 @@ def compute(config, data) -> FigureResult:
              "L(tau_m) = 0 exactly: F_tau is the single LP-optimal network there (no sampling); "
              "those points are not used in the ellipse fit, which is compared with the LP tau_m.",
              f"z_eff uses the threshold {DEFAULT_THRESHOLD:g} of the mean force; the sensitivity "
-             "table gives it at other thresholds."]
+             "table gives it at other thresholds.",
+             "Panels (c, d) draw the Birge-scaled errors of L_m and tau_m^fit "
+             "(L_m_stderr_scaled, tau_m_fit_stderr_scaled: the fit's error times "
+             "sqrt(max(1, chi2/dof))); the unscaled ones are in the table too."]
     return FigureResult(
         tables={"a_L_of_tau": size, "a_ellipse_fits": ell, "cd_scaling": scal, "cd_scaling_fits": laws,
                 "e_z_eff": zref, "e_z_eff_all_thresholds": zeff},
         max_rel_error=mre, max_rel_error_what=mwhat, notes=notes, uncertain=uncertain,
         extra={"fits": fits})
+
+
+def _scaled(scal, name: str):
+    """Birge-scaled standard error column ``<name>_stderr_scaled`` (unscaled if absent)."""
+    col = f"{name}_stderr_scaled"
+    return scal[col] if col in scal else scal[f"{name}_stderr"]
 
 
 def draw(res: FigureResult, out_dir) -> list:
@@ -125,24 +134,27 @@ def draw(res: FigureResult, out_dir) -> list:
     ax.legend(fontsize=7)
     ax = axs[0, 1]
     x = scal["L_m_pred"]
-    ax.errorbar(x, scal["L_m"], yerr=scal["L_m_stderr"], fmt="o", mfc="none", color="k", capsize=2,
-                label=r"$L_m$ (ellipse fit)")
+    # Birge-scaled errors (x sqrt(max(1, chi2/dof)) of each ellipse fit): the
+    # ellipse law is only approximate (chi2/dof >> 1), so the unscaled
+    # covariance errors understate the uncertainty of L_m and tau_m^fit
+    ax.errorbar(x, scal["L_m"], yerr=_scaled(scal, "L_m"), fmt="o", mfc="none", color="k", capsize=2,
+                label=r"$L_m$ (ellipse fit; error bars Birge-scaled)")
     xx = np.linspace(0, 1.05 * float(np.max(x)), 10)
     ax.plot(xx, xx, "-", color="C3", label=r"$\sqrt{N(z-4)}$")
     ax.set_xlabel(r"$\sqrt{N(z-z_c)}$ ($N$: non-rattlers)")
     ax.set_ylabel(r"$L_m$")
-    ax.set_title("(c)")
+    ax.set_title(r"(c) error bars: $\sigma\sqrt{\max(1,\chi^2/\nu)}$", fontsize=9)
     ax.legend(fontsize=8)
     ax = axs[1, 0]
     x = scal["tau_m_pred"]
-    ax.errorbar(x, scal["tau_m_fit"], yerr=scal["tau_m_fit_stderr"], fmt="o", mfc="none", color="k",
-                capsize=2, label=r"$\tau_m$ (ellipse fit)")
+    ax.errorbar(x, scal["tau_m_fit"], yerr=_scaled(scal, "tau_m_fit"), fmt="o", mfc="none", color="k",
+                capsize=2, label=r"$\tau_m$ (ellipse fit; error bars Birge-scaled)")
     ax.plot(x, scal["tau_m_exact"], "x", color="C0", label=r"$\tau_m$ (exact LP)")
     xx = np.linspace(0, 1.05 * float(np.max(x)), 10)
     ax.plot(xx, xx, "-", color="C3", label=r"$2(z-z_c)/z$")
     ax.set_xlabel(r"$2(z-z_c)/z$")
     ax.set_ylabel(r"$\tau_m$")
-    ax.set_title("(d)")
+    ax.set_title(r"(d) error bars: $\sigma\sqrt{\max(1,\chi^2/\nu)}$", fontsize=9)
     ax.legend(fontsize=8)
     ax = axs[1, 1]
     for z in sorted(zeff["z_target"].unique()):

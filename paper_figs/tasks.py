@@ -76,8 +76,13 @@ class Need:
     budget : float
         Fraction of ``time_per_task`` this ensemble gets.
     stop_at_target : bool
-        False: run the whole budget (no ``target_rel_error`` stop), as the
-        error-against-run-time ladder needs.
+        False: run the whole budget (no ``target_rel_error`` stop).
+    ladder : tuple of float
+        Non-empty: an error-against-run-time ladder.  After the ensemble has
+        been sampled as usual (first pass, continued until converged), the
+        same chains are continued once per entry for that fraction of
+        ``time_per_task`` (no target-error stop), each rung estimated from its
+        own samples only.
     """
 
     z: float
@@ -86,12 +91,17 @@ class Need:
     replicate: int = 0
     budget: float = 1.0
     stop_at_target: bool = True
+    ladder: tuple = ()
 
     def __post_init__(self):
         bad = set(self.observables) - set(OBSERVABLES)
         if bad:
             raise ConfigError(f"unknown observables {sorted(bad)}; known: {OBSERVABLES}")
         object.__setattr__(self, "observables", frozenset(self.observables))
+        lad = tuple(float(b) for b in self.ladder)
+        if any(not (math.isfinite(b) and b > 0) for b in lad):
+            raise ConfigError(f"ladder fractions must be > 0, got ladder={self.ladder!r}")
+        object.__setattr__(self, "ladder", lad)
 
 
 @dataclass(frozen=True)
@@ -141,6 +151,12 @@ class SampleTask:
     f_hist_max: float
     zero_threshold: float
     n_steps: int | None = None
+    max_time: float | None = None
+    max_steps: int | None = None
+    rounding: str | None = None
+    ladder: tuple = ()
+    ladder_steps: tuple = ()
+    continue_short_burn_in: bool = True
     kind = "sample"
 
     def inputs(self) -> dict:
@@ -155,9 +171,56 @@ class SampleTask:
         if not self.exact:
             d.update(time_budget=float(self.time_budget), method=self.method, chains=int(self.chains),
                      target_rel_error=None if self.target_rel_error is None else float(self.target_rel_error))
+            # the continuation cap, the rounding and the ladder change the final
+            # result, so they are inputs (a stored result is never reused for a
+            # different budget)
+            d.update(max_time=None if self.max_time is None else float(self.max_time),
+                     rounding=self.rounding, ladder=[float(b) for b in self.ladder],
+                     continue_short_burn_in=bool(self.continue_short_burn_in))
             if self.n_steps is not None:
-                d.update(n_steps=int(self.n_steps), time_budget=None)
+                d.update(n_steps=int(self.n_steps), time_budget=None, max_time=None,
+                         max_steps=None if self.max_steps is None else int(self.max_steps),
+                         ladder=[int(b) for b in self.ladder_steps])
         return d
+
+    def first_pass_inputs(self) -> dict:
+        """Inputs of the task's first pass: everything but the continuation cap.
+
+        The first pass does not depend on the cap (its seed comes from these
+        inputs), so a stored first pass serves any cap: if it converged it *is*
+        the result; if not, a larger cap continues it from its stored chain
+        state instead of sampling again.
+        """
+        d = dict(self.inputs())
+        d.pop("max_time", None)
+        d.pop("max_steps", None)
+        d.pop("continue_short_burn_in", None)
+        d["stage"] = "first pass"
+        return d
+
+    @property
+    def first_pass_key(self) -> str:
+        from .cache import task_key
+        return task_key(self.first_pass_inputs())
+
+    @property
+    def resumable(self) -> bool:
+        """True for a sampled ensemble without a ladder (first pass cached on its own)."""
+        return not self.exact and not self.ladder
+
+    def cost_hint(self) -> float:
+        """Rough relative cost (for scheduling the longest tasks first).
+
+        Mixing slows down toward tau_m (thin slivers) and the dimension grows
+        with z; a ladder runs its rungs after the ensemble itself.
+        """
+        if self.exact:
+            return 0.0
+        frac = float(self.tau) / float(self.tau_m) if self.tau_m > 0 else 0.0
+        c = (float(self.packing.z) - 3.5) / max(1.0 - frac, 0.03)
+        if self.ladder:
+            c += 2.0 * sum(self.ladder) / max(float(self.time_budget), 1e-9)
+        return c
 
     @property
     def key(self) -> str:
@@ -166,9 +229,9 @@ class SampleTask:
 
     @property
     def point(self) -> tuple:
-        """(z, tau, replicate, time_budget, exact, stops at target): the identity of the ensemble."""
+        """(z, tau, replicate, time_budget, exact, stops at target, ladder): the identity of the ensemble."""
         return (float(self.packing.z), float(self.tau), int(self.replicate), float(self.time_budget),
-                bool(self.exact), self.target_rel_error is not None)
+                bool(self.exact), self.target_rel_error is not None, tuple(self.ladder))
 
     def label(self) -> str:
         s = f"z={self.packing.z:g} tau={self.tau:.4g}"
@@ -176,6 +239,8 @@ class SampleTask:
             s += " (tau_m, exact)"
         if self.replicate:
             s += f" rep={self.replicate}"
+        if self.ladder:
+            s += f" ladder x{len(self.ladder)}"
         return s
 
 
@@ -239,23 +304,31 @@ def plan_samples(config, needs: list, tau_m: dict) -> tuple[list, dict, list]:
             notes.append(f"z = {need.z:g}: {note}")
         budget = float(config.time_per_task * need.budget)
         # tau values are rounded to 12 digits so that 0.5 * tau_m computed twice is one point
+        lad = () if exact else tuple(round(float(config.time_per_task * b), 9) for b in need.ladder)
         point = (float(need.z), round(t, 12), int(need.replicate), round(budget, 9), bool(exact),
-                 bool(need.stop_at_target) or bool(exact))
+                 bool(need.stop_at_target) or bool(exact), lad)
         index[need] = point
         prev = by_point.get(point)
         by_point[point] = (set(need.observables) | (prev if prev is not None else set()))
     pk = {p.z: p for p in plan_packings(config, needs)}
     tasks = []
-    for (z, t, rep, budget, exact, target), obs in sorted(by_point.items()):
+    ratio = float(config.max_time_per_task) / float(config.time_per_task)
+    for (z, t, rep, budget, exact, target, lad), obs in sorted(by_point.items()):
+        steps = None if config.n_steps is None else max(1, int(round(config.n_steps * budget
+                                                                     / config.time_per_task)))
+        # deterministic mode: budgets in kernel steps, same ratios as the seconds
+        lad_steps = () if steps is None else tuple(
+            max(1, int(round(config.n_steps * b / config.time_per_task))) for b in lad)
         tasks.append(SampleTask(
             packing=pk[z], tau=t, tau_m=float(tau_m[z]), exact=exact, observables=frozenset(obs),
             time_budget=budget, replicate=rep, method=config.method, chains=int(config.chains),
             target_rel_error=float(config.target_rel_error) if target else None,
             n_phi_bins=int(config.n_phi_bins),
             n_f_bins=int(config.n_f_bins), f_hist_max=float(config.f_hist_max),
-            zero_threshold=float(config.zero_threshold),
-            n_steps=None if config.n_steps is None else max(1, int(round(config.n_steps * budget
-                                                                          / config.time_per_task))),
+            zero_threshold=float(config.zero_threshold), n_steps=steps,
+            max_time=float(budget * ratio), max_steps=None if steps is None else int(round(steps * ratio)),
+            rounding=config.rounding, ladder=lad, ladder_steps=lad_steps,
+            continue_short_burn_in=bool(config.continue_short_burn_in),
             ))
     return tasks, index, notes
 
@@ -301,9 +374,19 @@ def execute(tasks: list, fn, executor, cache, *, args_for=None, progress: bool =
     """
     out = {}
     todo = []
+    resume = {}
     for t in tasks:
         obs = getattr(t, "observables", frozenset())
         hit = cache.load(t.key, t.inputs(), obs)
+        if hit is None and getattr(t, "resumable", False):
+            # a stored first pass (any cap): final if it converged, else continued
+            first = cache.load(t.first_pass_key, t.first_pass_inputs(), obs)
+            if (first is not None and bool(first.get("converged"))
+                    and not (bool(first.get("burn_in_cut_short", False))
+                             and getattr(t, "continue_short_burn_in", True))):
+                hit = first
+            elif first is not None and first.get("state_json") is not None:
+                resume[t.key] = first
         if hit is not None:
             out[t.key] = TaskOutcome(t, hit, cached=True)
             if on_done:
@@ -320,6 +403,8 @@ def execute(tasks: list, fn, executor, cache, *, args_for=None, progress: bool =
     t0 = {}
     for t in todo:
         extra = tuple(args_for(t)) if args_for else ()
+        if t.key in resume:
+            extra = extra + (resume[t.key],)
         t0[t.key] = time.perf_counter()
         futures[executor.submit(fn, t, *extra)] = t
     try:
@@ -330,8 +415,14 @@ def execute(tasks: list, fn, executor, cache, *, args_for=None, progress: bool =
                 payload = fut.result()
                 if not isinstance(payload, dict):
                     raise TaskError(f"task {t.label()} returned {type(payload).__name__}, not dict")
+                first = payload.pop("first_pass_payload", None)
                 oc.payload = payload
-                cache.store(t.key, t.inputs(), payload, getattr(t, "observables", frozenset()))
+                obs = getattr(t, "observables", frozenset())
+                cache.store(t.key, t.inputs(), payload, obs)
+                if getattr(t, "resumable", False) and t.key not in resume:
+                    # the first pass on its own (the final result when it converged)
+                    cache.store(t.first_pass_key, t.first_pass_inputs(),
+                                payload if first is None else first, obs)
             except Exception as e:  # one failed ensemble must not sink the others
                 oc.error = f"{type(e).__name__}: {e}"
             out[t.key] = oc
@@ -497,8 +588,15 @@ def _point_observables(task: SampleTask, x, labels) -> dict:
     return pay
 
 
-def run_sample_task(task: SampleTask, packing_payload: dict) -> dict:
+def run_sample_task(task: SampleTask, packing_payload: dict, resume: dict | None = None) -> dict:
     """Sample F_tau of one packing, measuring only ``task.observables`` (plus the moments).
+
+    A first pass (``time_per_task``) that has not converged is continued
+    exactly up to the cap (see :func:`_continuation_budget`).  ``resume``, a
+    stored first-pass payload that had not converged (with its chain state),
+    skips the first pass and continues it.  When a continuation ran, the
+    returned dict carries the first pass's own payload under
+    ``"first_pass_payload"`` (:func:`execute` stores it separately).
 
     Returns
     -------
@@ -507,7 +605,13 @@ def run_sample_task(task: SampleTask, packing_payload: dict) -> dict:
         method, wall_time, cpu_time, max_eq_residual, min_x, warnings, and per
         observable: ``hist_*`` (density, density_stderr, counts, edges, ...),
         ``fbar_mean``/``fbar_stderr`` (n_phi_bins,), ``zeff_below_mean``/``_stderr``
-        (forces below threshold per network), ``snapshot`` (n_contacts,).
+        (forces below threshold per network), ``snapshot`` (n_contacts,); the pass
+        history ``passes`` (1 or 2), ``pass1_rhat``, ``pass1_ess``, ``pass1_converged``,
+        ``pass1_wall_time`` (s), ``n_steps_total``, ``sampler_wall_time`` and
+        ``sampler_cpu_time`` (s, all passes), ``burn_in_cut_short``; the final
+        chain state ``state_*`` (see :func:`state_payload`); with a ladder,
+        ``ladder_*`` arrays (n_rungs,).  The estimates are those of the last
+        pass; ``cpu_time`` is what this call cost.
     """
     import numpy as np
     import polytope
@@ -536,38 +640,118 @@ def run_sample_task(task: SampleTask, packing_payload: dict) -> dict:
     # two LPs force_space would otherwise solve to decide feasibility
     P = yielding.force_space(net, float(task.tau), interval=(float(packing_payload["tau_min"]),
                                                             float(packing_payload["tau_max"])))
-    LabelHistogram, LabelMean, Threshold = _observable_classes()
-    obs = []
-    if "hist" in task.observables:
-        obs.append(LabelHistogram(labels, force_edges(task.n_f_bins, task.f_hist_max, task.zero_threshold),
-                                  name="hist"))
-    if "fbar" in task.observables:
-        obs.append(LabelMean(labels, name="fbar"))
-    if "zeff" in task.observables:
-        from analysis.coordination import threshold_observables
+    def make_obs():
+        # fresh specifications for every call (each call accumulates its own segment)
+        LabelHistogram, LabelMean, _ = _observable_classes()
+        obs = []
+        if "hist" in task.observables:
+            obs.append(LabelHistogram(labels, force_edges(task.n_f_bins, task.f_hist_max,
+                                                          task.zero_threshold), name="hist"))
+        if "fbar" in task.observables:
+            obs.append(LabelMean(labels, name="fbar"))
+        if "zeff" in task.observables:
+            from analysis.coordination import threshold_observables
 
-        obs.extend(threshold_observables(zeff_thresholds()))
+            obs.extend(threshold_observables(zeff_thresholds()))
+        return tuple(obs)
+
     setup = time.perf_counter() - w0
-    rng = np.random.default_rng(int(task.key[:15], 16))
+    # seeded from the first-pass inputs: the first pass does not depend on the cap
+    rng = np.random.default_rng(int(task.first_pass_key[:15], 16))
     sample = getattr(polytope, "sample", None) or polytope.sampling.sample
-    # the sampler's warnings (not converged...) are recorded in the result and
-    # reported as UNCERTAIN in the report; keep them out of the worker's stderr
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        res = sample(P, task.method, chains=task.chains, n_steps=task.n_steps,
-                     time_budget=task.time_budget if task.n_steps is None else None,
-                     target_rel_error=task.target_rel_error if task.n_steps is None else None,
-                     observables=tuple(obs), keep_samples=False, rng=rng)
+
+    def run(**kw):
+        # the sampler's warnings (not converged...) are recorded in the result and
+        # reported as UNCERTAIN in the report; keep them out of the worker's stderr
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            r = sample(P, chains=task.chains, keep_samples=False, **kw)
+        return r, [str(w.message) for w in caught]
+
+    first = dict(method=task.method, n_steps=task.n_steps,
+                 time_budget=task.time_budget if task.n_steps is None else None,
+                 target_rel_error=task.target_rel_error if task.n_steps is None else None,
+                 observables=make_obs(), rng=rng)
+    if task.rounding is not None:   # None: the sampler's own default
+        first["rounding"] = task.rounding
+    if resume is None:
+        s0 = time.perf_counter()
+        res, caught = run(**first)
+        p1 = dict(converged=bool(res.converged), n_steps=int(res.n_steps), rhat=float(res.rhat),
+                  ess=float(res.ess), wall=float(time.perf_counter() - s0), cpu=float(res.cpu_time),
+                  short_burn=_burn_in_cut_short(res, caught))
+        state = res.state
+    else:
+        res, caught = None, []
+        p1 = dict(converged=bool(resume["converged"]), n_steps=int(resume["n_steps"]),
+                  rhat=float(resume["rhat"]), ess=float(resume["ess"]),
+                  wall=float(resume["sampler_wall_time"]), cpu=float(resume["sampler_cpu_time"]),
+                  short_burn=bool(resume.get("burn_in_cut_short", False)))
+        state = state_from_payload(resume)
+    # a converged first pass whose burn-in the time budget cut short is
+    # continued too (the report would flag its warning): the first pass then
+    # served as a longer burn-in, and the continued segment has none
+    short = p1["short_burn"] and task.continue_short_burn_in
+    more = _continuation_budget(task, p1["converged"] and not short, state, p1["n_steps"], p1["wall"])
+    first_payload = None
+    if more is not None:
+        if res is not None:
+            # the first pass as it stands, for the cache: a later build with a
+            # larger cap continues it instead of sampling again
+            first_payload = dict(base)
+            _measured(first_payload, task, P, res, caught, rng, [p1], setup)
+            first_payload.update(wall_time=float(setup + p1["wall"]), cpu_time=float(p1["cpu"]))
+        # exact continuation: same chains, generators, kernel options, rounding
+        # map and pilot mean, no new burn-in; the estimate is the new segment's
+        res1, caught1 = res, caught
+        res, caught = run(method=state.method, state=state, observables=make_obs(), **more)
+        passes = [p1, dict(converged=bool(res.converged), n_steps=int(res.n_steps), rhat=float(res.rhat),
+                           ess=float(res.ess), wall=float(res.wall_time), cpu=float(res.cpu_time),
+                           short_burn=False)]
+        if p1["converged"] and not res.converged:
+            # continued only for its short burn-in, and the new segment did not
+            # reach the convergence test within the cap: the converged first pass stands
+            if res1 is None:
+                out = dict(resume)
+                out.update(wall_time=time.perf_counter() - w0, cpu_time=time.process_time() - c0)
+                return out
+            res, caught, passes, first_payload = res1, caught1, [p1], None
+    elif res is None:
+        # a stored first pass that cannot be continued within this cap: it is the result
+        out = dict(resume)
+        out.update(wall_time=time.perf_counter() - w0, cpu_time=time.process_time() - c0)
+        return out
+    else:
+        passes = [p1]
+    _measured(base, task, P, res, caught, rng, passes, setup)
+    if task.ladder:
+        base.update(_ladder(task, res, run))
+    w1, c1 = _wall_cpu()
+    base.update(wall_time=w1 - w0, cpu_time=c1 - c0)
+    if first_payload is not None:
+        base["first_pass_payload"] = first_payload
+    return base
+
+
+def _measured(base: dict, task: SampleTask, P, res, caught, rng, passes: list, setup: float) -> None:
+    """Fill ``base`` with the estimates of ``res`` (the last pass) and the pass history."""
+    import numpy as np
+
     base.update(L2=float(res.mean_sq_distance), L2_stderr=float(res.mean_sq_distance_stderr),
                 rhat=float(res.rhat), ess=float(res.ess), converged=bool(res.converged),
                 stopped_by=str(res.stopped_by), n_steps=int(res.n_steps), n_samples=int(res.n_samples),
                 dim=int(res.dim), method=str(res.method), max_eq_residual=float(res.max_eq_residual),
                 min_x=float(res.min_x),
-                warnings=" | ".join(dict.fromkeys([*map(str, res.warnings),
-                                                   *(str(w.message) for w in caught)])),
-                sampler_wall_time=float(res.wall_time), sampler_cpu_time=float(res.cpu_time),
+                warnings=" | ".join(dict.fromkeys([*map(str, res.warnings), *caught])),
+                sampler_wall_time=float(sum(p["wall"] for p in passes)),
+                sampler_cpu_time=float(sum(p["cpu"] for p in passes)),
+                passes=len(passes), n_steps_total=int(sum(p["n_steps"] for p in passes)),
+                pass1_rhat=float(passes[0]["rhat"]), pass1_ess=float(passes[0]["ess"]),
+                pass1_converged=bool(passes[0]["converged"]), pass1_wall_time=float(passes[0]["wall"]),
+                burn_in_cut_short=bool(passes[-1].get("short_burn", False)),
                 setup_seconds=float(setup), mean=np.asarray(res.mean, float),
                 mean_stderr=np.asarray(res.mean_stderr, float))
+    base.update(state_payload(res.state))
     if "hist" in task.observables:
         h = res.observables["hist"]
         base.update(hist_density=np.asarray(h.density, float), hist_density_stderr=np.asarray(h.density_stderr, float),
@@ -587,9 +771,115 @@ def run_sample_task(task: SampleTask, packing_payload: dict) -> dict:
             base[_zeff_key(t) + "stderr"] = float(th.stderr)
     if "snapshot" in task.observables:
         base.update(snapshot=_snapshot(P, res, rng))
-    w1, c1 = _wall_cpu()
-    base.update(wall_time=w1 - w0, cpu_time=c1 - c0)
-    return base
+
+
+def _burn_in_cut_short(res, caught) -> bool:
+    """True if the sampler says the time budget ended this run's burn-in early."""
+    if res is None or res.state is None:
+        return False
+    c = getattr(res, "counters", None) or {}
+    if c.get("burn_in_stopped_by") is not None:
+        return c.get("burn_in_stopped_by") == "time_budget"
+    # older drivers: only the warning text says so
+    return any("burn-in" in str(w) and "time budget" in str(w) for w in [*res.warnings, *caught])
+
+
+def _continuation_budget(task: SampleTask, converged: bool, state, steps_done: int,
+                         elapsed: float) -> dict | None:
+    """Keyword arguments of the continuation of a first pass that has not converged, or None.
+
+    Seconds mode: the rest of ``task.max_time`` after the first pass's
+    ``elapsed`` wall seconds (with the target-error stop); nothing if less
+    than a tenth of the first-pass budget is left.  Steps mode (``n_steps``):
+    ``max_steps - steps_done`` more steps.
+    """
+    if converged or state is None:
+        return None
+    if task.n_steps is not None:
+        extra = int(task.max_steps or 0) - int(steps_done)
+        return dict(n_steps=extra) if extra >= 1 else None
+    left = float(task.max_time or 0.0) - float(elapsed)
+    if left < 0.1 * float(task.time_budget):
+        return None
+    return dict(time_budget=left, target_rel_error=task.target_rel_error)
+
+
+def _json_default(o):
+    import numpy as np
+
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON-serialisable: {type(o).__name__}")
+
+
+def state_payload(st) -> dict:
+    """Flat, pickle-free form of a sampler ``ChainState`` (empty dict for None).
+
+    Arrays stay arrays (bit-exact in the ``.npz`` cache); generator states and
+    kernel options go to JSON (Python ints keep PCG64's 128-bit words exact).
+    """
+    import numpy as np
+
+    if st is None:
+        return {}
+    meta = dict(method=st.method, rng_states=list(st.rng_states), bit_generator=st.bit_generator,
+                kernel_params=[dict(p) for p in st.kernel_params], thin=int(st.thin),
+                block_samples=int(st.block_samples), samples_done=int(st.samples_done), dim=int(st.dim))
+    return {"state_json": json.dumps(meta, default=_json_default), "state_x": np.asarray(st.x, float),
+            "state_T": None if st.T is None else np.asarray(st.T, float),
+            "state_pilot_mean": np.asarray(st.pilot_mean, float)}
+
+
+def state_from_payload(p: dict):
+    """Inverse of :func:`state_payload`: the ``ChainState`` to continue from (None if absent)."""
+    import numpy as np
+    import polytope
+
+    if p.get("state_json") is None:
+        return None
+    ChainState = getattr(polytope, "ChainState", None)
+    if ChainState is None:
+        from polytope.sampling.result import ChainState
+    m = json.loads(str(p["state_json"]))
+
+    def ro(a):
+        a = np.array(a, dtype=np.float64, copy=True)
+        a.setflags(write=False)
+        return a
+    return ChainState(method=m["method"], x=ro(p["state_x"]), rng_states=tuple(m["rng_states"]),
+                      bit_generator=m["bit_generator"], kernel_params=tuple(m["kernel_params"]),
+                      T=None if p.get("state_T") is None else ro(p["state_T"]),
+                      pilot_mean=ro(p["state_pilot_mean"]), thin=int(m["thin"]),
+                      block_samples=int(m["block_samples"]), samples_done=int(m["samples_done"]),
+                      dim=int(m["dim"]))
+
+
+def _ladder(task: SampleTask, res, run) -> dict:
+    """Error against run time: continue ``res``'s chains once per rung of ``task.ladder``.
+
+    Each rung runs its whole length (seconds, or kernel steps in steps mode)
+    without the target-error stop and is estimated from its own samples only;
+    consecutive rungs are nearly independent when a rung is much longer than
+    the autocorrelation time.  Returns arrays ``ladder_*`` of shape (n_rungs,).
+    """
+    import numpy as np
+
+    rows = []
+    state = res.state
+    for b in (task.ladder_steps if task.n_steps is not None else task.ladder):
+        if state is None:      # dim 0: nothing to continue
+            break
+        kw = dict(n_steps=int(b)) if task.n_steps is not None else dict(time_budget=float(b))
+        r, _ = run(method=res.method, state=state, **kw)
+        rows.append((float(b), r.cpu_time, r.wall_time, r.mean_sq_distance, r.mean_sq_distance_stderr,
+                     r.rhat, r.ess, float(r.converged), r.n_samples, r.n_steps))
+        state = r.state
+    cols = ("budget", "cpu_time", "wall_time", "L2", "L2_stderr", "rhat", "ess", "converged",
+            "n_samples", "n_steps")
+    arr = np.array(rows, dtype=float).reshape(len(rows), len(cols))
+    return {f"ladder_{c}": arr[:, k].copy() for k, c in enumerate(cols)}
 
 
 def _snapshot(P, res, rng):

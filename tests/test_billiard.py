@@ -328,3 +328,30 @@ def test_short_burn_in_phase_keeps_tuning_on():
     for f in (0.3, 0.6, 1.0):
         k.adapt(k.run(x, 5, 1, rng, out), f)
     assert k.m == 4.0 and k.params["tune"] is True and k.params["m"] == 4.0
+
+
+@pytest.mark.parametrize("rounding", [None, "pilot"])
+def test_driver_budget_cuts_burn_in_and_state_continues(rounding):
+    """A burn-in cut by the budget leaves a valid chain state: the kernel's
+    tuning is closed (m a grid value with tuning off, or the default with
+    tuning on), the rounding map travels in the state, and continuing twice
+    from that state gives the same chain (continuation contract)."""
+    import warnings
+
+    from polytope.polytope import Polytope
+    from polytope.sampling import sample
+
+    A, b = cube(60)
+    P = Polytope(A, b)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r1 = sample(P, "billiard", chains=2, time_budget=0.3, burn_in=10**7, rounding=rounding, rng=2)
+        assert r1.counters["burn_in_stopped_by"] == "time_budget"
+        assert r1.counters["burn_in_steps"] < 10**7
+        for p in r1.state.kernel_params:
+            assert (p["tune"] is False and p["m"] in TUNE_GRID) or (p["tune"] is True and p["m"] == 4.0)
+        assert (r1.state.T is None) == (rounding is None)
+        ra = sample(P, "billiard", state=r1.state, n_steps=40, keep_samples=True)
+        rb = sample(P, "billiard", state=r1.state, n_steps=40, keep_samples=True)
+    assert np.array_equal(ra.samples, rb.samples)
+    assert ra.min_x >= 0 and ra.max_eq_residual < 1e-12

@@ -73,17 +73,24 @@ def test_all_figures_count_and_quick_is_smaller():
     tasks, _, notes = plan(list(MODULES), cfg)
     # 40 sweep points + fig2 (0.1, 0.2, 0.3 at z=5, 0 is shared) + fig3 (z=5: same as fig2;
     # z=6: 0.2, 0.4, 0.5, and 0.6 capped to 0.97 tau_m = 0.582) + the convergence ladder
-    # (4 budgets x 2 points, independent runs without the target-error stop)
-    assert len(tasks) == 40 + 3 + 4 + 8
-    ladder = [t for t in tasks if t.replicate > 0]
-    assert len(ladder) == 8 and all(t.target_rel_error is None for t in ladder)
-    assert all(t.target_rel_error == cfg.target_rel_error for t in tasks if t.replicate == 0)
+    # (one task per point: warm-up then one continued rung per budget)
+    assert len(tasks) == 40 + 3 + 4 + 2
+    ladder = [t for t in tasks if t.ladder]
+    assert len(ladder) == 2 and all(t.replicate == 1 for t in ladder)
+    assert all(t.ladder == tuple(b * cfg.time_per_task for b in cfg.convergence_budgets) for t in ladder)
+    assert all(t.target_rel_error == cfg.target_rel_error for t in tasks)
+    # every sampled task carries the continuation cap; the first pass is time_per_task
+    assert all(t.time_budget == cfg.time_per_task and t.max_time == cfg.max_time_per_task
+               for t in tasks if not t.exact)
     assert notes == ["z = 6: tau = 0.6 is not below 0.97 tau_m = 0.582: capped to 0.97 tau_m"]
     # an absolute tau equal to a fraction of tau_m is one ensemble, not two
     coincide, _, _ = plan(list(MODULES), cfg, factor=1.0)   # tau_m(6) = 2/3: 0.4 = 0.6 tau_m
     assert len(coincide) == len(tasks) - 2
     q, _, _ = plan(list(MODULES), quick_config())
-    assert len(q) < len(tasks) / 2
+    assert len(q) < len(tasks)
+    # and its worst-case sampling budget (every task up to its cap) is a small fraction
+    cap = lambda ts: sum(t.max_time + sum(t.ladder) for t in ts if not t.exact)  # noqa: E731
+    assert cap(q) < cap(tasks) / 20
 
 
 def test_absolute_tau_beyond_the_cap_is_capped_and_reported():
@@ -202,11 +209,13 @@ def test_help_documents_every_option(capsys):
     assert e.value.code == 0
     out = capsys.readouterr().out
     for opt in ("--quick", "--out", "--seed", "--jobs", "--scheduler", "--cache-dir", "--no-cache",
-                "--time-per-task", "fig1", "convergence"):
+                "--time-per-task", "--max-time-per-task", "--rounding", "fig1", "convergence"):
         assert opt in out
 
 
-@pytest.mark.parametrize("argv", [["fig9"], ["--jobs", "0"], ["--time-per-task", "-1"]])
+@pytest.mark.parametrize("argv", [["fig9"], ["--jobs", "0"], ["--time-per-task", "-1"],
+                                  ["--max-time-per-task", "0"],
+                                  ["--time-per-task", "50", "--max-time-per-task", "40"]])
 def test_bad_command_lines_exit_2(argv, capsys):
     with pytest.raises(SystemExit) as e:
         cli.parse_args(argv)
@@ -261,3 +270,179 @@ def test_end_to_end_tiny_build_writes_every_file_with_finite_numbers(tmp_path):
     with make_executor(1) as ex:
         s2 = cli.build(["fig4"], cfg, out_dir=tmp_path / "again", cache=Cache(tmp_path / "cache"), executor=ex)
     assert s2.n_computed == 0 and s2.statuses[0].state == "built"
+
+
+# ------------------------------------------------- continuation, ladder, scheduling
+
+def test_cap_and_rounding_are_validated_keyed_and_set_from_the_command_line(monkeypatch):
+    with pytest.raises(ConfigError, match="max_time_per_task"):
+        default_config(time_per_task=100.0, max_time_per_task=50.0)
+    with pytest.raises(ConfigError, match="rounding"):
+        default_config(rounding=3)
+    cfg = default_config()
+    assert cfg.max_time_per_task >= cfg.time_per_task and cfg.rounding is None
+    needs = fig4.needs(cfg)
+    base = plan_samples(cfg, needs, fake_tau_m(cfg))[0]
+    for change in (dict(max_time_per_task=400.0), dict(rounding="pilot")):
+        other = plan_samples(cfg.replace(**change), needs, fake_tau_m(cfg))[0]
+        # every sampled ensemble gets a new key (a stored result is never reused for a
+        # different cap or rounding); the exact tau_m points do not depend on them
+        assert all((a.key != b.key) != a.exact for a, b in zip(base, other))
+    seen = {}
+    monkeypatch.setattr(cli, "build", lambda names, config, **kw: seen.setdefault("c", config) and
+                        types.SimpleNamespace(report=None, wall_seconds=0.0, statuses=[], exit_code=0))
+    cli.main(["--no-cache", "--out", "/nonexistent-unused", "--jobs", "1", "--max-time-per-task", "500",
+              "--rounding", "pilot"])
+    assert seen["c"].max_time_per_task == 500.0 and seen["c"].rounding == "pilot"
+    seen.clear()
+    cli.main(["--no-cache", "--jobs", "1", "--time-per-task", "400"])   # the cap follows a longer first pass
+    assert seen["c"].time_per_task == 400.0 and seen["c"].max_time_per_task == 400.0
+
+
+def test_tasks_are_submitted_longest_first(tmp_path):
+    run_dummy(["fig4"], tmp_path)
+    cfg = tiny_config()
+    tasks = {(t.packing.z, round(t.tau, 9)): t for t in plan(["fig4"], cfg, factor=1.0)[0]}
+    order = [tasks[(z, round(t, 9))].cost_hint() for z, t, _ in SAMPLED if (z, round(t, 9)) in tasks]
+    assert len(order) == len(SAMPLED) and order == sorted(order, reverse=True)
+
+
+@pytest.fixture(scope="module")
+def tiny_packing():
+    from paper_figs.tasks import PackingTask, run_packing_task
+    return run_packing_task(PackingTask(64, 5.0, 0))
+
+
+def _sample_task(cfg, pk, frac=0.5):
+    from paper_figs.tasks import Need
+    tm = {5.0: float(pk["tau_max"])}
+    tasks, index, _ = plan_samples(cfg, [Need(5.0, Tau.frac(frac), frozenset({"zeff"}))], tm)
+    return tasks[0]
+
+
+def test_a_first_pass_that_did_not_converge_is_continued_exactly(tiny_packing, monkeypatch):
+    """150 steps x 2 chains cannot reach ESS 400 (ESS <= 300): the first pass is not
+    converged by construction; the continuation (cap 20 x) must be the sampler's exact
+    continuation of that pass, with the estimate from the continued segment."""
+    import polytope
+    import yielding
+    from paper_figs.tasks import _rebuild_packing, run_sample_task
+
+    calls = []
+    real = polytope.sample
+
+    def spy(P, *a, **kw):
+        calls.append(dict(kw))
+        return real(P, *a, **kw)
+
+    monkeypatch.setattr(polytope, "sample", spy)
+    cfg = tiny_config(n_steps=150, time_per_task=0.6, max_time_per_task=12.0)
+    t = _sample_task(cfg, tiny_packing)
+    assert t.n_steps == 150 and t.max_steps == 3000
+    pay = run_sample_task(t, tiny_packing)
+    assert len(calls) == 2 and pay["passes"] == 2 and not pay["pass1_converged"]
+    assert "rounding" not in calls[0]                      # None: the sampler's default applies
+    assert calls[1]["state"] is not None and calls[1]["n_steps"] == 3000 - 150
+    assert pay["n_steps"] == 2850 and pay["n_steps_total"] == 3000
+    # the same two calls by hand, with the task's seed: bit-identical estimate
+    monkeypatch.setattr(polytope, "sample", real)
+    net = yielding.contact_network(_rebuild_packing(tiny_packing))
+    P = yielding.force_space(net, t.tau, interval=(tiny_packing["tau_min"], tiny_packing["tau_max"]))
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r1 = real(P, t.method, chains=t.chains, n_steps=150, rng=np.random.default_rng(int(t.first_pass_key[:15], 16)))
+        r2 = real(P, state=r1.state, chains=t.chains, n_steps=2850)
+    assert not r1.converged
+    assert pay["L2"] == r2.mean_sq_distance and pay["L2_stderr"] == r2.mean_sq_distance_stderr
+    assert pay["converged"] == r2.converged and pay["rhat"] == r2.rhat
+    assert pay["converged"] and math.isfinite(pay["L2_stderr"])   # 2850 more steps suffice here
+    # a converged first pass is not continued; the rounding option reaches the first pass only
+    calls.clear()
+    monkeypatch.setattr(polytope, "sample", spy)
+    pay = run_sample_task(_sample_task(tiny_config(rounding="pilot"), tiny_packing), tiny_packing)
+    assert pay["passes"] == 1 and pay["converged"] and len(calls) == 1
+    assert calls[0]["rounding"] == "pilot"
+
+
+def test_a_larger_cap_continues_the_stored_first_pass_and_reuses_converged_ones(tmp_path, tiny_packing,
+                                                                                 monkeypatch):
+    """Raising the cap recomputes nothing that converged in its first pass and continues
+    the stored first pass of the others (bit-identical to a run with that cap from scratch)."""
+    from paper_figs import tasks as T
+
+    calls = []
+    real = T.run_sample_task
+
+    def counting(task, pk, *resume):
+        calls.append((task.tau, bool(resume)))
+        return real(task, pk, *resume)
+
+    cfg = tiny_config(n_steps=150, max_time_per_task=12.0)     # first pass 150 steps: never converged
+    easy = _sample_task(tiny_config(), tiny_packing, 0.5)         # 6000 steps: converges
+    hard = _sample_task(cfg, tiny_packing, 0.5)
+    hard2 = _sample_task(cfg.replace(max_time_per_task=24.0), tiny_packing, 0.5)
+    easy2 = _sample_task(tiny_config(max_time_per_task=3.0), tiny_packing, 0.5)
+    assert hard.first_pass_key == hard2.first_pass_key and hard.key != hard2.key
+    cache = Cache(tmp_path / "c")
+    with make_executor(1) as ex:
+        run = lambda ts: T.execute(ts, counting, ex, cache, args_for=lambda t: (tiny_packing,))  # noqa: E731
+        a = run([easy, hard])
+        assert calls == [(easy.tau, False), (hard.tau, False)]
+        assert a[easy.key].payload["passes"] == 1 and a[hard.key].payload["passes"] == 2
+        calls.clear()
+        b = run([easy2, hard2])
+        # the converged first pass serves the new cap from the cache; the other is resumed
+        assert b[easy2.key].cached and calls == [(hard.tau, True)]
+        p = b[hard2.key].payload
+        assert p["passes"] == 2 and p["n_steps"] == 6000 - 150 and p["n_steps_total"] == 6000
+    with make_executor(1) as ex:
+        fresh = T.execute([hard2], real, ex, Cache(None, enabled=False),
+                          args_for=lambda t: (tiny_packing,))[hard2.key].payload
+    assert fresh["L2"] == p["L2"] and fresh["rhat"] == p["rhat"] and fresh["ess"] == p["ess"]
+    # a corrupt stored first pass is detected and sampled again, never trusted
+    f = next((tmp_path / "c").glob(f"{hard.first_pass_key}.*"))
+    f.write_bytes(f.read_bytes()[:-20])
+    calls.clear()
+    hard3 = _sample_task(cfg.replace(max_time_per_task=30.0), tiny_packing, 0.5)
+    with make_executor(1) as ex:
+        T.execute([hard3], counting, ex, cache, args_for=lambda t: (tiny_packing,))
+    assert calls == [(hard.tau, False)] and cache.stats.corrupt == 1
+
+
+def test_ladder_rungs_continue_the_chains_and_their_errors_fall_like_one_over_sqrt_t(tiny_packing):
+    from paper_figs.tasks import run_sample_task
+
+    cfg = tiny_config(convergence_budgets=(0.25, 1.0))
+    tasks, _, _ = plan_samples(cfg, fig_convergence.needs(cfg), {5.0: float(tiny_packing["tau_max"])})
+    (t,) = tasks
+    assert t.ladder_steps == (1500, 6000) and t.replicate == 1
+    pay = run_sample_task(t, tiny_packing)
+    assert list(pay["ladder_n_steps"]) == [1500, 6000]
+    assert np.all(pay["ladder_converged"] == 1.0)
+    e = pay["ladder_L2_stderr"]
+    # 4x the samples: half the error; the Geyer ESS estimate of each rung scatters by
+    # ~10-15 % (ESS ~ 2000-10000 here), so the ratio is checked to 0.5 +- 0.15
+    assert abs(e[1] / e[0] - 0.5) < 0.15, e
+    # the rungs estimate the same L^2 within their errors (4 sigma)
+    assert abs(pay["ladder_L2"][1] - pay["ladder_L2"][0]) < 4 * np.hypot(*e)
+
+
+def test_which_first_passes_are_continued_and_with_what_budget():
+    from paper_figs.tasks import _burn_in_cut_short, _continuation_budget
+
+    cfg = default_config()
+    t = plan_samples(cfg, fig4.needs(cfg), fake_tau_m(cfg))[0][1]
+    st = object()
+    assert _continuation_budget(t, True, st, 100, 50.0) is None            # converged: done
+    assert _continuation_budget(t, False, None, 100, 50.0) is None         # nothing to continue
+    assert _continuation_budget(t, False, st, 100, 90.5) == dict(time_budget=300.0 - 90.5,
+                                                                 target_rel_error=cfg.target_rel_error)
+    assert _continuation_budget(t, False, st, 100, 295.0) is None          # < 0.1 x 90 s left
+    ts = plan_samples(tiny_config(), fig4.needs(tiny_config()), fake_tau_m(tiny_config()))[0][1]
+    assert _continuation_budget(ts, False, st, 6000, 0.0) == dict(n_steps=6000)   # cap 2 x 6000 steps
+    res = lambda c, w=(): types.SimpleNamespace(state=st, counters=c, warnings=w)  # noqa: E731
+    assert _burn_in_cut_short(res({"burn_in_stopped_by": "time_budget"}), [])
+    assert not _burn_in_cut_short(res({"burn_in_stopped_by": "rhat"}), ["burn-in ... time budget"])
+    assert _burn_in_cut_short(res({}, ("burn-in cut short by the time budget: 4 of 6",)), [])
+    assert not _burn_in_cut_short(res({}), ["not converged"])

@@ -4,6 +4,8 @@ Statistical tolerances are 4 reported standard errors (two-sided probability
 of a false failure ~6e-5 per check for a correct sampler with correct errors).
 """
 
+import warnings
+
 import numpy as np
 import pytest
 from scipy import stats
@@ -233,6 +235,7 @@ def test_default_burn_in_adapts_and_is_reported():
     res = sample(P, "chr", n_steps=3000, rng=1)
     assert res.counters["burn_in_steps"] >= 200 * 3
     assert res.counters["burn_in_rhat"] < 1.05
+    assert res.counters["burn_in_stopped_by"] == "rhat"
 
 
 def test_target_rel_error_and_time_budget():
@@ -247,6 +250,73 @@ def test_target_rel_error_and_time_budget():
     res = sample(P, "har", time_budget=1.0, target_rel_error=1e-9, rng=4)
     assert res.stopped_by == "time_budget"
     assert res.wall_time >= 1.0
+
+
+def test_time_budget_counts_burn_in():
+    """A fixed burn-in far longer than the budget is cut by the budget.
+
+    Without the budget this burn-in (4 x 1e8 CHR steps) takes ~30 s on the
+    development machine; with a 1 s budget the call must end within the
+    budget plus the measured set-up plus a generous 5 s (a few blocks of
+    ~0.1 s on a loaded machine): loose, but it fails if burn-in ignores the
+    budget.  The structure is asserted exactly: burn-in stopped by the
+    budget, fewer steps than planned, a main phase of >= 4 samples.
+    """
+    P = simplex(30)
+    with warnings.catch_warnings():
+        # converged or not depends on how far the chains got: either is fine here
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        res = sample(P, "chr", time_budget=1.0, burn_in=10**8, target_rel_error=1e-12, rng=5)
+    c = res.counters
+    assert c["burn_in_stopped_by"] == "time_budget"
+    assert 0 < c["burn_in_steps"] < c["burn_in_steps_planned"] == 10**8 + 29 - 10**8 % 29
+    assert any("cut short by the time budget" in w for w in res.warnings)
+    assert res.stopped_by == "time_budget" and res.n_samples >= 4
+    assert 0 <= c["setup_time"] < res.wall_time
+    assert c["burn_in_time"] < res.wall_time - c["setup_time"]
+    assert res.wall_time < 1.0 + c["setup_time"] + 5.0
+    check_invariants(P, res)
+
+
+def test_time_budget_stops_adaptive_burn_in(monkeypatch):
+    # chains that never "agree" (threshold 0) and unlimited doublings: only
+    # the budget can end the default burn-in
+    monkeypatch.setattr(drv, "BURN_RHAT", 0.0)
+    monkeypatch.setattr(drv, "MAX_BURN_DOUBLINGS", 60)
+    P = simplex(30)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        res = sample(P, "chr", time_budget=0.5, target_rel_error=1e-12, rng=6)
+    c = res.counters
+    assert c["burn_in_stopped_by"] == "time_budget"
+    assert any("still disagreeing" in w for w in res.warnings)
+    assert res.stopped_by == "time_budget" and res.n_samples >= 4
+    assert res.wall_time < 0.5 + c["setup_time"] + 5.0
+
+
+@pytest.mark.parametrize("rounding", [None, "pilot"])
+def test_budget_shorter_than_setup_keeps_a_minimal_valid_run(rounding):
+    """A budget already spent by the set-up: one burn-in block per chain,
+    then exactly the minimal first round of 4 samples; flagged not converged."""
+    P = simplex(30)
+    with pytest.warns(ConvergenceWarning):
+        res = sample(P, "chr", time_budget=1e-6, rounding=rounding, rng=7, keep_samples=True)
+    c = res.counters
+    assert c["burn_in_stopped_by"] == "time_budget"
+    assert 0 < c["burn_in_steps"] < c["burn_in_steps_planned"]
+    assert res.n_samples == drv.MIN_FIRST_ROUND
+    assert not res.converged and res.mean_sq_distance_stderr == np.inf
+    check_invariants(P, res)
+
+
+def test_burn_in_counters_without_budget():
+    P = simplex(4)
+    res = sample(P, "chr", n_steps=3000, burn_in=300, rng=1)
+    c = res.counters
+    assert c["burn_in_stopped_by"] == "burn_in"
+    assert c["burn_in_steps"] == c["burn_in_steps_planned"] == 300
+    res = sample(P, "chr", n_steps=3000, burn_in=0, rng=1)
+    assert res.counters["burn_in_stopped_by"] == "none" and res.counters["burn_in_steps"] == 0
 
 
 def test_ellipsoid_rounding_runs():

@@ -52,6 +52,9 @@ TRACE_CAP = 1 << 22
 START_FRACTION = 0.5
 #: phases of the first half of burn-in with rounding="pilot" (map refitted after each)
 PILOT_ROUNDS = 3
+#: pilot fits use the later half of all burn-in samples so far (per chain)
+#: instead of the last phase's samples only
+PILOT_POOL = True
 #: user start points are moved this fraction of the way to the Chebyshev centre
 START_NUDGE = 1e-9
 #: adaptive default burn-in: double while the R-hat of g over the last burn-in
@@ -60,6 +63,15 @@ BURN_RHAT = 1.05
 MAX_BURN_DOUBLINGS = 8
 RHAT_MAX = 1.01
 ESS_MIN = 400.0
+#: with a time budget the burn-in ends at this share of the budget left after set-up
+BURN_BUDGET_SHARE = 0.5
+#: with a time budget the first main round aims at this share of the time
+#: left (at the burn-in's rate): a tuned kernel may be slower per step
+FIRST_ROUND_SHARE = 0.125
+#: with a time budget a main round aims at most at this share of the time left
+LAST_ROUND_SHARE = 0.5
+#: smallest first main round (kept samples per chain): R-hat and ESS need >= 4
+MIN_FIRST_ROUND = 4
 _TARGETS_BUILTIN = ("mean_sq_distance", "L")
 
 
@@ -83,6 +95,15 @@ class _Chain:
     collected: list = field(default_factory=list)
     counters: dict = field(default_factory=dict)
     max_corr: float = 0.0
+    burn_samples: int = 0          # burn-in samples done (all phases)
+    interrupted: bool = False      # the last call stopped at its deadline
+    last_collected: np.ndarray | None = None
+
+
+def _later_half(parts):
+    """The later half of the rows of a list of ``(k_i, n)`` arrays."""
+    X = np.concatenate(parts)
+    return X[X.shape[0] // 2:]
 
 
 def _add_counters(acc: dict, c: dict) -> None:
@@ -99,9 +120,17 @@ def _add_counters(acc: dict, c: dict) -> None:
 
 def _advance(ch: _Chain, geom: SamplerGeometry, method: str, n_samples: int, thin: int,
              block_samples: int, m: np.ndarray | None, *, burn: bool = False,
-             collect: bool = False, keep: bool = False) -> _Chain:
-    """Advance one chain by ``n_samples`` kept samples (``n_samples * thin`` steps)."""
+             collect: bool = False, keep: bool = False, deadline: float | None = None) -> _Chain:
+    """Advance one chain by ``n_samples`` kept samples (``n_samples * thin`` steps).
+
+    ``deadline`` (a ``time.perf_counter`` value; burn-in only): blocks are
+    run in pieces sized from the measured rate, and the call stops at the
+    first piece that ends after it (``ch.interrupted`` says so); at least
+    one piece (1/16 of a block) is always run.  The kernel's adaptation is then closed as
+    at the end of a phase (``adapt(.., fraction=1)``).
+    """
     kernel = KERNELS[method](geom, **ch.params)
+    ch.interrupted = False
     if burn:
         # short blocks during burn-in so that adaptive kernels get ~20 updates
         blk = max(1, min(block_samples, math.ceil(n_samples / 20)))
@@ -109,16 +138,29 @@ def _advance(ch: _Chain, geom: SamplerGeometry, method: str, n_samples: int, thi
         blk = block_samples
     out = np.empty((max(1, min(blk, n_samples)), geom.n_free))
     done = 0
+    blockc: dict = {}
+    sec_per = None  # measured seconds per kept sample (deadline runs only)
     while done < n_samples:
         pos = ch.counter % blk
         r = min(n_samples - done, blk - pos)
+        if deadline is not None:
+            # a block can be far slower than modelled: probe with 1/16 of
+            # one, then size the pieces to end at the deadline.  Pieces
+            # only split blocks; re-syncs and adaptation stay per block.
+            if sec_per is None:
+                r = min(r, max(1, -(-blk // 16)))
+            else:
+                r = min(r, max(1, int((deadline - time.perf_counter()) / sec_per)))
+            ts = time.perf_counter()
         c = kernel.run(ch.x, r, thin, ch.rng, out)
+        if deadline is not None:
+            sec_per = max(1e-12, (time.perf_counter() - ts) / r)
         _add_counters(ch.counters, c)
         X = out[:r]
         if burn:
             if collect:
                 ch.collected.append(X.copy())
-            kernel.adapt(c, (done + r) / n_samples)
+            _add_counters(blockc, c)
         else:
             ch.moments.update(X)
             ch.bm.update(X)
@@ -136,17 +178,43 @@ def _advance(ch: _Chain, geom: SamplerGeometry, method: str, n_samples: int, thi
                 ch.kept.append(X.copy())
         ch.counter += r
         done += r
-        if ch.counter % blk == 0:
+        if burn:
+            ch.burn_samples += r
+        at_end = ch.counter % blk == 0
+        if burn and (at_end or done == n_samples):
+            kernel.adapt(blockc, done / n_samples)
+            blockc = {}
+        if at_end:
             xn, corr = geom.resync(ch.x)
             ch.x = np.ascontiguousarray(xn)
             ch.max_corr = max(ch.max_corr, corr)
+        if deadline is not None and done < n_samples and time.perf_counter() >= deadline:
+            ch.interrupted = True
+            if burn:
+                # close the adaptation as at the end of a phase
+                kernel.adapt(blockc, 1.0)
+            break
     ch.params = kernel.params
     return ch
 
 
-def _advance_group(chs, geom, method, n_samples, thin, block_samples, m, burn, collect, keep):
-    return [_advance(c, geom, method, n_samples, thin, block_samples, m,
-                     burn=burn, collect=collect, keep=keep) for c in chs]
+def _advance_group(chs, geom, method, n_samples, thin, block_samples, m, burn, collect, keep,
+                   deadline=None):
+    """Advance the chains ``chs`` one after the other.
+
+    With a ``deadline`` the time left is shared equally: chain ``j`` of ``k``
+    stops at ``start + (j + 1) / k * (deadline - start)`` (a chain that ends
+    early leaves its time to the next), so that an interrupted burn-in phase
+    leaves every chain with a similar number of samples.
+    """
+    out = []
+    start = time.perf_counter()
+    k = len(chs)
+    for j, c in enumerate(chs):
+        dl = None if deadline is None else start + (j + 1) / k * (deadline - start)
+        out.append(_advance(c, geom, method, n_samples, thin, block_samples, m,
+                            burn=burn, collect=collect, keep=keep, deadline=dl))
+    return out
 
 
 class _Runner:
@@ -376,16 +444,25 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
         Default, when no stopping rule is given: 1000 kept samples.
     burn_in : int, optional
         Steps per chain discarded first.  Default for a fresh run: adaptive,
-        ``200 * thin`` steps doubled (up to 8 times, and within a third of
-        ``time_budget``) while the chains disagree over the last burn-in phase
-        (rank-normalised split R-hat of g >= 1.05); 0 when continuing from a
-        :class:`ChainState`.
+        ``200 * thin`` steps doubled (up to 8 times) while the chains disagree
+        over the last burn-in phase (rank-normalised split R-hat of g >=
+        1.05); 0 when continuing from a :class:`ChainState`.  With
+        ``time_budget`` every burn-in (default or given) ends at the latest
+        at ``BURN_BUDGET_SHARE`` (1/2) of the budget left after set-up, at a
+        block boundary (``counters["burn_in_stopped_by"] == "time_budget"``,
+        and a warning in ``warnings``).
     thin : int, optional
         Steps per kept sample; default ``Kernel.default_thin`` (``D`` for
         CHR: one sweep).
     time_budget : float, optional, seconds
-        Wall time of the whole call (burn-in included); the run stops in
-        rounds once it is spent.
+        Wall time of the whole call (burn-in included).  Set-up (the affine
+        hull if not yet computed, the geometry, the start-point LPs, worker
+        start-up) cannot be shortened and is measured in
+        ``counters["setup_time"]``; burn-in then gets at most half of the
+        rest (see ``burn_in``), and the main rounds are sized from the
+        measured rate so that the call ends near ``time_budget`` (it may
+        overrun by one burn-in block per chain and by the error of the last
+        round's rate estimate, and it always keeps >= 4 samples per chain).
     target_rel_error : float, optional
         Stop once the relative standard error of ``target`` is at most this
         *and* the run has converged.  Rounds are sized from the missing
@@ -399,9 +476,14 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
         Affine rounding of the directions: ``"pilot"`` = principal axes (and
         scales) of the sample covariance (shrunk toward a multiple of the
         identity), refitted after each of ``PILOT_ROUNDS`` = 3 phases of the
-        first half of burn-in, each phase using the map of the previous one; ``"ellipsoid"`` = maximum-volume
-        inscribed ellipsoid (cvxpy, D <= 50).  Estimates are always in the
-        original coordinates.
+        first half of every burn-in phase, each phase moving in the map of
+        the previous one and each fit using the later half of all burn-in
+        samples so far (per chain; ``PILOT_POOL``); ``"ellipsoid"`` =
+        maximum-volume inscribed ellipsoid (cvxpy, D <= 50).  Default None:
+        pilot whitening of the billiard was measured not to pay reliably
+        near tau_m (see Notes).  Estimates are always in the
+        original coordinates; the map in use is ``state.T`` and
+        ``counters["rounding"]`` names it.
     state : ChainState or array_like, optional
         A ``ChainState`` continues a previous run exactly (rng streams,
         rounding, kernel options, pilot mean); an array ``(n,)`` or
@@ -447,6 +529,28 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
     tau = 0.999 tau_m: the ESS-based error was 8x too small), so no finite
     error bar is offered; the warning quotes the ESS-based and between-chain
     values.
+
+    **Pilot whitening of the billiard near tau_m** (issue 5; measured, not
+    adopted as a default).  N = 1024, z = 6 force space (seed-1 packing,
+    n = 3076, D = 1027), billiard, 4 chains, one core of a loaded machine,
+    stop at R-hat < 1.01, ESS >= 400 and 1 % on L; ESS of g per CPU-second
+    of the main phase, rounding None vs "pilot" (pooled fits):
+    tau = 0: 52.5 vs 32.8 (converged in 21 vs 34 CPU-s);
+    0.9 tau_m: 5.6 vs 16.8 (converged in 139 vs 91 CPU-s);
+    0.95 tau_m: 3.5 vs 0.39 (neither converged in 170 s wall; R-hat 1.0096
+    vs 1.19: the pilot map fitted from chains that have not mixed yet
+    slows the walk down).  One seed each: a gain at 0.9 tau_m, losses at
+    0 and 0.95 tau_m, so no rounding is the default.
+
+    **Counters.**  Besides the kernel counters (summed over chains):
+    ``setup_time`` / ``setup_cpu_time`` (s, before the first kernel step),
+    ``burn_in_time`` / ``burn_in_cpu_time`` (s), ``burn_in_steps`` (steps per
+    chain actually done, minimum over chains), ``burn_in_steps_planned``,
+    ``burn_in_rhat``, ``burn_in_stopped_by`` (``"rhat"``: chains agreed;
+    ``"burn_in"``: a fixed ``burn_in`` done; ``"max_doublings"``;
+    ``"time_budget"``; ``"none"``: no burn-in), ``burn_in`` (the kernel
+    counters of burn-in), ``max_resync_correction``.  CPU times are of this
+    process only (not of workers when ``jobs > 1``).
 
     **Numerics.**  Chains are re-synchronised onto the affine hull
     (``x <- x0 + Q Q^T (x - x0)``) at the end of every driver block
@@ -567,41 +671,83 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
     chs = [_Chain(x=np.ascontiguousarray(X0[i].copy()), rng=rngs[i], params=params[i]) for i in range(chains)]
     runner = _Runner(jobs, chains)
     warn_msgs = []
+    # everything so far (hull, geometry, start points, worker start-up) is
+    # set-up that no budget can shorten: measured and reported
+    setup_time = time.perf_counter() - t0
+    setup_cpu = time.process_time() - c0
     try:
         # ---- burn-in -----------------------------------------------------
         burn_samples = math.ceil(burn / thin) if burn else 0
         # default burn-in adapts: it doubles until the chains agree on the
         # trace g over its last phase (split R-hat < BURN_RHAT), within
-        # MAX_BURN_DOUBLINGS and half of any time budget
+        # MAX_BURN_DOUBLINGS.  With a time budget the burn-in (fixed or
+        # adaptive) ends at BURN_BUDGET_SHARE of the budget left after set-up
+        # (each chain at its share of it, at a block boundary).
         adaptive_burn = burn_in is None and not continuing
+        burn_deadline = None
+        if time_budget is not None:
+            burn_deadline = t0 + setup_time + BURN_BUDGET_SHARE * max(0.0, time_budget - setup_time)
+        tb0 = time.perf_counter()
+        cb0 = time.process_time()
         burn_done = 0
         burn_rhat = float("nan")
+        burn_stop = "burn_in" if burn_samples else "none"
         nb = burn_samples
         doublings = 0
+        pool = [[] for _ in chs]  # burn-in samples per chain (pilot fits)
+
+        def _phase(chs_, n_):
+            return runner.run(chs_, geom, method, n_, thin, block_samples, None, True, True, False,
+                              burn_deadline)
+
+        def _late():
+            return burn_deadline is not None and time.perf_counter() >= burn_deadline
+
         while nb:
-            if rounding == "pilot" and not continuing:
+            cut = False
+            if isinstance(rounding, str) and rounding == "pilot" and not continuing:
                 # iterated pilot rounding: each phase moves in the map fitted to
                 # the previous phase, so a chain that first crawled along a
                 # needle-like polytope gets better-aligned directions each time
                 nA = max(1, nb // 2)
                 sizes = [nA // PILOT_ROUNDS + (1 if i < nA % PILOT_ROUNDS else 0) for i in range(PILOT_ROUNDS)]
-                for nk in (s_ for s_ in sizes if s_ > 0):
-                    chs = runner.run(chs, geom, method, nk, thin, block_samples, None, True, True, False)
-                    Y = np.concatenate([np.concatenate(c.collected) for c in chs])
+                for ik, nk in enumerate(s_ for s_ in sizes if s_ > 0):
+                    if ik and _late():
+                        cut = True
+                        break
+                    chs = _phase(chs, nk)
+                    cut = cut or any(c.interrupted for c in chs)
+                    Ys = [np.concatenate(c.collected) for c in chs]
+                    if PILOT_POOL:
+                        for pl, Yc in zip(pool, Ys):
+                            pl.append(Yc)
+                        Y = np.concatenate([_later_half(pl) for pl in pool])
+                    else:
+                        Y = np.concatenate(Ys)
                     if Y.shape[0] >= 2:
                         geom = geom.with_rounding(rounding_matrix(geom, "pilot", samples=Y))
-                    for c in chs:
+                    for c, Yc in zip(chs, Ys):
                         c.collected = []
                         c.counter = 0
+                        # tail fallback if the budget ends burn-in right here
+                        c.last_collected = Yc
                 nB = nb - nA
             else:
                 nB = nb
-            if nB:
-                chs = runner.run(chs, geom, method, nB, thin, block_samples, None, True, True, False)
+            if nB and not (cut and _late()):
+                chs = _phase(chs, nB)
+                cut = cut or any(c.interrupted for c in chs)
             burn_done += nb
             tails = []
-            for c in chs:
-                Xc = np.concatenate(c.collected) if c.collected else c.x[None]
+            for ic, c in enumerate(chs):
+                if c.collected:
+                    Xc = np.concatenate(c.collected)
+                    pool[ic].append(Xc)
+                elif c.last_collected is not None and c.last_collected.shape[0]:
+                    Xc = c.last_collected
+                else:
+                    Xc = c.x[None]
+                c.last_collected = None
                 tails.append(Xc[Xc.shape[0] // 2:])
                 c.collected = []
                 c.counter = 0
@@ -615,16 +761,37 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
                 G = np.array([((t[-k:] - m) ** 2).sum(axis=1) for t in tails])
                 with np.errstate(invalid="ignore", divide="ignore"):
                     burn_rhat = dg.rhat(G)
-            if not adaptive_burn or not (burn_rhat >= BURN_RHAT):
+            else:
+                burn_rhat = float("nan")
+            agreed = burn_rhat < BURN_RHAT
+            if cut or (adaptive_burn and not agreed and _late()):
+                burn_stop = "time_budget"
+                if adaptive_burn and not agreed:
+                    warn_msgs.append(
+                        f"burn-in stopped by the time budget after {min(c.burn_samples for c in chs) * thin} "
+                        f"steps per chain (share {BURN_BUDGET_SHARE:g} of the {time_budget:g} s budget after "
+                        f"{setup_time:.3g} s of set-up) with the chains still disagreeing (R-hat of g over "
+                        f"its last phase {burn_rhat:.3f}, need < {BURN_RHAT})")
+                elif cut:
+                    warn_msgs.append(
+                        f"burn-in cut short by the time budget: {min(c.burn_samples for c in chs) * thin} of "
+                        f"{burn_done * thin} planned steps per chain")
                 break
-            spent = time.perf_counter() - t0
-            if doublings >= MAX_BURN_DOUBLINGS or (time_budget is not None and 3 * spent > time_budget):
+            if not adaptive_burn:
+                break
+            if agreed:
+                burn_stop = "rhat"
+                break
+            if doublings >= MAX_BURN_DOUBLINGS:
+                burn_stop = "max_doublings"
                 warn_msgs.append(
                     f"burn-in stopped after {burn_done * thin} steps per chain with the chains still "
                     f"disagreeing (R-hat of g over its last phase {burn_rhat:.3f} >= {BURN_RHAT})")
                 break
             doublings += 1
             nb = 2 * nb
+        burn_wall = time.perf_counter() - tb0
+        burn_cpu = time.process_time() - cb0
         if m is None:
             m = np.asarray(geom.center, dtype=np.float64)
         burn_counters = {}
@@ -635,6 +802,7 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
             c.moments = Moments(geom.n_free)
             c.bm = BatchMeans(geom.n_free)
             c.obs = [o.bind(geom.free, P.n) for o in obs_specs]
+        burn_rate = sum(c.burn_samples for c in chs) / burn_wall if burn_wall > 0 else 0.0
 
         # ---- main rounds -------------------------------------------------
         if n_steps is not None:
@@ -648,6 +816,11 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
             first = max_samples
         else:
             first = max(8, min(block_samples, 256))
+            if time_budget is not None and burn_rate > 0:
+                # a round is not interruptible (chains must stay equally
+                # long): size the first one from the burn-in's rate
+                left = time_budget - (time.perf_counter() - t0)
+                first = min(first, max(MIN_FIRST_ROUND, int(FIRST_ROUND_SHARE * left * burn_rate)))
             if max_samples is not None:
                 first = min(first, max_samples)
         done = 0
@@ -706,7 +879,12 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
                 if left < 1:
                     stopped_by = "time_budget"
                     break
-                nxt = min(nxt, max(1, int(left)))
+                # a round cannot be interrupted: aim at LAST_ROUND_SHARE of
+                # the time left, so that a machine slowing down by up to
+                # 1 / LAST_ROUND_SHARE during the round still ends in time
+                # (rounds too small to matter use all of it)
+                cap = left if left <= 2 * MIN_FIRST_ROUND else LAST_ROUND_SHARE * left
+                nxt = min(nxt, max(1, int(cap)))
             if max_samples is not None:
                 nxt = min(nxt, max_samples - done)
             r = max(1, nxt)
@@ -744,8 +922,16 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
         _add_counters(counters, c.counters)
     counters["max_resync_correction"] = max(c.max_corr for c in chs)
     counters["burn_in"] = burn_counters
-    counters["burn_in_steps"] = burn_done * thin
+    counters["burn_in_steps"] = min(c.burn_samples for c in chs) * thin
+    counters["burn_in_steps_planned"] = burn_done * thin
     counters["burn_in_rhat"] = burn_rhat
+    counters["burn_in_stopped_by"] = burn_stop
+    counters["burn_in_time"] = burn_wall
+    counters["burn_in_cpu_time"] = burn_cpu
+    counters["setup_time"] = setup_time
+    counters["rounding"] = ("state" if continuing else "none" if rounding is None
+                            else rounding if isinstance(rounding, str) else "matrix")
+    counters["setup_cpu_time"] = setup_cpu
     full = lambda v: _ro(geom.to_full(v))  # noqa: E731
     samples = None
     if keep_samples:
