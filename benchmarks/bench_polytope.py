@@ -20,6 +20,10 @@ Run::
 
     OMP_NUM_THREADS=1 python benchmarks/bench_polytope.py            # all five z
     OMP_NUM_THREADS=1 python benchmarks/bench_polytope.py --z 4.5 --N 256
+    # facet_bounds only: before/after on the same 60 random coordinates (same
+    # process, scipy cross-check), and all bounds of F_0 timed in-process
+    OMP_NUM_THREADS=1 python benchmarks/bench_polytope.py --z 5.0 6.0 --facet-compare 60
+    OMP_NUM_THREADS=1 python benchmarks/bench_polytope.py --z 5.0 6.0 --facets-only
 
 Results are printed and written to benchmarks/out/bench_polytope_N{N}.json.
 Timings are wall-clock single runs on a shared machine: treat them as noisy.
@@ -94,6 +98,58 @@ def facet_bounds_with_timeout(path, tau, backend, timeout):
     return out
 
 
+def facet_compare(N, z, seed, k, check_scipy=True):
+    """Before/after of facet_bounds on the same k coordinates, in this process.
+
+    "primal" is the path before 2026-12-13 (primal model, cost changes,
+    primal simplex); "dual" the current default (dual model, row-bound
+    changes, dual simplex). Both see the same subset (a fixed random draw)
+    and the same hull; the order is alternated so that neither always runs
+    first. Optionally the subset is re-solved cold by scipy (independent LPs).
+    """
+    from polytope.polytope import _facet_bounds
+    packing, _ = get_packing(N, z, seed)
+    net = yielding.contact_network(packing)
+    P = force_space(net, 0.0)
+    h = P.hull
+    idx = np.sort(np.random.default_rng(12345).choice(P.n, size=min(k, P.n), replace=False))
+    out = dict(z_target=z, n=P.n, dim=P.dim, k=int(idx.size))
+    res = {}
+    for form in ("primal", "dual"):
+        c = time.process_time()
+        fb = _facet_bounds(P, h, "highs", False, idx, None, _form=form)
+        res[form] = fb
+        out[f"{form}_cpu"] = time.process_time() - c
+        out[f"{form}_n_lp"] = int(fb.n_lp)
+        out[f"{form}_pivots"] = int(fb.n_pivots)
+        out[f"{form}_ok"] = bool(fb.ok)
+    a, b = res["primal"], res["dual"]
+    out["ratio_cpu"] = out["primal_cpu"] / out["dual_cpu"]
+    out["max_rel_diff_hi"] = float(np.max(np.abs(a.hi[idx] - b.hi[idx]) / np.abs(a.hi[idx])))
+    out["max_abs_diff_lo"] = float(np.max(np.abs(a.lo[idx] - b.lo[idx])))
+    if check_scipy:
+        c = time.process_time()
+        fs = P.facet_bounds(backend="scipy", indices=idx)
+        out["scipy_cpu"] = time.process_time() - c
+        out["scipy_max_rel_diff_hi"] = float(np.max(np.abs(fs.hi[idx] - b.hi[idx]) / np.abs(fs.hi[idx])))
+        out["scipy_max_abs_diff_lo"] = float(np.max(np.abs(fs.lo[idx] - b.lo[idx])))
+    return out
+
+
+def facet_compare_report(rows):
+    lines = ["\nfacet_bounds before (primal model, primal simplex) / after (dual model, dual simplex), "
+             "same process, same random subset of k coordinates of F_0; CPU s (loaded machine)"]
+    lines.append(f"{'z':>5} {'n':>5} {'k':>4} {'LPs':>5} {'primal s':>9} {'piv/LP':>7} {'dual s':>8} "
+                 f"{'piv/LP':>7} {'ratio':>6} {'rel d hi':>9} {'d lo':>8} {'scipy s':>8} {'rel d hi':>9}")
+    for r in rows:
+        lines.append(f"{r['z_target']:5.2f} {r['n']:5d} {r['k']:4d} {r['dual_n_lp']:5d} "
+                     f"{r['primal_cpu']:9.2f} {r['primal_pivots'] / max(r['primal_n_lp'], 1):7.0f} "
+                     f"{r['dual_cpu']:8.2f} {r['dual_pivots'] / max(r['dual_n_lp'], 1):7.0f} "
+                     f"{r['ratio_cpu']:6.2f} {r['max_rel_diff_hi']:9.1e} {r['max_abs_diff_lo']:8.1e} "
+                     f"{r.get('scipy_cpu', float('nan')):8.2f} {r.get('scipy_max_rel_diff_hi', float('nan')):9.1e}")
+    return "\n".join(lines)
+
+
 def warm_up():
     """First calls of each backend pay imports and set-up: keep them out of the timings."""
     A = np.array([[1.0, 1.0, 1.0]])
@@ -151,6 +207,11 @@ def bench_one(N, z, seed, facet_backends, facet_timeout):
         row["dim_at_tau_max"] = P_end.dim
     except Exception as e:          # report, do not hide: the reduction failed
         row["dim_at_tau_max"] = f"{type(e).__name__}: {e}"
+    # the same end face decided by Polytope.optimal_face (interior point, no crossover)
+    for sense, key in (("max", "tau_max"), ("min", "tau_min")):
+        of = F.optimal_face(obj, sense=sense)
+        row[f"face_{key}"] = dict(dim=of.face.dim, gap_decades=of.gap_decades, resolved=of.resolved,
+                                  rel_diff_value=abs(of.value - getattr(ys, key)) / abs(getattr(ys, key)))
 
     for be in BACKENDS:
         r = {}
@@ -249,6 +310,8 @@ def report(rows, N):
                      f"mean f (f_max) {r['mean_force_fmax']:.4f}, N_c<|r|>/A = {r['prefactor_box']:.3f}, "
                      f"z_eff over all particles {2 * r['n_eff_max'] / r['n_particles']:.3f} "
                      f"({r['n_active_max']} of {r['n_particles']} keep a contact), dim(F_tau_max) = {r['dim_at_tau_max']}, "
+                     f"optimal_face dim at tau_max / tau_min = {r['face_tau_max']['dim']} / {r['face_tau_min']['dim']} "
+                     f"(gap {r['face_tau_max']['gap_decades']:.1f} / {r['face_tau_min']['gap_decades']:.1f} decades), "
                      f"seeds skipped (F empty): {r.get('skipped_seeds', [])}")
     lines.append("dim = dim F_tau at tau = 0 (or the midpoint if 0 is infeasible) = (z-4)N/2 - 1 "
                  "for a generic network; R_cheb = Chebyshev radius of that F_tau (HiGHS).")
@@ -263,8 +326,41 @@ def main(argv=None):
     ap.add_argument("--facet-backends", nargs="*", default=[], choices=[b for b in BACKENDS if b != "highs"])
     ap.add_argument("--facet-timeout", type=float, default=300.0,
                     help="kill a facet-bounds run after this many seconds (reported as '>'); 0 = skip")
+    ap.add_argument("--facet-compare", type=int, default=0, metavar="K",
+                    help="only compare facet_bounds before/after on K random coordinates per z "
+                         "(same process), with a scipy cross-check, then exit")
+    ap.add_argument("--facets-only", action="store_true",
+                    help="only time the full facet_bounds of F_0 (HiGHS) per z, in this process")
     args = ap.parse_args(argv)
     warm_up()
+    if args.facet_compare:
+        rows = []
+        for z in args.z:
+            rows.append(facet_compare(args.N, z, args.seed, args.facet_compare))
+            print(facet_compare_report(rows[-1:]), flush=True)
+        text = facet_compare_report(rows)
+        print(text)
+        OUT.mkdir(exist_ok=True)
+        (OUT / f"bench_facet_compare_N{args.N}.json").write_text(json.dumps(rows, indent=1))
+        return
+    if args.facets_only:
+        rows = []
+        for z in args.z:
+            packing, _ = get_packing(args.N, z, args.seed)
+            P = force_space(yielding.contact_network(packing), 0.0)
+            _ = P.hull
+            t, c = time.perf_counter(), time.process_time()
+            fb = P.facet_bounds()
+            r = dict(z_target=z, n=P.n, dim=P.dim, cpu=time.process_time() - c,
+                     wall=time.perf_counter() - t, n_lp=int(fb.n_lp), pivots=int(fb.n_pivots),
+                     ok=bool(fb.ok), n_zero_width=int(np.sum(fb.width <= 1e-9)))
+            rows.append(r)
+            print(f"z = {z:.2f}: n = {r['n']}, dim {r['dim']}: all facet bounds {r['cpu']:.1f} CPU s "
+                  f"({r['wall']:.1f} wall), {r['n_lp']} LPs, {r['pivots'] / max(r['n_lp'], 1):.0f} "
+                  f"pivots/LP, ok={r['ok']}", flush=True)
+        OUT.mkdir(exist_ok=True)
+        (OUT / f"bench_facets_only_N{args.N}.json").write_text(json.dumps(rows, indent=1))
+        return
     rows = []
     for z in args.z:
         t = time.perf_counter()

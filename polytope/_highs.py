@@ -138,3 +138,27 @@ def run(h: highspy.Highs):
         name = "NUMERICAL"
         message += " (no feasible primal solution reported)"
     return name, x, fun, message
+
+
+def run_for_row_duals(h: highspy.Highs):
+    """Run the loaded model; return (status name, row duals or None, objective, message, pivots).
+
+    For a model that is the LP dual of the problem of interest: the row duals
+    are then that problem's primal solution. They are returned only when
+    HiGHS reports both a feasible primal and a feasible dual solution
+    (solution status 2, kSolutionStatusFeasible).
+    """
+    h.run()
+    ms = h.getModelStatus()
+    name = STATUS_MAP.get(ms, "NUMERICAL")
+    message = h.modelStatusToString(ms)
+    info = h.getInfo()
+    pivots = int(max(info.simplex_iteration_count, 0))
+    y = None
+    if info.primal_solution_status == 2 and info.dual_solution_status == 2:
+        y = np.array(h.getSolution().row_dual, dtype=np.float64)
+    fun = float(info.objective_function_value) if y is not None else float("nan")
+    if name == "OPTIMAL" and y is None:
+        name = "NUMERICAL"
+        message += " (no feasible primal and dual solution reported)"
+    return name, y, fun, message, pivots

@@ -35,7 +35,8 @@ from .errors import InfeasiblePolytopeError, InvalidPolytopeError, LPError, Nume
 from .lp import LPResult, LPStatus, check_backend, solve_lp
 from .qp import project_nonneg
 
-__all__ = ["Polytope", "AffineHull", "ChebyshevResult", "FacetBounds", "ProjectionResult"]
+__all__ = ["Polytope", "AffineHull", "ChebyshevResult", "FacetBounds", "ProjectionResult",
+           "OptimalFace"]
 
 #: HiGHS tolerances for the LPs that decide the geometry (defaults are 1e-7):
 #: a coordinate is declared free when it exceeds ``tol`` (default 1e-7 of the
@@ -203,6 +204,8 @@ class FacetBounds:
     n_lp : int
         LPs actually solved.
     backend : str
+    n_pivots : int
+        Simplex pivots of all those LPs (backend "highs"; -1 for the others).
     """
 
     lo: np.ndarray
@@ -210,6 +213,7 @@ class FacetBounds:
     statuses: np.ndarray
     n_lp: int
     backend: str
+    n_pivots: int = -1
 
     @property
     def width(self) -> np.ndarray:
@@ -247,6 +251,39 @@ class ProjectionResult:
     eq_residual: float
     min_x: float
     status: LPStatus
+    message: str
+
+
+@dataclass(frozen=True, eq=False)
+class OptimalFace:
+    """The face of P on which a linear functional attains its optimum.
+
+    Attributes
+    ----------
+    face : Polytope
+        ``{x in P : x_j = 0 for j not in support}``, same n as P (the zeros
+        are appended as explicit rows ``x_j = 0``), with P's ``tol``.
+    value : float
+        The optimum of ``c . x``, evaluated at ``face.hull.x0`` (exact on the
+        face to rounding), in the caller's sense.
+    support : (n,) bool
+        Coordinates positive on the relative interior of the face.
+    gap_decades : float
+        Separation, in decades, of ``log10(x_j / |d_j|)`` between the support
+        (smallest value) and the rest (largest value) at the interior-point
+        solution: the margin of the partition. inf if one side is empty.
+    resolved : bool
+        ``gap_decades >= min_gap`` and the face is non-empty: the partition
+        is reliable. If False a NumericalWarning was issued.
+    message : str
+        The interior-point solver's status.
+    """
+
+    face: "Polytope"
+    value: float
+    support: np.ndarray
+    gap_decades: float
+    resolved: bool
     message: str
 
 
@@ -437,6 +474,116 @@ class Polytope:
         return solve_lp(c, A_eq=self.A, b_eq=self.b, lb=0.0, maximize=False,
                         backend=check_backend(backend))
 
+    def optimal_face(self, c, *, sense: str = "max", min_gap: float = 4.0) -> OptimalFace:
+        r"""The face of P on which ``c . x`` is optimal, decided by an interior-point solve.
+
+        Parameters
+        ----------
+        c : (n,) float
+            Finite.
+        sense : {"max", "min"}
+        min_gap : float
+            Decades of separation of the partition below which the result is
+            flagged unreliable (``resolved=False`` and a NumericalWarning).
+
+        Returns
+        -------
+        OptimalFace
+
+        Raises
+        ------
+        InfeasiblePolytopeError
+            If P is empty.
+        LPError
+            If the LP is unbounded or the solver fails.
+
+        Notes
+        -----
+        An interior-point method without crossover ends near the analytic
+        centre of the optimal face, with a nearly strictly complementary pair
+        (x, d) (Gueler & Ye, Math. Prog. 60, 215 (1993),
+        doi:10.1007/BF01580610): ``x_j >> |d_j|`` on the support of the face,
+        ``|d_j| >> x_j`` on the coordinates that vanish on it. HiGHS' IPX,
+        presolve off (presolve's postsolve returned d_j = 0 with x_j ~ 1e-11
+        for 31 coordinates), crossover off, tolerances 1e-10 / 1e-12.
+
+        Posing instead the equality ``c . x = value`` with the computed
+        optimum leaves a sliver whose thickness is the error of ``value``
+        (~1e-10 relative), through which coordinates vanishing on the face
+        can reach 1e-5 or more: no tolerance on coordinates decides that
+        face. Measured at tau_m of the N = 1024, z = 5 force space (seed 1):
+        the sliver ``force_space(net, tau_m)`` has a hull of dim 21 and
+        Chebyshev radius 8.6e-8 (at its tolerance, warned; CLARABEL: 1.8e-11),
+        while ``optimal_face`` of max sigma_xy over F separates the partition
+        by 21.7 decades and gives a face of dim 1 with Chebyshev radius 0.3514
+        (HiGHS and CLARABEL agree), value = tau_m to 3e-16, containing the
+        optimal network of ``yield_stress``; 4.9 CPU s with the face's hull.
+        At both end points of all five N = 1024 packings of
+        ``benchmarks/bench_polytope.py`` the gap is 17 to 28 decades and the
+        face dims are 0 to 11.
+        """
+        c = self._vector(c, "c")
+        if sense not in ("max", "min"):
+            raise InvalidPolytopeError(f"sense must be 'max' or 'min', got sense={sense!r}")
+        if isinstance(min_gap, bool) or not isinstance(min_gap, (int, float, np.integer, np.floating)) \
+                or not (np.isfinite(min_gap) and min_gap >= 0):
+            raise InvalidPolytopeError(f"min_gap must be a finite number >= 0, got min_gap={min_gap!r}")
+        h = self.hull
+        if h.empty:
+            raise InfeasiblePolytopeError(
+                f"the polytope is empty (A x = b, x >= 0 has no solution; m={self.m}, n={self.n})")
+        fidx = np.flatnonzero(h.free)
+        n_f = fidx.size
+        sgn = 1.0 if sense == "max" else -1.0
+        cf = c[fidx]
+        cs = float(np.max(np.abs(cf))) if n_f else 0.0
+        support = np.zeros(self.n, bool)
+        gap, message = float("inf"), "constant objective on P: the face is P"
+        if n_f and cs > 0 and h.rank:
+            hs = _highs.new_highs(dict(solver="ipm", run_crossover="off", presolve="off",
+                                       ipm_optimality_tolerance=1e-12,
+                                       primal_feasibility_tolerance=1e-10,
+                                       dual_feasibility_tolerance=1e-10))
+            b = h.b_red / h.scale
+            _highs.pass_lp(hs, sgn * cf / cs, h.A_red, b, b, np.zeros(n_f), np.full(n_f, np.inf),
+                           maximize=True)
+            hs.run()
+            ms = hs.getModelStatus()
+            name = _highs.STATUS_MAP.get(ms, "NUMERICAL")
+            message = hs.modelStatusToString(ms)
+            if name != "OPTIMAL":
+                raise LPError(LPStatus[name if name != "AMBIGUOUS" else "UNBOUNDED"],
+                              f"optimal_face: interior-point LP ended {message}", "highs")
+            sol = hs.getSolution()
+            x = np.maximum(np.array(sol.col_value), 1e-300)
+            d = np.maximum(np.abs(np.array(sol.col_dual)), 1e-300)
+            r = np.log10(x) - np.log10(d)
+            on = r > 0
+            support[fidx[on]] = True
+            if on.any() and (~on).any():
+                gap = float(r[on].min() - r[~on].max())
+        elif n_f and cs > 0:
+            # No equality on the free coordinates: P is their orthant.
+            if np.any(sgn * cf > 0):
+                raise LPError(LPStatus.UNBOUNDED, "optimal_face: the objective is unbounded "
+                              "on P (no equality on the free coordinates)", "highs")
+            support[fidx[cf == 0]] = True
+            message = "no equality on the free coordinates: optimum 0"
+        else:
+            support[fidx] = True
+        zero = np.flatnonzero(~support)
+        E = sp.csr_array((np.ones(zero.size), (np.arange(zero.size), zero)), shape=(zero.size, self.n))
+        face = Polytope(sp.vstack([self.A, E], format="csr"), np.r_[self.b, np.zeros(zero.size)],
+                        tol=self.tol)
+        resolved = gap >= min_gap and not face.is_empty
+        value = float(c @ face.hull.x0) if not face.is_empty else float("nan")
+        if not resolved:
+            warnings.warn(
+                f"optimal_face: the partition of the interior-point solution is not reliable "
+                f"(log10(x/|d|) gap {gap:.3g} decades, min_gap {min_gap:g}; face empty: "
+                f"{face.is_empty})", NumericalWarning, stacklevel=2)
+        return OptimalFace(face, value, _readonly(support), gap, bool(resolved), message)
+
     @cached_property
     def is_bounded(self) -> bool:
         """True iff P is bounded (empty counts as bounded).
@@ -509,7 +656,8 @@ class Polytope:
 
     # ----------------------------------------------------------- facet bounds
     def facet_bounds(self, *, backend: str = "highs", indices=None,
-                     time_limit: float | None = None, progress: bool = False) -> FacetBounds:
+                     time_limit: float | None = None, progress: bool = False,
+                     jobs: int = 1) -> FacetBounds:
         """Minimum and maximum of every coordinate over P.
 
         Parameters
@@ -526,6 +674,11 @@ class Polytope:
             LIMIT (and the result is not cached).
         progress : bool
             Show a tqdm bar.
+        jobs : int
+            Processes (spawned) for the maximisations; results are
+            bit-identical to ``jobs=1``. Above 400 maximisations they run as
+            two independent warm-start chains whatever ``jobs`` is, so more
+            than 2 jobs do not help.
 
         Returns
         -------
@@ -538,11 +691,32 @@ class Polytope:
 
         Notes
         -----
-        Cost: one warm-started primal simplex per maximum; measured (CPU,
-        shared machine) 0.32 s per LP on a force space with N = 1024
-        (n = 2558, ~1600 pivots per LP: the maximisers of different contacts
-        are ~300 basis changes apart), i.e. ~14 CPU-minutes for all; use
-        ``indices=`` or ``time_limit=`` for large n.
+        Each maximum ``max x_j`` is solved as its LP dual,
+        ``min b.y  s.t.  A^T y >= e_j``, in one HiGHS model: from j to the
+        next coordinate only two row bounds change, the previous optimal
+        basis stays dual feasible and the dual simplex re-solves from it
+        (:func:`_dual_solver`); the maximiser is the vector of row duals.
+        The next coordinate is the one largest, relative to the interior
+        point, at the vertex just found. Above 400 maximisations they run as
+        two independent chains (``jobs=2``: one per process).
+
+        Cost, measured on force spaces F_0 at N = 1024 (loaded machine, CPU
+        s, ``benchmarks/bench_polytope.py --facet-compare 60``): on the same
+        60 random coordinates, z = 5 (n = 2558), 0.48 s and 1488 dual simplex
+        pivots per LP against 0.76 s and 3377 primal simplex pivots for the
+        former primal model with only its cost changed (ratio 1.59); all
+        bounds of F_0 (``--facets-only``): z = 5, 739 CPU s, 2582 LPs, 948
+        pivots per LP; z = 6 (n = 3076), 1268 CPU s, 3076 LPs, 1333 pivots
+        per LP (0.30 ms per pivot; the primal model's pivots are
+        cheaper, 0.22 ms, its smaller basis), against ~820 CPU s estimated
+        for the former path (0.32 s per LP). The target of seconds is out of
+        reach this way: maximisers of different coordinates share few zeros
+        (N = 256, z = 6: 283 zeros per maximiser; the zero sets of a
+        maximiser and of the nearest other one differ in ~230 coordinates),
+        so every LP needs hundreds of basis changes, and a vertex is optimal
+        for 1.003 coordinates on average (its own): no maximum can be
+        certified by another LP's basis.
+        Use ``indices=`` or ``time_limit=`` for large n.
 
         Known without an LP: implicit zeros (lo = hi = 0); ``lo = 0`` for any
         coordinate found at 0 (below ``tol * scale``) in an optimal vertex
@@ -556,6 +730,8 @@ class Polytope:
                                            and float(time_limit) > 0):
             raise InvalidPolytopeError(
                 f"time_limit must be a number > 0 or None, got time_limit={time_limit!r}")
+        if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
+            raise InvalidPolytopeError(f"jobs must be an int >= 1, got jobs={jobs!r}")
         if indices is not None:
             try:
                 idx = np.unique(np.asarray(indices, dtype=np.int64).ravel())
@@ -574,7 +750,7 @@ class Polytope:
         if h.empty:
             raise InfeasiblePolytopeError(
                 f"the polytope is empty (A x = b, x >= 0 has no solution; m={self.m}, n={self.n})")
-        res = _facet_bounds(self, h, backend, progress, idx, time_limit)
+        res = _facet_bounds(self, h, backend, progress, idx, time_limit, jobs=jobs)
         if all(st is not LPStatus.LIMIT for st in res.statuses.ravel()):
             self._cache[key] = res
         return res
@@ -919,8 +1095,18 @@ def _chebyshev_result(h: AffineHull, lp: LPResult, backend: str) -> ChebyshevRes
 # Facet bounds
 # =====================================================================
 
+#: Above this many maximisations they are split into this many independent
+#: warm-start chains (interleaved coordinates), whatever ``jobs`` is, so that
+#: ``jobs=2`` gives bit-identical results to ``jobs=1`` (each chain is the same
+#: sequence of LPs in either case). Measured cost of the split on one core:
+#: +5 % pivots (full F_0, N = 256, z = 6: 298 against 275 per LP).
+_FACET_CHAINS = 2
+_FACET_CHAIN_MIN = 400
+
+
 def _facet_bounds(P: Polytope, h: AffineHull, backend: str, progress: bool,
-                  indices: np.ndarray | None, time_limit: float | None = None) -> FacetBounds:
+                  indices: np.ndarray | None, time_limit: float | None = None,
+                  _form: str = "dual", jobs: int = 1) -> FacetBounds:
     n = P.n
     want = np.ones(n, bool)
     if indices is not None:
@@ -933,53 +1119,214 @@ def _facet_bounds(P: Polytope, h: AffineHull, backend: str, progress: bool,
     lo = np.zeros(n)
     hi = np.zeros(n)
     st = np.full((2, n), LPStatus.OPTIMAL, dtype=object)
-    lo_known = ~h.free | h._zero_seen
-    hi_known = ~h.free.copy()
     if h.dim == 0:
         lo[:] = hi[:] = h.x0
-        return _masked_bounds(lo, hi, st, 0, backend, want)
-    # Local (free-coordinate) bookkeeping.
-    lo_k = lo_known[fidx].copy()
-    hi_k = hi_known[fidx].copy()
+        res = _masked_bounds(lo, hi, st, 0, backend, want)
+        object.__setattr__(res, "n_pivots", 0 if backend == "highs" else -1)
+        return res
+    lo_k = (h._zero_seen[fidx]).copy()          # lo_j = 0 known
     lo_f = np.zeros(n_f)
     hi_f = np.zeros(n_f)
     st_f = np.full((2, n_f), LPStatus.OPTIMAL, dtype=object)
     b = h.b_red / s
-    n_lp = 0
+    deadline = None if time_limit is None else time.perf_counter() + float(time_limit)
+    wf = want[fidx]
 
     bar = None
     if progress:
         from tqdm.auto import tqdm
-        bar = tqdm(total=2 * int(want[fidx].sum()), desc="facet bounds",
-                   initial=int((lo_k & want[fidx]).sum()))
+        bar = tqdm(total=2 * int(wf.sum()), desc="facet bounds", initial=int((lo_k & wf).sum()))
 
-    def absorb(x):
-        # A feasible point with x_j ~ 0 proves lo_j = 0.
-        z = (x <= tol) & ~lo_k
-        if z.any():
-            lo_k[z] = True
-            lo_f[z] = 0.0
+    # --- maximisations, in chains of warm-started LPs
+    todo = np.flatnonzero(wf)
+    k = _FACET_CHAINS if todo.size >= _FACET_CHAIN_MIN else 1
+    chains = [todo[c::k] for c in range(k)]
+    x0f = np.maximum(h.x0[fidx] / s, 1e-300)
+    args = (h.A_red, b, x0f, tol, backend, _form)
+    n_lp, pivots = 0, 0
+    solver0 = None
+    outs = [None] * k
+    jobs = max(1, min(int(jobs), k))
+    try:
+        if jobs > 1:
+            import concurrent.futures as cf
+            import multiprocessing as mp
+            with cf.ProcessPoolExecutor(jobs - 1, mp_context=mp.get_context("spawn")) as pool:
+                rem = None if deadline is None else deadline - time.perf_counter()
+                futs = {c: pool.submit(_max_chain, *args, chains[c], rem, None)
+                        for c in range(1, k)}
+                outs[0], solver0 = _max_chain(*args, chains[0], deadline, bar, keep=True,
+                                              absolute=True)
+                for c, f in futs.items():
+                    outs[c] = f.result()
+                    if bar is not None:
+                        bar.update(len(chains[c]))
+        else:
+            for c in range(k):
+                out = _max_chain(*args, chains[c], deadline, bar, keep=(c == 0), absolute=True)
+                if c == 0:
+                    out, solver0 = out
+                outs[c] = out
+        for c, (hic, names, zseen, nl, pv) in enumerate(outs):
+            hi_f[chains[c]] = hic
+            st_f[1, chains[c]] = [LPStatus[x] for x in names]
+            newz = zseen & ~lo_k
+            lo_k |= zseen
+            n_lp += nl
+            pivots += pv
             if bar is not None:
-                bar.update(int((z & want[fidx]).sum()))
+                bar.update(int((newz & wf).sum()))
 
-    if backend == "highs":
+        # --- minimisations: nearly all pruned by the zeros of the vertices met
+        solve = solver0
+        for j in np.flatnonzero(wf & ~lo_k):
+            if lo_k[j]:
+                continue
+            if deadline is not None and time.perf_counter() > deadline:
+                rest = wf & ~lo_k
+                lo_f[rest] = np.nan
+                st_f[0, rest] = LPStatus.LIMIT
+                break
+            if solve is None:
+                solve = _make_solver(*args[:2], backend, _form)
+            name, x, fun, msg = solve(j, -1.0)
+            n_lp += 1
+            st_f[0, j] = LPStatus[name]
+            if name == "OPTIMAL":
+                lo_f[j] = max(0.0, -fun)
+                z = (x <= tol) & ~lo_k
+                lo_k |= z
+                if bar is not None:
+                    bar.update(int((z & wf).sum()))
+            else:
+                lo_f[j] = np.nan
+            if not lo_k[j]:
+                lo_k[j] = True
+                if bar is not None:
+                    bar.update(1)
+        if solve is not None and solve is not solver0:
+            pivots += solve.pivots[0]
+        elif solver0 is not None:
+            pivots += solver0.pivots[0] - outs[0][4]    # pivots of the minimisations
+    finally:
+        if bar is not None:
+            bar.close()
+    lo[fidx] = lo_f * s
+    hi[fidx] = hi_f * s
+    st[:, fidx] = st_f
+    # A NUMERICAL status from HiGHS above did not warn (solve_lp was
+    # bypassed): say it once here.
+    bad = [x for x in st_f[:, wf].ravel()
+           if x not in (LPStatus.OPTIMAL, LPStatus.UNBOUNDED, LPStatus.LIMIT)]
+    if bad and backend == "highs":
+        warnings.warn(f"facet_bounds: {len(bad)} LPs did not end OPTIMAL/UNBOUNDED "
+                      f"(e.g. {bad[0].name}); their bounds are nan", NumericalWarning, stacklevel=3)
+    res = _masked_bounds(lo, hi, st, n_lp, backend, want)
+    object.__setattr__(res, "n_pivots", int(pivots) if backend == "highs" else -1)
+    return res
+
+
+def _max_chain(A_red, b, x0f, tol, backend, form, coords, deadline, bar, keep=False,
+               absolute=False):
+    """Maximise each coordinate in ``coords`` over ``{A_red x = b, x >= 0}``, warm-started.
+
+    Module level so that it pickles (``jobs > 1``).
+
+    Parameters
+    ----------
+    A_red : scipy.sparse (rank, n_f); b : (rank,) float
+        The reduced system in LP units.
+    x0f : (n_f,) float
+        A relative-interior point (LP units), > 0.
+    tol : float
+        A coordinate at or below ``tol`` in a solution counts as seen at 0.
+    backend, form : str
+    coords : (k,) int
+        Coordinates to maximise.
+    deadline : float or None
+        ``time.perf_counter()`` value after which the rest get nan / LIMIT
+        (if ``absolute``), else seconds from now.
+    bar : tqdm or None
+    keep : bool
+        Also return the solver (warm) for further LPs.
+
+    Returns
+    -------
+    (hi (k,) float, statuses (k,) list of str, zero_seen (n_f,) bool, n_lp, pivots)
+        and the solver if ``keep``.
+
+    Notes
+    -----
+    Order: next the coordinate that is largest, relative to its value at
+    x0f, at the vertex just found -- its maximiser is likely few pivots
+    away (measured, N = 1024, z = 5, dual model: 717 pivots per LP against
+    1124 in breadth-first order over the contact graph of A and ~1565 in a
+    random order; 60 LPs each).
+    """
+    if deadline is not None and not absolute:
+        deadline = time.perf_counter() + deadline
+    n_f = x0f.size
+    solve = _make_solver(A_red, b, backend, form)
+    idx = np.asarray(coords)
+    hi = np.full(idx.size, np.nan)
+    names = ["LIMIT"] * idx.size
+    todo = np.zeros(n_f, bool)
+    todo[idx] = True
+    where = np.full(n_f, -1)
+    where[idx] = np.arange(idx.size)
+    zero_seen = np.zeros(n_f, bool)
+    v = x0f
+    n_lp = 0
+    while todo.any():
+        if deadline is not None and time.perf_counter() > deadline:
+            break
+        j = int(np.argmax(np.where(todo, v / x0f, -np.inf)))
+        name, x, fun, msg = solve(j, +1.0)
+        n_lp += 1
+        names[where[j]] = name
+        if name == "OPTIMAL":
+            hi[where[j]] = fun
+            zero_seen |= x <= tol
+            v = x
+        elif name == "UNBOUNDED":
+            hi[where[j]] = np.inf
+        todo[j] = False
+        if bar is not None:
+            bar.update(1)
+    out = (hi, names, zero_seen, n_lp, int(solve.pivots[0]))
+    return (out, solve) if keep else out
+
+
+def _make_solver(A_red, b, backend, form):
+    """``solve(j, sense) -> (status name, x or None, max of sense * x_j, message)``."""
+    n_f = A_red.shape[1]
+    if A_red.shape[0] == 0:
+        # No equality left on the free coordinates: P is their orthant.
+        def solve(j, sense):
+            if sense > 0:
+                return "UNBOUNDED", None, float("inf"), "no equality constraint on the free coordinates"
+            return "OPTIMAL", np.zeros(n_f), 0.0, "no equality constraint on the free coordinates"
+    elif backend == "highs" and form == "dual":
+        return _dual_solver(A_red, b)
+    elif backend == "highs":
+        # The path before 2026-12-13 (kept for the before/after benchmark):
+        # one primal model, only the cost changes, primal simplex re-solves.
         hs = _highs.new_highs(_GEOM_OPTIONS)
-        _highs.pass_lp(hs, np.zeros(n_f), h.A_red, b, b, np.zeros(n_f), np.full(n_f, np.inf),
+        _highs.pass_lp(hs, np.zeros(n_f), A_red, b, b, np.zeros(n_f), np.full(n_f, np.inf),
                        maximize=True)
-        prev = None
+        prev = [None]
 
         def solve(j, sense):
-            nonlocal prev
-            if prev is not None:
-                hs.changeColCost(prev, 0.0)
+            if prev[0] is not None:
+                hs.changeColCost(prev[0], 0.0)
             hs.changeColCost(int(j), float(sense))
-            first = prev is None
-            prev = int(j)
+            first = prev[0] is None
+            prev[0] = int(j)
             name, x, fun, msg = _highs.run(hs)
+            solve.pivots[0] += int(max(hs.getInfo().simplex_iteration_count, 0))
             if first:
-                # From scratch the dual simplex is fastest; afterwards only the
-                # cost changes, the basis stays primal feasible: primal simplex
-                # (measured 640 vs 1050 pivots per LP, m = 820).
+                # From scratch the dual simplex; afterwards the basis stays
+                # primal feasible: primal simplex.
                 hs.setOptionValue("simplex_strategy", _WARM_STRATEGY)
             if name == "AMBIGUOUS":
                 name = "UNBOUNDED"    # P is known to be non-empty
@@ -988,77 +1335,76 @@ def _facet_bounds(P: Polytope, h: AffineHull, backend: str, progress: bool,
         def solve(j, sense):
             c = np.zeros(n_f)
             c[j] = sense
-            r = solve_lp(c, A_eq=h.A_red, b_eq=b, lb=0.0, maximize=True, backend=backend)
+            r = solve_lp(c, A_eq=A_red, b_eq=b, lb=0.0, maximize=True, backend=backend)
             return r.status.name, r.x, r.fun, r.message
+    solve.pivots = [0]
+    return solve
 
-    # Order of the maximisations: next the coordinate that is largest, relative
-    # to its value at the interior point x0, at the vertex just found -- its
-    # maximiser is likely a few pivots away (measured on a force space,
-    # N = 1024: ~1700 primal simplex pivots per LP against ~2400 in index
-    # order). All minimisations come last: by then nearly all are pruned.
-    x0f = np.maximum(h.x0[fidx] / s, 1e-300)
-    todo = want[fidx] & ~hi_k
-    v = x0f
-    deadline = None if time_limit is None else time.perf_counter() + float(time_limit)
 
-    def out_of_time():
-        return deadline is not None and time.perf_counter() > deadline
+def _dual_solver(A_red, b: np.ndarray):
+    r"""A warm-started HiGHS solver of ``max sense * x_j  s.t.  A_red x = b, x >= 0``.
 
-    try:
-        while todo.any():
-            if out_of_time():
-                hi_f[todo] = np.nan
-                st_f[1, todo] = LPStatus.LIMIT
-                break
-            j = int(np.argmax(np.where(todo, v / x0f, -np.inf)))
-            name, x, fun, msg = solve(j, +1.0)
-            n_lp += 1
-            st_f[1, j] = LPStatus[name]
-            if name == "OPTIMAL":
-                hi_f[j] = fun
-                absorb(x)
-                v = x
-            elif name == "UNBOUNDED":
-                hi_f[j] = np.inf
-            else:
-                hi_f[j] = np.nan
-            hi_k[j] = True
-            todo[j] = False
-            if bar is not None:
-                bar.update(1)
-        for j in np.flatnonzero(want[fidx] & ~lo_k):
-            if lo_k[j]:
-                continue
-            if out_of_time():
-                rest = want[fidx] & ~lo_k
-                lo_f[rest] = np.nan
-                st_f[0, rest] = LPStatus.LIMIT
-                break
-            name, x, fun, msg = solve(j, -1.0)
-            n_lp += 1
-            st_f[0, j] = LPStatus[name]
-            if name == "OPTIMAL":
-                lo_f[j] = max(0.0, -fun)
-                absorb(x)
-            else:
-                lo_f[j] = np.nan
-            lo_k[j] = True
-            if bar is not None:
-                bar.update(1)
-    finally:
-        if bar is not None:
-            bar.close()
-    lo[fidx] = lo_f * s
-    hi[fidx] = hi_f * s
-    st[:, fidx] = st_f
-    # A NUMERICAL/LIMIT status from HiGHS above did not warn (solve_lp was
-    # bypassed): say it once here.
-    bad = [x for x in st_f.ravel()
-           if x not in (LPStatus.OPTIMAL, LPStatus.UNBOUNDED, LPStatus.LIMIT)]
-    if bad and backend == "highs":
-        warnings.warn(f"facet_bounds: {len(bad)} LPs did not end OPTIMAL/UNBOUNDED "
-                      f"(e.g. {bad[0].name}); their bounds are nan", NumericalWarning, stacklevel=3)
-    return _masked_bounds(lo, hi, st, n_lp, backend, want)
+    Solves the LP dual, ``min b.y  s.t.  A_red^T y >= sense * e_j`` (y free),
+    in one model: from one coordinate to the next only two row bounds change,
+    so the previous optimal basis stays *dual* feasible and HiGHS' dual
+    simplex (dual steepest edge, cost perturbation) starts from it. The
+    primal maximiser is the vector of row duals.
+
+    Parameters
+    ----------
+    A_red : scipy.sparse (rank, n_f), rank >= 1
+    b : (rank,) float
+        In LP units.
+
+    Returns
+    -------
+    solve : callable ``(j, sense) -> (status name, x (n_f,) or None, max, message)``
+        ``sense`` is +1 (maximise x_j) or -1 (maximise -x_j); the returned
+        objective is the maximum in that sense. ``solve.pivots`` is a
+        one-element list counting simplex pivots.
+
+    Notes
+    -----
+    Measured on F_0, N = 1024, z = 5 (n = 2558, rank 2045), 60 warm-started
+    maximisations in the order of :func:`_max_chain`: 720 dual simplex
+    pivots and 0.23 CPU-s per LP against 1745 primal simplex pivots and
+    0.38 CPU-s for the primal model with only its cost changed (loaded
+    machine). Devex or Dantzig pricing, no cost perturbation, no scaling or
+    looser tolerances did not help (1642 / 5508 / 721 / 715 / 760 pivots).
+    """
+    n_f = A_red.shape[1]
+    hs = _highs.new_highs(_GEOM_OPTIONS)
+    _highs.pass_lp(hs, b, sp.csr_array(A_red.T), np.zeros(n_f), np.full(n_f, np.inf),
+                   np.full(A_red.shape[0], -np.inf), np.full(A_red.shape[0], np.inf),
+                   maximize=False)
+    prev = [None]
+
+    def solve(j, sense):
+        if prev[0] is not None:
+            hs.changeRowBounds(prev[0], 0.0, _highs.INF)
+        hs.changeRowBounds(int(j), float(sense), _highs.INF)
+        prev[0] = int(j)
+        name, x, fun, msg, piv = _highs.run_for_row_duals(hs)
+        solve.pivots[0] += piv
+        if name in ("NUMERICAL", "LIMIT"):
+            # A warm-started re-solve can end in numerical trouble (measured:
+            # 1 of 2582 LPs, F_0 at N = 1024, z = 5): solve this one again
+            # from scratch; the next LP warm-starts from the new basis.
+            hs.clearSolver()
+            name, x, fun, msg2, piv = _highs.run_for_row_duals(hs)
+            solve.pivots[0] += piv
+            msg = f"{msg2} (re-solved from scratch after: {msg})"
+        # The primal is feasible (P is not empty), so the dual cannot be
+        # unbounded: an infeasible (or "unbounded or infeasible") dual means an
+        # unbounded primal.
+        if name in ("INFEASIBLE", "AMBIGUOUS"):
+            return "UNBOUNDED", None, float("inf"), msg + " (of the dual LP)"
+        if name == "UNBOUNDED":
+            return "NUMERICAL", None, float("nan"), msg + " (of the dual LP: impossible for P non-empty)"
+        return name, x, fun, msg
+
+    solve.pivots = [0]
+    return solve
 
 
 def _masked_bounds(lo, hi, st, n_lp, backend, want) -> FacetBounds:

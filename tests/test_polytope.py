@@ -488,3 +488,150 @@ def test_facet_bounds_time_limit():
     assert full.ok and not np.isnan(full.hi).any()
     with pytest.raises(InvalidPolytopeError, match="time_limit"):
         P.facet_bounds(time_limit=-1)
+
+
+# ------------------------------------------------ facet bounds: dual model
+
+def _force_space_small():
+    import yielding
+    from pathlib import Path
+    p = yielding.load_packing(Path(__file__).parent / "data" / "force_packing_N128_z4.50_seed2.npz")
+    return yielding.force_space(yielding.contact_network(p), 0.0)
+
+
+def test_facet_bounds_dual_model_matches_primal_model_and_scipy_on_force_space():
+    # The default path solves the LP dual (row bounds change, dual simplex);
+    # the former path (primal model, primal simplex) and scipy's cold,
+    # independent LPs must give the same bounds. Simplex vertices are exact
+    # to ~1e-12 relative here (measured 1e-12 at N = 256, z = 6); 1e-9 leaves
+    # room for the unscaling, still far below any physical difference.
+    from polytope.polytope import _facet_bounds
+    P = _force_space_small()
+    h = P.hull
+    new = P.facet_bounds()
+    old = _facet_bounds(P, h, "highs", False, None, None, _form="primal")
+    assert new.ok and old.ok and new.n_pivots > 0
+    np.testing.assert_allclose(new.hi, old.hi, rtol=1e-9)
+    np.testing.assert_allclose(new.lo, old.lo, atol=1e-9 * h.scale)
+    idx = np.arange(0, P.n, 7)
+    ref = P.facet_bounds(backend="scipy", indices=idx)
+    assert ref.ok and ref.n_pivots == -1
+    np.testing.assert_allclose(new.hi[idx], ref.hi[idx], rtol=1e-9)
+    np.testing.assert_allclose(new.lo[idx], ref.lo[idx], atol=1e-9 * h.scale)
+    # The bounds bracket the interior point and are attained: hi is positive
+    # on every free contact, lo = 0 for all (a vertex has D zeros, and no
+    # contact keeps a positive force on all of F at tau = 0 here).
+    assert np.all(new.lo <= h.x0) and np.all(h.x0 <= new.hi)
+    assert np.all(new.hi[h.free] > 1e-3 * h.scale)
+
+
+def test_facet_bounds_dual_model_unbounded_and_point():
+    # Unbounded coordinates come from an infeasible dual: hi = inf, UNBOUNDED.
+    # A = [1 -1 0; 0 0 1], b = (0, 1): x1 = x2 free ray, x3 = 1.
+    P = Polytope(np.array([[1.0, -1.0, 0.0], [0.0, 0.0, 1.0]]), np.array([0.0, 1.0]))
+    fb = P.facet_bounds()
+    np.testing.assert_array_equal(fb.hi, [INF, INF, 1.0])
+    np.testing.assert_allclose(fb.lo, [0.0, 0.0, 1.0], atol=1e-12)
+    assert [s.name for s in fb.statuses[1]] == ["UNBOUNDED", "UNBOUNDED", "OPTIMAL"]
+    # No equality left on the free coordinates: the orthant.
+    Q = Polytope(sp.csr_array((0, 3)), np.zeros(0))
+    fq = Q.facet_bounds()
+    assert np.all(fq.hi == INF) and np.all(fq.lo == 0)
+    # dim 0: no LP, no pivot.
+    R = Polytope(np.eye(2), np.array([1.0, 2.0]))
+    fr = R.facet_bounds()
+    assert fr.n_lp == 0 and fr.n_pivots == 0
+    np.testing.assert_allclose(fr.hi, [1.0, 2.0])
+
+
+def test_facet_bounds_chains_and_jobs_bit_identical(monkeypatch):
+    # Many maximisations (> _FACET_CHAIN_MIN, lowered here so that a small
+    # polytope has them) run as two warm-start chains; jobs=2 runs the second
+    # in a spawned process and must give exactly the same numbers.
+    from polytope import polytope as pp
+    monkeypatch.setattr(pp, "_FACET_CHAIN_MIN", 20)
+    A, b = _random_polytope(40, 90, 11)
+    P1, P2 = Polytope(A, b), Polytope(A, b)
+    f1 = P1.facet_bounds(jobs=1)
+    f2 = P2.facet_bounds(jobs=2)
+    assert f1.ok and f2.ok and f1.n_lp == f2.n_lp >= 90 and f1.n_pivots == f2.n_pivots
+    np.testing.assert_array_equal(f1.hi, f2.hi)
+    np.testing.assert_array_equal(f1.lo, f2.lo)
+    # One chain (the order of a single warm start) and scipy's independent
+    # LPs agree to simplex accuracy.
+    monkeypatch.setattr(pp, "_FACET_CHAIN_MIN", 10 ** 9)
+    one = pp._facet_bounds(P1, P1.hull, "highs", False, None, None)
+    fs = P1.facet_bounds(backend="scipy")
+    np.testing.assert_allclose(f1.hi, one.hi, rtol=1e-9)
+    np.testing.assert_allclose(f1.hi, fs.hi, rtol=1e-9)
+    np.testing.assert_allclose(f1.lo, fs.lo, atol=1e-9)
+    with pytest.raises(InvalidPolytopeError, match="jobs"):
+        P1.facet_bounds(jobs=0)
+
+
+# ------------------------------------------------------------ optimal face
+
+def test_optimal_face_cube_and_simplex():
+    # [0, 1]^3 as {x + s = 1}: max x_0 + x_1 is attained on the edge
+    # x_0 = x_1 = 1 (s_0 = s_1 = 0), x_2 free: dim 1, support {x_2, s_2, x_0, x_1}.
+    A = np.hstack([np.eye(3), np.eye(3)])
+    P = Polytope(A, np.ones(3))
+    c = np.array([1.0, 1.0, 0, 0, 0, 0])
+    of = P.optimal_face(c)
+    assert of.resolved and of.gap_decades > 6
+    np.testing.assert_array_equal(of.support, [True, True, True, False, False, True])
+    assert of.face.dim == 1 and of.value == pytest.approx(2.0, abs=1e-12)
+    # Minimising gives the opposite edge; a generic objective a vertex.
+    mf = P.optimal_face(c, sense="min")
+    np.testing.assert_array_equal(mf.support, [False, False, True, True, True, True])
+    vf = P.optimal_face(np.array([1.0, 2.0, 3.0, 0, 0, 0]))
+    assert vf.face.dim == 0 and vf.value == pytest.approx(6.0, abs=1e-12)
+    # A constant objective: the face is P.
+    cf = P.optimal_face(np.array([1.0, 0, 0, 1.0, 0, 0]))
+    assert cf.face.dim == P.dim == 3 and cf.support.all()
+    with pytest.raises(InvalidPolytopeError, match="sense"):
+        P.optimal_face(c, sense="up")
+    with pytest.raises(LPError):
+        Polytope(np.array([[1.0, -1.0]]), np.zeros(1)).optimal_face(np.array([1.0, 0.0]))
+
+
+def test_optimal_face_matches_end_point_of_force_space():
+    # The face of max sigma_xy over F (sigma_xy free) at the stored N = 128
+    # packing: its value is tau_m / 2 (stored regression value, tests/data)
+    # and the optimal network of yield_stress lies in it.
+    import json
+    from pathlib import Path
+    import yielding
+    data = Path(__file__).parent / "data"
+    net = yielding.contact_network(yielding.load_packing(data / "tau_m_N128_z4.50.npz"))
+    F, cxy = yielding.force_space_free_shear(net)
+    of = F.optimal_face(2 * np.asarray(cxy))
+    tau_m = json.loads((data / "tau_m_N128_z4.50.json").read_text())["tau_max"]
+    assert of.resolved and of.gap_decades > 6
+    assert of.value == pytest.approx(tau_m, rel=1e-9)
+    ys = yielding.yield_stress(net)
+    assert of.face.contains(np.asarray(ys.f_max), tol=1e-8)
+    assert np.all(np.asarray(ys.f_max)[~of.support] <= 1e-9)
+
+
+def test_facet_bounds_dual_model_retries_numerical(monkeypatch):
+    # A warm re-solve that ends NUMERICAL (seen once in 2582 LPs at N = 1024)
+    # is solved again from scratch: same bounds, all OPTIMAL, no warning.
+    from polytope import _highs as hmod
+    A, b = _random_polytope(15, 30, 5)
+    ref = Polytope(A, b).facet_bounds()
+    real = hmod.run_for_row_duals
+    calls = [0]
+
+    def flaky(h):
+        calls[0] += 1
+        if calls[0] == 3:
+            h.run()
+            return "NUMERICAL", None, float("nan"), "injected failure", 0
+        return real(h)
+
+    monkeypatch.setattr(hmod, "run_for_row_duals", flaky)
+    fb = Polytope(A, b).facet_bounds()
+    assert calls[0] > 3 and fb.ok
+    np.testing.assert_allclose(fb.hi, ref.hi, rtol=1e-9)
+    np.testing.assert_allclose(fb.lo, ref.lo, atol=1e-9)
