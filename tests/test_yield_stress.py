@@ -138,6 +138,10 @@ def test_real_packing_interval(net_and_ys):
         P = force_space(net, tau, interval=ys)
         assert P.dim == END_FACE_DIMS[path.name][k]
         assert P.contains(f, tol=1e-9)
+        # the face (built by Polytope.optimal_face, without a sigma_xy row)
+        # carries the end-point shear stress at its reference point
+        _, c_xy = force_space_free_shear(net)
+        assert 2.0 * c_xy @ P.hull.x0 == pytest.approx(tau, rel=1e-9, abs=1e-12)
         if P.dim == 0:
             np.testing.assert_allclose(P.hull.x0, f, atol=1e-7)
         else:

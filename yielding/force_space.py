@@ -370,9 +370,14 @@ def force_space(network, tau, *, interval=None, backend: str = "highs") -> Polyt
         ``m = 2 n_particles + 3`` rows, two of them redundant. For a generic
         network and ``tau_min < tau < tau_max``,
         ``P.dim = n_contacts - (2 n_particles - 2) - 3 = (z - 4) n_particles / 2 - 1``.
-        At an end point of the interval P is the optimal face of the LP of
-        :func:`yield_stress`: usually a single point, ``P.dim == 0`` (the
-        optimal network ``f_max`` / ``f_min``), but see Notes.
+        At an end point of the interval (``tau`` equal to ``tau_min`` or
+        ``tau_max`` as given) P is the optimal face of the LP of
+        :func:`yield_stress`, found by :meth:`polytope.Polytope.optimal_face`
+        (an interior-point solve without crossover; a NumericalWarning if its
+        partition is not resolved): usually a single point, ``P.dim == 0``
+        (the optimal network ``f_max`` / ``f_min``), but see Notes. Its rows
+        are those of F (sigma_xx, sigma_yy) plus ``f_j = 0`` off the face's
+        support; sigma_xy equals ``tau / 2`` on it to rounding.
 
     Raises
     ------
@@ -403,10 +408,13 @@ def force_space(network, tau, *, interval=None, backend: str = "highs") -> Polyt
     clusters of 8 and 6 grains, 25 contacts, face width 0.08) and ``dim 0``
     at ``tau_min``; the N = 128..256 packings at z = 4.25, 4.5 and the
     perturbed crystals have ``dim 0`` at both ends. At N = 1024 (z >= 5) the
-    hull reduction reports end faces of dim 9 to 34 whose Chebyshev radius
-    (~1e-7) is at its tolerance, so their dimension is not resolved
-    numerically (local self-stress circuits of 9 and 17 contacts were found
-    in them); in 2 of 8 end points it ended with an LPError.
+    hull reduction of the sliver ``sigma_xy = tau_m / 2`` reported end faces
+    of dim 9 to 34 whose Chebyshev radius (~1e-7) is at its tolerance, and in
+    2 of 8 end points it ended with an LPError; the optimal face separates
+    its support from the vanishing coordinates by 17 to 28 decades at all
+    ten end points of the five N = 1024 packings of
+    ``benchmarks/bench_polytope.py`` and has dim 0 to 11 (z = 5: dim 1 with
+    Chebyshev radius 0.35, not the sliver's dim 21).
     The end point itself is feasible to rounding: ``yield_stress`` re-solves
     the equalities on the support of the optimal vertex, so ``tau_max`` and
     ``f_max`` are consistent to ~1e-15.
@@ -419,4 +427,11 @@ def force_space(network, tau, *, interval=None, backend: str = "highs") -> Polyt
     if t < lo or t > hi:
         raise InfeasibleStressError(t, lo, hi)
     rows = _stress_rows_dense(network)
+    if t == hi or t == lo:
+        # At an end point F_tau is the optimal face of max / min sigma_xy over
+        # F. Posing sigma_xy = t/2 instead leaves a sliver as thick as the
+        # rounding error of t (~1e-10), through which coordinates that vanish
+        # on the face reach 1e-5: no tolerance decides that face (see Notes).
+        F = _polytope(network, rows[:2], np.array([0.5, 0.5]))
+        return F.optimal_face(rows[2], sense="max" if t == hi else "min").face
     return _polytope(network, rows, np.array([0.5, 0.5, 0.5 * t]))
