@@ -266,7 +266,7 @@ def test_network_with_nan_field_is_refused(net):
 def test_stress_tensor_nan_forces(net):
     f = np.ones(net.n_contacts)
     f[2] = INF
-    with pytest.raises(InvalidNetworkError, match=r"f must be finite; got f\[2\] = inf"):
+    with pytest.raises(InvalidNetworkError, match=r"f must be finite, got f\[2\] = inf"):
         stress_tensor(net, f)
 
 

@@ -161,17 +161,7 @@ class ContactNetwork:
             ``sum_c f_c n_c`` on the first disk of each contact minus the same
             on the second (rattlers get 0).
         """
-        if np.iscomplexobj(f):
-            raise InvalidNetworkError(f"f must be real force magnitudes, got complex values {f!r:.80}")
-        try:
-            f = np.asarray(f, dtype=np.float64)
-        except (TypeError, ValueError) as e:
-            raise InvalidNetworkError(f"f must be an array of numbers, got {f!r:.80}") from e
-        if f.shape != (self.n_contacts,):
-            raise InvalidNetworkError(f"f must have shape ({self.n_contacts},), got {f.shape}")
-        if not np.all(np.isfinite(f)):
-            k = int(np.flatnonzero(~np.isfinite(f))[0])
-            raise InvalidNetworkError(f"f must be finite, got f[{k}] = {float(f[k])!r}")
+        f = check_forces(f, self.n_contacts)
         fn = f[:, None] * self.normal
         out = np.zeros((self.n_total, 2))
         np.add.at(out, self.pairs[:, 0], fn)
@@ -344,3 +334,23 @@ def contact_network(packing: Packing, *, remove_rattlers: bool = True,
         range_factor=lam,
         tol=tol,
     )
+
+
+def check_forces(f, n_contacts: int) -> np.ndarray:
+    """Validate contact-force magnitudes: real, finite, shape ``(n_contacts,)``.
+
+    Returns them as a float64 array; raises :class:`InvalidNetworkError`
+    naming the argument ``f`` and the offending value otherwise.
+    """
+    if np.iscomplexobj(f):
+        raise InvalidNetworkError(f"f must be real force magnitudes, got complex values {f!r:.80}")
+    try:
+        f = np.asarray(f, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise InvalidNetworkError(f"f must be an array of numbers, got {f!r:.80}") from e
+    if f.shape != (n_contacts,):
+        raise InvalidNetworkError(f"f must have shape ({n_contacts},), got {f.shape}")
+    if not np.all(np.isfinite(f)):
+        k = int(np.flatnonzero(~np.isfinite(f))[0])
+        raise InvalidNetworkError(f"f must be finite, got f[{k}] = {float(f[k])!r}")
+    return f

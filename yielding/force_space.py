@@ -34,6 +34,7 @@ import scipy.sparse as sp
 
 from polytope import Polytope
 
+from .contacts import check_forces
 from .errors import (EmptyNetworkError, InfeasibleStressError,
                      InvalidNetworkError, InvalidStressError)
 
@@ -225,18 +226,7 @@ def stress_tensor(network, f) -> np.ndarray:
         :func:`stress_rows` (symmetric by construction).
     """
     rows = _stress_rows_dense(network)
-    if np.iscomplexobj(f):
-        raise InvalidNetworkError(f"f must be real force magnitudes; got complex values {f!r:.80}")
-    try:
-        f = np.asarray(f, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise InvalidNetworkError(f"f must be an array of numbers; got {f!r:.80}") from e
-    if f.shape != (rows.shape[1],):
-        raise InvalidNetworkError(f"f must have shape ({rows.shape[1]},) = (n_contacts,); "
-                                  f"got {f.shape}")
-    if not np.all(np.isfinite(f)):
-        k = int(np.flatnonzero(~np.isfinite(f))[0])
-        raise InvalidNetworkError(f"f must be finite; got f[{k}] = {float(f[k])!r}")
+    f = check_forces(f, rows.shape[1])
     s = rows @ f
     return np.array([[s[0], s[2]], [s[2], s[1]]])
 
