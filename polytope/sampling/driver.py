@@ -52,9 +52,6 @@ TRACE_CAP = 1 << 22
 START_FRACTION = 0.5
 #: phases of the first half of burn-in with rounding="pilot" (map refitted after each)
 PILOT_ROUNDS = 3
-#: pilot fits use the later half of all burn-in samples so far (per chain)
-#: instead of the last phase's samples only
-PILOT_POOL = True
 #: user start points are moved this fraction of the way to the Chebyshev centre
 START_NUDGE = 1e-9
 #: adaptive default burn-in: double while the R-hat of g over the last burn-in
@@ -478,7 +475,7 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
         identity), refitted after each of ``PILOT_ROUNDS`` = 3 phases of the
         first half of every burn-in phase, each phase moving in the map of
         the previous one and each fit using the later half of all burn-in
-        samples so far (per chain; ``PILOT_POOL``); ``"ellipsoid"`` =
+        samples so far (per chain); ``"ellipsoid"`` =
         maximum-volume inscribed ellipsoid (cvxpy, D <= 50).  Default None:
         pilot whitening of the billiard was measured not to pay reliably
         near tau_m (see Notes).  Estimates are always in the
@@ -718,12 +715,12 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
                     chs = _phase(chs, nk)
                     cut = cut or any(c.interrupted for c in chs)
                     Ys = [np.concatenate(c.collected) for c in chs]
-                    if PILOT_POOL:
-                        for pl, Yc in zip(pool, Ys):
-                            pl.append(Yc)
-                        Y = np.concatenate([_later_half(pl) for pl in pool])
-                    else:
-                        Y = np.concatenate(Ys)
+                    # each fit uses the later half of all burn-in samples so far
+                    # (per chain), not the last short phase only: measured 2.3x
+                    # the ESS per CPU-s of the billiard at 0.9 tau_m
+                    for pl, Yc in zip(pool, Ys):
+                        pl.append(Yc)
+                    Y = np.concatenate([_later_half(pl) for pl in pool])
                     if Y.shape[0] >= 2:
                         geom = geom.with_rounding(rounding_matrix(geom, "pilot", samples=Y))
                     for c, Yc in zip(chs, Ys):

@@ -9,7 +9,7 @@ coordinates (the map only changes how the chain moves).
   few samples; ``T = V diag(sqrt(lambda / mean(lambda)))``.  For CHR only the
   rotation ``V`` matters (a chord is scale-free); HAR and the ball walk also
   use the scales.  The driver pools the later half of all burn-in samples
-  for each fit (``driver.PILOT_POOL``).  For the billiard walk near tau_m
+  for each fit.  For the billiard walk near tau_m
   the pilot map helped at 0.9 tau_m and hurt at 0 and 0.95 tau_m (numbers
   in the Notes of :func:`polytope.sampling.sample`): not a default.
 - ``"ellipsoid"``: maximum-volume inscribed ellipsoid ``{c + B u : |u| <= 1}``
