@@ -24,6 +24,10 @@ Run::
     # process, scipy cross-check), and all bounds of F_0 timed in-process
     OMP_NUM_THREADS=1 python benchmarks/bench_polytope.py --z 5.0 6.0 --facet-compare 60
     OMP_NUM_THREADS=1 python benchmarks/bench_polytope.py --z 5.0 6.0 --facets-only
+    # minimisations as two chains (default) against one, both with jobs=2
+    OMP_NUM_THREADS=1 python benchmarks/bench_polytope.py --z 4.25 --facets-only --facet-jobs 2 --min-chain-compare
+    # why all bounds take minutes: pivots needed x cost per pivot (40 LPs per z)
+    OMP_NUM_THREADS=1 python benchmarks/bench_polytope.py --facet-floor 40
 
 Results are printed and written to benchmarks/out/bench_polytope_N{N}.json.
 Timings are wall-clock single runs on a shared machine: treat them as noisy.
@@ -147,6 +151,114 @@ def facet_compare_report(rows):
                      f"{r['dual_cpu']:8.2f} {r['dual_pivots'] / max(r['dual_n_lp'], 1):7.0f} "
                      f"{r['ratio_cpu']:6.2f} {r['max_rel_diff_hi']:9.1e} {r['max_abs_diff_lo']:8.1e} "
                      f"{r.get('scipy_cpu', float('nan')):8.2f} {r.get('scipy_max_rel_diff_hi', float('nan')):9.1e}")
+    return "\n".join(lines)
+
+
+def facet_floor(N, z, seed, k, jobs=2):
+    """Why all facet bounds take minutes: pivots needed x cost per pivot, measured.
+
+    Runs ``k`` maximisations of F_0 in the order of ``facet_bounds`` (next
+    the coordinate largest relative to the interior point at the vertex just
+    found) on the same warm-started dual model, and records per LP
+
+    * the dual simplex pivots HiGHS took, and the CPU time per pivot;
+    * ``|N_prev ^ N_new| / 2``, half the symmetric difference of the primal
+      nonbasic sets of the previous and the new optimal basis: each pivot
+      swaps one nonbasic variable for one basic, so no pivoting rule started
+      from the previous basis reaches the new one in fewer pivots.
+
+    and for the last optimal basis B (rank x rank, columns of A_red): the
+    fill of its sparse LU (SuperLU, COLAMD), the CPU time of one solve with a
+    dense right-hand side, and the fraction of non-zeros of ``B^-1 e_0``
+    (how dense the simplex's FTRAN/BTRAN vectors are). Every simplex pivot
+    needs at least one FTRAN and one BTRAN with such vectors, hence
+
+        floor = n_max_LPs * mean(|N_prev ^ N_new| / 2) * 2 * t_solve / jobs
+
+    is a lower bound on the wall time of all maximisations for any
+    vertex-to-vertex method warm-started from the previous vertex in this
+    order, on ``jobs`` cores, with a factorisation of this fill (a sparser
+    LU, or starting each LP from a better vertex than the previous one,
+    would lower it).
+    """
+    import highspy
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+    from polytope import _highs
+    from polytope.polytope import _GEOM_OPTIONS
+
+    packing, _ = get_packing(N, z, seed)
+    P = force_space(yielding.contact_network(packing), 0.0)
+    h = P.hull
+    A = sp.csr_array(h.A_red)
+    b = h.b_red / h.scale
+    x0 = np.maximum(h.x0[h.free] / h.scale, 1e-300)
+    m, n = A.shape
+    hs = _highs.new_highs(_GEOM_OPTIONS)
+    _highs.pass_lp(hs, b, sp.csr_array(A.T), np.zeros(n), np.full(n, np.inf),
+                   np.full(m, -np.inf), np.full(m, np.inf), maximize=False)
+    basic = int(highspy.HighsBasisStatus.kBasic)
+    todo = np.ones(n, bool)
+    v, prev_j, prev_nb = x0, None, None
+    piv, lb, cpu = [], [], []
+    for _ in range(k):
+        j = int(np.argmax(np.where(todo, v / x0, -np.inf)))
+        if prev_j is not None:
+            hs.changeRowBounds(prev_j, 0.0, _highs.INF)
+        hs.changeRowBounds(j, 1.0, _highs.INF)
+        c = time.process_time()
+        name, x, fun, msg, p = _highs.run_for_row_duals(hs)
+        dc = time.process_time() - c
+        if name != "OPTIMAL":
+            raise RuntimeError(f"facet floor: LP for coordinate {j} ended {name}: {msg}")
+        # dual-model rows that are nonbasic <-> primal basic variables
+        nb = np.array([int(s_) for s_ in hs.getBasis().row_status]) == basic
+        if prev_nb is not None:       # the first LP starts from scratch: not counted
+            piv.append(p)
+            cpu.append(dc)
+            lb.append(int((nb ^ prev_nb).sum()) // 2)
+        todo[j] = False
+        v, prev_j, prev_nb = x, j, nb
+    B = sp.csc_matrix(A[:, np.flatnonzero(~prev_nb)])
+    lu = spla.splu(B, permc_spec="COLAMD")
+    rhs = np.random.default_rng(0).standard_normal(B.shape[0])
+    reps = 50
+    c = time.process_time()
+    for _ in range(reps):
+        lu.solve(rhs)
+    t_solve = (time.process_time() - c) / reps
+    e0 = np.zeros(B.shape[0])
+    e0[0] = 1.0
+    dens = float(np.mean(np.abs(lu.solve(e0)) > 1e-14 * np.max(np.abs(lu.solve(e0)))))
+    piv, lb, cpu = map(np.asarray, (piv, lb, cpu))
+    n_lp = n                           # one maximisation per free coordinate
+    floor = n_lp * lb.mean() * 2 * t_solve / jobs
+    return dict(z_target=z, n=P.n, rank=m, dim=P.dim, k=int(piv.size),
+                pivots_per_lp=float(piv.mean()), lower_bound_per_lp=float(lb.mean()),
+                pivots_over_bound=float(piv.mean() / lb.mean()),
+                us_per_pivot=float(cpu.sum() / piv.sum() * 1e6), lu_nnz=int(lu.L.nnz + lu.U.nnz),
+                a_nnz=int(A.nnz), solve_us=t_solve * 1e6, ftran_density=dens,
+                measured_all_bounds_estimate_s=float(n_lp * cpu.mean() / jobs),
+                floor_s=float(floor), jobs=int(jobs))
+
+
+def facet_floor_report(rows):
+    lines = ["\nfacet_bounds floor (F_0, warm-started dual model in facet_bounds' order; CPU): "
+             "pivots per LP against the fewest possible from the previous basis (|N_prev ^ N_new|/2), "
+             "cost per pivot against one sparse solve with the optimal basis"]
+    lines.append(f"{'z':>5} {'n':>5} {'rank':>5} {'dim':>5} {'k':>4} {'piv/LP':>7} {'>=piv':>6} {'ratio':>6} "
+                 f"{'us/piv':>7} {'nnz A':>7} {'nnz LU':>7} {'solve us':>9} {'dense':>6} "
+                 f"{'est. all s':>10} {'floor s':>8}")
+    for r in rows:
+        lines.append(f"{r['z_target']:5.2f} {r['n']:5d} {r['rank']:5d} {r['dim']:5d} {r['k']:4d} "
+                     f"{r['pivots_per_lp']:7.0f} {r['lower_bound_per_lp']:6.0f} {r['pivots_over_bound']:6.2f} "
+                     f"{r['us_per_pivot']:7.0f} {r['a_nnz']:7d} {r['lu_nnz']:7d} {r['solve_us']:9.0f} "
+                     f"{r['ftran_density']:6.2f} {r['measured_all_bounds_estimate_s']:10.0f} {r['floor_s']:8.0f}")
+    lines.append(f"est. all s = n x (CPU s per LP) / jobs; floor s = n x (>=piv) x 2 solves / jobs "
+                 f"(jobs = {rows[0]['jobs'] if rows else 2}): a lower bound for any vertex-to-vertex method "
+                 "warm-started from the previous vertex in this order, even one that took the fewest "
+                 "possible pivots and did only one FTRAN and one BTRAN per pivot at SuperLU's speed "
+                 "with this basis' fill. Target: 30 s.")
     return "\n".join(lines)
 
 
@@ -329,35 +441,65 @@ def main(argv=None):
     ap.add_argument("--facet-compare", type=int, default=0, metavar="K",
                     help="only compare facet_bounds before/after on K random coordinates per z "
                          "(same process), with a scipy cross-check, then exit")
+    ap.add_argument("--facet-floor", type=int, default=0, metavar="K",
+                    help="only measure the cost floor of all facet bounds from K warm-started LPs "
+                         "per z (pivots needed x cost per pivot), then exit")
     ap.add_argument("--facets-only", action="store_true",
                     help="only time the full facet_bounds of F_0 (HiGHS) per z, in this process")
+    ap.add_argument("--facet-jobs", type=int, default=1,
+                    help="jobs= of facet_bounds with --facets-only (default 1)")
+    ap.add_argument("--min-chain-compare", action="store_true",
+                    help="with --facets-only: also time the minimisations as one chain (before) "
+                         "in the same process, and print the wall-time ratio")
     args = ap.parse_args(argv)
     warm_up()
-    if args.facet_compare:
+    for flag, run, rep, name in ((args.facet_compare, facet_compare, facet_compare_report, "facet_compare"),
+                                 (args.facet_floor, facet_floor, facet_floor_report, "facet_floor")):
+        if not flag:
+            continue
         rows = []
         for z in args.z:
-            rows.append(facet_compare(args.N, z, args.seed, args.facet_compare))
-            print(facet_compare_report(rows[-1:]), flush=True)
-        text = facet_compare_report(rows)
+            rows.append(run(args.N, z, args.seed, flag))
+            if len(args.z) > 1:
+                print(rep(rows[-1:]), flush=True)
+        text = rep(rows)
         print(text)
         OUT.mkdir(exist_ok=True)
-        (OUT / f"bench_facet_compare_N{args.N}.json").write_text(json.dumps(rows, indent=1))
+        (OUT / f"bench_{name}_N{args.N}.json").write_text(json.dumps(rows, indent=1))
+        (OUT / f"bench_{name}_N{args.N}.txt").write_text(text + "\n")
         return
     if args.facets_only:
+        import polytope.polytope as pp
         rows = []
+        variants = [("min chains", None)]
+        if args.min_chain_compare:
+            # before: the minimisations left after pruning as one chain in
+            # this process (the path before 2026-12-13, third session)
+            variants = [("one min chain", 10 ** 9)] + variants
+        default_min = pp._FACET_MIN_CHAIN_MIN
         for z in args.z:
             packing, _ = get_packing(args.N, z, args.seed)
-            P = force_space(yielding.contact_network(packing), 0.0)
-            _ = P.hull
-            t, c = time.perf_counter(), time.process_time()
-            fb = P.facet_bounds()
-            r = dict(z_target=z, n=P.n, dim=P.dim, cpu=time.process_time() - c,
-                     wall=time.perf_counter() - t, n_lp=int(fb.n_lp), pivots=int(fb.n_pivots),
-                     ok=bool(fb.ok), n_zero_width=int(np.sum(fb.width <= 1e-9)))
-            rows.append(r)
-            print(f"z = {z:.2f}: n = {r['n']}, dim {r['dim']}: all facet bounds {r['cpu']:.1f} CPU s "
-                  f"({r['wall']:.1f} wall), {r['n_lp']} LPs, {r['pivots'] / max(r['n_lp'], 1):.0f} "
-                  f"pivots/LP, ok={r['ok']}", flush=True)
+            for name, thr in variants:
+                P = force_space(yielding.contact_network(packing), 0.0)
+                _ = P.hull
+                pp._FACET_MIN_CHAIN_MIN = default_min if thr is None else thr
+                t, c = time.perf_counter(), time.process_time()
+                fb = P.facet_bounds(jobs=args.facet_jobs)
+                r = dict(z_target=z, variant=name, jobs=args.facet_jobs, n=P.n, dim=P.dim,
+                         cpu=time.process_time() - c, wall=time.perf_counter() - t,
+                         n_lp=int(fb.n_lp), n_min_lp=int(fb.n_lp) - int(np.sum(P.hull.free)),
+                         pivots=int(fb.n_pivots), ok=bool(fb.ok),
+                         n_zero_width=int(np.sum(fb.width <= 1e-9)),
+                         n_positive_min=int(np.sum(fb.lo > 1e-9 * P.hull.scale)))
+                pp._FACET_MIN_CHAIN_MIN = default_min
+                rows.append(r)
+                print(f"z = {z:.2f} [{name}, jobs={r['jobs']}]: n = {r['n']}, dim {r['dim']}: all facet "
+                      f"bounds {r['wall']:.1f} s wall ({r['cpu']:.1f} CPU s of this process), "
+                      f"{r['n_lp']} LPs ({r['n_min_lp']} minimisations; {r['n_positive_min']} positive "
+                      f"minima), {r['pivots'] / max(r['n_lp'], 1):.0f} pivots/LP, ok={r['ok']}", flush=True)
+            if args.min_chain_compare:
+                a, b_ = rows[-2], rows[-1]
+                print(f"z = {z:.2f}: wall one min chain / min chains = {a['wall'] / b_['wall']:.2f}", flush=True)
         OUT.mkdir(exist_ok=True)
         (OUT / f"bench_facets_only_N{args.N}.json").write_text(json.dumps(rows, indent=1))
         return

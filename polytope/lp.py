@@ -153,7 +153,8 @@ def solve_lp(c, *, A_eq=None, b_eq=None, A_ub=None, b_ub=None, lb=0.0, ub=np.inf
     options : dict, optional
         Backend options: HiGHS option names for ``"highs"`` (e.g.
         ``{"primal_feasibility_tolerance": 1e-9}``), ``linprog`` options for
-        ``"scipy"``, solver keyword arguments for ``"cvxpy"``.
+        ``"scipy"`` (and ``"method"``: ``"highs"`` (default), ``"highs-ds"``
+        or ``"highs-ipm"``), solver keyword arguments for ``"cvxpy"``.
 
     Returns
     -------
@@ -268,7 +269,11 @@ def _solve_scipy(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options) -> _Raw:
     if A_ub.shape[0]:
         kw.update(A_ub=A_ub, b_ub=b_ub)
     try:
-        r = linprog(sign * c, bounds=bounds, method="highs", options=options or {}, **kw)
+        opts = dict(options or {})
+        # "method" picks linprog's HiGHS solver ("highs", "highs-ds", "highs-ipm");
+        # everything else goes to linprog's options
+        method = opts.pop("method", "highs")
+        r = linprog(sign * c, bounds=bounds, method=method, options=opts, **kw)
     except (ValueError, RuntimeError) as e:  # SciPy's own input/solver errors
         return _Raw("NUMERICAL", None, np.nan, f"linprog raised {type(e).__name__}: {e}")
     message = str(r.message)

@@ -663,9 +663,11 @@ class Polytope:
         Parameters
         ----------
         backend : {"highs", "scipy", "cvxpy"}
-            ``"highs"`` keeps one HiGHS model and only changes the objective
-            between LPs, so each re-solve starts from the previous optimal
-            basis (primal feasible: a few primal simplex pivots).
+            ``"highs"`` keeps one HiGHS model of the LP dual and changes two
+            row bounds between LPs, so each re-solve starts from the previous
+            optimal basis (dual feasible: dual simplex, see Notes);
+            ``"scipy"`` and ``"cvxpy"`` solve every LP from scratch (for
+            cross-checks on small n).
         indices : sequence of int, optional
             Only these coordinates (the others get nan and status None);
             default all. Each costs up to two LPs.
@@ -716,6 +718,19 @@ class Polytope:
         so every LP needs hundreds of basis changes, and a vertex is optimal
         for 1.003 coordinates on average (its own): no maximum can be
         certified by another LP's basis.
+        Where the time goes (``--facet-floor 40``, F_0 at N = 1024, z = 4.25
+        ... 6, 40 LPs each in this order): 116-2821 dual simplex pivots per
+        LP, 2.9-8.5 times the fewest any vertex-to-vertex method could take
+        from the previous basis (half the symmetric difference of the
+        nonbasic sets: 40-332); 272-299 us per pivot, ~2.5 sparse solves with
+        the optimal basis (LU fill 52-63 thousand non-zeros, 107-120 us per
+        solve, solution vectors 95-98 % dense: global rigidity leaves no
+        hyper-sparsity). Even with the fewest pivots and two solves per
+        pivot, all maxima on 2 cores would take 9, 23, 52, 88, 116 s at z =
+        4.25, 4.5, 5, 5.5, 6: the target of 30 s is out of reach at z >= 5
+        for any such method.
+        The minimisations left after pruning (745 of 2104 forces have a
+        positive minimum at z = 4.25) run as chains too, from 200 on.
         Use ``indices=`` or ``time_limit=`` for large n.
 
         Known without an LP: implicit zeros (lo = hi = 0); ``lo = 0`` for any
@@ -1102,6 +1117,9 @@ def _chebyshev_result(h: AffineHull, lp: LPResult, backend: str) -> ChebyshevRes
 #: +5 % pivots (full F_0, N = 256, z = 6: 298 against 275 per LP).
 _FACET_CHAINS = 2
 _FACET_CHAIN_MIN = 400
+#: Minimisations left after pruning run as chains too from this many on (each
+#: extra chain's first LP starts from scratch, ~1 s at N = 1024).
+_FACET_MIN_CHAIN_MIN = 200
 
 
 def _facet_bounds(P: Polytope, h: AffineHull, backend: str, progress: bool,
@@ -1144,29 +1162,12 @@ def _facet_bounds(P: Polytope, h: AffineHull, backend: str, progress: bool,
     x0f = np.maximum(h.x0[fidx] / s, 1e-300)
     args = (h.A_red, b, x0f, tol, backend, _form)
     n_lp, pivots = 0, 0
-    solver0 = None
-    outs = [None] * k
-    jobs = max(1, min(int(jobs), k))
+    jobs = max(1, min(int(jobs), _FACET_CHAINS))
+    pool = None
     try:
-        if jobs > 1:
-            import concurrent.futures as cf
-            import multiprocessing as mp
-            with cf.ProcessPoolExecutor(jobs - 1, mp_context=mp.get_context("spawn")) as pool:
-                rem = None if deadline is None else deadline - time.perf_counter()
-                futs = {c: pool.submit(_max_chain, *args, chains[c], rem, None)
-                        for c in range(1, k)}
-                outs[0], solver0 = _max_chain(*args, chains[0], deadline, bar, keep=True,
-                                              absolute=True)
-                for c, f in futs.items():
-                    outs[c] = f.result()
-                    if bar is not None:
-                        bar.update(len(chains[c]))
-        else:
-            for c in range(k):
-                out = _max_chain(*args, chains[c], deadline, bar, keep=(c == 0), absolute=True)
-                if c == 0:
-                    out, solver0 = out
-                outs[c] = out
+        if jobs > 1 and k > 1:
+            pool = _spawn_pool(jobs - 1)
+        outs, solver0 = _run_chains(_max_chain, args, chains, deadline, bar, pool)
         for c, (hic, names, zseen, nl, pv) in enumerate(outs):
             hi_f[chains[c]] = hic
             st_f[1, chains[c]] = [LPStatus[x] for x in names]
@@ -1177,38 +1178,25 @@ def _facet_bounds(P: Polytope, h: AffineHull, backend: str, progress: bool,
             if bar is not None:
                 bar.update(int((newz & wf).sum()))
 
-        # --- minimisations: nearly all pruned by the zeros of the vertices met
-        solve = solver0
-        for j in np.flatnonzero(wf & ~lo_k):
-            if lo_k[j]:
-                continue
-            if deadline is not None and time.perf_counter() > deadline:
-                rest = wf & ~lo_k
-                lo_f[rest] = np.nan
-                st_f[0, rest] = LPStatus.LIMIT
-                break
-            if solve is None:
-                solve = _make_solver(*args[:2], backend, _form)
-            name, x, fun, msg = solve(j, -1.0)
-            n_lp += 1
-            st_f[0, j] = LPStatus[name]
-            if name == "OPTIMAL":
-                lo_f[j] = max(0.0, -fun)
-                z = (x <= tol) & ~lo_k
-                lo_k |= z
-                if bar is not None:
-                    bar.update(int((z & wf).sum()))
-            else:
-                lo_f[j] = np.nan
-            if not lo_k[j]:
-                lo_k[j] = True
-                if bar is not None:
-                    bar.update(1)
-        if solve is not None and solve is not solver0:
-            pivots += solve.pivots[0]
-        elif solver0 is not None:
-            pivots += solver0.pivots[0] - outs[0][4]    # pivots of the minimisations
+        # --- minimisations: those not pruned by the zeros of the vertices met
+        # (near z = 4 most forces have a positive minimum: 745 of 2104 at
+        # N = 1024, z = 4.25), in chains like the maximisations; the first
+        # continues the warm model of the first maximisation chain
+        rest = np.flatnonzero(wf & ~lo_k)
+        km = _FACET_CHAINS if rest.size >= _FACET_MIN_CHAIN_MIN else 1
+        mchains = [rest[c::km] for c in range(km)]
+        if rest.size:
+            if pool is None and jobs > 1 and km > 1:
+                pool = _spawn_pool(jobs - 1)
+            mouts, _ = _run_chains(_min_chain, args, mchains, deadline, bar, pool, solver0)
+            for c, (loc, names, zseen, nl, pv) in enumerate(mouts):
+                lo_f[mchains[c]] = loc
+                st_f[0, mchains[c]] = [LPStatus[x] for x in names]
+                n_lp += nl
+                pivots += pv      # (the chains counted every coordinate on the bar)
     finally:
+        if pool is not None:
+            pool.shutdown()
         if bar is not None:
             bar.close()
     lo[fidx] = lo_f * s
@@ -1226,8 +1214,93 @@ def _facet_bounds(P: Polytope, h: AffineHull, backend: str, progress: bool,
     return res
 
 
+def _spawn_pool(workers: int):
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    return cf.ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"))
+
+
+def _run_chains(fn, args, chains, deadline, bar, pool, solver=None):
+    """Run ``fn(*args, chain, ...)`` for every chain; chain 0 here, the others in ``pool``.
+
+    Chain 0 runs in this process (live progress, and it returns its warm
+    solver, continued by the next phase; ``solver`` is the warm solver it
+    starts from, if any); chains 1.. start from fresh models, in ``pool`` if
+    given, else here one after the other -- the same LPs either way, so
+    ``jobs=2`` is bit-identical to ``jobs=1``.
+
+    Returns
+    -------
+    (outs, solver0) : list of ``fn``'s results (one per chain), chain 0's solver
+    """
+    outs = [None] * len(chains)
+    futs = {}
+    if pool is not None:
+        rem = None if deadline is None else deadline - time.perf_counter()
+        futs = {c: pool.submit(fn, *args, chains[c], rem, None) for c in range(1, len(chains))}
+    outs[0], solver0 = fn(*args, chains[0], deadline, bar, keep=True, absolute=True, solve=solver)
+    for c in range(1, len(chains)):
+        if c in futs:
+            outs[c] = futs[c].result()
+            if bar is not None:
+                bar.update(len(chains[c]))
+        else:
+            outs[c] = fn(*args, chains[c], deadline, bar, absolute=True)
+    return outs, solver0
+
+
+def _min_chain(A_red, b, x0f, tol, backend, form, coords, deadline, bar, keep=False,
+               absolute=False, solve=None):
+    """Minimise each coordinate in ``coords`` not yet seen at 0 in this chain, warm-started.
+
+    Module level so that it pickles (``jobs > 1``); parameters as
+    :func:`_max_chain`, plus ``solve``, a warm solver to continue (else a
+    new model). A coordinate found at 0 in a vertex met earlier in the chain
+    gets ``lo = 0`` without an LP.
+
+    Returns
+    -------
+    (lo (k,) float, statuses (k,) list of str, zero_seen (n_f,) bool, n_lp, pivots)
+        and the solver if ``keep``.
+    """
+    if deadline is not None and not absolute:
+        deadline = time.perf_counter() + deadline
+    if solve is None:
+        solve = _make_solver(A_red, b, backend, form)
+    p0 = solve.pivots[0]
+    idx = np.asarray(coords)
+    lo = np.zeros(idx.size)
+    names = ["OPTIMAL"] * idx.size
+    zero_seen = np.zeros(x0f.size, bool)
+    n_lp = 0
+    for i, j in enumerate(idx):
+        if zero_seen[j]:
+            if bar is not None:
+                bar.update(1)
+            continue
+        if deadline is not None and time.perf_counter() > deadline:
+            lo[i:] = np.where(zero_seen[idx[i:]], 0.0, np.nan)
+            for q in range(i, idx.size):
+                if not zero_seen[idx[q]]:
+                    names[q] = "LIMIT"
+            break
+        name, x, fun, msg = solve(int(j), -1.0)
+        n_lp += 1
+        names[i] = name
+        if name == "OPTIMAL":
+            lo[i] = max(0.0, -fun)
+            zero_seen |= x <= tol
+        else:
+            lo[i] = np.nan
+        if bar is not None:
+            bar.update(1)
+    out = (lo, names, zero_seen, n_lp, int(solve.pivots[0] - p0))
+    return (out, solve) if keep else out
+
+
 def _max_chain(A_red, b, x0f, tol, backend, form, coords, deadline, bar, keep=False,
-               absolute=False):
+               absolute=False, solve=None):
     """Maximise each coordinate in ``coords`` over ``{A_red x = b, x >= 0}``, warm-started.
 
     Module level so that it pickles (``jobs > 1``).
@@ -1266,7 +1339,9 @@ def _max_chain(A_red, b, x0f, tol, backend, form, coords, deadline, bar, keep=Fa
     if deadline is not None and not absolute:
         deadline = time.perf_counter() + deadline
     n_f = x0f.size
-    solve = _make_solver(A_red, b, backend, form)
+    if solve is None:
+        solve = _make_solver(A_red, b, backend, form)
+    p0 = solve.pivots[0]
     idx = np.asarray(coords)
     hi = np.full(idx.size, np.nan)
     names = ["LIMIT"] * idx.size
@@ -1293,7 +1368,7 @@ def _max_chain(A_red, b, x0f, tol, backend, form, coords, deadline, bar, keep=Fa
         todo[j] = False
         if bar is not None:
             bar.update(1)
-    out = (hi, names, zero_seen, n_lp, int(solve.pivots[0]))
+    out = (hi, names, zero_seen, n_lp, int(solve.pivots[0] - p0))
     return (out, solve) if keep else out
 
 

@@ -148,6 +148,22 @@ def test_backends_agree_on_random_lp():
     assert funs[2] == pytest.approx(funs[0], rel=1e-7)
 
 
+@pytest.mark.parametrize("method", ["highs", "highs-ds", "highs-ipm"])
+def test_scipy_method_option(method):
+    # options={"method": ...} picks linprog's HiGHS solver (the rest are
+    # linprog options); every method ends at the Wyndor optimum (2, 6).
+    r = solve_lp([3.0, 5.0], A_ub=[[1.0, 0], [0, 2], [3, 2]], b_ub=[4.0, 12, 18],
+                 maximize=True, backend="scipy", options={"method": method}).strict()
+    assert r.fun == pytest.approx(36.0, rel=1e-9)
+    np.testing.assert_allclose(r.x, [2.0, 6.0], atol=1e-8)
+
+
+def test_scipy_unknown_method_is_a_status_with_the_message():
+    with pytest.warns(NumericalWarning):
+        r = solve_lp([1.0], A_ub=[[1.0]], b_ub=[1.0], backend="scipy", options={"method": "simplex2"})
+    assert r.status is LPStatus.NUMERICAL and "simplex2" in r.message
+
+
 @pytest.mark.parametrize("kwargs,match", [
     (dict(c=[1.0, np.nan]), r"c must be finite, got c\[1\]=nan"),
     (dict(c=[1.0, 1.0], A_eq=[[1.0]], b_eq=[1.0]), r"A_eq must have shape \(k, 2\)"),

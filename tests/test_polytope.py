@@ -569,6 +569,42 @@ def test_facet_bounds_chains_and_jobs_bit_identical(monkeypatch):
         P1.facet_bounds(jobs=0)
 
 
+def test_facet_bounds_min_chains_jobs_bit_identical_and_exact(monkeypatch):
+    # A flat polytope (dim 17 in R^90) where 36 coordinates have a positive
+    # minimum: the minimisations left after pruning run as two chains too
+    # (threshold lowered); jobs=2 must give the same numbers as jobs=1, and
+    # both the bounds of scipy's independent cold LPs.
+    from polytope import polytope as pp
+    monkeypatch.setattr(pp, "_FACET_CHAIN_MIN", 20)
+    monkeypatch.setattr(pp, "_FACET_MIN_CHAIN_MIN", 10)
+    A, b = _random_polytope(75, 90, 2)
+    f1 = Polytope(A, b).facet_bounds(jobs=1)
+    f2 = Polytope(A, b).facet_bounds(jobs=2)
+    n_min_lps = f1.n_lp - 90
+    assert f1.ok and f2.ok and n_min_lps >= 36 and int(np.sum(f1.lo > 1e-9)) == 36
+    assert f1.n_lp == f2.n_lp and f1.n_pivots == f2.n_pivots
+    np.testing.assert_array_equal(f1.lo, f2.lo)
+    np.testing.assert_array_equal(f1.hi, f2.hi)
+    fs = Polytope(A, b).facet_bounds(backend="scipy")
+    np.testing.assert_allclose(f1.lo, fs.lo, atol=1e-9)
+    np.testing.assert_allclose(f1.hi, fs.hi, rtol=1e-9)
+    # A time limit reached during the minimisations (a clock that ticks once
+    # per reading): the bounds not reached are nan with status LIMIT, those
+    # reached are the exact ones -- never a wrong number.
+    import itertools
+    P = Polytope(A, b)
+    _ = P.hull
+    tick = itertools.count()
+    monkeypatch.setattr(pp.time, "perf_counter", lambda: float(next(tick)))
+    fl = pp._facet_bounds(P, P.hull, "highs", False, None, 110.0)
+    for row, ref in ((0, f1.lo), (1, f1.hi)):
+        lim = np.array([st is LPStatus.LIMIT for st in fl.statuses[row]])
+        val = fl.lo if row == 0 else fl.hi
+        assert np.all(np.isnan(val[lim])) and np.array_equal(val[~lim], ref[~lim])
+    n_lim_lo = sum(st is LPStatus.LIMIT for st in fl.statuses[0])
+    assert not fl.ok and 0 < n_lim_lo < 36
+
+
 # ------------------------------------------------------------ optimal face
 
 def test_optimal_face_cube_and_simplex():

@@ -249,6 +249,11 @@ def _polish_vertex(F, x: np.ndarray) -> np.ndarray:
 #: vertex like the simplex, and was 3x faster than the default dual simplex at
 #: N = 1024, z = 6 (0.31 s vs 1.0 s), with the same optimum to 2e-15.
 _HIGHS_LP_OPTIONS = {"solver": "ipm", "run_crossover": "on"}
+#: The same for the scipy backend (linprog's "highs-ipm" runs crossover):
+#: measured N = 1024, z = 5.5 and 6, 0.24-0.25 CPU s against 0.49-0.53 s with
+#: linprog's default, the same vertex (same support) and optimum to 3e-15.
+_SCIPY_LP_OPTIONS = {"method": "highs-ipm"}
+_LP_OPTIONS = {"highs": _HIGHS_LP_OPTIONS, "scipy": _SCIPY_LP_OPTIONS}
 
 
 def _solve(F, c, sense, backend):
@@ -256,7 +261,7 @@ def _solve(F, c, sense, backend):
     # only to pass the HiGHS options above (Polytope.maximize takes none).
     check_backend(backend)
     return solve_lp(c, A_eq=F.A, b_eq=F.b, lb=0.0, maximize=sense > 0, backend=backend,
-                    options=_HIGHS_LP_OPTIONS if backend == "highs" else None)
+                    options=_LP_OPTIONS.get(backend))
 
 
 def yield_stress(network, *, backend: str = "highs", cross_check=(), strict: bool = True,
@@ -270,7 +275,8 @@ def yield_stress(network, *, backend: str = "highs", cross_check=(), strict: boo
         LP backend (:func:`polytope.lp.solve_lp`, the front end behind
         :meth:`polytope.Polytope.maximize`) for the primary solve. ``"highs"``
         runs HiGHS's interior point method with crossover (a vertex, as the
-        simplex gives, in a third of the time at N = 1024); ``"cvxpy"``
+        simplex gives, in a third of the time at N = 1024), ``"scipy"`` the
+        same through ``linprog(method="highs-ipm")``; ``"cvxpy"``
         (CLARABEL, interior point) ends near, not at, a vertex.
     cross_check : sequence of str
         Further backends to re-solve both LPs with; the results and relative
