@@ -1179,7 +1179,7 @@ def _facet_bounds(P: Polytope, h: AffineHull, backend: str, progress: bool,
                 bar.update(int((newz & wf).sum()))
 
         # --- minimisations: those not pruned by the zeros of the vertices met
-        # (near z = 4 most forces have a positive minimum: 745 of 2104 at
+        # (near z = 4 many forces have a positive minimum: 745 of 2104 at
         # N = 1024, z = 4.25), in chains like the maximisations; the first
         # continues the warm model of the first maximisation chain
         rest = np.flatnonzero(wf & ~lo_k)
