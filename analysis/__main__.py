@@ -10,6 +10,10 @@ The closing table (z, tau_m LP, tau_m fit, 2(z-4)/z, L_m, sqrt(N(z-4)))::
 Packing-to-packing spread of tau_m (LP) and L(0)::
 
     python -m analysis spread --N 256 --z 5 --seeds 1 2 3 4 --method billiard --n-steps 300
+
+and of the exact quantities only (tau_m / (2(z-4)/z), z_eff at tau_m), many packings::
+
+    python -m analysis spread --N 1024 --z 5 --seeds 1 2 3 4 5 6 7 8 --no-L --out results/spread_z5
 """
 
 from __future__ import annotations
@@ -53,6 +57,9 @@ def main(argv=None) -> int:
     sp.add_argument("--z", type=float, required=True)
     sp.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4])
     sp.add_argument("--tau", type=float, default=0.0)
+    sp.add_argument("--no-L", action="store_true",
+                    help="exact (LP) quantities only: tau_m, tau_min, tau_m / (2(z-4)/z), z_eff at "
+                         "tau_m; no sampling (seconds per packing at N = 1024)")
     a = p.parse_args(argv)
 
     pd.set_option("display.width", 250)
@@ -84,10 +91,16 @@ def main(argv=None) -> int:
                   .to_string(index=False))
     else:
         from analysis.ensemble import packing_spread
-        out = packing_spread(a.N, a.z, a.seeds, tau=a.tau, **_sample_kwargs(a))
+        def show(i, n, row):
+            print(f"# packing {i}/{n} (seed {int(row['seed'].iloc[0])}) done, "
+                  f"{time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
+
+        out = packing_spread(a.N, a.z, a.seeds, tau=a.tau, sample_L=not a.no_L, progress=show,
+                             **_sample_kwargs(a))
         tables.update(out)
-        print(out["packings"][["seed", "z", "N_particles", "tau_m_exact", "L", "L_stderr", "converged",
-                               "cpu_time"]].to_string(index=False))
+        cols = ["seed", "z", "N_particles", "tau_min_exact", "tau_m_exact", "tau_m_ratio",
+                "z_eff_all_at_tau_m"] + ([] if a.no_L else ["L", "L_stderr", "converged", "cpu_time"])
+        print(out["packings"][cols].to_string(index=False))
         print()
         print(out["combined"].to_string(index=False))
     print(f"\n# {time.perf_counter() - t0:.1f} s wall, {time.process_time() - c0:.1f} s CPU "
