@@ -25,12 +25,18 @@ def pool_chunks(results: Sequence[Any]) -> tuple[float, float, int]:
     r"""``L^2`` and its error from consecutive chunks of one continued run.
 
     Each :class:`SampleResult` of a continued run summarises only its own
-    samples (``chains * n_samples`` of them). Per-coordinate variances are
-    pooled exactly from the chunks' means and variances,
-    ``(sum_i (m_i - 1) var_i + sum_i m_i (mean_i - mean)^2) / (m - 1)``, and
-    ``L^2 = 2 sum_c var_c``. The error treats the chunks as independent,
+    samples (``chains * n_samples`` of them). Per-coordinate sample variances
+    are pooled exactly from the chunks' means and variances,
+    ``S^2 = (sum_i (m_i - 1) var_i + sum_i m_i (mean_i - mean)^2) / (m - 1)``,
+    and, as in ``sample`` (whose ``mean_sq_distance`` is bias-corrected),
+    ``L^2 = 2 sum_c (S_c^2 (m - 1) / m + Var^(mean_c))``: the O(1/ESS) low
+    bias of ``2 sum S^2`` removed with the variance of the pooled mean,
+    ``sum_c Var^(mean_c) = sum_i (m_i / m)^2 k_i`` with each chunk's own
+    ``k_i = mean_sq_distance_i / 2 - sum_c var_ic (m_i - 1) / m_i``.  The
+    error and this correction treat the chunks as independent,
     ``se = sqrt(sum_i m_i^2 se_i^2) / m``, good when a chunk is much longer
-    than the autocorrelation time.
+    than the autocorrelation time (consecutive chunks are positively
+    correlated, so otherwise both are somewhat low).
 
     Returns
     -------
@@ -49,7 +55,11 @@ def pool_chunks(results: Sequence[Any]) -> tuple[float, float, int]:
     pooled = (((m - 1)[:, None] * var).sum(axis=0)
               + (m[:, None] * (means - grand) ** 2).sum(axis=0)) / (M - 1)
     se = np.array([float(get_attr(r, "mean_sq_distance_stderr", "result")) for r in results])
-    return float(2.0 * pooled.sum()), float(np.sqrt(np.sum(m**2 * se**2)) / M), int(M)
+    msd = np.array([float(get_attr(r, "mean_sq_distance", "result")) for r in results])
+    # each chunk's estimate of sum_c Var(mean_c): its bias correction
+    k = msd / 2.0 - var.sum(axis=1) * (m - 1) / m
+    L2 = 2.0 * (pooled.sum() * (M - 1) / M + np.sum((m / M) ** 2 * k))
+    return float(L2), float(np.sqrt(np.sum(m**2 * se**2)) / M), int(M)
 
 
 def convergence_table(results: Sequence[Any], *, continued: bool = True, time: str = "cpu_time",

@@ -198,28 +198,6 @@ def _law_rows(E, t, name, base):
 
 
 # ------------------------------------------------------------------ public-API path (default)
-def _pool(segments):
-    """L from consecutive segments of one chain: exact pooling of their moments.
-
-    Parameters
-    ----------
-    segments : list of (n_samples, mean (n,), var (n,) with ddof = 1)
-
-    Returns
-    -------
-    float : ``sqrt(2 sum_i Var_i)`` of all samples (nan for fewer than 2)
-    """
-    n = np.array([s[0] for s in segments], dtype=float)
-    N = n.sum()
-    if N < 2:
-        return float("nan")
-    M = np.array([s[1] for s in segments])
-    V = np.array([np.nan_to_num(s[2]) for s in segments])
-    m = (n[:, None] * M).sum(axis=0) / N
-    M2 = ((n[:, None] - 1.0) * V).sum(axis=0) + (n[:, None] * (M - m) ** 2).sum(axis=0)
-    return float(np.sqrt(2.0 * (M2 / (N - 1.0)).sum()))
-
-
 def api_chain(F, method, seed, checkpoints):
     """One chain through ``polytope.sample`` and its continuation, L at each checkpoint.
 
@@ -240,6 +218,8 @@ def api_chain(F, method, seed, checkpoints):
 
     base = method[:-len("_pilot")] if method.endswith("_pilot") else method
     kw = {"rounding": "pilot"} if method.endswith("_pilot") else {}
+    from analysis.convergence import pool_chunks
+
     segs, ts, Ls = [], [], []
     cpu = 0.0
     res = None
@@ -252,9 +232,11 @@ def api_chain(F, method, seed, checkpoints):
             else:
                 res = sample(F, state=res.state, time_budget=dt)
             cpu += res.cpu_time
-            segs.append((res.n_samples, np.asarray(res.mean), np.asarray(res.var)))
+            segs.append(res)
             ts.append(cpu)
-            Ls.append(_pool(segs))
+            # the package's estimate from all segments so far: exact pooling
+            # of their moments plus each one's O(1/ESS) bias correction
+            Ls.append(float(np.sqrt(pool_chunks(segs)[0])))
     return np.array(ts), np.array(Ls)
 
 

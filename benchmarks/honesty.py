@@ -96,12 +96,11 @@ def pool_halves(r1, r2):
         ``L^2`` of the pooled samples and its error (``inf`` if either half's
         error is ``inf``).
     """
-    n1, n2 = float(r1.n_samples), float(r2.n_samples)
-    n = n1 + n2
-    m1, m2 = np.asarray(r1.mean), np.asarray(r2.mean)
-    var = (n1 * np.asarray(r1.var) + n2 * np.asarray(r2.var)) / n + n1 * n2 / n**2 * (m1 - m2) ** 2
-    msd = float(2.0 * var.sum())
-    se = float(np.hypot(n1 * r1.mean_sq_distance_stderr, n2 * r2.mean_sq_distance_stderr) / n)
+    from analysis.convergence import pool_chunks
+
+    # exact pooling of the halves' moments plus their O(1/ESS) bias
+    # corrections, as sample() estimates L^2 of one run
+    msd, se, _ = pool_chunks([r1, r2])
     return msd, se
 
 

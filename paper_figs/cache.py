@@ -38,12 +38,19 @@ import numpy as np
 from .errors import CacheError
 
 __all__ = ["Cache", "CacheStats", "task_key", "package_version", "encode", "decode",
-           "MAGIC", "SCHEMA"]
+           "MAGIC", "SCHEMA", "SAMPLE_ESTIMATOR"]
 
 MAGIC = b"SFNCACHE1\n"
 END = b"\nSFNEND\n"
 #: Bump when the layout of stored results changes.
 SCHEMA = 1
+#: Version of the sampler's estimators, salted into the key of every sampled
+#: ensemble (``inputs["kind"] == "sample"``; packings are unaffected): bump
+#: when ``polytope.sample`` computes a stored quantity differently, so that a
+#: result of the old estimator is never reused.  2: ``mean_sq_distance`` with
+#: the O(1/ESS) bias correction, and every batch-means error from at most
+#: 16 batches per chain (2026-12-13).
+SAMPLE_ESTIMATOR = 2
 _INPUTS = "__inputs__"
 _NONE = "__none__"
 
@@ -81,6 +88,9 @@ def _canonical(obj):
 def task_key(inputs: dict, *, version: str | None = None) -> str:
     """Content key of a task: sha256 of its canonical inputs, package version and schema.
 
+    Sampled ensembles (``inputs["kind"] == "sample"``) also key on
+    :data:`SAMPLE_ESTIMATOR`.
+
     Parameters
     ----------
     inputs : dict
@@ -94,6 +104,8 @@ def task_key(inputs: dict, *, version: str | None = None) -> str:
         40 hexadecimal digits.
     """
     doc = {"inputs": _canonical(inputs), "version": version or package_version(), "schema": SCHEMA}
+    if isinstance(inputs, dict) and inputs.get("kind") == "sample":
+        doc["estimator"] = SAMPLE_ESTIMATOR
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:40]
 
 

@@ -144,7 +144,10 @@ def test_pool_chunks_equals_one_long_run():
     chunks = [_chunk(X[:1000], 1.0), _chunk(X[1000:1500], 0.5), _chunk(X[1500:], 1.5)]
     L2, se, m = pool_chunks(chunks)
     assert m == 3000
-    assert L2 == pytest.approx(2 * X.var(axis=0, ddof=1).sum(), rel=1e-12)
+    # pool_chunks adds back each chunk's own estimate of the variance of the
+    # mean (here i.i.d.: var_i / m_i), where one long run would use var / M:
+    # they differ by O(spread of the chunk variances / M), ~1e-5 here
+    assert L2 == pytest.approx(2 * X.var(axis=0, ddof=1).sum(), rel=1e-4)
     expect_se = np.sqrt(sum((c.n_samples * c.mean_sq_distance_stderr) ** 2 for c in chunks)) / 3000
     assert se == pytest.approx(expect_se)
 

@@ -27,7 +27,7 @@ from polytope.errors import (
 from . import diagnostics as dg
 from .geometry import SamplerGeometry, build_geometry
 from .kernels import KERNELS
-from .observables import OBSERVABLE_TYPES, BatchMeans, Moments, pooled_batch_stderr
+from .observables import OBSERVABLE_TYPES, BatchMeans, Moments, pooled_batch_stderr, unbiased_variance
 from .result import ChainState, SampleResult
 from .rounding import rounding_matrix
 
@@ -333,12 +333,22 @@ def _conservative_se(chs):
     return float(per.std(ddof=1) / np.sqrt(len(chs)))
 
 
-def _estimates(chs, geom):
+def _estimates(chs, geom=None):
+    """Pooled moments and the estimate of L^2 with its diagnostics.
+
+    Returns ``(mom, msd, se, ess, rhat, converged, msd_raw)``: the pooled
+    :class:`Moments`, ``msd = 2 sum_c var_c`` with the bias-corrected
+    variances of :func:`unbiased_variance` (see ``sample`` Notes), its
+    first-order standard error ``se = 2 MCSE(mean g)``, bulk ESS and R-hat
+    of the trace g, the convergence flag, and ``msd_raw = 2 sum_c S_c^2``
+    (pooled sample variances, ddof=1: the estimate before the correction).
+    """
     mom = chs[0].moments
     for c in chs[1:]:
         mom = mom.merge(c.moments)
-    var = mom.var
-    msd = float(2.0 * var.sum())
+    msd_raw = float(2.0 * mom.var.sum())
+    var_hat, _ = unbiased_variance([c.moments for c in chs], [c.bm for c in chs])
+    msd = float(2.0 * var_hat.sum())
     traces = np.array([np.concatenate(c.trace) if c.trace else np.zeros(0) for c in chs])
     n = traces.shape[1]
     if n >= 4:
@@ -353,7 +363,7 @@ def _estimates(chs, geom):
     if traces.size and np.all(traces == traces.flat[0]):
         rh, se = 1.0, 0.0  # a constant trace (dim-0-like chain): nothing to mix
     converged = bool(np.isfinite(rh) and rh < RHAT_MAX and ess >= ESS_MIN)
-    return mom, msd, se, ess, rh, converged
+    return mom, msd, se, ess, rh, converged, msd_raw
 
 
 def _target_rel(target, msd, se, obs_results):
@@ -506,8 +516,34 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
 
     Notes
     -----
-    **Error of L^2.**  ``mean_sq_distance = 2 sum_c Var(x_c)`` is computed from
-    exact streaming moments.  Its influence function is
+    **Estimate of L^2.**  ``mean_sq_distance = 2 sum_c var^_c`` with the
+    bias-corrected per-coordinate variances of
+    :func:`polytope.sampling.observables.unbiased_variance`, from exact
+    streaming moments of every chain.  The pooled sample variance
+    ``S_c^2`` (ddof=1, the reported ``var``) of ``N`` autocorrelated samples
+    has ``E S_c^2 (N - 1) / N = sigma_c^2 - Var(xbar_c)`` (from
+    ``sum_t (x_t - xbar)^2 = sum_t (x_t - mu)^2 - N (xbar - mu)^2``) with
+    ``Var(xbar_c) = sigma_c^2 / ESS_c``, not ``sigma_c^2 / N``: ``2 sum S_c^2``
+    is low by ``~L^2 / ESS``, i.e. by ``~sqrt(ESS_g d_eff / 2) / ESS`` of its
+    own standard error, which is not small in high dimension: measured
+    on the N = 1024 seed-1 force spaces (billiard, 4 chains, stopped at 1 %
+    on L^2, converged, one run each) the correction is 1.09 (z = 6) and
+    0.56 (z = 5) standard errors at tau = 0, 0.28 and 0.38 at 0.9 tau_m
+    (``benchmarks/msd_bias.py --cases 6:0 5:0 6:0.9 5:0.9``).  Hence
+    ``var^_c = S_c^2 (N - 1) / N + Var^(xbar_c)`` with ``Var^(xbar_c) =
+    s^2(chain means) / chains`` (Gelman & Rubin's ``var^+``, exactly unbiased
+    for independent stationary chains of any length; one chain: batch
+    means, Flegal & Jones 2010, doi:10.1214/10-AOS735).  Equivalently,
+    ``mean_sq_distance`` is the mean of ``|x - x'|^2`` over all pairs of
+    kept samples from *different* chains.  The correction is applied whether
+    or not the run converged (it only grows the estimate when the chains
+    still disagree, the conservative direction; the errors are inf then
+    anyway), and ``counters["mean_sq_distance_uncorrected"] = 2 sum var``
+    keeps the old value.  ``var`` itself stays the pooled sample variance
+    (ddof=1), so that consecutive results can still be pooled exactly from
+    ``(n, mean, var)``; hence ``mean_sq_distance != 2 sum var``.
+
+    **Error of L^2.**  Its influence function is
     ``2 |x - mu|^2`` up to a constant, so to first order its Monte Carlo
     error is ``2 MCSE(mean of g)`` with the scalar trace
     ``g_t = |x_t - m|^2`` stored per kept sample, ``m`` the mean at the end of
@@ -515,7 +551,12 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
     and the term from ``m != mu`` changes them by ``2 (m - mu).(x - mu)``,
     negligible when the burn-in mean is close to mu.  MCSE(mean g) =
     ``sd(g) / sqrt(ESS_mean(g))``, ESS from Geyer's initial monotone
-    sequence over split chains (Vehtari et al. 2021, doi:10.1214/20-BA1221).
+    sequence over split chains (Vehtari et al. 2021, doi:10.1214/20-BA1221;
+    Geyer 1992, doi:10.1214/ss/1177011137).  The bias correction does not
+    change this error to first order: ``Var^(xbar)`` is ``O(L^2 / ESS)`` and
+    its fluctuations are smaller still (``m - 1`` degrees of freedom per
+    coordinate, averaged over coordinates), so it adds ``O(1/ESS)`` to an
+    error of relative size ``O(1/sqrt(ESS))``.
 
     **Convergence.**  ``converged = rhat < 1.01 and ess >= 400`` with the
     rank-normalised split R-hat and bulk ESS of g.  When not converged a
@@ -842,7 +883,7 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
                 if not adaptive:
                     break
             if target_rel_error is not None and done >= 4:
-                _, msd, se, ess, rh, conv = _estimates(chs, geom)
+                _, msd, se, ess, rh, conv, _ = _estimates(chs, geom)
                 obs_res = _finalize_obs(chs, obs_specs) if target not in _TARGETS_BUILTIN else {}
                 rel = _target_rel(target, msd, se, obs_res)
                 if conv and rel <= target_rel_error:
@@ -891,7 +932,7 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
         runner.close()
 
     # ---- results ----------------------------------------------------------
-    mom, msd, se, ess, rh, converged = _estimates(chs, geom)
+    mom, msd, se, ess, rh, converged, msd_raw = _estimates(chs, geom)
     n_samples = int(mom.count // chains)
     if n_samples < 2:
         raise SamplingError(f"n_steps={n_steps} with thin={thin} gives {n_samples} kept sample(s) per chain; need >= 2")
@@ -929,6 +970,8 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
     counters["rounding"] = ("state" if continuing else "none" if rounding is None
                             else rounding if isinstance(rounding, str) else "matrix")
     counters["setup_cpu_time"] = setup_cpu
+    # the estimate before the O(1/ESS) bias correction (2 sum var, ddof=1)
+    counters["mean_sq_distance_uncorrected"] = msd_raw
     full = lambda v: _ro(geom.to_full(v))  # noqa: E731
     samples = None
     if keep_samples:

@@ -31,7 +31,8 @@ from polytope.errors import SamplingError
 from .diagnostics import batch_means_stderr
 from .result import HistogramResult, LabelMeanResult, ThresholdResult
 
-__all__ = ["Moments", "BatchMeans", "LabelHistogram", "LabelMean", "Threshold"]
+__all__ = ["Moments", "BatchMeans", "LabelHistogram", "LabelMean", "Threshold",
+           "pooled_batch_stderr", "unbiased_variance"]
 
 MAX_BATCHES = 64
 
@@ -137,13 +138,38 @@ class BatchMeans:
         return self.sums[: self.nb] / self.size
 
 
-def pooled_batch_stderr(bms: list) -> np.ndarray:
+#: At most this many batches per chain enter a standard error (pairs of the
+#: stored 64-128 are merged): batches must be much longer than the
+#: autocorrelation time, and at the driver's stop (ESS ~ 100 per chain) the
+#: stored ones are only 2-4 samples long.
+POOLED_BATCHES_PER_CHAIN = 16
+
+
+def pooled_batch_stderr(bms: list, max_per_chain: int = POOLED_BATCHES_PER_CHAIN) -> np.ndarray:
     """Standard error of the grand mean from several chains' :class:`BatchMeans`.
 
-    Batches are brought to the largest common size (merging pairs), then
-    pooled: ``sd / sqrt(n_batches)``.
+    Batches are brought to a common size (merging consecutive pairs) that
+    leaves at most ``max_per_chain`` per chain, then pooled over chains:
+    ``sd / sqrt(n_batches)``, the sd about the grand mean (so differences
+    between the chains' means count too).
+
+    Notes
+    -----
+    Batch means estimate the variance of the mean consistently only for
+    batches much longer than the integrated autocorrelation time (Flegal &
+    Jones 2010, doi:10.1214/10-AOS735); too short ones bias it low.  With
+    the 64-128 stored batches per chain the reported errors were low by
+    about 25 % at the driver's stop, where a chain has ~100 effective
+    samples (N = 1024, z = 6, tau = 0: ``2 sum mean_stderr**2`` was 0.56
+    of the variance of the mean from the spread of the chain means;
+    ``benchmarks/msd_bias.py --batches 6:0``).  8-16 batches per chain
+    (lengths n/16 to n/8, >= 6 autocorrelation times when ESS >= 100 per
+    chain) trade that bias for noise: with 4 chains the pooled error has
+    >= 31 degrees of freedom (its own relative noise <= 13 %).
     """
     size = max(b.size for b in bms)
+    while max(b.nb * b.size for b in bms) // size > max_per_chain:
+        size *= 2
     pooled = []
     for b in bms:
         bm = b.sums[: b.nb].copy()
@@ -154,6 +180,99 @@ def pooled_batch_stderr(bms: list) -> np.ndarray:
             s *= 2
         pooled.append(bm / size)
     return batch_means_stderr(np.concatenate(pooled, axis=0))
+
+
+def unbiased_variance(moments, batch_means=None) -> tuple[np.ndarray, np.ndarray]:
+    r"""Per-coordinate variance of the target, free of the O(1/ESS) bias of MCMC.
+
+    Parameters
+    ----------
+    moments : sequence of Moments
+        One accumulator per chain (the chains' kept samples, ``n_k`` each).
+    batch_means : sequence of BatchMeans, optional
+        The same chains' batch means; used only for a single chain.
+
+    Returns
+    -------
+    var : (p,) float
+        Estimate of ``sigma_c^2 = Var_pi(x_c)``.
+    var_of_mean : (p,) float
+        The implied estimate of ``Var(xbar_c)``, the variance of the pooled
+        mean: ``var = S_c^2 (N - 1) / N + var_of_mean`` with ``S_c^2`` the
+        pooled sample variance (ddof=1) of all ``N = sum n_k`` samples.
+
+    Notes
+    -----
+    For a stationary chain ``sum_t (x_t - xbar)^2 = sum_t (x_t - mu)^2 -
+    N (xbar - mu)^2`` gives ``E[S^2 (N - 1) / N] = sigma^2 - Var(xbar)``.
+    For i.i.d. samples ``Var(xbar) = sigma^2 / N`` and ddof=1 is exact, but
+    for autocorrelated samples ``Var(xbar) = sigma^2 / ESS`` is far larger,
+    so ``S^2`` is biased low by ``~sigma^2 / ESS`` (summed over d
+    coordinates this is ``~sqrt(ESS d / 2) / ESS`` standard errors of
+    ``sum_c S_c^2``, not negligible in high dimension).  The estimate adds
+    ``Var(xbar)`` back:
+
+    - ``m >= 2`` chains (independent, stationary): ``var = mean_k V_k +
+      s^2(xbar_k)`` with ``V_k = M2_k / n_k`` the chain's biased (ddof=0)
+      variance and ``s^2(xbar_k)`` the sample variance (ddof=1) of the m
+      chain means.  Since ``E V_k = sigma^2 - Var(xbar_k)`` and ``E
+      s^2(xbar_k) = mean_k Var(xbar_k)`` for independent chains, this is
+      *exactly* unbiased for any chain length and autocorrelation.  It is the
+      ``var^+`` of Gelman & Rubin (1992, doi:10.1214/ss/1177011136) and equals
+      the U-statistic ``E|x_k - x_l|^2 / 2`` over pairs of samples from
+      *different* chains; with equal ``n_k`` it is ``S^2 (N-1)/N +
+      s^2(xbar_k) / m``, i.e. ``Var(xbar)`` estimated by "batch means" with one
+      batch per chain.  Its own noise has only ``m - 1`` degrees of freedom
+      per coordinate, but it is ``O(sigma^2 / ESS)``: relative to the
+      standard error of ``sum_c var_c`` it is ``~sqrt(ESS / (m - 1)) / ESS``
+      (~3 % at ESS = 400, m = 4), second order.  When the chains have not
+      forgotten dispersed starts it overestimates ``sigma^2`` (conservative).
+      Batch means (Flegal & Jones 2010, doi:10.1214/10-AOS735), i.e.
+      ``mean_stderr**2``, were not used for ``m >= 2``: they are consistent
+      only for batches much longer than the autocorrelation time.  On i.i.d.
+      AR(1) coordinates, rho = 0.95 (integrated autocorrelation time 39), 4
+      chains: the 64-128 stored batches per chain recovered 0.50 (4000
+      samples per chain, batches of 32) and 0.07 (500 per chain, batches of
+      4) of the correction; the at most 16 per chain of
+      :func:`pooled_batch_stderr` recover 0.97 (4000 per chain) and 0.75
+      (1000 per chain), while the between-chain estimate is unbiased at any
+      length (``tests/test_msd_bias.py``).  On the N = 1024, z = 6 force
+      space at tau = 0 (billiard, stopped converged at 376 samples per
+      chain), batch means of 2-4, 5, 11, 23, 47 samples gave 0.56, 0.71,
+      0.83, 0.89, 0.93 of the between-chain value: a plateau, not a
+      between-chain artefact (``benchmarks/msd_bias.py --batches 6:0``).
+    - One chain: ``var = M2 / n + SE^2`` with ``SE`` from
+      :func:`pooled_batch_stderr` (consistent when the batches are much
+      longer than the autocorrelation time; biased low otherwise).  Without
+      ``batch_means`` (or with < 2 batches) the i.i.d. value ``M2 / (n - 1)``
+      is returned.
+
+    Coordinates with fewer than 2 samples in total are nan.
+    """
+    moms = list(moments)
+    if not moms:
+        raise SamplingError("unbiased_variance: moments must hold at least one chain; got none")
+    pooled = moms[0]
+    for mo in moms[1:]:
+        pooled = pooled.merge(mo)
+    N = pooled.count
+    p = pooled.mean.size
+    if N < 2:
+        return np.full(p, np.nan), np.full(p, np.nan)
+    biased = pooled.M2 / N
+    live = [mo for mo in moms if mo.count > 0]
+    if len(live) >= 2:
+        V = np.stack([mo.M2 / mo.count for mo in live])
+        means = np.stack([mo.mean for mo in live])
+        var = V.mean(axis=0) + means.var(axis=0, ddof=1)
+        return var, var - biased
+    if batch_means is not None:
+        bms = [b for b in batch_means if b.nb > 0]
+        se = pooled_batch_stderr(bms) if bms else np.full(p, np.nan)
+        if np.all(np.isfinite(se)):
+            return biased + se**2, se**2
+    var = pooled.M2 / (N - 1)
+    return var, var - biased
 
 
 class _Stream:

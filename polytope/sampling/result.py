@@ -150,11 +150,19 @@ class SampleResult:
     n_samples : int
         Kept (thinned) samples per chain that entered the estimates.
     mean, var, mean_stderr : (n,) float
-        Per-coordinate mean, variance (pooled over chains, ddof=1) and the
-        batch-means standard error of the mean (implicit zeros: 0, 0, 0).
+        Per-coordinate mean, sample variance (pooled over chains, ddof=1,
+        about the pooled mean; *not* corrected for autocorrelation, so that
+        results can be pooled exactly from ``(n_samples, mean, var)``) and
+        the batch-means standard error of the mean (implicit zeros: 0, 0, 0).
     mean_sq_distance : float
-        ``2 sum_c var_c`` = E|X - X'|^2 for two independent uniform points
-        (L^2 of a force space).
+        Estimate of E|X - X'|^2 for two independent uniform points (L^2 of a
+        force space): ``2 sum_c (var_c (N - 1) / N + Var^(mean_c))`` with
+        ``N = chains * n_samples`` and ``Var^(mean_c)`` the between-chain
+        estimate of the variance of the pooled mean (one chain: batch
+        means).  Free of the ``O(L^2 / ESS)`` low bias of ``2 sum var``
+        (kept in ``counters["mean_sq_distance_uncorrected"]``); see
+        ``sample`` Notes and
+        :func:`polytope.sampling.observables.unbiased_variance`.
     mean_sq_distance_stderr : float
         Monte Carlo standard error (delta method, see ``sample`` Notes);
         ``inf`` when ``converged`` is False (so are all other errors).
@@ -180,7 +188,10 @@ class SampleResult:
         Only with ``keep_samples=True``.
     warnings : tuple of str
     counters : dict
-        Kernel counters summed over chains (steps, accepted, ...).
+        Kernel counters summed over chains (steps, accepted, ...), the
+        burn-in and set-up counters of ``sample`` Notes, and
+        ``mean_sq_distance_uncorrected`` (``2 sum var``, the estimate before
+        the bias correction).
     """
 
     method: str
