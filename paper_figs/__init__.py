@@ -5,7 +5,8 @@ doi:10.1103/PhysRevLett.96.098001
 One module per figure (:mod:`~paper_figs.fig1` ... :mod:`~paper_figs.fig4`,
 :mod:`~paper_figs.fig_convergence`), each declaring ``REQUIRES`` (the lower-layer
 functions it uses), ``needs(config)`` (the (z, tau, observables) ensembles it
-draws), ``compute(config, data)`` and ``draw(result, out_dir)``.
+draws), optionally ``needs_packings(config)`` (extra packings, LP only: Fig. 4's
+spread of tau_m), ``compute(config, data)`` and ``draw(result, out_dir)``.
 :mod:`~paper_figs.tasks` merges the needs into de-duplicated tasks,
 :mod:`~paper_figs.cache` stores their results content-keyed and verified,
 :mod:`~paper_figs.executors` runs them locally or on Dask, and

@@ -6,7 +6,9 @@ A build:
    exists (``REQUIRES``); a figure that lacks one is reported as
    "not built yet: missing ..." and asks for nothing;
 2. collects the needs of the remaining figures, generates (or loads from the
-   cache) one packing per z with its exact yield interval;
+   cache) one packing per z with its exact yield interval, plus the extra
+   packings a figure asks for with ``needs_packings(config)`` (Fig. 4: the
+   packing-to-packing spread of tau_m; LP only, never sampled);
 3. resolves tau (fractions of tau_m), merges the needs into de-duplicated
    sampling tasks carrying the union of observables, and runs the ones not in
    the cache through the executor;
@@ -176,10 +178,17 @@ class BuildData:
     packings: dict = field(default_factory=dict)      # z -> payload
     samples: dict = field(default_factory=dict)       # point -> SampleView
     index: dict = field(default_factory=dict)         # Need -> point
+    by_key: dict = field(default_factory=dict)        # PackingTask.key -> payload (every packing)
+    packing_errors: dict = field(default_factory=dict)  # PackingTask.key -> error of a failed one
     _networks: dict = field(default_factory=dict)
 
     def packing(self, z: float) -> dict:
         return self.packings[float(z)]
+
+    def packing_of(self, task) -> dict | None:
+        """Payload of any packing task of the build (main or from ``needs_packings``);
+        None if it failed (its error is ``packing_errors[task.key]``)."""
+        return self.by_key.get(task.key)
 
     def tau_m(self, z: float) -> float:
         return float(self.packings[float(z)]["tau_max"])
@@ -205,11 +214,13 @@ class BuildSummary:
 
     statuses: list
     report: Path | None
-    n_packing_tasks: int = 0
+    n_packing_tasks: int = 0                            # every packing task, extra ones included
     n_sample_tasks: int = 0
     n_computed: int = 0
     wall_seconds: float = 0.0
     sample_tasks: list = field(default_factory=list)
+    packing_tasks: list = field(default_factory=list)   # main packings first, then the extra ones
+    n_extra_packing_tasks: int = 0                      # of n_packing_tasks (``needs_packings``)
 
     @property
     def exit_code(self) -> int:
@@ -302,6 +313,7 @@ def build(names, config, *, out_dir, cache, executor, progress: bool = False, fi
 
     # 1. dependencies
     needs_of = {}
+    extra_of = {}
     for n in names:
         mod = figures[n]
         req = tuple(getattr(mod, "REQUIRES", ()))
@@ -312,6 +324,10 @@ def build(names, config, *, out_dir, cache, executor, progress: bool = False, fi
             statuses[n].state, statuses[n].missing = "not built yet", miss
             continue
         needs_of[n] = list(mod.needs(config))
+        # extra packings (LP only) a figure draws on besides the one packing per z
+        needs_pk = getattr(mod, "needs_packings", None)
+        if needs_pk is not None:
+            extra_of[n] = list(needs_pk(config))
 
     # packings: real work even when no figure can be built yet (if yielding exists)
     all_needs = [nd for v in needs_of.values() for nd in v]
@@ -321,15 +337,26 @@ def build(names, config, *, out_dir, cache, executor, progress: bool = False, fi
         pk_tasks = plan_packings(config, [_z_need(z) for z in config.z_values[:1]])
         notes.append("No figure could be built yet; one packing was generated to show the "
                      "packing layer works (see the Packings table).")
-    pk_out = execute(pk_tasks, packing_fn, executor, cache, progress=progress, desc="packings") if pk_tasks else {}
+    main_keys = {t.key for t in pk_tasks}
+    # de-duplicated by content key; an extra packing equal to a main one is the main one
+    extra_tasks = list({t.key: t for v in extra_of.values() for t in v if t.key not in main_keys}.values())
+    all_pk = pk_tasks + extra_tasks
+    pk_out = execute(all_pk, packing_fn, executor, cache, progress=progress, desc="packings") if all_pk else {}
     pk_cached = {}
-    for t in pk_tasks:
+    for t in all_pk:
         oc = pk_out[t.key]
         if oc.ok:
-            data.packings[float(t.z)] = oc.payload
-            pk_cached[float(t.z)] = oc.cached
+            data.by_key[t.key] = oc.payload
         else:
-            notes.append(f"{t.label()} failed: {oc.error}")
+            # a failed extra packing does not sink its figure: the figure says
+            # which packings it could not use
+            data.packing_errors[t.key] = str(oc.error)
+            notes.append(f"{t.label()}{' (extra packing)' if t.key not in main_keys else ''} "
+                         f"failed: {oc.error}")
+    for t in pk_tasks:
+        if pk_out[t.key].ok:
+            data.packings[float(t.z)] = pk_out[t.key].payload
+            pk_cached[float(t.z)] = pk_out[t.key].cached
     for n, nds in list(needs_of.items()):
         bad = sorted({nd.z for nd in nds if float(nd.z) not in data.packings})
         if bad:
@@ -404,16 +431,20 @@ def build(names, config, *, out_dir, cache, executor, progress: bool = False, fi
               f"{config.rounding if config.rounding is not None else 'sampler default'}",
               "executor": executor.description, "package version": package_version(),
               "figures requested": ", ".join(names),
-              "tasks": f"{len(pk_tasks)} packing(s), {len(s_tasks)} ensemble(s) "
+              "tasks": f"{len(pk_tasks)} packing(s)"
+                       + (f" + {len(extra_tasks)} extra packing(s) (LP only: the tau_m spread, "
+                          f"{sum(not pk_out[t.key].cached for t in extra_tasks)} computed)"
+                          if extra_tasks else "")
+                       + f", {len(s_tasks)} ensemble(s) "
                        f"({sum(not o.cached for o in s_out.values())} computed, "
                        f"{sum(o.cached for o in s_out.values())} from cache)"}
     report = write_report(out_dir / "report.md", statuses=[statuses[n] for n in names], header=header,
                           packings=_packings_table(data.packings, pk_cached) if data.packings else None,
                           tasks_table=_tasks_table(data.samples) if data.samples else None,
                           notes=notes, cache_stats=cache.stats, wall_seconds=wall)
-    return BuildSummary([statuses[n] for n in names], report, len(pk_tasks), len(s_tasks),
+    return BuildSummary([statuses[n] for n in names], report, len(all_pk), len(s_tasks),
                         sum(not o.cached for o in list(pk_out.values()) + list(s_out.values())),
-                        wall, s_tasks)
+                        wall, s_tasks, all_pk, len(extra_tasks))
 
 
 def _z_need(z):
@@ -465,6 +496,11 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--rounding", default=None, metavar="NAME",
                     help="rounding passed to the sampler's first pass (e.g. 'pilot'); default: "
                          "the sampler's own default")
+    ap.add_argument("--spread-packings", type=int, default=None, metavar="K",
+                    help="extra packings per z (same N, z, potential; seeds derived from --seed) "
+                         "whose exact tau_m (LP only, no sampling) gives the packing-to-packing "
+                         "spread drawn in Fig. 4(d) and tabulated as tau_m_spread; only fig4 "
+                         "asks for them (default: 8, --quick: 3; 0: none, one packing per z)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
     args = ap.parse_args(argv)
     bad = [f for f in args.figures if f not in FIGURE_NAMES]
@@ -472,6 +508,8 @@ def parse_args(argv=None) -> argparse.Namespace:
         ap.error(f"unknown figure(s) {bad}; choose from {list(FIGURE_NAMES)}")
     if args.seed < 0:
         ap.error(f"--seed must be >= 0, got {args.seed}")
+    if args.spread_packings is not None and args.spread_packings < 0:
+        ap.error(f"--spread-packings must be >= 0, got {args.spread_packings}")
     if args.jobs is not None and args.jobs < 1:
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
     if args.time_per_task is not None and not (0 < args.time_per_task < float("inf")):
@@ -503,6 +541,8 @@ def main(argv=None) -> int:
         changes["max_time_per_task"] = args.max_time_per_task
     if args.rounding is not None:
         changes["rounding"] = args.rounding
+    if args.spread_packings is not None:
+        changes["spread_packings"] = args.spread_packings
     try:
         make = quick_config if args.quick else default_config
         if args.time_per_task is not None and args.max_time_per_task is None:

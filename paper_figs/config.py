@@ -22,6 +22,12 @@ expected, with the continued tasks converging after 180-300 s, about 2780
 CPU-s = 24 min.  The tasks are submitted longest first (``cost_hint``), so a
 300 s task does not run alone at the end.  tau = tau_m itself is never sampled: F_tau is then a single point
 (the LP optimum) and L = 0 exactly.
+
+Fig. 4 also asks for ``spread_packings`` = 8 extra packings per z (40 in
+all) for the packing-to-packing spread of the exact tau_m: LP only, no
+sampling; at about 2 s per packing plus 0.3 s per LP at N = 1024 that is
+roughly 90 CPU-s (an estimate from those per-packing costs, not a measured
+full build).
 """
 
 from __future__ import annotations
@@ -29,7 +35,12 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-__all__ = ["RunConfig", "default_config", "quick_config", "tiny_config", "TAU_FRACTIONS"]
+__all__ = ["RunConfig", "default_config", "quick_config", "tiny_config", "TAU_FRACTIONS",
+           "SPREAD_SEED_TAG"]
+
+#: Salt of the seeds of the extra packings (:meth:`RunConfig.spread_seeds`); any fixed
+#: constant will do (this one is the paper's page number), it only separates their stream.
+SPREAD_SEED_TAG = 98001
 
 #: Default tau grid, as fractions of the exact (LP) tau_m of each packing.
 TAU_FRACTIONS = (0.0, 0.2, 0.4, 0.6, 0.8, 0.9, 0.95, 1.0)
@@ -128,6 +139,12 @@ class RunConfig:
         If set, every ensemble runs exactly this many kernel steps per chain
         (times its budget fraction) instead of a wall-time budget: a
         deterministic build, independent of the machine's load (tests).
+    spread_packings : int
+        Extra packings per z (same N, z, potential; seeds from
+        :meth:`spread_seeds`) whose exact yield interval (LP only, no
+        sampling) gives the packing-to-packing spread of tau_m in Fig. 4(d)
+        and the table ``tau_m_spread``.  0 disables them (Fig. 4 as drawn
+        from one packing per z).  Only Fig. 4 asks for them.
     """
 
     name: str = "paper"
@@ -159,6 +176,7 @@ class RunConfig:
     convergence_budgets: tuple = (0.125, 0.25, 0.5, 1.0)
     draw_window: float = 0.5
     n_steps: int | None = None
+    spread_packings: int = 8
 
     def __post_init__(self):
         import math
@@ -166,12 +184,15 @@ class RunConfig:
 
         from .errors import ConfigError
 
-        for name in ("N", "chains", "seed"):
+        for name in ("N", "chains", "seed", "spread_packings"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
                 raise ConfigError(f"{name} must be an integer, got {name}={v!r}")
         if int(self.seed) != self.seed or self.seed < 0:
             raise ConfigError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if int(self.spread_packings) != self.spread_packings or self.spread_packings < 0:
+            raise ConfigError(f"spread_packings must be an integer >= 0, got "
+                              f"spread_packings={self.spread_packings!r}")
         if int(self.N) != self.N or self.N < 8:
             raise ConfigError(f"N must be an integer >= 8, got {self.N!r}")
         if not self.z_values:
@@ -216,18 +237,47 @@ class RunConfig:
                 return tuple(taus)
         return ()
 
+    def spread_seeds(self) -> tuple:
+        """Seeds of the ``spread_packings`` extra packings per z (Fig. 4d spread).
+
+        Derived from the master seed: entry k is the first 32-bit word of
+        ``numpy.random.SeedSequence([seed, SPREAD_SEED_TAG, k])``, so the first
+        K seeds do not depend on how many are asked for (a build with more
+        packings reuses the cached ones) and they are unrelated to the small
+        integers used as master seeds.  A derived seed equal to the master
+        seed or to an earlier one is skipped, so the extra packings never
+        coincide with the main packing nor with each other.
+
+        Returns
+        -------
+        tuple of int
+            ``spread_packings`` distinct seeds in [0, 2**32), none equal to ``seed``.
+        """
+        import numpy as np
+
+        out: list = []
+        k = 0
+        while len(out) < int(self.spread_packings):
+            s = int(np.random.SeedSequence([int(self.seed), SPREAD_SEED_TAG, k]).generate_state(1)[0])
+            k += 1
+            if s != int(self.seed) and s not in out:
+                out.append(s)
+        return tuple(out)
+
     def as_dict(self) -> dict:
         """Plain dict of the configuration (for the report)."""
         return dataclasses.asdict(self)
 
 
 def default_config(**changes) -> RunConfig:
-    """The paper's scale: N = 1024, z in {4.25, 4.5, 5, 5.5, 6}, 8 tau per z."""
+    """The paper's scale: N = 1024, z in {4.25, 4.5, 5, 5.5, 6}, 8 tau per z, and 8
+    extra packings per z for the packing-to-packing spread of tau_m (Fig. 4d)."""
     return RunConfig(**changes)
 
 
 def quick_config(**changes) -> RunConfig:
-    """``--quick``: N = 256, fewer tau values and short budgets (under 3 min on 2 cores)."""
+    """``--quick``: N = 256, fewer tau values, short budgets, 3 extra packings per z
+    for the tau_m spread (under 3 min on 2 cores)."""
     base = dict(
         name="quick", N=256, z_values=(4.5, 5.0, 5.5, 6.0),
         tau_fractions=(0.0, 0.5, 0.8, 0.95, 1.0),
@@ -236,7 +286,7 @@ def quick_config(**changes) -> RunConfig:
         fig1_points=((4.5, 0.0), (5.0, 0.5), (6.0, 0.8)),
         time_per_task=4.0, max_time_per_task=12.0, chains=4, n_phi_bins=10, n_f_bins=30,
         convergence_points=((5.0, 0.0),), convergence_budgets=(0.25, 0.5, 1.0),
-        draw_window=1.0,
+        draw_window=1.0, spread_packings=3,
     )
     base.update(changes)
     return RunConfig(**base)
@@ -252,7 +302,7 @@ def tiny_config(**changes) -> RunConfig:
         fig1_points=((5.0, 0.0), (5.0, 0.5), (6.0, 0.5)),
         time_per_task=0.6, max_time_per_task=1.2, n_steps=6000, method="billiard", target_rel_error=0.05, chains=2, n_phi_bins=6, n_f_bins=10,
         convergence_points=((5.0, 0.0),), convergence_budgets=(0.5, 1.0),
-        draw_window=1.0,
+        draw_window=1.0, spread_packings=2,
     )
     base.update(changes)
     return RunConfig(**base)

@@ -10,12 +10,23 @@ Snoeijer et al., PRL 96, 098001 (2006), doi:10.1103/PhysRevLett.96.098001.
 Draws on: the ensembles at tau = f tau_m for every z and every f of
 ``config.tau_fractions`` with the ``zeff`` observable (L comes from the
 always-on moments); tau = tau_m itself is the LP optimum (L = 0 exactly).
+
+Beyond the paper (one packing per z there): ``config.spread_packings`` extra
+packings per z (:func:`needs_packings`; their exact yield interval only, no
+sampling) give the packing-to-packing spread of the exact tau_m.  Panel (d)
+then also draws the mean over the main and the extra packings with the
+packing standard deviation as error bar, the table ``tau_m_spread`` gives it
+per z, ``tau_m_spread_packings`` lists every packing, and
+``tau_m_spread_fit`` fits ``tau_m = a 2(z-4)/z`` over the per-packing values
+with the packing spread of each z as their error.
 """
 
 from __future__ import annotations
 
+import math
+
 from .report import FigureResult, max_rel, save_figure
-from .tasks import Need, Tau
+from .tasks import Need, Tau, plan_spread_packings
 
 NAME = "fig4"
 TITLE = "L(tau) with ellipse fits, L_m and tau_m scalings, z_eff(tau)"
@@ -23,13 +34,166 @@ REQUIRES = ("analysis.size.size_sweep", "analysis.ellipse.fit_ellipse",
             "analysis.ellipse.ellipse_L", "analysis.scaling.scaling_table",
             "analysis.scaling.fit_scalings", "analysis.coordination.z_eff_sweep",
             "analysis.coordination.threshold_observables",
-            "polytope.sampling.Threshold")
+            "polytope.sampling.Threshold", "analysis.ensemble.combine_packings",
+            "analysis.scaling.fit_proportional", "analysis.scaling.tau_m_prediction")
 OBSERVABLES = frozenset({"zeff"})
 
 
 def needs(config) -> list:
     """One ensemble per (z, tau fraction), measuring z_eff (no histograms, no fbar)."""
     return [Need(float(z), Tau.frac(f), OBSERVABLES) for z in config.z_values for f in config.tau_fractions]
+
+
+def needs_packings(config) -> list:
+    """The extra packings of the tau_m spread: ``config.spread_packings`` per z (LP only).
+
+    Returns
+    -------
+    list of PackingTask
+        Empty when ``config.spread_packings == 0``.
+    """
+    return plan_spread_packings(config)
+
+
+#: Per-packing quantities combined over the packings of one z (names as in
+#: :func:`analysis.ensemble.packing_spread`, plus the prediction 2(z-4)/z).
+SPREAD_VALUES = ("z", "tau_m_exact", "tau_m_pred", "tau_m_ratio", "tau_min_exact",
+                 "z_eff_all_at_tau_m", "zero_in_interval")
+
+
+def _z_eff_all(pk: dict, data, z) -> float:
+    """``2 n_eff / n_particles`` at tau_m: from the payload, or (a packing cached before the
+    payload carried it: only a main packing can be) from its network and f_at_tau_max."""
+    if "z_eff_all_max" in pk:
+        return float(pk["z_eff_all_max"])
+    from yielding.yield_stress import effective_coordination   # not re-exported by yielding
+
+    _, n_eff, _ = effective_coordination(data.network(z), pk["f_at_tau_max"])
+    return 2.0 * n_eff / int(pk["n_particles"])
+
+
+def spread_packings_table(config, data):
+    """One row per packing (the main one, then the extra ones) of every z, and what is missing.
+
+    Returns
+    -------
+    table : pandas.DataFrame
+        ``z_target, role ("main" | "extra"), seed, z, N_particles, tau_min_exact,
+        tau_m_exact, tau_m_pred = 2(z-4)/z, tau_m_ratio = tau_m_exact / tau_m_pred``
+        (each packing's own z), ``z_eff_all_at_tau_m, zero_in_interval, LP_status``,
+        ``packing_s, yield_s`` (wall seconds of its generation and of its two LPs).
+    problems : list of str
+        Extra packings that failed, LPs that did not end OPTIMAL.
+    """
+    import pandas as pd
+    from analysis.scaling import tau_m_prediction
+
+    extra = {}
+    for t in needs_packings(config):
+        extra.setdefault(float(t.z), []).append(t)
+    rows, problems = [], []
+    for z in config.z_values:
+        z = float(z)
+        entries = [("main", int(config.seed), data.packing(z))]
+        for t in extra.get(z, []):
+            pk = data.packing_of(t)
+            if pk is None:
+                problems.append(f"{t.label()} failed ({data.packing_errors.get(t.key, 'no result')}): "
+                                "left out of the tau_m spread")
+                continue
+            entries.append(("extra", int(t.seed), pk))
+        for role, seed, pk in entries:
+            zr = float(pk["z_reached"])
+            pred = float(tau_m_prediction(zr))
+            tau_min, tau_m = float(pk["tau_min"]), float(pk["tau_max"])
+            if not (math.isfinite(tau_min) and math.isfinite(tau_m)):
+                # an LP that gave no interval: no number to average (never a silent nan)
+                problems.append(f"z = {z:g}, seed {seed}: no finite yield interval (LP status "
+                                f"{pk['yield_status']}): left out of the tau_m spread")
+                continue
+            zero = pk.get("zero_in_interval")
+            rows.append(dict(z_target=z, role=role, seed=seed, z=zr, N_particles=int(pk["n_particles"]),
+                             tau_min_exact=tau_min, tau_m_exact=tau_m, tau_m_pred=pred,
+                             tau_m_ratio=tau_m / pred, z_eff_all_at_tau_m=_z_eff_all(pk, data, z),
+                             # the packing's own verdict; cached before it carried one: the same test
+                             zero_in_interval=bool(zero) if zero is not None else bool(tau_min <= 0.0 <= tau_m),
+                             LP_status=str(pk["yield_status"]),
+                             packing_s=float(pk.get("packing_seconds", float("nan"))),
+                             yield_s=float(pk.get("yield_seconds", float("nan")))))
+            if str(pk["yield_status"]) != "OPTIMAL" and role == "extra":
+                problems.append(f"z = {z:g}, seed {seed}: tau_m LP status {pk['yield_status']}")
+    return pd.DataFrame(rows), problems
+
+
+def spread_summary(per):
+    """Per-z spread of the per-packing values (:func:`analysis.ensemble.combine_packings`).
+
+    Parameters
+    ----------
+    per : pandas.DataFrame
+        :func:`spread_packings_table`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per z: ``z_target, n_packings, z_mean, tau_m_main`` (the main
+        packing's exact tau_m, as plotted before), ``tau_m_mean, tau_m_sd`` (packing
+        standard deviation, ddof = 1), ``tau_m_sem = sd / sqrt(n)``,
+        ``tau_m_ratio_mean, tau_m_ratio_sem`` (tau_m / (2(z-4)/z), own z),
+        ``tau_min_mean, tau_min_sd, z_eff_all_mean, z_eff_all_sd,
+        frac_zero_in_interval`` and the abscissa of panel (d)
+        ``tau_m_pred_mean, tau_m_pred_sd`` (2(z-4)/z over the packings).
+    """
+    import pandas as pd
+    from analysis.ensemble import combine_packings
+
+    d = per.assign(zero_in_interval=per["zero_in_interval"].astype(float))
+    comb = combine_packings(d, list(SPREAD_VALUES), by=("z_target",))
+    rows = []
+    for z, g in comb.groupby("z_target", sort=True):
+        q = g.set_index("quantity")
+        main = per[(per["z_target"] == z) & (per["role"] == "main")]
+        rows.append(dict(
+            z_target=float(z), n_packings=int(q.loc["tau_m_exact", "n_packings"]),
+            z_mean=q.loc["z", "mean"], tau_m_main=float(main["tau_m_exact"].iloc[0]),
+            tau_m_mean=q.loc["tau_m_exact", "mean"], tau_m_sd=q.loc["tau_m_exact", "packing_std"],
+            tau_m_sem=q.loc["tau_m_exact", "packing_sem"],
+            tau_m_ratio_mean=q.loc["tau_m_ratio", "mean"], tau_m_ratio_sem=q.loc["tau_m_ratio", "packing_sem"],
+            tau_min_mean=q.loc["tau_min_exact", "mean"], tau_min_sd=q.loc["tau_min_exact", "packing_std"],
+            z_eff_all_mean=q.loc["z_eff_all_at_tau_m", "mean"],
+            z_eff_all_sd=q.loc["z_eff_all_at_tau_m", "packing_std"],
+            frac_zero_in_interval=q.loc["zero_in_interval", "mean"],
+            tau_m_pred_mean=q.loc["tau_m_pred", "mean"], tau_m_pred_sd=q.loc["tau_m_pred", "packing_std"]))
+    return pd.DataFrame(rows)
+
+
+def spread_fit(per, summary):
+    """``tau_m = a 2(z-4)/z`` over every packing, each with its z's packing sd as error.
+
+    Weighted least squares through the origin
+    (:func:`analysis.scaling.fit_proportional`) of the per-packing exact tau_m
+    against each packing's own 2(z-4)/z; a z with fewer than two packings
+    (no sd) is left out.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row: ``law, error`` (what the point errors are) and the columns of
+        :func:`~analysis.scaling.fit_proportional` (``A, A_stderr, A_stderr_scaled,
+        chi2, dof, chi2_dof, rms_rel_dev, n_points``), ``n_z``.
+    """
+    import numpy as np
+    import pandas as pd
+    from analysis.scaling import fit_proportional
+
+    sd = summary.set_index("z_target")["tau_m_sd"]
+    err = per["z_target"].map(sd).to_numpy(float)
+    ok = np.isfinite(err) & (err > 0)
+    r = fit_proportional(per.loc[ok, "tau_m_pred"].to_numpy(float), per.loc[ok, "tau_m_exact"].to_numpy(float),
+                         err[ok], what="tau_m (LP, every packing) scaling")
+    return pd.DataFrame([dict(law="tau_m_exact (every packing) = A 2(z-4)/z",
+                              error="packing sd of its z (ddof = 1)", **r,
+                              n_z=int(per.loc[ok, "z_target"].nunique()))])
 
 
 def sweep(config, data, z, need_list):
@@ -84,6 +248,13 @@ def compute(config, data) -> FigureResult:
         if r.chi2_dof > 3:
             uncertain.append(f"ellipse fit at z = {r.z_target:g}: chi2/dof = {r.chi2_dof:.3g} "
                              "(the ellipse law is only approximate here; use the scaled errors)")
+    tables_spread = {}
+    if int(config.spread_packings) > 0:
+        per, problems = spread_packings_table(config, data)
+        uncertain.extend(problems)
+        summ = spread_summary(per)
+        tables_spread = {"tau_m_spread": summ, "tau_m_spread_fit": spread_fit(per, summ),
+                         "tau_m_spread_packings": per}
     notes = ["Panel (b) of the paper is a schematic sketch (a sphere cut by constant-tau planes): "
              "left out.",
              "L(tau_m) = 0 exactly: F_tau is the single LP-optimal network there (no sampling); "
@@ -93,9 +264,20 @@ def compute(config, data) -> FigureResult:
              "Panels (c, d) draw the Birge-scaled errors of L_m and tau_m^fit "
              "(L_m_stderr_scaled, tau_m_fit_stderr_scaled: the fit's error times "
              "sqrt(max(1, chi2/dof))); the unscaled ones are in the table too."]
+    if tables_spread:
+        notes.append(
+            f"Beyond the paper: tau_m_spread combines the exact (LP) tau_m of the main packing and "
+            f"{int(config.spread_packings)} extra packing(s) per z (same N, z, potential; other seeds; "
+            "never sampled). sd: packing standard deviation (ddof = 1); sem = sd / sqrt(n_packings); "
+            "tau_m_ratio = tau_m / (2(z-4)/z) with each packing's own z; z_eff_all counts the "
+            "particles left without force-carrying contacts; frac_zero_in_interval: the share of "
+            "packings whose [tau_min, tau_m] contains tau = 0. Panel (d) draws the mean with the sd "
+            "as error bar, and the fit with its Birge-scaled error A_stderr_scaled. tau_m_spread_fit "
+            "fits every packing's tau_m with its z's sd as error; cd_scaling_fits (one packing per z) "
+            "is unchanged.")
     return FigureResult(
         tables={"a_L_of_tau": size, "a_ellipse_fits": ell, "cd_scaling": scal, "cd_scaling_fits": laws,
-                "e_z_eff": zref, "e_z_eff_all_thresholds": zeff},
+                "e_z_eff": zref, "e_z_eff_all_thresholds": zeff, **tables_spread},
         max_rel_error=mre, max_rel_error_what=mwhat, notes=notes, uncertain=uncertain,
         extra={"fits": fits})
 
@@ -147,15 +329,36 @@ def draw(res: FigureResult, out_dir) -> list:
     ax.legend(fontsize=8)
     ax = axs[1, 0]
     x = scal["tau_m_pred"]
+    sp = res.tables.get("tau_m_spread")
+    spread = sp is not None and len(sp) > 0
     ax.errorbar(x, scal["tau_m_fit"], yerr=_scaled(scal, "tau_m_fit"), fmt="o", mfc="none", color="k",
-                capsize=2, label=r"$\tau_m$ (ellipse fit; error bars Birge-scaled)")
-    ax.plot(x, scal["tau_m_exact"], "x", color="C0", label=r"$\tau_m$ (exact LP)")
+                capsize=2, label=r"$\tau_m$ (ellipse fit; Birge-scaled)" if spread
+                else r"$\tau_m$ (ellipse fit; error bars Birge-scaled)")
+    ax.plot(x, scal["tau_m_exact"], "x", color="C0",
+            label=r"$\tau_m$ (exact LP), main packing" if spread else r"$\tau_m$ (exact LP)")
     xx = np.linspace(0, 1.05 * float(np.max(x)), 10)
     ax.plot(xx, xx, "-", color="C3", label=r"$2(z-z_c)/z$")
+    if spread:
+        ns = sorted(set(int(n) for n in sp["n_packings"]))
+        n_lab = str(ns[0]) if len(ns) == 1 else f"{ns[0]}-{ns[-1]}"
+        # x: the mean of each packing's own 2(z-4)/z (its z scatters a little too)
+        ax.errorbar(sp["tau_m_pred_mean"], sp["tau_m_mean"], yerr=sp["tau_m_sd"], xerr=sp["tau_m_pred_sd"],
+                    fmt="s", ms=4, color="C2", capsize=3, zorder=3,
+                    label=rf"$\tau_m$ (exact LP), mean of {n_lab} packings $\pm$ sd")
+        fit = res.tables["tau_m_spread_fit"].iloc[0]
+        ax.plot(xx, fit["A"] * xx, "--", color="C2", lw=1,
+                label=rf"fit $a\,2(z-z_c)/z$: $a = {fit['A']:.3f} \pm {fit['A_stderr_scaled']:.3f}$")
+        ax.set_title(r"(d) circles: $\sigma\sqrt{\max(1,\chi^2/\nu)}$; squares: packing sd",
+                     fontsize=9)
+        # the points lie below the diagonal: the upper left corner is free (with some headroom)
+        top = max(float(np.max(xx)), float(np.nanmax(sp["tau_m_mean"] + sp["tau_m_sd"])))
+        ax.set_ylim(-0.03 * top, 1.12 * top)
+        ax.legend(fontsize=7, loc="upper left")
+    else:
+        ax.set_title(r"(d) error bars: $\sigma\sqrt{\max(1,\chi^2/\nu)}$", fontsize=9)
+        ax.legend(fontsize=8)
     ax.set_xlabel(r"$2(z-z_c)/z$")
     ax.set_ylabel(r"$\tau_m$")
-    ax.set_title(r"(d) error bars: $\sigma\sqrt{\max(1,\chi^2/\nu)}$", fontsize=9)
-    ax.legend(fontsize=8)
     ax = axs[1, 1]
     for z in sorted(zeff["z_target"].unique()):
         d = zeff[zeff["z_target"] == z].sort_values("tau")

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 from .errors import ConfigError, TaskError
 
 __all__ = ["OBSERVABLES", "Tau", "Need", "PackingTask", "SampleTask", "plan_packings",
-           "plan_samples", "execute", "TaskOutcome", "run_packing_task", "run_sample_task",
+           "plan_samples", "plan_spread_packings", "execute", "TaskOutcome", "run_packing_task", "run_sample_task",
            "phi_labels", "force_edges", "resolve"]
 
 OBSERVABLES = ("hist", "fbar", "zeff", "snapshot")
@@ -275,6 +275,34 @@ def plan_packings(config, needs: list) -> list:
     return [PackingTask(int(config.N), z, int(config.seed), config.potential) for z in zs]
 
 
+def plan_spread_packings(config, z_values=None) -> list:
+    """The extra packings of the packing-to-packing spread (Fig. 4d), in (z, seed) order.
+
+    Ordinary :class:`PackingTask` s: same N and potential as the main packing
+    at each z, seeds :meth:`RunConfig.spread_seeds` (distinct from the master
+    seed and from each other), so they are cached like the main packings.
+    Their payloads carry the exact yield interval (LP); nothing is sampled on them.
+
+    Parameters
+    ----------
+    config : RunConfig
+    z_values : sequence of float, optional
+        Default: ``config.z_values``.
+
+    Returns
+    -------
+    list of PackingTask
+        ``config.spread_packings`` per z (empty if 0).
+    """
+    zs = [float(z) for z in (config.z_values if z_values is None else z_values)]
+    known = {float(z) for z in config.z_values}
+    for z in zs:
+        if z not in known:
+            raise ConfigError(f"spread packings at z = {z:g}, which is not in z_values = {config.z_values}")
+    seeds = config.spread_seeds()
+    return [PackingTask(int(config.N), z, int(s), config.potential) for z in sorted(set(zs)) for s in seeds]
+
+
 def plan_samples(config, needs: list, tau_m: dict) -> tuple[list, dict, list]:
     """Union and de-duplication of the needs into sample tasks.
 
@@ -507,8 +535,10 @@ def run_packing_task(task: PackingTask, existing: dict | None = None) -> dict:
     dict
         positions (N, 2), radii (N,), box (2,), meta_json, z_reached, n_contacts,
         n_particles, n_rattlers, tau_min, tau_max, f_at_tau_max (n_contacts,),
-        z_eff_max, yield_status, packing_seconds, yield_seconds (wall) and
-        cpu_seconds.
+        z_eff_max, z_eff_all_max (``2 n_eff / n_particles`` at tau_m, the
+        particles left without force-carrying contacts counted), n_eff_max,
+        zero_in_interval (tau_min <= 0 <= tau_max), yield_status,
+        packing_seconds, yield_seconds (wall) and cpu_seconds.
     """
     import numpy as np
     import yielding
@@ -537,6 +567,9 @@ def run_packing_task(task: PackingTask, existing: dict | None = None) -> dict:
     pay.update(tau_min=float(ys.tau_min), tau_max=float(ys.tau_max),
                f_at_tau_max=None if f_max is None else np.asarray(f_max, dtype=float),
                z_eff_max=float(getattr(ys, "z_eff_max", float("nan"))),
+               z_eff_all_max=float(getattr(ys, "z_eff_all_max", float("nan"))),
+               n_eff_max=int(getattr(ys, "n_eff_max", -1)),
+               zero_in_interval=bool(ys.contains_zero),
                yield_status=str(getattr(status, "name", status) if status is not None else "OPTIMAL"),
                packing_seconds=float(w1 - w0) if existing is None else float(existing.get("packing_seconds", 0.0)),
                yield_seconds=float(time.perf_counter() - w1),

@@ -113,7 +113,11 @@ def test_bad_needs_and_configs_are_named_errors():
 
 # ------------------------------------------------ build with injected task functions
 
+PACKED = []
+
+
 def dummy_packing(task):
+    PACKED.append(task)
     n = 8
     return {"positions": np.zeros((n, 2)), "radii": np.ones(n), "box": np.ones(2), "meta_json": "{}",
             "z_reached": task.z, "n_contacts": 20, "n_particles": n, "n_rattlers": 0,
@@ -145,11 +149,13 @@ def dummy_module(real, missing=()):
         p.write_bytes(b"png")
         return [p]
     return types.SimpleNamespace(TITLE=real.TITLE, REQUIRES=tuple(missing), needs=real.needs,
+                                 needs_packings=getattr(real, "needs_packings", None),
                                  compute=compute, draw=draw)
 
 
 def run_dummy(names, tmp_path, cfg=None, modules=None):
     SAMPLED.clear()
+    PACKED.clear()
     cfg = cfg or tiny_config()
     mods = modules or {n: dummy_module(MODULES[n]) for n in names}
     with make_executor(1) as ex:
@@ -209,13 +215,15 @@ def test_help_documents_every_option(capsys):
     assert e.value.code == 0
     out = capsys.readouterr().out
     for opt in ("--quick", "--out", "--seed", "--jobs", "--scheduler", "--cache-dir", "--no-cache",
-                "--time-per-task", "--max-time-per-task", "--rounding", "fig1", "convergence"):
+                "--time-per-task", "--max-time-per-task", "--rounding", "--spread-packings", "fig1",
+                "convergence"):
         assert opt in out
 
 
 @pytest.mark.parametrize("argv", [["fig9"], ["--jobs", "0"], ["--time-per-task", "-1"],
                                   ["--max-time-per-task", "0"],
-                                  ["--time-per-task", "50", "--max-time-per-task", "40"]])
+                                  ["--time-per-task", "50", "--max-time-per-task", "40"],
+                                  ["--spread-packings", "-1"], ["--spread-packings", "2.5"]])
 def test_bad_command_lines_exit_2(argv, capsys):
     with pytest.raises(SystemExit) as e:
         cli.parse_args(argv)
@@ -266,10 +274,33 @@ def test_end_to_end_tiny_build_writes_every_file_with_finite_numbers(tmp_path):
     assert np.all(L.loc[L["exact"].astype(bool), "L"] == 0)
     f3 = pd.read_csv(out / "fig3.csv")
     assert np.all(np.isfinite(f3.loc[f3["panel"] == "ab_fbar", "fbar"].to_numpy()))
+    # the tau_m spread: main + 2 extra packings per z, LP only
+    assert s.n_extra_packing_tasks == len(cfg.z_values) * cfg.spread_packings
+    sp = pd.read_csv(out / "fig4.csv")
+    per = sp[sp["panel"] == "tau_m_spread_packings"]
+    sp = sp[sp["panel"] == "tau_m_spread"]
+    assert list(sp["n_packings"]) == [1 + cfg.spread_packings] * len(cfg.z_values)
+    assert len(set(per["seed"])) == 1 + cfg.spread_packings
+    assert np.all(sp["tau_m_sd"] > 0) and np.all(np.isfinite(sp["tau_m_ratio_sem"]))
+    for z in cfg.z_values:     # the main packing's tau_m is the one of the packings table
+        assert sp.loc[sp["z_target"] == z, "tau_m_main"].iloc[0] == pytest.approx(
+            per.loc[(per["z_target"] == z) & (per["role"] == "main"), "tau_m_exact"].iloc[0], rel=1e-12)
+    assert "fig4 / tau_m_spread" in text and "fig4 / tau_m_spread_fit" in text
     # a rerun is served from the cache entirely
     with make_executor(1) as ex:
         s2 = cli.build(["fig4"], cfg, out_dir=tmp_path / "again", cache=Cache(tmp_path / "cache"), executor=ex)
     assert s2.n_computed == 0 and s2.statuses[0].state == "built"
+    # --spread-packings 0: the old Fig. 4 (no extra packing, no spread tables, the other
+    # tables unchanged), from the same cached ensembles
+    with make_executor(1) as ex:
+        s3 = cli.build(["fig4"], cfg.replace(spread_packings=0), out_dir=tmp_path / "nospread",
+                       cache=Cache(tmp_path / "cache"), executor=ex)
+    assert s3.n_computed == 0 and s3.n_extra_packing_tasks == 0 and s3.statuses[0].state == "built"
+    t0, t2 = s3.statuses[0].result.tables, s2.statuses[0].result.tables
+    assert not any(k.startswith("tau_m_spread") for k in t0)
+    assert set(t2) == set(t0) | {"tau_m_spread", "tau_m_spread_fit", "tau_m_spread_packings"}
+    for k in t0:
+        pd.testing.assert_frame_equal(t0[k], t2[k])
 
 
 # ------------------------------------------------- continuation, ladder, scheduling
@@ -446,3 +477,189 @@ def test_which_first_passes_are_continued_and_with_what_budget():
     assert not _burn_in_cut_short(res({"burn_in_stopped_by": "rhat"}), ["burn-in ... time budget"])
     assert _burn_in_cut_short(res({}, ("burn-in cut short by the time budget: 4 of 6",)), [])
     assert not _burn_in_cut_short(res({}), ["not converged"])
+
+
+# ------------------------------------------- packing-to-packing spread of tau_m (Fig. 4d)
+
+def test_spread_seeds_are_distinct_from_the_master_seed_and_each_other_and_prefix_stable():
+    for seed in (0, 1, 7, 12345):
+        cfg = default_config(seed=seed)
+        s = cfg.spread_seeds()
+        assert len(s) == cfg.spread_packings == 8
+        assert len(set(s)) == 8 and seed not in s
+        assert all(isinstance(x, int) and 0 <= x < 2**32 for x in s)
+        # the first 3 of 8 are the 3 of a smaller build: cached packings are reused
+        assert cfg.replace(spread_packings=3).spread_seeds() == s[:3]
+        assert cfg.replace(spread_packings=0).spread_seeds() == ()
+    # derived from the master seed: another master seed gives other packings
+    assert set(default_config(seed=0).spread_seeds()).isdisjoint(default_config(seed=1).spread_seeds())
+    assert quick_config().spread_packings == 3 and default_config().spread_packings == 8
+
+
+def test_spread_packing_tasks_are_ordinary_packings_with_their_own_seeds_and_keys():
+    cfg = default_config()
+    extra = fig4.needs_packings(cfg)
+    main = plan_packings(cfg, fig4.needs(cfg))
+    assert len(extra) == len(cfg.z_values) * cfg.spread_packings == 40
+    assert all((t.N, t.potential) == (cfg.N, cfg.potential) for t in extra)
+    for m in main:
+        at_z = [t for t in extra if t.z == m.z]
+        assert len(at_z) == cfg.spread_packings
+        seeds = [t.seed for t in at_z]
+        assert m.seed == cfg.seed and m.seed not in seeds and len(set(seeds)) == len(seeds)
+        # distinct content keys (cache entries) and distinct random streams
+        assert len({t.key for t in at_z} | {m.key}) == len(at_z) + 1
+        assert len({tuple(t.rng_seed()) for t in at_z} | {tuple(m.rng_seed())}) == len(at_z) + 1
+    assert fig4.needs_packings(cfg.replace(spread_packings=0)) == []
+    with pytest.raises(ConfigError, match="spread_packings"):
+        default_config(spread_packings=-1)
+    with pytest.raises(ConfigError, match="spread_packings"):
+        default_config(spread_packings=1.5)
+
+
+def test_extra_packings_are_scheduled_only_when_fig4_is_built(tmp_path):
+    cfg = tiny_config()            # 2 extra packings per z
+    s = run_dummy(["fig2"], tmp_path, cfg)
+    assert [(t.z, t.seed) for t in PACKED] == [(cfg.fig2_z, cfg.seed)]
+    assert s.n_packing_tasks == 1 and s.n_extra_packing_tasks == 0
+    s = run_dummy(["fig3"], tmp_path / "b", cfg)
+    assert all(t.seed == cfg.seed for t in PACKED) and s.n_extra_packing_tasks == 0
+    s = run_dummy(["fig4", "fig2"], tmp_path / "c", cfg)
+    nz, k = len(cfg.z_values), cfg.spread_packings
+    assert s.n_packing_tasks == nz * (1 + k) and s.n_extra_packing_tasks == nz * k
+    assert sorted((t.z, t.seed) for t in PACKED) == sorted(
+        [(float(z), cfg.seed) for z in cfg.z_values] + [(float(z), x) for z in cfg.z_values
+                                                        for x in cfg.spread_seeds()])
+    # nothing is sampled on the extra packings
+    assert {(z, round(t, 9)) for z, t, _ in SAMPLED} == {(t.packing.z, round(t.tau, 9)) for t in s.sample_tasks}
+    assert all(t.packing.seed == cfg.seed for t in s.sample_tasks)
+    # a second build finds them in the cache
+    s = run_dummy(["fig4"], tmp_path / "c", cfg)
+    assert PACKED == [] and s.n_computed == 0
+    # --spread-packings 0: one packing per z, as before
+    s = run_dummy(["fig4"], tmp_path / "d", cfg.replace(spread_packings=0))
+    assert s.n_packing_tasks == nz and s.n_extra_packing_tasks == 0
+    assert all(t.seed == cfg.seed for t in PACKED)
+
+
+def test_spread_packings_option_reaches_the_config(monkeypatch):
+    seen = {}
+    monkeypatch.setattr(cli, "build", lambda names, config, **kw: seen.setdefault("c", config) and
+                        types.SimpleNamespace(report=None, wall_seconds=0.0, statuses=[], exit_code=0))
+    cli.main(["--no-cache", "--jobs", "1", "--spread-packings", "0", "fig4"])
+    assert seen.pop("c").spread_packings == 0
+    cli.main(["--no-cache", "--jobs", "1", "--quick", "--spread-packings", "5", "fig4"])
+    assert seen.pop("c").spread_packings == 5
+    cli.main(["--no-cache", "--jobs", "1", "--quick", "fig4"])
+    assert seen.pop("c").spread_packings == 3
+    cli.main(["--no-cache", "--jobs", "1", "fig4"])
+    assert seen.pop("c").spread_packings == 8
+
+
+def _spread_payload(task):
+    """A packing payload whose yield interval varies with the seed (known answers)."""
+    r = np.random.default_rng(task.rng_seed())
+    z = task.z + 0.03 * r.standard_normal()
+    tau_m = 0.9 * 2 * (z - 4) / z * (1 + 0.05 * r.standard_normal())
+    tau_min = r.uniform(-0.6, 0.3) * tau_m           # about a quarter of the intervals miss 0
+    return {"z_reached": z, "n_particles": 60, "tau_min": tau_min, "tau_max": tau_m,
+            "z_eff_all_max": 3.9 + 0.02 * r.standard_normal(), "zero_in_interval": bool(tau_min <= 0),
+            "yield_status": "OPTIMAL", "f_at_tau_max": np.ones(3)}
+
+
+def _spread_data(cfg, drop=()):
+    data = cli.BuildData(cfg)
+    for t in plan_packings(cfg, fig4.needs(cfg)):
+        data.packings[float(t.z)] = _spread_payload(t)
+    for i, t in enumerate(fig4.needs_packings(cfg)):
+        if i in drop:
+            data.packing_errors[t.key] = "PackingError: did not jam"
+        else:
+            data.by_key[t.key] = _spread_payload(t)
+    return data
+
+
+def test_spread_table_columns_and_arithmetic_against_numpy():
+    cfg = default_config(spread_packings=5)
+    data = _spread_data(cfg)
+    per, problems = fig4.spread_packings_table(cfg, data)
+    assert problems == []
+    assert len(per) == len(cfg.z_values) * 6
+    assert (per.groupby("z_target")["role"].apply(list) == [["main"] + ["extra"] * 5] * 5).all()
+    summ = fig4.spread_summary(per)
+    cols = ["z_target", "n_packings", "z_mean", "tau_m_main", "tau_m_mean", "tau_m_sd", "tau_m_sem",
+            "tau_m_ratio_mean", "tau_m_ratio_sem", "tau_min_mean", "tau_min_sd", "z_eff_all_mean",
+            "z_eff_all_sd", "frac_zero_in_interval", "tau_m_pred_mean", "tau_m_pred_sd"]
+    assert list(summ.columns) == cols
+    assert list(summ["z_target"]) == list(cfg.z_values) and (summ["n_packings"] == 6).all()
+    fits = []
+    for row in summ.itertuples():
+        main = [plan_packings(cfg, [Need(row.z_target, Tau.frac(0))])[0]]
+        tasks = main + [t for t in fig4.needs_packings(cfg) if t.z == row.z_target]
+        pays = [_spread_payload(t) for t in tasks]
+        z = np.array([p["z_reached"] for p in pays])
+        tm = np.array([p["tau_max"] for p in pays])
+        pred = 2 * (z - 4) / z
+        ratio = tm / pred
+        n = len(pays)
+        assert row.z_mean == pytest.approx(z.mean(), rel=1e-12)
+        assert row.tau_m_main == pays[0]["tau_max"]
+        assert row.tau_m_mean == pytest.approx(tm.mean(), rel=1e-12)
+        assert row.tau_m_sd == pytest.approx(np.std(tm, ddof=1), rel=1e-12)
+        assert row.tau_m_sem == pytest.approx(np.std(tm, ddof=1) / np.sqrt(n), rel=1e-12)
+        assert row.tau_m_ratio_mean == pytest.approx(ratio.mean(), rel=1e-12)
+        assert row.tau_m_ratio_sem == pytest.approx(np.std(ratio, ddof=1) / np.sqrt(n), rel=1e-12)
+        tmin = np.array([p["tau_min"] for p in pays])
+        assert row.tau_min_mean == pytest.approx(tmin.mean(), rel=1e-12)
+        assert row.tau_min_sd == pytest.approx(np.std(tmin, ddof=1), rel=1e-12)
+        ze = np.array([p["z_eff_all_max"] for p in pays])
+        assert row.z_eff_all_mean == pytest.approx(ze.mean(), rel=1e-12)
+        assert row.z_eff_all_sd == pytest.approx(np.std(ze, ddof=1), rel=1e-12)
+        assert row.frac_zero_in_interval == pytest.approx(np.mean(tmin <= 0), abs=1e-15)
+        assert row.tau_m_pred_mean == pytest.approx(pred.mean(), rel=1e-12)
+        fits.append((pred, tm, np.full(n, np.std(tm, ddof=1))))
+    # the fractions checked above are not all trivially 0 or 1
+    assert ((summ["frac_zero_in_interval"] > 0) & (summ["frac_zero_in_interval"] < 1)).any()
+    # the fit over every packing, each weighted by its z's packing sd: closed form
+    x, y, e = (np.concatenate(a) for a in zip(*fits))
+    w = 1 / e**2
+    A = np.sum(w * x * y) / np.sum(w * x * x)
+    fit = fig4.spread_fit(per, summ).iloc[0]
+    assert fit["A"] == pytest.approx(A, rel=1e-10)
+    assert fit["A_stderr"] == pytest.approx(1 / np.sqrt(np.sum(w * x * x)), rel=1e-10)
+    assert fit["chi2"] == pytest.approx(np.sum(w * (y - A * x) ** 2), rel=1e-8)
+    assert fit["n_points"] == 30 and fit["dof"] == 29 and fit["n_z"] == 5
+    assert abs(fit["A"] - 0.9) < 5 * fit["A_stderr_scaled"]     # the 0.9 the payloads were made with
+
+
+def test_a_failed_extra_packing_is_left_out_and_reported():
+    cfg = default_config(spread_packings=3)
+    data = _spread_data(cfg, drop=(0,))          # the first extra packing at the first z
+    per, problems = fig4.spread_packings_table(cfg, data)
+    summ = fig4.spread_summary(per)
+    assert list(summ["n_packings"]) == [3, 4, 4, 4, 4]
+    assert len(problems) == 1 and "did not jam" in problems[0] and f"z={cfg.z_values[0]:g}" in problems[0]
+
+
+def test_spread_of_a_main_packing_cached_before_the_payload_carried_z_eff_all(tiny_packing):
+    """A main packing stored by an older build lacks z_eff_all_max / zero_in_interval: they
+    are recomputed from its network and f_at_tau_max, equal to the yield_stress values."""
+    import yielding
+    from paper_figs.tasks import PackingTask, _rebuild_packing
+
+    ys = yielding.yield_stress(yielding.contact_network(_rebuild_packing(tiny_packing)))
+    assert tiny_packing["z_eff_all_max"] == ys.z_eff_all_max
+    assert bool(tiny_packing["zero_in_interval"]) == ys.contains_zero
+    cfg = tiny_config(z_values=(5.0,), spread_packings=1)
+    old = {k: v for k, v in tiny_packing.items() if k not in ("z_eff_all_max", "zero_in_interval", "n_eff_max")}
+    data = cli.BuildData(cfg)
+    data.packings[5.0] = old
+    (t,) = fig4.needs_packings(cfg)
+    bad = dict(tiny_packing, tau_max=float("nan"), yield_status="ERROR")   # an LP without an interval
+    data.by_key[t.key] = bad
+    per, problems = fig4.spread_packings_table(cfg, data)
+    assert len(per) == 1 and per["role"].tolist() == ["main"]
+    assert per["z_eff_all_at_tau_m"].iloc[0] == pytest.approx(ys.z_eff_all_max, rel=1e-12)
+    assert per["zero_in_interval"].iloc[0] == ys.contains_zero
+    assert len(problems) == 1 and "no finite yield interval" in problems[0]
+    assert isinstance(t, PackingTask) and t.seed != cfg.seed
