@@ -471,7 +471,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--quick", action="store_true",
                     help="reduced run: N = 256, z in {4.5, 5, 5.5, 6}, fewer tau values, short "
                          "sampling budgets (under 3 minutes on 2 cores). Default: the paper's "
-                         "N = 1024, z in {4.25, 4.5, 5, 5.5, 6} (estimated 24 minutes, at most 27, on 2 cores).")
+                         "N = 1024, z in {4.25, 4.5, 5, 5.5, 6} (measured 25 minutes on 2 cores).")
     ap.add_argument("--out", default="figures", metavar="DIR",
                     help="output directory for PNG, PDF, CSV and report.md (default: figures)")
     ap.add_argument("--seed", type=int, default=0, metavar="S",

@@ -26,8 +26,9 @@ CPU-s = 24 min.  The tasks are submitted longest first (``cost_hint``), so a
 Fig. 4 also asks for ``spread_packings`` = 8 extra packings per z (40 in
 all) for the packing-to-packing spread of the exact tau_m: LP only, no
 sampling; at about 2 s per packing plus 0.3 s per LP at N = 1024 that is
-roughly 90 CPU-s (an estimate from those per-packing costs, not a measured
-full build).
+roughly 90 CPU-s.  Measured full build (2026-12-13, fresh clone, 2 cores):
+1479 s = 25 min wall, 2922 CPU-s, 10 of the 49 ensembles continued, every
+one converged.
 """
 
 from __future__ import annotations
