@@ -333,7 +333,7 @@ def _conservative_se(chs):
     return float(per.std(ddof=1) / np.sqrt(len(chs)))
 
 
-def _estimates(chs, geom=None):
+def _estimates(chs):
     """Pooled moments and the estimate of L^2 with its diagnostics.
 
     Returns ``(mom, msd, se, ess, rhat, converged, msd_raw)``: the pooled
@@ -883,7 +883,7 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
                 if not adaptive:
                     break
             if target_rel_error is not None and done >= 4:
-                _, msd, se, ess, rh, conv, _ = _estimates(chs, geom)
+                _, msd, se, ess, rh, conv, _ = _estimates(chs)
                 obs_res = _finalize_obs(chs, obs_specs) if target not in _TARGETS_BUILTIN else {}
                 rel = _target_rel(target, msd, se, obs_res)
                 if conv and rel <= target_rel_error:
@@ -932,7 +932,7 @@ def sample(P, method: str = "auto", *, chains: int = 4, n_steps: int | None = No
         runner.close()
 
     # ---- results ----------------------------------------------------------
-    mom, msd, se, ess, rh, converged, msd_raw = _estimates(chs, geom)
+    mom, msd, se, ess, rh, converged, msd_raw = _estimates(chs)
     n_samples = int(mom.count // chains)
     if n_samples < 2:
         raise SamplingError(f"n_steps={n_steps} with thin={thin} gives {n_samples} kept sample(s) per chain; need >= 2")
