@@ -184,41 +184,35 @@ def facet_floor(N, z, seed, k, jobs=2):
     import highspy
     import scipy.sparse as sp
     import scipy.sparse.linalg as spla
-    from polytope import _highs
-    from polytope.polytope import _GEOM_OPTIONS
+    from polytope.polytope import _dual_solver
 
     packing, _ = get_packing(N, z, seed)
     P = force_space(yielding.contact_network(packing), 0.0)
     h = P.hull
     A = sp.csr_array(h.A_red)
-    b = h.b_red / h.scale
     x0 = np.maximum(h.x0[h.free] / h.scale, 1e-300)
     m, n = A.shape
-    hs = _highs.new_highs(_GEOM_OPTIONS)
-    _highs.pass_lp(hs, b, sp.csr_array(A.T), np.zeros(n), np.full(n, np.inf),
-                   np.full(m, -np.inf), np.full(m, np.inf), maximize=False)
+    solve = _dual_solver(A, h.b_red / h.scale)      # the model facet_bounds uses
     basic = int(highspy.HighsBasisStatus.kBasic)
     todo = np.ones(n, bool)
-    v, prev_j, prev_nb = x0, None, None
+    v, prev_nb = x0, None
     piv, lb, cpu = [], [], []
     for _ in range(k):
         j = int(np.argmax(np.where(todo, v / x0, -np.inf)))
-        if prev_j is not None:
-            hs.changeRowBounds(prev_j, 0.0, _highs.INF)
-        hs.changeRowBounds(j, 1.0, _highs.INF)
+        p0 = solve.pivots[0]
         c = time.process_time()
-        name, x, fun, msg, p = _highs.run_for_row_duals(hs)
+        name, x, fun, msg = solve(j, 1.0)
         dc = time.process_time() - c
         if name != "OPTIMAL":
             raise RuntimeError(f"facet floor: LP for coordinate {j} ended {name}: {msg}")
         # dual-model rows that are nonbasic <-> primal basic variables
-        nb = np.array([int(s_) for s_ in hs.getBasis().row_status]) == basic
+        nb = np.array([int(s_) for s_ in solve.highs.getBasis().row_status]) == basic
         if prev_nb is not None:       # the first LP starts from scratch: not counted
-            piv.append(p)
+            piv.append(solve.pivots[0] - p0)
             cpu.append(dc)
             lb.append(int((nb ^ prev_nb).sum()) // 2)
         todo[j] = False
-        v, prev_j, prev_nb = x, j, nb
+        v, prev_nb = x, nb
     B = sp.csc_matrix(A[:, np.flatnonzero(~prev_nb)])
     lu = spla.splu(B, permc_spec="COLAMD")
     rhs = np.random.default_rng(0).standard_normal(B.shape[0])

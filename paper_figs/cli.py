@@ -535,14 +535,10 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     names = tuple(dict.fromkeys(args.figures)) or FIGURE_NAMES
     changes = {"seed": args.seed}
-    if args.time_per_task is not None:
-        changes["time_per_task"] = args.time_per_task
-    if args.max_time_per_task is not None:
-        changes["max_time_per_task"] = args.max_time_per_task
-    if args.rounding is not None:
-        changes["rounding"] = args.rounding
-    if args.spread_packings is not None:
-        changes["spread_packings"] = args.spread_packings
+    # options left at None keep the configuration's own value
+    for name in ("time_per_task", "max_time_per_task", "rounding", "spread_packings"):
+        if getattr(args, name) is not None:
+            changes[name] = getattr(args, name)
     try:
         make = quick_config if args.quick else default_config
         if args.time_per_task is not None and args.max_time_per_task is None:

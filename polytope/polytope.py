@@ -1436,7 +1436,8 @@ def _dual_solver(A_red, b: np.ndarray):
     solve : callable ``(j, sense) -> (status name, x (n_f,) or None, max, message)``
         ``sense`` is +1 (maximise x_j) or -1 (maximise -x_j); the returned
         objective is the maximum in that sense. ``solve.pivots`` is a
-        one-element list counting simplex pivots.
+        one-element list counting simplex pivots; ``solve.highs`` is the
+        HiGHS model (its basis after the last solve).
 
     Notes
     -----
@@ -1479,6 +1480,7 @@ def _dual_solver(A_red, b: np.ndarray):
         return name, x, fun, msg
 
     solve.pivots = [0]
+    solve.highs = hs       # for diagnostics (benchmarks/bench_polytope.py --facet-floor reads the basis)
     return solve
 
 
