@@ -8,7 +8,7 @@ parameters N, z, tau, seed when known).
 Modules
 -------
 angular       P_phi(f), P(f), fbar(phi), Fourier series, b2 fit, the 2/3 bound
-size          L(tau) from the sampler's mean squared distance, tau sweeps
+size          L(tau) from the sampler's mean squared distance over a tau sweep
 ellipse       the ellipse law (L/L_m)^2 + (tau/tau_m)^2 = 1
 scaling       L_m ~ sqrt(N(z-4)), tau_m ~ 2(z-4)/z across z
 coordination  z_eff(tau) from the Threshold observable
@@ -26,12 +26,11 @@ from .coordination import (DEFAULT_THRESHOLD, DEFAULT_THRESHOLDS, threshold_name
                            threshold_observables, z_eff, z_eff_from_counts, z_eff_from_forces,
                            z_eff_sensitivity, z_eff_sweep)
 from .ellipse import EllipseFit, ellipse_L, fit_ellipse
-from .ensemble import combine_estimates, combine_packings, packing_spread
+from .ensemble import combine_estimates, combine_packings
 from .errors import AnalysisError, AnalysisWarning, FitError, InvalidInputError
 from .scaling import (Z_C, L_m_prediction, fit_proportional, fit_scalings, scaling_table,
-                      scaling_study, tau_m_prediction, tau_sweep_study)
-from .size import (default_taus, observables_for, run_tau_sweep, size_from_l2, size_row,
-                   size_sweep)
+                      tau_m_prediction)
+from .size import default_taus, size_from_l2, size_row, size_sweep
 
 __all__ = [
     "SecondOrderBound", "angle_bin_centres", "angle_bin_edges", "angle_labels", "b2_sweep",
@@ -42,9 +41,9 @@ __all__ = [
     "DEFAULT_THRESHOLD", "DEFAULT_THRESHOLDS", "threshold_name", "threshold_observables",
     "z_eff", "z_eff_from_counts", "z_eff_from_forces", "z_eff_sensitivity", "z_eff_sweep",
     "EllipseFit", "ellipse_L", "fit_ellipse",
-    "combine_estimates", "combine_packings", "packing_spread",
+    "combine_estimates", "combine_packings",
     "AnalysisError", "AnalysisWarning", "FitError", "InvalidInputError",
     "Z_C", "L_m_prediction", "fit_proportional", "fit_scalings", "scaling_table",
-    "tau_m_prediction", "tau_sweep_study", "scaling_study",
-    "default_taus", "observables_for", "run_tau_sweep", "size_from_l2", "size_row", "size_sweep",
+    "tau_m_prediction",
+    "default_taus", "size_from_l2", "size_row", "size_sweep",
 ]

@@ -3,6 +3,7 @@ parameters, and the weighted linear least-squares core used by every fit."""
 
 from __future__ import annotations
 
+import numbers
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -10,6 +11,8 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+
+from polytope._checks import check_scalar
 
 from .errors import AnalysisWarning, FitError, InvalidInputError
 
@@ -45,23 +48,25 @@ def as_stderr_array(x, name: str, *, ndim: int | None = 1) -> np.ndarray:
     return a
 
 
-def as_finite_real(x, name: str) -> float:
-    """A finite real scalar as float; strings, complex, bools, nan and inf are refused."""
-    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
-        raise InvalidInputError(f"{name} must be finite, a real number; got {x!r} ({type(x).__name__})")
-    v = float(x)
-    if not np.isfinite(v):
-        raise InvalidInputError(f"{name} must be finite, a real number; got {x!r}")
-    return v
+def as_finite_real(x, name: str, *, lo=None, hi=None, lo_open: bool = False,
+                   hi_open: bool = False, must: str = "finite, a real number") -> float:
+    """A finite real scalar as float, within optional bounds; the error names `name`.
+
+    Strings, complex numbers, bools, nan and inf are refused (the rules of
+    :func:`polytope._checks.check_scalar`); the message reads
+    ``"{name} must be {must}; got {x!r}"`` (plus the type for a non-number).
+    """
+    try:
+        return check_scalar(name, x, kind="float", lo=lo, hi=hi, lo_open=lo_open,
+                            hi_open=hi_open, error=InvalidInputError)
+    except InvalidInputError as e:
+        kind = "" if isinstance(x, numbers.Real) and not isinstance(x, bool) else f" ({type(x).__name__})"
+        raise InvalidInputError(f"{name} must be {must}; got {x!r}{kind}") from e
 
 
 def as_positive_int(n, name: str, *, minimum: int = 1) -> int:
-    """Validate an integer argument >= `minimum`."""
-    if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)):
-        raise InvalidInputError(f"{name} must be an integer >= {minimum}; got {n!r}")
-    if n < minimum:
-        raise InvalidInputError(f"{name} must be an integer >= {minimum}; got {n!r}")
-    return int(n)
+    """An integer argument ``>= minimum`` as int (bools refused); the error names `name`."""
+    return check_scalar(name, n, kind="int", lo=minimum, error=InvalidInputError)
 
 
 def check_same_length(**arrays) -> int:

@@ -10,7 +10,7 @@ Conventions
 -----------
 Contact angles ``phi`` lie in ``[0, pi)`` (a contact and its reverse are the
 same direction). Forces are in units of the branch-length-weighted mean force,
-which the stress constraints fix to 1 (``docs/contracts.md``). The shear
+which the stress constraints fix to 1 (:func:`yielding.stress_rows`). The shear
 stress ``tau = sigma_xy / sigma_xx > 0`` puts the major axis at ``phi = pi/4``
 and the minor axis at ``phi = 3 pi/4``.
 
@@ -113,10 +113,10 @@ def force_edges(f_max: float = 6.0, n_bins: int = 60, *, zero_threshold: float =
         sampler's batch-means error.
     """
     n_bins = as_positive_int(n_bins, "n_bins")
-    if not (np.isfinite(zero_threshold) and zero_threshold > 0):
-        raise InvalidInputError(f"zero_threshold must be finite and > 0; got {zero_threshold!r}")
-    if not (np.isfinite(f_max) and f_max > zero_threshold):
-        raise InvalidInputError(f"f_max must be finite and > zero_threshold={zero_threshold}; got {f_max!r}")
+    zero_threshold = as_finite_real(zero_threshold, "zero_threshold", lo=0.0, lo_open=True,
+                                    must="finite and > 0")
+    f_max = as_finite_real(f_max, "f_max", lo=zero_threshold, lo_open=True,
+                           must=f"finite and > zero_threshold={zero_threshold}")
     return np.concatenate([[0.0], np.linspace(zero_threshold, f_max, n_bins + 1)])
 
 
@@ -209,6 +209,24 @@ def p_phi_f(hist, *, name: str = "p_phi_f", zero_threshold: float | None = None,
     that of the zero bin(s) (summed linearly over several bins: an upper
     bound), ``nan`` when only an underflow without error carries it. Angle
     bins with no contact are left out.
+
+    Examples
+    --------
+    Two angle bins, four force bins, the first of them the zero peak:
+
+    >>> from types import SimpleNamespace
+    >>> import numpy as np
+    >>> from analysis import force_edges, p_phi_f
+    >>> hist = SimpleNamespace(counts=np.array([[10, 40, 30, 20], [0, 50, 30, 20]]),
+    ...                        underflow=np.zeros(2), overflow=np.zeros(2),
+    ...                        edges=force_edges(f_max=3.0, n_bins=3))
+    >>> density, zero = p_phi_f(hist)
+    >>> len(density), zero["zero_weight"].tolist()
+    (6, [0.1, 0.0])
+    >>> d = density[density.label == 0]
+    >>> total = zero.zero_weight[0] + (d.density * (d.f_hi - d.f_lo)).sum() + zero.overflow_weight[0]
+    >>> bool(np.isclose(total, 1.0))
+    True
     """
     counts, under, over, edges, se, under_se = _hist_arrays(hist, name)
     n_labels, n_bins = counts.shape
@@ -437,7 +455,7 @@ def fourier_coefficients(result, phi, *, kmax: int = 2, tau: float | None = None
 
     Notes
     -----
-    The stress constraints of the force space read (``docs/contracts.md``)
+    The stress constraints of the force space read (:func:`yielding.stress_rows`)
     ``V^{-1} sum_c f_c |r_c| (1, cos 2phi_c, sin 2phi_c) = (1, 0, tau)`` with
     ``V = sum_c |r_c|``. If contact angles were uniform and branch lengths
     equal, the continuum form
@@ -454,10 +472,9 @@ def fourier_coefficients(result, phi, *, kmax: int = 2, tau: float | None = None
     Which error to use: ``*_stderr`` (sandwich) is the error of ``a_k`` as
     an estimate of the fbar of packings like this one, treating the
     contact-to-contact scatter as independent. It is conservative for
-    ``a_0, a_1, b_1``: the stress constraints tie the scatter, and over 20
-    packings at N = 64, z = 5, tau = tau_m/2 the pulls of ``(a0 - 1,
-    a1 - 2 tau, b1)`` had standard deviations (0.21, 0.50, 0.49)
-    (``tests/test_analysis_e2e.py``, slow test). The deviation of *this*
+    ``a_0, a_1, b_1``: the stress constraints tie the scatter, so over
+    independent packings their pulls ``(a0 - 1, a1 - 2 tau, b1) / stderr``
+    scatter by less than 1. The deviation of *this*
     packing's fbar from ``(1, 2 tau, 0)`` is a fixed number, known to
     ``*_stderr_sampling`` (approximate: contacts' sampling errors are
     treated as independent).
@@ -637,8 +654,8 @@ def tau_bound_given_b2(b2: float, *, require_minor_axis_minimum: bool = True) ->
     positive at tau = 0 for ``|b2| < 1``, so the feasible taus form an
     interval and its end is found by root finding.
     """
-    if not (np.isfinite(b2) and abs(b2) < 1):
-        raise InvalidInputError(f"b2 must lie in (-1, 1) for fbar(tau=0) > 0; got {b2!r}")
+    b2 = as_finite_real(b2, "b2", lo=-1.0, hi=1.0, lo_open=True, hi_open=True,
+                        must="in (-1, 1) for fbar(tau=0) > 0")
 
     def g(t):
         return min_over_phi(t, b2)[1]

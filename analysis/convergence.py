@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ._common import add_params, get_attr, linear_fit
+from ._common import add_params, as_positive_int, get_attr, linear_fit
 from .errors import FitError, InvalidInputError
 from .size import size_from_l2
 
@@ -152,9 +152,8 @@ def continued_runs(P, n_chunks: int, *, rng=None, **sample_kwargs) -> list[Any]:
     """
     from polytope import sample  # noqa: PLC0415 - pipeline only
 
-    if int(n_chunks) != n_chunks or n_chunks < 1:
-        raise InvalidInputError(f"n_chunks must be an integer >= 1; got {n_chunks!r}")
+    n_chunks = as_positive_int(n_chunks, "n_chunks")
     out = [sample(P, rng=rng, **sample_kwargs)]
-    for _ in range(int(n_chunks) - 1):
+    for _ in range(n_chunks - 1):
         out.append(sample(P, state=out[-1].state, **sample_kwargs))
     return out

@@ -4,22 +4,31 @@ doi:10.1103/PhysRevLett.96.098001, Fig. 4e).
 
 Definition used here
 --------------------
-``z_eff = 2 (n_contacts - n_broken) / n_particles``, with ``n_broken`` the
-number of contacts with ``f < threshold`` in a force network, averaged over
-the uniform ensemble on ``F_tau`` (the sampler's ``Threshold`` observable).
-``n_particles`` is fixed: the non-rattler particles of the contact network.
-A particle whose contacts all break is therefore *still counted* (it is not
-turned into a new rattler), so ``z_eff`` is the mean number of carrying
-contacts per originally load-bearing particle. At a vertex of ``F_tau`` at
-most ``rank(A)`` forces are non-zero (``2 n_particles + 3`` equations), so
-``z_eff -> ~4`` at tau_m, the isostatic value.
+``z_eff = 2 (n_contacts - n_broken) / N'``, with ``n_broken`` the number of
+contacts with ``f < threshold x mean force`` in a force network, averaged
+over the uniform ensemble on ``F_tau`` (the sampler's ``Threshold``
+observable). ``N' = network.n_particles`` is fixed: the non-rattler particles
+of the contact network. A particle whose contacts all break is therefore
+*still counted* (it is not turned into a new rattler), so ``z_eff`` is the
+mean number of carrying contacts per originally load-bearing particle. At a
+vertex of ``F_tau`` at most ``rank(A)`` forces are non-zero
+(``2 N' + 3`` equations), so ``z_eff -> ~4`` at tau_m, the isostatic value.
+
+Two exact coordination numbers of :class:`yielding.YieldStress` describe the
+single optimal network at an end point of the tau interval instead, both with
+the threshold ``f > 1e-6`` (the LP vertex has exact zeros):
+``z_vertex = 2 n_eff / N'`` over the same ``N'`` particles (what ``z_eff``
+becomes at tau_m, up to the threshold), and ``z_backbone = 2 n_eff /
+n_active`` over only the particles that keep a force-carrying contact
+(exactly 4 at a non-degenerate vertex). ``z_eff`` is an ensemble average at
+any tau in the interval; those two are properties of one network.
 
 Threshold
 ---------
 Default ``1e-3`` of the mean force. The forces are normalised so that the
-branch-length-weighted mean force is exactly 1 (``docs/contracts.md``), so the
-default absolute threshold is ``1e-3`` force units; :func:`z_eff_sensitivity`
-reports ``z_eff`` over a list of thresholds.
+branch-length-weighted mean force is exactly 1, so the default absolute
+threshold is ``1e-3`` force units; :func:`z_eff_sensitivity` reports
+``z_eff`` over a list of thresholds.
 """
 
 from __future__ import annotations
@@ -30,7 +39,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ._common import add_params, as_float_array, as_stderr_array, get_attr, get_observable
+from ._common import (add_params, as_finite_real, as_float_array, as_stderr_array, get_attr,
+                      get_observable)
 from .errors import InvalidInputError
 
 __all__ = ["DEFAULT_THRESHOLD", "DEFAULT_THRESHOLDS", "threshold_name", "threshold_observables",
@@ -52,8 +62,7 @@ def _check_thresholds(thresholds) -> np.ndarray:
 
 def threshold_name(threshold: float) -> str:
     """Observable name for a threshold, e.g. ``"below_0.001"``."""
-    t = float(as_float_array(threshold, "threshold", ndim=0))
-    return f"below_{t:.6g}"
+    return f"below_{as_finite_real(threshold, 'threshold'):.6g}"
 
 
 def threshold_observables(thresholds=DEFAULT_THRESHOLDS, *, mean_force: float = 1.0) -> tuple:
@@ -94,6 +103,15 @@ def z_eff_from_counts(n_broken, n_broken_stderr, n_contacts: int, n_particles: i
 def z_eff(result, network, *, thresholds=DEFAULT_THRESHOLDS, tau: float | None = None,
           params: Mapping[str, Any] | None = None) -> pd.DataFrame:
     """``z_eff`` of one sample run, one row per threshold.
+
+    ``z_eff = 2 (n_contacts - <n_broken>) / N'``: ``<n_broken>`` the ensemble
+    mean number of contacts with ``f < threshold`` (units of the mean force,
+    default 1e-3) on ``F_tau``, ``N' = network.n_particles`` all non-rattler
+    particles, including any whose contacts all break. This is the paper's
+    ``z_eff`` (Fig. 4e). It differs from the two exact numbers of
+    :class:`yielding.YieldStress` at an end point of the interval (threshold
+    ``f > 1e-6``, one optimal network): ``z_vertex`` divides by the same
+    ``N'``, ``z_backbone`` only by the particles that keep a force.
 
     Parameters
     ----------

@@ -130,6 +130,19 @@ def fit_ellipse(tau, L2=None, L2_stderr=None, *, tau_m_exact: float | None = Non
     FitError
         Fewer than two distinct taus, or a fit with ``c_0 <= 0`` or
         ``c_1 >= 0`` (no ellipse: L^2 does not fall with tau).
+
+    Examples
+    --------
+    Points on the ellipse ``L_m = 10, tau_m = 0.4``, each with error 1 in ``L^2``:
+
+    >>> import numpy as np
+    >>> from analysis import fit_ellipse
+    >>> tau = np.array([0.0, 0.1, 0.2, 0.3])
+    >>> fit = fit_ellipse(tau, 100.0 * (1 - (tau / 0.4) ** 2), np.ones(4), tau_m_exact=0.4)
+    >>> round(fit.L_m, 6), round(fit.tau_m, 6), fit.dof
+    (10.0, 0.4, 2)
+    >>> round(fit.L_m_stderr, 4), round(fit.tau_m_stderr, 5)
+    (0.0354, 0.00371)
     """
     if isinstance(tau, pd.DataFrame):
         df = tau

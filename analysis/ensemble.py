@@ -25,7 +25,7 @@ import pandas as pd
 
 from .errors import InvalidInputError
 
-__all__ = ["combine_estimates", "combine_packings", "packing_spread"]
+__all__ = ["combine_estimates", "combine_packings"]
 
 
 def combine_estimates(values, stderrs=None) -> dict[str, float]:
@@ -126,73 +126,3 @@ def combine_packings(df: pd.DataFrame, value: str | Sequence[str], *,
             r = combine_estimates(g[v].to_numpy(float), se)
             rows.append({**dict(zip(keys, key)), "quantity": v, **r})
     return pd.DataFrame(rows)
-
-
-def packing_spread(N: int, z: float, seeds: Sequence[int] = (1, 2, 3, 4), *, tau: float = 0.0,
-                   potential: str = "wca", sample_L: bool = True, progress=None,
-                   **sample_kwargs) -> dict[str, pd.DataFrame]:
-    r"""tau_m (exact LP) and L(tau) over independent packings at the same (N, z).
-
-    For each seed: ``generate_packing(N, z=z, rng=seed)``, the contact
-    network, ``yield_stress`` (the exact interval, no sampling error) and,
-    if ``sample_L``, a run of :func:`polytope.sample` on ``F_tau``
-    (rng = seed) for ``L(tau)``.
-
-    Parameters
-    ----------
-    N : int
-    z : float
-        Target coordination (each packing reaches its own ``z``).
-    seeds : sequence of int
-    tau : float
-        Shear stress of the L sample.
-    potential : str
-    sample_L : bool
-        False: the exact (LP) quantities only -- seconds per packing at
-        N = 1024, so many packings are affordable.
-    progress : callable, optional
-        Called as ``progress(i, n, row)`` after each packing.
-    **sample_kwargs
-        Passed to :func:`polytope.sample`.
-
-    Returns
-    -------
-    dict
-        ``"packings"``: one row per seed (``N, z_target, seed, z, N_particles,
-        n_contacts, tau_m_exact, tau_min_exact, tau_m_ratio, z_eff_at_tau_m,
-        z_eff_all_at_tau_m, zero_in_interval`` and, with ``sample_L``, ``tau, L, L_stderr,
-        L_rel_error, converged`` ...), where ``tau_m_ratio = tau_m / (2 (z -
-        4) / z)`` with the packing's own z (Snoeijer et al. 2006,
-        doi:10.1103/PhysRevLett.96.098001: tau_m ~ 2 (z - 4)/z);
-        ``"combined"``: :func:`combine_packings` of the exact quantities and
-        ``L`` (sampling error vs packing spread, and which dominates).
-    """
-    from polytope.sampling import sample  # noqa: PLC0415
-    from yielding import contact_network, force_space, generate_packing, yield_stress  # noqa: PLC0415
-
-    from .scaling import tau_m_prediction  # noqa: PLC0415
-    from .size import size_row  # noqa: PLC0415
-
-    rows = []
-    seeds = list(seeds)
-    for i, s in enumerate(seeds):
-        net = contact_network(generate_packing(N, z=float(z), rng=int(s), potential=potential))
-        ys = yield_stress(net)
-        params = dict(N=N, z_target=float(z), seed=int(s), z=float(net.z),
-                      N_particles=int(net.n_particles), n_contacts=int(net.n_contacts),
-                      tau_m_exact=float(ys.tau_max), tau_min_exact=float(ys.tau_min),
-                      tau_m_ratio=float(ys.tau_max / tau_m_prediction(float(net.z))),
-                      z_eff_at_tau_m=float(ys.z_eff_max), z_eff_all_at_tau_m=float(ys.z_eff_all_max),
-                      zero_in_interval=bool(ys.contains_zero))
-        if sample_L:
-            res = sample(force_space(net, float(tau)), rng=int(s), **sample_kwargs)
-            r = size_row(res, float(tau), params=params)
-        else:
-            r = pd.DataFrame([params])
-        rows.append(r)
-        if progress is not None:
-            progress(i + 1, len(seeds), r)
-    per = pd.concat(rows, ignore_index=True)
-    values = ["tau_m_exact", "tau_m_ratio", "tau_min_exact", "z_eff_all_at_tau_m", "z"]
-    comb = combine_packings(per, values + (["L"] if sample_L else []), by=("N", "z_target", "tau"))
-    return dict(packings=per, combined=comb)

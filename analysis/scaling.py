@@ -15,7 +15,7 @@ from ._common import add_params, as_float_array, as_stderr_array, fit_with_known
 from .errors import FitError, InvalidInputError
 
 __all__ = ["Z_C", "L_m_prediction", "tau_m_prediction", "scaling_table", "fit_proportional",
-           "fit_scalings", "tau_sweep_study", "scaling_study"]
+           "fit_scalings"]
 
 #: isostatic coordination number of frictionless disks in 2D
 Z_C = 4.0
@@ -135,12 +135,34 @@ def fit_proportional(x, y, y_stderr=None, *, what: str = "y = A x") -> dict[str,
 def fit_scalings(table: pd.DataFrame, *, params: Mapping[str, Any] | None = None) -> pd.DataFrame:
     """One-parameter fits of the scaling laws on a :func:`scaling_table`.
 
+    Parameters
+    ----------
+    table : DataFrame
+        From :func:`scaling_table` (columns ``L_m_pred``, ``tau_m_pred`` and
+        any of ``L_m(_stderr)``, ``tau_m_fit(_stderr)``, ``tau_m_exact``).
+    params : mapping, optional
+        Added as columns.
+
     Returns
     -------
     DataFrame
         One row per law present: ``law`` in ``{"L_m = A sqrt(N(z-4))",
         "tau_m_fit = A 2(z-4)/z", "tau_m_exact = A 2(z-4)/z"}`` with the
         columns of :func:`fit_proportional`. ``A = 1`` is the paper's claim.
+
+    Examples
+    --------
+    A synthetic table: the LP tau_m on the law, L_m 10 % above it:
+
+    >>> import numpy as np
+    >>> import pandas as pd
+    >>> from analysis import fit_scalings, scaling_table
+    >>> z = np.array([4.5, 5.0, 5.5, 6.0])
+    >>> rows = pd.DataFrame(dict(z=z, N=64, tau_m_exact=2 * (z - 4) / z,
+    ...                          L_m=1.1 * np.sqrt(64 * (z - 4)), L_m_stderr=0.1))
+    >>> laws = fit_scalings(scaling_table(rows))
+    >>> laws[["law", "A", "n_points"]].round(6).values.tolist()
+    [['L_m = A sqrt(N(z-4))', 1.1, 4], ['tau_m_exact = A 2(z-4)/z', 1.0, 4]]
     """
     out = []
     if "L_m" in table.columns:
@@ -160,89 +182,3 @@ def fit_scalings(table: pd.DataFrame, *, params: Mapping[str, Any] | None = None
     if not out:
         raise InvalidInputError("fit_scalings: table has none of L_m, tau_m_fit, tau_m_exact")
     return add_params(pd.DataFrame(out), params)
-
-
-def tau_sweep_study(network, *, n_tau: int = 8, taus=None, n_angle_bins: int = 16, rng=None,
-                    params: Mapping[str, Any] | None = None, progress: bool = False,
-                    **sample_kwargs) -> dict[str, Any]:
-    r"""Everything the paper measures on one contact network over a tau sweep.
-
-    Samples ``F_tau`` at `n_tau` shear stresses in ``[0, tau_m)`` (plus the
-    exact point ``L(tau_m) = 0``) with the observables of
-    :func:`analysis.observables_for`, then tabulates.
-
-    Parameters
-    ----------
-    network : ContactNetwork
-    n_tau, taus : see :func:`analysis.run_tau_sweep`
-    rng : seed or Generator
-    params : mapping, optional
-        Added to every table (e.g. ``dict(N=1024, seed=1)``); ``z`` (the
-        network's) and ``N_particles`` are added automatically.
-    **sample_kwargs
-        For :func:`polytope.sample` (e.g. ``method="billiard",
-        target_rel_error=0.005, time_budget=120``).
-
-    Returns
-    -------
-    dict
-        ``"size"`` (:func:`size_sweep`), ``"ellipse"`` (one row of
-        :meth:`EllipseFit.table`), ``"fit"`` (:class:`EllipseFit`), ``"fourier"``
-        and ``"b2"`` (one row per sampled tau), ``"z_eff"`` (all thresholds,
-        exact point at tau_m from the LP network), ``"tau_m"``, ``"items"``.
-    """
-    from yielding import yield_stress  # noqa: PLC0415
-
-    from .angular import fit_b2, fourier_coefficients  # noqa: PLC0415
-    from .coordination import z_eff_sweep  # noqa: PLC0415
-    from .ellipse import fit_ellipse  # noqa: PLC0415
-    from .size import observables_for, run_tau_sweep, size_sweep  # noqa: PLC0415
-
-    p = dict(params or {})
-    p.setdefault("z", float(network.z))
-    p.setdefault("N_particles", int(network.n_particles))
-
-    def obs(net, tau):
-        return observables_for(net, tau, n_angle_bins=n_angle_bins)
-    tau_m, items = run_tau_sweep(network, taus, n_tau=n_tau, observables=obs, rng=rng,
-                                 progress=progress, **sample_kwargs)
-    size = size_sweep(items, tau_m=tau_m, params=p)
-    fit = fit_ellipse(size, tau_m_exact=tau_m)
-    fourier = pd.concat([fourier_coefficients(r, network, tau=t) for t, r in items], ignore_index=True)
-    b2 = pd.concat([fit_b2(r, network, t) for t, r in items], ignore_index=True)
-    ys = yield_stress(network)
-    zeff = z_eff_sweep(list(items) + [(tau_m, np.asarray(ys.f_max))], network)
-    return dict(size=size, ellipse=fit.table(params=p), fit=fit, fourier=add_params(fourier, p),
-                b2=add_params(b2, p), z_eff=add_params(zeff, p), tau_m=tau_m, items=items)
-
-
-def scaling_study(N: int, z_values: Sequence[float], *, seed: int = 1, n_tau: int = 8,
-                  n_angle_bins: int = 16, potential: str = "wca", progress: bool = False,
-                  **sample_kwargs) -> dict[str, Any]:
-    r"""The closing table across z: one packing per z, a tau sweep on each.
-
-    For each z: ``generate_packing(N, z=z, rng=seed)``, its contact network,
-    :func:`tau_sweep_study` (the sampler's random stream is seeded from
-    ``(seed, index of z)``), then :func:`scaling_table` and
-    :func:`fit_scalings` on the ellipse fits.
-
-    Returns
-    -------
-    dict
-        ``"table"``: one row per z with ``z_target, z (measured), N,
-        N_particles, tau_m_exact, tau_m_fit(_stderr), tau_m_pred, L_m(_stderr),
-        L_m_pred`` and the fit quality; ``"laws"``: the one-parameter fits;
-        ``"studies"``: the per-z dicts of :func:`tau_sweep_study`.
-    """
-    from yielding import contact_network, generate_packing  # noqa: PLC0415
-
-    rows, studies = [], {}
-    for i, z in enumerate(z_values):
-        net = contact_network(generate_packing(N, z=float(z), rng=seed, potential=potential))
-        st = tau_sweep_study(net, n_tau=n_tau, n_angle_bins=n_angle_bins, rng=[seed, i],
-                             params=dict(N=N, z_target=float(z), seed=seed), progress=progress,
-                             **sample_kwargs)
-        studies[float(z)] = st
-        rows.append(st["ellipse"])
-    table = scaling_table(pd.concat(rows, ignore_index=True))
-    return dict(table=table, laws=fit_scalings(table), studies=studies)

@@ -1,4 +1,4 @@
-"""Billiard walk against coordinate hit-and-run on N = 1024 force spaces (issue 5).
+"""Billiard walk against coordinate hit-and-run on N = 1024 force spaces.
 
 Side by side, in one run, from the same equilibrated start point and with the
 same CPU budget per method, on F_tau of one WCA packing at (z = 5, tau = 0)
@@ -19,18 +19,18 @@ CHR's autocorrelation time of g at this size is far longer than the budget,
 so its ESS (Geyer's initial monotone sequence, over 2 chains) is an upper
 bound and the ratios are lower bounds; the output says so.
 
-Run::
+Run from the repository root::
 
-    OMP_NUM_THREADS=1 python benchmarks/bench_billiard.py --quick      # ~3 min
-    OMP_NUM_THREADS=1 python benchmarks/bench_billiard.py --budget 20   # ~15 min
-    OMP_NUM_THREADS=1 python benchmarks/bench_billiard.py --big 4096:5:0 --budget 900 --jobs 2 --target 0
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_billiard --quick
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_billiard --budget 20
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_billiard --big 4096:5:0 --budget 900 --jobs 2 --target 0
 
-    # issue 5's headline: L at N = 1024, z = 6, 0.9 tau_m to 1 %, R-hat < 1.01,
+    # the headline: L at N = 1024, z = 6, 0.9 tau_m to 1 %, R-hat < 1.01,
     # 4 dispersed chains, < 5 min on both cores -> PASS/FAIL (exit status 0/1)
-    OMP_NUM_THREADS=1 python benchmarks/bench_billiard.py --big 1024:6:0.9 --budget 300 --jobs 2
-    # the closing-note table: z in {4.5, 5, 5.5, 6} x tau in {0, 0.9 tau_m}, each to 1 %
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_billiard --big 1024:6:0.9 --budget 300 --jobs 2
+    # the L table: z in {4.5, 5, 5.5, 6} x tau in {0, 0.9 tau_m}, each to 1 %
     # (or --budget s), with error, R-hat, wall time and PASS/FAIL
-    OMP_NUM_THREADS=1 python benchmarks/bench_billiard.py --table --budget 300 --jobs 2
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_billiard --table --budget 300 --jobs 2
 
 Polytopes (with their affine hull) are cached in ``benchmarks/out/cache/``;
 results go to ``benchmarks/out/bench_billiard.csv`` (``--big``:
@@ -41,56 +41,20 @@ results go to ``benchmarks/out/bench_billiard.csv`` (``--big``:
 
 from __future__ import annotations
 
-import argparse
-import csv
-import pickle
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-OUT = Path(__file__).resolve().parent / "out"
-CACHE = OUT / "cache"
+from ._common import (OUT, SAMPLER_CASES, argument_parser, case_label, command_line, force_space_case,
+                      parse_cases, write_csv)
 
 
-# ------------------------------------------------------------------ cases
-def force_space_case(N: int, z: float, tau_frac: float, *, seed: int | None = None):
-    """F_tau at ``tau = tau_frac * tau_max`` of one WCA packing (cached on disk).
-
-    Returns ``(F, info)`` with ``info = {"tau": .., "tau_max": .., "z": ..}``.
-    """
-    import yielding
-
-    seed = int(1000 * z) + N if seed is None else seed
-    CACHE.mkdir(parents=True, exist_ok=True)
-    path = CACHE / f"F_N{N}_z{z:g}_t{tau_frac:g}_s{seed}.pkl"
-    if path.exists():
-        with open(path, "rb") as fh:
-            return pickle.load(fh)
-    pk_path = CACHE / f"packing_N{N}_z{z:g}_s{seed}.npz"
-    if pk_path.exists():
-        pk = yielding.load_packing(pk_path)
-    else:
-        pk = yielding.generate_packing(N, z=z, rng=seed)
-        pk.save(pk_path)
-    net = yielding.contact_network(pk)
-    ys = yielding.yield_stress(net)
-    tau = tau_frac * ys.tau_max
-    F = yielding.force_space(net, tau, interval=ys)
-    F.hull  # noqa: B018  (cached_property: computed once, pickled with F)
-    info = {"tau": float(tau), "tau_max": float(ys.tau_max), "z": float(net.z),
-            "n_particles": int(net.n_particles)}
-    with open(path, "wb") as fh:
-        pickle.dump((F, info), fh)
-    return F, info
-
-
+# ------------------------------------------------------------------ kernel-level runs
 def equilibrate(geom, n_traj: int, rng):
     """A billiard run (m = 4) from the Chebyshev centre: (x_end, samples)."""
-    from polytope.sampling.kernels.billiard import BilliardKernel
+    from polytope.sampling import KERNELS
 
-    k = BilliardKernel(geom, tune=False)
+    k = KERNELS["billiard"](geom, tune=False)
     x = geom.center.copy()
     out = np.empty((n_traj, geom.n_free))
     k.run(x, n_traj, 1, rng, out)
@@ -124,9 +88,7 @@ def tau_int(traces):
 
 # ------------------------------------------------------------------ main
 def run_case(label, F, info, budget, methods, chains=2, seed=0):
-    from polytope.sampling.geometry import build_geometry
-    from polytope.sampling.kernels import KERNELS
-    from polytope.sampling.kernels import billiard as bmod
+    from polytope.sampling import KERNELS, build_geometry
     from polytope.sampling.rounding import pilot_rounding
 
     geom = build_geometry(F)
@@ -216,8 +178,7 @@ def run_big(N, z, tf, budget, route, jobs, probe=False, *, chains=4, target=0.01
     per-bounce cost of the dense and sparse routes (kernel internals).
 
     The verdict is PASS iff converged, R-hat < 1.01, relative error of L
-    <= ``target`` and the sampling wall time <= ``limit`` seconds (issue 5:
-    1 %, 4 chains, under 5 minutes at N = 1024, z = 6, tau = 0.9 tau_m).
+    <= ``target`` and the sampling wall time <= ``limit`` seconds.
 
     Returns
     -------
@@ -225,8 +186,7 @@ def run_big(N, z, tf, budget, route, jobs, probe=False, *, chains=4, target=0.01
     """
     import warnings
 
-    from polytope.sampling import sample
-    from polytope.sampling.geometry import build_geometry
+    from polytope.sampling import KERNELS, build_geometry, sample
 
     t0 = time.perf_counter()
     F, info = force_space_case(N, z, tf)
@@ -237,10 +197,8 @@ def run_big(N, z, tf, budget, route, jobs, probe=False, *, chains=4, target=0.01
           f"D={geom.D} r_cheb={geom.r_cheb:.4g} (load/build {t_build:.0f} s)", flush=True)
     rows = []
     for rt in ("dense", "sparse") if probe else ():
-        from polytope.sampling.kernels.billiard import BilliardKernel
-
         t = time.perf_counter()
-        k = BilliardKernel(geom, tune=False, route=rt)
+        k = KERNELS["billiard"](geom, tune=False, route=rt)
         t_init = time.perf_counter() - t
         x = geom.center.copy()
         rng = np.random.default_rng(0)
@@ -284,7 +242,7 @@ TABLE_TAU = (0.0, 0.9)
 
 
 def run_table(N, zs, tfs, budget, jobs, *, chains=4, target=0.01, limit=300.0, method="auto"):
-    """The closing-note L table: ``run_big`` for every (z, tau_frac); writes CSV + markdown."""
+    """The L table: ``run_big`` for every (z, tau_frac); writes CSV + markdown."""
     t0 = time.perf_counter()
     rows = []
     for z in zs:
@@ -293,10 +251,9 @@ def run_table(N, zs, tfs, budget, jobs, *, chains=4, target=0.01, limit=300.0, m
                                 method=method)[-1])
     OUT.mkdir(parents=True, exist_ok=True)
     csv_path = OUT / f"bench_billiard_L_table_N{N}.csv"
-    _write_csv(csv_path, rows)
-    cmd = "OMP_NUM_THREADS=1 python benchmarks/bench_billiard.py " + " ".join(sys.argv[1:])
+    write_csv(csv_path, rows)
     lines = [f"# L at N = {N} (`sample(F, {method!r})` defaults, {chains} dispersed chains, jobs = {jobs})", "",
-             f"Command: `{cmd.strip()}`", "",
+             f"Command: `{command_line('bench_billiard')}`", "",
              f"Each run stops at a relative error of L <= {target or 'n/a'} with R-hat < 1.01 and ESS >= 400, "
              f"or after {budget:g} s wall. PASS = converged, R-hat < 1.01, rel. error <= target, wall <= {limit:g} s. "
              "Errors of non-converged runs are inf (the sampler's contract). Wall time of `sample` only "
@@ -321,22 +278,15 @@ def run_table(N, zs, tfs, budget, jobs, *, chains=4, target=0.01, limit=300.0, m
     return rows
 
 
-def _write_csv(path, rows):
-    with open(path, "w", newline="") as fh:
-        keys = list(dict.fromkeys(k_ for r in rows for k_ in r))
-        w = csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
-
-
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argument_parser("bench_billiard", __doc__)
     ap.add_argument("--quick", action="store_true", help="short budget, fewer methods")
     ap.add_argument("--budget", type=float, default=None,
                     help="CPU-s per chain per method; --big/--table: wall s cap of each sample() call (default 300)")
     ap.add_argument("--method", default="auto", help="--big/--table: sampling method (auto: billiard for dim > 50)")
     ap.add_argument("--N", type=int, default=1024)
-    ap.add_argument("--cases", default="5:0,6:0.9", help="z:tau_frac pairs")
+    ap.add_argument("--cases", default=",".join(f"{z:g}:{t:g}" for z, t in SAMPLER_CASES),
+                    help="z:tau_frac pairs")
     ap.add_argument("--methods", default=None)
     ap.add_argument("--big", default=None, metavar="N:z:tau_frac",
                     help="instead: L of one force space via sample() with PASS/FAIL, e.g. 1024:6:0.9")
@@ -351,7 +301,6 @@ def main(argv=None):
     ap.add_argument("--route", default="auto", help="billiard route for --big (auto: the sampler's choice)")
     ap.add_argument("--jobs", type=int, default=1, help="--big/--table: processes for the chains (2: both cores)")
     ap.add_argument("--probe", action="store_true", help="--big: also time a bounce of the dense and sparse routes")
-    ap.add_argument("--skip-probe", action="store_true", help=argparse.SUPPRESS)  # old default, kept for scripts
     a = ap.parse_args(argv)
     if a.table:
         run_table(a.N, [float(v) for v in a.zs.split(",")], [float(v) for v in a.tau_fracs.split(",")],
@@ -361,11 +310,11 @@ def main(argv=None):
     if a.big:
         N, z, tf = a.big.split(":")
         rows = run_big(int(N), float(z), float(tf), a.budget or 300.0, a.route, a.jobs,
-                       probe=a.probe and not a.skip_probe, chains=a.chains, target=a.target, limit=a.limit,
+                       probe=a.probe, chains=a.chains, target=a.target, limit=a.limit,
                        method=a.method)
         OUT.mkdir(parents=True, exist_ok=True)
         path = OUT / f"bench_billiard_big_N{N}_z{z}_t{tf}_jobs{a.jobs}.csv"
-        _write_csv(path, rows)
+        write_csv(path, rows)
         print(f"\nwrote {path}")
         return 0 if rows[-1]["verdict"] == "PASS" else 1
     budget = a.budget if a.budget is not None else (4.0 if a.quick else 15.0)
@@ -377,18 +326,13 @@ def main(argv=None):
         methods = ["billiard_m1", "billiard_m2", "billiard_m4", "billiard_m8", "billiard_m16",
                    "billiard_tuned", "billiard_pilot", "billiard_f32", "chr", "chr_pilot"]
     rows = []
-    for case in a.cases.split(","):
-        z, tf = (float(s) for s in case.split(":"))
+    for z, tf in parse_cases(a.cases):
         F, info = force_space_case(a.N, z, tf)
-        rows += run_case(f"N{a.N}_z{z:g}_tau{tf:g}tau_m", F, info, budget, methods)
-    OUT.mkdir(parents=True, exist_ok=True)
+        rows += run_case(case_label(a.N, z, tf), F, info, budget, methods)
     path = OUT / ("bench_billiard_quick.csv" if a.quick else "bench_billiard.csv")
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_csv(path, rows)
     print(f"\nwrote {path}")
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

@@ -1,10 +1,10 @@
 """Benchmark of yielding.generate_packing: wall time and peak memory.
 
-Usage::
+Run from the repository root::
 
-    python benchmarks/bench_packing.py            # N = 256, 1024 at z = 5, 6
-    python benchmarks/bench_packing.py --all-z    # the six z values at N = 1024
-    python benchmarks/bench_packing.py --N 256 1024 --z 5 6 --potential wca --seed 0
+    python -m benchmarks.bench_packing            # N = 256, 1024 at z = 5, 6
+    python -m benchmarks.bench_packing --all-z    # the six z values at N = 1024
+    python -m benchmarks.bench_packing --N 256 1024 --z 5 6 --potential wca --seed 0
 
 Prints a table and writes it as CSV into ``benchmarks/out/``. Peak memory is
 the tracemalloc peak of Python/numpy allocations during the call (numba's and
@@ -17,19 +17,15 @@ compiled (or loaded from cache) by a warm-up call before timing.
 
 from __future__ import annotations
 
-import argparse
-import csv
 import resource
 import time
 import tracemalloc
-from pathlib import Path
 
 import numpy as np
 
 from yielding import contact_network, generate_packing
 
-OUT = Path(__file__).resolve().parent / "out"
-SIX_Z = (4.1, 4.25, 4.5, 5.0, 5.5, 6.0)
+from ._common import OUT, SIX_Z, argument_parser, write_csv
 
 
 def run_one(N: int, z: float, potential: str, seed: int) -> dict:
@@ -66,9 +62,9 @@ def print_table(rows: list[dict], columns: list[str]) -> None:
 
 
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argument_parser("bench_packing", __doc__)
     ap.add_argument("--all-z", action="store_true",
-                    help="N = 1024 at z = 4.1, 4.25, 4.5, 5.0, 5.5, 6.0 (the issue's closing table)")
+                    help="N = 1024 at z = 4.1, 4.25, 4.5, 5.0, 5.5, 6.0 (the packings of the figures)")
     ap.add_argument("--N", type=int, nargs="+", default=[256, 1024])
     ap.add_argument("--z", type=float, nargs="+", default=[5.0, 6.0])
     ap.add_argument("--potential", default="wca", choices=["wca", "harmonic"])
@@ -90,12 +86,8 @@ def main(argv=None) -> None:
     print(f"\ngenerate_packing, potential={args.potential}, seed={args.seed}")
     print_table(rows, cols)
     print(f"process max RSS: {rss:.0f} MB")
-    OUT.mkdir(exist_ok=True)
     name = f"packing_{'all_z' if args.all_z else 'timing'}_{args.potential}.csv"
-    with open(OUT / name, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_csv(OUT / name, rows)
     print(f"written {OUT / name}")
 
 

@@ -1,7 +1,7 @@
-"""Benchmark of the force-space polytope at N = 1024 (issue 3, item 5).
+"""Benchmark of the force-space polytope at N = 1024.
 
 For z in {4.25, 4.5, 5.0, 5.5, 6.0} (one WCA packing each, generated once and
-cached in benchmarks/out/), and for each LP backend:
+cached in benchmarks/out/cache/), and for each LP backend:
 
 * reduction time: ``P.hull`` of a fresh ``F_0 = force_space(net, 0)``
   (backend-independent: the reduction is not an LP front end);
@@ -13,21 +13,17 @@ cached in benchmarks/out/), and for each LP backend:
   LP: about 10^3 s per packing, so they are off by default);
 * agreement of tau_m across backends (relative difference to HiGHS).
 
-Targets (issue 3): reduction < 5 s, tau_m < 0.5 s, Chebyshev < 2 s, facet
+Targets: reduction < 5 s, tau_m < 0.5 s, Chebyshev < 2 s, facet
 bounds < 30 s, backends agree to 1e-7.
 
-Run::
+Run from the repository root::
 
-    OMP_NUM_THREADS=1 python benchmarks/bench_polytope.py            # all five z
-    OMP_NUM_THREADS=1 python benchmarks/bench_polytope.py --z 4.5 --N 256
-    # facet_bounds only: before/after on the same 60 random coordinates (same
-    # process, scipy cross-check), and all bounds of F_0 timed in-process
-    OMP_NUM_THREADS=1 python benchmarks/bench_polytope.py --z 5.0 6.0 --facet-compare 60
-    OMP_NUM_THREADS=1 python benchmarks/bench_polytope.py --z 5.0 6.0 --facets-only
-    # minimisations as two chains (default) against one, both with jobs=2
-    OMP_NUM_THREADS=1 python benchmarks/bench_polytope.py --z 4.25 --facets-only --facet-jobs 2 --min-chain-compare
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_polytope            # all five z
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_polytope --z 4.5 --N 256
+    # facet_bounds only: all bounds of F_0 timed in-process
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_polytope --z 5.0 6.0 --facets-only --facet-jobs 2
     # why all bounds take minutes: pivots needed x cost per pivot (40 LPs per z)
-    OMP_NUM_THREADS=1 python benchmarks/bench_polytope.py --facet-floor 40
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_polytope --facet-floor 40
 
 Results are printed and written to benchmarks/out/bench_polytope_N{N}.json.
 Timings are wall-clock single runs on a shared machine: treat them as noisy.
@@ -35,38 +31,25 @@ Timings are wall-clock single runs on a shared machine: treat them as noisy.
 
 from __future__ import annotations
 
-import argparse
 import json
 import multiprocessing as mp
 import os
 import time
-from pathlib import Path
 
 import numpy as np
 
 import yielding
 from polytope.lp import BACKENDS, solve_lp
-from polytope.polytope import _chebyshev_lp
+from polytope.hull import solve_chebyshev
+from yielding import force_space, force_space_free_shear, yield_stress
 from yielding.errors import EmptyForceSpaceError
-from yielding.force_space import force_space, force_space_free_shear
-from yielding.yield_stress import _polish_vertex, _solve, yield_stress
+from yielding.yield_stress import _polish_vertex, _solve
 
-OUT = Path(__file__).parent / "out"
+from ._common import OUT, argument_parser, packing_path
+from ._common import packing as get_packing
+
 TARGETS = {"reduction": 5.0, "tau_m": 0.5, "chebyshev": 2.0, "facets": 30.0, "agree": 1e-7}
 Z_VALUES = (4.25, 4.5, 5.0, 5.5, 6.0)
-
-
-def get_packing(N: int, z: float, seed: int):
-    """Generate (once) and cache the packing of N disks at target z."""
-    OUT.mkdir(exist_ok=True)
-    path = OUT / f"force_packing_N{N}_z{z:.2f}_seed{seed}.npz"
-    if path.exists():
-        return yielding.load_packing(path), 0.0
-    t = time.perf_counter()
-    p = yielding.generate_packing(N, z=z, rng=seed)
-    dt = time.perf_counter() - t
-    p.save(path)
-    return p, dt
 
 
 def _facets_child(path, tau, backend, conn):
@@ -102,58 +85,6 @@ def facet_bounds_with_timeout(path, tau, backend, timeout):
     return out
 
 
-def facet_compare(N, z, seed, k, check_scipy=True):
-    """Before/after of facet_bounds on the same k coordinates, in this process.
-
-    "primal" is the path before 2026-12-13 (primal model, cost changes,
-    primal simplex); "dual" the current default (dual model, row-bound
-    changes, dual simplex). Both see the same subset (a fixed random draw)
-    and the same hull; the order is alternated so that neither always runs
-    first. Optionally the subset is re-solved cold by scipy (independent LPs).
-    """
-    from polytope.polytope import _facet_bounds
-    packing, _ = get_packing(N, z, seed)
-    net = yielding.contact_network(packing)
-    P = force_space(net, 0.0)
-    h = P.hull
-    idx = np.sort(np.random.default_rng(12345).choice(P.n, size=min(k, P.n), replace=False))
-    out = dict(z_target=z, n=P.n, dim=P.dim, k=int(idx.size))
-    res = {}
-    for form in ("primal", "dual"):
-        c = time.process_time()
-        fb = _facet_bounds(P, h, "highs", False, idx, None, _form=form)
-        res[form] = fb
-        out[f"{form}_cpu"] = time.process_time() - c
-        out[f"{form}_n_lp"] = int(fb.n_lp)
-        out[f"{form}_pivots"] = int(fb.n_pivots)
-        out[f"{form}_ok"] = bool(fb.ok)
-    a, b = res["primal"], res["dual"]
-    out["ratio_cpu"] = out["primal_cpu"] / out["dual_cpu"]
-    out["max_rel_diff_hi"] = float(np.max(np.abs(a.hi[idx] - b.hi[idx]) / np.abs(a.hi[idx])))
-    out["max_abs_diff_lo"] = float(np.max(np.abs(a.lo[idx] - b.lo[idx])))
-    if check_scipy:
-        c = time.process_time()
-        fs = P.facet_bounds(backend="scipy", indices=idx)
-        out["scipy_cpu"] = time.process_time() - c
-        out["scipy_max_rel_diff_hi"] = float(np.max(np.abs(fs.hi[idx] - b.hi[idx]) / np.abs(fs.hi[idx])))
-        out["scipy_max_abs_diff_lo"] = float(np.max(np.abs(fs.lo[idx] - b.lo[idx])))
-    return out
-
-
-def facet_compare_report(rows):
-    lines = ["\nfacet_bounds before (primal model, primal simplex) / after (dual model, dual simplex), "
-             "same process, same random subset of k coordinates of F_0; CPU s (loaded machine)"]
-    lines.append(f"{'z':>5} {'n':>5} {'k':>4} {'LPs':>5} {'primal s':>9} {'piv/LP':>7} {'dual s':>8} "
-                 f"{'piv/LP':>7} {'ratio':>6} {'rel d hi':>9} {'d lo':>8} {'scipy s':>8} {'rel d hi':>9}")
-    for r in rows:
-        lines.append(f"{r['z_target']:5.2f} {r['n']:5d} {r['k']:4d} {r['dual_n_lp']:5d} "
-                     f"{r['primal_cpu']:9.2f} {r['primal_pivots'] / max(r['primal_n_lp'], 1):7.0f} "
-                     f"{r['dual_cpu']:8.2f} {r['dual_pivots'] / max(r['dual_n_lp'], 1):7.0f} "
-                     f"{r['ratio_cpu']:6.2f} {r['max_rel_diff_hi']:9.1e} {r['max_abs_diff_lo']:8.1e} "
-                     f"{r.get('scipy_cpu', float('nan')):8.2f} {r.get('scipy_max_rel_diff_hi', float('nan')):9.1e}")
-    return "\n".join(lines)
-
-
 def facet_floor(N, z, seed, k, jobs=2):
     """Why all facet bounds take minutes: pivots needed x cost per pivot, measured.
 
@@ -184,7 +115,7 @@ def facet_floor(N, z, seed, k, jobs=2):
     import highspy
     import scipy.sparse as sp
     import scipy.sparse.linalg as spla
-    from polytope.polytope import _dual_solver
+    from polytope.facets import _dual_solver
 
     packing, _ = get_packing(N, z, seed)
     P = force_space(yielding.contact_network(packing), 0.0)
@@ -266,9 +197,8 @@ def warm_up():
 def timed(rec, key, fn, *a, **kw):
     """Call fn; store wall time in rec[key] and process CPU time in rec[key + '_cpu'].
 
-    On a loaded machine (load average ~10 on 2 cores during the runs of the
-    report) wall time is inflated by waiting; CPU time is what the same run
-    takes on an idle core, so targets are compared with CPU time.
+    On a loaded machine wall time is inflated by waiting; CPU time is what the
+    same run takes on an idle core, so targets are compared with CPU time.
     """
     t, c = time.perf_counter(), time.process_time()
     out = fn(*a, **kw)
@@ -285,7 +215,7 @@ def tau_max_lp(F, obj, backend):
 
 def bench_one(N, z, seed, facet_backends, facet_timeout):
     packing, t_gen = get_packing(N, z, seed)
-    path = OUT / f"force_packing_N{N}_z{z:.2f}_seed{seed}.npz"
+    path = packing_path(N, z, seed)
     net = yielding.contact_network(packing)
     row = dict(z_target=z, seed=seed, t_generate=t_gen, n_particles=net.n_particles,
                n_rattlers=int(net.n_total - net.n_particles), n_contacts=net.n_contacts,
@@ -296,7 +226,7 @@ def bench_one(N, z, seed, facet_backends, facet_timeout):
     ys = yield_stress(net, backend="highs")
     tau0 = 0.0 if ys.contains_zero else 0.5 * (ys.tau_min + ys.tau_max)
     row.update(tau_min=ys.tau_min, tau_max=ys.tau_max, contains_zero=ys.contains_zero,
-               tau_cheb=tau0, z_eff_max=ys.z_eff_max, z_eff_min=ys.z_eff_min,
+               tau_cheb=tau0, z_backbone_max=ys.z_backbone_max, z_backbone_min=ys.z_backbone_min,
                n_eff_max=ys.n_eff_max, n_active_max=ys.n_active_max)
 
     P = force_space(net, tau0, interval=ys)
@@ -333,7 +263,7 @@ def bench_one(N, z, seed, facet_backends, facet_timeout):
         if be == "highs":
             # the reduction already solved (and cached) the HiGHS Chebyshev LP
             # for its interior point: time a fresh solve of the same LP
-            timed(r, "t_chebyshev", _chebyshev_lp, Pb.hull, None, "highs")
+            timed(r, "t_chebyshev", solve_chebyshev, Pb.hull, "highs")
         r["cheb_status"] = cheb.status.name
         r["cheb_radius"] = float(cheb.radius)
         if be == "highs":
@@ -401,20 +331,20 @@ def report(rows, N):
     for k, v in worst_.items():
         lines.append(f"  {k:10s} {v:10.3g}  target {TARGETS[k]:g}  ratio {v / TARGETS[k]:.3g}  "
                      f"{_flag(v, TARGETS[k])}")
-    lines.append(f"\nClosing table, N = {N} disks (n_particles after rattler removal):")
+    lines.append(f"\nSummary, N = {N} disks (n_particles after rattler removal):")
     lines.append(f"{'z_tgt':>5} {'z':>6} {'N_p':>5} {'n_c':>5} {'dim':>5} {'(z-4)N/2':>8} "
-                 f"{'tau_min':>9} {'tau_m':>8} {'2(z-4)/z':>8} {'z_eff':>6} {'R_cheb':>8} {'0 in I':>6}")
+                 f"{'tau_min':>9} {'tau_m':>8} {'2(z-4)/z':>8} {'z_backbone':>10} {'R_cheb':>8} {'0 in I':>6}")
     for r in rows:
         lines.append(f"{r['z_target']:5.2f} {r['z']:6.3f} {r['n_particles']:5d} {r['n_contacts']:5d} "
                      f"{r['dim']:5d} {r['dim_count']:8.0f} {r['tau_min']:9.4f} {r['tau_max']:8.4f} "
-                     f"{2 * (r['z'] - 4) / r['z']:8.4f} {r['z_eff_max']:6.3f} {r['cheb_radius']:8.4f} "
+                     f"{2 * (r['z'] - 4) / r['z']:8.4f} {r['z_backbone_max']:10.3f} {r['cheb_radius']:8.4f} "
                      f"{str(r['contains_zero']):>6}")
     lines.append("\nStress normalisation check (V = sum|r|): plain mean force at the Chebyshev centre of F_0 "
                  "and at f_max; N_c<|r|>/box area (= 1/mean force if V were the box area):")
     for r in rows:
         lines.append(f"  z = {r['z']:.3f}: mean f (cheb) {r['mean_force_cheb']:.4f}, weighted {r['wmean_force_cheb']:.6f}, "
                      f"mean f (f_max) {r['mean_force_fmax']:.4f}, N_c<|r|>/A = {r['prefactor_box']:.3f}, "
-                     f"z_eff over all particles {2 * r['n_eff_max'] / r['n_particles']:.3f} "
+                     f"z_vertex (over all particles) {2 * r['n_eff_max'] / r['n_particles']:.3f} "
                      f"({r['n_active_max']} of {r['n_particles']} keep a contact), dim(F_tau_max) = {r['dim_at_tau_max']}, "
                      f"optimal_face dim at tau_max / tau_min = {r['face_tau_max']['dim']} / {r['face_tau_min']['dim']} "
                      f"(gap {r['face_tau_max']['gap_decades']:.1f} / {r['face_tau_min']['gap_decades']:.1f} decades), "
@@ -424,79 +354,46 @@ def report(rows, N):
     return "\n".join(lines)
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--N", type=int, default=1024)
-    ap.add_argument("--z", type=float, nargs="*", default=list(Z_VALUES))
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--facet-backends", nargs="*", default=[], choices=[b for b in BACKENDS if b != "highs"])
-    ap.add_argument("--facet-timeout", type=float, default=300.0,
-                    help="kill a facet-bounds run after this many seconds (reported as '>'); 0 = skip")
-    ap.add_argument("--facet-compare", type=int, default=0, metavar="K",
-                    help="only compare facet_bounds before/after on K random coordinates per z "
-                         "(same process), with a scipy cross-check, then exit")
-    ap.add_argument("--facet-floor", type=int, default=0, metavar="K",
-                    help="only measure the cost floor of all facet bounds from K warm-started LPs "
-                         "per z (pivots needed x cost per pivot), then exit")
-    ap.add_argument("--facets-only", action="store_true",
-                    help="only time the full facet_bounds of F_0 (HiGHS) per z, in this process")
-    ap.add_argument("--facet-jobs", type=int, default=1,
-                    help="jobs= of facet_bounds with --facets-only (default 1)")
-    ap.add_argument("--min-chain-compare", action="store_true",
-                    help="with --facets-only: also time the minimisations as one chain (before) "
-                         "in the same process, and print the wall-time ratio")
-    args = ap.parse_args(argv)
-    warm_up()
-    for flag, run, rep, name in ((args.facet_compare, facet_compare, facet_compare_report, "facet_compare"),
-                                 (args.facet_floor, facet_floor, facet_floor_report, "facet_floor")):
-        if not flag:
-            continue
-        rows = []
-        for z in args.z:
-            rows.append(run(args.N, z, args.seed, flag))
-            if len(args.z) > 1:
-                print(rep(rows[-1:]), flush=True)
-        text = rep(rows)
-        print(text)
-        OUT.mkdir(exist_ok=True)
-        (OUT / f"bench_{name}_N{args.N}.json").write_text(json.dumps(rows, indent=1))
-        (OUT / f"bench_{name}_N{args.N}.txt").write_text(text + "\n")
-        return
-    if args.facets_only:
-        import polytope.polytope as pp
-        rows = []
-        variants = [("min chains", None)]
-        if args.min_chain_compare:
-            # before: the minimisations left after pruning as one chain in
-            # this process (the path before 2026-12-13, third session)
-            variants = [("one min chain", 10 ** 9)] + variants
-        default_min = pp._FACET_MIN_CHAIN_MIN
-        for z in args.z:
-            packing, _ = get_packing(args.N, z, args.seed)
-            for name, thr in variants:
-                P = force_space(yielding.contact_network(packing), 0.0)
-                _ = P.hull
-                pp._FACET_MIN_CHAIN_MIN = default_min if thr is None else thr
-                t, c = time.perf_counter(), time.process_time()
-                fb = P.facet_bounds(jobs=args.facet_jobs)
-                r = dict(z_target=z, variant=name, jobs=args.facet_jobs, n=P.n, dim=P.dim,
-                         cpu=time.process_time() - c, wall=time.perf_counter() - t,
-                         n_lp=int(fb.n_lp), n_min_lp=int(fb.n_lp) - int(np.sum(P.hull.free)),
-                         pivots=int(fb.n_pivots), ok=bool(fb.ok),
-                         n_zero_width=int(np.sum(fb.width <= 1e-9)),
-                         n_positive_min=int(np.sum(fb.lo > 1e-9 * P.hull.scale)))
-                pp._FACET_MIN_CHAIN_MIN = default_min
-                rows.append(r)
-                print(f"z = {z:.2f} [{name}, jobs={r['jobs']}]: n = {r['n']}, dim {r['dim']}: all facet "
-                      f"bounds {r['wall']:.1f} s wall ({r['cpu']:.1f} CPU s of this process), "
-                      f"{r['n_lp']} LPs ({r['n_min_lp']} minimisations; {r['n_positive_min']} positive "
-                      f"minima), {r['pivots'] / max(r['n_lp'], 1):.0f} pivots/LP, ok={r['ok']}", flush=True)
-            if args.min_chain_compare:
-                a, b_ = rows[-2], rows[-1]
-                print(f"z = {z:.2f}: wall one min chain / min chains = {a['wall'] / b_['wall']:.2f}", flush=True)
-        OUT.mkdir(exist_ok=True)
-        (OUT / f"bench_facets_only_N{args.N}.json").write_text(json.dumps(rows, indent=1))
-        return
+def run_facet_floor(args):
+    """``--facet-floor K``: :func:`facet_floor` per z, printed and written."""
+    rows = []
+    for z in args.z:
+        rows.append(facet_floor(args.N, z, args.seed, args.facet_floor))
+        if len(args.z) > 1:
+            print(facet_floor_report(rows[-1:]), flush=True)
+    text = facet_floor_report(rows)
+    print(text)
+    OUT.mkdir(exist_ok=True)
+    (OUT / f"bench_facet_floor_N{args.N}.json").write_text(json.dumps(rows, indent=1))
+    (OUT / f"bench_facet_floor_N{args.N}.txt").write_text(text + "\n")
+
+
+def run_facets_only(args):
+    """``--facets-only``: the full ``facet_bounds`` of F_0 (HiGHS) per z, in this process."""
+    rows = []
+    for z in args.z:
+        packing, _ = get_packing(args.N, z, args.seed)
+        P = force_space(yielding.contact_network(packing), 0.0)
+        _ = P.hull
+        t, c = time.perf_counter(), time.process_time()
+        fb = P.facet_bounds(jobs=args.facet_jobs)
+        r = dict(z_target=z, jobs=args.facet_jobs, n=P.n, dim=P.dim,
+                 cpu=time.process_time() - c, wall=time.perf_counter() - t,
+                 n_lp=int(fb.n_lp), n_min_lp=int(fb.n_lp) - int(np.sum(P.hull.free)),
+                 pivots=int(fb.n_pivots), ok=bool(fb.ok),
+                 n_zero_width=int(np.sum(fb.width <= 1e-9)),
+                 n_positive_min=int(np.sum(fb.lo > 1e-9 * P.hull.scale)))
+        rows.append(r)
+        print(f"z = {z:.2f} [jobs={r['jobs']}]: n = {r['n']}, dim {r['dim']}: all facet "
+              f"bounds {r['wall']:.1f} s wall ({r['cpu']:.1f} CPU s of this process), "
+              f"{r['n_lp']} LPs ({r['n_min_lp']} minimisations; {r['n_positive_min']} positive "
+              f"minima), {r['pivots'] / max(r['n_lp'], 1):.0f} pivots/LP, ok={r['ok']}", flush=True)
+    OUT.mkdir(exist_ok=True)
+    (OUT / f"bench_facets_only_N{args.N}.json").write_text(json.dumps(rows, indent=1))
+
+
+def run_all(args):
+    """The default run: :func:`bench_one` per z (next seed if F is empty), report."""
     rows = []
     for z in args.z:
         t = time.perf_counter()
@@ -520,6 +417,31 @@ def main(argv=None):
     out.write_text(json.dumps(dict(N=args.N, omp=os.environ.get("OMP_NUM_THREADS"), rows=rows),
                               indent=1, default=str))
     (OUT / f"bench_polytope_N{args.N}.txt").write_text(text + "\n")
+
+
+def main(argv=None):
+    ap = argument_parser("bench_polytope", __doc__)
+    ap.add_argument("--N", type=int, default=1024)
+    ap.add_argument("--z", type=float, nargs="*", default=list(Z_VALUES))
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--facet-backends", nargs="*", default=[], choices=[b for b in BACKENDS if b != "highs"])
+    ap.add_argument("--facet-timeout", type=float, default=300.0,
+                    help="kill a facet-bounds run after this many seconds (reported as '>'); 0 = skip")
+    ap.add_argument("--facet-floor", type=int, default=0, metavar="K",
+                    help="only measure the cost floor of all facet bounds from K warm-started LPs "
+                         "per z (pivots needed x cost per pivot), then exit")
+    ap.add_argument("--facets-only", action="store_true",
+                    help="only time the full facet_bounds of F_0 (HiGHS) per z, in this process")
+    ap.add_argument("--facet-jobs", type=int, default=1,
+                    help="jobs= of facet_bounds with --facets-only (default 1)")
+    args = ap.parse_args(argv)
+    warm_up()
+    if args.facet_floor:
+        run_facet_floor(args)
+    elif args.facets_only:
+        run_facets_only(args)
+    else:
+        run_all(args)
 
 
 if __name__ == "__main__":

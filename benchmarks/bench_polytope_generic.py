@@ -1,6 +1,7 @@
 """Timings of the generic polytope geometry on a force-space-sized random polytope.
 
-Run: ``OMP_NUM_THREADS=1 python benchmarks/bench_polytope_generic.py [--m 2051 --n 2560]``
+Run from the repository root:
+``OMP_NUM_THREADS=1 python -m benchmarks.bench_polytope_generic [--m 2051 --n 2560]``
 
 The polytope: ``A`` (m, n) with 4 random normal entries per column in the
 first m - 1 rows plus one dense row of U(0.5, 1.5) entries (which makes P
@@ -10,11 +11,12 @@ point). Like a force space: O(1) entries, ~5 nonzeros per column, m ~ 0.8 n.
 
 from __future__ import annotations
 
-import argparse
 import time
 
 import numpy as np
 import scipy.sparse as sp
+
+from ._common import argument_parser
 
 
 def random_polytope_data(m: int, n: int, *, nnz_per_col: int = 4, rng=None):
@@ -47,7 +49,7 @@ class _Timer:
 def main(argv=None):
     from polytope import Polytope
 
-    ap = argparse.ArgumentParser()
+    ap = argument_parser("bench_polytope_generic", __doc__)
     ap.add_argument("--m", type=int, default=2051)
     ap.add_argument("--n", type=int, default=2560)
     ap.add_argument("--seed", type=int, default=0)

@@ -1,8 +1,8 @@
-"""Speed and accuracy of the uniform samplers on force spaces (issue 4, item 5).
+"""Speed and accuracy of the uniform samplers on force spaces.
 
 Force spaces ``F_0`` of jammed WCA packings (``yielding.generate_packing``,
-z = 5, tau = 0; generated once and cached in benchmarks/out/) at N = 256 and
-N = 1024.  For each method (``METHODS``; the billiard engineer appends rows):
+z = 5, tau = 0; generated once and cached in benchmarks/out/cache/) at N = 256
+and N = 1024.  For each method (``METHODS``):
 
 1. **Step cost**: microseconds per kernel step of the compiled kernel alone,
    in the basis rotated to the principal axes of a pilot run (the
@@ -16,7 +16,7 @@ N = 1024.  For each method (``METHODS``; the billiard engineer appends rows):
    each method's L against CHR (agreement within the reported errors).
 3. ``--long``: one CHR chain of 1e8 steps at N = 256: feasibility after the
    run (``max|A f - b|`` relative, ``min f``) and peak memory.
-4. ``--side-by-side`` (issue 5, item 4): on the N = 1024 force spaces
+4. ``--side-by-side``: on the N = 1024 force spaces
    (z = 5, tau = 0) and (z = 6, tau = 0.9 tau_m), every method through
    ``sample`` with its defaults (chr, chr_pilot, har, ball, billiard) and
    hopsy's coordinate hit-and-run on the same reduced polytope (hopsy_chr,
@@ -27,12 +27,12 @@ N = 1024.  For each method (``METHODS``; the billiard engineer appends rows):
    ``bench`` extra (``pip install -e ".[bench]"``), never a runtime
    dependency.
 
-Run::
+Run from the repository root::
 
-    OMP_NUM_THREADS=1 python benchmarks/bench_samplers.py
-    OMP_NUM_THREADS=1 python benchmarks/bench_samplers.py --N 256 --skip-L
-    OMP_NUM_THREADS=1 python benchmarks/bench_samplers.py --long
-    OMP_NUM_THREADS=1 python benchmarks/bench_samplers.py --side-by-side --budget 30   # ~9 min
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_samplers
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_samplers --N 256 --skip-L
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_samplers --long
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_samplers --side-by-side --budget 30
 
 Writes benchmarks/out/bench_samplers_speed.csv, bench_samplers_L.csv (and
 bench_samplers_long.csv; ``--side-by-side``: bench_samplers_side_by_side.csv
@@ -42,21 +42,19 @@ noisy; the load average is recorded with each row.
 
 from __future__ import annotations
 
-import argparse
 import os
 import resource
-import sys
 import time
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from polytope.sampling import KERNELS, sample
-from polytope.sampling.geometry import build_geometry
+from polytope.sampling import KERNELS, build_geometry, sample
 
-OUT = Path(__file__).parent / "out"
+from ._common import (OUT, SAMPLER_CASES, argument_parser, case_label, command_line, force_space_case,
+                      packing, parse_cases, split_method)
+
 METHODS = ["chr", "har", "ball", "billiard"]
 #: kernel steps timed per method (about 1-5 s each at N = 1024)
 STEPS = {"chr": 400_000, "har": 4_000, "ball": 4_000, "billiard": 200}  # billiard: trajectories (~D bounces each)
@@ -68,13 +66,7 @@ def force_space_polytope(N: int, z: float = Z, seed: int = SEED):
     """``F_0`` of a cached (or freshly generated) packing; returns (P, seconds to build)."""
     import yielding
 
-    OUT.mkdir(exist_ok=True)
-    path = OUT / f"packing_N{N}_z{z:.2f}_seed{seed}.npz"
-    if path.exists():
-        pk = yielding.load_packing(path)
-    else:
-        pk = yielding.generate_packing(N, z=z, rng=seed)
-        pk.save(path)
+    pk, _ = packing(N, z, seed)
     t = time.perf_counter()
     P = yielding.force_space(yielding.contact_network(pk), 0.0)
     P.hull  # noqa: B018  (reduction, timed separately from sampling)
@@ -159,21 +151,11 @@ def bench_long(N=256, steps=100_000_000):
     return pd.DataFrame([row])
 
 
-# ------------------------------------------------------------------ side by side (issue 5, item 4)
-#: the two N = 1024 force spaces of issue 5 (z, tau / tau_m)
-SBS_CASES = ((5.0, 0.0), (6.0, 0.9))
+# ------------------------------------------------------------------ side by side
 #: methods of the side-by-side table; ``*_pilot`` = the package's pilot rotation
 SBS_METHODS = ("chr", "chr_pilot", "har", "ball", "billiard", "hopsy_chr", "hopsy_chr_pilot")
 #: sampling CPU per method after its warm-up, as a fraction of ``--budget``
 WARM_FRACTION = 0.25
-
-
-def _sbs_case(N, z, tau_frac):
-    """``F_tau`` of the issue-5 packing (cached by benchmarks/bench_billiard.py)."""
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from bench_billiard import force_space_case
-
-    return force_space_case(N, z, tau_frac)
 
 
 def _package_method(F, method, budget, seed, chains, warm_fraction=None):
@@ -188,8 +170,7 @@ def _package_method(F, method, budget, seed, chains, warm_fraction=None):
     -------
     (warm, run) : two SampleResult
     """
-    base = method[:-len("_pilot")] if method.endswith("_pilot") else method
-    kw = {"rounding": "pilot"} if method.endswith("_pilot") else {}
+    base, kw = split_method(method)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # a short warm-up / a slow method need not converge
         wf = WARM_FRACTION if warm_fraction is None else warm_fraction
@@ -204,8 +185,8 @@ def _hopsy_chains(geom, T, starts_y, budget, seed):
     With a rounding map ``T (D, D)`` (``y = T u``) the polytope is handed to
     hopsy already rotated, ``-(Q T) u <= x0``, and samples are mapped back
     with ``y = T u`` here: hopsy's own ``Problem(transformation=T)`` route
-    gives the same chain but applies ``T`` at every step (118 us per step
-    against 7 us at N = 1024, z = 5; measured with hopsy 1.7.0, loaded).
+    gives the same chain but applies ``T`` at every step, which costs more
+    than the step itself.
 
     Chains start at ``starts_y (chains, D)`` (equilibrated billiard states:
     no burn-in is charged to hopsy) and run, one after another in this
@@ -254,7 +235,55 @@ def _hopsy_chains(geom, T, starts_y, budget, seed):
     return {"Y": Y, "cpu": cpu, "steps": steps, "thin": thin, "probe_us_per_step": 1e6 * per_step}
 
 
-def side_by_side(N=1024, cases=SBS_CASES, methods=SBS_METHODS, budget=30.0, chains=4, seed=SEED,
+def _package_measure(F, m, budget, seed, chains, warm_fraction):
+    """Run the package's method ``m`` (:func:`_package_method`); (run, measurements)."""
+    warm, run = _package_method(F, m, budget, seed, chains, warm_fraction)
+    extra = dict(rhat=run.rhat, converged=run.converged, L=run.L,
+                 warm_cpu_s=warm.cpu_time, burn_in_steps=warm.counters.get("burn_in_steps"),
+                 kernel_params=str(run.state.kernel_params[0]))
+    return run, (run.ess, run.cpu_time, run.n_steps, run.state.thin, run.n_samples,
+                 run.counters.get("bounces"), extra)
+
+
+def _hopsy_measure(F, geom, m, runs, budget, seed):
+    """hopsy's CHR (``m``: hopsy_chr or hopsy_chr_pilot) from the billiard's final states.
+
+    Returns the measurements as :func:`_package_measure`, or None if hopsy is
+    not installed.
+    """
+    from polytope.sampling import diagnostics as dg
+
+    try:
+        import hopsy  # noqa: F401
+    except ImportError as e:
+        print(f"  {m}: hopsy not importable ({e}); pip install -e '.[bench]'", flush=True)
+        return None
+    bil = runs["billiard"]
+    T = None
+    if m == "hopsy_chr_pilot":
+        if "chr_pilot" in runs:
+            T = runs["chr_pilot"].state.T
+        else:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                T = sample(F, "chr", rounding="pilot", n_steps=20 * geom.D, chains=2,
+                           rng=seed).state.T
+    starts = geom.to_hull(np.asarray(bil.state.x)[:, geom.free])
+    h = _hopsy_chains(geom, T, starts, budget, seed)
+    mfree = np.asarray(bil.state.pilot_mean)[geom.free]
+    X = geom.x0 + h["Y"] @ np.asarray(geom.Q).T  # (chains, k, n_free)
+    G = ((X - mfree) ** 2).sum(axis=2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ess = float(dg.ess_bulk(G))
+        rh = float(dg.rhat(G))
+    var = X.reshape(-1, X.shape[-1]).var(axis=0, ddof=1)
+    extra = dict(rhat=rh, converged=bool(rh < 1.01 and ess >= 400), L=float(np.sqrt(2 * var.sum())),
+                 warm_cpu_s=0.0, burn_in_steps=0, kernel_params=f"rotation={'pilot' if T is not None else 'none'}",
+                 min_x=float(X.min()))
+    return ess, h["cpu"], h["steps"], h["thin"], G.shape[1], None, extra
+
+
+def side_by_side(N=1024, cases=SAMPLER_CASES, methods=SBS_METHODS, budget=30.0, chains=4, seed=SEED,
                  warm_fraction=WARM_FRACTION):
     """Cost, autocorrelation time and ESS of g per CPU-second, every method side by side.
 
@@ -266,7 +295,7 @@ def side_by_side(N=1024, cases=SBS_CASES, methods=SBS_METHODS, budget=30.0, chai
     its state; hopsy's CHR runs on the same reduced polytope (hull
     coordinates, ``-Q y <= x0``) from the billiard's final (equilibrated)
     states for ``budget`` CPU-s.  hopsy's rounding (PolyRound) is not used
-    (it did not finish in 120 s at n = 639); ``hopsy_chr_pilot`` uses the
+    (too slow at these sizes); ``hopsy_chr_pilot`` uses the
     package's pilot rotation of ``chr_pilot`` (or of a short pilot run).
 
     ``g = |x - m|^2`` with ``m`` the pilot mean of each package run; for
@@ -285,14 +314,11 @@ def side_by_side(N=1024, cases=SBS_CASES, methods=SBS_METHODS, budget=30.0, chai
     pandas.DataFrame, one row per (case, method), with ``ratio_billiard_over``
     = ESS/CPU-s of the billiard divided by the method's.
     """
-    from polytope.sampling import diagnostics as dg
-    from polytope.sampling.geometry import build_geometry
-
     rows = []
     for z, tf in cases:
-        F, info = _sbs_case(N, z, tf)
+        F, info = force_space_case(N, z, tf)
         geom = build_geometry(F)
-        label = f"N{N}_z{z:g}_tau{tf:g}tau_m"
+        label = case_label(N, z, tf)
         print(f"\n== {label}: n_free={geom.n_free} D={geom.D} tau={info['tau']:.4g} "
               f"(tau_m {info['tau_max']:.4g})", flush=True)
         order = sorted(methods, key=lambda m: (m.startswith("hopsy"), m != "billiard"))
@@ -302,48 +328,12 @@ def side_by_side(N=1024, cases=SBS_CASES, methods=SBS_METHODS, budget=30.0, chai
         for m in order:
             t_wall = time.perf_counter()
             if not m.startswith("hopsy"):
-                warm, run = _package_method(F, m, budget, seed, chains, warm_fraction)
-                runs[m] = run
-                ess = run.ess
-                cpu = run.cpu_time
-                steps = run.n_steps
-                thin = run.state.thin
-                samples = run.n_samples
-                ctr = run.counters
-                bounces = ctr.get("bounces")
-                extra = dict(rhat=run.rhat, converged=run.converged, L=run.L,
-                             warm_cpu_s=warm.cpu_time, burn_in_steps=warm.counters.get("burn_in_steps"),
-                             kernel_params=str(run.state.kernel_params[0]))
+                runs[m], meas = _package_measure(F, m, budget, seed, chains, warm_fraction)
             else:
-                try:
-                    import hopsy  # noqa: F401
-                except ImportError as e:
-                    print(f"  {m}: hopsy not importable ({e}); pip install -e '.[bench]'", flush=True)
+                meas = _hopsy_measure(F, geom, m, runs, budget, seed)
+                if meas is None:
                     continue
-                bil = runs["billiard"]
-                T = None
-                if m == "hopsy_chr_pilot":
-                    if "chr_pilot" in runs:
-                        T = runs["chr_pilot"].state.T
-                    else:
-                        with warnings.catch_warnings():
-                            warnings.simplefilter("ignore")
-                            T = sample(F, "chr", rounding="pilot", n_steps=20 * geom.D, chains=2,
-                                       rng=seed).state.T
-                starts = geom.to_hull(np.asarray(bil.state.x)[:, geom.free])
-                h = _hopsy_chains(geom, T, starts, budget, seed)
-                mfree = np.asarray(bil.state.pilot_mean)[geom.free]
-                X = geom.x0 + h["Y"] @ np.asarray(geom.Q).T  # (chains, k, n_free)
-                G = ((X - mfree) ** 2).sum(axis=2)
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    ess = float(dg.ess_bulk(G))
-                    rh = float(dg.rhat(G))
-                cpu, steps, thin, samples = h["cpu"], h["steps"], h["thin"], G.shape[1]
-                bounces = None
-                var = X.reshape(-1, X.shape[-1]).var(axis=0, ddof=1)
-                extra = dict(rhat=rh, converged=bool(rh < 1.01 and ess >= 400), L=float(np.sqrt(2 * var.sum())),
-                             warm_cpu_s=0.0, burn_in_steps=0, kernel_params=f"rotation={'pilot' if T is not None else 'none'}",
-                             min_x=float(X.min()))
+            ess, cpu, steps, thin, samples, bounces, extra = meas
             tau_samples = chains * samples / ess if ess > 0 else np.inf
             row = dict(case=label, N=N, z=info["z"], tau=info["tau"], tau_frac=tf, n_free=geom.n_free,
                        D=geom.D, method=m, chains=chains, thin=thin, samples_per_chain=samples,
@@ -406,7 +396,7 @@ def side_by_side_markdown(df, budget, command):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argument_parser("bench_samplers", __doc__)
     ap.add_argument("--N", type=int, nargs="+", default=[256, 1024])
     ap.add_argument("--methods", nargs="+", default=METHODS)
     ap.add_argument("--L-budget", type=float, default=300.0, help="seconds per method for the 1 %% L run")
@@ -414,12 +404,13 @@ def main(argv=None):
     ap.add_argument("--skip-speed", action="store_true")
     ap.add_argument("--long", action="store_true", help="1e8-step CHR feasibility run at N=256")
     ap.add_argument("--side-by-side", action="store_true",
-                    help="issue 5: every method and hopsy's CHR on the N = 1024 force spaces (z=5, tau=0) "
+                    help="every method and hopsy's CHR on the N = 1024 force spaces (z=5, tau=0) "
                          "and (z=6, tau=0.9 tau_m); writes bench_samplers_side_by_side.csv/.md")
     ap.add_argument("--budget", type=float, default=30.0,
                     help="--side-by-side: sampling seconds per method and case (plus a warm-up of "
                          "--warm x that); total ~ 2 cases x (7.5 x budget + ~40 s) with the defaults")
-    ap.add_argument("--cases", default="5:0,6:0.9", help="--side-by-side: z:tau_frac pairs")
+    ap.add_argument("--cases", default=",".join(f"{z:g}:{t:g}" for z, t in SAMPLER_CASES),
+                    help="--side-by-side: z:tau_frac pairs")
     ap.add_argument("--sbs-methods", default=",".join(SBS_METHODS),
                     help="--side-by-side: comma-separated subset of " + ",".join(SBS_METHODS))
     ap.add_argument("--seed", type=int, default=SEED, help="--side-by-side: rng seed of every run")
@@ -430,7 +421,7 @@ def main(argv=None):
     OUT.mkdir(exist_ok=True)
     pd.set_option("display.width", 200)
     if a.side_by_side:
-        cases = tuple(tuple(float(v) for v in c.split(":")) for c in a.cases.split(","))
+        cases = parse_cases(a.cases)
         methods = tuple(m for m in a.sbs_methods.split(",") if m)
         bad = [m for m in methods if m not in SBS_METHODS]
         if bad:
@@ -440,8 +431,7 @@ def main(argv=None):
                           budget=a.budget, seed=a.seed, warm_fraction=a.warm)
         tag = ("" if a.N == [256, 1024] or a.N[0] == 1024 else f"_N{a.N[0]}") + (f"_{a.tag}" if a.tag else "")
         df.to_csv(OUT / f"bench_samplers_side_by_side{tag}.csv", index=False)
-        cmd = "OMP_NUM_THREADS=1 python benchmarks/bench_samplers.py " + " ".join(sys.argv[1:] if argv is None else argv)
-        md = side_by_side_markdown(df, a.budget, cmd.strip())
+        md = side_by_side_markdown(df, a.budget, command_line("bench_samplers", argv))
         (OUT / f"bench_samplers_side_by_side{tag}.md").write_text(md)
         print()
         print(md)

@@ -1,4 +1,4 @@
-"""Relative error of L against CPU time, per sampling method (issue 5, item 5).
+"""Relative error of L against CPU time, per sampling method.
 
 For N = 1024 force spaces F_tau (one WCA packing per z, the one of
 benchmarks/bench_billiard.py), z in {5, 6} and tau in {0, 0.5 tau_m,
@@ -16,8 +16,8 @@ what the package currently does):
    included) continued by ``sample(F, state=res.state, time_budget=dt)`` up
    to 8 log-spaced checkpoints ``t_1 = tmax / 20 .. tmax``; the estimate at a
    checkpoint pools all its post-burn-in samples exactly; its time is the
-   cumulative ``cpu_time`` of the calls (burn-in and each call's set-up of
-   ~0.2 s at N = 1024 included).  ``e(t) = rms_k (L_k(t) - L_ref) / L_ref``.
+   cumulative ``cpu_time`` of the calls (burn-in and each call's set-up
+   included).  ``e(t) = rms_k (L_k(t) - L_ref) / L_ref``.
    Note: a variance about an estimated mean is biased low by a factor
    ``1 - tau_int / n``, so at short times (ESS below ~ the inverse squared
    relative fluctuation of g) the error falls like 1/t, not 1/sqrt(t); the
@@ -26,22 +26,21 @@ what the package currently does):
    checkpoints (free-exponent fit of ``log e`` on ``log t`` reported too);
    ``(c / 0.01)^2`` is the CPU time one chain needs for 1 %.
 
-``--kernel-level``: the previous runner, which drives the kernels directly
+``--kernel-level``: a runner that drives the kernels directly
 (billiard with fixed m = 4 or 8 and no tuning, CHR in the principal axes of
 the reference samples; reference = billiard m = 8 chains, first 20 %
 discarded, each estimate from the samples of ``[0.2 t, t]``).  It uses
 kernel internals (``KERNELS[...]`` options ``tune``, ``m``) and may need
 updating when those change.
 
-Run::
+Run from the repository root::
 
-    OMP_NUM_THREADS=1 python benchmarks/error_vs_time.py --quick       # ~2 min, reference not converged
-    OMP_NUM_THREADS=1 python benchmarks/error_vs_time.py                # ~6 x (240 + 72) s ~ 31 min
-    OMP_NUM_THREADS=1 python benchmarks/error_vs_time.py --cases 6:0.9 --tref 300 --tmax 20
-    # the run reported for issue 5 in session 1 (~4.5 CPU-min, 35 min wall on a loaded machine):
-    OMP_NUM_THREADS=1 python benchmarks/error_vs_time.py --kernel-level --methods billiard,chr_pilot \
+    OMP_NUM_THREADS=1 python -m benchmarks.error_vs_time --quick       # reference not converged
+    OMP_NUM_THREADS=1 python -m benchmarks.error_vs_time                # 6 cases x (tref + 2 x 3 x tmax)
+    OMP_NUM_THREADS=1 python -m benchmarks.error_vs_time --cases 6:0.9 --tref 300 --tmax 20
+    OMP_NUM_THREADS=1 python -m benchmarks.error_vs_time --kernel-level --methods billiard,chr_pilot \
         --chains 2 --ref-chains 2 --tmax 6 --tref 10
-    OMP_NUM_THREADS=1 python benchmarks/error_vs_time.py --replot benchmarks/out/error_vs_time.csv
+    OMP_NUM_THREADS=1 python -m benchmarks.error_vs_time --replot benchmarks/out/error_vs_time.csv
 
 Writes ``benchmarks/out/error_vs_time[_quick][_kernel].csv`` and ``.png``.
 The reference error is reported next to each case: errors below ~2x the
@@ -51,16 +50,12 @@ reference's own relative error are not resolved.  CPU times are
 
 from __future__ import annotations
 
-import argparse
-import csv
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_billiard import OUT, force_space_case  # noqa: E402
+from ._common import OUT, argument_parser, force_space_case, parse_cases, split_method, write_csv
 
 
 def _moments_L(S, n):  # pooled reference
@@ -97,7 +92,7 @@ def run_chain(kernel, x, thin, rng, tmax, checkpoints, block, burn_frac=0.2):
 
 
 def make_kernel(name, geom, geom_r):
-    from polytope.sampling.kernels import KERNELS
+    from polytope.sampling import KERNELS
 
     if name == "billiard":
         return KERNELS["billiard"](geom, tune=False), 1, 4
@@ -111,9 +106,7 @@ def make_kernel(name, geom, geom_r):
 
 
 def run_case(z, tf, a, methods):
-    from polytope.sampling.driver import dispersed_starts
-    from polytope.sampling.geometry import build_geometry
-    from polytope.sampling.kernels import KERNELS
+    from polytope.sampling import KERNELS, build_geometry, dispersed_starts
     from polytope.sampling.rounding import pilot_rounding
 
     F, info = force_space_case(a.N, z, tf)
@@ -206,7 +199,7 @@ def api_chain(F, method, seed, checkpoints):
     then ``sample(F, state=res.state, time_budget=dt)`` up to each next
     checkpoint.  The estimate at a checkpoint pools every post-burn-in sample
     so far (exact moments); its time is the cumulative ``cpu_time`` of the
-    calls (burn-in and the ~0.2 s set-up of each call included).
+    calls (burn-in and the set-up of each call included).
 
     Returns
     -------
@@ -214,11 +207,10 @@ def api_chain(F, method, seed, checkpoints):
     """
     import warnings
 
+    from analysis.convergence import pool_chunks
     from polytope.sampling import sample
 
-    base = method[:-len("_pilot")] if method.endswith("_pilot") else method
-    kw = {"rounding": "pilot"} if method.endswith("_pilot") else {}
-    from analysis.convergence import pool_chunks
+    base, kw = split_method(method)
 
     segs, ts, Ls = [], [], []
     cpu = 0.0
@@ -313,7 +305,7 @@ def plot(rows, path):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argument_parser("error_vs_time", __doc__)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--N", type=int, default=1024)
     ap.add_argument("--cases", default=None, help="z:tau_frac pairs, e.g. 6:0,6:0.9")
@@ -321,7 +313,7 @@ def main(argv=None):
                     help="default billiard,chr_pilot (public API: any sample() method, '_pilot' = "
                          "rounding='pilot'); --kernel-level: billiard,billiard_m8,chr_pilot")
     ap.add_argument("--kernel-level", action="store_true",
-                    help="the previous kernel-level runner (fixed m, own reference; kernel internals)")
+                    help="drive the kernels directly (fixed m, own reference; kernel internals)")
     ap.add_argument("--chains", type=int, default=None)
     ap.add_argument("--ref-chains", type=int, default=None)
     ap.add_argument("--tmax", type=float, default=None, help="CPU-s per chain per method")
@@ -351,18 +343,13 @@ def main(argv=None):
     if not a.kernel_level:
         a.ref_chains = max(2, a.ref_chains)
     rows = []
-    for case in a.cases.split(","):
-        z, tf = (float(s) for s in case.split(":"))
+    for z, tf in parse_cases(a.cases):
         rows += (run_case if a.kernel_level else run_case_api)(z, tf, a, methods)
-    OUT.mkdir(parents=True, exist_ok=True)
     stem = ("error_vs_time_quick" if a.quick else "error_vs_time") + ("_kernel" if a.kernel_level else "")
-    with open(OUT / f"{stem}.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_csv(OUT / f"{stem}.csv", rows)
     plot(rows, OUT / f"{stem}.png")
     print(f"\nwrote {OUT / (stem + '.csv')} and .png")
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

@@ -1,9 +1,9 @@
-"""Honest errors at scale (issue 5, item 6): independent repeats against their error bars.
+"""Honest errors at scale: independent repeats against their error bars.
 
 ``--repeats`` (default 8) independent runs of ``polytope.sampling.sample`` with
 its defaults (``method="auto"``: the billiard walk for dim > 50; 4 dispersed
 chains; adaptive burn-in) on one force space ``F_tau`` (default N = 1024,
-z = 6, tau = 0.9 tau_m; the packing of benchmarks/bench_billiard.py, cached in
+z = 6, tau = 0.9 tau_m; the packing of the billiard benchmark, cached in
 benchmarks/out/cache/), each with its own rng seed.  Each run is made of two
 halves of ``--budget / 2`` seconds: ``r1 = sample(F, time_budget=B/2, rng=seed)``
 (burn-in included), then ``r2 = sample(F, state=r1.state, time_budget=B/2)``,
@@ -35,18 +35,18 @@ Checks (written to the .md):
 * **non-converged runs** (any half): whether every one of them reported
   ``inf`` errors (and never a small error bar).
 
-Run (the full measurement, ~(repeats / jobs) x budget wall: 40 min here)::
+Run from the repository root (the full measurement, ~(repeats / jobs) x budget wall)::
 
-    OMP_NUM_THREADS=1 python benchmarks/honesty.py --repeats 8 --budget 600 --jobs 2
+    OMP_NUM_THREADS=1 python -m benchmarks.honesty --repeats 8 --budget 600 --jobs 2
 
-Each run has one core.  At N = 1024, z = 6, 0.9 tau_m the 4 chains needed
-~280 s wall on 2 cores to converge (session 1), so with shorter budgets expect
-first halves (which carry the burn-in) not to converge: they then report inf
-errors, the pooled run too, and only the second halves enter a chi-square.
+Each run has one core.  With a budget shorter than the chains need to
+converge, expect first halves (which carry the burn-in) not to converge: they
+then report inf errors, the pooled run too, and only the second halves enter
+a chi-square.
 
 Small check::
 
-    OMP_NUM_THREADS=1 python benchmarks/honesty.py --N 256 --repeats 4 --budget 20 --jobs 1
+    OMP_NUM_THREADS=1 python -m benchmarks.honesty --N 256 --repeats 4 --budget 20 --jobs 1
 
 Writes ``benchmarks/out/honesty.csv`` and ``honesty.md`` (with a suffix
 ``_N{N}_z{z}_t{tau_frac}`` when not the default case).  Each worker process
@@ -63,23 +63,12 @@ import os
 for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
     os.environ[_v] = "1"
 
-import argparse  # noqa: E402
-import sys  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
-from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-HERE = Path(__file__).resolve().parent
-OUT = HERE / "out"
-
-
-def _case(N, z, tau_frac):
-    sys.path.insert(0, str(HERE))
-    from bench_billiard import force_space_case
-
-    return force_space_case(N, z, tau_frac)
+from ._common import OUT, argument_parser, command_line, force_space_case  # noqa: E402
 
 
 def pool_halves(r1, r2):
@@ -108,7 +97,7 @@ def one_repeat(N, z, tau_frac, seed, budget, chains):
     """One run of two halves; returns a flat dict (one CSV row)."""
     from polytope.sampling import sample
 
-    F, info = _case(N, z, tau_frac)
+    F, info = force_space_case(N, z, tau_frac)
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
@@ -214,7 +203,7 @@ def markdown(df, s, command):
 def main(argv=None):
     import pandas as pd
 
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argument_parser("honesty", __doc__)
     ap.add_argument("--repeats", type=int, default=8, help="independent runs (seeds seed0 .. seed0+repeats-1)")
     ap.add_argument("--budget", type=float, default=600.0,
                     help="wall seconds per run (two halves of budget/2; the first includes burn-in)")
@@ -231,7 +220,7 @@ def main(argv=None):
     if not (a.budget > 0):
         ap.error(f"--budget must be > 0; got {a.budget}")
     t0 = time.perf_counter()
-    _case(a.N, a.z, a.tau_frac)  # build / cache the polytope once, before the workers start
+    force_space_case(a.N, a.z, a.tau_frac)  # build / cache the polytope once, before the workers start
     print(f"polytope ready ({time.perf_counter() - t0:.0f} s); {a.repeats} runs x {a.budget:g} s "
           f"on {a.jobs} process(es)", flush=True)
     tasks = [(a.N, a.z, a.tau_frac, a.seed0 + k, a.budget, a.chains) for k in range(a.repeats)]
@@ -258,8 +247,7 @@ def main(argv=None):
     tag = "" if default else f"_N{a.N}_z{a.z:g}_t{a.tau_frac:g}"
     OUT.mkdir(parents=True, exist_ok=True)
     df.to_csv(OUT / f"honesty{tag}.csv", index=False)
-    cmd = "OMP_NUM_THREADS=1 python benchmarks/honesty.py " + " ".join(sys.argv[1:] if argv is None else argv)
-    md = markdown(df, s, cmd.strip())
+    md = markdown(df, s, command_line("honesty", argv))
     md += f"\nTotal wall time {time.perf_counter() - t0:.0f} s.\n"
     (OUT / f"honesty{tag}.md").write_text(md)
     print()
@@ -269,4 +257,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

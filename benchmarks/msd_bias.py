@@ -1,51 +1,45 @@
 """The O(1/ESS) bias of MCMC variances, measured: L^2 and the batch-means errors.
 
-Two measurements on the N = 1024 seed-1 force spaces of
-``benchmarks/bench_polytope.py`` (generated and cached there on first use):
+Two measurements on the N = 1024 seed-1 force spaces of the polytope
+benchmark (generated and cached in ``benchmarks/out/cache/`` on first use):
 
 ``--cases``   for each ``z:tau/tau_m``, one ``sample(P, chains=4,
               target_rel_error=0.01, time_budget=...)`` run: the corrected
-              ``mean_sq_distance`` against the former ``2 sum var``
+              ``mean_sq_distance`` against the uncorrected ``2 sum var``
               (``counters["mean_sq_distance_uncorrected"]``), the correction
-              in units of its standard error, and L before / after.
+              in units of its standard error, and L uncorrected / corrected.
 ``--batches`` for one case, with the samples kept: ``2 sum_c Var^(xbar_c)``
               from non-overlapping batch means of 2, 4, ..., 128 batches per
               chain and from the spread of the chain means (one batch per
               chain), against ``2 sum mean_stderr^2`` as reported: do batch
               means of short batches underestimate the variance of the mean?
 
-Run (one core; about 4 minutes for the four cases)::
+Run from the repository root (one core)::
 
-    OMP_NUM_THREADS=1 python benchmarks/msd_bias.py --cases 6:0 5:0 6:0.9 5:0.9
-    OMP_NUM_THREADS=1 python benchmarks/msd_bias.py --batches 6:0
+    OMP_NUM_THREADS=1 python -m benchmarks.msd_bias --cases 6:0 5:0 6:0.9 5:0.9
+    OMP_NUM_THREADS=1 python -m benchmarks.msd_bias --batches 6:0
 
 Writes benchmarks/out/msd_bias.csv (cases) and msd_bias_batches.csv.
 """
 
 from __future__ import annotations
 
-import argparse
 import time
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 import polytope
-import yielding
 
-OUT = Path(__file__).parent / "out"
+from ._common import OUT, argument_parser, force_space_case, parse_cases
 
 
 def force_space(case: str):
-    from bench_polytope import get_packing
-
-    z, frac = case.split(":")
-    packing, _ = get_packing(1024, float(z), 1)
-    net = yielding.contact_network(packing)
-    tau = float(frac) * yielding.yield_stress(net).tau_max if float(frac) > 0 else 0.0
-    return float(z), float(frac), tau, yielding.force_space(net, tau)
+    """``(z, tau / tau_m, tau, F_tau)`` of a ``"z:tau_frac"`` case (N = 1024, seed 1)."""
+    ((z, frac),) = parse_cases(case)
+    F, info = force_space_case(1024, z, frac, seed=1)
+    return z, frac, info["tau"], F
 
 
 def run_case(case: str, budget: float, seed: int) -> dict:
@@ -94,7 +88,7 @@ def run_batches(case: str, budget: float, seed: int) -> pd.DataFrame:
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argument_parser("msd_bias", __doc__)
     ap.add_argument("--cases", nargs="*", default=[], metavar="Z:FRAC")
     ap.add_argument("--batches", default=None, metavar="Z:FRAC")
     ap.add_argument("--budget", type=float, default=120.0, help="time_budget per run (s)")
@@ -117,7 +111,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).parent))
     main()

@@ -1,6 +1,6 @@
-"""Numerical stability on stiff and extreme cases (issue 8).
+"""Numerical stability on stiff and extreme cases.
 
-Runs the cases of issue 8 and writes ``benchmarks/stability.md`` (and the raw
+Runs five groups of cases and writes ``benchmarks/stability.md`` (and the raw
 numbers to ``benchmarks/out/stability/stability[_quick].json``):
 
 A. near isostaticity: z in {4.02, 4.05, 4.1} at N = 1024, and two networks
@@ -22,25 +22,24 @@ Every case records what was computed, the result, the LP statuses, the
 feasibility residuals of the solutions (``max|A f - b| / max(1, |b|_inf)`` and
 ``min f``), the agreement of the LP backends (highs, scipy, cvxpy), and the
 sampler's R-hat and ESS where a sampler ran, plus a verdict: the expected
-outcome (a number within tolerance, or a named error) or FAIL.
+outcome (a number within tolerance, or a named error) or FAIL. The cases are
+built by ``tests/_stability_cases.py``, shared with ``tests/test_stability.py``
+(the same checks at N <= 256).
 
-Run::
+Run from the repository root::
 
-    OMP_NUM_THREADS=1 python benchmarks/stability.py            # the full study (< 15 min)
-    OMP_NUM_THREADS=1 python benchmarks/stability.py --quick    # N = 256 (and 1024 for E), ~2 min
+    OMP_NUM_THREADS=1 python -m benchmarks.stability            # the full study
+    OMP_NUM_THREADS=1 python -m benchmarks.stability --quick    # N = 256 (and 1024 for E)
 
-Packings are generated once and cached in ``benchmarks/out/stability/``.
-Timings are single wall-clock runs on a shared 2-core machine: noisy.
+Packings are generated once and cached in ``benchmarks/out/cache/``.
+Timings are single wall-clock runs on a shared machine: noisy.
 """
 
 from __future__ import annotations
 
-import argparse
-import dataclasses
 import json
 import platform
 import resource
-import sys
 import time
 import tracemalloc
 import traceback
@@ -51,15 +50,19 @@ import numpy as np
 
 import polytope
 import yielding
-from polytope.errors import ConvergenceWarning, NumericalWarning, PolytopeError
+from polytope.errors import ConvergenceWarning, PolytopeError
 from polytope.lp import BACKENDS, LPStatus
+from tests._stability_cases import edited_network, isostatic_networks, rattler_packing
 from yielding.errors import YieldingError
 
+from . import _common
+from ._common import argument_parser, packing
+
 HERE = Path(__file__).parent
-OUT = HERE / "out" / "stability"
+OUT = _common.OUT / "stability"
 SEED = 1
 
-#: Relative agreement required of the unit-change cases (issue 8).
+#: Relative agreement required of the unit-change cases.
 UNIT_RTOL = 1e-9
 #: Feasibility accepted for an LP / sampler point (relative equality residual).
 EQ_TOL = 1e-9
@@ -71,180 +74,21 @@ SIMPLEX_RTOL = 1e-9
 #: (cvxpy's interior point is accurate to ~1e-8 absolute; forces have mean 1).
 CHEB_ATOL, CHEB_RTOL = 1e-7, 1e-6
 
-#: Fixes made to the package while building this benchmark and the bad-input
-#: tests (listed in the closing note of stability.md).
-FIXES = [
-    "near yield (B, z = 6, tau = 0.9999 tau_m): the hull reduction raised LPError "
-    "'implicit-equality LP of the hull reduction: Optimal (no feasible primal solution "
-    "reported)': a warm-started primal simplex round ended with a primal infeasibility of "
-    "2.3e-9 > 1e-9 after unscaling. polytope/polytope.py (_compute_hull) now re-solves such a "
-    "round once from scratch with the dual simplex; the case then gives the generic dimension.",
-    "isostatic count (A, n_c = 2 n_p, where F is at most a point): yield_stress returned "
-    "tau_min > tau_max by 1.2e-16 (the two polished vertices of a single point), and force_space "
-    "then refused the interval itself ('interval must be finite with tau_min <= tau_max') instead "
-    "of answering InfeasibleStressError; yielding/yield_stress.py now sets tau_min = tau_max when "
-    "they cross by rounding (<= 1e-12). Found by tests/test_stability.py at N = 128.",
-    "bad input (tests/test_bad_input.py): generate_packing, contact_network, "
-    "ContactNetwork.net_forces, yield_stress options, stress_tensor, force_space_stress, "
-    "Packing (complex arrays), Polytope.contains / projection, polytope.sample, several analysis "
-    "functions and paper_figs RunConfig / CLI options raised bare ValueError / TypeError, numpy "
-    "warnings, or returned nan or silently wrong numbers (complex input cast to real) for NaN, "
-    "inf, strings or complex numbers; they now raise the package's named errors naming the "
-    "argument and the value.",
-    "files: Packing.save wrote the target in place, so a failure while writing destroyed the "
-    "previous file; it now writes a temporary file in the same directory, fsyncs it and "
-    "os.replace()s it (atomic). The paper_figs cache was already atomic (tested with a failure "
-    "injected).",
-    "reporting: paper_figs/tasks.py read a non-existent YieldStress.status, so the packings table "
-    "and the figures' uncertainty checks always saw LP status OPTIMAL; it now reports the worse of "
-    "status_min / status_max.",
-]
-
 
 # ---------------------------------------------------------------------------
-# packings and network surgery
+# packings
 # ---------------------------------------------------------------------------
 def get_packing(N: int, z: float, seed: int = SEED):
-    """Generate once and cache (``benchmarks/out/stability``) a WCA packing at target z.
+    """The cached WCA packing at target z (``z_tol`` 0.02 below z = 4.2).
 
-    Returns (packing, seconds spent generating now, error or None).
+    Returns (packing or None, seconds spent generating now, YieldingError or None).
     """
-    OUT.mkdir(parents=True, exist_ok=True)
-    path = OUT / f"packing_N{N}_z{z:.2f}_seed{seed}.npz"
-    if path.exists():
-        return yielding.load_packing(path), 0.0, None
     t = time.perf_counter()
-    z_tol = 0.02 if z < 4.2 else 0.05
     try:
-        pk = yielding.generate_packing(N, z=z, rng=seed, z_tol=z_tol)
+        pk, dt = packing(N, z, seed, z_tol=0.02 if z < 4.2 else None)
     except YieldingError as e:
         return None, time.perf_counter() - t, e
-    dt = time.perf_counter() - t
-    pk.save(path)     # atomic (tmp file + os.replace)
     return pk, dt, None
-
-
-def sub_network(net, keep):
-    """The network restricted to the contacts ``keep`` (bool (n_contacts,) or indices).
-
-    Particles touching no kept contact become rattlers. The result is a
-    :class:`yielding.ContactNetwork` (fields sliced, not recomputed from a
-    packing).
-    """
-    keep = np.asarray(keep)
-    if keep.dtype == bool:
-        keep = np.flatnonzero(keep)
-    pairs = net.pairs[keep]
-    parts = np.unique(pairs)
-    ratt = np.setdiff1d(np.arange(net.n_total), parts)
-
-    def ro(a):
-        a = np.ascontiguousarray(a)
-        a.setflags(write=False)
-        return a
-
-    return dataclasses.replace(
-        net, particles=ro(parts), rattlers=ro(ratt), pairs=ro(pairs),
-        branch=ro(net.branch[keep]), length=ro(net.length[keep]), normal=ro(net.normal[keep]),
-        phi=ro(net.phi[keep]), md_forces=None if net.md_forces is None else ro(net.md_forces[keep]))
-
-
-def edited_network(net, c, *, normal=None, length=None):
-    """A copy of ``net`` with the normal and/or length of contact ``c`` replaced
-    (branch = normal * length, phi recomputed)."""
-    nrm = np.array(net.normal)
-    ln = np.array(net.length)
-    if normal is not None:
-        nrm[c] = np.asarray(normal, float) / np.hypot(*normal)
-    if length is not None:
-        ln[c] = float(length)
-    br = nrm * ln[:, None]
-    ph = np.mod(np.arctan2(nrm[:, 1], nrm[:, 0]), np.pi)
-    ph[ph >= np.pi] = 0.0
-    out = {}
-    for k, v in (("normal", nrm), ("length", ln), ("branch", br), ("phi", ph)):
-        v.setflags(write=False)
-        out[k] = v
-    return dataclasses.replace(net, **out)
-
-
-def isostatic_networks(net, tau=0.0, *, rng=0):
-    """Two networks at the isostatic count built from ``net`` (F_0 non-empty).
-
-    A vertex ``v`` of F_0 (maximiser of a random linear functional) has
-    ``rank = 2 n_active + 1`` non-zero forces (``2 n_active - 2`` independent
-    balance rows + 3 stress rows). Keeping only those contacts gives a network
-    with ``n_contacts = 2 n_particles + 1`` on which F_0 = {v}: a single point.
-    Removing one more force-carrying contact gives ``n_contacts = 2 n_particles``
-    (F is then at most a point, generically with tau != 0): F_0 must be empty.
-
-    Returns (iso_point_net, iso_empty_net, v_restricted).
-    """
-    rng = np.random.default_rng(rng)
-    F0 = yielding.force_space(net, tau)
-    r = F0.maximize(rng.standard_normal(F0.n)).strict()
-    # re-solve the equalities on the support (the raw vertex satisfies them
-    # only to HiGHS's primal tolerance, ~1e-9)
-    from yielding.yield_stress import _polish_vertex
-    v = np.array(_polish_vertex(F0, np.array(r.x)))
-    keep = v > 1e-9 * v.max()
-    iso = sub_network(net, keep)
-    # the contact to drop: the one carrying the smallest force (the least
-    # perturbation of the vertex)
-    idx = np.flatnonzero(keep)
-    drop = idx[np.argmin(v[idx])]
-    keep2 = keep.copy()
-    keep2[drop] = False
-    # the stress normalisation V = sum_c |r_c| runs over the network's own
-    # contacts, so on the sub-network the same forces are rescaled by V_sub / V
-    v_sub = v[keep] * (net.length[keep].sum() / net.length.sum())
-    return iso, sub_network(net, keep2), v_sub
-
-
-def rattler_packing(pk, target=0.30, *, rho=0.005, rng=0, max_tries=2_000_000):
-    """``pk`` plus tiny disks (radius ``rho``) in its voids, until ``target`` of
-    all disks are rattlers.
-
-    A tiny disk is placed only where it is out of the potential's range of
-    every disk (``|p - x_i| > lambda (R_i + rho) (1 + 1e-6)``) and of every
-    tiny disk placed before, so it has no contact: the contact network of the
-    original disks is unchanged, and the force-space results must be identical
-    to the original packing's (the rattler bookkeeping is what is tested).
-    """
-    from scipy.spatial import cKDTree
-
-    rng = np.random.default_rng(rng)
-    lam = float(pk.meta.get("range_factor", 2 ** (1 / 6)))
-    net0 = yielding.contact_network(pk)
-    need = int(np.ceil((target * pk.n - net0.n_rattlers) / (1 - target)))
-    tree = cKDTree(pk.positions, boxsize=pk.box)
-    reach = lam * (pk.radii.max() + rho) * (1 + 1e-6)
-    sep = 2 * lam * rho * (1 + 1e-3)
-    placed = []
-    tried = 0
-    while len(placed) < need and tried < max_tries:
-        p = rng.uniform(0, 1, size=(20000, 2)) * pk.box
-        tried += p.shape[0]
-        for q, nb in zip(p, tree.query_ball_point(p, reach)):
-            if nb:
-                d = pk.positions[nb] - q
-                d -= pk.box * np.round(d / pk.box)
-                if np.any(np.hypot(d[:, 0], d[:, 1]) <= lam * (pk.radii[nb] + rho) * (1 + 1e-6)):
-                    continue
-            if placed:
-                d = np.array(placed) - q
-                d -= pk.box * np.round(d / pk.box)
-                if np.any(np.hypot(d[:, 0], d[:, 1]) <= sep):
-                    continue
-            placed.append(q)
-            if len(placed) >= need:
-                break
-    if len(placed) < need:
-        raise RuntimeError(f"only {len(placed)} of {need} void positions found")
-    pos = np.vstack([pk.positions, np.array(placed)])
-    radii = np.concatenate([pk.radii, np.full(len(placed), rho)])
-    p = yielding.Packing(pos, radii, pk.box, dict(pk.meta))
-    return p, yielding.contact_network(p)
 
 
 # ---------------------------------------------------------------------------
@@ -313,7 +157,7 @@ def polished_interval(net):
     eqn, mnn = F.residuals(ys.f_min)
     return ys, dict(tau_min=ys.tau_min, tau_max=ys.tau_max, status=f"{_st(ys.status_min)}/{_st(ys.status_max)}",
                     eq_res=max(eqx, eqn), min_f=min(mnx, mnn), n_eff_max=ys.n_eff_max,
-                    n_zero_at_tau_max=ys.n_contacts - ys.n_eff_max, z_eff_max=ys.z_eff_max,
+                    n_zero_at_tau_max=ys.n_contacts - ys.n_eff_max, z_backbone_max=ys.z_backbone_max,
                     seconds=dt)
 
 
@@ -355,8 +199,7 @@ def geometry(P, backends=("highs",)):
 
 
 #: Burn-in of the billiard runs (trajectories per chain; the driver's default is
-#: 200). ``time_budget`` does not cover the burn-in (measured: a 5 s budget took
-#: 30 s at N = 1024, z = 5, 22 s of it burn-in), so the short runs here cap it.
+#: 200): a short fixed burn-in leaves most of the short budgets to sampling.
 BILLIARD_BURN_IN = 50
 
 
@@ -500,7 +343,7 @@ class Study:
     # -- B --------------------------------------------------------------
     def near_yield(self):
         for z in (5.0, 6.0):
-            pk, _, err = get_packing(self.N, z)
+            pk, _, _ = get_packing(self.N, z)
             net = yielding.contact_network(pk)
             ys, pinfo = polished_interval(net)
             lps, agree = lp_backends(net)
@@ -687,9 +530,7 @@ class Study:
     # -- E --------------------------------------------------------------
     def large(self):
         N = self.N_big
-        t = time.perf_counter()
-        pk, gen_s, err = get_packing(N, 5.0)
-        load_s = time.perf_counter() - t
+        pk, gen_s, _ = get_packing(N, 5.0)
         net = yielding.contact_network(pk)
         tracemalloc.start()
         t = time.perf_counter()
@@ -778,8 +619,8 @@ def _cpu_seconds() -> float:
 
 
 def write_markdown(study, path, wall, quick, cpu=None):
-    L = ["# Numerical stability on stiff and extreme cases (issue 8)", ""]
-    L.append(f"Generated by `python benchmarks/stability.py{' --quick' if quick else ''}` on "
+    L = ["# Numerical stability on stiff and extreme cases", ""]
+    L.append(f"Generated by `python -m benchmarks.stability{' --quick' if quick else ''}` on "
              f"{time.strftime('%Y-%m-%d %H:%M')} in {wall:.0f} s wall, "
              + (f"{cpu:.0f} CPU-s " if cpu is not None and np.isfinite(cpu) else "CPU time not recorded ")
              + f"({platform.python_version()}, "
@@ -794,7 +635,8 @@ def write_markdown(study, path, wall, quick, cpu=None):
              "feasibility tolerance of the geometry LPs in units of the mean force; cvxpy's interior point "
              f"to {CHEB_ATOL:g} + {CHEB_RTOL:g} r: near yield, where r ~ 1e-4, its ~1e-8 absolute accuracy "
              "shows as a relative 1e-4); R-hat and ESS of the sampler's |x - m|^2 trace "
-             f"(converged = R-hat < 1.01 and ESS >= 400). Tolerances: feasibility {EQ_TOL:g}, backends "
+             f"(converged = R-hat < 1.01 and ESS >= 400; 4 chains, billiard burn-in {BILLIARD_BURN_IN} "
+             "trajectories per chain). Tolerances: feasibility {EQ_TOL:g}, backends "
              f"{BACKEND_RTOL:g} (highs vs scipy: {SIMPLEX_RTOL:g}; a cvxpy difference above {BACKEND_RTOL:g} "
              "is flagged in the verdict, as `yield_stress(cross_check=...)` flags it), units "
              f"{UNIT_RTOL:g}.")
@@ -818,16 +660,10 @@ def write_markdown(study, path, wall, quick, cpu=None):
                 _fmt(c.get("cheb_backend_rel_diff"), 2), _fmt(c.get("rhat"), 4), _fmt(c.get("ess"), 3),
                 _fmt(c["verdict"])]) + " |")
         L.append("")
-        if gkey == "A":
-            L.append(NOTE_A)
+        if gkey in NOTES:
+            L.append(NOTES[gkey])
             L.append("")
-        if gkey == "B":
-            L.append(NOTE_B)
-            L.append("")
-        if gkey == "E":
-            L.append(NOTE_E)
-            L.append("")
-    L.append("## Closing note")
+    L.append("## Summary")
     L.append("")
     fails = [c for c in study.cases if c["verdict"].startswith("FAIL")]
     flagged = [c for c in study.cases if c["verdict"].startswith("FLAGGED")]
@@ -840,51 +676,37 @@ def write_markdown(study, path, wall, quick, cpu=None):
                  "clear named error, or an uncertain result that the package itself flags.")
     L.append("")
     if flagged:
-        L.append("Uncertain results flagged by the package (not fixed; reported to the owners):")
+        L.append("Uncertain results flagged by the package:")
         for c in flagged:
             L.append(f"- [{c['group']}] {c['case']}: {c['result']} -> {c['verdict']}")
         L.append("")
-    L.append("Fixes made to the package for these cases and for the bad-input tests:")
-    L.append("")
-    for f in FIXES:
-        L.append(f"- {f}")
-    L.append("")
     path.write_text("\n".join(L))
 
 
-NOTE_A = (
-    "Near z = 4 the polytope's dimension is the count `n_contacts - 2 n_particles - 1` "
-    "exactly (no implicit equalities), down to a few tens of dimensions with "
-    "hundreds of forces at zero at the LP optimum. Where `yield_stress` raises "
-    "`EmptyForceSpaceError`, the finite packing cannot carry an *isotropic* stress with repulsive "
-    "forces at all: its few degrees of freedom only reach a band of `sigma_xx - sigma_yy` that "
-    "excludes 0 (the message gives the band), so F_tau is empty for every tau. That is a property "
-    "of the packing, not a solver failure (all three backends agree it is infeasible; the "
-    "packing's own stress, normalised, is feasible). At the isostatic count the package says "
-    "which: with `n_c = 2 n_p + 1` F_0 is a single point (`dim == 0`, radius 0, `sample` returns the "
-    "point); with `n_c = 2 n_p` it is empty and `force_space` / `yield_stress` raise a named error.")
-NOTE_E = (
-    "Not fixed (reported): `polytope.sample(time_budget=...)` does not count the burn-in "
-    "(200 trajectories per chain by default for the billiard walk) or the start-point LPs "
-    "against the budget, so a short budget can take several times longer on a large polytope "
-    "(measured at N = 1024, z = 5, dim 513: a 5 s budget took 30 s, 22 s of it burn-in). The "
-    "runs here pass `burn_in=50` for the billiard walk to stay inside the time limit.")
-NOTE_B = (
-    "At tau = tau_m F_tau is the optimal face of the LP. It is a point unless the optimal "
-    "(effectively isostatic) network contains rigid clusters whose internal self-stresses do not "
-    "change sigma_xy; then the face has that dimension (documented in `yielding.force_space`). "
-    "Beyond tau_m, `force_space` refuses with `InfeasibleStressError` from the exact interval, "
-    "never from a nearly infeasible LP. The flagged case (z = 5, N = 1024, at tau_m): the hull reports "
-    "dim 21 with a Chebyshev radius of 8.6e-8, below tol * scale, and warns (NumericalWarning). "
-    "Checked by hand (one LP per coordinate): the 28 coordinates that are 0 at f_max but declared free "
-    "reach 8.5e-6 to 0.23 on the face, far above the 1e-9 feasibility tolerance, so a thin face of "
-    "dim ~21 is plausible; but its radius is at the solvers' precision (cvxpy: 1.8e-11) and the "
-    "returned centre violates f >= 0 by 2e-8, so neither the radius nor the centre should be trusted. "
-    "Reported to the polytope owner.")
+#: What the results of a group mean (printed under its table).
+NOTES = {
+    "A": (
+        "Near z = 4 the polytope's dimension is the count `n_contacts - 2 n_particles - 1` "
+        "exactly (no implicit equalities), down to a few tens of dimensions with "
+        "hundreds of forces at zero at the LP optimum. Where `yield_stress` raises "
+        "`EmptyForceSpaceError`, the finite packing cannot carry an *isotropic* stress with repulsive "
+        "forces at all: its few degrees of freedom only reach a band of `sigma_xx - sigma_yy` that "
+        "excludes 0 (the message gives the band), so F_tau is empty for every tau. That is a property "
+        "of the packing, not a solver failure (all three backends agree it is infeasible; the "
+        "packing's own stress, normalised, is feasible). At the isostatic count the package says "
+        "which: with `n_c = 2 n_p + 1` F_0 is a single point (`dim == 0`, radius 0, `sample` returns the "
+        "point); with `n_c = 2 n_p` it is empty and `force_space` / `yield_stress` raise a named error."),
+    "B": (
+        "At tau = tau_m F_tau is the optimal face of the LP of `yield_stress`: a point unless the "
+        "optimal (effectively isostatic) network contains rigid clusters whose internal self-stresses "
+        "do not change sigma_xy; then the face has that dimension (see `yielding.force_space`, Notes). "
+        "Beyond tau_m, `force_space` refuses with `InfeasibleStressError`, decided from the interval, "
+        "never from a nearly infeasible LP."),
+}
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argument_parser("stability", __doc__)
     ap.add_argument("--quick", action="store_true", help="N = 256 (1024 for the large-N case), short budgets")
     ap.add_argument("--groups", default="ABCDE", help="subset of the case groups to run (default ABCDE)")
     ap.add_argument("--out", default=None, help="markdown output (default benchmarks/stability[_quick].md)")
@@ -934,4 +756,4 @@ def _json_default(o):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

@@ -1,4 +1,10 @@
-"""``python -m paper_figs``: build the paper's figures (``--help`` for the options)."""
+"""``python -m paper_figs``: build the paper's figures, or run a study.
+
+``python -m paper_figs [FIGURE ...] [options]`` builds figures (``--help``);
+``python -m paper_figs spread|scaling ...`` runs a study of
+:mod:`paper_figs.studies` on the same tasks, cache and executors
+(``python -m paper_figs spread --help``).
+"""
 
 import os
 
@@ -10,9 +16,24 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
            "NUMEXPR_NUM_THREADS", "VECLIB_MAXIMUM_THREADS", "NUMBA_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
-if __name__ == "__main__":
+
+def main(argv=None) -> int:
+    """Dispatch: a study command first (``spread``, ``scaling``), else the figure build."""
     import sys
 
-    from paper_figs.cli import main
+    from paper_figs.studies import COMMANDS
+
+    args = sys.argv[1:] if argv is None else list(argv)
+    if args and args[0] in COMMANDS:
+        from paper_figs.studies import main as run_study
+
+        return run_study(args)
+    from paper_figs.cli import main as build
+
+    return build(args)
+
+
+if __name__ == "__main__":
+    import sys
 
     sys.exit(main())

@@ -28,8 +28,6 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,19 +35,22 @@ import numpy as np
 
 from .errors import CacheError
 
-__all__ = ["Cache", "CacheStats", "task_key", "package_version", "encode", "decode",
+__all__ = ["Cache", "CacheStats", "task_key", "input_seed", "package_version", "encode", "decode",
            "MAGIC", "SCHEMA", "SAMPLE_ESTIMATOR"]
 
 MAGIC = b"SFNCACHE1\n"
 END = b"\nSFNEND\n"
-#: Bump when the layout of stored results changes.
-SCHEMA = 1
+#: Bump when the layout of stored results changes.  2: a sampled ensemble
+#: stores the sampler's whole result (:mod:`paper_figs.codecs`), the packing
+#: names its coordinations z_backbone / z_vertex, and tau = tau_m is sampled
+#: on the optimal face.
+SCHEMA = 2
 #: Version of the sampler's estimators, salted into the key of every sampled
 #: ensemble (``inputs["kind"] == "sample"``; packings are unaffected): bump
 #: when ``polytope.sample`` computes a stored quantity differently, so that a
 #: result of the old estimator is never reused.  2: ``mean_sq_distance`` with
 #: the O(1/ESS) bias correction, and every batch-means error from at most
-#: 16 batches per chain (2026-12-13).
+#: 16 batches per chain.
 SAMPLE_ESTIMATOR = 2
 _INPUTS = "__inputs__"
 _NONE = "__none__"
@@ -107,6 +108,16 @@ def task_key(inputs: dict, *, version: str | None = None) -> str:
     if isinstance(inputs, dict) and inputs.get("kind") == "sample":
         doc["estimator"] = SAMPLE_ESTIMATOR
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:40]
+
+
+def input_seed(inputs: dict) -> int:
+    """A 60-bit seed from a task's inputs alone (not the package version or cache schema).
+
+    Sampler streams then stay the same when only the cache format or the
+    version changes, so a rebuilt cache reproduces the same ensembles.
+    """
+    doc = json.dumps(_canonical(inputs), sort_keys=True).encode()
+    return int(hashlib.sha256(doc).hexdigest()[:15], 16)
 
 
 def encode(payload: dict, inputs: dict) -> bytes:
@@ -254,19 +265,9 @@ class Cache:
         if not self.enabled:
             return None
         blob = encode(payload, inputs)
+        from yielding.packing import atomic_write
+
         final = self.path(key, self.tag_of(observables))
-        fd, tmp = tempfile.mkstemp(dir=self.root, prefix=".tmp-", suffix=self.SUFFIX)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(blob)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, final)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-            raise
+        atomic_write(final, lambda fh: fh.write(blob))
         self.stats.written += 1
         return final

@@ -2,33 +2,18 @@
 
 A :class:`RunConfig` fixes every number a build depends on (system size, the
 z values, the tau grids, the sampler settings, the histogram binning).  The
-figure modules read it to declare what they need; the task layer turns those
-needs into content-keyed tasks, so two builds with equal configurations share
-their cache entries.
+figure modules read it to declare what they need; the planning layer turns
+those needs into content-keyed tasks, so two builds with equal configurations
+share their cache entries.
 
-Budget of the default build (2 cores; issue target under 30 minutes, aimed
-at about 25): 5 packings at N = 1024 (about 10 s in all), then 49 sampling
-tasks (5 z x 7 sampled tau fractions, the absolute tau values of Figs. 2 and
-3, two convergence ladders).  Each task's first pass gets ``time_per_task`` =
-90 s and stops earlier at ``target_rel_error`` once converged (most stop
-after 5-50 s); a first pass that has not converged is continued exactly up
-to ``max_time_per_task`` = 300 s in all.  Estimate from the measured 90 s
-build (``/tmp/run90``: 957 s wall on 2 cores for 1824 CPU-s of tasks, i.e.
-1.905 CPU-s per wall-s): the 41 converged first passes of the figures cost
-938 CPU-s; the 6 that did not converge (z >= 5, within 0.2 tau_m of yield)
-cost at most 300 s each (1800); the two ladders about 190 s each (a 15-20 s
-warm-up, rungs of 11 + 22 + 45 + 90 s).  Worst case 3118 CPU-s = 27 min wall;
-expected, with the continued tasks converging after 180-300 s, about 2780
-CPU-s = 24 min.  The tasks are submitted longest first (``cost_hint``), so a
-300 s task does not run alone at the end.  tau = tau_m itself is never sampled: F_tau is then a single point
-(the LP optimum) and L = 0 exactly.
-
-Fig. 4 also asks for ``spread_packings`` = 8 extra packings per z (40 in
-all) for the packing-to-packing spread of the exact tau_m: LP only, no
-sampling; at about 2 s per packing plus 0.3 s per LP at N = 1024 that is
-roughly 90 CPU-s.  Measured full build (2026-12-13, fresh clone, 2 cores):
-1479 s = 25 min wall, 2922 CPU-s, 10 of the 49 ensembles continued, every
-one converged.
+Each task's first pass gets ``time_per_task`` seconds and stops earlier at
+``target_rel_error`` once converged; a first pass that has not converged is
+continued exactly up to ``max_time_per_task`` seconds in all.  The tasks are
+submitted longest first (``cost_hint``), so a long task does not run alone at
+the end.  At tau = tau_m the force space is the optimal face of the yield LP
+(usually a single network, where L = 0 exactly; sampled when it is not a
+point).  Fig. 4 also asks for ``spread_packings`` extra packings per z for
+the packing-to-packing spread of the exact tau_m: LP only, no sampling.
 """
 
 from __future__ import annotations
@@ -123,9 +108,10 @@ class RunConfig:
     f_hist_max : float
         Upper edge of the force histograms (in units of the mean force).
     zero_threshold : float
-        Forces below it count as broken contacts: the near-zero bin of the
-        histograms and the threshold of z_eff (documented choice: 1e-3 of the
-        mean force, which is 1 by the stress normalisation).
+        Forces below it count as broken contacts in the histograms: their
+        near-zero bin (units of the mean force, which is 1 by the stress
+        normalisation).  z_eff has its own thresholds,
+        :data:`analysis.coordination.DEFAULT_THRESHOLDS`.
     convergence_points : tuple of (z, tau fraction)
         Estimates whose error against run time the convergence figure shows.
     convergence_budgets : tuple of float
@@ -180,52 +166,34 @@ class RunConfig:
     spread_packings: int = 8
 
     def __post_init__(self):
-        import math
-        import numbers
-
+        from ._checks import check_value
         from .errors import ConfigError
 
-        for name in ("N", "chains", "seed", "spread_packings"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
-                raise ConfigError(f"{name} must be an integer, got {name}={v!r}")
-        if int(self.seed) != self.seed or self.seed < 0:
-            raise ConfigError(f"seed must be an integer >= 0, got {self.seed!r}")
-        if int(self.spread_packings) != self.spread_packings or self.spread_packings < 0:
-            raise ConfigError(f"spread_packings must be an integer >= 0, got "
-                              f"spread_packings={self.spread_packings!r}")
-        if int(self.N) != self.N or self.N < 8:
-            raise ConfigError(f"N must be an integer >= 8, got {self.N!r}")
+        check_value("N", self.N, integer=True, lo=8)
+        check_value("chains", self.chains, integer=True, lo=1)
+        check_value("seed", self.seed, integer=True, lo=0)
+        check_value("spread_packings", self.spread_packings, integer=True, lo=0)
         if not self.z_values:
             raise ConfigError("z_values must not be empty")
         for z in self.z_values:
-            if not (4.0 < float(z) <= 7.0):
-                raise ConfigError(f"z_values entries must lie in (4, 7], got {z!r}")
+            check_value("z_values entries", z, lo=4.0, hi=7.0, lo_open=True)
         for t in self.tau_fractions:
-            if not (0.0 <= float(t) <= 1.0):
-                raise ConfigError(f"tau_fractions entries must lie in [0, 1], got {t!r}")
-        if not (math.isfinite(self.time_per_task) and self.time_per_task > 0):
-            raise ConfigError(f"time_per_task must be > 0 seconds, got {self.time_per_task!r}")
-        mt = self.max_time_per_task
-        if isinstance(mt, bool) or not isinstance(mt, numbers.Real) or not (
-                math.isfinite(mt) and mt >= self.time_per_task):
-            raise ConfigError(f"max_time_per_task must be a number of seconds >= time_per_task = "
-                              f"{self.time_per_task!r}, got max_time_per_task={mt!r}")
+            check_value("tau_fractions entries", t, lo=0.0, hi=1.0)
+        check_value("time_per_task", self.time_per_task, lo=0.0, lo_open=True, suffix=" seconds")
+        check_value("max_time_per_task", self.max_time_per_task, lo=self.time_per_task,
+                    suffix=" seconds (time_per_task)")
         if self.rounding is not None and not isinstance(self.rounding, str):
             raise ConfigError(f"rounding must be None or a string naming a sampler rounding "
                               f"(e.g. 'pilot'), got rounding={self.rounding!r}")
         for b in self.convergence_budgets:
-            if not (isinstance(b, numbers.Real) and math.isfinite(b) and b > 0):
-                raise ConfigError(f"convergence_budgets entries must be > 0, got {b!r}")
-        if not (0 < self.target_rel_error < 1):
-            raise ConfigError(f"target_rel_error must lie in (0, 1), got {self.target_rel_error!r}")
-        if int(self.chains) != self.chains or self.chains < 1:
-            raise ConfigError(f"chains must be a positive integer, got {self.chains!r}")
-        if not (0 < self.tau_cap < 1):
-            raise ConfigError(f"tau_cap must lie in (0, 1), got {self.tau_cap!r}")
-        if not (0 < self.zero_threshold < self.f_hist_max / self.n_f_bins):
-            raise ConfigError(
-                f"zero_threshold must lie in (0, f_hist_max / n_f_bins), got {self.zero_threshold!r}")
+            check_value("convergence_budgets entries", b, lo=0.0, lo_open=True)
+        check_value("target_rel_error", self.target_rel_error, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+        check_value("tau_cap", self.tau_cap, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+        check_value("n_phi_bins", self.n_phi_bins, integer=True, lo=1)
+        check_value("n_f_bins", self.n_f_bins, integer=True, lo=1)
+        check_value("f_hist_max", self.f_hist_max, lo=0.0, lo_open=True)
+        check_value("zero_threshold", self.zero_threshold, lo=0.0, hi=self.f_hist_max / self.n_f_bins,
+                    lo_open=True, hi_open=True, suffix=" (f_hist_max / n_f_bins)")
 
     def replace(self, **changes) -> "RunConfig":
         """Return a copy with some fields changed (validated again)."""
@@ -278,7 +246,7 @@ def default_config(**changes) -> RunConfig:
 
 def quick_config(**changes) -> RunConfig:
     """``--quick``: N = 256, fewer tau values, short budgets, 3 extra packings per z
-    for the tau_m spread (under 3 min on 2 cores)."""
+    for the tau_m spread."""
     base = dict(
         name="quick", N=256, z_values=(4.5, 5.0, 5.5, 6.0),
         tau_fractions=(0.0, 0.5, 0.8, 0.95, 1.0),

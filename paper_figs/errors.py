@@ -1,4 +1,4 @@
-"""Named errors and warnings of the :mod:`paper_figs` package."""
+"""Named errors of the :mod:`paper_figs` package."""
 
 from __future__ import annotations
 
@@ -17,21 +17,3 @@ class CacheError(PaperFigsError, RuntimeError):
 
 class TaskError(PaperFigsError, RuntimeError):
     """A task failed; the message names the task and the cause."""
-
-
-class MissingDependencyError(PaperFigsError, ImportError):
-    """A figure needs a function of a lower layer that does not exist yet.
-
-    Parameters
-    ----------
-    missing : tuple of str
-        Dotted names that could not be resolved (``"analysis.ellipse_fit"``).
-    """
-
-    def __init__(self, missing):
-        self.missing = tuple(missing)
-        super().__init__("not built yet: missing " + ", ".join(self.missing))
-
-
-class PaperFigsWarning(UserWarning):
-    """Base warning class of :mod:`paper_figs`."""

@@ -26,6 +26,7 @@ import multiprocessing
 import os
 import sys
 
+from ._checks import check_value
 from .errors import ConfigError
 
 __all__ = ["make_executor", "SerialExecutor", "ManagedExecutor", "pin_threads", "worker_info",
@@ -161,14 +162,10 @@ def make_executor(jobs: int = 1, scheduler: str | None = None, *, timeout: float
                 raise ConfigError(f"scheduler {scheduler!r} cannot be reached: {e}") from e
             own = True
         n = max(1, sum(w.get("nthreads", 1) for w in client.scheduler_info().get("workers", {}).values()))
-        addr = getattr(client, "scheduler", None)
-        addr = getattr(addr, "address", str(scheduler)) if addr is not None else str(scheduler)
         return ManagedExecutor(client.get_executor(pure=False), "dask", n,
-                               f"dask scheduler {addr} ({n} worker threads)",
+                               f"dask scheduler {client.scheduler.address} ({n} worker threads)",
                                client=client if own else None)
-    if isinstance(jobs, bool) or int(jobs) != jobs or jobs < 1:
-        raise ConfigError(f"jobs must be a positive integer, got {jobs!r}")
-    jobs = int(jobs)
+    jobs = check_value("jobs", jobs, integer=True, lo=1)
     if jobs == 1:
         return ManagedExecutor(SerialExecutor(), "serial", 1, "in-process (jobs = 1)")
     ctx = multiprocessing.get_context("spawn")

@@ -14,12 +14,10 @@ Snoeijer et al., PRL 96, 098001 (2006), doi:10.1103/PhysRevLett.96.098001.
 from __future__ import annotations
 
 from .report import FigureResult, max_rel, save_figure
-from .tasks import Need, Tau
+from .plan import Need, Tau
 
 NAME = "fig1"
 TITLE = "z-tau plane with tau_m(z); force networks at three (z, tau)"
-REQUIRES = ("analysis.size.size_sweep", "analysis.ellipse.fit_ellipse",
-            "analysis.scaling.tau_m_prediction")
 
 
 def needs(config) -> list:
@@ -57,7 +55,7 @@ def compute(config, data) -> FigureResult:
         if "snapshot" not in n.observables:
             continue
         v = data.get(n)
-        f = np.asarray(v.p["snapshot"], dtype=float)
+        f = v.observable("snapshot")
         net = data.network(n.z)
         pk = data.packing(n.z)
         nets.append(dict(z=n.z, z_reached=float(pk["z_reached"]), tau=v.tau, tau_frac=v.tau_frac,
@@ -66,7 +64,7 @@ def compute(config, data) -> FigureResult:
                           n_contacts=int(f.size), f_mean=float(f.mean()), f_max=float(f.max()),
                           f_min=float(f.min()), broken_below_1e_3=int(np.sum(f < 1e-3)),
                           source="sampled network (final state of chain 0)" if not v.exact
-                          else "single network at tau_m (LP)"))
+                          else "the single network of F_tau (a point)"))
         if v.uncertain:
             uncertain.append(f"network {v.describe()}: {v.uncertain}")
     mre, what = max_rel(plane["tau_m_fit"], plane["tau_m_fit_stderr"],

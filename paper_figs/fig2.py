@@ -12,12 +12,10 @@ Snoeijer et al., PRL 96, 098001 (2006), doi:10.1103/PhysRevLett.96.098001.
 from __future__ import annotations
 
 from .report import FigureResult, max_rel, save_figure
-from .tasks import Need, Tau
+from .plan import Need, Tau
 
 NAME = "fig2"
 TITLE = "Angle-resolved force distributions P_phi(f) at z = 5"
-REQUIRES = ("analysis.angular.p_phi_f", "analysis.angular.force_edges",
-            "analysis.angular.angle_labels", "polytope.sampling.LabelHistogram")
 OBSERVABLES = frozenset({"hist"})
 
 
@@ -36,7 +34,7 @@ def compute(config, data) -> FigureResult:
     dens, zero, maps, uncertain = [], [], [], []
     for n in needs(config):
         v = data.get(n)
-        d, zw = p_phi_f(v.as_result(), name="hist", params=dict(z=z, tau=v.tau, tau_requested=n.tau.value))
+        d, zw = p_phi_f(v.result, name="hist", params=dict(z=z, tau=v.tau, tau_requested=n.tau.value))
         dens.append(d)
         zero.append(zw)
         maps.append((n.tau.value, v.tau, d, zw))

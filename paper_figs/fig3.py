@@ -18,13 +18,10 @@ Snoeijer et al., PRL 96, 098001 (2006), doi:10.1103/PhysRevLett.96.098001.
 from __future__ import annotations
 
 from .report import FigureResult, max_rel, save_figure
-from .tasks import Need, Tau
+from .plan import Need, Tau
 
 NAME = "fig3"
 TITLE = "fbar(phi) at z = 5 and 6 with the b_2 fits; b_2(tau)"
-REQUIRES = ("analysis.angular.fbar_binned", "analysis.angular.fit_b2",
-            "analysis.angular.limit_curve", "analysis.angular.fbar_truncated",
-            "polytope.sampling.LabelMean")
 OBSERVABLES = frozenset({"fbar"})
 
 
@@ -44,7 +41,7 @@ def compute(config, data) -> FigureResult:
             continue
         seen.add(v.task.key)
         net = data.network(n.z)
-        r = v.as_result()
+        r = v.result
         p = dict(z_target=float(n.z), z=float(net.z), tau=v.tau, tau_over_tau_m=v.tau_frac)
         fb.append(fbar_binned(r, net, name="fbar", params=p))
         bins = fit_b2(r, net, v.tau, method="bins", name="fbar", params=dict(z_target=float(n.z)))

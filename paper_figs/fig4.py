@@ -9,7 +9,10 @@ Snoeijer et al., PRL 96, 098001 (2006), doi:10.1103/PhysRevLett.96.098001.
 
 Draws on: the ensembles at tau = f tau_m for every z and every f of
 ``config.tau_fractions`` with the ``zeff`` observable (L comes from the
-always-on moments); tau = tau_m itself is the LP optimum (L = 0 exactly).
+always-on moments).  At tau = tau_m, F_tau is the optimal face of the yield
+LP (:func:`yielding.force_space`): L there is that face's own size, sampled
+when the face has dim > 0 and exactly 0 when it is a single network.  The
+ellipse fits use the points below tau_m only.
 
 Beyond the paper (one packing per z there): ``config.spread_packings`` extra
 packings per z (:func:`needs_packings`; their exact yield interval only, no
@@ -26,16 +29,10 @@ from __future__ import annotations
 import math
 
 from .report import FigureResult, max_rel, save_figure
-from .tasks import Need, Tau, plan_spread_packings
+from .plan import Need, Tau, plan_spread_packings
 
 NAME = "fig4"
 TITLE = "L(tau) with ellipse fits, L_m and tau_m scalings, z_eff(tau)"
-REQUIRES = ("analysis.size.size_sweep", "analysis.ellipse.fit_ellipse",
-            "analysis.ellipse.ellipse_L", "analysis.scaling.scaling_table",
-            "analysis.scaling.fit_scalings", "analysis.coordination.z_eff_sweep",
-            "analysis.coordination.threshold_observables",
-            "polytope.sampling.Threshold", "analysis.ensemble.combine_packings",
-            "analysis.scaling.fit_proportional", "analysis.scaling.tau_m_prediction")
 OBSERVABLES = frozenset({"zeff"})
 
 
@@ -58,18 +55,7 @@ def needs_packings(config) -> list:
 #: Per-packing quantities combined over the packings of one z (names as in
 #: :func:`analysis.ensemble.packing_spread`, plus the prediction 2(z-4)/z).
 SPREAD_VALUES = ("z", "tau_m_exact", "tau_m_pred", "tau_m_ratio", "tau_min_exact",
-                 "z_eff_all_at_tau_m", "zero_in_interval")
-
-
-def _z_eff_all(pk: dict, data, z) -> float:
-    """``2 n_eff / n_particles`` at tau_m: from the payload, or (a packing cached before the
-    payload carried it: only a main packing can be) from its network and f_at_tau_max."""
-    if "z_eff_all_max" in pk:
-        return float(pk["z_eff_all_max"])
-    from yielding.yield_stress import effective_coordination   # not re-exported by yielding
-
-    _, n_eff, _ = effective_coordination(data.network(z), pk["f_at_tau_max"])
-    return 2.0 * n_eff / int(pk["n_particles"])
+                 "z_vertex_at_tau_m", "zero_in_interval")
 
 
 def spread_packings_table(config, data):
@@ -80,7 +66,8 @@ def spread_packings_table(config, data):
     table : pandas.DataFrame
         ``z_target, role ("main" | "extra"), seed, z, N_particles, tau_min_exact,
         tau_m_exact, tau_m_pred = 2(z-4)/z, tau_m_ratio = tau_m_exact / tau_m_pred``
-        (each packing's own z), ``z_eff_all_at_tau_m, zero_in_interval, LP_status``,
+        (each packing's own z), ``z_vertex_at_tau_m`` (2 (contacts with f > 1e-6) / (all
+        non-rattler particles) at the LP vertex that carries tau_m), ``zero_in_interval, LP_status``,
         ``packing_s, yield_s`` (wall seconds of its generation and of its two LPs).
     problems : list of str
         Extra packings that failed, LPs that did not end OPTIMAL.
@@ -111,15 +98,12 @@ def spread_packings_table(config, data):
                 problems.append(f"z = {z:g}, seed {seed}: no finite yield interval (LP status "
                                 f"{pk['yield_status']}): left out of the tau_m spread")
                 continue
-            zero = pk.get("zero_in_interval")
             rows.append(dict(z_target=z, role=role, seed=seed, z=zr, N_particles=int(pk["n_particles"]),
                              tau_min_exact=tau_min, tau_m_exact=tau_m, tau_m_pred=pred,
-                             tau_m_ratio=tau_m / pred, z_eff_all_at_tau_m=_z_eff_all(pk, data, z),
-                             # the packing's own verdict; cached before it carried one: the same test
-                             zero_in_interval=bool(zero) if zero is not None else bool(tau_min <= 0.0 <= tau_m),
-                             LP_status=str(pk["yield_status"]),
-                             packing_s=float(pk.get("packing_seconds", float("nan"))),
-                             yield_s=float(pk.get("yield_seconds", float("nan")))))
+                             tau_m_ratio=tau_m / pred, z_vertex_at_tau_m=float(pk["z_vertex_max"]),
+                             zero_in_interval=bool(pk["zero_in_interval"]),
+                             LP_status=str(pk["yield_status"]), packing_s=float(pk["packing_seconds"]),
+                             yield_s=float(pk["yield_seconds"])))
             if str(pk["yield_status"]) != "OPTIMAL" and role == "extra":
                 problems.append(f"z = {z:g}, seed {seed}: tau_m LP status {pk['yield_status']}")
     return pd.DataFrame(rows), problems
@@ -140,7 +124,7 @@ def spread_summary(per):
         packing's exact tau_m, as plotted before), ``tau_m_mean, tau_m_sd`` (packing
         standard deviation, ddof = 1), ``tau_m_sem = sd / sqrt(n)``,
         ``tau_m_ratio_mean, tau_m_ratio_sem`` (tau_m / (2(z-4)/z), own z),
-        ``tau_min_mean, tau_min_sd, z_eff_all_mean, z_eff_all_sd,
+        ``tau_min_mean, tau_min_sd, z_vertex_mean, z_vertex_sd,
         frac_zero_in_interval`` and the abscissa of panel (d)
         ``tau_m_pred_mean, tau_m_pred_sd`` (2(z-4)/z over the packings).
     """
@@ -160,8 +144,8 @@ def spread_summary(per):
             tau_m_sem=q.loc["tau_m_exact", "packing_sem"],
             tau_m_ratio_mean=q.loc["tau_m_ratio", "mean"], tau_m_ratio_sem=q.loc["tau_m_ratio", "packing_sem"],
             tau_min_mean=q.loc["tau_min_exact", "mean"], tau_min_sd=q.loc["tau_min_exact", "packing_std"],
-            z_eff_all_mean=q.loc["z_eff_all_at_tau_m", "mean"],
-            z_eff_all_sd=q.loc["z_eff_all_at_tau_m", "packing_std"],
+            z_vertex_mean=q.loc["z_vertex_at_tau_m", "mean"],
+            z_vertex_sd=q.loc["z_vertex_at_tau_m", "packing_std"],
             frac_zero_in_interval=q.loc["zero_in_interval", "mean"],
             tau_m_pred_mean=q.loc["tau_m_pred", "mean"], tau_m_pred_sd=q.loc["tau_m_pred", "packing_std"]))
     return pd.DataFrame(rows)
@@ -197,18 +181,25 @@ def spread_fit(per, summary):
 
 
 def sweep(config, data, z, need_list):
-    """``(size table, ellipse fit, items)`` of one z from the ensembles of ``need_list``."""
+    """``(size table, ellipse fit, views)`` of one z from the ensembles of ``need_list``.
+
+    The table has a row per ensemble (``endpoint``: tau = tau_m, the optimal
+    face of the yield LP; ``exact``: a single network, L = 0); the ellipse is
+    fitted to the rows below tau_m.
+    """
     from analysis.ellipse import fit_ellipse
     from analysis.size import size_sweep
 
     views = [data.get(n) for n in need_list if float(n.z) == float(z)]
     views = sorted({v.task.key: v for v in views}.values(), key=lambda v: v.tau)
-    items = [(v.tau, None if v.exact else v.as_result()) for v in views]
+    items = [(v.tau, None if v.exact else v.result) for v in views]
     pk = data.packing(z)
+    tau_m = float(pk["tau_max"])
     params = dict(N=config.N, z=float(z), z_reached=float(pk["z_reached"]))
-    table = size_sweep(items, tau_m=float(pk["tau_max"]), params=params)
-    table["tau_over_tau_m"] = table["tau"] / float(pk["tau_max"])
-    fit = fit_ellipse(table, tau_m_exact=float(pk["tau_max"]))
+    table = size_sweep(items, params=params)
+    table["tau_over_tau_m"] = table["tau"] / tau_m
+    table["endpoint"] = table["tau"] == tau_m
+    fit = fit_ellipse(table[~table["endpoint"]], tau_m_exact=tau_m)
     return table, fit, views
 
 
@@ -228,7 +219,8 @@ def compute(config, data) -> FigureResult:
         rows.append(fit.table(params=dict(N=config.N, N_particles=int(pk["n_particles"]),
                                           z=float(pk["z_reached"]), z_target=float(z))))
         net = data.network(z)
-        items = [(v.tau, np.asarray(pk["f_at_tau_max"]) if v.exact else v.as_result()) for v in views]
+        # a single network (the face at tau_m is a vertex): its forces, exact
+        items = [(v.tau, np.asarray(v.result.mean) if v.exact else v.result) for v in views]
         zeffs.append(z_eff_sweep(items, net, params=dict(z_target=float(z))))
         for v in views:
             if v.uncertain:
@@ -257,10 +249,13 @@ def compute(config, data) -> FigureResult:
                          "tau_m_spread_packings": per}
     notes = ["Panel (b) of the paper is a schematic sketch (a sphere cut by constant-tau planes): "
              "left out.",
-             "L(tau_m) = 0 exactly: F_tau is the single LP-optimal network there (no sampling); "
-             "those points are not used in the ellipse fit, which is compared with the LP tau_m.",
-             f"z_eff uses the threshold {DEFAULT_THRESHOLD:g} of the mean force; the sensitivity "
-             "table gives it at other thresholds.",
+             "At tau = tau_m, F_tau is the optimal face of the yield LP: L there (endpoint = yes) is "
+             "the face's own size, sampled when the face has dim > 0 and 0 exactly when it is a "
+             "single network (exact = yes). The ellipse fits use the points below tau_m only and "
+             "are compared with the LP tau_m.",
+             f"z_eff (panel e, the paper's definition): 2 (contacts with f >= {DEFAULT_THRESHOLD:g} "
+             "x the mean force) / (all non-rattler particles), averaged over the ensemble; the "
+             "sensitivity table gives it at other thresholds.",
              "Panels (c, d) draw the Birge-scaled errors of L_m and tau_m^fit "
              "(L_m_stderr_scaled, tau_m_fit_stderr_scaled: the fit's error times "
              "sqrt(max(1, chi2/dof))); the unscaled ones are in the table too."]
@@ -269,8 +264,9 @@ def compute(config, data) -> FigureResult:
             f"Beyond the paper: tau_m_spread combines the exact (LP) tau_m of the main packing and "
             f"{int(config.spread_packings)} extra packing(s) per z (same N, z, potential; other seeds; "
             "never sampled). sd: packing standard deviation (ddof = 1); sem = sd / sqrt(n_packings); "
-            "tau_m_ratio = tau_m / (2(z-4)/z) with each packing's own z; z_eff_all counts the "
-            "particles left without force-carrying contacts; frac_zero_in_interval: the share of "
+            "tau_m_ratio = tau_m / (2(z-4)/z) with each packing's own z; z_vertex = 2 (contacts "
+            "with f > 1e-6) / (all non-rattler particles) at the LP vertex that carries tau_m (the "
+            "particles left without force-carrying contacts counted); frac_zero_in_interval: the share of "
             "packings whose [tau_min, tau_m] contains tau = 0. Panel (d) draws the mean with the sd "
             "as error bar, and the fit with its Birge-scaled error A_stderr_scaled. tau_m_spread_fit "
             "fits every packing's tau_m with its z's sd as error; cd_scaling_fits (one packing per z) "
@@ -366,8 +362,9 @@ def draw(res: FigureResult, out_dir) -> list:
                     capsize=2, lw=0.8, label=f"z = {z:g}")
     ax.axhline(4.0, color="gray", ls=":", lw=1)
     ax.set_xlabel(r"$\tau$")
-    ax.set_ylabel(r"$z_{\mathrm{eff}}$")
-    ax.set_title(f"(e) threshold {zeff['threshold'].iloc[0]:g}" if len(zeff) else "(e)")
+    ax.set_ylabel(r"$z_{\mathrm{eff}}$ (all non-rattler particles)")
+    ax.set_title(rf"(e) $z_{{\mathrm{{eff}}}}$: $f \geq {zeff['threshold'].iloc[0]:g}\,\langle f\rangle$, "
+                 "ensemble mean" if len(zeff) else "(e)", fontsize=9)
     ax.legend(fontsize=7)
     fig.suptitle("Fig. 4 (panel b, a sketch, left out)", fontsize=10)
     fig.tight_layout()

@@ -20,16 +20,15 @@ of the build is shown too (grey).
 from __future__ import annotations
 
 from .report import FigureResult, max_rel, save_figure
-from .tasks import Need, Tau
+from .plan import Need, Tau
 
 NAME = "convergence"
 TITLE = "Error against run time of the L estimates"
-REQUIRES = ()
 
 
 def needs(config) -> list:
     """One ladder task per convergence point (no observables beyond the moments)."""
-    return [Need(float(z), Tau.frac(f), frozenset(), replicate=1, ladder=tuple(config.convergence_budgets))
+    return [Need.of(z, Tau.frac(f), replicate=1, ladder=config.convergence_budgets)
             for z, f in config.convergence_points]
 
 
@@ -70,8 +69,8 @@ def compute(config, data) -> FigureResult:
         if v.uncertain:
             uncertain.append(f"warm-up of the ladder at {v.describe()}: {v.uncertain}")
         d = ladder_table(v, dict(z_target=float(n.z), tau_over_tau_m=n.tau.value, tau=v.tau,
-                                 warmup_L=v.L, warmup_cpu_s=float(v.p.get("sampler_cpu_time", 0.0)),
-                                 warmup_passes=int(v.p.get("passes", 1))))
+                                 warmup_L=v.L, warmup_cpu_s=float(v.p["sampler_cpu_time"]),
+                                 warmup_passes=int(v.p["passes"])))
         for r in d.itertuples():
             if not r.converged:
                 notes.append(f"z = {n.z:g}, {n.tau.value:g} tau_m: rung {r.rung} ({r.budget:g} {budget_unit}) "
@@ -115,11 +114,11 @@ def compute(config, data) -> FigureResult:
         if v.exact:
             continue
         allr.append(dict(z=v.z, tau=v.tau, tau_over_tau_m=v.tau_frac, replicate=v.task.replicate,
-                         budget_s=v.task.time_budget, passes=int(v.p.get("passes", 1)),
-                         cpu_s=float(v.p.get("sampler_cpu_time", v.p.get("cpu_time", np.nan))),
-                         L=v.L, L_stderr=v.L_stderr, rel_err_L=v.rel_err_L, rhat=float(v.p["rhat"]),
-                         ess=float(v.p["ess"]), stopped_by=str(v.p["stopped_by"]),
-                         converged=bool(v.p["converged"])))
+                         budget_s=v.task.time_budget, passes=int(v.p["passes"]),
+                         cpu_s=float(v.p["sampler_cpu_time"]),
+                         L=v.L, L_stderr=v.L_stderr, rel_err_L=v.rel_err_L, rhat=float(v.result.rhat),
+                         ess=float(v.result.ess), stopped_by=str(v.result.stopped_by),
+                         converged=bool(v.result.converged)))
     every = pd.DataFrame(allr).sort_values(["z", "tau", "budget_s"], ignore_index=True)
     okl = lad[lad["converged"].astype(bool)] if len(lad) else lad
     what = [f"L at z = {r.z_target:g}, {r.tau_over_tau_m:g} tau_m, rung {r.rung} ({r.budget:g} {budget_unit})"

@@ -1,11 +1,10 @@
 """``figures/report.md``: the numbers behind every figure, a CSV per figure, summaries.
 
 The report is written even when some figures could not be built: a figure is
-*built*, *not built yet* (a lower-layer function it needs does not exist: the
-missing names are listed), or *failed* (the exception is shown).  Uncertain
-results are marked, never hidden: an LP that did not end OPTIMAL, an ensemble
-with R-hat > 1.01 or ``converged == False`` is listed under "Uncertain
-results" and flagged in the tables.
+*built* or *failed* (the exception is shown).  Uncertain results are marked,
+never hidden: an LP that did not end OPTIMAL, an ensemble with R-hat > 1.01 or
+``converged == False`` is listed under "Uncertain results" and flagged in the
+tables.
 
 Numbers are printed with :func:`fmt`; a value that does not apply (the error of
 an exact point) is printed as an em dash, a non-finite value that should not
@@ -62,8 +61,7 @@ class FigureStatus:
 
     name: str
     title: str
-    state: str = "pending"          # "built" | "not built yet" | "failed"
-    missing: tuple = ()
+    state: str = "pending"          # "built" | "failed"
     error: str = ""
     files: list = field(default_factory=list)
     result: FigureResult | None = None
@@ -73,8 +71,6 @@ class FigureStatus:
     draw_seconds: float = 0.0
 
     def reason(self) -> str:
-        if self.state == "not built yet":
-            return "not built yet: missing " + ", ".join(self.missing)
         if self.state == "failed":
             return "failed: " + self.error
         return self.state
@@ -151,6 +147,76 @@ def write_csv(st: FigureStatus, out_dir: Path) -> Path | None:
     return path
 
 
+#: What the columns of the Packings table are.
+PACKINGS_LEGEND = (
+    "`z_reached`: contacts per non-rattler particle (`2 n_contacts / n_particles`); "
+    "`two_z_minus_4_over_z`: the prediction 2(z-4)/z of tau_m at that z. At the LP vertex "
+    "`f_max` that carries tau_m (a vertex of the optimal face): `z_backbone_at_tau_m` = "
+    "2 (contacts with f > 1e-6) / (particles keeping such a contact); `z_vertex_at_tau_m` = "
+    "2 (the same contacts) / (all non-rattler particles). Neither is the paper's z_eff of "
+    "Fig. 4e (contacts with f above a threshold times the mean force, over all non-rattler "
+    "particles, averaged over the ensemble).")
+
+
+def _header_lines(header: dict, cache_stats, wall_seconds: float) -> list:
+    L = ["# Sheared force networks: figures and the numbers behind them", ""]
+    L.append(f"Built {time.strftime('%Y-%m-%d %H:%M:%S')} in {wall_seconds:.1f} s (wall).")
+    L.append("")
+    for k, v in header.items():
+        L.append(f"- **{k}**: {v}")
+    L.append(f"- **cache**: {cache_stats.hits} hit(s), {cache_stats.misses} miss(es), "
+             f"{cache_stats.written} written, {cache_stats.corrupt} corrupt file(s) deleted and recomputed")
+    for name, why in cache_stats.corrupt_files:
+        L.append(f"  - corrupt cache file `{name}`: {why}")
+    return L + [""]
+
+
+def _figure_lines(st: FigureStatus) -> list:
+    L = [f"### {st.name}: {st.title}", "", f"Status: **{st.reason()}**", ""]
+    if st.files:
+        L += ["Files: " + ", ".join(f"`{Path(f).name}`" for f in st.files), ""]
+    r = st.result
+    if r is None:
+        return L
+    L += [f"- {n}" for n in r.notes]
+    if r.notes:
+        L.append("")
+    for panel, df in r.tables.items():
+        L += [f"#### {st.name} / {panel}", "", markdown_table(df), ""]
+    if r.uncertain:
+        L += ["Uncertain results in this figure:", ""]
+        L += [f"- UNCERTAIN: {u}" for u in r.uncertain]
+        L.append("")
+    return L
+
+
+def _tables_lines(packings, tasks_table) -> list:
+    L = []
+    if packings is not None and len(packings):
+        L += ["## Packings", "", PACKINGS_LEGEND, "", markdown_table(packings, digits=6), ""]
+    if tasks_table is not None and len(tasks_table):
+        L += ["## Ensembles (one row per sampling task)", "",
+              "`rel_err_L` is the sampler's own standard error of L over L; "
+              f"`ok` is no when R-hat > {RHAT_MAX}, the run is not converged, or it failed.", "",
+              markdown_table(tasks_table, max_rows=500), ""]
+    return L
+
+
+def _closing_lines(statuses: list, notes: list) -> list:
+    all_unc = [u for st in statuses if st.result for u in st.result.uncertain]
+    L = ["## Uncertain results", ""]
+    if all_unc:
+        L += [f"- UNCERTAIN: {u}" for u in dict.fromkeys(all_unc)]
+    else:
+        L.append("None: every LP ended OPTIMAL and every ensemble drawn has R-hat <= "
+                 f"{RHAT_MAX} and converged.")
+    L.append("")
+    if notes:
+        L += ["## Notes", ""] + [f"- {n}" for n in dict.fromkeys(notes)] + [""]
+    L += ["## Summary", ""] + [f"- {summary_line(st)}" for st in statuses] + [""]
+    return L
+
+
 def write_report(path, *, statuses: list, header: dict, packings, tasks_table, notes: list,
                  cache_stats, wall_seconds: float) -> Path:
     """Write the markdown report (and the CSV of every built figure next to it).
@@ -171,82 +237,14 @@ def write_report(path, *, statuses: list, header: dict, packings, tasks_table, n
     wall_seconds : float
     """
     path = Path(path)
-    out_dir = path.parent
     for st in statuses:
-        csv = write_csv(st, out_dir)
+        csv = write_csv(st, path.parent)
         if csv is not None and csv not in st.files:
             st.files.append(csv)
-    L = ["# Sheared force networks: figures and the numbers behind them", ""]
-    L.append(f"Built {time.strftime('%Y-%m-%d %H:%M:%S')} in {wall_seconds:.1f} s (wall).")
-    L.append("")
-    for k, v in header.items():
-        L.append(f"- **{k}**: {v}")
-    L.append(f"- **cache**: {cache_stats.hits} hit(s), {cache_stats.misses} miss(es), "
-             f"{cache_stats.written} written, {cache_stats.corrupt} corrupt file(s) deleted and recomputed")
-    for name, why in cache_stats.corrupt_files:
-        L.append(f"  - corrupt cache file `{name}`: {why}")
-    L.append("")
-    L.append("## Figures")
-    L.append("")
+    L = _header_lines(header, cache_stats, wall_seconds) + ["## Figures", ""]
     for st in statuses:
-        L.append(f"### {st.name}: {st.title}")
-        L.append("")
-        L.append(f"Status: **{st.reason()}**")
-        L.append("")
-        if st.files:
-            L.append("Files: " + ", ".join(f"`{Path(f).name}`" for f in st.files))
-            L.append("")
-        r = st.result
-        if r is not None:
-            for n in r.notes:
-                L.append(f"- {n}")
-            if r.notes:
-                L.append("")
-            for panel, df in r.tables.items():
-                L.append(f"#### {st.name} / {panel}")
-                L.append("")
-                L.append(markdown_table(df))
-                L.append("")
-            if r.uncertain:
-                L.append("Uncertain results in this figure:")
-                L.append("")
-                for u in r.uncertain:
-                    L.append(f"- UNCERTAIN: {u}")
-                L.append("")
-    if packings is not None and len(packings):
-        L.append("## Packings")
-        L.append("")
-        L.append(markdown_table(packings, digits=6))
-        L.append("")
-    if tasks_table is not None and len(tasks_table):
-        L.append("## Ensembles (one row per sampling task)")
-        L.append("")
-        L.append("`rel_err_L` is the sampler's own standard error of L over L; "
-                 f"`ok` is no when R-hat > {RHAT_MAX}, the run is not converged, or it failed.")
-        L.append("")
-        L.append(markdown_table(tasks_table, max_rows=500))
-        L.append("")
-    all_unc = [u for st in statuses if st.result for u in st.result.uncertain]
-    L.append("## Uncertain results")
-    L.append("")
-    if all_unc:
-        for u in dict.fromkeys(all_unc):
-            L.append(f"- UNCERTAIN: {u}")
-    else:
-        L.append("None: every LP ended OPTIMAL and every ensemble drawn has R-hat <= "
-                 f"{RHAT_MAX} and converged.")
-    L.append("")
-    if notes:
-        L.append("## Notes")
-        L.append("")
-        for n in dict.fromkeys(notes):
-            L.append(f"- {n}")
-        L.append("")
-    L.append("## Summary")
-    L.append("")
-    for st in statuses:
-        L.append(f"- {summary_line(st)}")
-    L.append("")
+        L += _figure_lines(st)
+    L += _tables_lines(packings, tasks_table) + _closing_lines(statuses, notes)
     path.write_text("\n".join(L))
     return path
 

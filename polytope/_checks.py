@@ -67,15 +67,16 @@ def check_scalar(name: str, value, *, kind: str = "float", lo=None, hi=None,
         rng.append(f"{'<' if hi_open else '<='} {hi}")
     what = f"{name} must be {want}{' ' + ' and '.join(rng) if rng else ''}" \
            f"{' or None' if allow_none else ''}; got {value!r}"
+    wrong_type = error(f"{what} ({type(value).__name__})")
     if isinstance(value, (bool, np.bool_)):
-        raise error(what)
+        raise wrong_type
     if kind == "int":
         if not isinstance(value, numbers.Integral):
-            raise error(what)
+            raise wrong_type
         v = int(value)
     elif kind == "float":
         if not isinstance(value, numbers.Real):
-            raise error(what)
+            raise wrong_type
         v = float(value)
         if not np.isfinite(v):
             raise error(what)

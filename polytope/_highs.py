@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import sys
 import threading
+from types import MappingProxyType
 
 import numpy as np
 import scipy.sparse as sp
@@ -16,6 +17,12 @@ import scipy.sparse as sp
 import highspy
 
 INF = highspy.kHighsInf
+
+#: HiGHS tolerances for the LPs that decide the geometry (defaults are 1e-7):
+#: a coordinate is declared free when it exceeds ``tol`` (default 1e-7 of the
+#: typical coordinate), which must stay well above the feasibility slack.
+GEOM_OPTIONS = MappingProxyType({"primal_feasibility_tolerance": 1e-9,
+                                 "dual_feasibility_tolerance": 1e-9})
 
 _banner_lock = threading.Lock()
 _banner_done = False

@@ -32,6 +32,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import _highs
+from ._checks import readonly
 from .errors import InvalidPolytopeError, LPError, NumericalWarning
 
 __all__ = ["LPStatus", "LPResult", "BACKENDS", "solve_lp", "check_backend"]
@@ -58,7 +59,7 @@ class LPResult:
     ----------
     status : LPStatus
     x : (n,) float or None
-        Primal solution. Given when ``status`` is OPTIMAL, and also for LIMIT
+        Primal solution (read-only). Given when ``status`` is OPTIMAL, and also for LIMIT
         or NUMERICAL when the backend returned a (possibly inaccurate) point;
         None otherwise.
     fun : float
@@ -76,12 +77,6 @@ class LPResult:
     fun: float
     message: str
     backend: str
-
-    def __post_init__(self):
-        if self.x is not None:
-            x = np.array(self.x, dtype=np.float64, copy=True)
-            x.setflags(write=False)
-            object.__setattr__(self, "x", x)
 
     @property
     def ok(self) -> bool:
@@ -132,6 +127,16 @@ def _mat(A, name: str, n: int) -> sp.csr_array:
     return M
 
 
+def _rows(A, b, kind: str, n: int):
+    """The constraint rows ``A_kind``, ``b_kind`` checked; (0, n) and (0,) if both are None."""
+    if A is None and b is None:
+        return sp.csr_array((0, n)), np.zeros(0)
+    if A is None or b is None:
+        raise InvalidPolytopeError(f"A_{kind} and b_{kind} must be given together")
+    A = _mat(A, f"A_{kind}", n)
+    return A, _vec(b, f"b_{kind}", A.shape[0])
+
+
 def solve_lp(c, *, A_eq=None, b_eq=None, A_ub=None, b_ub=None, lb=0.0, ub=np.inf,
              maximize: bool = False, backend: str = "highs",
              options: dict | None = None) -> LPResult:
@@ -171,21 +176,8 @@ def solve_lp(c, *, A_eq=None, b_eq=None, A_ub=None, b_ub=None, lb=0.0, ub=np.inf
     backend = check_backend(backend)
     c = _vec(c, "c", None)
     n = c.shape[0]
-    rows_eq = (A_eq is not None) or (b_eq is not None)
-    if rows_eq:
-        if A_eq is None or b_eq is None:
-            raise InvalidPolytopeError("A_eq and b_eq must be given together")
-        A_eq = _mat(A_eq, "A_eq", n)
-        b_eq = _vec(b_eq, "b_eq", A_eq.shape[0])
-    else:
-        A_eq, b_eq = sp.csr_array((0, n)), np.zeros(0)
-    if (A_ub is not None) or (b_ub is not None):
-        if A_ub is None or b_ub is None:
-            raise InvalidPolytopeError("A_ub and b_ub must be given together")
-        A_ub = _mat(A_ub, "A_ub", n)
-        b_ub = _vec(b_ub, "b_ub", A_ub.shape[0])
-    else:
-        A_ub, b_ub = sp.csr_array((0, n)), np.zeros(0)
+    A_eq, b_eq = _rows(A_eq, b_eq, "eq", n)
+    A_ub, b_ub = _rows(A_ub, b_ub, "ub", n)
     lb = _vec(lb, "lb", n, allow_inf=True)
     ub = _vec(ub, "ub", n, allow_inf=True)
     if np.any(lb == np.inf) or np.any(ub == -np.inf):
@@ -219,7 +211,8 @@ def solve_lp(c, *, A_eq=None, b_eq=None, A_ub=None, b_ub=None, lb=0.0, ub=np.inf
     if status is LPStatus.NUMERICAL:
         warnings.warn(f"{backend}: LP ended with a numerical problem: {res.message}",
                       NumericalWarning, stacklevel=2)
-    return LPResult(status, x, float(fun), res.message, backend)
+    return LPResult(status, None if x is None else readonly(np.array(x, dtype=np.float64)),
+                    float(fun), res.message, backend)
 
 
 @dataclass

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from ._checks import check_scalar, readonly
 from .errors import InvalidPolytopeError, LPError, NumericalWarning
 from .lp import LPStatus
 
@@ -41,7 +42,7 @@ class QPResult:
     ----------
     status : LPStatus
     x : (n,) float or None
-        OSQP's (polished) point; None if it returned none.
+        OSQP's (polished) point, read-only; None if it returned none.
     polished : bool
         True if OSQP's polishing step succeeded.
     iterations : int
@@ -95,10 +96,13 @@ def project_nonneg(A, b, x, *, eps: float = 1e-10, max_iter: int = 20000) -> QPR
     Raises
     ------
     InvalidPolytopeError
-        On shapes that do not match or non-finite input.
+        On shapes that do not match, non-finite input, ``eps <= 0`` or
+        ``max_iter < 1``.
     """
     import osqp
 
+    eps = check_scalar("eps", eps, lo=0.0, lo_open=True, error=InvalidPolytopeError)
+    max_iter = check_scalar("max_iter", max_iter, kind="int", lo=1, error=InvalidPolytopeError)
     A = sp.csr_array(A, dtype=np.float64)
     m, n = A.shape
     b = np.asarray(b, dtype=np.float64)
@@ -124,7 +128,7 @@ def project_nonneg(A, b, x, *, eps: float = 1e-10, max_iter: int = 20000) -> QPR
     y = None
     if out.x is not None and np.all(np.isfinite(out.x)) and status not in (
             LPStatus.INFEASIBLE, LPStatus.UNBOUNDED):
-        y = np.array(out.x, dtype=np.float64)
+        y = readonly(np.array(out.x, dtype=np.float64))
     polished = int(getattr(out.info, "status_polish", 0)) == 1
     if status is LPStatus.NUMERICAL:
         warnings.warn(f"osqp: projection QP ended {message!r}", NumericalWarning, stacklevel=2)

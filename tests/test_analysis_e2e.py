@@ -11,10 +11,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("polytope.sampling", reason="the sampler (issue 4) is not importable")
 
 import analysis as an  # noqa: E402
-from polytope.sampling import sample  # noqa: E402
+from polytope.sampling import LabelHistogram, LabelMean, sample  # noqa: E402
 from yielding import contact_network, force_space, generate_packing, yield_stress  # noqa: E402
 
 N_BINS = 8
@@ -33,8 +32,11 @@ def tau_m(network):
 @pytest.fixture(scope="module")
 def run(network, tau_m):
     tau = 0.5 * tau_m
-    res = sample(force_space(network, tau), observables=an.observables_for(network, n_angle_bins=N_BINS),
-                 method="billiard", n_steps=2_000, chains=4, rng=2)
+    labels = an.angle_labels(network.phi, N_BINS)
+    obs = (LabelHistogram(labels, an.force_edges(), name="p_phi_f", n_labels=N_BINS),
+           LabelMean(labels, name="fbar", n_labels=N_BINS), *an.threshold_observables())
+    res = sample(force_space(network, tau), observables=obs, method="billiard", n_steps=2_000,
+                 chains=4, rng=2)
     assert res.converged, (res.rhat, res.ess)
     return tau, res
 
@@ -78,11 +80,16 @@ def test_histogram_and_label_mean_are_consistent(network, run):
 def test_size_sweep_ellipse_and_z_eff(network, tau_m):
     ys = yield_stress(network)
     taus = an.default_taus(tau_m, 4)
-    _, items = an.run_tau_sweep(network, taus, method="billiard", n_steps=1_000, chains=4, rng=3,
-                                observables=lambda net, t: an.threshold_observables())
+    # one independent child stream per tau
+    children = np.random.default_rng(3).spawn(len(taus))
+    items = [(float(t), sample(force_space(network, float(t), interval=ys),
+                               observables=an.threshold_observables(), method="billiard",
+                               n_steps=1_000, chains=4, rng=c)) for t, c in zip(taus, children)]
     for _, r in items:
         assert r.converged, (r.rhat, r.ess)
-    df = an.size_sweep(items, tau_m=tau_m, params=dict(N=64, z=network.z))
+    face = force_space(network, tau_m, interval=ys)     # the optimal face at tau_m
+    assert face.dim == 0                                  # a vertex for this packing
+    df = an.size_sweep(items + [(tau_m, None)], tau_m=tau_m, params=dict(N=64, z=network.z))
     assert df["exact"].tolist() == [False] * 4 + [True]
     assert (df["L_rel_error"].iloc[:4] < 0.05).all()
     assert df["L"].iloc[0] > df["L"].iloc[3] > 0
@@ -128,14 +135,3 @@ def test_continued_runs_convergence_table(network, tau_m):
     L2 = tab["L2"].iloc[-1]
     for c in chunks:
         assert abs(c.mean_sq_distance - L2) < 4 * c.mean_sq_distance_stderr
-
-
-@pytest.mark.slow
-def test_tau_sweep_study_tables(network):
-    st = an.tau_sweep_study(network, n_tau=3, n_angle_bins=8, rng=1, params=dict(N=64, seed=1),
-                            method="billiard", n_steps=1_000)
-    assert len(st["size"]) == 4 and st["size"]["exact"].iloc[-1]
-    assert {"L_m", "tau_m_fit", "tau_m_exact", "N", "z", "N_particles"} <= set(st["ellipse"].columns)
-    assert len(st["fourier"]) == 3 and len(st["b2"]) == 3
-    ze = st["z_eff"]
-    assert ze.loc[ze["exact"], "tau"].iloc[0] == pytest.approx(st["tau_m"])

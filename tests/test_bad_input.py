@@ -1,4 +1,4 @@
-"""Bad input to every public function raises a named error (issue 8, item 2).
+"""Bad input to every public function raises a named error.
 
 Each case asserts the error class (a class of ``<pkg>/errors.py``) and that
 the message names what was wrong and the value received. A second part checks
@@ -308,7 +308,7 @@ def test_polytope_bad_arrays(A, b, match):
 
 
 def test_polytope_bad_tol():
-    with pytest.raises(InvalidPolytopeError, match=r"tol must be a float in \(0, 1\), got tol=nan"):
+    with pytest.raises(InvalidPolytopeError, match=r"tol must be a finite real number > 0.0 and < 1.0; got nan"):
         Polytope([[1.0, 1.0]], [1.0], tol=NAN)
 
 
@@ -331,11 +331,11 @@ def test_polytope_objective(simplex, method, c, match):
     (lambda P: P.chebyshev_center(backend=3), r"got backend=3"),
     (lambda P: P.facet_bounds(backend=None), r"got backend=None"),
     (lambda P: P.contains([NAN, 0, 0]), r"x must be finite, got x\[0\]=nan"),
-    (lambda P: P.contains([1, 0, 0], tol=NAN), r"tol must be a finite number >= 0, got tol=nan"),
+    (lambda P: P.contains([1, 0, 0], tol=NAN), r"tol must be a finite real number >= 0.0; got nan"),
     (lambda P: P.residuals([INF, 0, 0]), r"x must be finite, got x\[0\]=inf"),
     (lambda P: P.project([0, NAN, 0]), r"x must be finite, got x\[1\]=nan"),
-    (lambda P: P.projection([1, 0, 0], eps=NAN), r"eps must be a finite number > 0, got eps=nan"),
-    (lambda P: P.projection([1, 0, 0], max_iter=0), r"max_iter must be an int >= 1, got max_iter=0"),
+    (lambda P: P.projection([1, 0, 0], eps=NAN), r"eps must be a finite real number > 0.0; got nan"),
+    (lambda P: P.projection([1, 0, 0], max_iter=0), r"max_iter must be an integer >= 1; got 0"),
 ])
 def test_polytope_methods_bad_input(simplex, call, match):
     with pytest.raises(InvalidPolytopeError, match=match):
@@ -363,13 +363,13 @@ def test_unbounded_polytope_refused_by_sample():
 # ---------------------------------------------------------- polytope.sample
 @pytest.mark.parametrize("kw, exc, match", [
     (dict(P=None), SamplingError, r"P must be a polytope.Polytope; got NoneType"),
-    (dict(chains=0), SamplingError, r"chains must be an int >= 1 or None; got 0"),
-    (dict(n_steps=10.5), SamplingError, r"n_steps must be an int >= 0 or None; got 10.5"),
-    (dict(time_budget=NAN), SamplingError, r"time_budget must be a positive number of seconds or None; got nan"),
+    (dict(chains=0), SamplingError, r"chains must be an integer >= 1 or None; got 0"),
+    (dict(n_steps=10.5), SamplingError, r"n_steps must be an integer >= 0 or None; got 10.5 \(float\)"),
+    (dict(time_budget=NAN), SamplingError, r"time_budget must be a finite real number > 0.0 or None; got nan"),
     (dict(time_budget=-1.0), SamplingError, r"time_budget must be .*; got -1.0"),
-    (dict(time_budget="1"), SamplingError, r"time_budget must be a positive real number or None; got '1' \(str\)"),
-    (dict(time_budget=1j), SamplingError, r"time_budget must be a positive real number or None; got 1j"),
-    (dict(target_rel_error=INF), SamplingError, r"target_rel_error must be positive or None; got inf"),
+    (dict(time_budget="1"), SamplingError, r"time_budget must be a finite real number > 0.0 or None; got '1' \(str\)"),
+    (dict(time_budget=1j), SamplingError, r"time_budget must be a finite real number > 0.0 or None; got 1j \(complex\)"),
+    (dict(target_rel_error=INF), SamplingError, r"target_rel_error must be a finite real number > 0.0 or None; got inf"),
     (dict(method="xx"), SamplingError, r"method must be 'auto' or one of .*; got 'xx'"),
     (dict(state=[NAN, 0.0, 0.0]), StartPointError, r"start points must be finite"),
     (dict(state=[2.0, 0.0, 0.0]), StartPointError, r"start point 0 is outside the polytope"),

@@ -8,7 +8,7 @@ import pytest
 from paper_figs.cache import Cache, CorruptEntry, decode, encode, package_version, task_key
 from paper_figs.errors import CacheError
 from paper_figs.executors import make_executor
-from paper_figs.tasks import execute
+from paper_figs.execute import execute
 
 INPUTS = {"kind": "sample", "z": 5.0, "tau": 0.2, "N": 64, "nested": {"a": [1, 2.5, "x"]}}
 
@@ -52,7 +52,7 @@ def test_store_load_round_trip(tmp_path):
     np.testing.assert_array_equal(back["vec"], payload()["vec"])
     assert back["L2"] == 12.5 and back["none"] is None
     assert (c.stats.hits, c.stats.misses, c.stats.written, c.stats.corrupt) == (1, 1, 1, 0)
-    assert not [p for p in (tmp_path / "c").iterdir() if p.name.startswith(".tmp-")]
+    assert not [p for p in (tmp_path / "c").iterdir() if p.name.endswith(".tmp")]
 
 
 def test_superset_of_observables_satisfies_a_smaller_request(tmp_path):

@@ -66,37 +66,3 @@ def test_unconverged_packings_get_no_weight():
     assert np.isinf(r["mean_sampling_stderr"])          # the plain mean includes the unknown one
     r = combine_estimates([1.0, 2.0], [np.inf, np.inf])
     assert np.isnan(r["weighted_mean"]) and np.isinf(r["weighted_mean_stderr"])
-
-
-@pytest.mark.slow
-def test_packing_spread_cli_small(capsys, tmp_path):
-    from analysis.__main__ import main
-    assert main(["spread", "--N", "64", "--z", "5", "--seeds", "1", "2", "--n-steps", "1000",
-                 "--out", str(tmp_path)]) == 0
-    out = capsys.readouterr().out
-    assert "tau_m_exact" in out and "dominant" in out
-    comb = pd.read_csv(tmp_path / "combined.csv")
-    row = comb[comb.quantity == "tau_m_exact"].iloc[0]
-    assert row["n_packings"] == 2 and row["mean_sampling_stderr"] == 0.0
-
-
-def test_packing_spread_exact_only_cli(capsys, tmp_path):
-    # --no-L: no sampling; the exact interval per packing, its ratio to
-    # 2 (z - 4)/z with the packing's own z, and the spread over packings
-    # (exact quantities: no sampling error, so the spread is all there is).
-    from analysis.__main__ import main
-    from analysis.scaling import tau_m_prediction
-    assert main(["spread", "--N", "64", "--z", "5", "--seeds", "1", "2", "3", "--no-L",
-                 "--out", str(tmp_path)]) == 0
-    out = capsys.readouterr().out
-    assert "tau_m_ratio" in out and "L_stderr" not in out
-    per = pd.read_csv(tmp_path / "packings.csv")
-    assert len(per) == 3 and "L" not in per.columns
-    np.testing.assert_allclose(per["tau_m_ratio"], per["tau_m_exact"] / tau_m_prediction(per["z"]),
-                               rtol=1e-12)
-    assert np.all(per["tau_min_exact"] < per["tau_m_exact"])
-    assert np.all((per["z_eff_all_at_tau_m"] > 3.0) & (per["z_eff_all_at_tau_m"] <= 4.0))
-    comb = pd.read_csv(tmp_path / "combined.csv")
-    row = comb[comb.quantity == "tau_m_ratio"].iloc[0]
-    assert row["n_packings"] == 3 and row["mean_sampling_stderr"] == 0.0
-    assert row["mean"] == pytest.approx(per["tau_m_ratio"].mean(), rel=1e-12)

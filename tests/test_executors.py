@@ -7,7 +7,7 @@ import pytest
 from paper_figs.cache import Cache, task_key
 from paper_figs.errors import ConfigError
 from paper_figs.executors import THREAD_ENV, make_executor, worker_info
-from paper_figs.tasks import execute
+from paper_figs.execute import execute
 
 
 def square(x):

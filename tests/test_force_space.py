@@ -21,9 +21,9 @@ import pytest
 import yielding
 from yielding.errors import (EmptyNetworkError, InfeasibleStressError,
                              InvalidNetworkError, InvalidStressError)
-from yielding.force_space import (force_balance_matrix, force_space,
-                                  force_space_free_shear, force_space_stress,
-                                  stress_rows, stress_tensor)
+from yielding.balance import (force_balance_matrix, force_space_free_shear, stress_rows,
+                              stress_tensor)
+from yielding.force_space import force_space, force_space_stress
 from yielding.yield_stress import yield_stress
 
 DATA = Path(__file__).parent / "data"

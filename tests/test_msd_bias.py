@@ -16,7 +16,8 @@ import pytest
 
 from polytope.errors import SamplingError
 from polytope.polytope import Polytope
-from polytope.sampling import driver as drv
+from polytope.sampling.chains import Chain
+from polytope.sampling.estimates import estimates
 from polytope.sampling import sample
 from polytope.sampling.observables import BatchMeans, Moments, pooled_batch_stderr, unbiased_variance
 
@@ -42,7 +43,7 @@ def fake_chains(X, mean):
     """Driver chain objects fed with the samples X (m, n, d) by the driver's own accumulators."""
     chs = []
     for Xk in X:
-        c = drv._Chain(x=Xk[-1].copy(), rng=np.random.default_rng(0), params={})
+        c = Chain(x=Xk[-1].copy(), rng=np.random.default_rng(0), params={})
         c.moments = Moments(X.shape[2])
         c.bm = BatchMeans(X.shape[2])
         # fed in blocks, as the driver does
@@ -63,7 +64,7 @@ def test_ar1_corrected_estimate_is_unbiased_and_old_one_is_not():
     m, n, d, rho = 4, 500, 3000, 0.95
     X = ar1_chains(np.random.default_rng(2024), m, n, d, rho)
     chs = fake_chains(X, np.zeros(d))
-    mom, msd, se, ess, rh, conv, msd_raw = drv._estimates(chs)
+    mom, msd, se, ess, rh, conv, msd_raw = estimates(chs)
     exact = 2.0 * d
     # the reported first-order error agrees with the exact asymptotic one
     tau2 = (1 + rho**2) / (1 - rho**2)

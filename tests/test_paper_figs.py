@@ -16,7 +16,8 @@ from paper_figs.config import default_config, quick_config, tiny_config
 from paper_figs.errors import ConfigError
 from paper_figs.executors import make_executor
 from paper_figs.report import FigureResult, fmt
-from paper_figs.tasks import Need, Tau, plan_packings, plan_samples, resolve
+from paper_figs.codecs import decode_sample, encode_sample, packing_from_payload
+from paper_figs.plan import Need, Tau, plan_packings, plan_samples, resolve
 
 MODULES = {"fig1": fig1, "fig2": fig2, "fig3": fig3, "fig4": fig4, "convergence": fig_convergence}
 
@@ -38,7 +39,7 @@ def test_fig4_alone_plans_one_task_per_z_and_tau_with_only_zeff():
     tasks, index, notes = plan(["fig4"], cfg)
     assert len(tasks) == len(cfg.z_values) * len(cfg.tau_fractions) == 40
     assert all(t.observables == frozenset({"zeff"}) for t in tasks)
-    assert sum(t.exact for t in tasks) == len(cfg.z_values)        # tau = tau_m: no sampling
+    assert sum(t.endpoint for t in tasks) == len(cfg.z_values)     # tau = tau_m: the optimal face
     assert notes == []
 
 
@@ -79,9 +80,10 @@ def test_all_figures_count_and_quick_is_smaller():
     assert len(ladder) == 2 and all(t.replicate == 1 for t in ladder)
     assert all(t.ladder == tuple(b * cfg.time_per_task for b in cfg.convergence_budgets) for t in ladder)
     assert all(t.target_rel_error == cfg.target_rel_error for t in tasks)
-    # every sampled task carries the continuation cap; the first pass is time_per_task
+    # every task carries the continuation cap (the optimal face at tau_m is sampled
+    # too, when it is not a point); the first pass is time_per_task
     assert all(t.time_budget == cfg.time_per_task and t.max_time == cfg.max_time_per_task
-               for t in tasks if not t.exact)
+               for t in tasks)
     assert notes == ["z = 6: tau = 0.6 is not below 0.97 tau_m = 0.582: capped to 0.97 tau_m"]
     # an absolute tau equal to a fraction of tau_m is one ensemble, not two
     coincide, _, _ = plan(list(MODULES), cfg, factor=1.0)   # tau_m(6) = 2/3: 0.4 = 0.6 tau_m
@@ -89,7 +91,7 @@ def test_all_figures_count_and_quick_is_smaller():
     q, _, _ = plan(list(MODULES), quick_config())
     assert len(q) < len(tasks)
     # and its worst-case sampling budget (every task up to its cap) is a small fraction
-    cap = lambda ts: sum(t.max_time + sum(t.ladder) for t in ts if not t.exact)  # noqa: E731
+    cap = lambda ts: sum(t.max_time + sum(t.ladder) for t in ts)  # noqa: E731
     assert cap(q) < cap(tasks) / 20
 
 
@@ -122,22 +124,36 @@ def dummy_packing(task):
     return {"positions": np.zeros((n, 2)), "radii": np.ones(n), "box": np.ones(2), "meta_json": "{}",
             "z_reached": task.z, "n_contacts": 20, "n_particles": n, "n_rattlers": 0,
             "tau_min": -0.3, "tau_max": 2 * (task.z - 4) / task.z, "f_at_tau_max": np.ones(20),
-            "z_eff_max": 4.0, "yield_status": "OPTIMAL", "packing_seconds": 0.0,
+            "z_backbone_max": 4.0, "z_vertex_max": 3.9, "zero_in_interval": True,
+            "yield_status": "OPTIMAL", "packing_seconds": 0.0,
             "yield_seconds": 0.0, "cpu_seconds": 0.0}
 
 
 SAMPLED = []
 
 
+def fake_result(L2: float, L2_stderr: float, dim: int):
+    """A SampleResult with the given size (what the dummy task functions return)."""
+    from polytope.sampling import SampleResult
+
+    z = np.zeros(3)
+    return SampleResult(method="dummy", chains=2, dim=dim, n_steps=10, n_samples=10, mean=z, var=z,
+                        mean_stderr=z, mean_sq_distance=L2, mean_sq_distance_stderr=L2_stderr,
+                        ess=1000.0, rhat=1.0, converged=True, stopped_by="n_steps", wall_time=0.01,
+                        cpu_time=0.01, max_eq_residual=0.0, min_x=0.0)
+
+
 def dummy_sample(task, packing):
     SAMPLED.append((task.packing.z, task.tau, task.observables))
-    L2 = 0.0 if task.exact else 100.0 * (1 - (task.tau / task.tau_m) ** 2)
-    return {"L2": L2, "L2_stderr": 0.0 if task.exact else 1.0, "rhat": 1.0, "ess": 1000.0,
-            "converged": True, "stopped_by": "n_steps", "n_steps": 10, "n_samples": 10, "dim": 3,
-            "method": "dummy", "cpu_time": 0.01}
+    # the optimal face at tau_m is a point here: L = 0 exactly
+    res = fake_result(0.0, 0.0, 0) if task.endpoint else fake_result(
+        100.0 * (1 - (task.tau / task.tau_m) ** 2), 1.0, 3)
+    return {**encode_sample(res), "tau": task.tau, "tau_m": task.tau_m, "z_reached": task.packing.z,
+            "warnings": "", "passes": 1, "pass1_rhat": 1.0, "burn_in_cut_short": False,
+            "sampler_cpu_time": 0.01, "sampler_wall_time": 0.01, "cpu_time": 0.01, "wall_time": 0.01}
 
 
-def dummy_module(real, missing=()):
+def dummy_module(real):
     """A figure module with the real module's needs but a trivial compute/draw."""
     def compute(config, data):
         vals = [data.get(n).L for n in real.needs(config)]
@@ -148,7 +164,7 @@ def dummy_module(real, missing=()):
         p = Path(out_dir) / f"{real.NAME}.png"
         p.write_bytes(b"png")
         return [p]
-    return types.SimpleNamespace(TITLE=real.TITLE, REQUIRES=tuple(missing), needs=real.needs,
+    return types.SimpleNamespace(TITLE=real.TITLE, needs=real.needs,
                                  needs_packings=getattr(real, "needs_packings", None),
                                  compute=compute, draw=draw)
 
@@ -185,26 +201,6 @@ def test_second_build_comes_from_the_cache_and_a_superset_is_reused(tmp_path):
     # both fig2 points (tau = 0, 0.2 = 0.5 tau_m here) are fig4 points: one run serves both
     assert all(o == {"hist", "zeff"} for _, _, o in SAMPLED)
     assert s.n_sample_tasks == len(plan(["fig4"], tiny_config())[0])
-
-
-def test_missing_dependency_is_reported_not_faked(tmp_path):
-    mods = {"fig4": dummy_module(fig4, missing=("analysis.no_such_function",)),
-            "fig3": dummy_module(fig3)}
-    s = run_dummy(["fig4", "fig3"], tmp_path, modules=mods)
-    st = {x.name: x for x in s.statuses}
-    assert st["fig4"].state == "not built yet"
-    assert st["fig4"].missing == ("analysis.no_such_function",)
-    assert st["fig3"].state == "built"
-    assert s.exit_code == 3
-    assert all(o == {"fbar"} for _, _, o in SAMPLED)    # nothing sampled for fig4
-    text = (tmp_path / "out" / "report.md").read_text()
-    assert "not built yet: missing analysis.no_such_function" in text
-    assert not (tmp_path / "out" / "fig4.png").exists()
-
-
-def test_missing_names_resolves_alternatives():
-    assert cli.missing_names(["numpy.linalg.svd", "numpy.nope|numpy.sum"]) == ()
-    assert cli.missing_names(["numpy.nope", "no_such_pkg_xyz.f"]) == ("numpy.nope", "no_such_pkg_xyz.f")
 
 
 # -------------------------------------------------------------------- command line
@@ -272,6 +268,11 @@ def test_end_to_end_tiny_build_writes_every_file_with_finite_numbers(tmp_path):
     assert np.all(np.isfinite(L["L"].to_numpy()))
     assert np.all(L.loc[~L["exact"].astype(bool), "L_stderr"] > 0)     # never a zero error
     assert np.all(L.loc[L["exact"].astype(bool), "L"] == 0)
+    # at tau_m: the optimal face, L = 0 exactly only when it is a single network
+    ep = L[L["endpoint"].astype(bool)]
+    ex = ep["exact"].astype(bool)
+    assert len(ep) == len(cfg.z_values)
+    assert np.all(ex == (ep["dim"].fillna(0) == 0)) and np.all((ep["L"] > 0) == ~ex)
     f3 = pd.read_csv(out / "fig3.csv")
     assert np.all(np.isfinite(f3.loc[f3["panel"] == "ab_fbar", "fbar"].to_numpy()))
     # the tau_m spread: main + 2 extra packings per z, LP only
@@ -316,9 +317,9 @@ def test_cap_and_rounding_are_validated_keyed_and_set_from_the_command_line(monk
     base = plan_samples(cfg, needs, fake_tau_m(cfg))[0]
     for change in (dict(max_time_per_task=400.0), dict(rounding="pilot")):
         other = plan_samples(cfg.replace(**change), needs, fake_tau_m(cfg))[0]
-        # every sampled ensemble gets a new key (a stored result is never reused for a
-        # different cap or rounding); the exact tau_m points do not depend on them
-        assert all((a.key != b.key) != a.exact for a, b in zip(base, other))
+        # every ensemble gets a new key (a stored result is never reused for a
+        # different cap or rounding), the optimal faces at tau_m included
+        assert all(a.key != b.key for a, b in zip(base, other))
     seen = {}
     monkeypatch.setattr(cli, "build", lambda names, config, **kw: seen.setdefault("c", config) and
                         types.SimpleNamespace(report=None, wall_seconds=0.0, statuses=[], exit_code=0))
@@ -340,12 +341,12 @@ def test_tasks_are_submitted_longest_first(tmp_path):
 
 @pytest.fixture(scope="module")
 def tiny_packing():
-    from paper_figs.tasks import PackingTask, run_packing_task
+    from paper_figs.plan import PackingTask
+    from paper_figs.workers import run_packing_task
     return run_packing_task(PackingTask(64, 5.0, 0))
 
 
 def _sample_task(cfg, pk, frac=0.5):
-    from paper_figs.tasks import Need
     tm = {5.0: float(pk["tau_max"])}
     tasks, index, _ = plan_samples(cfg, [Need(5.0, Tau.frac(frac), frozenset({"zeff"}))], tm)
     return tasks[0]
@@ -357,7 +358,7 @@ def test_a_first_pass_that_did_not_converge_is_continued_exactly(tiny_packing, m
     continuation of that pass, with the estimate from the continued segment."""
     import polytope
     import yielding
-    from paper_figs.tasks import _rebuild_packing, run_sample_task
+    from paper_figs.workers import run_sample_task
 
     calls = []
     real = polytope.sample
@@ -371,28 +372,30 @@ def test_a_first_pass_that_did_not_converge_is_continued_exactly(tiny_packing, m
     t = _sample_task(cfg, tiny_packing)
     assert t.n_steps == 150 and t.max_steps == 3000
     pay = run_sample_task(t, tiny_packing)
+    res = decode_sample(pay)
     assert len(calls) == 2 and pay["passes"] == 2 and not pay["pass1_converged"]
     assert "rounding" not in calls[0]                      # None: the sampler's default applies
     assert calls[1]["state"] is not None and calls[1]["n_steps"] == 3000 - 150
-    assert pay["n_steps"] == 2850 and pay["n_steps_total"] == 3000
+    assert res.n_steps == 2850 and pay["n_steps_total"] == 3000
     # the same two calls by hand, with the task's seed: bit-identical estimate
     monkeypatch.setattr(polytope, "sample", real)
-    net = yielding.contact_network(_rebuild_packing(tiny_packing))
+    net = yielding.contact_network(packing_from_payload(tiny_packing))
     P = yielding.force_space(net, t.tau, interval=(tiny_packing["tau_min"], tiny_packing["tau_max"]))
     import warnings
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        r1 = real(P, t.method, chains=t.chains, n_steps=150, rng=np.random.default_rng(int(t.first_pass_key[:15], 16)))
+        r1 = real(P, t.method, chains=t.chains, n_steps=150, rng=np.random.default_rng(t.sampler_seed))
         r2 = real(P, state=r1.state, chains=t.chains, n_steps=2850)
     assert not r1.converged
-    assert pay["L2"] == r2.mean_sq_distance and pay["L2_stderr"] == r2.mean_sq_distance_stderr
-    assert pay["converged"] == r2.converged and pay["rhat"] == r2.rhat
-    assert pay["converged"] and math.isfinite(pay["L2_stderr"])   # 2850 more steps suffice here
+    assert res.mean_sq_distance == r2.mean_sq_distance
+    assert res.mean_sq_distance_stderr == r2.mean_sq_distance_stderr
+    assert res.converged == r2.converged and res.rhat == r2.rhat
+    assert res.converged and math.isfinite(res.mean_sq_distance_stderr)   # 2850 more steps suffice here
     # a converged first pass is not continued; the rounding option reaches the first pass only
     calls.clear()
     monkeypatch.setattr(polytope, "sample", spy)
     pay = run_sample_task(_sample_task(tiny_config(rounding="pilot"), tiny_packing), tiny_packing)
-    assert pay["passes"] == 1 and pay["converged"] and len(calls) == 1
+    assert pay["passes"] == 1 and decode_sample(pay).converged and len(calls) == 1
     assert calls[0]["rounding"] == "pilot"
 
 
@@ -400,10 +403,11 @@ def test_a_larger_cap_continues_the_stored_first_pass_and_reuses_converged_ones(
                                                                                  monkeypatch):
     """Raising the cap recomputes nothing that converged in its first pass and continues
     the stored first pass of the others (bit-identical to a run with that cap from scratch)."""
-    from paper_figs import tasks as T
+    from paper_figs.execute import execute
+    from paper_figs.workers import run_sample_task
 
     calls = []
-    real = T.run_sample_task
+    real = run_sample_task
 
     def counting(task, pk, *resume):
         calls.append((task.tau, bool(resume)))
@@ -417,7 +421,7 @@ def test_a_larger_cap_continues_the_stored_first_pass_and_reuses_converged_ones(
     assert hard.first_pass_key == hard2.first_pass_key and hard.key != hard2.key
     cache = Cache(tmp_path / "c")
     with make_executor(1) as ex:
-        run = lambda ts: T.execute(ts, counting, ex, cache, args_for=lambda t: (tiny_packing,))  # noqa: E731
+        run = lambda ts: execute(ts, counting, ex, cache, args_for=lambda t: (tiny_packing,))  # noqa: E731
         a = run([easy, hard])
         assert calls == [(easy.tau, False), (hard.tau, False)]
         assert a[easy.key].payload["passes"] == 1 and a[hard.key].payload["passes"] == 2
@@ -426,23 +430,24 @@ def test_a_larger_cap_continues_the_stored_first_pass_and_reuses_converged_ones(
         # the converged first pass serves the new cap from the cache; the other is resumed
         assert b[easy2.key].cached and calls == [(hard.tau, True)]
         p = b[hard2.key].payload
-        assert p["passes"] == 2 and p["n_steps"] == 6000 - 150 and p["n_steps_total"] == 6000
+        r = decode_sample(p)
+        assert p["passes"] == 2 and r.n_steps == 6000 - 150 and p["n_steps_total"] == 6000
     with make_executor(1) as ex:
-        fresh = T.execute([hard2], real, ex, Cache(None, enabled=False),
-                          args_for=lambda t: (tiny_packing,))[hard2.key].payload
-    assert fresh["L2"] == p["L2"] and fresh["rhat"] == p["rhat"] and fresh["ess"] == p["ess"]
+        fresh = decode_sample(execute([hard2], real, ex, Cache(None, enabled=False),
+                                      args_for=lambda t: (tiny_packing,))[hard2.key].payload)
+    assert fresh.mean_sq_distance == r.mean_sq_distance and fresh.rhat == r.rhat and fresh.ess == r.ess
     # a corrupt stored first pass is detected and sampled again, never trusted
     f = next((tmp_path / "c").glob(f"{hard.first_pass_key}.*"))
     f.write_bytes(f.read_bytes()[:-20])
     calls.clear()
     hard3 = _sample_task(cfg.replace(max_time_per_task=30.0), tiny_packing, 0.5)
     with make_executor(1) as ex:
-        T.execute([hard3], counting, ex, cache, args_for=lambda t: (tiny_packing,))
+        execute([hard3], counting, ex, cache, args_for=lambda t: (tiny_packing,))
     assert calls == [(hard.tau, False)] and cache.stats.corrupt == 1
 
 
 def test_ladder_rungs_continue_the_chains_and_their_errors_fall_like_one_over_sqrt_t(tiny_packing):
-    from paper_figs.tasks import run_sample_task
+    from paper_figs.workers import run_sample_task
 
     cfg = tiny_config(convergence_budgets=(0.25, 1.0))
     tasks, _, _ = plan_samples(cfg, fig_convergence.needs(cfg), {5.0: float(tiny_packing["tau_max"])})
@@ -460,7 +465,7 @@ def test_ladder_rungs_continue_the_chains_and_their_errors_fall_like_one_over_sq
 
 
 def test_which_first_passes_are_continued_and_with_what_budget():
-    from paper_figs.tasks import _burn_in_cut_short, _continuation_budget
+    from paper_figs.workers import _burn_in_cut_short, _continuation_budget
 
     cfg = default_config()
     t = plan_samples(cfg, fig4.needs(cfg), fake_tau_m(cfg))[0][1]
@@ -472,11 +477,10 @@ def test_which_first_passes_are_continued_and_with_what_budget():
     assert _continuation_budget(t, False, st, 100, 295.0) is None          # < 0.1 x 90 s left
     ts = plan_samples(tiny_config(), fig4.needs(tiny_config()), fake_tau_m(tiny_config()))[0][1]
     assert _continuation_budget(ts, False, st, 6000, 0.0) == dict(n_steps=6000)   # cap 2 x 6000 steps
-    res = lambda c, w=(): types.SimpleNamespace(state=st, counters=c, warnings=w)  # noqa: E731
-    assert _burn_in_cut_short(res({"burn_in_stopped_by": "time_budget"}), [])
-    assert not _burn_in_cut_short(res({"burn_in_stopped_by": "rhat"}), ["burn-in ... time budget"])
-    assert _burn_in_cut_short(res({}, ("burn-in cut short by the time budget: 4 of 6",)), [])
-    assert not _burn_in_cut_short(res({}), ["not converged"])
+    res = lambda c, s=st: types.SimpleNamespace(state=s, counters=c)  # noqa: E731
+    assert _burn_in_cut_short(res({"burn_in_stopped_by": "time_budget"}))
+    assert not _burn_in_cut_short(res({"burn_in_stopped_by": "rhat"}))
+    assert not _burn_in_cut_short(res({}, None))          # a single point: no burn-in
 
 
 # ------------------------------------------- packing-to-packing spread of tau_m (Fig. 4d)
@@ -563,8 +567,9 @@ def _spread_payload(task):
     tau_m = 0.9 * 2 * (z - 4) / z * (1 + 0.05 * r.standard_normal())
     tau_min = r.uniform(-0.6, 0.3) * tau_m           # about a quarter of the intervals miss 0
     return {"z_reached": z, "n_particles": 60, "tau_min": tau_min, "tau_max": tau_m,
-            "z_eff_all_max": 3.9 + 0.02 * r.standard_normal(), "zero_in_interval": bool(tau_min <= 0),
-            "yield_status": "OPTIMAL", "f_at_tau_max": np.ones(3)}
+            "z_vertex_max": 3.9 + 0.02 * r.standard_normal(), "zero_in_interval": bool(tau_min <= 0),
+            "yield_status": "OPTIMAL", "f_at_tau_max": np.ones(3), "packing_seconds": 1.0,
+            "yield_seconds": 0.1}
 
 
 def _spread_data(cfg, drop=()):
@@ -588,8 +593,8 @@ def test_spread_table_columns_and_arithmetic_against_numpy():
     assert (per.groupby("z_target")["role"].apply(list) == [["main"] + ["extra"] * 5] * 5).all()
     summ = fig4.spread_summary(per)
     cols = ["z_target", "n_packings", "z_mean", "tau_m_main", "tau_m_mean", "tau_m_sd", "tau_m_sem",
-            "tau_m_ratio_mean", "tau_m_ratio_sem", "tau_min_mean", "tau_min_sd", "z_eff_all_mean",
-            "z_eff_all_sd", "frac_zero_in_interval", "tau_m_pred_mean", "tau_m_pred_sd"]
+            "tau_m_ratio_mean", "tau_m_ratio_sem", "tau_min_mean", "tau_min_sd", "z_vertex_mean",
+            "z_vertex_sd", "frac_zero_in_interval", "tau_m_pred_mean", "tau_m_pred_sd"]
     assert list(summ.columns) == cols
     assert list(summ["z_target"]) == list(cfg.z_values) and (summ["n_packings"] == 6).all()
     fits = []
@@ -612,9 +617,9 @@ def test_spread_table_columns_and_arithmetic_against_numpy():
         tmin = np.array([p["tau_min"] for p in pays])
         assert row.tau_min_mean == pytest.approx(tmin.mean(), rel=1e-12)
         assert row.tau_min_sd == pytest.approx(np.std(tmin, ddof=1), rel=1e-12)
-        ze = np.array([p["z_eff_all_max"] for p in pays])
-        assert row.z_eff_all_mean == pytest.approx(ze.mean(), rel=1e-12)
-        assert row.z_eff_all_sd == pytest.approx(np.std(ze, ddof=1), rel=1e-12)
+        ze = np.array([p["z_vertex_max"] for p in pays])
+        assert row.z_vertex_mean == pytest.approx(ze.mean(), rel=1e-12)
+        assert row.z_vertex_sd == pytest.approx(np.std(ze, ddof=1), rel=1e-12)
         assert row.frac_zero_in_interval == pytest.approx(np.mean(tmin <= 0), abs=1e-15)
         assert row.tau_m_pred_mean == pytest.approx(pred.mean(), rel=1e-12)
         fits.append((pred, tm, np.full(n, np.std(tm, ddof=1))))
@@ -641,25 +646,24 @@ def test_a_failed_extra_packing_is_left_out_and_reported():
     assert len(problems) == 1 and "did not jam" in problems[0] and f"z={cfg.z_values[0]:g}" in problems[0]
 
 
-def test_spread_of_a_main_packing_cached_before_the_payload_carried_z_eff_all(tiny_packing):
-    """A main packing stored by an older build lacks z_eff_all_max / zero_in_interval: they
-    are recomputed from its network and f_at_tau_max, equal to the yield_stress values."""
+def test_a_packing_without_a_finite_yield_interval_is_left_out_of_the_spread(tiny_packing):
+    """The main packing's row carries its payload's z_vertex and zero_in_interval (the
+    yield_stress values); an extra packing whose LP gave no interval is reported, not averaged."""
     import yielding
-    from paper_figs.tasks import PackingTask, _rebuild_packing
+    from paper_figs.plan import PackingTask
 
-    ys = yielding.yield_stress(yielding.contact_network(_rebuild_packing(tiny_packing)))
-    assert tiny_packing["z_eff_all_max"] == ys.z_eff_all_max
+    ys = yielding.yield_stress(yielding.contact_network(packing_from_payload(tiny_packing)))
+    assert tiny_packing["z_vertex_max"] == ys.z_vertex_max
+    assert tiny_packing["z_backbone_max"] == ys.z_backbone_max
     assert bool(tiny_packing["zero_in_interval"]) == ys.contains_zero
     cfg = tiny_config(z_values=(5.0,), spread_packings=1)
-    old = {k: v for k, v in tiny_packing.items() if k not in ("z_eff_all_max", "zero_in_interval", "n_eff_max")}
     data = cli.BuildData(cfg)
-    data.packings[5.0] = old
+    data.packings[5.0] = tiny_packing
     (t,) = fig4.needs_packings(cfg)
-    bad = dict(tiny_packing, tau_max=float("nan"), yield_status="ERROR")   # an LP without an interval
-    data.by_key[t.key] = bad
+    data.by_key[t.key] = dict(tiny_packing, tau_max=float("nan"), yield_status="ERROR")
     per, problems = fig4.spread_packings_table(cfg, data)
     assert len(per) == 1 and per["role"].tolist() == ["main"]
-    assert per["z_eff_all_at_tau_m"].iloc[0] == pytest.approx(ys.z_eff_all_max, rel=1e-12)
+    assert per["z_vertex_at_tau_m"].iloc[0] == ys.z_vertex_max
     assert per["zero_in_interval"].iloc[0] == ys.contains_zero
     assert len(problems) == 1 and "no finite yield interval" in problems[0]
     assert isinstance(t, PackingTask) and t.seed != cfg.seed

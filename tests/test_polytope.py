@@ -292,6 +292,96 @@ def test_facet_bounds_progress_bar(capsys):
     assert "facet bounds" in capsys.readouterr().err
 
 
+# ---------------------------------------------------- phases of the reduction
+
+def _normalised(A, b):
+    from polytope.hull import _row_normalise
+    return _row_normalise(sp.csr_array(np.asarray(A, dtype=float)), np.asarray(b, dtype=float))
+
+
+@pytest.mark.parametrize("case", CASES, ids=_ids(CASES))
+def test_phase_implicit_equalities(case):
+    # Phase 1 alone: the free coordinates are exactly the non-implicit zeros,
+    # and the point it returns is feasible for the original rows.
+    from polytope.hull import _implicit_equalities
+    An, bn = _normalised(case.A, case.b)
+    imp = _implicit_equalities(An, bn, 1e-7)
+    assert not imp.empty and imp.n_lp >= 1 and imp.scale > 0
+    assert tuple(np.flatnonzero(~imp.free)) == case.zeros
+    np.testing.assert_allclose(case.A @ imp.point, case.b, atol=1e-9)
+    assert imp.point.min() >= -1e-12
+    # zero_seen collects the zeros of every point met, the last one included.
+    assert np.all(imp.zero_seen[imp.point <= 1e-7 * imp.scale]) and np.all(imp.zero_seen[~imp.free])
+
+
+@pytest.mark.parametrize("name,A,b", EMPTY[:2], ids=[e[0] for e in EMPTY[:2]])
+def test_phase_implicit_equalities_empty(name, A, b):
+    from polytope.hull import _implicit_equalities
+    imp = _implicit_equalities(*_normalised(A, b), 1e-7)
+    assert imp.empty and imp.n_lp >= 1 and not imp.free.any()
+
+
+def test_phase_rank_and_basis_redundant_rows():
+    # Phase 2 alone: duplicated and combined rows are dropped; the rows kept
+    # are independent, the basis orthonormal and in the null space.
+    from polytope.hull import _rank_and_basis
+    A, b = _random_polytope(12, 30, 4)
+    Ad = A.toarray()
+    A2 = np.vstack([Ad, Ad[:3], Ad[:2].sum(axis=0)])
+    b2 = np.r_[b, b[:3], b[:2].sum()]
+    An, bn = _normalised(A2, b2)
+    free = np.ones(30, bool)
+    free[[4, 9]] = False
+    sub = _rank_and_basis(An, bn, free)
+    rank = np.linalg.matrix_rank(Ad[:, free])
+    assert sub.rank == rank == sub.rows.size == sub.A_red.shape[0]
+    assert np.linalg.matrix_rank(A2[sub.rows][:, free]) == rank
+    assert sub.basis.shape == (30, free.sum() - rank)
+    np.testing.assert_allclose(sub.basis.T @ sub.basis, np.eye(sub.basis.shape[1]), atol=1e-12)
+    np.testing.assert_allclose(A2 @ sub.basis, 0, atol=1e-12)
+    assert np.all(sub.basis[~free] == 0)
+    np.testing.assert_allclose(sub.R11.T @ sub.R11, (sub.A_red @ sub.A_red.T).toarray(), atol=1e-12)
+
+
+@pytest.mark.parametrize("n", [3, 5])
+def test_phase_interior_point_simplex(n):
+    # Phase 3 alone: the interior point of the simplex is its centroid, the
+    # Chebyshev centre, with radius 1 / sqrt(n (n - 1)).
+    from polytope.hull import _implicit_equalities, _interior_point, _rank_and_basis
+    An, bn = _normalised(np.ones((1, n)), np.ones(1))
+    imp = _implicit_equalities(An, bn, 1e-7)
+    x0, radius, lp = _interior_point(_rank_and_basis(An, bn, imp.free), imp, 1e-7)
+    np.testing.assert_allclose(x0, 1 / n, atol=1e-12)
+    assert radius == pytest.approx(1 / np.sqrt(n * (n - 1)), rel=1e-12)
+    assert lp.status is LPStatus.OPTIMAL
+
+
+def test_phase_interior_point_single_point():
+    # dim 0: the point comes from phase 1, no Chebyshev LP.
+    from polytope.hull import _implicit_equalities, _interior_point, _rank_and_basis
+    A, b = np.array([[1.0, 1, 0], [1, 0, -1]]), np.array([1.0, 1])
+    An, bn = _normalised(A, b)
+    imp = _implicit_equalities(An, bn, 1e-7)
+    x0, radius, lp = _interior_point(_rank_and_basis(An, bn, imp.free), imp, 1e-7)
+    np.testing.assert_allclose(x0, [1.0, 0, 0], atol=1e-14)
+    assert lp is None and np.isnan(radius)
+
+
+def test_chebyshev_center_kept_from_the_reduction():
+    # The reduction's interior point is the Chebyshev LP: chebyshev_center()
+    # returns that result (computed once) and a fresh LP agrees with it.
+    from polytope.hull import solve_chebyshev
+    P = Polytope(*_random_polytope(15, 30, 3))
+    c = P.chebyshev_center()
+    assert c is P.chebyshev_center()
+    np.testing.assert_array_equal(c.center, P.hull.x0)
+    assert not c.center.flags.writeable and not P.hull.x0.flags.writeable
+    fresh = solve_chebyshev(P.hull, "highs")
+    assert fresh.radius == pytest.approx(c.radius, rel=1e-12)
+    np.testing.assert_allclose(fresh.center, c.center, atol=1e-12)
+    assert set(P.hull.timings) == {"implicit", "qr", "x0"}
+
+
 # ----------------------------------------------------------------- project
 
 def test_project_cube_exact():
@@ -397,6 +487,24 @@ def test_bad_arguments():
         P.chebyshev_center(backend="nope")
 
 
+@pytest.mark.parametrize("call, match", [
+    (lambda P: Polytope(P.A, P.b, tol=1.0), r"tol must be a finite real number > 0.0 and < 1.0; got 1.0"),
+    (lambda P: Polytope(P.A, P.b, tol=True), r"tol must be .*; got True"),
+    (lambda P: P.contains(np.ones(3), tol=-1e-3), r"tol must be a finite real number >= 0.0; got -0.001"),
+    (lambda P: P.projection(np.ones(3), eps=0.0), r"eps must be a finite real number > 0.0; got 0.0"),
+    (lambda P: P.projection(np.ones(3), max_iter=2.5), r"max_iter must be an integer >= 1; got 2.5"),
+    (lambda P: P.optimal_face(np.ones(3), min_gap=np.nan), r"min_gap must be .*; got nan"),
+    (lambda P: P.facet_bounds(time_limit=0), r"time_limit must be .* > 0.0 or None; got 0"),
+    (lambda P: P.facet_bounds(jobs=1.0), r"jobs must be an integer >= 1; got 1.0"),
+    (lambda P: __import__("polytope").project_nonneg(P.A, P.b, np.ones(3), eps=-1.0), r"eps must be"),
+    (lambda P: __import__("polytope").project_nonneg(P.A, P.b, np.ones(3), max_iter=0), r"max_iter must be"),
+])
+def test_scalar_arguments_are_checked(call, match):
+    P = Polytope(np.ones((1, 3)), np.ones(1))
+    with pytest.raises(InvalidPolytopeError, match=match):
+        call(P)
+
+
 def test_residuals_and_contains():
     P = Polytope(np.ones((1, 3)), np.array([2.0]))
     eq, mn = P.residuals(np.array([1.0, 1.0, 0.0]))
@@ -499,20 +607,15 @@ def _force_space_small():
     return yielding.force_space(yielding.contact_network(p), 0.0)
 
 
-def test_facet_bounds_dual_model_matches_primal_model_and_scipy_on_force_space():
+def test_facet_bounds_dual_model_matches_scipy_on_force_space():
     # The default path solves the LP dual (row bounds change, dual simplex);
-    # the former path (primal model, primal simplex) and scipy's cold,
-    # independent LPs must give the same bounds. Simplex vertices are exact
-    # to ~1e-12 relative here (measured 1e-12 at N = 256, z = 6); 1e-9 leaves
-    # room for the unscaling, still far below any physical difference.
-    from polytope.polytope import _facet_bounds
+    # scipy's cold, independent LPs must give the same bounds. Simplex
+    # vertices are exact to ~1e-12 relative; 1e-9 leaves room for the
+    # unscaling, still far below any physical difference.
     P = _force_space_small()
     h = P.hull
     new = P.facet_bounds()
-    old = _facet_bounds(P, h, "highs", False, None, None, _form="primal")
-    assert new.ok and old.ok and new.n_pivots > 0
-    np.testing.assert_allclose(new.hi, old.hi, rtol=1e-9)
-    np.testing.assert_allclose(new.lo, old.lo, atol=1e-9 * h.scale)
+    assert new.ok and new.n_pivots > 0
     idx = np.arange(0, P.n, 7)
     ref = P.facet_bounds(backend="scipy", indices=idx)
     assert ref.ok and ref.n_pivots == -1
@@ -548,7 +651,7 @@ def test_facet_bounds_chains_and_jobs_bit_identical(monkeypatch):
     # Many maximisations (> _FACET_CHAIN_MIN, lowered here so that a small
     # polytope has them) run as two warm-start chains; jobs=2 runs the second
     # in a spawned process and must give exactly the same numbers.
-    from polytope import polytope as pp
+    from polytope import facets as pp
     monkeypatch.setattr(pp, "_FACET_CHAIN_MIN", 20)
     A, b = _random_polytope(40, 90, 11)
     P1, P2 = Polytope(A, b), Polytope(A, b)
@@ -560,7 +663,7 @@ def test_facet_bounds_chains_and_jobs_bit_identical(monkeypatch):
     # One chain (the order of a single warm start) and scipy's independent
     # LPs agree to simplex accuracy.
     monkeypatch.setattr(pp, "_FACET_CHAIN_MIN", 10 ** 9)
-    one = pp._facet_bounds(P1, P1.hull, "highs", False, None, None)
+    one = pp._facet_bounds(P1.hull, P1.tol, "highs", False, None, None)
     fs = P1.facet_bounds(backend="scipy")
     np.testing.assert_allclose(f1.hi, one.hi, rtol=1e-9)
     np.testing.assert_allclose(f1.hi, fs.hi, rtol=1e-9)
@@ -574,7 +677,7 @@ def test_facet_bounds_min_chains_jobs_bit_identical_and_exact(monkeypatch):
     # minimum: the minimisations left after pruning run as two chains too
     # (threshold lowered); jobs=2 must give the same numbers as jobs=1, and
     # both the bounds of scipy's independent cold LPs.
-    from polytope import polytope as pp
+    from polytope import facets as pp
     monkeypatch.setattr(pp, "_FACET_CHAIN_MIN", 20)
     monkeypatch.setattr(pp, "_FACET_MIN_CHAIN_MIN", 10)
     A, b = _random_polytope(75, 90, 2)
@@ -596,7 +699,7 @@ def test_facet_bounds_min_chains_jobs_bit_identical_and_exact(monkeypatch):
     _ = P.hull
     tick = itertools.count()
     monkeypatch.setattr(pp.time, "perf_counter", lambda: float(next(tick)))
-    fl = pp._facet_bounds(P, P.hull, "highs", False, None, 110.0)
+    fl = pp._facet_bounds(P.hull, P.tol, "highs", False, None, 110.0)
     for row, ref in ((0, f1.lo), (1, f1.hi)):
         lim = np.array([st is LPStatus.LIMIT for st in fl.statuses[row]])
         val = fl.lo if row == 0 else fl.hi
@@ -651,8 +754,8 @@ def test_optimal_face_matches_end_point_of_force_space():
 
 
 def test_facet_bounds_dual_model_retries_numerical(monkeypatch):
-    # A warm re-solve that ends NUMERICAL (seen once in 2582 LPs at N = 1024)
-    # is solved again from scratch: same bounds, all OPTIMAL, no warning.
+    # A warm re-solve that ends NUMERICAL (rare on large force spaces) is
+    # solved again from scratch: same bounds, all OPTIMAL, no warning.
     from polytope import _highs as hmod
     A, b = _random_polytope(15, 30, 5)
     ref = Polytope(A, b).facet_bounds()

@@ -128,6 +128,7 @@ def test_continuation_is_exact(method, rounding, monkeypatch):
     assert np.array_equal(r2.state.x, r3.state.x)
     assert r2.state.rng_states == r3.state.rng_states
     assert r2.state.kernel_params == r3.state.kernel_params
+    assert r2.state.kernel_states == r3.state.kernel_states
     for r in (r1, r2, r3):
         check_invariants(P, r)
 
@@ -255,11 +256,10 @@ def test_target_rel_error_and_time_budget():
 def test_time_budget_counts_burn_in():
     """A fixed burn-in far longer than the budget is cut by the budget.
 
-    Without the budget this burn-in (4 x 1e8 CHR steps) takes ~30 s on the
-    development machine; with a 1 s budget the call must end within the
-    budget plus the measured set-up plus a generous 5 s (a few blocks of
-    ~0.1 s on a loaded machine): loose, but it fails if burn-in ignores the
-    budget.  The structure is asserted exactly: burn-in stopped by the
+    Without the budget this burn-in (4 x 1e8 CHR steps) would take far
+    longer than the budget; with a 1 s budget the call must end within the
+    budget plus the measured set-up plus a generous 5 s (a few driver blocks
+    on a loaded machine): loose, but it fails if burn-in ignores the budget.  The structure is asserted exactly: burn-in stopped by the
     budget, fewer steps than planned, a main phase of >= 4 samples.
     """
     P = simplex(30)

@@ -55,11 +55,13 @@ def test_size_row_and_bad_input():
         size_row(SimpleNamespace(), 0.0)
 
 
-def test_size_sweep_appends_exact_tau_m_and_refuses_beyond():
+def test_size_sweep_adds_no_end_point_and_refuses_beyond():
     items = [(0.0, fake(16.0, 0.2)), (0.2, fake(9.0, 0.2))]
     df = size_sweep(items, tau_m=0.4, params=dict(z=5.0))
+    assert df["tau"].tolist() == [0.0, 0.2]          # L(tau_m) is measured, never assumed
+    df = size_sweep(items + [(0.4, None)], tau_m=0.4, params=dict(z=5.0))
+    last = df.iloc[-1]                                  # None: the caller's single network
     assert df["tau"].tolist() == [0.0, 0.2, 0.4]
-    last = df.iloc[-1]
     assert last["exact"] and last["L"] == 0.0 and last["L_stderr"] == 0.0
     with pytest.raises(InvalidInputError, match="exceeds tau_m"):
         size_sweep(items + [(0.5, fake(1.0, 0.1))], tau_m=0.4)
@@ -88,7 +90,7 @@ def test_ellipse_from_sweep_table_ignores_exact_point():
     taus = default_taus(tau_m, 6)
     items = [(t, fake(float(ellipse_L(t, L_m, tau_m)) ** 2 * 1.0, 0.5)) for t in taus]
     # the exact LP tau_m is a little different from the ellipse's
-    df = size_sweep(items, tau_m=0.31)
+    df = size_sweep(items + [(0.31, None)], tau_m=0.31)
     fit = fit_ellipse(df)
     assert fit.tau_m_exact == pytest.approx(0.31)
     assert fit.tau_m == pytest.approx(tau_m, rel=1e-12)          # not pinned to 0.31
@@ -182,7 +184,8 @@ def test_plot_helpers_return_axes():
 
     from analysis import plotting
     taus = default_taus(0.4, 4)
-    df = size_sweep([(t, fake(float(ellipse_L(t, 5.0, 0.4)) ** 2, 0.1)) for t in taus], tau_m=0.4)
+    df = size_sweep([(t, fake(float(ellipse_L(t, 5.0, 0.4)) ** 2, 0.1)) for t in taus] + [(0.4, None)],
+                    tau_m=0.4)
     fit = fit_ellipse(df)
     assert isinstance(plotting.plot_size(df, fit=fit), Axes)
     conv = pd.DataFrame(dict(t=[1.0, 2.0, 4.0], rel_error=[0.1, 0.07, 0.05]))

@@ -15,9 +15,9 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from polytope.errors import SamplingError
-from polytope.sampling import sparse as spmod
+from polytope.sampling.kernels import sparse as spmod
 from polytope.sampling.kernels.billiard import BilliardKernel
-from polytope.sampling.sparse import SparseProjector
+from polytope.sampling.kernels.sparse import SparseProjector
 
 from test_billiard import assert_within, cube, geom_from_standard_form, random_polytope
 

@@ -1,4 +1,7 @@
-"""Fast versions (N <= 256) of the stiff cases of benchmarks/stability.py (issue 8).
+"""Fast versions (N <= 256) of the stiff cases of the stability benchmark.
+
+The full-size study is ``python -m benchmarks.stability``; the cases are built
+by ``_stability_cases`` (network surgery), shared with it.
 
 Near yield, near isostaticity, units, near-degenerate geometry, and the
 flagging of uncertain results (an LP ending NUMERICAL, a sampler with R-hat >
@@ -18,7 +21,6 @@ Known answers used:
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 from types import SimpleNamespace as NS
@@ -33,19 +35,10 @@ from polytope.lp import LPStatus, solve_lp
 from yielding.errors import (DegenerateGeometryError, EmptyForceSpaceError,
                              InfeasibleStressError)
 
+from _stability_cases import edited_network, isostatic_networks, rattler_packing
+
 HERE = Path(__file__).parent
 DATA = HERE / "data"
-
-
-def _bench():
-    """The case constructions of benchmarks/stability.py (network surgery)."""
-    spec = importlib.util.spec_from_file_location("stability_bench", HERE.parent / "benchmarks" / "stability.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-B = _bench()
 
 
 @pytest.fixture(scope="module")
@@ -81,7 +74,7 @@ def test_near_yield_radius_is_linear_and_dim_is_generic(net128, ys128):
         eq, mn = P.residuals(c.center)
         assert eq <= 1e-12 and mn >= 0.0
         radii[frac] = c.radius
-    # exact cone slice: the ratios are 0.1 up to the LP's rounding (measured 1e-11)
+    # exact cone slice: the ratios are 0.1 up to the LP's rounding
     assert radii[0.999] / radii[0.99] == pytest.approx(0.1, rel=1e-8)
     assert radii[0.9999] / radii[0.999] == pytest.approx(0.1, rel=1e-8)
     # the simplex backends agree to rounding on the thinnest one
@@ -101,9 +94,9 @@ def test_at_and_beyond_tau_m(net128, ys128):
 
 
 def test_hull_of_thin_polytope_at_z6_does_not_fail():
-    # regression: at 0.9999 tau_m the warm-started implicit-equality LP ended
-    # "Optimal" with a primal infeasibility of 2.3e-9 > 1e-9, which the hull
-    # reduction turned into LPError; it now re-solves that round from scratch
+    # a thin polytope: a warm-started round of the hull reduction's
+    # implicit-equality LP may end "Optimal" slightly above the primal
+    # feasibility tolerance; the reduction must re-solve it, not fail
     net = yielding.contact_network(yielding.load_packing(DATA / "force_packing_N256_z6.00_seed1.npz"))
     ys = yielding.yield_stress(net)
     P = yielding.force_space(net, 0.9999 * ys.tau_m, interval=ys)
@@ -114,7 +107,7 @@ def test_hull_of_thin_polytope_at_z6_does_not_fail():
 
 # -------------------------------------------------------- near isostaticity
 def test_isostatic_count_point_and_empty(net128):
-    iso, iso_empty, v = B.isostatic_networks(net128, 0.0)
+    iso, iso_empty, v = isostatic_networks(net128, 0.0)
     assert iso.n_contacts == 2 * iso.n_particles + 1
     P = yielding.force_space(iso, 0.0)
     assert P.dim == 0
@@ -128,8 +121,8 @@ def test_isostatic_count_point_and_empty(net128):
         ys = yielding.yield_stress(iso_empty)
     except EmptyForceSpaceError:
         return
-    # regression: the two polished vertices of a single-point F gave
-    # tau_min > tau_max by 1.2e-16, and force_space refused the interval itself
+    # the two polished vertices of a single-point F may cross by rounding:
+    # the interval must still be ordered and accepted by force_space
     assert ys.tau_min <= ys.tau_max and ys.width <= 1e-12
     P = yielding.force_space(iso_empty, ys.tau_max, interval=ys)
     assert P.dim == 0
@@ -145,7 +138,7 @@ def test_units_do_not_change_results(pk128, net128, ys128, how):
     else:
         s = {"x1e-8": 1e-8, "x1e8": 1e8}[how]
         pk = yielding.Packing(pk128.positions * s, pk128.radii * s, pk128.box * s, meta)
-        rtol = 1e-12       # only rounding (measured 1e-15)
+        rtol = 1e-12       # only rounding
     net = yielding.contact_network(pk)
     assert net.n_contacts == net128.n_contacts and net.n_rattlers == net128.n_rattlers
     ys = yielding.yield_stress(net)
@@ -167,7 +160,7 @@ def test_two_contacts_at_the_same_angle(net128):
     a = np.arctan2(*(sgn * net128.normal[c1])[::-1])
     out = {}
     for delta in (1e-8, 0.0):
-        e = B.edited_network(net128, c2, normal=sgn2 * np.array([np.cos(a + delta), np.sin(a + delta)]))
+        e = edited_network(net128, c2, normal=sgn2 * np.array([np.cos(a + delta), np.sin(a + delta)]))
         ys = yielding.yield_stress(e, cross_check=("scipy",))
         assert ys.max_backend_rel_diff <= 1e-7
         P = yielding.force_space(e, 0.0, interval=ys)
@@ -180,7 +173,7 @@ def test_two_contacts_at_the_same_angle(net128):
 
 def test_very_short_contact(pk128, net128):
     mean = float(net128.length.mean())
-    e = B.edited_network(net128, 0, length=1e-10 * mean)
+    e = edited_network(net128, 0, length=1e-10 * mean)
     P = yielding.force_space(e, 0.0)
     assert P.dim == yielding.force_space(net128, 0.0).dim
     assert P.chebyshev_center().status is LPStatus.OPTIMAL
@@ -193,7 +186,7 @@ def test_very_short_contact(pk128, net128):
 
 
 def test_thirty_percent_rattlers_change_nothing(pk128, net128, ys128):
-    p, net = B.rattler_packing(pk128, 0.30)
+    p, net = rattler_packing(pk128, 0.30)
     assert net.n_rattlers >= 0.30 * p.n
     assert np.array_equal(net.pairs, net128.pairs)
     ys = yielding.yield_stress(net)
@@ -249,17 +242,23 @@ def test_sampler_with_large_rhat_is_not_converged_and_warns(net128, ys128):
     assert any("not converged" in w for w in res.warnings)
 
 
-def test_paper_figs_report_prints_the_flags(tmp_path, monkeypatch, pk128):
-    from paper_figs import tasks
+def test_paper_figs_report_prints_the_flags(tmp_path, monkeypatch, pk128, net128, ys128):
     from paper_figs.cache import CacheStats
     from paper_figs.cli import SampleView
+    from paper_figs.codecs import encode_sample
+    from paper_figs.plan import PackingTask
     from paper_figs.report import FigureResult, FigureStatus, write_report
+    from paper_figs.workers import run_packing_task
 
     # a non-converged ensemble is uncertain, and says why
-    task = NS(packing=NS(z=5.0), tau=0.1, tau_m=0.4, exact=False, chains=4)
-    v = SampleView(task, {"rhat": 1.05, "converged": False, "L2": 1.0, "L2_stderr": 0.1}, cached=False)
-    assert "R-hat = 1.05 > 1.01" in v.uncertain and "converged = False" in v.uncertain
-    # an LP that did not end OPTIMAL reaches the packing payload (was always "OPTIMAL")
+    P = yielding.force_space(net128, 0.0, interval=ys128)
+    with pytest.warns(ConvergenceWarning):
+        res = polytope.sample(P, "chr", chains=4, n_steps=8, thin=1, burn_in=0, rng=3)
+    rhat = f"R-hat = {res.rhat:.4g} > 1.01"
+    task = NS(packing=NS(z=5.0), tau=0.1, tau_m=0.4, endpoint=False)
+    v = SampleView(task, {**encode_sample(res), "warnings": list(res.warnings)}, cached=False)
+    assert rhat in v.uncertain and "converged = False" in v.uncertain
+    # an LP that did not end OPTIMAL reaches the packing payload
     real = yielding.yield_stress
 
     def numerical(net, **kw):
@@ -270,7 +269,7 @@ def test_paper_figs_report_prints_the_flags(tmp_path, monkeypatch, pk128):
     monkeypatch.setattr(yielding, "yield_stress", numerical)
     pay = {"positions": np.asarray(pk128.positions), "radii": np.asarray(pk128.radii),
            "box": np.asarray(pk128.box), "meta_json": json.dumps(dict(pk128.meta))}
-    out = tasks.run_packing_task(tasks.PackingTask(N=128, z=4.5, seed=2), existing=pay)
+    out = run_packing_task(PackingTask(N=128, z=4.5, seed=2), existing=pay)
     assert out["yield_status"] == "NUMERICAL"
     # and the report lists uncertain results instead of hiding them
     st = FigureStatus("fig4", "test", state="built", result=FigureResult(
@@ -279,4 +278,4 @@ def test_paper_figs_report_prints_the_flags(tmp_path, monkeypatch, pk128):
                         notes=[], cache_stats=CacheStats(), wall_seconds=0.0)
     text = path.read_text()
     assert "UNCERTAIN: z = 4.5: tau_m LP status NUMERICAL" in text
-    assert "UNCERTAIN: z = 5, tau = 0.1 (0.25 tau_m): R-hat = 1.05 > 1.01" in text
+    assert f"UNCERTAIN: z = 5, tau = 0.1 (0.25 tau_m): {v.uncertain}" in text

@@ -12,7 +12,8 @@ import pytest
 import yielding
 from yielding.errors import (EmptyForceSpaceError, InfeasibleStressError,
                              InvalidStressError, YieldingWarning)
-from yielding.force_space import force_space, force_space_free_shear
+from yielding.balance import force_space_free_shear
+from yielding.force_space import force_space
 from yielding.yield_stress import YieldStress, effective_coordination, yield_stress
 
 from test_force_space import lattice_network, load_network, stored_packing_files
@@ -49,11 +50,16 @@ def test_lattice_interval_and_optimal_networks():
     assert -1 < ys.tau_min < 0 < ys.tau_max < 1
     _check_optimal_networks(net, ys)
     # a vertex of F has at most rank = 2 n_active non-zero forces
-    for z, n_eff, n_act in ((ys.z_eff_min, ys.n_eff_min, ys.n_active_min),
-                            (ys.z_eff_max, ys.n_eff_max, ys.n_active_max)):
+    for z, n_eff, n_act in ((ys.z_backbone_min, ys.n_eff_min, ys.n_active_min),
+                            (ys.z_backbone_max, ys.n_eff_max, ys.n_active_max)):
         assert n_eff <= 2 * n_act
         assert 3.8 <= z <= 4.0
         assert z == 2 * n_eff / n_act
+    # z_vertex counts all N' non-rattlers, also those left without a force
+    for zv, zb, n_eff, n_act in ((ys.z_vertex_min, ys.z_backbone_min, ys.n_eff_min, ys.n_active_min),
+                                 (ys.z_vertex_max, ys.z_backbone_max, ys.n_eff_max, ys.n_active_max)):
+        assert zv == 2 * n_eff / net.n_particles
+        assert n_act <= net.n_particles and zv <= zb
 
 
 def test_effective_coordination_known_answer():
@@ -67,7 +73,7 @@ def test_effective_coordination_known_answer():
 
 
 def test_contains_zero_is_reported_plainly():
-    kw = dict(f_min=None, f_max=None, z_eff_min=4.0, z_eff_max=4.0, n_eff_min=0,
+    kw = dict(f_min=None, f_max=None, z_backbone_min=4.0, z_backbone_max=4.0, n_eff_min=0,
               n_eff_max=0, n_active_min=0, n_active_max=0, zero_tol=1e-6,
               status_min=None, status_max=None, message_min="", message_max="",
               backend="highs", n_particles=1, n_contacts=1, z=4.2)
@@ -128,8 +134,8 @@ def test_real_packing_interval(net_and_ys):
     path, net, ys = net_and_ys
     assert ys.tau_min < ys.tau_max
     _check_optimal_networks(net, ys)
-    # a vertex of F: at most 2 n_active forces are non-zero (z_eff <= 4)
-    assert 3.8 <= ys.z_eff_max <= 4.0 and 3.8 <= ys.z_eff_min <= 4.0
+    # a vertex of F: at most 2 n_active forces are non-zero (z_backbone <= 4)
+    assert 3.8 <= ys.z_backbone_max <= 4.0 and 3.8 <= ys.z_backbone_min <= 4.0
     assert ys.contains_zero == (ys.tau_min <= 0 <= ys.tau_max)
     for k, (tau, f) in enumerate(((ys.tau_min, ys.f_min), (ys.tau_max, ys.f_max))):
         # F_tau at an end point is the optimal face of the LP (unique,

@@ -1,11 +1,21 @@
-"""Physics of sheared force networks: packings, contacts, force spaces, yielding."""
+"""Physics of sheared force networks: packings, contacts, force spaces, yielding.
+
+Modules, each importing only those above it:
+
+packing       the Packing value and its file formats
+contacts      ContactNetwork: contacts, rattlers, the packing's own forces
+generate      jammed bidisperse packings by FIRE minimisation
+balance       force-balance matrix, stress rows, the force space F
+yield_stress  the exact feasible interval [tau_min, tau_max] (two LPs over F)
+force_space   the force spaces F_tau at a given shear stress
+"""
 
 from .packing import Packing, load_packing
 from .generate import generate_packing
 from .contacts import ContactNetwork, contact_network
-from .force_space import (force_balance_matrix, force_space, force_space_free_shear,
-                          force_space_stress, stress_rows, stress_tensor)
+from .balance import force_balance_matrix, force_space_free_shear, stress_rows, stress_tensor
 from .yield_stress import YieldStress, yield_stress
+from .force_space import force_space, force_space_stress
 
 __all__ = [
     "Packing",

@@ -31,8 +31,9 @@ F_DEC = 0.5
 ALPHA0 = 0.1
 F_ALPHA = 0.99
 EPS_MACH = 2.220446049250313e-16
-#: Measured: FIRE stagnates at max|F| ~ 1.7 eps_mach <k r> for N = 1024 near
-#: jamming; 4 leaves room for the max over N disks of the round-off noise.
+#: FIRE stagnates at max|F| of a few eps_mach <k r> near jamming (the force
+#: noise of one-ulp changes of the separations); 4 leaves room for the max
+#: over N disks of that noise.
 ROUNDOFF_FACTOR = 4.0
 
 

@@ -64,20 +64,3 @@ def pair_force(r: np.ndarray, sigma: np.ndarray, potential: str,
     else:
         f[inside] = epsilon / si * (1.0 - ri / si)
     return f
-
-
-def pair_energy(r: np.ndarray, sigma: np.ndarray, potential: str,
-                epsilon: float = 1.0) -> np.ndarray:
-    """Pair energy ``V(r)`` (zero beyond the range), in units of ``epsilon``."""
-    r = np.asarray(r, dtype=np.float64)
-    sigma = np.asarray(sigma, dtype=np.float64)
-    lam = range_factor(potential)
-    inside = r < lam * sigma
-    e = np.zeros_like(r)
-    ri, si = r[inside], sigma[inside]
-    if potential == "wca":
-        sr6 = (si / ri) ** 6
-        e[inside] = 4.0 * epsilon * (sr6 * sr6 - sr6) + epsilon
-    else:
-        e[inside] = 0.5 * epsilon * (1.0 - ri / si) ** 2
-    return e

@@ -34,15 +34,15 @@ reaction); the loop runs until no rattler is left.
 from __future__ import annotations
 
 import functools
-import numbers
 from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import check_real, readonly
 from ._neighbours import candidate_pairs
 from ._potentials import POTENTIALS, pair_force
-from .errors import (DegenerateGeometryError, InvalidNetworkError, InvalidOptionError,
-                     InvalidPackingError, InvalidTypeError)
+from .errors import (DegenerateGeometryError, InvalidNetworkError, InvalidPackingError,
+                     InvalidTypeError)
 from .packing import Packing
 
 __all__ = ["ContactNetwork", "contact_network", "DEFAULT_TOL", "HALF_PLANE_TOL",
@@ -56,12 +56,6 @@ DEFAULT_TOL = 1e-9
 HALF_PLANE_TOL = 1e-12
 #: A pair closer than ``DEGENERATE_REL * (R_i + R_j)`` has no defined normal.
 DEGENERATE_REL = 1e-9
-
-
-def _ro(a: np.ndarray) -> np.ndarray:
-    a = np.ascontiguousarray(a)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -145,7 +139,7 @@ class ContactNetwork:
         """(n_total,) int: position of each disk in ``particles``; -1 for rattlers."""
         rows = np.full(self.n_total, -1, dtype=np.int64)
         rows[self.particles] = np.arange(self.n_particles)
-        return _ro(rows)
+        return readonly(rows)
 
     def net_forces(self, f) -> np.ndarray:
         """Net force on every disk for contact force magnitudes ``f``.
@@ -172,7 +166,7 @@ class ContactNetwork:
         # unpickled arrays come back writeable: keep the read-only promise
         for v in state.values():
             if isinstance(v, np.ndarray):
-                v.setflags(write=False)
+                readonly(v)
         self.__dict__.update(state)
 
     def summary(self) -> str:
@@ -232,6 +226,42 @@ def find_rattlers(n: int, i: np.ndarray, j: np.ndarray, branch: np.ndarray) -> n
         rattler |= new
 
 
+def _contact_range(packing: Packing, tol) -> tuple[float, str | None, float]:
+    """Validated ``tol``, the packing's potential (or None) and its range factor ``lambda``."""
+    if not isinstance(packing, Packing):
+        raise InvalidTypeError(f"packing must be a yielding.Packing, got {type(packing).__name__}")
+    tol = check_real("tol", tol, "tol must be a relative tolerance in [0, 0.1), got tol={value!r}",
+                     lo=0.0, hi=0.1, hi_open=True)
+    potential = packing.meta.get("potential")
+    if potential is not None and potential not in POTENTIALS:
+        raise InvalidPackingError(
+            f"packing.meta['potential'] = {potential!r} is not a known potential "
+            f"{sorted(POTENTIALS)}; remove it to use plain disk contacts")
+    lam = POTENTIALS[potential][1] if potential is not None else 1.0
+    return tol, potential, lam
+
+
+def _pairs_in_range(packing: Packing, lam: float, tol: float):
+    """Pairs ``i < j`` with ``d < lam (R_i + R_j) (1 + tol)``: ``i, j, branch, dist, sigma``."""
+    pos, radii, box = packing.positions, packing.radii, packing.box
+    reach = lam * 2.0 * radii.max() * (1.0 + tol)
+    if reach >= 0.5 * box.min():
+        raise InvalidPackingError(
+            f"box = {box.tolist()} is too small: the contact range {reach:.6g} must be below "
+            "half the smallest box side for minimum-image contacts")
+    i, j, branch, dist = candidate_pairs(pos, box, reach)
+    sig = radii[i] + radii[j]
+    degenerate = dist < DEGENERATE_REL * sig
+    if degenerate.any():
+        k = np.flatnonzero(degenerate)[0]
+        raise DegenerateGeometryError(
+            f"disks {i[k]} and {j[k]} have (nearly) coincident centres: distance {dist[k]!r} "
+            f"< {DEGENERATE_REL:g} * (R_i + R_j) = {DEGENERATE_REL * sig[k]!r}; "
+            "the contact normal is undefined")
+    contact = dist < lam * sig * (1.0 + tol)
+    return i[contact], j[contact], branch[contact], dist[contact], sig[contact]
+
+
 def contact_network(packing: Packing, *, remove_rattlers: bool = True,
                     tol: float = DEFAULT_TOL) -> ContactNetwork:
     """Contact network of a packing.
@@ -271,41 +301,34 @@ def contact_network(packing: Packing, *, remove_rattlers: bool = True,
     -----
     With ``md_forces`` given, ``sum_c f_c n_c`` balances on every
     non-rattler to the precision the packing was minimised to
-    (``meta["max_force_ratio"]``, < 1e-12 of the mean force for generated
-    packings): rattlers of an energy minimum carry no force, so removing
-    them does not unbalance their neighbours.
+    (``meta["max_force_ratio"]``, below ``1e-12`` of the mean force for
+    generated packings): rattlers of an energy minimum carry no force, so
+    removing them does not unbalance their neighbours.
+
+    Examples
+    --------
+    A square crystal of touching hard disks (no potential: contacts are
+    touching disks, no forces):
+
+    >>> import numpy as np
+    >>> from yielding import Packing, contact_network, generate_packing
+    >>> xy = np.array([(i + 0.5, j + 0.5) for i in range(4) for j in range(4)])
+    >>> net = contact_network(Packing(xy, np.full(16, 0.5), 4.0))
+    >>> net.n_contacts, net.z, net.n_rattlers, net.md_forces is None
+    (32, 4.0, 0, True)
+
+    A generated WCA packing, whose own forces balance on every grain:
+
+    >>> net = contact_network(generate_packing(64, z=5.0, rng=1))
+    >>> net.n_particles + net.n_rattlers == net.n_total == 64
+    True
+    >>> fn = net.net_forces(net.md_forces)[net.particles]
+    >>> bool(np.abs(fn).max() < 1e-10 * net.md_forces.mean())
+    True
     """
-    if not isinstance(packing, Packing):
-        raise InvalidTypeError(f"packing must be a yielding.Packing, got {type(packing).__name__}")
-    if isinstance(tol, (bool, np.bool_)) or not isinstance(tol, numbers.Real):
-        raise InvalidOptionError(f"tol must be a relative tolerance in [0, 0.1), got tol={tol!r}")
-    tol = float(tol)
-    if not (0.0 <= tol < 0.1):
-        raise InvalidOptionError(f"tol must be a relative tolerance in [0, 0.1), got tol={tol!r}")
-    potential = packing.meta.get("potential")
-    if potential is not None and potential not in POTENTIALS:
-        raise InvalidPackingError(
-            f"packing.meta['potential'] = {potential!r} is not a known potential "
-            f"{sorted(POTENTIALS)}; remove it to use plain disk contacts")
-    lam = POTENTIALS[potential][1] if potential is not None else 1.0
-    pos, radii, box = packing.positions, packing.radii, packing.box
+    tol, potential, lam = _contact_range(packing, tol)
     n = packing.n
-    reach = lam * 2.0 * radii.max() * (1.0 + tol)
-    if reach >= 0.5 * box.min():
-        raise InvalidPackingError(
-            f"box = {box.tolist()} is too small: the contact range {reach:.6g} must be below "
-            "half the smallest box side for minimum-image contacts")
-    i, j, branch, dist = candidate_pairs(pos, box, reach)
-    sig = radii[i] + radii[j]
-    degenerate = dist < DEGENERATE_REL * sig
-    if degenerate.any():
-        k = np.flatnonzero(degenerate)[0]
-        raise DegenerateGeometryError(
-            f"disks {i[k]} and {j[k]} have (nearly) coincident centres: distance {dist[k]!r} "
-            f"< {DEGENERATE_REL:g} * (R_i + R_j) = {DEGENERATE_REL * sig[k]!r}; "
-            "the contact normal is undefined")
-    contact = dist < lam * sig * (1.0 + tol)
-    i, j, branch, dist, sig = i[contact], j[contact], branch[contact], dist[contact], sig[contact]
+    i, j, branch, dist, sig = _pairs_in_range(packing, lam, tol)
     if remove_rattlers:
         rattler = find_rattlers(n, i, j, branch)
     else:
@@ -318,18 +341,18 @@ def contact_network(packing: Packing, *, remove_rattlers: bool = True,
     md = None
     if potential is not None:
         eps = float(packing.meta.get("epsilon", 1.0))
-        md = _ro(pair_force(dist, sig, potential, eps))
+        md = readonly(pair_force(dist, sig, potential, eps))
     return ContactNetwork(
         n_total=n,
-        particles=_ro(np.flatnonzero(~rattler)),
-        rattlers=_ro(np.flatnonzero(rattler)),
-        pairs=_ro(np.column_stack([i, j]).astype(np.int64).reshape(-1, 2)),
-        branch=_ro(branch.reshape(-1, 2)),
-        length=_ro(dist),
-        normal=_ro(normal.reshape(-1, 2)),
-        phi=_ro(phi),
+        particles=readonly(np.flatnonzero(~rattler)),
+        rattlers=readonly(np.flatnonzero(rattler)),
+        pairs=readonly(np.column_stack([i, j]).astype(np.int64).reshape(-1, 2)),
+        branch=readonly(branch.reshape(-1, 2)),
+        length=readonly(dist),
+        normal=readonly(normal.reshape(-1, 2)),
+        phi=readonly(phi),
         md_forces=md,
-        box=_ro(box.copy()),
+        box=readonly(packing.box.copy()),
         potential=potential,
         range_factor=lam,
         tol=tol,

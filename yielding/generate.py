@@ -32,11 +32,10 @@ from uniformly random positions, until the largest net force on any disk is
 below ``1e-12`` of the mean contact force, or below the float64 round-off
 floor ``4 eps_mach <k r>`` (``k`` contact stiffness, ``r`` contact length:
 the force change of a one-ulp change of a separation). The floor matters only
-close to jamming, where forces are small: at z = 4.1, N = 1024 the minimiser
-stops at ``max|F| / <f>`` of about 1.5e-12, and the stored float64
-positions (rounded to ulp(L)) balance to a few 1e-11 (``meta`` reports both).
-Random starts are first relaxed
-with a harmonic potential of the same range (WCA forces at random overlaps
+close to jamming, where forces are small; the stored float64 positions
+(rounded to ulp(L)) then balance a little less well than the minimiser's own
+state (``meta`` reports both). Random starts are first relaxed with a
+harmonic potential of the same range (WCA forces at random overlaps
 diverge). Neighbour lists come from ``scipy.spatial.cKDTree(boxsize=...)``
 with a skin of 0.2 and are rebuilt when a disk has moved more than half the
 skin; the force loop is compiled with numba.
@@ -51,6 +50,7 @@ import time
 import numpy as np
 
 from . import _fire
+from ._checks import check_real
 from ._neighbours import candidate_pairs
 from ._potentials import POTENTIALS
 from .contacts import contact_network
@@ -74,8 +74,8 @@ MAX_STEPS = 1_000_000
 MIN_N = 16
 MAX_TRIALS = 60
 
-# Starting guesses phi_eff(z) for the search (from the measurements quoted in
-# issue 2 for N = 1024); only where the search starts, never the answer.
+# Starting guesses phi_eff(z) of the search, read off large (N = 1024)
+# packings; only where the search starts, never the answer.
 _GUESS = {
     "wca": ([4.0, 4.5, 5.0, 5.5, 6.0, 6.5], [0.843, 0.868, 0.93, 1.11, 1.70, 2.6]),
     "harmonic": ([4.0, 4.5, 5.0, 5.5, 6.0, 6.5], [0.843, 0.87, 0.95, 1.08, 1.30, 1.8]),
@@ -155,15 +155,84 @@ class _Minimiser:
         return x, info
 
 
-def _real(v, name: str) -> float:
-    """A real number argument as float; strings, complex and bools are refused."""
-    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
-        raise InvalidOptionError(f"{name} must be a real number, got {name}={v!r} ({type(v).__name__})")
-    return float(v)
+_REAL = "{name} must be a real number, got {name}={value!r} ({type})"
+
+
+def _check_arguments(N, z, phi, potential, z_tol):
+    """Validated ``(N, z, phi, z_tol)``; the message names the argument and its value."""
+    N = check_real("N", N, f"N must be an integer >= {MIN_N}, got N={{value!r}}",
+                   kind="int", lo=MIN_N)
+    if not isinstance(potential, str) or potential not in POTENTIALS:
+        raise InvalidOptionError(f"potential must be one of {sorted(POTENTIALS)}, got potential={potential!r}")
+    if (z is None) == (phi is None):
+        raise InvalidOptionError(f"give exactly one of z and phi, got z={z!r}, phi={phi!r}")
+    if z is not None:
+        z = check_real("z", z, "z must be a finite coordination number in (0, 12), got z={value!r}",
+                       type_message=_REAL, lo=0.0, hi=12.0, lo_open=True, hi_open=True)
+    if phi is not None:
+        phi = check_real("phi", phi, "phi must be finite and > 0, got phi={value!r}",
+                         type_message=_REAL, lo=0.0, lo_open=True)
+    z_tol = check_real("z_tol", z_tol, "z_tol must be > 0, got z_tol={value!r}",
+                       type_message=_REAL, lo=0.0, lo_open=True)
+    return N, z, phi, z_tol
 
 
 def _as_int_seed(rng):
     return int(rng) if isinstance(rng, numbers.Integral) else None
+
+
+class _Trials:
+    """The phi trials of one generation: starts, evaluations, their log and the progress bar."""
+
+    def __init__(self, N: int, potential: str, rng: np.random.Generator, progress: bool):
+        self.N = N
+        self.potential = potential
+        self.lam = POTENTIALS[potential][1]
+        self.radii = _radii(N)
+        self.mini = _Minimiser(self.radii, potential)
+        self.rng = rng
+        self.log: list[list[float]] = []     # [phi_eff, z] of every evaluated trial
+        self.bar = None
+        if progress:
+            from tqdm import tqdm
+            self.bar = tqdm(desc=f"generate_packing N={N}", unit="trial")
+
+    def random_start(self, phi_nom: float) -> tuple[np.ndarray, float]:
+        """Uniformly random positions in the box of nominal packing fraction `phi_nom`."""
+        L = _box_for(self.radii, phi_nom)
+        x = self.rng.uniform(0.0, L, size=(self.N, 2))
+        # soft pre-relaxation: harmonic disks with the full range as diameter
+        x, _ = self.mini.run(x, L, code=1, range_scale=self.lam, ftol=1e-3)
+        return x, L
+
+    def evaluate(self, x: np.ndarray, L: float):
+        """Minimise from `x` in the box `L`; returns ``(x, L, packing, network, info, z)``."""
+        lam, radii = self.lam, self.radii
+        x, info = self.mini.run(x, L)
+        if info["status"] == _fire.MAX_STEPS:
+            raise PackingGenerationError(
+                f"FIRE did not converge in {MAX_STEPS} steps at phi_eff = "
+                f"{lam ** 2 * np.pi * np.sum(radii ** 2) / L ** 2:.6g} "
+                f"(max force / mean force = {info['max_force'] / max(info['mean_force'], 1e-300):.3g})")
+        pk = Packing(x, radii, np.array([L, L]), {"potential": self.potential, "epsilon": 1.0})
+        if info["status"] == _fire.UNJAMMED:
+            zz = 0.0
+            net = None
+        else:
+            net = contact_network(pk)
+            zz = net.z
+        phi_eff = lam ** 2 * pk.phi
+        self.log.append([phi_eff, zz])
+        return x, L, pk, net, info, zz
+
+    def tick(self, zz: float, phi_eff: float) -> None:
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix(phi_eff=f"{phi_eff:.5g}", z=f"{zz:.4g}")
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
 def generate_packing(N: int, *, z: float | None = None, phi: float | None = None,
@@ -226,92 +295,44 @@ def generate_packing(N: int, *, z: float | None = None, phi: float | None = None
     FIRE: Bitzek et al., PRL 97, 170201 (2006), doi:10.1103/PhysRevLett.97.170201.
     Convergence: ``max_i |F_i| < max(1e-12 <f>, 4 eps_mach <k r>)`` (round-off
     floor, see the module docstring). See the module docstring for the
-    ``phi`` search. Cost: N = 1024 takes about 1-25 s on a shared 2-core
-    machine (z = 4.1 the slowest: FIRE slows down near jamming).
+    ``phi`` search. FIRE slows down near jamming, so packings close to
+    ``z = 4`` take longest.
 
+    Examples
+    --------
+    >>> from yielding import generate_packing
+    >>> p = generate_packing(64, z=5.0, rng=1)
+    >>> p.n, p.meta["z"], p.meta["potential"]
+    (64, 5.0, 'wca')
+    >>> bool(p.meta["max_force_ratio"] < 1e-12)
+    True
+    >>> again = generate_packing(64, z=5.0, rng=1)    # same seed, same packing
+    >>> bool((again.positions == p.positions).all())
+    True
+    >>> q = generate_packing(32, phi=0.8, potential="harmonic", rng=3)
+    >>> round(q.phi, 12), q.meta["z_target"]
+    (0.8, None)
     """
     t0 = time.perf_counter()
-    if isinstance(N, bool) or not isinstance(N, numbers.Integral):
-        raise InvalidOptionError(f"N must be an integer >= {MIN_N}, got N={N!r}")
-    N = int(N)
-    if N < MIN_N:
-        raise InvalidOptionError(f"N must be an integer >= {MIN_N}, got N={N}")
-    if not isinstance(potential, str) or potential not in POTENTIALS:
-        raise InvalidOptionError(f"potential must be one of {sorted(POTENTIALS)}, got potential={potential!r}")
-    if (z is None) == (phi is None):
-        raise InvalidOptionError(f"give exactly one of z and phi, got z={z!r}, phi={phi!r}")
-    if z is not None:
-        z = _real(z, "z")
-        if not (math.isfinite(z) and 0 < z < 12):
-            raise InvalidOptionError(f"z must be a finite coordination number in (0, 12), got z={z!r}")
-    if phi is not None:
-        phi = _real(phi, "phi")
-        if not (math.isfinite(phi) and phi > 0):
-            raise InvalidOptionError(f"phi must be finite and > 0, got phi={phi!r}")
-    z_tol = _real(z_tol, "z_tol")
-    if not (math.isfinite(z_tol) and z_tol > 0):
-        raise InvalidOptionError(f"z_tol must be > 0, got z_tol={z_tol!r}")
+    N, z, phi, z_tol = _check_arguments(N, z, phi, potential, z_tol)
     seed = _as_int_seed(rng)
-    rng = np.random.default_rng(rng)
-
-    lam = POTENTIALS[potential][1]
-    radii = _radii(N)
-    mini = _Minimiser(radii, potential)
-    trials: list[list[float]] = []
-
-    def random_start(phi_nom: float) -> tuple[np.ndarray, float]:
-        L = _box_for(radii, phi_nom)
-        x = rng.uniform(0.0, L, size=(N, 2))
-        # soft pre-relaxation: harmonic disks with the full range as diameter
-        x, _ = mini.run(x, L, code=1, range_scale=lam, ftol=1e-3)
-        return x, L
-
-    def evaluate(x: np.ndarray, L: float):
-        x, info = mini.run(x, L)
-        if info["status"] == _fire.MAX_STEPS:
-            raise PackingGenerationError(
-                f"FIRE did not converge in {MAX_STEPS} steps at phi_eff = "
-                f"{lam ** 2 * np.pi * np.sum(radii ** 2) / L ** 2:.6g} "
-                f"(max force / mean force = {info['max_force'] / max(info['mean_force'], 1e-300):.3g})")
-        pk = Packing(x, radii, np.array([L, L]), {"potential": potential, "epsilon": 1.0})
-        if info["status"] == _fire.UNJAMMED:
-            zz = 0.0
-            net = None
-        else:
-            net = contact_network(pk)
-            zz = net.z
-        phi_eff = lam ** 2 * pk.phi
-        trials.append([phi_eff, zz])
-        return x, L, pk, net, info, zz
-
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(desc=f"generate_packing N={N}", unit="trial")
-
-    def tick(zz, phi_eff):
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(phi_eff=f"{phi_eff:.5g}", z=f"{zz:.4g}")
-
+    run = _Trials(N, potential, np.random.default_rng(rng), progress)
     try:
         if phi is not None:
-            x, L = random_start(phi)
-            x, L, pk, net, info, zz = evaluate(x, L)
-            tick(zz, lam ** 2 * phi)
-            z_target = None
+            x, L = run.random_start(phi)
+            _, _, pk, net, info, zz = run.evaluate(x, L)
+            run.tick(zz, run.lam ** 2 * phi)
         else:
-            z_target = z
-            pk, net, info, zz = _search_z(z, potential, lam, radii, random_start, evaluate, tick, z_tol)
+            pk, net, info, _ = _search_z(z, z_tol, run)
     finally:
-        if bar is not None:
-            bar.close()
-
-    return _finish(pk, net, info, potential, lam, z_target, seed, mini, trials, t0)
+        run.close()
+    return _finish(pk, net, info, run, z, seed, t0)
 
 
-def _search_z(z, potential, lam, radii, random_start, evaluate, tick, z_tol):
+def _search_z(z, z_tol, run: _Trials):
     """Search phi for the target z: bracket, then safeguarded secant steps."""
+    potential, lam, radii = run.potential, run.lam, run.radii
+    random_start, evaluate, tick = run.random_start, run.evaluate, run.tick
     phi_of_L = lambda L: np.pi * np.sum(radii ** 2) / L ** 2  # noqa: E731
     zs, ps = _GUESS[potential]
     phi_eff = float(np.interp(z, zs, ps))
@@ -381,7 +402,9 @@ def _slope_guess(zz: float, potential: str) -> float:
     return (zs[k + 1] - zs[k]) / (ps[k + 1] - ps[k])
 
 
-def _finish(pk, net, info, potential, lam, z_target, seed, mini, trials, t0):
+def _finish(pk, net, info, run: _Trials, z_target, seed, t0):
+    """The packing with its ``meta``: the reached state and how it was reached."""
+    potential, lam = run.potential, run.lam
     if net is None:
         net = contact_network(pk)
     # force balance on the stored float64 positions (all disks, rattlers too)
@@ -411,8 +434,8 @@ def _finish(pk, net, info, potential, lam, z_target, seed, mini, trials, t0):
         "max_force_ratio_stored": stored_ratio,
         "ftol_rel": FTOL_REL,
         "roundoff_floor_ratio": info["roundoff_floor"] / info["mean_force"] if info["mean_force"] > 0 else None,
-        "fire_steps": mini.steps,
-        "trials": trials,
+        "fire_steps": run.mini.steps,
+        "trials": run.log,
         "seconds": time.perf_counter() - t0,
         "seed": seed,
     }

@@ -46,16 +46,12 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ._checks import readonly
 from .errors import InvalidPackingError
 
 __all__ = ["Packing", "load_packing"]
 
 _TEXT_HEADER = "# yielding packing (x y r per line)"
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a.setflags(write=False)
-    return a
 
 
 def _json_value(v: Any, key: str) -> Any:
@@ -124,40 +120,12 @@ class Packing:
     meta: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self):
-        pos = _as_float_array(self.positions, "positions")
-        radii = _as_float_array(self.radii, "radii")
-        box = _as_float_array(self.box, "box")
-        if box.ndim == 0:
-            box = np.array([box, box], dtype=np.float64)
-        if box.shape != (2,):
-            raise InvalidPackingError(f"box must have shape (2,) (Lx, Ly), got shape {box.shape}")
-        if not np.all(np.isfinite(box)) or np.any(box <= 0):
-            raise InvalidPackingError(f"box must be finite and > 0, got box = {box.tolist()}")
-        if pos.ndim != 2 or pos.shape[1] != 2:
-            raise InvalidPackingError(f"positions must have shape (N, 2), got shape {pos.shape}")
-        n = pos.shape[0]
-        if n < 2:
-            raise InvalidPackingError(f"a packing needs N >= 2 disks, got N = {n}")
-        if radii.shape != (n,):
-            raise InvalidPackingError(
-                f"radii must have shape (N,) = ({n},) to match positions, got shape {radii.shape}")
-        bad = np.flatnonzero(~np.all(np.isfinite(pos), axis=1))
-        if bad.size:
-            raise InvalidPackingError(
-                f"positions must be finite: positions[{bad[0]}] = {pos[bad[0]].tolist()} "
-                f"({bad.size} non-finite rows)")
-        bad = np.flatnonzero(~np.isfinite(radii) | ~(radii > 0))
-        if bad.size:
-            raise InvalidPackingError(
-                f"radii must be finite and > 0: radii[{bad[0]}] = {float(radii[bad[0]])!r} "
-                f"({bad.size} bad values)")
-        wrapped = np.mod(pos, box)
-        # np.mod of a tiny negative number can round to exactly L.
-        wrapped[wrapped >= box] = 0.0
-        object.__setattr__(self, "positions", _readonly(wrapped))
-        object.__setattr__(self, "radii", _readonly(radii.copy()))
-        object.__setattr__(self, "box", _readonly(box.copy()))
-        object.__setattr__(self, "meta", _normalise_meta(self.meta))
+        # The constructor is the package's validation boundary for packings
+        # (loaders and the generator go through it too): its own arguments
+        # are replaced, once, by the validated read-only copies.
+        for name, value in _normalised_fields(self.positions, self.radii, self.box,
+                                              self.meta).items():
+            object.__setattr__(self, name, value)
 
     # -- derived values ---------------------------------------------------
     @property
@@ -233,11 +201,52 @@ class Packing:
 
             def write(fh):
                 fh.write(text)
-        _atomic_write(path, write)
+        atomic_write(path, write)
         return path
 
 
-def _atomic_write(path: Path, write) -> None:
+def _normalised_fields(positions, radii, box, meta) -> dict[str, Any]:
+    """The fields of a :class:`Packing` from its constructor's arguments.
+
+    Float64 private copies, validated (the message names the argument and the
+    bad value), positions wrapped into the box, every array read-only, and
+    meta as a read-only mapping of JSON values.
+    """
+    pos = _as_float_array(positions, "positions")
+    radii = _as_float_array(radii, "radii")
+    box = _as_float_array(box, "box")
+    if box.ndim == 0:
+        box = np.array([box, box], dtype=np.float64)
+    if box.shape != (2,):
+        raise InvalidPackingError(f"box must have shape (2,) (Lx, Ly), got shape {box.shape}")
+    if not np.all(np.isfinite(box)) or np.any(box <= 0):
+        raise InvalidPackingError(f"box must be finite and > 0, got box = {box.tolist()}")
+    if pos.ndim != 2 or pos.shape[1] != 2:
+        raise InvalidPackingError(f"positions must have shape (N, 2), got shape {pos.shape}")
+    n = pos.shape[0]
+    if n < 2:
+        raise InvalidPackingError(f"a packing needs N >= 2 disks, got N = {n}")
+    if radii.shape != (n,):
+        raise InvalidPackingError(
+            f"radii must have shape (N,) = ({n},) to match positions, got shape {radii.shape}")
+    bad = np.flatnonzero(~np.all(np.isfinite(pos), axis=1))
+    if bad.size:
+        raise InvalidPackingError(
+            f"positions must be finite: positions[{bad[0]}] = {pos[bad[0]].tolist()} "
+            f"({bad.size} non-finite rows)")
+    bad = np.flatnonzero(~np.isfinite(radii) | ~(radii > 0))
+    if bad.size:
+        raise InvalidPackingError(
+            f"radii must be finite and > 0: radii[{bad[0]}] = {float(radii[bad[0]])!r} "
+            f"({bad.size} bad values)")
+    wrapped = np.mod(pos, box)
+    # np.mod of a tiny negative number can round to exactly L.
+    wrapped[wrapped >= box] = 0.0
+    return {"positions": readonly(wrapped), "radii": readonly(radii.copy()),
+            "box": readonly(box.copy()), "meta": _normalise_meta(meta)}
+
+
+def atomic_write(path: Path, write) -> None:
     """Write a file through ``write(fh)`` atomically.
 
     The data go to a temporary file in the target's directory, are flushed and

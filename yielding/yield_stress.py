@@ -8,6 +8,25 @@ programs over F. ``tau_m = tau_max`` is the yield stress of Snoeijer,
 Ellenbroek, Vlugt & van Hecke, Phys. Rev. Lett. 96, 098001 (2006),
 doi:10.1103/PhysRevLett.96.098001 (their Fig. 1a and Eq. 7,
 ``tau_m ~ 2 (z - 4) / z``).
+
+Coordination at the end points
+------------------------------
+The optimal networks ``f_min``, ``f_max`` are vertices of F, in which some
+contacts carry no force. Two exact coordination numbers describe them, both
+counting the contacts with ``f > zero_tol`` (default 1e-6 of the mean force),
+``n_eff``:
+
+* ``z_backbone = 2 n_eff / n_active`` over the ``n_active`` particles that
+  keep such a contact (particles left without one are new rattlers and are
+  not counted, as rattlers are not counted in ``network.z``); 4 at every
+  non-degenerate vertex;
+* ``z_vertex = 2 n_eff / N'`` over all ``N' = network.n_particles``
+  non-rattler particles of the network, the new rattlers included.
+
+Neither is the paper's ``z_eff`` of its Fig. 4e, an average over the uniform
+ensemble on F_tau with a threshold of 1e-3 of the mean force
+(:func:`analysis.z_eff`); ``z_vertex`` is its exact value at the end point,
+where F_tau is a single network.
 """
 
 from __future__ import annotations
@@ -16,24 +35,26 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as sla
 
 from polytope.lp import LPStatus, check_backend, solve_lp
 
-from .errors import (EmptyForceSpaceError, InvalidNetworkError, InvalidOptionError,
-                     YieldingWarning)
-from .force_space import force_space_free_shear
+from ._checks import check_real, readonly
+from .balance import constrained_space, force_space_free_shear, stress_rows_dense
+from .errors import EmptyForceSpaceError, InvalidNetworkError, InvalidOptionError, YieldingWarning
 
 __all__ = ["YieldStress", "yield_stress", "effective_coordination"]
 
 #: Default threshold below which a contact force counts as zero ("broken").
 #: Forces are normalised to a (branch-weighted) mean of 1; simplex vertices
-#: have exact zeros, interior-point backends (cvxpy) leave residues of
-#: 1e-9..1e-8, and genuine vertex forces below 1e-6 are rare.
+#: have exact zeros, and interior-point backends (cvxpy) leave residues of
+#: the order of their tolerance, far below it.
 ZERO_TOL = 1e-6
 
 
 def effective_coordination(network, f, zero_tol: float = ZERO_TOL) -> tuple[float, int, int]:
-    """Coordination number of the contacts that carry force.
+    """Backbone coordination of a force network: the contacts that carry force.
 
     Parameters
     ----------
@@ -45,7 +66,7 @@ def effective_coordination(network, f, zero_tol: float = ZERO_TOL) -> tuple[floa
 
     Returns
     -------
-    z_eff : float
+    z_backbone : float
         ``2 n_eff / n_active``, with ``n_eff`` the contacts with
         ``f > zero_tol`` and ``n_active`` the particles touching at least one
         of them (particles left with no force-carrying contact are new
@@ -58,9 +79,10 @@ def effective_coordination(network, f, zero_tol: float = ZERO_TOL) -> tuple[floa
     -----
     At a vertex of F (a simplex optimum) at most ``rank = 2 n_active`` forces
     are non-zero among the active particles (``2 n_active - 2`` independent
-    balance rows plus the two normal-stress rows), so ``z_eff <= 4``: the
-    optimal networks at the ends of the tau interval are effectively
-    isostatic (paper, Fig. 4e).
+    balance rows plus the two normal-stress rows), so ``z_backbone <= 4``:
+    the optimal networks at the ends of the tau interval are effectively
+    isostatic (paper, Fig. 4e). ``2 n_eff / network.n_particles`` counts the
+    new rattlers too (:attr:`YieldStress.z_vertex_max`).
     """
     f = np.asarray(f, dtype=np.float64)
     pairs = np.asarray(network.pairs)
@@ -73,14 +95,6 @@ def effective_coordination(network, f, zero_tol: float = ZERO_TOL) -> tuple[floa
     return z, n_eff, n_active
 
 
-def _ro(x):
-    if x is None:
-        return None
-    x = np.array(x, dtype=np.float64)
-    x.setflags(write=False)
-    return x
-
-
 @dataclass(frozen=True)
 class YieldStress:
     """Feasible interval of the shear stress tau for one contact network.
@@ -91,23 +105,23 @@ class YieldStress:
         End points of the feasible interval (``nan`` if the LP failed and
         ``strict=False``). ``tau_max = 2 c_xy @ f_max`` recomputed from the
         optimal network after re-solving the equalities on its support
-        (residual ~1e-15; the solver's objective differs by ~1e-12 at most),
-        so that ``force_space(network, tau_max)`` contains ``f_max``.
+        (residual at rounding level), so that ``force_space(network,
+        tau_max)`` contains ``f_max``.
     f_min, f_max : (n_contacts,) ndarray, read-only, or None
         Optimal force networks at ``tau_min`` and ``tau_max``: vertices of F
         (None if the LP failed). The optimal network is not always unique
         (see :func:`yielding.force_space`, Notes); these are the vertices the
         solver ended at.
-    z_eff_min, z_eff_max : float
-        Effective coordination of ``f_min`` / ``f_max``, see
-        :func:`effective_coordination` (contacts with ``f <= zero_tol`` removed,
-        particles left without contacts not counted). At a non-degenerate
-        vertex ``n_eff = 2 n_active`` exactly, so ``z_eff = 4``: measured 4.000
-        for every packing tried (N = 128..1024, z = 4.25..6); the paper's
-        Fig. 4e (``z_eff -> z_c`` at tau_m). :attr:`z_eff_all_max` counts all
-        particles instead (3.8 to 3.95).
+    z_backbone_min, z_backbone_max : float
+        Backbone coordination of ``f_min`` / ``f_max``:
+        ``2 n_eff / n_active``, the contacts with ``f > zero_tol`` over the
+        particles that keep at least one of them (see
+        :func:`effective_coordination`; ``nan`` without a network). At a
+        non-degenerate vertex ``n_eff = 2 n_active`` exactly, so
+        ``z_backbone = 4``, the isostatic value (paper, Fig. 4e:
+        ``z_eff -> z_c`` at tau_m).
     n_eff_min, n_eff_max, n_active_min, n_active_max : int
-        Force-carrying contacts and the particles they touch.
+        Force-carrying contacts (``f > zero_tol``) and the particles they touch.
     zero_tol : float
     status_min, status_max : polytope.LPStatus
     message_min, message_max : str
@@ -115,6 +129,7 @@ class YieldStress:
     backend : str
         Backend of the primary solve.
     n_particles, n_contacts : int
+        Non-rattler particles ``N'`` and contacts of the network.
     z : float
         ``network.z`` (all contacts).
     cross_check : tuple of (backend, tau_min, tau_max, rel_diff)
@@ -126,8 +141,8 @@ class YieldStress:
     tau_max: float
     f_min: np.ndarray | None = field(repr=False)
     f_max: np.ndarray | None = field(repr=False)
-    z_eff_min: float
-    z_eff_max: float
+    z_backbone_min: float
+    z_backbone_max: float
     n_eff_min: int
     n_eff_max: int
     n_active_min: int
@@ -152,20 +167,25 @@ class YieldStress:
     def contains_zero(self) -> bool:
         """Whether ``tau = 0`` (the unsheared state) is feasible.
 
-        Not guaranteed: near z = 4 the interval can lie entirely on one side of
-        0 (e.g. N = 256, z = 4.21 admits only tau in [-0.0995, -0.0101]).
+        Not guaranteed: the interval is not symmetric about 0 at finite N,
+        and near z = 4 it can lie entirely on one side of 0.
         """
         return bool(self.tau_min <= 0.0 <= self.tau_max)
 
     @property
-    def z_eff_all_min(self) -> float:
-        """``2 n_eff_min / n_particles``: like ``z_eff_min`` but counting the
-        particles left without force-carrying contacts (3.8 to 3.95 measured)."""
+    def z_vertex_min(self) -> float:
+        """Vertex coordination of ``f_min``: ``2 n_eff_min / n_particles``.
+
+        The contacts with ``f > zero_tol`` over all ``N' = n_particles``
+        non-rattler particles of the network, including those that keep no
+        such contact (so ``z_vertex <= z_backbone``).
+        """
         return 2.0 * self.n_eff_min / self.n_particles
 
     @property
-    def z_eff_all_max(self) -> float:
-        """``2 n_eff_max / n_particles`` (see :attr:`z_eff_all_min`)."""
+    def z_vertex_max(self) -> float:
+        """Vertex coordination of ``f_max``: ``2 n_eff_max / n_particles``
+        (see :attr:`z_vertex_min`)."""
         return 2.0 * self.n_eff_max / self.n_particles
 
     @property
@@ -184,16 +204,8 @@ def _normal_stress_difference_range(network, backend) -> str:
     Called only when F is empty, to say why: near z = 4 the few degrees of
     freedom may not reach sigma_xx = sigma_yy at all.
     """
-    import scipy.sparse as sp
-
-    from polytope import Polytope
-
-    from .force_space import force_balance_matrix, stress_rows
-
-    B = force_balance_matrix(network)
-    S = stress_rows(network).toarray()
-    Q = Polytope(sp.vstack([B, sp.csr_array((S[0] + S[1])[None, :])], format="csr"),
-                 np.concatenate([np.zeros(B.shape[0]), [1.0]]))
+    S = stress_rows_dense(network)
+    Q = constrained_space(network, (S[0] + S[1])[None, :], np.array([1.0]))
     lo, hi = Q.minimize(S[0] - S[1], backend=backend), Q.maximize(S[0] - S[1], backend=backend)
     if lo.status is LPStatus.INFEASIBLE or hi.status is LPStatus.INFEASIBLE:
         return "the network cannot carry any pressure with repulsive forces"
@@ -204,21 +216,19 @@ def _normal_stress_difference_range(network, backend) -> str:
 def _polish_vertex(F, x: np.ndarray) -> np.ndarray:
     """Re-solve the equalities on the support of a vertex (basic solution).
 
-    An LP vertex satisfies ``A x = b`` only to the solver's primal tolerance
-    (measured: residuals 1e-13 to 1e-9 at N = 128..1024). At the end points of
-    the tau interval F_tau is a single point (or a thin face), so a residual of
-    1e-9 can decide whether ``force_space(network, tau_max)`` is empty. With
-    ``S = {x > 0}`` (non-zero basic variables: linearly independent columns)
-    the least-squares correction ``d`` of ``A_S d = b - A x`` is computed from
-    the sparse augmented system ``[[I, A_S], [A_S^T, 0]] [r; d] = [b - A x; 0]``
+    An LP vertex satisfies ``A x = b`` only to the solver's primal tolerance.
+    At the end points of the tau interval F_tau is a single point (or a thin
+    face), so a residual at that tolerance can decide whether
+    ``force_space(network, tau_max)`` is empty. With ``S = {x > 0}``
+    (non-zero basic variables: linearly independent columns) the
+    least-squares correction ``d`` of ``A_S d = b - A x`` is computed from the
+    sparse augmented system ``[[I, A_S], [A_S^T, 0]] [r; d] = [b - A x; 0]``
     (one sparse LU; the two dense stress rows make ``A_S^T A_S`` dense, the
     augmented system avoids that), with one step of iterative refinement:
-    residuals of about 1e-15 remain. Interior-point answers (no exact zeros,
-    more support columns than rows) and failures are returned unchanged.
+    the residual drops to rounding level. Interior-point answers (no exact
+    zeros, more support columns than rows) and failures are returned
+    unchanged.
     """
-    import scipy.sparse as sp
-    import scipy.sparse.linalg as sla
-
     S = np.flatnonzero(x > 0)
     if S.size == 0 or S.size > F.m:
         return x
@@ -245,13 +255,12 @@ def _polish_vertex(F, x: np.ndarray) -> np.ndarray:
     return g
 
 
+
 #: HiGHS options of the two interval LPs: interior point + crossover ends at a
-#: vertex like the simplex, and was 3x faster than the default dual simplex at
-#: N = 1024, z = 6 (0.31 s vs 1.0 s), with the same optimum to 2e-15.
+#: vertex like the simplex, with the same optimum, and is faster than the
+#: default dual simplex on large networks.
 _HIGHS_LP_OPTIONS = {"solver": "ipm", "run_crossover": "on"}
-#: The same for the scipy backend (linprog's "highs-ipm" runs crossover):
-#: measured N = 1024, z = 5.5 and 6, 0.24-0.25 CPU s against 0.49-0.53 s with
-#: linprog's default, the same vertex (same support) and optimum to 3e-15.
+#: The same for the scipy backend (linprog's "highs-ipm" runs crossover).
 _SCIPY_LP_OPTIONS = {"method": "highs-ipm"}
 _LP_OPTIONS = {"highs": _HIGHS_LP_OPTIONS, "scipy": _SCIPY_LP_OPTIONS}
 
@@ -262,6 +271,79 @@ def _solve(F, c, sense, backend):
     check_backend(backend)
     return solve_lp(c, A_eq=F.A, b_eq=F.b, lb=0.0, maximize=sense > 0, backend=backend,
                     options=_LP_OPTIONS.get(backend))
+
+
+def _check_options(zero_tol, cross_check_rtol, cross_check) -> tuple[float, float]:
+    """Validated ``zero_tol`` and ``cross_check_rtol`` (the backends are checked by the LPs)."""
+    message = "{name} must be a finite non-negative number; got {value!r}"
+    zero_tol = check_real("zero_tol", zero_tol, message, lo=0.0)
+    cross_check_rtol = check_real("cross_check_rtol", cross_check_rtol, message, lo=0.0)
+    if isinstance(cross_check, str):
+        raise InvalidOptionError(f"cross_check must be a sequence of backend names, e.g. "
+                                 f"('scipy',); got the string {cross_check!r}")
+    return zero_tol, cross_check_rtol
+
+
+def _interval_lps(network, F, lp_obj, backend, strict):
+    """The LP results ``(min, max)`` of ``lp_obj . f`` over F on one backend."""
+    out = []
+    for sense in (-1, +1):
+        r = _solve(F, lp_obj, sense, backend)
+        if r.status is LPStatus.INFEASIBLE:
+            raise EmptyForceSpaceError(
+                f"no repulsive force network balances every grain with "
+                f"sigma_xx = sigma_yy = 1/2 ({backend}: {r.message}); "
+                f"{_normal_stress_difference_range(network, backend)}")
+        if strict:
+            r.strict()
+        out.append(r)
+    return out
+
+
+def _end_point(F, obj, r) -> tuple[float, np.ndarray | None]:
+    """``(tau, f)`` of one LP result: the polished vertex and its tau (nan, None if failed)."""
+    if r.status is LPStatus.OPTIMAL and r.x is not None:
+        x = _polish_vertex(F, r.x)
+        return float(obj @ x), x
+    return float("nan"), None
+
+
+def _end_points(F, obj, r_min, r_max):
+    """``tau_min, f_min, tau_max, f_max`` of the two interval LPs."""
+    tau_min, f_min = _end_point(F, obj, r_min)
+    tau_max, f_max = _end_point(F, obj, r_max)
+    if tau_min > tau_max and tau_min - tau_max <= 1e-12 * max(1.0, abs(tau_max)):
+        # F is a single point (e.g. n_contacts = 2 n_particles): the two polished
+        # vertices coincide and their tau differ by rounding only, in either
+        # order; an interval with tau_min > tau_max would be refused by
+        # force_space as malformed instead of deciding feasibility.
+        tau_min = tau_max
+    return tau_min, f_min, tau_max, f_max
+
+
+def _coordination(network, f, zero_tol) -> tuple[float, int, int]:
+    if f is None:
+        return float("nan"), 0, 0
+    return effective_coordination(network, f, zero_tol)
+
+
+def _cross_checks(network, F, obj, lp_obj, backends, strict, primary, tau_min, tau_max, rtol):
+    """Re-solve both LPs on each of `backends`; warn where one differs by more than `rtol`."""
+    checks = []
+    width = tau_max - tau_min
+    for be in backends:
+        s_min, s_max = _interval_lps(network, F, lp_obj, be, strict)
+        a, _ = _end_point(F, obj, s_min)
+        b, _ = _end_point(F, obj, s_max)
+        scale = width if width > 0 else max(abs(tau_max), np.finfo(float).tiny)
+        rel = max(abs(a - tau_min), abs(b - tau_max)) / scale
+        checks.append((str(be), a, b, float(rel)))
+        if not rel <= rtol:
+            warnings.warn(f"yield_stress: backend {be!r} gives [{a:.12g}, {b:.12g}], "
+                          f"{primary!r} gives [{tau_min:.12g}, {tau_max:.12g}] "
+                          f"(relative difference {rel:.3g} > {rtol:g})",
+                          YieldingWarning, stacklevel=3)
+    return tuple(checks)
 
 
 def yield_stress(network, *, backend: str = "highs", cross_check=(), strict: bool = True,
@@ -275,9 +357,9 @@ def yield_stress(network, *, backend: str = "highs", cross_check=(), strict: boo
         LP backend (:func:`polytope.lp.solve_lp`, the front end behind
         :meth:`polytope.Polytope.maximize`) for the primary solve. ``"highs"``
         runs HiGHS's interior point method with crossover (a vertex, as the
-        simplex gives, in a third of the time at N = 1024), ``"scipy"`` the
-        same through ``linprog(method="highs-ipm")``; ``"cvxpy"``
-        (CLARABEL, interior point) ends near, not at, a vertex.
+        simplex gives, and faster on large networks), ``"scipy"`` the same
+        through ``linprog(method="highs-ipm")``; ``"cvxpy"`` (CLARABEL,
+        interior point) ends near, not at, a vertex.
     cross_check : sequence of str
         Further backends to re-solve both LPs with; the results and relative
         differences are stored in ``YieldStress.cross_check``.
@@ -286,8 +368,8 @@ def yield_stress(network, *, backend: str = "highs", cross_check=(), strict: boo
         :class:`polytope.errors.LPError`; if False the failure is recorded in
         the statuses and the affected end point is ``nan``.
     zero_tol : float
-        Threshold for broken contacts in ``z_eff`` (default 1e-6, forces have
-        mean 1).
+        Threshold for broken contacts in ``z_backbone`` and ``z_vertex``
+        (default 1e-6, forces have mean 1).
     cross_check_rtol : float
         A :class:`YieldingWarning` is emitted if a cross-check backend differs
         by more than this (relative to the interval width).
@@ -310,87 +392,49 @@ def yield_stress(network, *, backend: str = "highs", cross_check=(), strict: boo
     ``c_xy`` from :func:`yielding.force_space_free_shear`. F is bounded
     (``f >= 0`` and ``sum_c f_c |r_c| = sum_c |r_c|``), so both LPs are either
     optimal or infeasible. The equalities are re-solved on the support of each
-    optimal vertex (see ``_polish_vertex``), and tau recomputed from it. The interval is not symmetric about 0 at finite N,
-    and need not contain 0 near z = 4 (see :attr:`YieldStress.contains_zero`).
+    optimal vertex (see ``_polish_vertex``), and tau recomputed from it. The
+    interval is not symmetric about 0 at finite N, and need not contain 0
+    near z = 4 (see :attr:`YieldStress.contains_zero`).
+
+    Examples
+    --------
+    >>> from yielding import contact_network, generate_packing, yield_stress
+    >>> net = contact_network(generate_packing(64, z=5.0, rng=1))
+    >>> ys = yield_stress(net)
+    >>> print(f"[{ys.tau_min:.4f}, {ys.tau_max:.4f}]")
+    [-0.3193, 0.3505]
+    >>> ys.z_backbone_max, ys.n_eff_max == 2 * ys.n_active_max   # an isostatic vertex
+    (4.0, True)
+    >>> round(ys.z_vertex_max, 4)                                 # over all N' particles
+    3.8125
     """
-    for name, v in (("zero_tol", zero_tol), ("cross_check_rtol", cross_check_rtol)):
-        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                or not (np.isfinite(v) and v >= 0):
-            raise InvalidOptionError(f"{name} must be a finite non-negative number; got {v!r}")
-    zero_tol, cross_check_rtol = float(zero_tol), float(cross_check_rtol)
-    if isinstance(cross_check, str):
-        raise InvalidOptionError(f"cross_check must be a sequence of backend names, e.g. "
-                                 f"('scipy',); got the string {cross_check!r}")
+    zero_tol, cross_check_rtol = _check_options(zero_tol, cross_check_rtol, cross_check)
     F, c_xy = force_space_free_shear(network)
     obj = 2.0 * np.asarray(c_xy)
     # c_xy has entries O(1 / n_contacts): solvers' absolute dual / gap
-    # tolerances (1e-7 .. 1e-10) are then loose relative to the objective.
-    # The LP is posed with the objective scaled to entries O(1) (the optimum
-    # is the same; tau is recomputed from the vertex): measured at N = 1024,
-    # z = 5, the CLARABEL-vs-HiGHS difference drops from 1.6e-7 to 1.3e-9.
+    # tolerances are then loose relative to the objective. The LP is posed
+    # with the objective scaled to entries O(1) (the optimum is the same; tau
+    # is recomputed from the vertex), which tightens the agreement between
+    # backends.
     lp_obj = obj * obj.size
-
-    def solve_both(be):
-        out = []
-        for sense in (-1, +1):
-            r = _solve(F, lp_obj, sense, be)
-            if r.status is LPStatus.INFEASIBLE:
-                raise EmptyForceSpaceError(
-                    f"no repulsive force network balances every grain with "
-                    f"sigma_xx = sigma_yy = 1/2 ({be}: {r.message}); "
-                    f"{_normal_stress_difference_range(network, be)}")
-            if strict:
-                r.strict()
-            out.append(r)
-        return out
-
-    r_min, r_max = solve_both(backend)
-
-    def end(r):
-        if r.status is LPStatus.OPTIMAL and r.x is not None:
-            x = _polish_vertex(F, r.x)
-            return float(obj @ x), x
-        return float("nan"), None
-
-    tau_min, f_min = end(r_min)
-    tau_max, f_max = end(r_max)
-    if tau_min > tau_max and tau_min - tau_max <= 1e-12 * max(1.0, abs(tau_max)):
-        # F is a single point (e.g. n_contacts = 2 n_particles): the two polished
-        # vertices coincide and their tau differ by rounding only (measured
-        # 1.2e-16, in either order); an interval with tau_min > tau_max would be
-        # refused by force_space as malformed instead of deciding feasibility.
-        tau_min = tau_max
-
-    def zeff(f):
-        if f is None:
-            return float("nan"), 0, 0
-        return effective_coordination(network, f, zero_tol)
-
-    zmin, nemin, namin = zeff(f_min)
-    zmax, nemax, namax = zeff(f_max)
-
-    checks = []
-    width = tau_max - tau_min
-    for be in cross_check:
-        s_min, s_max = solve_both(be)
-        a, _ = end(s_min)
-        b, _ = end(s_max)
-        scale = width if width > 0 else max(abs(tau_max), np.finfo(float).tiny)
-        rel = max(abs(a - tau_min), abs(b - tau_max)) / scale
-        checks.append((str(be), a, b, float(rel)))
-        if not rel <= cross_check_rtol:
-            warnings.warn(f"yield_stress: backend {be!r} gives [{a:.12g}, {b:.12g}], "
-                          f"{backend!r} gives [{tau_min:.12g}, {tau_max:.12g}] "
-                          f"(relative difference {rel:.3g} > {cross_check_rtol:g})",
-                          YieldingWarning, stacklevel=2)
-
-    pairs = np.asarray(network.pairs)
+    r_min, r_max = _interval_lps(network, F, lp_obj, backend, strict)
+    tau_min, f_min, tau_max, f_max = _end_points(F, obj, r_min, r_max)
+    zmin, nemin, namin = _coordination(network, f_min, zero_tol)
+    zmax, nemax, namax = _coordination(network, f_max, zero_tol)
+    checks = _cross_checks(network, F, obj, lp_obj, cross_check, strict, backend,
+                           tau_min, tau_max, cross_check_rtol)
+    n_contacts = int(np.asarray(network.pairs).shape[0])
     n_particles = int(np.asarray(network.particles).size)
     return YieldStress(
-        tau_min=tau_min, tau_max=tau_max, f_min=_ro(f_min), f_max=_ro(f_max),
-        z_eff_min=zmin, z_eff_max=zmax, n_eff_min=nemin, n_eff_max=nemax,
+        tau_min=tau_min, tau_max=tau_max, f_min=_frozen(f_min), f_max=_frozen(f_max),
+        z_backbone_min=zmin, z_backbone_max=zmax, n_eff_min=nemin, n_eff_max=nemax,
         n_active_min=namin, n_active_max=namax, zero_tol=zero_tol,
         status_min=r_min.status, status_max=r_max.status,
         message_min=r_min.message, message_max=r_max.message, backend=r_max.backend,
-        n_particles=n_particles, n_contacts=int(pairs.shape[0]),
-        z=2.0 * pairs.shape[0] / n_particles, cross_check=tuple(checks))
+        n_particles=n_particles, n_contacts=n_contacts,
+        z=2.0 * n_contacts / n_particles, cross_check=checks)
+
+
+def _frozen(f):
+    """A read-only private float64 copy of an optimal network (None passes through)."""
+    return None if f is None else readonly(np.array(f, dtype=np.float64))

@@ -1,13 +1,16 @@
 """Uniform sampling of polytopes ``{x : A x = b, x >= 0}`` (MCMC).
 
-Entry point :func:`sample`; kernels in :mod:`polytope.sampling.kernels`.
+Entry point :func:`sample` (:mod:`.driver`); kernels in :mod:`.kernels`; the
+result types and their array codec (:func:`encode_result`, :func:`decode_result`,
+:func:`encode_state`, :func:`decode_state`) in :mod:`.result`.
 """
 
 from .driver import dispersed_starts, sample
 from .geometry import SamplerGeometry, build_geometry
 from .kernels import KERNELS, Kernel, register_kernel
 from .observables import BatchMeans, LabelHistogram, LabelMean, Moments, Threshold
-from .result import ChainState, HistogramResult, LabelMeanResult, SampleResult, ThresholdResult
+from .result import (ChainState, HistogramResult, LabelMeanResult, SampleResult, ThresholdResult,
+                     decode_result, decode_state, encode_result, encode_state)
 
 __all__ = [
     "sample",
@@ -27,4 +30,8 @@ __all__ = [
     "HistogramResult",
     "LabelMeanResult",
     "ThresholdResult",
+    "encode_result",
+    "decode_result",
+    "encode_state",
+    "decode_state",
 ]

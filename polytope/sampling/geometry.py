@@ -17,6 +17,7 @@ from functools import cached_property
 
 import numpy as np
 
+from polytope._checks import readonly
 from polytope.errors import (
     InfeasiblePolytopeError,
     SamplingError,
@@ -28,12 +29,6 @@ __all__ = ["SamplerGeometry", "build_geometry"]
 #: re-sync clips coordinates in [-CLIP_TOL * scale, 0) to 0: they are round-off
 #: of points on (or within rounding error of) a facet.
 CLIP_TOL = 1e-12
-
-
-def _ro(a):
-    a = np.array(a, dtype=np.float64, copy=True)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,7 +106,7 @@ class SamplerGeometry:
     def with_rounding(self, T) -> "SamplerGeometry":
         """Same polytope with rounding map ``T (D, D)`` (``None`` removes it)."""
         if T is not None:
-            T = _ro(T)
+            T = readonly(np.array(T, dtype=np.float64))
             if T.shape != (self.D, self.D) or not np.all(np.isfinite(T)):
                 raise SamplingError(
                     f"rounding matrix must be finite of shape ({self.D}, {self.D}); got {T.shape}"
@@ -167,34 +162,13 @@ class SamplerGeometry:
         return out
 
 
-def _status_name(res) -> str:
-    st = getattr(res, "status", None)
-    return getattr(st, "name", str(st))
-
-
 def check_bounded(P) -> None:
-    """Raise :class:`UnboundedPolytopeError` if ``P`` is unbounded.
-
-    ``P`` lies in ``x >= 0``, so it is bounded iff ``max sum(x)`` is finite:
-    one LP.
-    """
-    if hasattr(P, "is_bounded"):
-        if not P.is_bounded:
-            raise UnboundedPolytopeError(
-                f"the polytope (n={P.n}) is unbounded (its recession cone {{d >= 0 : A d = 0}} "
-                "is not {0}); a uniform distribution needs a bounded polytope"
-            )
-        return
-    res = P.maximize(np.ones(P.n))
-    name = _status_name(res)
-    if name == "UNBOUNDED":
+    """Raise :class:`UnboundedPolytopeError` if ``P`` is unbounded (``P.is_bounded``: one LP)."""
+    if not P.is_bounded:
         raise UnboundedPolytopeError(
-            f"the polytope (n={P.n}) is unbounded: max sum(x) is unbounded "
-            f"({getattr(res, 'backend', '?')}: {getattr(res, 'message', '')}); "
-            "a uniform distribution needs a bounded polytope"
+            f"the polytope (n={P.n}) is unbounded (its recession cone {{d >= 0 : A d = 0}} "
+            "is not {0}); a uniform distribution needs a bounded polytope"
         )
-    if name == "INFEASIBLE":
-        raise InfeasiblePolytopeError(f"the polytope (n={P.n}) is empty (LP: {getattr(res, 'message', '')})")
 
 
 def build_geometry(P) -> SamplerGeometry:
@@ -203,7 +177,7 @@ def build_geometry(P) -> SamplerGeometry:
     Parameters
     ----------
     P : Polytope
-        Needs ``P.hull`` (AffineHull), ``P.n``, ``P.maximize``,
+        Needs ``P.hull`` (AffineHull), ``P.n``, ``P.is_bounded``,
         ``P.chebyshev_center``.
 
     Raises
@@ -211,29 +185,21 @@ def build_geometry(P) -> SamplerGeometry:
     InfeasiblePolytopeError, UnboundedPolytopeError
     """
     hull = P.hull
-    if getattr(hull, "empty", False) or hull.dim < 0:
+    if hull.empty or hull.dim < 0:
         raise InfeasiblePolytopeError(f"the polytope (n={P.n}) is empty: nothing to sample")
     check_bounded(P)
     free = np.asarray(hull.free, dtype=bool)
     Q = np.asarray(hull.basis, dtype=np.float64)[free]
     x0 = np.asarray(hull.x0, dtype=np.float64)[free]
     cheb = P.chebyshev_center()
-    if _status_name(cheb) == "UNBOUNDED":
+    if cheb.status.name == "UNBOUNDED":
         raise UnboundedPolytopeError(f"Chebyshev centre LP unbounded: the polytope (n={P.n}) is unbounded")
     center = np.asarray(cheb.center, dtype=np.float64)[free]
     r = float(cheb.radius)
     if not np.isfinite(r) or not np.all(np.isfinite(center)):
         raise UnboundedPolytopeError(f"Chebyshev radius {r!r}: the polytope (n={P.n}) looks unbounded")
-    A_red = getattr(hull, "A_red", None)
-    b_red = getattr(hull, "b_red", None)
     return SamplerGeometry(
-        n=int(P.n), free=_ro_bool(free), Q=_ro(Q), x0=_ro(x0), T=None,
-        r_cheb=r, center=_ro(center), A_red=A_red,
-        b_red=None if b_red is None else _ro(b_red),
+        n=int(P.n), free=readonly(free.copy()), Q=readonly(Q), x0=readonly(x0), T=None,
+        r_cheb=r, center=readonly(center), A_red=hull.A_red,
+        b_red=None if hull.b_red is None else readonly(np.array(hull.b_red, dtype=np.float64)),
     )
-
-
-def _ro_bool(a):
-    a = np.array(a, dtype=bool, copy=True)
-    a.setflags(write=False)
-    return a

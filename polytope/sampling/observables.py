@@ -16,8 +16,8 @@ the run length (never all samples unless ``keep_samples=True``):
 Labels are given on all ``n`` coordinates; coordinates that are zero on the
 whole polytope (implicit equalities) count as exact zeros.
 
-Memory: at n = 2560 coordinates, 64 labels and 100 bins the largest state is
-the histogram's batch store, ``2 * 64 * 64 * 102 * 8`` bytes ~ 6.7 MB per chain.
+Memory: the largest state is the histogram's batch store, ``2 * MAX_BATCHES *
+n_labels * (n_bins + 2)`` doubles per chain, whatever the run length.
 """
 
 from __future__ import annotations
@@ -157,15 +157,12 @@ def pooled_batch_stderr(bms: list, max_per_chain: int = POOLED_BATCHES_PER_CHAIN
     -----
     Batch means estimate the variance of the mean consistently only for
     batches much longer than the integrated autocorrelation time (Flegal &
-    Jones 2010, doi:10.1214/10-AOS735); too short ones bias it low.  With
-    the 64-128 stored batches per chain the reported errors were low by
-    about 25 % at the driver's stop, where a chain has ~100 effective
-    samples (N = 1024, z = 6, tau = 0: ``2 sum mean_stderr**2`` was 0.56
-    of the variance of the mean from the spread of the chain means;
-    ``benchmarks/msd_bias.py --batches 6:0``).  8-16 batches per chain
-    (lengths n/16 to n/8, >= 6 autocorrelation times when ESS >= 100 per
-    chain) trade that bias for noise: with 4 chains the pooled error has
-    >= 31 degrees of freedom (its own relative noise <= 13 %).
+    Jones 2010, doi:10.1214/10-AOS735); too short ones bias it low, and at
+    the driver's stop, where a chain has ~100 effective samples, the 64-128
+    stored batches per chain are only a few samples long.  8-16 batches per
+    chain (lengths n/16 to n/8, >= 6 autocorrelation times when ESS >= 100
+    per chain) trade that bias for noise: with 4 chains the pooled error
+    has >= 31 degrees of freedom (its own relative noise <= 13 %).
     """
     size = max(b.size for b in bms)
     while max(b.nb * b.size for b in bms) // size > max_per_chain:
@@ -229,18 +226,10 @@ def unbiased_variance(moments, batch_means=None) -> tuple[np.ndarray, np.ndarray
       forgotten dispersed starts it overestimates ``sigma^2`` (conservative).
       Batch means (Flegal & Jones 2010, doi:10.1214/10-AOS735), i.e.
       ``mean_stderr**2``, were not used for ``m >= 2``: they are consistent
-      only for batches much longer than the autocorrelation time.  On i.i.d.
-      AR(1) coordinates, rho = 0.95 (integrated autocorrelation time 39), 4
-      chains: the 64-128 stored batches per chain recovered 0.50 (4000
-      samples per chain, batches of 32) and 0.07 (500 per chain, batches of
-      4) of the correction; the at most 16 per chain of
-      :func:`pooled_batch_stderr` recover 0.97 (4000 per chain) and 0.75
-      (1000 per chain), while the between-chain estimate is unbiased at any
-      length (``tests/test_msd_bias.py``).  On the N = 1024, z = 6 force
-      space at tau = 0 (billiard, stopped converged at 376 samples per
-      chain), batch means of 2-4, 5, 11, 23, 47 samples gave 0.56, 0.71,
-      0.83, 0.89, 0.93 of the between-chain value: a plateau, not a
-      between-chain artefact (``benchmarks/msd_bias.py --batches 6:0``).
+      only for batches much longer than the autocorrelation time, and
+      recover only part of the correction from chains of the length at
+      which the driver stops, while the between-chain estimate is unbiased
+      at any length.
     - One chain: ``var = M2 / n + SE^2`` with ``SE`` from
       :func:`pooled_batch_stderr` (consistent when the batches are much
       longer than the autocorrelation time; biased low otherwise).  Without

@@ -1,10 +1,24 @@
-"""Result types of :func:`polytope.sampling.sample`."""
+"""Result types of :func:`polytope.sampling.sample` and their array codec.
+
+:func:`encode_result` / :func:`decode_result` (and :func:`encode_state` /
+:func:`decode_state` for a chain state alone) turn the types into flat dicts
+of numpy arrays that ``np.savez`` stores without pickling, and back,
+bit-exactly.  The codec follows the dataclass fields, so a new field needs
+no codec edit.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import json
+import typing
+from collections.abc import Mapping
+from dataclasses import MISSING, dataclass, field, fields
+from functools import cache
 
 import numpy as np
+
+from polytope._checks import readonly
+from polytope.errors import SamplingError
 
 __all__ = [
     "SampleResult",
@@ -12,6 +26,10 @@ __all__ = [
     "HistogramResult",
     "LabelMeanResult",
     "ThresholdResult",
+    "encode_result",
+    "decode_result",
+    "encode_state",
+    "decode_state",
 ]
 
 
@@ -20,8 +38,9 @@ class ChainState:
     """Everything needed to continue a run exactly.
 
     ``sample(P, method, state=res.state, n_steps=N)`` continues every chain
-    where it stopped, with the same (frozen) kernel options, rounding map and
-    pilot mean; N steps then N more equals 2N steps with the same seed.
+    where it stopped, with the same (frozen) kernel parameters, kernel
+    counters, rounding map and pilot mean; N steps then N more equals 2N
+    steps with the same seed.
 
     Attributes
     ----------
@@ -33,7 +52,12 @@ class ChainState:
     bit_generator : str
         Name of the bit generator class (``"PCG64"``).
     kernel_params : tuple of dict
-        Frozen options of every chain's kernel (e.g. the ball walk's radius).
+        Frozen parameters of every chain's kernel (e.g. the ball walk's
+        radius): ``Kernel(geom, **p)`` rebuilds it.
+    kernel_states : tuple of dict
+        Counters of every chain's kernel (``Kernel.init_state``, e.g. the
+        global step counter ``steps_done`` that aligns the direction products
+        of ``har`` and ``ball``).
     T : (D, D) float64 or None
         Rounding map in hull coordinates.
     pilot_mean : (n,) float64
@@ -52,6 +76,7 @@ class ChainState:
     rng_states: tuple
     bit_generator: str
     kernel_params: tuple
+    kernel_states: tuple
     T: np.ndarray | None
     pilot_mean: np.ndarray
     thin: int
@@ -161,11 +186,12 @@ class SampleResult:
         estimate of the variance of the pooled mean (one chain: batch
         means).  Free of the ``O(L^2 / ESS)`` low bias of ``2 sum var``
         (kept in ``counters["mean_sq_distance_uncorrected"]``); see
-        ``sample`` Notes and
+        :mod:`polytope.sampling.estimates` and
         :func:`polytope.sampling.observables.unbiased_variance`.
     mean_sq_distance_stderr : float
-        Monte Carlo standard error (delta method, see ``sample`` Notes);
-        ``inf`` when ``converged`` is False (so are all other errors).
+        Monte Carlo standard error (delta method, see
+        :mod:`polytope.sampling.estimates`); ``inf`` when ``converged`` is
+        False (so are all other errors).
     ess : float
         Bulk effective sample size of the trace ``g = |x - m|^2``.
     rhat : float
@@ -188,10 +214,19 @@ class SampleResult:
         Only with ``keep_samples=True``.
     warnings : tuple of str
     counters : dict
-        Kernel counters summed over chains (steps, accepted, ...), the
-        burn-in and set-up counters of ``sample`` Notes, and
-        ``mean_sq_distance_uncorrected`` (``2 sum var``, the estimate before
-        the bias correction).
+        Kernel counters summed over chains (steps, accepted, ...; ``max_*``
+        are maxima), ``max_resync_correction``, and ``setup_time`` /
+        ``setup_cpu_time`` (s, before the first kernel step),
+        ``burn_in_time`` / ``burn_in_cpu_time`` (s), ``burn_in_steps``
+        (steps per chain actually done, minimum over chains),
+        ``burn_in_steps_planned``, ``burn_in_rhat``, ``burn_in_stopped_by``
+        (``"rhat"``: chains agreed; ``"burn_in"``: a fixed ``burn_in`` done;
+        ``"max_doublings"``; ``"time_budget"``; ``"none"``: no burn-in),
+        ``burn_in`` (the kernel counters of burn-in), ``rounding`` (the map:
+        ``"none"``, ``"pilot"``, ``"ellipsoid"``, ``"matrix"`` or ``"state"``)
+        and ``mean_sq_distance_uncorrected`` (``2 sum var``, the estimate
+        before the bias correction).  CPU times are of this process only
+        (not of workers when ``jobs > 1``).
     """
 
     method: str
@@ -228,3 +263,204 @@ class SampleResult:
         """Standard error of ``L`` (delta method: ``se(L^2) / (2 L)``)."""
         L = self.L
         return float(self.mean_sq_distance_stderr / (2 * L)) if L > 0 else 0.0
+
+
+# --------------------------------------------------------------------------
+# codec: results <-> flat dicts of numpy arrays
+# --------------------------------------------------------------------------
+#: key prefixes of the chain state and of the observables
+STATE_PREFIX = "state."
+OBS_PREFIX = "obs."
+_TYPE_KEY = "type"
+_OBSERVABLE_RESULTS = {c.__name__: c for c in (HistogramResult, LabelMeanResult, ThresholdResult)}
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"cannot encode a {type(o).__name__} as JSON")
+
+
+def _encode_value(key: str, v) -> np.ndarray:
+    """One field as an array: arrays as they are, scalars 0-d, containers as JSON text."""
+    if isinstance(v, np.ndarray):
+        return np.array(v)
+    if isinstance(v, (bool, np.bool_)):
+        return np.array(bool(v))
+    if isinstance(v, (int, np.integer)):
+        return np.array(int(v), dtype=np.int64)
+    if isinstance(v, (float, np.floating)):
+        return np.array(float(v), dtype=np.float64)
+    if isinstance(v, str):
+        return np.array(v)
+    if isinstance(v, (tuple, list, dict)):
+        # Python's JSON keeps ints exact (PCG64's 128-bit words) and writes
+        # floats by repr (exact round trip, nan and inf included)
+        return np.array(json.dumps(v, default=_json_default))
+    raise SamplingError(f"encode: field {key!r} has a value of type {type(v).__name__}, "
+                        "which has no array form")
+
+
+@cache
+def _field_types(cls) -> dict:
+    """``{field name: (type, may be None)}`` from the annotations of a dataclass."""
+    out = {}
+    for name, tp in typing.get_type_hints(cls).items():
+        args = typing.get_args(tp)
+        optional = type(None) in args
+        if optional:
+            tp = next(a for a in args if a is not type(None))
+        out[name] = (tp, optional)
+    return out
+
+
+def _decode_value(key: str, tp, a):
+    a = np.asarray(a)
+    if tp is np.ndarray:
+        return readonly(np.array(a))
+    if a.ndim != 0:
+        raise SamplingError(f"decode: {key!r} must be a 0-d array; got shape {a.shape}")
+    v = a[()]
+    if tp in (tuple, dict):
+        v = json.loads(str(v))
+        return tuple(v) if tp is tuple else v
+    return tp(v)
+
+
+def _encode_fields(obj, prefix: str, skip=()) -> dict:
+    return {prefix + f.name: _encode_value(prefix + f.name, getattr(obj, f.name))
+            for f in fields(obj) if f.name not in skip and getattr(obj, f.name) is not None}
+
+
+def _decode_fields(cls, arrays: Mapping, prefix: str, skip=()) -> dict:
+    """Keyword arguments of ``cls`` from ``arrays[prefix + field]`` (absent: None or the default)."""
+    types = _field_types(cls)
+    kw = {}
+    for f in fields(cls):
+        if f.name in skip:
+            continue
+        key = prefix + f.name
+        tp, optional = types[f.name]
+        if key in arrays:
+            kw[f.name] = _decode_value(key, tp, arrays[key])
+        elif optional:
+            kw[f.name] = None
+        elif f.default is MISSING and f.default_factory is MISSING:
+            raise SamplingError(f"decode: {cls.__name__} needs the key {key!r}, which is missing")
+    return kw
+
+
+def encode_state(st: ChainState | None) -> dict[str, np.ndarray]:
+    """A chain state as a flat dict of numpy arrays (``{}`` for None).
+
+    Keys are ``"state.<field>"``; arrays are copied, scalars become 0-d
+    arrays and tuples of dicts (generator states, kernel parameters and
+    counters) JSON text, so ``np.savez(..., allow_pickle=False)`` stores the
+    dict and :func:`decode_state` reads it back bit-exactly.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from polytope import Polytope
+    >>> from polytope.sampling import sample
+    >>> P = Polytope(np.ones((1, 3)), np.ones(1))
+    >>> res = sample(P, "chr", n_steps=4000, rng=0)
+    >>> arrays = encode_state(res.state)
+    >>> sorted(arrays)[:3]
+    ['state.bit_generator', 'state.block_samples', 'state.dim']
+    >>> st = decode_state(arrays)
+    >>> a = sample(P, state=st, n_steps=2000)
+    >>> b = sample(P, state=res.state, n_steps=2000)
+    >>> bool(np.array_equal(a.state.x, b.state.x))
+    True
+    """
+    return {} if st is None else _encode_fields(st, STATE_PREFIX)
+
+
+def decode_state(arrays: Mapping[str, np.ndarray]) -> ChainState | None:
+    """The :class:`ChainState` stored by :func:`encode_state` (None if it stored None).
+
+    Keys other than ``"state.*"`` are ignored, so ``arrays`` may be a whole
+    :func:`encode_result` dict or an ``np.load`` of one.
+
+    Examples
+    --------
+    >>> decode_state({}) is None
+    True
+    """
+    if not any(str(k).startswith(STATE_PREFIX) for k in arrays):
+        return None
+    return ChainState(**_decode_fields(ChainState, arrays, STATE_PREFIX))
+
+
+def encode_result(res: SampleResult) -> dict[str, np.ndarray]:
+    """A :class:`SampleResult` as a flat dict of numpy arrays.
+
+    Keys: the field names for the scalars, arrays, ``warnings`` and
+    ``counters`` (JSON text) and ``samples`` (absent when not kept);
+    ``"obs.<name>.<field>"`` and ``"obs.<name>.type"`` (the result class)
+    for every observable; :func:`encode_state` of ``res.state`` (absent for
+    ``dim == 0``).  Every value is a numpy array that
+    ``np.savez(..., allow_pickle=False)`` stores exactly.
+
+    Examples
+    --------
+    >>> import io
+    >>> import numpy as np
+    >>> from polytope import Polytope
+    >>> from polytope.sampling import Threshold, sample
+    >>> P = Polytope(np.ones((1, 3)), np.ones(1))
+    >>> res = sample(P, "chr", n_steps=4000, rng=0, observables=[Threshold(0.2, name="small")])
+    >>> arrays = encode_result(res)
+    >>> str(arrays["obs.small.type"]), arrays["ess"].shape
+    ('ThresholdResult', ())
+    >>> buf = io.BytesIO()
+    >>> np.savez(buf, **arrays)
+    >>> _ = buf.seek(0)
+    >>> back = decode_result(np.load(buf, allow_pickle=False))
+    >>> back.mean_sq_distance == res.mean_sq_distance, back.observables["small"].mean == res.observables["small"].mean
+    (True, True)
+    """
+    out = _encode_fields(res, "", skip=("observables", "state"))
+    for name, r in res.observables.items():
+        pre = f"{OBS_PREFIX}{name}."
+        out[pre + _TYPE_KEY] = np.array(type(r).__name__)
+        out.update(_encode_fields(r, pre))
+    out.update(encode_state(res.state))
+    return out
+
+
+def decode_result(arrays: Mapping[str, np.ndarray]) -> SampleResult:
+    """The :class:`SampleResult` stored by :func:`encode_result`.
+
+    Observables come back as their own result types, ``counters`` as a dict,
+    ``warnings`` as a tuple, arrays read-only.  Keys that are not fields
+    (nor ``"obs.*"`` / ``"state.*"``) are ignored, so a payload may carry
+    its own entries beside the codec's.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from polytope import Polytope
+    >>> from polytope.sampling import sample
+    >>> P = Polytope(np.ones((1, 3)), np.ones(1))
+    >>> res = sample(P, "chr", n_steps=4000, rng=0, keep_samples=True)
+    >>> back = decode_result(encode_result(res))
+    >>> bool(np.array_equal(back.samples, res.samples)), back.counters == res.counters
+    (True, True)
+    """
+    obs = {}
+    tail = "." + _TYPE_KEY
+    for key in arrays:
+        key = str(key)
+        if key.startswith(OBS_PREFIX) and key.endswith(tail):
+            name = key[len(OBS_PREFIX):-len(tail)]
+            kind = str(np.asarray(arrays[key])[()])
+            if kind not in _OBSERVABLE_RESULTS:
+                raise SamplingError(f"decode: {key!r} names {kind!r}, not one of {sorted(_OBSERVABLE_RESULTS)}")
+            cls = _OBSERVABLE_RESULTS[kind]
+            obs[name] = cls(**_decode_fields(cls, arrays, f"{OBS_PREFIX}{name}."))
+    kw = _decode_fields(SampleResult, arrays, "", skip=("observables", "state"))
+    return SampleResult(**kw, observables=obs, state=decode_state(arrays))

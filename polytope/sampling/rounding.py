@@ -8,14 +8,15 @@ coordinates (the map only changes how the chain moves).
   with weight ``D / (D + n_samples)`` so that it stays well conditioned with
   few samples; ``T = V diag(sqrt(lambda / mean(lambda)))``.  For CHR only the
   rotation ``V`` matters (a chord is scale-free); HAR and the ball walk also
-  use the scales.  The driver pools the later half of all burn-in samples
-  for each fit.  For the billiard walk near tau_m
-  the pilot map helped at 0.9 tau_m and hurt at 0 and 0.95 tau_m (numbers
-  in the Notes of :func:`polytope.sampling.sample`): not a default.
+  use the scales.  The driver refits it after each of ``PILOT_ROUNDS``
+  short phases in the first half of every burn-in phase, each fit pooling the
+  later half of all burn-in samples so far (per chain).  It is not the
+  default: a map fitted from chains that have not mixed yet can slow the
+  walk down (for the billiard walk near yield it did not pay reliably).
 - ``"ellipsoid"``: maximum-volume inscribed ellipsoid ``{c + B u : |u| <= 1}``
   of ``{y : -Q_i y <= x0_i}`` (Boyd & Vandenberghe, Convex Optimization,
   sec. 8.4.2), solved with cvxpy; ``T = B / mean(eig B)``.  Only for
-  ``D <= 50`` (an SDP in D^2 unknowns: at D = 124 cvxpy needs > 5 min).
+  ``D <= 50``: an SDP in D^2 unknowns, whose solve time grows steeply with D.
 """
 
 from __future__ import annotations

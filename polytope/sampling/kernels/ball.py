@@ -16,12 +16,13 @@ burn-in block it is updated by a Robbins-Monro step on ``log delta`` toward
 the acceptance rate ``target_accept`` (default 0.35, within the 0.25-0.5
 range where the ball walk's expected squared jump per step is close to
 maximal): ``log delta += (a - target) * 2 / sqrt(k)``, ``k`` = block index.
-It is then frozen (stored in the chain state), so the post-burn-in chain is
-a time-homogeneous Markov chain.
+The block index ``k`` is a counter of the chain (``state["adapt_steps"]``);
+``delta`` is then frozen (a kernel parameter, stored with the chain state),
+so the post-burn-in chain is a time-homogeneous Markov chain.
 
 Random numbers: per step one row of ``rng.standard_normal((steps, D + 1))``,
 chunk-invariant; directions ``Z W^T`` are formed as in ``har`` (blocks aligned
-to the step counter ``steps_done``, bit-reproducible).
+to the chain's step counter ``state["steps_done"]``, bit-reproducible).
 """
 
 from __future__ import annotations
@@ -31,10 +32,9 @@ import math
 import numpy as np
 from numba import njit
 
-from .base import DIRECTION_BLOCK, Kernel, blocked_directions, register_kernel
+from .base import Kernel, gaussian_direction_chunks, register_kernel
 
 _SQRT1_2 = 1.0 / math.sqrt(2.0)
-_CHUNK_DOUBLES = 1 << 20
 
 
 @njit(cache=True)
@@ -76,13 +76,18 @@ class BallKernel(Kernel):
         Ball radius (None: ``r_cheb / sqrt(D)`` then adapted in burn-in).
     target_accept : float
         Acceptance rate the burn-in adaptation aims at.
+
+    State
+    -----
+    steps_done : int
+        Steps of the chain so far (aligns the direction products).
     adapt_steps : int
-        Burn-in blocks already used for adaptation (internal; part of the
-        frozen state).
+        Burn-in blocks used for adaptation so far.
     """
 
     name = "ball"
-    option_defaults = {"delta": None, "target_accept": 0.35, "adapt_steps": 0, "steps_done": 0}
+    option_defaults = {"delta": None, "target_accept": 0.35}
+    state_defaults = {"steps_done": 0, "adapt_steps": 0}
 
     def __init__(self, geom, **options):
         super().__init__(geom, **options)
@@ -95,40 +100,29 @@ class BallKernel(Kernel):
             raise SamplingError(f"ball: delta must be a positive finite number; got {d!r}")
         self.options["delta"] = d
 
-    def run(self, x, n_out, thin, rng, out):
-        W = self.geom.W
-        D, n = self.geom.D, self.geom.n_free
+    def run(self, x, n_out, thin, rng, out, state=None):
+        state = self._state(state)
         total = n_out * thin
-        # a multiple of the direction block: full aligned products inside a chunk
-        chunk = max(1, _CHUNK_DOUBLES // max(n, D + 1) // DIRECTION_BLOCK) * DIRECTION_BLOCK
-        g = int(self.options["steps_done"])
-        s0 = 0
+        g = int(state["steps_done"])
         k = 0
         acc = 0
         delta = float(self.options["delta"])
-        while s0 < total:
-            c = min(chunk, total - s0)
-            Z = rng.standard_normal((c, D + 1))
-            dirs = blocked_directions(W, Z[:, :D], g + s0)
+        for s0, Z, dirs in gaussian_direction_chunks(self.geom.W, total, rng, g):
             a, k = _ball_loop(x, dirs, Z, delta, s0, thin, out, k)
             acc += a
-            s0 += c
-        self.options["steps_done"] = g + total
+        state["steps_done"] = g + total
         return {"steps": total, "accepted": acc}
 
-    def adapt(self, counters, fraction):
+    def adapt(self, counters, fraction, state=None):
+        state = self._state(state)
         steps = counters.get("steps", 0)
         if not steps:
             return
         a = counters.get("accepted", 0) / steps
-        k = int(self.options["adapt_steps"]) + 1
-        self.options["adapt_steps"] = k
+        k = int(state["adapt_steps"]) + 1
+        state["adapt_steps"] = k
         tgt = float(self.options["target_accept"])
         self.options["delta"] = float(self.options["delta"] * math.exp((a - tgt) * 2.0 / math.sqrt(k)))
-
-    @classmethod
-    def default_thin(cls, geom):
-        return max(1, geom.D)
 
     @classmethod
     def cost_per_step(cls, geom):

@@ -6,23 +6,32 @@ of its affine hull (see :class:`polytope.sampling.geometry.SamplerGeometry`).
 The driver (:func:`polytope.sampling.sample`) owns everything else: start
 points, burn-in, thinning, re-synchronisation, observables and diagnostics.
 
-Contract (binding, docs/contracts.md, "Kernel contract")
---------------------------------------------------------
-- ``Kernel(geom, **options)`` precomputes whatever the method needs.
-- ``run(x, n_out, thin, rng, out) -> dict`` advances ``x`` in place by
+Contract
+--------
+Parameters, state and info are kept apart, as in blackjax:
+
+- ``Kernel(geom, **params)`` precomputes whatever the method needs.  The
+  parameters (:attr:`Kernel.params`) define the Markov kernel; only
+  :meth:`Kernel.adapt` changes them, during burn-in, and they are frozen
+  afterwards, so the post-burn-in chain is a time-homogeneous Markov chain.
+- The chain's state is its point ``x`` plus the kernel's per-chain counters
+  ``state`` (a dict from :meth:`Kernel.init_state`, e.g. the global step
+  counter that aligns the direction products of ``har`` and ``ball``).  Both
+  are advanced in place by ``run`` and kept by the driver, in
+  :class:`polytope.sampling.result.ChainState` between calls.
+- ``run(x, n_out, thin, rng, out, state) -> info`` advances ``x`` by
   ``n_out * thin`` kernel steps, writing every ``thin``-th iterate into
-  ``out[k]`` (``k < n_out``).  Random numbers are drawn from ``rng`` so that
-  the stream consumed by one call of ``n_out`` outputs is exactly the stream
-  consumed by two calls of ``a`` and ``n_out - a`` outputs (draw one fixed
-  pattern per step from a single ``rng.random`` / ``rng.standard_normal``
-  call, never mix two calls whose sizes depend on the block length).
-- ``adapt(counters, fraction)`` is called by the driver after each burn-in
-  block only (``fraction`` = share of burn-in done); adaptive kernels tune
-  their options there.  After burn-in the options are frozen, so the
-  post-burn-in chain is a time-homogeneous Markov chain.
-- ``params`` returns the (frozen) options such that ``type(k)(geom,
-  **k.params)`` rebuilds an identical kernel; it is stored in
-  :class:`polytope.sampling.result.ChainState` for continuation.
+  ``out[k]`` (``k < n_out``), and returns what the steps did (counters).
+  Random numbers are drawn from ``rng`` so that the stream consumed by one
+  call of ``n_out`` outputs is exactly the stream consumed by two calls of
+  ``a`` and ``n_out - a`` outputs (draw one fixed pattern per step from a
+  single ``rng.random`` / ``rng.standard_normal`` call, never mix two calls
+  whose sizes depend on the block length).
+- ``adapt(counters, fraction, state)`` is called by the driver after each
+  burn-in block only (``fraction`` = share of burn-in done); adaptive
+  kernels tune their parameters there.
+- ``params`` returns the parameters such that ``type(k)(geom, **k.params)``
+  rebuilds an identical kernel.
 - ``default_thin(geom)`` is the default number of steps per kept sample, and
   ``cost_per_step(geom)`` a rough flop count used to size driver blocks.
 
@@ -63,6 +72,8 @@ class Kernel:
     name: str = "base"
     #: options accepted by ``__init__`` with their defaults
     option_defaults: dict = {}
+    #: per-chain counters advanced by ``run`` / ``adapt`` (see :meth:`init_state`)
+    state_defaults: dict = {}
 
     def __init__(self, geom, **options):
         unknown = set(options) - set(self.option_defaults)
@@ -75,8 +86,17 @@ class Kernel:
         self.options = {**self.option_defaults, **options}
 
     # -- the contract -------------------------------------------------------
+    @classmethod
+    def init_state(cls) -> dict:
+        """Counters of a chain that has not moved yet (a new dict)."""
+        return dict(cls.state_defaults)
+
+    def _state(self, state: dict | None) -> dict:
+        """``state``, or a fresh one when None (a chain at its first step)."""
+        return self.init_state() if state is None else state
+
     def run(self, x: np.ndarray, n_out: int, thin: int,
-            rng: np.random.Generator, out: np.ndarray) -> dict:
+            rng: np.random.Generator, out: np.ndarray, state: dict | None = None) -> dict:
         """Advance one chain in place; write every ``thin``-th iterate to ``out``.
 
         Parameters
@@ -91,6 +111,9 @@ class Kernel:
             The chain's generator (consumed in a chunk-invariant way).
         out : (>= n_out, n_free) float64
             Receives the kept iterates.
+        state : dict, optional
+            The chain's counters (:meth:`init_state`), advanced in place;
+            None: a chain at its first step.
 
         Returns
         -------
@@ -99,12 +122,15 @@ class Kernel:
         """
         raise NotImplementedError
 
-    def adapt(self, counters: dict, fraction: float) -> None:
-        """Tune options from burn-in counters (default: nothing to tune)."""
+    def adapt(self, counters: dict, fraction: float, state: dict | None = None) -> None:
+        """Tune the parameters from one burn-in block's counters (default: nothing to tune).
+
+        ``state`` is the chain's counters, as in :meth:`run`.
+        """
 
     @property
     def params(self) -> dict:
-        """Options that rebuild this kernel exactly (after tuning)."""
+        """Parameters that rebuild this kernel exactly (after tuning)."""
         return dict(self.options)
 
     @classmethod
@@ -134,6 +160,8 @@ def check_status(status: int, name: str) -> None:
 
 #: rows per matrix product when forming random directions ``Z W^T``
 DIRECTION_BLOCK = 64
+#: doubles per chunk of random directions (memory bound)
+DIRECTION_CHUNK_DOUBLES = 1 << 20
 
 
 def blocked_directions(W: np.ndarray, Z: np.ndarray, step0: int, block: int = DIRECTION_BLOCK) -> np.ndarray:
@@ -174,3 +202,38 @@ def blocked_directions(W: np.ndarray, Z: np.ndarray, step0: int, block: int = DI
             out[i:i + m] = (buf @ WT)[p0:p0 + m]
         i += m
     return out
+
+
+def gaussian_direction_chunks(W: np.ndarray, total: int, rng: np.random.Generator, step0: int):
+    """Random numbers and directions of ``total`` steps, chunk by chunk.
+
+    Per step one row ``z`` of ``rng.standard_normal((c, D + 1))`` (so blocks of
+    k and k' steps consume the stream exactly as k + k'); ``z[:D]`` gives the
+    direction ``W z[:D]``, formed by :func:`blocked_directions` aligned to the
+    chain's global step counter ``step0``.
+
+    Parameters
+    ----------
+    W : (n, D) float64
+    total : int
+        Steps to draw.
+    rng : numpy.random.Generator
+    step0 : int
+        Global index of the first step.
+
+    Yields
+    ------
+    s0 : int
+        Index of the chunk's first step (0-based, within these ``total``).
+    Z : (c, D + 1) float64
+    dirs : (c, n) float64
+    """
+    n, D = W.shape
+    # a multiple of the direction block: full aligned products inside a chunk
+    chunk = max(1, DIRECTION_CHUNK_DOUBLES // max(n, D + 1) // DIRECTION_BLOCK) * DIRECTION_BLOCK
+    s0 = 0
+    while s0 < total:
+        c = min(chunk, total - s0)
+        Z = rng.standard_normal((c, D + 1))
+        yield s0, Z, blocked_directions(W, Z[:, :D], step0 + s0)
+        s0 += c

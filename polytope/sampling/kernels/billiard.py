@@ -26,9 +26,11 @@ Implementation
   A bounce is O(n) instead of the O(n D) of forming ``Q Q_i`` on the fly:
   a branch-free (SIMD) move-and-reflect pass ``x += t d; d -= c P[i]``, then
   one fused select-and-arg-min pass (``d_j < 0``, min of ``-x_j / d_j``).
-  The single fully fused pass (:func:`_fused_bounce`) measured the same or
-  slower (branchy loop, no SIMD; 10-11 us per bounce at n = 3076 either way
-  on the loaded development machine).
+* Two routes, one compiled trajectory loop (:func:`billiard_trajectories`):
+  the dense route stores ``P``; the sparse route (``n_free > DENSE_MAX_N``,
+  a dense ``P`` above 2 GB, or ``route="sparse"``) applies it by sparse
+  solves (:mod:`polytope.sampling.kernels.sparse`): one per direction and
+  one per bounce, no dense array at all.
 * Every iterate is feasible: the hit coordinate is set to exactly 0, other
   coordinates that round-off pushes below 0 are clipped (counted in
   ``"clipped"``, largest magnitude in ``"max_clip"``), and ``x`` is
@@ -39,9 +41,9 @@ Implementation
   abandoned and the chain stays at its start (volesti restores ``p0``).
   Since the reversed trajectory has the same number of bounces this is a
   symmetric rejection and keeps the uniform distribution invariant; it is
-  counted in ``"capped"``.  It is a safety net: measured trajectories have
-  ~0.9 to 1.6 D bounces at m = 4 (cube: ~1.6 D; N = 1024 force spaces:
-  0.9 to 1.3 D), and the length is exponential, so P(cap) ~ exp(-25) or less.
+  counted in ``"capped"``.  It is a safety net: a trajectory has O(D)
+  bounces at the default length and the length is exponential, so capping
+  is exponentially rare.
 * Trajectory length: ``ell = m * r * sqrt(D)`` with ``r`` the inscribed
   radius in the walk's metric (``geom.r_cheb`` without rounding; with
   rounding ``min_i c_i / sqrt(P_ii)``, the distance of the Chebyshev centre
@@ -64,17 +66,11 @@ Implementation
   phase (the driver's pilot-rounding phases are short: the last, longest
   burn-in phase then does the tuning, in the rounded metric).
 * ``p_dtype="float32"`` stores ``P`` in float32 for the reflections (half
-  the memory); directions, positions and the re-sync stay float64.  Measured
-  at N = 1024, z = 6 (n = 3076, 3 interleaved repeats, loaded machine):
-  9.6 against 12.3 us per bounce (~20 % faster), but the float32 normals
-  move the direction off the hull, so between re-syncs the iterates violate
-  ``A x = b`` by up to 1e-5 (re-sync corrections 4e-6 to 1.3e-5 against
-  1e-13 in float64).  Moments agree within errors (tested on the cube), but
-  iterates are not feasible to 1e-9: off by default, not recommended.
-* Large polytopes (``n_free > DENSE_MAX_N``: a dense ``P`` above 2 GB; or
-  ``route="sparse"``) use
-  :class:`polytope.sampling.sparse.SparseProjector`: no dense array at all,
-  one sparse solve per direction and per bounce.
+  the memory); directions, positions and the re-sync stay float64.  The
+  float32 normals move the direction off the hull, so between re-syncs the
+  iterates violate ``A x = b`` at the float32 round-off level (about 1e-6
+  relative) instead of float64's: moments agree within errors, but iterates
+  are not feasible to 1e-9, so it is off by default.
 
 Random stream (chunk-invariant)
 -------------------------------
@@ -98,8 +94,10 @@ from numba import njit
 from polytope.errors import SamplingError
 
 from .base import Kernel, register_kernel
+from . import sparse as _sparse_route
+from .sparse import SparseProjector, normal_sparse, project_sparse, resync_sparse
 
-__all__ = ["BilliardKernel", "billiard_dense", "N_STATS", "TUNE_GRID", "BOUNCE_COST"]
+__all__ = ["BilliardKernel", "billiard_trajectories", "N_STATS", "TUNE_GRID", "BOUNCE_COST"]
 
 N_STATS = 7
 _TWO_PI = 2.0 * math.pi
@@ -107,12 +105,23 @@ _TWO_PI = 2.0 * math.pi
 TUNE_GRID = (1.0, 2.0, 4.0, 8.0, 16.0)
 #: share of burn-in run at the default m before scoring starts
 TUNE_WARMUP = 0.1
-#: modelled cost of a bounce in units of n (a direction costs n D units);
-#: measured ~3.3 at N = 1024, z = 6 (11 us per bounce at n = 3076 against
-#: ~1.1 ns per multiply-add of the direction product)
+#: modelled cost of a bounce in units of n (a direction costs n D units):
+#: a bounce is a few O(n) passes, a direction one O(n D) product
 BOUNCE_COST = 3.0
 #: random doubles per block (memory bound of one z block)
 _BLOCK_DOUBLES = 1 << 20
+_NO_ROWS = np.empty((0, 0))
+_NO_VALUES = np.empty(0)
+_NO_INDICES = np.empty(0, dtype=np.int64)
+#: the dense arrays of the sparse route (unused) and the sparse ones of the dense route
+_NO_DENSE = (_NO_ROWS, _NO_ROWS, _NO_VALUES, _NO_ROWS, _NO_VALUES)
+_NO_SPARSE = (_NO_INDICES, _NO_INDICES, _NO_VALUES, _NO_VALUES, _NO_INDICES, _NO_INDICES, _NO_VALUES,
+              _NO_INDICES, _NO_INDICES, _NO_VALUES, _NO_INDICES, _NO_INDICES)
+
+
+# ---------------------------------------------------------------- compiled helpers
+# stats layout (N_STATS): 0 trajectories, 1 bounces, 2 capped, 3 clipped,
+# 4 max clip, 5 resyncs, 6 max resync correction
 @njit(cache=True)
 def _first_hit(x, d):
     """Smallest positive ``t = -x_j / d_j`` over ``d_j < 0`` and its index."""
@@ -131,32 +140,71 @@ def _first_hit(x, d):
 
 
 @njit(cache=True)
-def _resync_dense(x, x0, Q, stats):
-    """x <- x0 + Q Q^T (x - x0) in float64; clip round-off negatives."""
-    n, D = Q.shape
-    y = np.zeros(D)
-    for j in range(n):
-        r = x[j] - x0[j]
-        if r != 0.0:
-            for k in range(D):
-                y[k] += Q[j, k] * r
-    corr = 0.0
-    for j in range(n):
-        s = x0[j]
-        for k in range(D):
-            s += Q[j, k] * y[k]
-        c = abs(s - x[j])
-        if c > corr:
-            corr = c
-        if s < 0.0:
+def _clip_negatives(x, stats):
+    """Set round-off negatives of ``x`` to 0, counting them in ``stats``."""
+    for j in range(x.shape[0]):
+        xj = x[j]
+        if xj < 0.0:
             stats[3] += 1.0
-            if -s > stats[4]:
-                stats[4] = -s
-            s = 0.0
-        x[j] = s
-    stats[5] += 1.0
-    if corr > stats[6]:
-        stats[6] = corr
+            if -xj > stats[4]:
+                stats[4] = -xj
+            x[j] = 0.0
+
+
+@njit(cache=True)
+def _move_reflect(x, d, prow, coef, t):
+    # branch-free, SIMD-vectorised pass: x += t d ; d -= coef P[hit]
+    for j in range(x.shape[0]):
+        x[j] += t * d[j]
+        d[j] -= coef * prow[j]
+
+
+@njit(cache=True)
+def _reflect(x, d, prow, coef, t, hit, stats, clip_all):
+    """Move to the facet ``hit`` and reflect off it; return the next first hit.
+
+    ``x += t d``, ``d -= coef * prow`` (``prow = P e_hit``, ``coef = 2 d_hit /
+    P_hit,hit``), the hit coordinate set to exactly 0 (the step was computed to
+    land on the facet: leaving ``+-1e-17`` there would make the next hit
+    spurious or the iterate infeasible), then the select-and-argmin pass over
+    ``d_j < 0``.  Round-off negatives are clipped (and counted) where
+    ``d_j < 0``, or everywhere with ``clip_all`` (the sparse route's order of
+    operations).
+    """
+    _move_reflect(x, d, prow, coef, t)
+    x[hit] = 0.0
+    if clip_all:
+        _clip_negatives(x, stats)
+    tmin = np.inf
+    imin = -1
+    for j in range(x.shape[0]):
+        dj = d[j]
+        if dj < 0.0:
+            xj = x[j]
+            if xj < 0.0:
+                # round-off on a (nearly) simultaneous hit: clip, count, and
+                # let the next bounce (t = 0) reflect off facet j
+                stats[3] += 1.0
+                if -xj > stats[4]:
+                    stats[4] = -xj
+                xj = 0.0
+                x[j] = 0.0
+            tj = -xj / dj
+            if tj < tmin:
+                tmin = tj
+                imin = j
+    return tmin, imin
+
+
+@njit(cache=True)
+def _normalize(d):
+    """d <- d / |d|."""
+    nrm = 0.0
+    for j in range(d.shape[0]):
+        nrm += d[j] * d[j]
+    inv = 1.0 / math.sqrt(nrm)
+    for j in range(d.shape[0]):
+        d[j] *= inv
 
 
 @njit(cache=True)
@@ -179,105 +227,55 @@ def _direction_basis(B, u, d):
 def _direction_projector(P, g, d):
     """d = P g / |P g| with the orthogonal projector P onto the hull."""
     n = P.shape[0]
-    nrm = 0.0
     for j in range(n):
         s = 0.0
         for k in range(n):
             s += P[j, k] * g[k]
         d[j] = s
-        nrm += s * s
-    inv = 1.0 / math.sqrt(nrm)
+    _normalize(d)
+
+
+@njit(cache=True)
+def _project_dense(x, x0, Q):
+    """x <- x0 + Q Q^T (x - x0) in float64 in place (no clipping); returns max |correction|."""
+    n, D = Q.shape
+    y = np.zeros(D)
     for j in range(n):
-        d[j] *= inv
+        r = x[j] - x0[j]
+        if r != 0.0:
+            for k in range(D):
+                y[k] += Q[j, k] * r
+    corr = 0.0
+    for j in range(n):
+        s = x0[j]
+        for k in range(D):
+            s += Q[j, k] * y[k]
+        c = abs(s - x[j])
+        if c > corr:
+            corr = c
+        x[j] = s
+    return corr
 
 
 @njit(cache=True)
-def _fused_bounce(x, d, prow, coef, t, hit, stats):
-    """One pass over n: move by ``t``, reflect ``d -= coef * P[hit]`` and
-    return the next first hit (fused select-and-argmin).
-
-    The hit coordinate is set to exactly 0: the step was computed to land on
-    the facet, and leaving ``+-1e-17`` there would make the next hit spurious
-    or the iterate infeasible.
-    """
-    tmin = np.inf
-    imin = -1
-    for j in range(x.shape[0]):
-        xj = x[j] + t * d[j]
-        dj = d[j] - coef * prow[j]
-        if j == hit:
-            xj = 0.0
-        elif xj < 0.0:
-            # round-off on a (nearly) simultaneous hit: clip, count, and let
-            # the next bounce (t = 0) reflect off facet j.
-            stats[3] += 1.0
-            if -xj > stats[4]:
-                stats[4] = -xj
-            xj = 0.0
-        x[j] = xj
-        d[j] = dj
-        if dj < 0.0:
-            tj = -xj / dj
-            if tj < tmin:
-                tmin = tj
-                imin = j
-    return tmin, imin
-
-
-@njit(cache=True)
-def _move_reflect(x, d, prow, coef, t):
-    # branch-free, SIMD-vectorised pass: x += t d ; d -= coef P[hit]
-    for j in range(x.shape[0]):
-        x[j] += t * d[j]
-        d[j] -= coef * prow[j]
-
-
-@njit(cache=True)
-def _split_bounce(x, d, prow, coef, t, hit, stats):
-    """Same result as :func:`_fused_bounce` in two passes: a vectorised
-    move-and-reflect, then the fused select-and-argmin (with the round-off
-    clip).  Measured faster than the single branchy pass (see benchmarks)."""
-    _move_reflect(x, d, prow, coef, t)
-    x[hit] = 0.0
-    tmin = np.inf
-    imin = -1
-    for j in range(x.shape[0]):
-        dj = d[j]
-        if dj < 0.0:
-            xj = x[j]
-            if xj < 0.0:
-                stats[3] += 1.0
-                if -xj > stats[4]:
-                    stats[4] = -xj
-                xj = 0.0
-                x[j] = 0.0
-            tj = -xj / dj
-            if tj < tmin:
-                tmin = tj
-                imin = j
-    return tmin, imin
-
-
-#: the bounce used by :func:`billiard_dense` (switchable for benchmarks)
-_BOUNCE = _split_bounce
-
-
-@njit(cache=True)
-def billiard_dense(x, B, P, pdiag, Q, x0, ell, cap, resync_every, z,
-                   thin, out, stats, projector_dirs, c, gtrace):
-    """Run ``z.shape[0]`` trajectories from ``x`` (in place) on the dense route.
+def billiard_trajectories(x, z, thin, out, stats, c, gtrace, ell, cap, resync_every,
+                          sparse, projector_dirs, dense_arrays, sparse_arrays):
+    """Run ``z.shape[0]`` trajectories from ``x`` (in place), on either route.
 
     Parameters
     ----------
     x : (n,) float64, modified in place
-    B : (n, D) float64
-        Direction map, ``Q`` or ``Q T``.
-    P : (n, n) float64 or float32
-        Metric projector ``B B^T`` (row ``i`` = column ``i`` by symmetry).
-    pdiag : (n,) float64
-        ``diag(B B^T)`` in float64.
-    Q, x0 : (n, D), (n,)
-        Orthonormal hull basis and a hull point, for the float64 re-sync.
+    z : (k, D + 2) or (k, n + 2) float64
+        Standard normals, one row per trajectory (``n + 2`` columns with
+        projector directions: ``projector_dirs`` or the sparse route).
+    thin : int
+        Every ``thin``-th iterate is written to ``out``.
+    out : (k // thin, n) float64
+    stats : (N_STATS,) float64, accumulated in place
+    c : (n,) float64
+        Centre of the tuning trace ``g = |x - c|^2``.
+    gtrace : (k,) or (0,) float64
+        Receives ``g`` after each trajectory (skipped if empty).
     ell : float
         Mean trajectory length (in the whitened metric).
     cap : int
@@ -285,82 +283,91 @@ def billiard_dense(x, B, P, pdiag, Q, x0, ell, cap, resync_every, z,
         start (volesti's ``BilliardWalk::apply``).
     resync_every : int
         Mean period of the re-synchronisation onto the hull (0: never).
-    z : (k, D + 2) or (k, n + 2) float64
-        Standard normals, one row per trajectory.
-    thin : int
-        Every ``thin``-th iterate is written to ``out``.
-    out : (k // thin, n) float64
-    stats : (N_STATS,) float64, accumulated in place
+    sparse : bool
+        The sparse route: ``sparse_arrays`` apply ``P`` by sparse solves.
     projector_dirs : bool
-        Draw ``d = P g / |P g|`` (``g = z[:n]``) instead of ``B u / |u|``.
-    c : (n,) float64
-        Centre of the tuning trace ``g = |x - c|^2``.
-    gtrace : (k,) or (0,) float64
-        Receives ``g`` after each trajectory (skipped if empty).
+        Dense route: draw ``d = P g / |P g|`` (``g = z[:n]``) instead of
+        ``B u / |u|``.
+    dense_arrays : tuple
+        ``(B (n, D), P (n, n) float64 or float32, diag P (n,), Q (n, D),
+        x0 (n,))``: direction map ``Q`` or ``Q T``, metric projector
+        ``B B^T``, its diagonal in float64, and the orthonormal hull basis and
+        a hull point for the float64 re-sync (empty on the sparse route).
+    sparse_arrays : tuple
+        :attr:`SparseProjector.arrays` (empty on the dense route).
 
     Returns
     -------
     int
         Number of iterates written to ``out``.
     """
+    B, P, pdiag, Q, x0 = dense_arrays
+    Mp, Mi, Mx, bvec, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c = sparse_arrays
     n = x.shape[0]
-    k_traj = z.shape[0]
     ncol = z.shape[1] - 2
     d = np.empty(n)
     xstart = np.empty(n)
+    prow = np.empty(n)
+    r, work, w = np.empty(bvec.shape[0]), np.empty(bvec.shape[0]), np.empty(bvec.shape[0])
     window = _TWO_PI / resync_every if resync_every > 0 else -1.0
     k_out = 0
-    for it in range(k_traj):
+    for it in range(z.shape[0]):
         zr = z[it]
-        if projector_dirs:
+        if sparse:
+            project_sparse(Mp, Mi, Mx, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, zr[:ncol], d, r, work, w)
+            _normalize(d)
+        elif projector_dirs:
             _direction_projector(P, zr[:ncol], d)
         else:
             _direction_basis(B, zr[:ncol], d)
         a = zr[ncol]
         b = zr[ncol + 1]
         length = ell * 0.5 * (a * a + b * b)
-        for j in range(n):
-            xstart[j] = x[j]
+        xstart[:] = x
         tmin, imin = _first_hit(x, d)
         nb = 0
-        while True:
-            if length <= tmin:
-                for j in range(n):
-                    xj = x[j] + length * d[j]
-                    if xj < 0.0:
-                        stats[3] += 1.0
-                        if -xj > stats[4]:
-                            stats[4] = -xj
-                        xj = 0.0
-                    x[j] = xj
-                break
+        capped = False
+        while not length <= tmin:
             if nb >= cap:
-                for j in range(n):
-                    x[j] = xstart[j]
-                stats[2] += 1.0
+                capped = True
                 break
-            coef = 2.0 * d[imin] / pdiag[imin]
-            length -= tmin
-            tmin, imin = _BOUNCE(x, d, P[imin], coef, tmin, imin, stats)
+            if sparse:
+                normal_sparse(imin, Mp, Mi, Mx, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, r, work, w, prow)
+                coef = 2.0 * d[imin] / prow[imin]
+                length -= tmin
+                tmin, imin = _reflect(x, d, prow, coef, tmin, imin, stats, True)
+            else:
+                coef = 2.0 * d[imin] / pdiag[imin]
+                length -= tmin
+                tmin, imin = _reflect(x, d, P[imin], coef, tmin, imin, stats, False)
             nb += 1
+        if capped:
+            x[:] = xstart
+            stats[2] += 1.0
+        else:
+            for j in range(n):
+                x[j] += length * d[j]
+            _clip_negatives(x, stats)
         stats[0] += 1.0
         stats[1] += nb
-        if window > 0.0:
-            ang = math.atan2(b, a) + math.pi
-            if ang < window:
-                _resync_dense(x, x0, Q, stats)
+        if window > 0.0 and math.atan2(b, a) + math.pi < window:
+            if sparse:
+                corr = resync_sparse(x, Mp, Mi, Mx, bvec, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, r, work, w)
+            else:
+                corr = _project_dense(x, x0, Q)
+            _clip_negatives(x, stats)
+            stats[5] += 1.0
+            if corr > stats[6]:
+                stats[6] = corr
         if gtrace.shape[0] > 0:
             g = 0.0
             for j in range(n):
                 g += (x[j] - c[j]) ** 2
             gtrace[it] = g
         if (it + 1) % thin == 0:
-            for j in range(n):
-                out[k_out, j] = x[j]
+            out[k_out] = x
             k_out += 1
     return k_out
-
-
 
 
 # The driver rebuilds a kernel per chain and phase: the O(n^2 D) products are
@@ -389,11 +396,11 @@ def _dense_arrays(geom, p_dtype):
     return entry[key]
 
 
-def _sparse_projector(geom, cls):
+def _sparse_projector(geom):
+    """The factorised projector of a geometry, cached per geometry."""
     entry = _CACHE.setdefault(geom, {})
     if "sparse" not in entry:
-        sp_ = getattr(geom, "sparse", None)
-        entry["sparse"] = sp_ if isinstance(sp_, cls) else cls(geom.A_red, geom.b_red)
+        entry["sparse"] = SparseProjector(geom.A_red, geom.b_red)
     return entry["sparse"]
 
 
@@ -424,8 +431,8 @@ class BilliardKernel(Kernel):
         Mean number of trajectories between float64 re-syncs onto the hull
         (0: never).
     route : {"auto", "dense", "sparse"}
-        ``"auto"``: dense if ``n_free <= DENSE_MAX_N`` (15 811: the dense
-        ``P`` within 2 GB), else sparse.
+        ``"auto"``: dense if ``n_free <= DENSE_MAX_N`` (the dense ``P``
+        within 2 GB), else sparse.
     p_dtype : {"float64", "float32"}
         Storage of the dense ``P`` used by the reflections.
     direction : {"basis", "projector"}
@@ -460,14 +467,12 @@ class BilliardKernel(Kernel):
         re = o["resync_every"]
         if not (isinstance(re, (int, np.integer)) and re >= 0):
             raise SamplingError(f"billiard: option resync_every must be an int >= 0, got {re!r}")
-        from polytope.sampling.sparse import DENSE_MAX_N, SparseProjector
-
         n, D = geom.n_free, geom.D
         if D < 1:
             raise SamplingError(f"billiard: needs dim >= 1, got dim {D}")
         route = o["route"]
         if route == "auto":
-            route = "dense" if n <= DENSE_MAX_N else "sparse"
+            route = "dense" if n <= _sparse_route.DENSE_MAX_N else "sparse"
         self.route = route
         cap = o["max_bounces"]
         if cap is None:
@@ -481,21 +486,21 @@ class BilliardKernel(Kernel):
             if o["direction"] == "projector" and geom.T is not None:
                 raise SamplingError("billiard: direction='projector' needs T = None (no rounding)")
             W, P, pdiag = _dense_arrays(geom, o["p_dtype"])
-            self._W, self._P, self._pdiag = W, P, pdiag
-            self._Q = np.ascontiguousarray(geom.Q, dtype=np.float64)
-            self._x0 = np.ascontiguousarray(geom.x0, dtype=np.float64)
+            self._dense = (W, P, pdiag, np.ascontiguousarray(geom.Q, dtype=np.float64),
+                           np.ascontiguousarray(geom.x0, dtype=np.float64))
             self._ncol = n if o["direction"] == "projector" else D
             self._projector_dirs = o["direction"] == "projector"
             self.radius = float(geom.r_cheb) if geom.T is None else _radius_in_metric(self._center, pdiag)
         else:
             if geom.T is not None:
                 raise SamplingError("billiard: the sparse route does not support rounding (T must be None)")
-            if getattr(geom, "A_red", None) is None or getattr(geom, "b_red", None) is None:
+            if geom.A_red is None or geom.b_red is None:
                 raise SamplingError("billiard: the sparse route needs geom.A_red and geom.b_red")
-            self._sparse = _sparse_projector(geom, SparseProjector)
+            self._sparse = _sparse_projector(geom)
             if self._sparse.n != n:
                 raise SamplingError(f"billiard: A_red has {self._sparse.n} columns, expected n_free = {n}")
             self._ncol = n
+            self._projector_dirs = True
             self.radius = float(geom.r_cheb)
         if not (np.isfinite(self.radius) and self.radius > 0):
             raise SamplingError(f"billiard: inscribed radius must be > 0, got {self.radius!r} (flat polytope?)")
@@ -510,8 +515,10 @@ class BilliardKernel(Kernel):
         self._block_traj = 0.0
 
     # -------------------------------------------------------------- contract
-    def run(self, x, n_out, thin, rng, out):
+    def run(self, x, n_out, thin, rng, out, state=None):
         """Advance one chain by ``n_out * thin`` trajectories (see :class:`Kernel`).
+
+        The walk keeps no per-chain counters (``state`` is not used).
 
         Returns
         -------
@@ -541,13 +548,11 @@ class BilliardKernel(Kernel):
             g = np.empty(k * thin) if record else np.empty(0)
             dst = out[k_done:k_done + k]
             buf = dst if dst.flags.c_contiguous and dst.dtype == np.float64 else np.empty((k, n))
-            if self.route == "dense":
-                billiard_dense(xc, self._W, self._P, self._pdiag, self._Q, self._x0, self.ell,
-                               self.cap, int(self.options["resync_every"]), z, thin, buf, stats,
-                               self._projector_dirs, self._g_c, g)
-            else:
-                self._sparse.run_billiard(xc, self.ell, self.cap, int(self.options["resync_every"]),
-                                          z, thin, buf, stats, self._g_c, g)
+            sparse = self.route == "sparse"
+            billiard_trajectories(xc, z, thin, buf, stats, self._g_c, g, self.ell, self.cap,
+                                  int(self.options["resync_every"]), sparse, self._projector_dirs,
+                                  _NO_DENSE if sparse else self._dense,
+                                  self._sparse.arrays if sparse else _NO_SPARSE)
             if buf is not dst:
                 dst[...] = buf
             if record:
@@ -581,7 +586,7 @@ class BilliardKernel(Kernel):
             self._g_c = (self._g_c * self._g_n + samples.sum(axis=0)) / (self._g_n + k)
             self._g_n += k
 
-    def adapt(self, counters, fraction):
+    def adapt(self, counters, fraction, state=None):
         """Burn-in tuning of ``m`` (see module docstring); frozen once done."""
         if not self._tuning:
             return

@@ -154,7 +154,7 @@ class CHRKernel(Kernel):
         super().__init__(geom, **options)
         self._s = np.empty(geom.n_free)
 
-    def run(self, x, n_out, thin, rng, out):
+    def run(self, x, n_out, thin, rng, out, state=None):
         WT, IWT = self.geom.WT, self.geom.IWT
         per = max(1, int(self.options["max_chunk"]) // max(1, thin))
         done = 0
@@ -165,10 +165,6 @@ class CHRKernel(Kernel):
             check_status(st, "chr")
             done += k
         return {"steps": n_out * thin}
-
-    @classmethod
-    def default_thin(cls, geom):
-        return max(1, geom.D)
 
     @classmethod
     def cost_per_step(cls, geom):

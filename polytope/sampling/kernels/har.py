@@ -9,9 +9,9 @@ doi:10.1137/S009753970544727X for its mixing time).
 Forming ``d`` costs O(n D) per step (inherent: a random direction of a
 D-dimensional subspace of R^n); directions of a chunk of steps are formed by
 matrix products ``Z W^T`` (BLAS-3) of exactly ``DIRECTION_BLOCK`` rows aligned
-to the chain's step counter (``steps_done``, part of the frozen options), so
-that they are bit-identical however the run is chunked; the chords and moves
-run in a compiled loop.
+to the chain's step counter (``state["steps_done"]``, part of the chain
+state), so that they are bit-identical however the run is chunked; the chords
+and moves run in a compiled loop.
 
 Random numbers: per step one row of ``rng.standard_normal((steps, D + 1))``:
 ``z[:D]`` the direction, ``Phi(z[D])`` (uniform) the position on the chord,
@@ -25,11 +25,10 @@ import math
 import numpy as np
 from numba import njit
 
-from .base import DIRECTION_BLOCK, Kernel, blocked_directions, check_status, register_kernel
+from .base import Kernel, check_status, gaussian_direction_chunks, register_kernel
+from .chr import chord
 
 _SQRT1_2 = 1.0 / math.sqrt(2.0)
-#: doubles per chunk of directions (memory bound)
-_CHUNK_DOUBLES = 1 << 20
 
 
 @njit(cache=True)
@@ -38,24 +37,9 @@ def _har_loop(x, dirs, z_last, s0, thin, out, k0):
     c, n = dirs.shape
     k = k0
     for s in range(c):
-        lo = -np.inf
-        hi = np.inf
-        for i in range(n):
-            di = dirs[s, i]
-            if di > 0.0:
-                r = -x[i] / di
-                if r > lo:
-                    lo = r
-            elif di < 0.0:
-                r = -x[i] / di
-                if r < hi:
-                    hi = r
+        lo, hi = chord(x, dirs[s])
         if not (lo > -np.inf and hi < np.inf):
             return 1, k
-        if lo > 0.0:
-            lo = 0.0
-        if hi < 0.0:
-            hi = 0.0
         u = 0.5 * math.erfc(-z_last[s] * _SQRT1_2)
         t = lo + u * (hi - lo)
         for i in range(n):
@@ -73,30 +57,19 @@ class HARKernel(Kernel):
     """Hit-and-run with Gaussian directions ``d = W u`` (isotropic in the rounded hull)."""
 
     name = "har"
-    option_defaults = {"steps_done": 0}
+    state_defaults = {"steps_done": 0}
 
-    def run(self, x, n_out, thin, rng, out):
-        W = self.geom.W
-        D, n = self.geom.D, self.geom.n_free
+    def run(self, x, n_out, thin, rng, out, state=None):
+        state = self._state(state)
+        D = self.geom.D
         total = n_out * thin
-        # a multiple of the direction block: full aligned products inside a chunk
-        chunk = max(1, _CHUNK_DOUBLES // max(n, D + 1) // DIRECTION_BLOCK) * DIRECTION_BLOCK
-        g = int(self.options["steps_done"])
-        s0 = 0
+        g = int(state["steps_done"])
         k = 0
-        while s0 < total:
-            c = min(chunk, total - s0)
-            Z = rng.standard_normal((c, D + 1))
-            dirs = blocked_directions(W, Z[:, :D], g + s0)
+        for s0, Z, dirs in gaussian_direction_chunks(self.geom.W, total, rng, g):
             st, k = _har_loop(x, dirs, np.ascontiguousarray(Z[:, D]), s0, thin, out, k)
             check_status(st, "har")
-            s0 += c
-        self.options["steps_done"] = g + total
+        state["steps_done"] = g + total
         return {"steps": total}
-
-    @classmethod
-    def default_thin(cls, geom):
-        return max(1, geom.D)
 
     @classmethod
     def cost_per_step(cls, geom):

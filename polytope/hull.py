@@ -1,0 +1,572 @@
+r"""The affine hull of a polytope ``P = {x : A x = b, x >= 0}`` and its Chebyshev centre.
+
+:func:`compute_hull` is the reduction behind :attr:`polytope.Polytope.hull`.
+It runs three phases, each a function of its own:
+
+1. :func:`_implicit_equalities`: LPs decide which coordinates are positive
+   somewhere on P; the others are the implicit equalities ``x_i = 0`` [1]_.
+2. :func:`_rank_and_basis`: a QR with column pivoting of the free columns
+   gives the rank, the independent rows and an orthonormal basis of the
+   directions of the hull [3]_.
+3. :func:`_interior_point`: the Chebyshev centre within the hull [2]_, a
+   point of the relative interior.
+
+References
+----------
+.. [1] Fukuda, "Polyhedral computation", ETH lecture notes (2020), ch. 7
+   (implicit equalities and the affine hull of a polyhedron),
+   doi:10.3929/ethz-b-000426218.
+.. [2] Boyd & Vandenberghe, "Convex Optimization" (2004), sec. 8.5.1
+   (Chebyshev centre of a polyhedron by one LP).
+.. [3] Businger & Golub, "Linear least squares solutions by Householder
+   transformations", Numer. Math. 7, 269 (1965), doi:10.1007/BF01436084
+   (QR with column pivoting as a rank-revealing factorisation).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg  # noqa: F401  (sp.linalg.norm)
+
+from . import _highs
+from ._checks import readonly
+from .errors import InfeasiblePolytopeError, LPError, NumericalWarning
+from .lp import LPResult, LPStatus, solve_lp
+
+__all__ = ["AffineHull", "ChebyshevResult", "compute_hull", "solve_chebyshev"]
+
+#: Relative tolerance on |R_kk| / |R_00| of the pivoted QR, as in
+#: ``numpy.linalg.matrix_rank`` (max(shape) * eps), times 10 for safety
+#: against the slightly weaker rank revelation of pivoted QR versus SVD.
+_RANK_RTOL_FACTOR = 10.0
+
+#: Above this many columns the from-scratch LPs of the reduction (first
+#: implicit-equality round, Chebyshev centre) go to HiGHS' interior point
+#: solver (IPX) instead of the dual simplex.
+_IPM_MIN_COLS = 1000
+
+#: HiGHS simplex_strategy after a cost change (4: primal simplex, the basis
+#: being primal feasible).
+_WARM_STRATEGY = 4
+
+#: Cap on the radius (LP units) of the Chebyshev LP that gives the interior
+#: point, so that an unbounded P still yields a point.
+_X0_RADIUS_CAP = 1e4
+
+
+@dataclass(frozen=True, eq=False)
+class AffineHull:
+    r"""The affine hull of a polytope ``P = {x : A x = b, x >= 0}``.
+
+    ``aff P = {x : A x = b, x[~free] = 0} = x0 + range(basis)``.
+
+    Attributes
+    ----------
+    n : int
+        Ambient dimension.
+    free : (n,) bool
+        False for the implicit equalities: coordinates equal to 0 on all of P.
+    x0 : (n,) float
+        A point of the relative interior (the Chebyshev centre within the
+        hull when it is bounded); ``x0[~free] == 0``. nan if P is empty.
+    basis : (n, D) float
+        Orthonormal columns spanning ``{d : A d = 0, d[~free] = 0}``; rows of
+        implicit zeros are 0.
+    rank : int
+        Rank of ``A[:, free]``.
+    dim : int
+        ``D = n_free - rank``; 0 for a single point, -1 if P is empty.
+    row_norms : (n,) float
+        ``||basis[i, :]||``: the distance, within the hull, from a point x to
+        the facet ``x_i = 0`` is ``x_i / row_norms[i]``. 0 on implicit zeros
+        (and on coordinates constant over P).
+    A_red : scipy.sparse.csr_array (rank, n_free)
+        Linearly independent rows of ``A[:, free]``, each scaled to unit
+        Euclidean norm, in the pivot order of the QR.
+    b_red : (rank,) float
+        The matching entries of b, scaled with their rows.
+    empty : bool
+    scale : float
+        Typical size of a positive coordinate of P (median of the positive
+        entries of a feasible vertex); the unit of the tolerances.
+    rows : (rank,) int
+        Indices into the rows of A of the rows kept in ``A_red``.
+    n_lp : int
+        LPs solved to find the implicit equalities.
+    timings : dict
+        CPU seconds of the three phases ``"implicit"``, ``"qr"``, ``"x0"``.
+    """
+
+    n: int
+    free: np.ndarray
+    x0: np.ndarray
+    basis: np.ndarray
+    rank: int
+    dim: int
+    row_norms: np.ndarray
+    A_red: sp.csr_array
+    b_red: np.ndarray
+    empty: bool
+    scale: float
+    rows: np.ndarray
+    n_lp: int
+    # R factor (rank, rank) of the pivoted QR, A_red^T = Q1 R11, so that
+    # A_red A_red^T = R11^T R11 (least-squares corrections without Q1).
+    _R11: np.ndarray = field(repr=False)
+    # Coordinates seen at (numerically) 0 in some feasible LP solution.
+    _zero_seen: np.ndarray = field(repr=False)
+    #: CPU seconds of the phases ("implicit", "qr", "x0"), for benchmarks.
+    timings: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def n_free(self) -> int:
+        """Number of free coordinates."""
+        return int(self.free.sum())
+
+    @property
+    def implicit_zeros(self) -> np.ndarray:
+        """(k,) int: indices of the coordinates that are 0 on all of P."""
+        return np.flatnonzero(~self.free)
+
+    def resync(self, x) -> np.ndarray:
+        """Orthogonal projection of x (n,) onto the affine hull.
+
+        Parameters
+        ----------
+        x : (n,) float
+
+        Returns
+        -------
+        (n,) float
+            ``x`` moved the least Euclidean distance to satisfy ``A x = b``
+            and ``x[~free] = 0`` (to rounding). Non-negativity is not enforced.
+        """
+        if self.empty:
+            raise InfeasiblePolytopeError("the polytope is empty: it has no affine hull")
+        return _project_affine(x, self.free, self.A_red, self.b_red, self._R11)
+
+
+@dataclass(frozen=True, eq=False)
+class ChebyshevResult:
+    """Centre and radius of the largest ball in P within its affine hull.
+
+    Attributes
+    ----------
+    center : (n,) float
+        nan-free whenever status is OPTIMAL.
+    radius : float
+        Same units as x; 0 for a single point (dim 0); inf if UNBOUNDED.
+    status : LPStatus
+    message : str
+    backend : str
+    """
+
+    center: np.ndarray
+    radius: float
+    status: LPStatus
+    message: str
+    backend: str
+
+
+@dataclass(frozen=True, eq=False)
+class _Implicit:
+    """What phase 1 found: the free coordinates and the LP unit."""
+
+    empty: bool
+    free: np.ndarray        # (n,) bool
+    zero_seen: np.ndarray   # (n,) bool: at 0 in some LP solution met
+    scale: float            # typical positive coordinate
+    point: np.ndarray       # (n,) the last feasible point met
+    n_lp: int
+
+
+@dataclass(frozen=True, eq=False)
+class _Subspace:
+    """What phase 2 found: the independent rows and the directions of the hull."""
+
+    rank: int
+    rows: np.ndarray        # (rank,) int
+    A_red: sp.csr_array     # (rank, n_free)
+    b_red: np.ndarray       # (rank,)
+    R11: np.ndarray         # (rank, rank)
+    basis: np.ndarray       # (n, D)
+    row_norms: np.ndarray   # (n,)
+
+
+def compute_hull(A: sp.csr_array, b: np.ndarray,
+                 tol: float) -> tuple[AffineHull, ChebyshevResult | None]:
+    """The affine hull of ``{x : A x = b, x >= 0}``, and its Chebyshev centre if found on the way.
+
+    Parameters
+    ----------
+    A : scipy.sparse.csr_array (m, n) float
+    b : (m,) float
+    tol : float
+        Relative tolerance of the implicit zeros (see :class:`polytope.Polytope`).
+
+    Returns
+    -------
+    hull : AffineHull
+    center : ChebyshevResult or None
+        The Chebyshev centre (backend ``"highs"``) when the LP of the
+        interior point already is the Chebyshev LP (dim > 0, the radius cap
+        not reached); None otherwise.
+    """
+    n = A.shape[1]
+    An, bn = _row_normalise(A, b)
+    # Rows with A_i = 0: consistent iff b_i = 0 (HiGHS would also say so).
+    zero_rows = np.asarray(sp.linalg.norm(A, axis=1) == 0) if A.shape[0] else np.zeros(0, bool)
+    if np.any(zero_rows & (b != 0)):
+        return _empty_hull(n, 0), None
+    t0 = time.process_time()
+    imp = _implicit_equalities(An, bn, tol)
+    if imp.empty:
+        return _empty_hull(n, imp.n_lp), None
+    t1 = time.process_time()
+    sub = _rank_and_basis(An, bn, imp.free)
+    t2 = time.process_time()
+    x0, radius, lp = _interior_point(sub, imp, tol)
+    hull = AffineHull(
+        n=n, free=readonly(imp.free.copy()), x0=readonly(x0), basis=sub.basis, rank=sub.rank,
+        dim=sub.basis.shape[1], row_norms=sub.row_norms, A_red=sub.A_red, b_red=sub.b_red,
+        empty=False, scale=imp.scale, rows=sub.rows, n_lp=imp.n_lp, _R11=sub.R11,
+        _zero_seen=readonly(imp.zero_seen.copy()),
+        timings=dict(implicit=t1 - t0, qr=t2 - t1, x0=time.process_time() - t2))
+    center = None
+    if lp is not None:
+        center = ChebyshevResult(hull.x0, radius, lp.status, lp.message, "highs")
+    return hull, center
+
+
+def _row_normalise(A: sp.csr_array, b: np.ndarray):
+    norms = sp.linalg.norm(A, axis=1) if A.shape[0] else np.zeros(0)
+    norms = np.asarray(norms, dtype=float)
+    safe = np.where(norms > 0, norms, 1.0)
+    D = sp.diags_array(1.0 / safe)
+    return sp.csr_array(D @ A), b / safe
+
+
+def _empty_hull(n: int, n_lp: int) -> AffineHull:
+    return AffineHull(
+        n=n, free=readonly(np.zeros(n, bool)), x0=readonly(np.full(n, np.nan)),
+        basis=readonly(np.zeros((n, 0))), rank=0, dim=-1,
+        row_norms=readonly(np.zeros(n)), A_red=sp.csr_array((0, 0)),
+        b_red=readonly(np.zeros(0)), empty=True, scale=float("nan"),
+        rows=readonly(np.zeros(0, int)), n_lp=n_lp,
+        _R11=readonly(np.zeros((0, 0))), _zero_seen=readonly(np.zeros(n, bool)))
+
+
+def _project_affine(x, free, A_red, b_red, R11) -> np.ndarray:
+    """``x`` projected orthogonally onto ``{A_red x_F = b_red, x[~free] = 0}``."""
+    x = np.array(x, dtype=np.float64, copy=True)
+    out = np.zeros(free.size)
+    xf = x[free]
+    if R11.shape[0]:
+        # x <- x - A^T (A A^T)^{-1} (A x - b) with A A^T = R^T R; a second
+        # pass (iterative refinement) brings the residual to rounding.
+        for _ in range(2):
+            z = sla.solve_triangular(R11, A_red @ xf - b_red, trans="T", check_finite=False)
+            xf = xf - A_red.T @ sla.solve_triangular(R11, z, check_finite=False)
+    out[free] = xf
+    return out
+
+
+# ----------------------------------------------------------------- phase 1
+
+def _implicit_equalities(An: sp.csr_array, bn: np.ndarray, tol: float) -> _Implicit:
+    """Phase 1: the coordinates positive somewhere on P, by rounds of one warm LP.
+
+    Each round solves
+    ``max sum_{undecided} s_i  s.t.  A (s + t) = b / s0,  0 <= s_i <= u_i,  t >= 0``
+    (``x = s + t``, so ``x_i >= s_i`` without n extra rows) in one HiGHS
+    model whose basis carries over between rounds; every coordinate with
+    ``s_i`` or ``x_i`` above ``tol`` (in units of the typical coordinate) is
+    free. ``s0`` is the LP unit: the first round measures the typical
+    positive coordinate ``scale`` (median of the positive entries of its
+    solution) and, if far from the unit, the LP is re-posed with
+    ``b / scale`` so that ``s_i <= 1`` means "a typical coordinate". When a
+    round finds no new free coordinate the rest are 0 on all of P.
+    Infeasibility in the first round means that P is empty.
+    """
+    n = An.shape[1]
+    big = sp.hstack([An, An], format="csc")
+    free = np.zeros(n, bool)
+    zero_seen = np.zeros(n, bool)
+    undecided = np.ones(n, bool)
+    s0, scale, n_lp, n_round = 1.0, None, 0, 1
+    point = np.zeros(n)
+    h = _implicit_model(big, bn / s0, undecided)
+    while undecided.any():
+        name, sol, msg, n_lp = _implicit_round(h, n_lp)
+        if scale is None and name in ("INFEASIBLE", "AMBIGUOUS"):
+            # The objective is bounded (s <= 1, t costs 0): "unbounded or
+            # infeasible" can only mean infeasible.
+            return _Implicit(True, free, zero_seen, float("nan"), point, n_lp)
+        if name != "OPTIMAL":
+            raise _lp_failure("implicit-equality LP of the hull reduction", name, msg)
+        xs = sol[:n] + sol[n:]
+        if scale is None:
+            rel = _typical(xs)
+            scale = s0 * rel
+            if not 1e-2 <= rel <= 1e2:
+                # Decisions of this round stay valid (x_i > tol*scale proves i free).
+                free |= xs > tol * rel
+                undecided &= ~free
+                zero_seen |= xs <= tol * rel
+                point = xs * s0
+                s0 = scale
+                h = _implicit_model(big, bn / s0, undecided)
+                continue
+        thr = tol * scale / s0
+        zero_seen |= xs <= thr
+        point = xs * s0
+        new = undecided & ((sol[:n] > thr) | (xs > thr))
+        if not new.any():
+            break
+        free |= new
+        undecided &= ~new
+        n_round += 1
+        _lower_caps(h, undecided, max(10.0 ** (-n_round), 100 * tol) * scale / s0)
+    return _Implicit(False, free, zero_seen, scale, point, n_lp)
+
+
+def _typical(xs: np.ndarray) -> float:
+    """Median of the positive entries of an LP solution (1 if there are none)."""
+    pos = xs[xs > 1e-12 * max(1.0, float(np.max(xs)))]
+    return float(np.median(pos)) if pos.size else 1.0
+
+
+def _implicit_model(big: sp.csc_array, b: np.ndarray, undecided: np.ndarray):
+    """A new HiGHS model of the implicit-equality LP with caps ``s_i <= 1`` on the undecided."""
+    n = undecided.size
+    opts = dict(_highs.GEOM_OPTIONS)
+    if n > _IPM_MIN_COLS:
+        # From scratch IPX + crossover beats the dual simplex here; later
+        # rounds are warm-started simplex from the crossover basis.
+        opts["solver"] = "ipm"
+    hh = _highs.new_highs(opts)
+    u = undecided.astype(float)
+    _highs.pass_lp(hh, np.concatenate([u, np.zeros(n)]), big, b, b,
+                   np.zeros(2 * n), np.concatenate([u, np.full(n, np.inf)]), maximize=True)
+    return hh
+
+
+def _implicit_round(h, n_lp: int):
+    """Solve one round; return (status name, solution, message, LPs solved so far)."""
+    name, sol, _, msg = _highs.run(h)
+    n_lp += 1
+    if name == "NUMERICAL" and n_lp > 1:
+        # A warm-started primal simplex can end "optimal" with a primal
+        # infeasibility just above the tolerance after unscaling: re-solve
+        # this round from scratch with the dual simplex.
+        h.clearSolver()
+        h.setOptionValue("simplex_strategy", 1)
+        name, sol, _, msg = _highs.run(h)
+        n_lp += 1
+    return name, sol, msg, n_lp
+
+
+def _lower_caps(h, undecided: np.ndarray, u_lp: float) -> None:
+    """Prepare the next round: costs on the undecided only, their caps lowered to ``u_lp``.
+
+    The coordinates left are those a vertex with ``s ~ 1`` could not lift:
+    asking for less (``u = 1e-2, 1e-3, ...`` of the typical coordinate, down
+    to 100 tol) lets one interior-ish point lift them all at once. Only costs
+    and the bounds of undecided ``s_i`` (now at 0) change, so the basis stays
+    primal feasible: a warm start (decided ``s_i`` keep their bounds,
+    harmless as ``x = s + t``).
+    """
+    n = undecided.size
+    und = np.flatnonzero(undecided).astype(np.int32)
+    h.changeColsCost(n, np.arange(n, dtype=np.int32), undecided.astype(float))
+    h.changeColsBounds(und.size, und, np.zeros(und.size), np.full(und.size, u_lp))
+    h.setOptionValue("solver", "simplex")
+    h.setOptionValue("simplex_strategy", _WARM_STRATEGY)
+
+
+# ----------------------------------------------------------------- phase 2
+
+def _rank_and_basis(An: sp.csr_array, bn: np.ndarray, free: np.ndarray) -> _Subspace:
+    """Phase 2: rank, independent rows and null-space basis of ``A[:, free]`` (rows normalised)."""
+    n, m = free.size, An.shape[0]
+    fidx = np.flatnonzero(free)
+    n_f = fidx.size
+    Af = sp.csr_array(An[:, fidx])
+    keep_rows = np.flatnonzero(sp.linalg.norm(Af, axis=1) > 0) if m else np.zeros(0, int)
+    if n_f == 0 or keep_rows.size == 0:
+        rank, rows = 0, np.zeros(0, int)
+        R11 = np.zeros((0, 0))
+        N = np.eye(n_f)
+    else:
+        rank, piv, R11, N = _pivoted_qr_null_space(Af[keep_rows].toarray().T)
+        rows = keep_rows[piv[:rank]]
+    basis = np.zeros((n, n_f - rank))
+    basis[fidx] = N
+    return _Subspace(rank=rank, rows=readonly(rows), A_red=sp.csr_array(An[rows][:, fidx]),
+                     b_red=readonly(bn[rows].copy()), R11=readonly(R11), basis=readonly(basis),
+                     row_norms=readonly(np.linalg.norm(basis, axis=1)))
+
+
+def _pivoted_qr_null_space(M: np.ndarray):
+    """Rank, row pivots, R11 and an orthonormal null-space basis of ``M^T``.
+
+    Parameters
+    ----------
+    M : (n_f, k) float
+        ``A_free^T`` (rows of A as columns).
+
+    Returns
+    -------
+    rank : int
+    piv : (k,) int
+        Column pivots of M (rows of A): the first ``rank`` are independent.
+    R11 : (rank, rank) upper triangular
+    N : (n_f, n_f - rank)
+        Orthonormal basis of ``{d : M^T d = 0}``.
+
+    Notes
+    -----
+    LAPACK dgeqp3 (QR with column pivoting, ``M P = Q R``) [3]_; the rank is
+    the number of ``|R_kk| > rtol |R_00|``. The null space is spanned by the
+    trailing columns of ``Q``; only the first ``rank`` Householder reflectors
+    matter for them (the others act on the numerically-zero block), so
+    ``N = H_1 ... H_rank [0; I]`` by dormqr, without forming the full Q.
+    """
+    from scipy.linalg import lapack
+
+    n_f, k = M.shape
+    qr, jpvt, tau, _, info = lapack.dgeqp3(np.asfortranarray(M), overwrite_a=True)
+    if info != 0:
+        raise RuntimeError(f"LAPACK dgeqp3 failed with info={info}")
+    d = np.abs(np.diag(qr))
+    rtol = _RANK_RTOL_FACTOR * max(M.shape) * np.finfo(float).eps
+    rank = int(np.sum(d > rtol * d[0])) if d.size and d[0] > 0 else 0
+    D = n_f - rank
+    C = np.zeros((n_f, D), order="F")
+    C[rank:] = np.eye(D)
+    if rank and D:
+        _, work, info = lapack.dormqr("L", "N", qr[:, :rank], tau[:rank], C, lwork=-1)
+        cq, _, info = lapack.dormqr("L", "N", qr[:, :rank], tau[:rank], C,
+                                    lwork=int(work[0]), overwrite_c=True)
+        if info != 0:
+            raise RuntimeError(f"LAPACK dormqr failed with info={info}")
+        N = np.ascontiguousarray(cq)
+    else:
+        N = np.ascontiguousarray(C)
+    R11 = np.triu(qr[:rank, :rank])
+    return rank, jpvt[:k] - 1, R11, N
+
+
+# ----------------------------------------------------------------- phase 3
+
+def _interior_point(sub: _Subspace, imp: _Implicit, tol: float):
+    """Phase 3: a point of the relative interior, the Chebyshev centre within the hull.
+
+    Returns
+    -------
+    x0 : (n,) float
+    radius : float
+        The Chebyshev radius (units of x); nan unless ``lp`` is given.
+    lp : LPResult or None
+        The Chebyshev LP, if it is the exact one (OPTIMAL, cap not reached);
+        None for dim 0 (x0 is then the single point, from phase 1).
+    """
+    free, scale = imp.free, imp.scale
+    if sub.basis.shape[1] == 0:
+        x0 = _project_affine(np.where(free, imp.point, 0.0), free, sub.A_red, sub.b_red, sub.R11)
+        return x0, float("nan"), None
+    n_f = int(free.sum())
+    lp = _chebyshev_lp(sub.A_red, sub.b_red / scale, sub.row_norms[free], _X0_RADIUS_CAP, "highs")
+    if lp.x is None:
+        raise _lp_failure("Chebyshev LP of the hull reduction", lp.status.name, lp.message)
+    x0 = np.zeros(free.size)
+    x0[free] = lp.x[:n_f] * scale
+    x0 = _project_affine(x0, free, sub.A_red, sub.b_red, sub.R11)
+    r = lp.x[n_f]
+    if r <= tol:
+        warnings.warn(
+            f"the Chebyshev radius within the affine hull is {r * scale:.3g} "
+            f"(<= tol * scale = {tol * scale:.3g}): an implicit equality may have been missed",
+            NumericalWarning, stacklevel=3)
+    if lp.status is LPStatus.OPTIMAL and r < _X0_RADIUS_CAP * (1 - 1e-9):
+        return x0, float(r * scale), lp
+    return x0, float("nan"), None
+
+
+def _lp_failure(what: str, status: str, message: str):
+    return LPError(status, f"{what}: {message}", "highs")
+
+
+def _chebyshev_lp(A_red, b: np.ndarray, w: np.ndarray, cap: float | None,
+                  backend: str) -> LPResult:
+    """Solve the Chebyshev LP in LP units; the solution is (x_free, r).
+
+    Parameters
+    ----------
+    A_red : scipy.sparse (rank, n_free)
+    b : (rank,) float
+        ``b_red / scale``.
+    w : (n_free,) float
+        Row norms of the hull basis on the free coordinates.
+    cap : float or None
+        Upper bound on r.
+    backend : str
+
+    Notes
+    -----
+    Posed with ``x = t + w r`` (t >= 0), i.e.
+    ``max r  s.t.  A_red t + (A_red w) r = b``: rank rows instead of
+    rank + n_free.
+    """
+    n_f = w.size
+    a = A_red @ w
+    A_eq = sp.hstack([A_red, sp.csr_array(a[:, None])], format="csr")
+    c = np.zeros(n_f + 1)
+    c[-1] = 1.0
+    ub = np.full(n_f + 1, np.inf)
+    if cap is not None:
+        ub[-1] = cap
+    opts = None
+    if backend == "highs":
+        opts = dict(_highs.GEOM_OPTIONS)
+        if n_f > _IPM_MIN_COLS:
+            # One dense column (a) slows the simplex; IPX is accurate enough here.
+            opts.update(solver="ipm", run_crossover="off")
+    lp = solve_lp(c, A_eq=A_eq, b_eq=b, lb=0.0, ub=ub, maximize=True,
+                  backend=backend, options=opts)
+    if lp.x is None:
+        return lp
+    xr = np.array(lp.x, copy=True)
+    xr[:n_f] += w * xr[n_f]
+    return LPResult(lp.status, readonly(xr), lp.fun, lp.message, lp.backend)
+
+
+def solve_chebyshev(h: AffineHull, backend: str) -> ChebyshevResult:
+    """The Chebyshev centre within a non-empty hull, by a new LP on `backend`.
+
+    ``max r  s.t.  A_red x_F = b_red,  x_i >= r ||B_i||  (i free),  r >= 0``
+    with B = ``h.basis`` [2]_, solved in units where the typical coordinate
+    is 1. dim 0: the single point, radius 0.
+    """
+    if h.dim == 0:
+        return ChebyshevResult(readonly(h.x0.copy()), 0.0, LPStatus.OPTIMAL,
+                               "single point (dim 0): radius 0 by convention", backend)
+    lp = _chebyshev_lp(h.A_red, h.b_red / h.scale, h.row_norms[h.free], None, backend)
+    if lp.status is LPStatus.UNBOUNDED:
+        return ChebyshevResult(readonly(np.array(h.x0, copy=True)), float("inf"),
+                               lp.status, lp.message, backend)
+    if lp.x is None:
+        return ChebyshevResult(readonly(np.full(h.n, np.nan)), float("nan"),
+                               lp.status, lp.message, backend)
+    n_f = h.n_free
+    c = np.zeros(h.n)
+    c[h.free] = lp.x[:n_f] * h.scale
+    c = h.resync(c)
+    return ChebyshevResult(readonly(c), float(lp.x[n_f] * h.scale), lp.status, lp.message,
+                           backend)

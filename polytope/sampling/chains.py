@@ -1,0 +1,222 @@
+"""Per-chain work of the driver: advancing chains in blocks, serially or in processes.
+
+A :class:`Chain` is everything that moves with one chain between driver
+phases: its point, generator, kernel parameters and counters, and the
+streaming accumulators of the current phase.  It is a plain dataclass at
+module level so that it pickles for ``jobs > 1``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .geometry import SamplerGeometry
+from .kernels import KERNELS
+from .observables import BatchMeans, Moments
+
+__all__ = ["Chain", "Runner", "advance", "add_counters", "TRACE_CAP"]
+
+#: a kept trace longer than this (per chain) is decimated by 2 (memory bound)
+TRACE_CAP = 1 << 22
+
+
+@dataclass
+class Chain:
+    """One chain's state and accumulators (free coordinates)."""
+
+    x: np.ndarray                  # (n_free,)
+    rng: np.random.Generator
+    params: dict                   # kernel parameters (tuned in burn-in, then frozen)
+    kstate: dict = field(default_factory=dict)  # kernel counters (Kernel.init_state)
+    counter: int = 0               # kept samples in the current phase (block alignment)
+    moments: Moments | None = None
+    bm: BatchMeans | None = None
+    obs: list = field(default_factory=list)
+    trace: list = field(default_factory=list)
+    trace_len: int = 0
+    trace_stride: int = 1
+    trace_seen: int = 0
+    kept: list = field(default_factory=list)
+    collected: list = field(default_factory=list)
+    counters: dict = field(default_factory=dict)
+    max_corr: float = 0.0
+    burn_samples: int = 0          # burn-in samples done (all phases)
+    interrupted: bool = False      # the last call stopped at its deadline
+    last_collected: np.ndarray | None = None
+
+    def resync(self, geom: SamplerGeometry) -> None:
+        """Re-project the point onto the affine hull (float64), recording the correction."""
+        xn, corr = geom.resync(self.x)
+        self.x = np.ascontiguousarray(xn)
+        self.max_corr = max(self.max_corr, corr)
+
+    def feed(self, X: np.ndarray, m: np.ndarray, keep: bool) -> None:
+        """Add kept samples ``X (r, n_free)`` to the accumulators and the trace ``|x - m|^2``."""
+        self.moments.update(X)
+        self.bm.update(X)
+        for a in self.obs:
+            a.update(X)
+        g = ((X - m) ** 2).sum(axis=1)
+        r = X.shape[0]
+        idx = self.trace_seen + np.arange(r)
+        self.trace.append(g[idx % self.trace_stride == 0])
+        self.trace_len += self.trace[-1].size
+        self.trace_seen += r
+        if self.trace_len > TRACE_CAP:
+            t = np.concatenate(self.trace)[::2]
+            self.trace, self.trace_len, self.trace_stride = [t], t.size, 2 * self.trace_stride
+        if keep:
+            self.kept.append(X.copy())
+
+
+def add_counters(acc: dict, c: dict) -> None:
+    """Sum counters; keys starting with ``max_`` are maxima, ``min_`` minima."""
+    for k, v in c.items():
+        if isinstance(v, (int, float, np.integer, np.floating)):
+            if k.startswith("max_"):
+                acc[k] = max(acc.get(k, -np.inf), v)
+            elif k.startswith("min_"):
+                acc[k] = min(acc.get(k, np.inf), v)
+            else:
+                acc[k] = acc.get(k, 0) + v
+
+
+def advance(ch: Chain, geom: SamplerGeometry, method: str, n_samples: int, thin: int,
+            block_samples: int, m: np.ndarray | None, *, burn: bool = False,
+            collect: bool = False, keep: bool = False, deadline: float | None = None) -> Chain:
+    """Advance one chain by ``n_samples`` kept samples (``n_samples * thin`` steps).
+
+    Blocks of ``block_samples`` kept samples are aligned to the chain's own
+    counter ``ch.counter``: the chain is re-synchronised onto the hull at the
+    end of each, and during burn-in (``burn``) the kernel adapts after each.
+
+    ``deadline`` (a ``time.perf_counter`` value; burn-in only): blocks are
+    run in pieces sized from the measured rate, and the call stops at the
+    first piece that ends after it (``ch.interrupted`` says so); at least
+    one piece (1/16 of a block) is always run.  The kernel's adaptation is
+    then closed as at the end of a phase (``adapt(.., fraction=1)``).
+    """
+    kernel = KERNELS[method](geom, **ch.params)
+    ch.interrupted = False
+    # short blocks during burn-in so that adaptive kernels get ~20 updates
+    blk = max(1, min(block_samples, math.ceil(n_samples / 20))) if burn else block_samples
+    out = np.empty((max(1, min(blk, n_samples)), geom.n_free))
+    done = 0
+    blockc: dict = {}
+    sec_per = None  # measured seconds per kept sample (deadline runs only)
+    while done < n_samples:
+        r = min(n_samples - done, blk - ch.counter % blk)
+        if deadline is not None:
+            # a block can be far slower than modelled: probe with 1/16 of
+            # one, then size the pieces to end at the deadline.  Pieces
+            # only split blocks; re-syncs and adaptation stay per block.
+            if sec_per is None:
+                r = min(r, max(1, -(-blk // 16)))
+            else:
+                r = min(r, max(1, int((deadline - time.perf_counter()) / sec_per)))
+            ts = time.perf_counter()
+        c = kernel.run(ch.x, r, thin, ch.rng, out, ch.kstate)
+        if deadline is not None:
+            sec_per = max(1e-12, (time.perf_counter() - ts) / r)
+        add_counters(ch.counters, c)
+        if burn:
+            if collect:
+                ch.collected.append(out[:r].copy())
+            add_counters(blockc, c)
+            ch.burn_samples += r
+        else:
+            ch.feed(out[:r], m, keep)
+        ch.counter += r
+        done += r
+        at_end = ch.counter % blk == 0
+        if burn and (at_end or done == n_samples):
+            kernel.adapt(blockc, done / n_samples, ch.kstate)
+            blockc = {}
+        if at_end:
+            ch.resync(geom)
+        if deadline is not None and done < n_samples and time.perf_counter() >= deadline:
+            ch.interrupted = True
+            if burn:
+                # close the adaptation as at the end of a phase
+                kernel.adapt(blockc, 1.0, ch.kstate)
+            break
+    ch.params = kernel.params
+    return ch
+
+
+def advance_group(chs, geom, method, n_samples, thin, block_samples, m, burn, collect, keep,
+                  deadline=None):
+    """Advance the chains ``chs`` one after the other.
+
+    With a ``deadline`` the time left is shared equally: chain ``j`` of ``k``
+    stops at ``start + (j + 1) / k * (deadline - start)`` (a chain that ends
+    early leaves its time to the next), so that an interrupted burn-in phase
+    leaves every chain with a similar number of samples.
+    """
+    out = []
+    start = time.perf_counter()
+    k = len(chs)
+    for j, c in enumerate(chs):
+        dl = None if deadline is None else start + (j + 1) / k * (deadline - start)
+        out.append(advance(c, geom, method, n_samples, thin, block_samples, m,
+                           burn=burn, collect=collect, keep=keep, deadline=dl))
+    return out
+
+
+class Runner:
+    """Runs all chains for a number of samples, serially or in processes.
+
+    Results are identical for any ``jobs``: each chain has its own generator
+    and is advanced by the same code whichever process runs it.
+    """
+
+    #: thread-count variables set to 1 in the workers (one BLAS thread each)
+    THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+
+    def __init__(self, jobs: int, chains: int):
+        self.jobs = max(1, min(int(jobs), chains))
+        self.pool = None
+        if self.jobs > 1:
+            import concurrent.futures as cf
+            import multiprocessing as mp
+
+            # set before the spawned interpreters import numpy (they copy
+            # os.environ at start-up)
+            old = {k: os.environ.get(k) for k in self.THREAD_VARS}
+            try:
+                for k in self.THREAD_VARS:
+                    os.environ[k] = "1"
+                self.pool = cf.ProcessPoolExecutor(self.jobs, mp_context=mp.get_context("spawn"))
+                # start the workers now, while the environment is set
+                list(self.pool.map(_noop, range(self.jobs)))
+            finally:
+                for k, v in old.items():
+                    if v is None:
+                        os.environ.pop(k, None)
+                    else:
+                        os.environ[k] = v
+
+    def run(self, chs, *args):
+        """``advance_group(chs, *args)``, the chains split over the workers."""
+        if self.pool is None:
+            return advance_group(chs, *args)
+        groups = [list(range(i, len(chs), self.jobs)) for i in range(self.jobs)]
+        futs = [self.pool.submit(advance_group, [chs[i] for i in g], *args) for g in groups]
+        out = list(chs)
+        for g, f in zip(groups, futs):
+            for i, c in zip(g, f.result()):
+                out[i] = c
+        return out
+
+    def close(self):
+        if self.pool is not None:
+            self.pool.shutdown()
+
+
+def _noop(i):
+    return i
