@@ -11,15 +11,14 @@ from __future__ import annotations
 
 import argparse
 import csv
-import os
 import pickle
 import shlex
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import yielding
+from yielding.packing import atomic_write
 
 OUT = Path(__file__).resolve().parent / "out"
 CACHE = OUT / "cache"
@@ -111,20 +110,10 @@ def force_space_case(N: int, z: float, tau_frac: float, *, seed: int | None = No
     F.hull  # noqa: B018  (cached_property: computed once, pickled with F)
     info = {"tau": float(tau), "tau_max": float(ys.tau_max), "z": float(net.z),
             "n_particles": int(net.n_particles)}
-    _write_atomic(path, pickle.dumps((F, info)))
-    return F, info
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+    blob = pickle.dumps((F, info))
+    atomic_write(path, lambda fh: fh.write(blob))
+    return F, info
 
 
 def parse_cases(text: str) -> tuple[tuple[float, float], ...]:

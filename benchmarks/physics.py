@@ -63,7 +63,8 @@ def polish_residuals(net) -> dict:
             "residual_polished": float(np.abs(F.b - F.A @ x).max())}
 
 
-def main() -> None:
+def main(argv=None) -> None:
+    _common.argument_parser("physics", __doc__).parse_args(argv)
     rows = []
     for label, net in cases():
         t0 = time.process_time()

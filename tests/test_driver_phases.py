@@ -171,3 +171,32 @@ def test_har_run_split_by_its_state_equals_one_run():
     k.run(x2, 70, 1, r2, o2, k.init_state())
     assert st == {"steps_done": 70}
     assert np.array_equal(o1, o2)
+
+
+def test_burn_in_collection_is_bounded_and_keeps_every_stride_th_sample(monkeypatch):
+    """Burn-in samples kept for the pilot fit and the phase tail stay under the cap
+    (rows of n doubles), halving by stride; the rows kept are samples 0, s, 2s, ..."""
+    from polytope.sampling import chains as ch_mod
+
+    monkeypatch.setattr(ch_mod, "COLLECT_CAP_DOUBLES", 300)
+    monkeypatch.setattr(ch_mod, "COLLECT_MIN_ROWS", 40)
+    c = ch_mod.Chain(x=np.zeros(3), rng=np.random.default_rng(0), params={})
+    seq = np.arange(1000.0)[:, None] * np.ones(3)
+    for lo in range(0, 1000, 37):                 # uneven blocks, as the driver feeds them
+        c.collect(seq[lo:lo + 37])
+        assert c.collect_rows <= 100              # max(40, 300 // 3)
+    assert c.collect_stride == 16                 # 1000 / 8 rows > 100 >= 1000 / 16
+    X = c.take_collected()
+    np.testing.assert_array_equal(X[:, 0], np.arange(0, 1000, 16))
+    assert c.collected == [] and c.collect_stride == 1 and c.collect_seen == 0
+
+
+def test_burn_in_collection_below_the_cap_keeps_everything():
+    from polytope.sampling.chains import Chain
+
+    c = Chain(x=np.zeros(2), rng=np.random.default_rng(0), params={})
+    X = np.random.default_rng(1).random((500, 2))
+    c.collect(X[:200])
+    c.collect(X[200:])
+    np.testing.assert_array_equal(c.take_collected(), X)
+    assert c.take_collected() is None

@@ -24,6 +24,12 @@ __all__ = ["Chain", "Runner", "advance", "add_counters", "TRACE_CAP"]
 #: a kept trace longer than this (per chain) is decimated by 2 (memory bound)
 TRACE_CAP = 1 << 22
 
+#: burn-in samples kept per chain and phase (for the pilot fit and the phase
+#: tail) are decimated by 2 beyond this many doubles, but never below
+#: COLLECT_MIN_ROWS rows: memory O(chains x n), whatever the burn-in length
+COLLECT_CAP_DOUBLES = 1 << 22
+COLLECT_MIN_ROWS = 2048
+
 
 @dataclass
 class Chain:
@@ -43,6 +49,9 @@ class Chain:
     trace_seen: int = 0
     kept: list = field(default_factory=list)
     collected: list = field(default_factory=list)
+    collect_stride: int = 1        # every collect_stride-th burn-in sample is collected
+    collect_seen: int = 0
+    collect_rows: int = 0
     counters: dict = field(default_factory=dict)
     max_corr: float = 0.0
     burn_samples: int = 0          # burn-in samples done (all phases)
@@ -72,6 +81,24 @@ class Chain:
             self.trace, self.trace_len, self.trace_stride = [t], t.size, 2 * self.trace_stride
         if keep:
             self.kept.append(X.copy())
+
+    def collect(self, X: np.ndarray) -> None:
+        """Keep burn-in samples ``X (r, n_free)``, decimated so that memory stays bounded."""
+        idx = self.collect_seen + np.arange(X.shape[0])
+        self.collected.append(X[idx % self.collect_stride == 0].copy())
+        self.collect_seen += X.shape[0]
+        self.collect_rows += self.collected[-1].shape[0]
+        cap = max(COLLECT_MIN_ROWS, COLLECT_CAP_DOUBLES // max(1, X.shape[1]))
+        if self.collect_rows > cap:
+            kept = np.concatenate(self.collected)[::2].copy()
+            self.collected, self.collect_rows = [kept], kept.shape[0]
+            self.collect_stride *= 2
+
+    def take_collected(self) -> np.ndarray | None:
+        """The burn-in samples of the phase so far (None if none), and start a new phase."""
+        X = np.concatenate(self.collected) if self.collected else None
+        self.collected, self.collect_stride, self.collect_seen, self.collect_rows = [], 1, 0, 0
+        return X
 
 
 def add_counters(acc: dict, c: dict) -> None:
@@ -126,7 +153,7 @@ def advance(ch: Chain, geom: SamplerGeometry, method: str, n_samples: int, thin:
         add_counters(ch.counters, c)
         if burn:
             if collect:
-                ch.collected.append(out[:r].copy())
+                ch.collect(out[:r])
             add_counters(blockc, c)
             ch.burn_samples += r
         else:

@@ -26,7 +26,7 @@ from polytope.errors import (
 )
 
 from . import diagnostics as dg
-from .chains import Chain, Runner, add_counters
+from .chains import COLLECT_CAP_DOUBLES, COLLECT_MIN_ROWS, Chain, Runner, add_counters
 from .estimates import (ESS_MIN, RHAT_MAX, conservative_se, estimates, finalize_observables,
                         inf_errors, target_rel_error)
 from .geometry import SamplerGeometry, build_geometry
@@ -409,6 +409,14 @@ def burn_in_verdict(*, cut: bool, adaptive: bool, agreed: bool, late: bool, doub
     return None
 
 
+def _pool_append(parts: list, X: np.ndarray) -> None:
+    """Add one phase's samples to a chain's pilot pool, halving it (every 2nd row) beyond the cap."""
+    parts.append(X)
+    rows = sum(p.shape[0] for p in parts)
+    if rows > max(COLLECT_MIN_ROWS, COLLECT_CAP_DOUBLES // max(1, X.shape[1])):
+        parts[:] = [np.concatenate(parts)[::2].copy()]
+
+
 def _later_half(parts):
     """The later half of the rows of a list of ``(k_i, n)`` arrays."""
     X = np.concatenate(parts)
@@ -431,14 +439,13 @@ def _pilot_phases(chs, geom, n, pool, phase, late):
             break
         chs = phase(chs, nk, geom)
         cut = cut or any(c.interrupted for c in chs)
-        Ys = [np.concatenate(c.collected) for c in chs]
+        Ys = [c.take_collected() for c in chs]
         for pl, Yc in zip(pool, Ys):
-            pl.append(Yc)
+            _pool_append(pl, Yc)
         Y = np.concatenate([_later_half(pl) for pl in pool])
         if Y.shape[0] >= 2:
             geom = geom.with_rounding(rounding_matrix(geom, "pilot", samples=Y))
         for c, Yc in zip(chs, Ys):
-            c.collected = []
             c.counter = 0
             # tail fallback if the budget ends burn-in right here
             c.last_collected = Yc
@@ -449,16 +456,16 @@ def _close_phase(chs, pool, geom) -> list:
     """End a burn-in phase: the later half of every chain's samples, chains re-synced."""
     tails = []
     for ic, c in enumerate(chs):
-        if c.collected:
-            Xc = np.concatenate(c.collected)
-            pool[ic].append(Xc)
+        Xc = c.take_collected()
+        if Xc is not None:
+            if pool is not None:
+                _pool_append(pool[ic], Xc)
         elif c.last_collected is not None and c.last_collected.shape[0]:
             Xc = c.last_collected
         else:
             Xc = c.x[None]
         c.last_collected = None
         tails.append(Xc[Xc.shape[0] // 2:])
-        c.collected = []
         c.counter = 0
         c.resync(geom)
     return tails
@@ -532,7 +539,7 @@ def run_burn_in(start: Start, opts: SampleOptions, runner: Runner, *, t0: float,
             chs = phase(chs, n_rest, geom)
             cut = cut or any(c.interrupted for c in chs)
         planned += nb
-        tails = _close_phase(chs, pool, geom)
+        tails = _close_phase(chs, pool if pilot else None, geom)
         if not opts.continuing:
             m = np.concatenate(tails).mean(axis=0)
         rhat = _tails_rhat(tails, m)
