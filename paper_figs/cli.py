@@ -194,15 +194,17 @@ def _tasks_table(samples: dict):
 def _packings_table(packings: dict, cached: dict):
     import pandas as pd
 
+    from .codecs import exact_row
+
     rows = []
     for z, p in sorted(packings.items()):
-        zr = float(p["z_reached"])
-        rows.append(dict(z_target=z, z_reached=zr, n_particles=p["n_particles"],
-                         n_contacts=p["n_contacts"], rattlers=p["n_rattlers"],
-                         tau_min=p["tau_min"], tau_m_LP=p["tau_max"], two_z_minus_4_over_z=2 * (zr - 4) / zr,
-                         z_backbone_at_tau_m=p["z_backbone_max"], z_vertex_at_tau_m=p["z_vertex_max"],
-                         LP_status=p["yield_status"], packing_s=p["packing_seconds"],
-                         yield_s=p["yield_seconds"], cached=cached.get(z, False)))
+        ex = exact_row(p)
+        rows.append(dict(z_target=z, z_reached=ex["z"], n_particles=ex["N_particles"],
+                         n_contacts=ex["n_contacts"], rattlers=p["n_rattlers"],
+                         tau_min=ex["tau_min_exact"], tau_m_LP=ex["tau_m_exact"],
+                         two_z_minus_4_over_z=ex["tau_m_pred"], z_backbone_at_tau_m=ex["z_backbone_at_tau_m"],
+                         z_vertex_at_tau_m=ex["z_vertex_at_tau_m"], LP_status=ex["LP_status"],
+                         packing_s=p["packing_seconds"], yield_s=p["yield_seconds"], cached=cached.get(z, False)))
     return pd.DataFrame(rows)
 
 

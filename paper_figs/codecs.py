@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import json
 
-__all__ = ["PACKING_FIELDS", "RESULT", "packing_arrays", "packing_from_payload",
+__all__ = ["PACKING_FIELDS", "RESULT", "exact_row", "packing_arrays", "packing_from_payload",
            "network_from_payload", "encode_sample", "decode_sample"]
 
 #: Payload entries that hold the packing itself.
@@ -69,3 +69,22 @@ def decode_sample(payload):
     n = len(RESULT)
     return decode_result({k[n:]: np.asarray(v) for k, v in payload.items()
                           if k.startswith(RESULT) and v is not None})
+
+
+def exact_row(pk: dict) -> dict:
+    """The exact (LP) quantities of one packing payload, as a table row.
+
+    ``z`` (reached), ``N_particles, n_contacts, tau_min_exact, tau_m_exact``,
+    ``tau_m_pred = 2(z-4)/z`` and ``tau_m_ratio = tau_m_exact / tau_m_pred``
+    with the packing's own reached z, ``z_backbone_at_tau_m, z_vertex_at_tau_m``
+    (see :class:`yielding.YieldStress`), ``zero_in_interval, LP_status``.
+    """
+    from analysis.scaling import tau_m_prediction
+
+    z = float(pk["z_reached"])
+    pred = float(tau_m_prediction(z))
+    return dict(z=z, N_particles=int(pk["n_particles"]), n_contacts=int(pk["n_contacts"]),
+                tau_min_exact=float(pk["tau_min"]), tau_m_exact=float(pk["tau_max"]), tau_m_pred=pred,
+                tau_m_ratio=float(pk["tau_max"]) / pred, z_backbone_at_tau_m=float(pk["z_backbone_max"]),
+                z_vertex_at_tau_m=float(pk["z_vertex_max"]), zero_in_interval=bool(pk["zero_in_interval"]),
+                LP_status=str(pk["yield_status"]))

@@ -53,7 +53,7 @@ def needs_packings(config) -> list:
 
 
 #: Per-packing quantities combined over the packings of one z (names as in
-#: :func:`analysis.ensemble.packing_spread`, plus the prediction 2(z-4)/z).
+#: :func:`paper_figs.codecs.exact_row`).
 SPREAD_VALUES = ("z", "tau_m_exact", "tau_m_pred", "tau_m_ratio", "tau_min_exact",
                  "z_vertex_at_tau_m", "zero_in_interval")
 
@@ -73,7 +73,7 @@ def spread_packings_table(config, data):
         Extra packings that failed, LPs that did not end OPTIMAL.
     """
     import pandas as pd
-    from analysis.scaling import tau_m_prediction
+    from .codecs import exact_row
 
     extra = {}
     for t in needs_packings(config):
@@ -90,19 +90,13 @@ def spread_packings_table(config, data):
                 continue
             entries.append(("extra", int(t.seed), pk))
         for role, seed, pk in entries:
-            zr = float(pk["z_reached"])
-            pred = float(tau_m_prediction(zr))
-            tau_min, tau_m = float(pk["tau_min"]), float(pk["tau_max"])
-            if not (math.isfinite(tau_min) and math.isfinite(tau_m)):
+            ex = exact_row(pk)
+            if not (math.isfinite(ex["tau_min_exact"]) and math.isfinite(ex["tau_m_exact"])):
                 # an LP that gave no interval: no number to average (never a silent nan)
                 problems.append(f"z = {z:g}, seed {seed}: no finite yield interval (LP status "
                                 f"{pk['yield_status']}): left out of the tau_m spread")
                 continue
-            rows.append(dict(z_target=z, role=role, seed=seed, z=zr, N_particles=int(pk["n_particles"]),
-                             tau_min_exact=tau_min, tau_m_exact=tau_m, tau_m_pred=pred,
-                             tau_m_ratio=tau_m / pred, z_vertex_at_tau_m=float(pk["z_vertex_max"]),
-                             zero_in_interval=bool(pk["zero_in_interval"]),
-                             LP_status=str(pk["yield_status"]), packing_s=float(pk["packing_seconds"]),
+            rows.append(dict(z_target=z, role=role, seed=seed, **ex, packing_s=float(pk["packing_seconds"]),
                              yield_s=float(pk["yield_seconds"])))
             if str(pk["yield_status"]) != "OPTIMAL" and role == "extra":
                 problems.append(f"z = {z:g}, seed {seed}: tau_m LP status {pk['yield_status']}")

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .cli import SampleView
-from .codecs import network_from_payload
+from .codecs import exact_row, network_from_payload
 from .config import default_config
 from .errors import ConfigError, PaperFigsError, TaskError
 from .execute import execute
@@ -195,16 +195,10 @@ class Study:
 
 def _packing_row(task, pk: dict) -> dict:
     """The exact quantities of one packing payload, in the columns of the spread table."""
-    from analysis.scaling import tau_m_prediction
-
-    z = float(pk["z_reached"])
-    return dict(N=int(task.N), z_target=float(task.z), seed=int(task.seed), z=z,
-                N_particles=int(pk["n_particles"]), n_contacts=int(pk["n_contacts"]),
-                tau_m_exact=float(pk["tau_max"]), tau_min_exact=float(pk["tau_min"]),
-                tau_m_ratio=float(pk["tau_max"]) / float(tau_m_prediction(z)),
-                z_backbone_at_tau_m=float(pk["z_backbone_max"]),
-                z_vertex_at_tau_m=float(pk["z_vertex_max"]),
-                zero_in_interval=bool(pk["zero_in_interval"]), LP_status=str(pk["yield_status"]))
+    row = dict(N=int(task.N), z_target=float(task.z), seed=int(task.seed))
+    row.update(exact_row(pk))
+    del row["tau_m_pred"]
+    return row
 
 
 def spread_study(config, seeds, *, tau: float = 0.0, sample_L: bool = True, cache=None,

@@ -566,8 +566,9 @@ def _spread_payload(task):
     z = task.z + 0.03 * r.standard_normal()
     tau_m = 0.9 * 2 * (z - 4) / z * (1 + 0.05 * r.standard_normal())
     tau_min = r.uniform(-0.6, 0.3) * tau_m           # about a quarter of the intervals miss 0
-    return {"z_reached": z, "n_particles": 60, "tau_min": tau_min, "tau_max": tau_m,
-            "z_vertex_max": 3.9 + 0.02 * r.standard_normal(), "zero_in_interval": bool(tau_min <= 0),
+    return {"z_reached": z, "n_particles": 60, "n_contacts": int(round(30 * z)), "tau_min": tau_min,
+            "tau_max": tau_m, "z_vertex_max": 3.9 + 0.02 * r.standard_normal(), "z_backbone_max": 4.0,
+            "zero_in_interval": bool(tau_min <= 0),
             "yield_status": "OPTIMAL", "f_at_tau_max": np.ones(3), "packing_seconds": 1.0,
             "yield_seconds": 0.1}
 
