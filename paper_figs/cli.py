@@ -182,9 +182,10 @@ def _tasks_table(samples: dict):
         rows.append(dict(
             z=v.z, z_reached=p["z_reached"], tau=v.tau, tau_over_tau_m=v.tau_frac,
             replicate=v.task.replicate, observables=Cache.tag_of(v.task.observables),
-            method=r.method, dim=r.dim, L=v.L, L_stderr=None if ex else v.L_stderr,
-            rel_err_L=v.rel_err_L, rhat=None if ex else r.rhat, ess=None if ex else r.ess,
-            n_samples=r.n_samples, stopped_by=r.stopped_by, budget_s=None if ex else v.task.time_budget,
+            method="single network (dim 0)" if ex else r.method, dim=r.dim, L=v.L,
+            L_stderr=None if ex else v.L_stderr, rel_err_L=v.rel_err_L, rhat=None if ex else r.rhat,
+            ess=None if ex else r.ess, n_samples=None if ex else r.n_samples,
+            stopped_by=None if ex else r.stopped_by, budget_s=None if ex else v.task.time_budget,
             cap_s=None if ex else v.task.max_time, passes=p["passes"],
             pass1_rhat=None if ex or p["passes"] < 2 else p["pass1_rhat"],
             cpu_s=p["cpu_time"], cached=v.cached, ok=not v.uncertain))
