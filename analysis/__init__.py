@@ -21,7 +21,7 @@ from .angular import (SecondOrderBound, angle_bin_centres, angle_bin_edges, angl
                       b2_sweep, fabric_moments, fbar_binned, fbar_truncated, fit_b2, force_edges,
                       fourier_basis, fourier_coefficients, fourier_names, limit_curve,
                       min_over_phi, p_f, p_phi_f, second_order_bound, tau_bound_given_b2)
-from .convergence import continued_runs, convergence_table, fit_sqrt_law, pool_chunks
+from .convergence import convergence_table, fit_sqrt_law, pool_chunks
 from .coordination import (DEFAULT_THRESHOLD, DEFAULT_THRESHOLDS, threshold_name,
                            threshold_observables, z_eff, z_eff_from_counts, z_eff_from_forces,
                            z_eff_sensitivity, z_eff_sweep)
@@ -37,7 +37,7 @@ __all__ = [
     "fabric_moments", "fbar_binned", "fbar_truncated", "fit_b2", "force_edges", "fourier_basis",
     "fourier_coefficients", "fourier_names", "limit_curve", "min_over_phi", "p_f", "p_phi_f",
     "second_order_bound", "tau_bound_given_b2",
-    "continued_runs", "convergence_table", "fit_sqrt_law", "pool_chunks",
+    "convergence_table", "fit_sqrt_law", "pool_chunks",
     "DEFAULT_THRESHOLD", "DEFAULT_THRESHOLDS", "threshold_name", "threshold_observables",
     "z_eff", "z_eff_from_counts", "z_eff_from_forces", "z_eff_sensitivity", "z_eff_sweep",
     "EllipseFit", "ellipse_L", "fit_ellipse",

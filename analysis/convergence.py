@@ -18,7 +18,7 @@ from ._common import add_params, as_positive_int, get_attr, linear_fit
 from .errors import FitError, InvalidInputError
 from .size import size_from_l2
 
-__all__ = ["pool_chunks", "convergence_table", "fit_sqrt_law", "continued_runs"]
+__all__ = ["pool_chunks", "convergence_table", "fit_sqrt_law"]
 
 
 def pool_chunks(results: Sequence[Any]) -> tuple[float, float, int]:
@@ -140,20 +140,3 @@ def fit_sqrt_law(table: pd.DataFrame, *, params: Mapping[str, Any] | None = None
                c_half_stderr=float(np.exp(lc.mean()) * lc.std(ddof=1) / np.sqrt(lc.size)),
                rms_log_dev_half=float(lc.std(ddof=0)), n_points=int(t.size))
     return add_params(pd.DataFrame([row]), params)
-
-
-def continued_runs(P, n_chunks: int, *, rng=None, **sample_kwargs) -> list[Any]:
-    """Run ``polytope.sample`` `n_chunks` times, each continuing the last state.
-
-    ``sample_kwargs`` (e.g. ``n_steps`` per chunk, ``chains``, ``method``,
-    ``observables``) are passed to every call; the first call uses `rng`,
-    later ones continue from ``state`` (which carries the random stream).
-    Returns the list of cumulative results for :func:`convergence_table`.
-    """
-    from polytope import sample  # noqa: PLC0415 - pipeline only
-
-    n_chunks = as_positive_int(n_chunks, "n_chunks")
-    out = [sample(P, rng=rng, **sample_kwargs)]
-    for _ in range(n_chunks - 1):
-        out.append(sample(P, state=out[-1].state, **sample_kwargs))
-    return out

@@ -122,9 +122,11 @@ def test_fourier_errors_are_not_optimistic_over_packings():
     assert np.all(np.abs(pulls.mean(axis=0)) < 3 / np.sqrt(12) * 1.5)
 
 
-def test_continued_runs_convergence_table(network, tau_m):
+def test_continued_chunks_convergence_table(network, tau_m):
     P = force_space(network, 0.25 * tau_m)
-    chunks = an.continued_runs(P, 4, method="billiard", n_steps=600, chains=4, rng=5)
+    chunks = [sample(P, method="billiard", n_steps=600, chains=4, rng=5)]
+    for _ in range(3):                    # each chunk continues the last one's chains
+        chunks.append(sample(P, state=chunks[-1].state, method="billiard", n_steps=600, chains=4))
     tab = an.convergence_table(chunks, params=dict(N=64))
     assert (np.diff(tab["t"]) > 0).all()
     assert tab["n_samples_total"].iloc[-1] == 4 * tab["n_samples_total"].iloc[0]
