@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ._common import add_params, as_positive_int, get_attr, linear_fit
+from ._common import add_params, get_attr, linear_fit
 from .errors import FitError, InvalidInputError
 from .size import size_from_l2
 

@@ -122,8 +122,6 @@ def default_taus(tau_m: float, n_tau: int = 8) -> np.ndarray:
     The end point tau_m itself is left out: there the force space is the
     optimal face of the yield-stress LP, sampled (or a single network) on its own.
     """
-    tau_m = as_finite_real(tau_m, "tau_m")
-    if not tau_m > 0:
-        raise InvalidInputError(f"tau_m must be finite and > 0; got {tau_m!r}")
+    tau_m = as_finite_real(tau_m, "tau_m", lo=0.0, lo_open=True, must="finite and > 0")
     n_tau = as_positive_int(n_tau, "n_tau")
     return tau_m * np.arange(n_tau) / n_tau

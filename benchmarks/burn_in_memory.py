@@ -15,6 +15,7 @@ Run::
 
 from __future__ import annotations
 
+import argparse
 import resource
 import subprocess
 import sys
@@ -36,8 +37,8 @@ def main(argv=None) -> None:
                     help="seed sequence of the packing (default: that of the z = 6 packing of "
                          "python -m paper_figs --quick --seed 0)")
     ap.add_argument("--steps", type=int, default=340_000, help="kernel steps per chain after burn-in")
-    ap.add_argument("--no-cap", action="store_true", help=argparse_hidden())
-    ap.add_argument("--one", action="store_true", help=argparse_hidden())
+    ap.add_argument("--no-cap", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if not a.one:
         return compare(argv)
@@ -61,11 +62,6 @@ def main(argv=None) -> None:
           f"all burn-in samples would be about {4 * r.counters.get('burn_in_steps', 0) // max(1, face.dim)}"
           f" x {face.n} doubles")
     print(f"RSS_MB {rss:.1f}")
-
-
-def argparse_hidden():
-    import argparse
-    return argparse.SUPPRESS
 
 
 def compare(argv) -> None:

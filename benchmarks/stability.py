@@ -281,8 +281,8 @@ class Study:
         err, pi = named_error(lambda: polished_interval(net))
         if err is not None:
             # F itself is empty: say why, and show the packing's own stress is carried
-            F_md = yielding.force_space_stress(net, yielding.stress_tensor(net, net.md_forces)
-                                               / np.trace(yielding.stress_tensor(net, net.md_forces)))
+            sigma_md = yielding.stress_tensor(net, net.md_forces)
+            F_md = yielding.force_space_stress(net, sigma_md / np.trace(sigma_md))
             g = geometry(F_md)
             self.add("A", case, "yield interval; then F at the packing's own (normalised) stress",
                      f"z reached {net.z:.4f}; F_tau empty for every tau: {err[:230]}; at the packing's "
@@ -450,8 +450,7 @@ class Study:
         self.guarded("D", "30 % rattlers", lambda: self._rattlers(pk))
 
     def _force_space_case(self, case, computed, net, ref_dim=None, extra="", ref=None, **fields):
-        pi = polished_interval(net)
-        ys, pinfo = pi
+        ys, pinfo = polished_interval(net)
         lps, agree = lp_backends(net)
         tau = 0.0 if ys.contains_zero else 0.5 * (ys.tau_min + ys.tau_max)
         P = yielding.force_space(net, tau, interval=ys)
@@ -494,7 +493,7 @@ class Study:
             ys, g = self._force_space_case(
                 f"contact {c2} set at angle {delta:g} rad from contact {c1} on grain {k}"
                 + (" (reference)" if ref is None else ""),
-                f"network edit", e, ref_dim=None if ref is None else ref[1]["dim"],
+                "network edit", e, ref_dim=None if ref is None else ref[1]["dim"],
                 extra="" if ref is None else "vs reference: ",
                 ref=None if ref is None else (ref[0].tau_m, ref[1]["cheb_radius"]))
             if ref is None:
@@ -636,7 +635,7 @@ def write_markdown(study, path, wall, quick, cpu=None):
              f"to {CHEB_ATOL:g} + {CHEB_RTOL:g} r: near yield, where r ~ 1e-4, its ~1e-8 absolute accuracy "
              "shows as a relative 1e-4); R-hat and ESS of the sampler's |x - m|^2 trace "
              f"(converged = R-hat < 1.01 and ESS >= 400; 4 chains, billiard burn-in {BILLIARD_BURN_IN} "
-             "trajectories per chain). Tolerances: feasibility {EQ_TOL:g}, backends "
+             f"trajectories per chain). Tolerances: feasibility {EQ_TOL:g}, backends "
              f"{BACKEND_RTOL:g} (highs vs scipy: {SIMPLEX_RTOL:g}; a cvxpy difference above {BACKEND_RTOL:g} "
              "is flagged in the verdict, as `yield_stress(cross_check=...)` flags it), units "
              f"{UNIT_RTOL:g}.")

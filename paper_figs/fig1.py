@@ -32,18 +32,19 @@ def compute(config, data) -> FigureResult:
     import pandas as pd
 
     from . import fig4
+    from .codecs import exact_row
 
     nds = needs(config)
     sweep_needs = [n for n in nds if "snapshot" not in n.observables]
     rows, uncertain = [], []
     for z in config.z_values:
         pk = data.packing(z)
+        ex = exact_row(pk)
         table, fit, views = fig4.sweep(config, data, z, sweep_needs)
-        rows.append(dict(z_target=float(z), z=float(pk["z_reached"]), tau_m_LP=float(pk["tau_max"]),
-                         tau_min_LP=float(pk["tau_min"]), LP_status=pk["yield_status"],
+        rows.append(dict(z_target=float(z), z=ex["z"], tau_m_LP=ex["tau_m_exact"],
+                         tau_min_LP=ex["tau_min_exact"], LP_status=ex["LP_status"],
                          tau_m_fit=fit.tau_m, tau_m_fit_stderr=fit.tau_m_stderr,
-                         chi2_dof=fit.chi2_dof, two_z_minus_4_over_z=2 * (float(pk["z_reached"]) - 4)
-                         / float(pk["z_reached"])))
+                         chi2_dof=fit.chi2_dof, two_z_minus_4_over_z=ex["tau_m_pred"]))
         for v in views:
             if v.uncertain:
                 uncertain.append(f"{v.describe()}: {v.uncertain}")

@@ -46,7 +46,7 @@ def compute(config, data) -> FigureResult:
         fb.append(fbar_binned(r, net, name="fbar", params=p))
         bins = fit_b2(r, net, v.tau, method="bins", name="fbar", params=dict(z_target=float(n.z)))
         cont = fit_b2(r, net, v.tau, method="contacts", params=dict(z_target=float(n.z)))
-        row = bins.rename(columns={c: f"{c}" for c in bins.columns})
+        row = bins
         row["b2_contacts"] = float(cont["b2"].iloc[0])
         row["b2_contacts_stderr"] = float(cont["b2_stderr"].iloc[0])
         b2.append(row)

@@ -115,7 +115,7 @@ def spread_summary(per):
     -------
     pandas.DataFrame
         One row per z: ``z_target, n_packings, z_mean, tau_m_main`` (the main
-        packing's exact tau_m, as plotted before), ``tau_m_mean, tau_m_sd`` (packing
+        packing's exact tau_m), ``tau_m_mean, tau_m_sd`` (packing
         standard deviation, ddof = 1), ``tau_m_sem = sd / sqrt(n)``,
         ``tau_m_ratio_mean, tau_m_ratio_sem`` (tau_m / (2(z-4)/z), own z),
         ``tau_min_mean, tau_min_sd, z_vertex_mean, z_vertex_sd,
@@ -174,33 +174,64 @@ def spread_fit(per, summary):
                               n_z=int(per.loc[ok, "z_target"].nunique()))])
 
 
-def sweep(config, data, z, need_list):
-    """``(size table, ellipse fit, views)`` of one z from the ensembles of ``need_list``.
+def size_and_fit(items, tau_m: float, params=None):
+    """``(size table, ellipse fit)`` of one packing's tau sweep (Fig. 4a, and the scaling study).
 
-    The table has a row per ensemble (``endpoint``: tau = tau_m, the optimal
-    face of the yield LP; ``exact``: a single network, L = 0); the ellipse is
-    fitted to the rows below tau_m.
+    Parameters
+    ----------
+    items : sequence of (tau, SampleResult)
+        Every ensemble of the sweep, tau_m included; a result of dimension 0
+        is a single force network (L = 0 exactly).
+    tau_m : float
+        The exact (LP) tau_m.
+    params : mapping, optional
+        Added to every row.
+
+    Returns
+    -------
+    table : pandas.DataFrame
+        :func:`analysis.size_sweep` in tau order (``exact``: a single
+        network) with ``tau_over_tau_m`` and ``endpoint`` (tau = tau_m, the
+        optimal face of the yield LP).
+    fit : EllipseFit
+        Fitted to the rows below tau_m.
     """
     from analysis.ellipse import fit_ellipse
     from analysis.size import size_sweep
 
-    views = [data.get(n) for n in need_list if float(n.z) == float(z)]
-    views = sorted({v.task.key: v for v in views}.values(), key=lambda v: v.tau)
-    items = [(v.tau, None if v.exact else v.result) for v in views]
-    pk = data.packing(z)
-    tau_m = float(pk["tau_max"])
-    params = dict(N=config.N, z=float(z), z_reached=float(pk["z_reached"]))
-    table = size_sweep(items, params=params)
+    items = sorted(items, key=lambda it: it[0])
+    table = size_sweep([(t, r if r.dim > 0 else None) for t, r in items], params=params)
     table["tau_over_tau_m"] = table["tau"] / tau_m
     table["endpoint"] = table["tau"] == tau_m
-    fit = fit_ellipse(table[~table["endpoint"]], tau_m_exact=tau_m)
+    return table, fit_ellipse(table[~table["endpoint"]], tau_m_exact=tau_m)
+
+
+def z_eff_table(items, network, params=None):
+    """:func:`analysis.z_eff_sweep` of ``(tau, SampleResult)`` items in tau order; a result of
+    dimension 0 (a single network) enters as its forces (exact z_eff)."""
+    import numpy as np
+    from analysis.coordination import z_eff_sweep
+
+    items = sorted(items, key=lambda it: it[0])
+    return z_eff_sweep([(t, r if r.dim > 0 else np.asarray(r.mean)) for t, r in items], network,
+                       params=params)
+
+
+def sweep(config, data, z, need_list):
+    """``(size table, ellipse fit, views)`` of one z from the ensembles of ``need_list``
+    (:func:`size_and_fit`; views in tau order)."""
+    views = [data.get(n) for n in need_list if float(n.z) == float(z)]
+    views = sorted({v.task.key: v for v in views}.values(), key=lambda v: v.tau)
+    pk = data.packing(z)
+    params = dict(N=config.N, z=float(z), z_reached=float(pk["z_reached"]))
+    table, fit = size_and_fit([(v.tau, v.result) for v in views], float(pk["tau_max"]), params)
     return table, fit, views
 
 
 def compute(config, data) -> FigureResult:
     import numpy as np
     import pandas as pd
-    from analysis.coordination import DEFAULT_THRESHOLD, z_eff_sweep
+    from analysis.coordination import DEFAULT_THRESHOLD
     from analysis.scaling import fit_scalings, scaling_table
 
     nds = needs(config)
@@ -212,10 +243,8 @@ def compute(config, data) -> FigureResult:
         fits[float(z)] = fit
         rows.append(fit.table(params=dict(N=config.N, N_particles=int(pk["n_particles"]),
                                           z=float(pk["z_reached"]), z_target=float(z))))
-        net = data.network(z)
-        # a single network (the face at tau_m is a vertex): its forces, exact
-        items = [(v.tau, np.asarray(v.result.mean) if v.exact else v.result) for v in views]
-        zeffs.append(z_eff_sweep(items, net, params=dict(z_target=float(z))))
+        zeffs.append(z_eff_table([(v.tau, v.result) for v in views], data.network(z),
+                                 params=dict(z_target=float(z))))
         for v in views:
             if v.uncertain:
                 uncertain.append(f"{v.describe()}: {v.uncertain}")
@@ -263,8 +292,8 @@ def compute(config, data) -> FigureResult:
             "particles left without force-carrying contacts counted); frac_zero_in_interval: the share of "
             "packings whose [tau_min, tau_m] contains tau = 0. Panel (d) draws the mean with the sd "
             "as error bar, and the fit with its Birge-scaled error A_stderr_scaled. tau_m_spread_fit "
-            "fits every packing's tau_m with its z's sd as error; cd_scaling_fits (one packing per z) "
-            "is unchanged.")
+            "fits every packing's tau_m with its z's sd as error; cd_scaling_fits fits the main "
+            "packing of each z only.")
     return FigureResult(
         tables={"a_L_of_tau": size, "a_ellipse_fits": ell, "cd_scaling": scal, "cd_scaling_fits": laws,
                 "e_z_eff": zref, "e_z_eff_all_thresholds": zeff, **tables_spread},

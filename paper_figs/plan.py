@@ -121,6 +121,12 @@ class PackingTask:
     kind = "packing"
     resumable = False
 
+    @classmethod
+    def of(cls, config, z, *, seed=None) -> "PackingTask":
+        """The packing of ``config`` (its N and potential) at target ``z``, with ``config.seed``
+        or ``seed``."""
+        return cls(int(config.N), float(z), int(config.seed if seed is None else seed), config.potential)
+
     def inputs(self) -> dict:
         return {"kind": "packing", "N": int(self.N), "z": float(self.z), "seed": int(self.seed),
                 "potential": self.potential}
@@ -298,7 +304,7 @@ def _known_z(config, zs, what: str) -> list:
 def plan_packings(config, needs: list) -> list:
     """The distinct packings a list of needs draws on (one per z), in z order."""
     zs = _known_z(config, [n.z for n in needs], "a figure needs")
-    return [PackingTask(int(config.N), z, int(config.seed), config.potential) for z in zs]
+    return [PackingTask.of(config, z) for z in zs]
 
 
 def plan_spread_packings(config, z_values=None) -> list:
@@ -322,7 +328,7 @@ def plan_spread_packings(config, z_values=None) -> list:
     """
     zs = _known_z(config, config.z_values if z_values is None else z_values, "spread packings at")
     seeds = config.spread_seeds()
-    return [PackingTask(int(config.N), z, int(s), config.potential) for z in zs for s in seeds]
+    return [PackingTask.of(config, z, seed=s) for z in zs for s in seeds]
 
 
 def _points(config, needs: list, tau_m: dict) -> tuple[dict, dict, list]:
@@ -367,13 +373,15 @@ def plan_samples(config, needs: list, tau_m: dict) -> tuple[list, dict, list]:
     by_point, index, notes = _points(config, needs, tau_m)
     pk = {p.z: p for p in plan_packings(config, needs)}
     ratio = float(config.max_time_per_task) / float(config.time_per_task)
+
+    def in_steps(seconds: float) -> int:
+        # deterministic mode: budgets in kernel steps, same ratios as the seconds
+        return max(1, int(round(config.n_steps * seconds / config.time_per_task)))
+
     tasks = []
     for (z, t, rep, budget, endpoint, target, lad), obs in sorted(by_point.items()):
-        # deterministic mode: budgets in kernel steps, same ratios as the seconds
-        steps = None if config.n_steps is None else max(1, int(round(config.n_steps * budget
-                                                                     / config.time_per_task)))
-        lad_steps = () if steps is None else tuple(
-            max(1, int(round(config.n_steps * b / config.time_per_task))) for b in lad)
+        steps = None if config.n_steps is None else in_steps(budget)
+        lad_steps = () if steps is None else tuple(in_steps(b) for b in lad)
         tasks.append(SampleTask(
             packing=pk[z], tau=t, tau_m=float(tau_m[z]), endpoint=endpoint, observables=obs,
             time_budget=budget, replicate=rep, method=config.method, chains=int(config.chains),

@@ -5,8 +5,8 @@ doi:10.1103/PhysRevLett.96.098001, each planned as
 :class:`~paper_figs.plan.PackingTask` and :class:`~paper_figs.plan.SampleTask`
 values, run by :func:`paper_figs.execute.execute` through the same cache and
 executor as a figure build (an ensemble with the same inputs that a build
-already sampled is read back, not sampled again), and reduced by the pure functions of :mod:`analysis` to
-tidy DataFrames:
+already sampled is read back, not sampled again), and reduced by the pure
+functions of :mod:`analysis` to tidy DataFrames:
 
 :func:`spread_study`
     The packing-to-packing spread at fixed (N, z): the exact interval
@@ -35,6 +35,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from . import fig4
+from ._checks import check_value
 from .cli import SampleView
 from .codecs import exact_row, network_from_payload
 from .config import default_config
@@ -48,10 +50,10 @@ __all__ = ["COMMANDS", "SWEEP_OBSERVABLES", "Study", "study_config", "spread_stu
 
 #: Sub-commands of ``python -m paper_figs`` that run a study instead of building figures.
 COMMANDS = ("spread", "scaling")
-#: Observables of a tau sweep: z_eff (L and the per-contact means behind fbar's
-#: Fourier coefficients come from the always-on moments).  Fig. 4 asks for the
-#: same, so its ensembles serve a sweep with the same settings.
-SWEEP_OBSERVABLES = frozenset({"zeff"})
+#: Observables of a tau sweep: Fig. 4's, z_eff (L and the per-contact means behind
+#: fbar's Fourier coefficients come from the always-on moments), so that a figure
+#: build's ensembles serve a sweep with the same settings.
+SWEEP_OBSERVABLES = fig4.OBSERVABLES
 
 
 def study_config(N: int, z_values, *, seed: int = 1, potential: str = "wca", n_tau: int = 8,
@@ -93,13 +95,12 @@ def study_config(N: int, z_values, *, seed: int = 1, potential: str = "wca", n_t
     >>> cfg.tau_fractions, cfg.n_steps
     ((0.0, 0.25, 0.5, 0.75, 1.0), 500)
     """
-    if isinstance(n_tau, bool) or int(n_tau) != n_tau or n_tau < 2:
-        raise ConfigError(f"n_tau must be an integer >= 2, got {n_tau!r}")
+    n_tau = check_value("n_tau", n_tau, integer=True, lo=2)
     base = default_config()
     budget = base.time_per_task if time_budget is None else float(time_budget)
     return base.replace(
         name="study", N=int(N), z_values=tuple(float(z) for z in z_values), seed=int(seed),
-        potential=potential, tau_fractions=tuple(k / int(n_tau) for k in range(int(n_tau))) + (1.0,),
+        potential=potential, tau_fractions=tuple(k / n_tau for k in range(n_tau)) + (1.0,),
         method=method, chains=int(chains), n_steps=None if n_steps is None else int(n_steps),
         time_per_task=budget, max_time_per_task=budget, spread_packings=0,
         target_rel_error=base.target_rel_error if target_rel_error is None else float(target_rel_error))
@@ -146,7 +147,7 @@ def _sample(config, needs_by_seed, packings, executor, cache, on_done):
     planned, notes = [], []
     for seed, needs in needs_by_seed.items():
         cfg = config.replace(seed=int(seed))
-        tau_m = {float(n.z): float(packings[_packing(cfg, n.z).key]["tau_max"]) for n in needs}
+        tau_m = {float(n.z): float(packings[PackingTask.of(cfg, n.z).key]["tau_max"]) for n in needs}
         tasks, index, cap_notes = plan_samples(cfg, needs, tau_m)
         notes.extend(f"seed {seed}: {m}" for m in cap_notes)
         by_point = {t.point: t for t in tasks}
@@ -157,11 +158,6 @@ def _sample(config, needs_by_seed, packings, executor, cache, on_done):
     views = {k: SampleView(oc.task, oc.payload, oc.cached) for k, oc in out.items()}
     notes.extend(f"{v.describe()}: {v.uncertain}" for v in views.values() if v.uncertain)
     return {(s, n): views[t.key] for s, n, t in planned}, notes
-
-
-def _packing(config, z) -> PackingTask:
-    """The packing task of ``config`` (its N, seed, potential) at target ``z``."""
-    return PackingTask(int(config.N), float(z), int(config.seed), config.potential)
 
 
 def _packings(tasks, executor, cache, on_done) -> dict:
@@ -195,10 +191,7 @@ class Study:
 
 def _packing_row(task, pk: dict) -> dict:
     """The exact quantities of one packing payload, in the columns of the spread table."""
-    row = dict(N=int(task.N), z_target=float(task.z), seed=int(task.seed))
-    row.update(exact_row(pk))
-    del row["tau_m_pred"]
-    return row
+    return dict(N=int(task.N), z_target=float(task.z), seed=int(task.seed), **exact_row(pk))
 
 
 def spread_study(config, seeds, *, tau: float = 0.0, sample_L: bool = True, cache=None,
@@ -228,10 +221,11 @@ def spread_study(config, seeds, *, tau: float = 0.0, sample_L: bool = True, cach
     -------
     Study
         ``tables["packings"]``: one row per (z, seed) with ``N, z_target,
-        seed, z`` (reached), ``N_particles, n_contacts, tau_m_exact,
-        tau_min_exact, tau_m_ratio = tau_m / (2(z-4)/z)`` (own z),
+        seed`` and the columns of :func:`paper_figs.codecs.exact_row` (``z``
+        reached, ``N_particles, n_contacts, tau_min_exact, tau_m_exact,
+        tau_m_pred = 2(z-4)/z, tau_m_ratio`` with its own z,
         ``z_backbone_at_tau_m, z_vertex_at_tau_m, zero_in_interval,
-        LP_status`` and with ``sample_L`` the columns of
+        LP_status``), with ``sample_L`` also the columns of
         :func:`analysis.size_row`; ``tables["combined"]``:
         :func:`analysis.combine_packings` of the exact quantities (and L) by
         ``(N, z_target, tau)``.
@@ -255,7 +249,7 @@ def spread_study(config, seeds, *, tau: float = 0.0, sample_L: bool = True, cach
     if not seeds or len(set(seeds)) != len(seeds):
         raise ConfigError(f"seeds must be distinct and not empty, got {seeds}")
     cache, executor = _machinery(cache, executor)
-    pk_tasks = [_packing(config.replace(seed=s), z) for z in config.z_values for s in seeds]
+    pk_tasks = [PackingTask.of(config, z, seed=s) for z in config.z_values for s in seeds]
     packings = _packings(pk_tasks, executor, cache, on_done)
     rows = {(t.seed, float(t.z)): _packing_row(t, packings[t.key]) for t in pk_tasks}
     notes = []
@@ -291,34 +285,25 @@ def sweep_tables(network, items, *, tau_m: float, params=None) -> tuple[dict, ob
     Returns
     -------
     tables : dict
-        ``"size"`` (:func:`analysis.size_sweep`, with ``endpoint``: tau =
-        tau_m), ``"ellipse"`` (one row of :meth:`EllipseFit.table`, fitted
-        to the points below tau_m, as in Fig. 4), ``"fourier"`` and ``"b2"``
-        (one row per ensemble that is not a single network), ``"z_eff"``
-        (:func:`analysis.z_eff_sweep`, every threshold).
+        ``"size"`` and the ellipse fit of :func:`paper_figs.fig4.size_and_fit`
+        (as in Fig. 4: ``endpoint`` at tau = tau_m, fitted below it),
+        ``"ellipse"`` (one row of :meth:`EllipseFit.table`), ``"fourier"``
+        and ``"b2"`` (one row per ensemble that is not a single network),
+        ``"z_eff"`` (:func:`paper_figs.fig4.z_eff_table`, every threshold).
     fit : EllipseFit
     """
-    import numpy as np
     import pandas as pd
     from analysis.angular import b2_sweep, fourier_coefficients
-    from analysis.coordination import z_eff_sweep
-    from analysis.ellipse import fit_ellipse
-    from analysis.size import size_sweep
 
     p = dict(params or {})
     p.setdefault("z", float(network.z))
     p.setdefault("N_particles", int(network.n_particles))
-    items = sorted(items, key=lambda it: it[0])
-    sampled = [(t, r) for t, r in items if r.dim > 0]
-    size = size_sweep([(t, r if r.dim > 0 else None) for t, r in items], params=p)
-    size["endpoint"] = size["tau"] == tau_m
-    fit = fit_ellipse(size[~size["endpoint"]], tau_m_exact=tau_m)
+    size, fit = fig4.size_and_fit(items, tau_m, p)
+    sampled = sorted(((t, r) for t, r in items if r.dim > 0), key=lambda it: it[0])
     fourier = pd.concat([fourier_coefficients(r, network, tau=t, params=p) for t, r in sampled],
                         ignore_index=True)
-    zeff = z_eff_sweep([(t, r if r.dim > 0 else np.asarray(r.mean)) for t, r in items], network,
-                       params=p)
     return dict(size=size, ellipse=fit.table(params=p), fourier=fourier,
-                b2=b2_sweep(sampled, network, params=p), z_eff=zeff), fit
+                b2=b2_sweep(sampled, network, params=p), z_eff=fig4.z_eff_table(items, network, p)), fit
 
 
 def scaling_study(config, *, cache=None, executor=None, on_done=None) -> Study:
@@ -382,16 +367,17 @@ Exit status: 0 done; 1 a task failed; 2 bad options."""
 
 
 def _add_common(s) -> None:
+    figs = default_config()
     s.add_argument("--N", type=int, required=True, help="disks per packing")
     s.add_argument("--method", default="billiard", help="sampler kernel (default: billiard)")
     s.add_argument("--chains", type=int, default=4, help="chains per ensemble (default: 4)")
     s.add_argument("--n-steps", type=int, default=None, metavar="STEPS",
                    help="kernel steps per chain: a deterministic run (overrides --time-budget)")
     s.add_argument("--time-budget", type=float, default=None, metavar="SECONDS",
-                   help="sampling seconds per ensemble (default: the figures' 90 s)")
+                   help=f"sampling seconds per ensemble (default: the figures' {figs.time_per_task:g} s)")
     s.add_argument("--target-rel-error", type=float, default=None, metavar="E",
                    help="relative error of L^2 at which a timed ensemble stops early "
-                        "(default: the figures' 0.01)")
+                        f"(default: the figures' {figs.target_rel_error:g})")
     s.add_argument("--out", type=Path, default=None, metavar="DIR", help="directory for CSV tables")
     s.add_argument("--jobs", type=int, default=None, metavar="J",
                    help="local worker processes (default: number of CPUs); 1 runs in-process")
@@ -430,8 +416,10 @@ def parse_args(argv=None) -> argparse.Namespace:
             ap.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(a, name)}")
     if a.time_budget is not None and not (0 < a.time_budget < float("inf")):
         ap.error(f"--time-budget must be > 0 seconds, got {a.time_budget}")
-    if min(getattr(a, "seeds", None) or [0]) < 0 or getattr(a, "seed", 0) < 0:
-        ap.error("seeds must be >= 0")
+    if a.cmd == "spread" and min(a.seeds) < 0:
+        ap.error(f"--seeds must be >= 0, got {a.seeds}")
+    if a.cmd == "scaling" and a.seed < 0:
+        ap.error(f"--seed must be >= 0, got {a.seed}")
     return a
 
 

@@ -98,6 +98,12 @@ class _Pass:
     cpu: float
     short_burn: bool
 
+    @classmethod
+    def of(cls, res, wall: float, cpu: float, short_burn: bool) -> "_Pass":
+        """The pass that returned the SampleResult ``res``."""
+        return cls(bool(res.converged), int(res.n_steps), float(res.rhat), float(res.ess), float(wall),
+                   float(cpu), bool(short_burn))
+
 
 def _burn_in_cut_short(res) -> bool:
     """True if the sampler says the time budget ended this run's burn-in early."""
@@ -180,9 +186,8 @@ def _first_pass(task, run, labels, resume: dict | None):
 
     if resume is not None:
         r = codecs.decode_sample(resume)
-        p1 = _Pass(bool(r.converged), int(r.n_steps), float(r.rhat), float(r.ess),
-                   float(resume["sampler_wall_time"]), float(resume["sampler_cpu_time"]),
-                   bool(resume["burn_in_cut_short"]))
+        p1 = _Pass.of(r, resume["sampler_wall_time"], resume["sampler_cpu_time"],
+                      resume["burn_in_cut_short"])
         return None, [], p1, r.state
     kw = dict(method=task.method, n_steps=task.n_steps,
               time_budget=task.time_budget if task.n_steps is None else None,
@@ -194,8 +199,7 @@ def _first_pass(task, run, labels, resume: dict | None):
         kw["rounding"] = task.rounding
     s0 = time.perf_counter()
     res, caught = run(**kw)
-    p1 = _Pass(bool(res.converged), int(res.n_steps), float(res.rhat), float(res.ess),
-               float(time.perf_counter() - s0), float(res.cpu_time), _burn_in_cut_short(res))
+    p1 = _Pass.of(res, time.perf_counter() - s0, res.cpu_time, _burn_in_cut_short(res))
     return res, caught, p1, res.state
 
 
@@ -277,8 +281,7 @@ def run_sample_task(task, packing_payload: dict, resume: dict | None = None) -> 
             first_payload = None
         else:
             res, caught = res2, caught2 + setup_warnings
-            passes.append(_Pass(bool(res2.converged), int(res2.n_steps), float(res2.rhat), float(res2.ess),
-                                float(res2.wall_time), float(res2.cpu_time), False))
+            passes.append(_Pass.of(res2, res2.wall_time, res2.cpu_time, False))
     out = _payload(task, base, res, caught, passes, setup)
     if task.ladder:
         out.update(_ladder(task, res, run))

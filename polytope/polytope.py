@@ -577,9 +577,7 @@ class Polytope:
         x = self._vector(x, "x")
         eps = check_scalar("eps", eps, lo=0.0, lo_open=True, error=InvalidPolytopeError)
         max_iter = check_scalar("max_iter", max_iter, kind="int", lo=1, error=InvalidPolytopeError)
-        h = self.hull
-        if h.empty:
-            raise InfeasiblePolytopeError("the polytope is empty: nothing to project onto")
+        h = self._nonempty_hull()
         free = h.free
         y = np.zeros(self.n)
         status, message = LPStatus.OPTIMAL, "single point (dim 0): exact"

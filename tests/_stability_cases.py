@@ -11,12 +11,7 @@ import dataclasses
 import numpy as np
 
 import yielding
-
-
-def _ro(a):
-    a = np.ascontiguousarray(a)
-    a.setflags(write=False)
-    return a
+from yielding._checks import readonly as _ro
 
 
 def sub_network(net, keep):
@@ -110,8 +105,8 @@ def rattler_packing(pk, target=0.30, *, rho=0.005, rng=0, max_tries=2_000_000):
     from scipy.spatial import cKDTree
 
     rng = np.random.default_rng(rng)
-    lam = float(pk.meta.get("range_factor", 2 ** (1 / 6)))
     net0 = yielding.contact_network(pk)
+    lam = net0.range_factor
     need = int(np.ceil((target * pk.n - net0.n_rattlers) / (1 - target)))
     tree = cKDTree(pk.positions, boxsize=pk.box)
     reach = lam * (pk.radii.max() + rho) * (1 + 1e-6)

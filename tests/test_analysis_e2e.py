@@ -11,10 +11,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-
-import analysis as an  # noqa: E402
-from polytope.sampling import LabelHistogram, LabelMean, sample  # noqa: E402
-from yielding import contact_network, force_space, generate_packing, yield_stress  # noqa: E402
+import analysis as an
+from polytope.sampling import LabelHistogram, LabelMean, sample
+from yielding import contact_network, force_space, generate_packing, yield_stress
 
 N_BINS = 8
 
@@ -106,9 +105,9 @@ def test_size_sweep_ellipse_and_z_eff(network, tau_m):
 @pytest.mark.slow
 def test_fourier_errors_are_not_optimistic_over_packings():
     """Over independent packings the deviations (a0 - 1, a1 - 2 tau, b1) scatter
-    no more than their sandwich errors say (measured: pull sd ~0.2, 0.5, 0.5 at
-    N = 64: the errors are conservative, since the stress constraints tie the
-    contact-to-contact scatter)."""
+    no more than their sandwich errors say (the errors are conservative, since
+    the stress constraints tie the contact-to-contact scatter; the measured
+    spread of the pulls is in benchmarks/physics.md)."""
     pulls = []
     for s in range(1, 13):
         net = contact_network(generate_packing(64, z=5.0, rng=100 + s))

@@ -18,7 +18,6 @@ import pytest
 
 import analysis as an
 import polytope
-import yielding
 from analysis.errors import InvalidInputError
 from paper_figs.errors import ConfigError
 from polytope import Polytope
@@ -408,8 +407,8 @@ def test_analysis_tau_not_a_finite_number(fake_result, call, tau, shown):
 
 
 @pytest.mark.parametrize("call, match", [
-    (lambda: an.default_taus(NAN), r"tau_m must be finite, a real number; got nan"),
-    (lambda: an.default_taus("0.1"), r"tau_m must be finite, a real number; got '0.1'"),
+    (lambda: an.default_taus(NAN), r"tau_m must be finite and > 0; got nan"),
+    (lambda: an.default_taus("0.1"), r"tau_m must be finite and > 0; got '0.1' \(str\)"),
     (lambda: an.ellipse_L(np.array([0.1, NAN]), 1.0, 0.5), r"tau must be finite"),
     (lambda: an.ellipse_L(0.1, 1.0, -0.5), r"ellipse_L needs L_m >= 0 and tau_m > 0; got L_m=1.0, tau_m=-0.5"),
     (lambda: an.fit_ellipse(np.array([0, 0.1, 0.2]), np.array([1, NAN, 0.5]), np.full(3, 0.01)),

@@ -278,10 +278,11 @@ def test_caller_arrays_not_modified():
 
 def test_mean_force_normalisation_real_packing(packing_network):
     # V = sum |r|: the branch-weighted mean force is exactly 1 on F_tau; the
-    # plain mean differs through the correlation of f with |r| (measured at
-    # the Chebyshev centre of the stored packings: 0.989 to 0.996). With
-    # V = box area A the same networks would have mean force mean(f) A / sum|r|
-    # (measured 0.28 to 0.59): a bound of 2 % separates the two clearly.
+    # plain mean differs through the correlation of f with |r| (within 1 % of
+    # 1 at the Chebyshev centre). With V = box area A the same networks would
+    # have mean force mean(f) A / sum|r|, far below 1: a bound of 2 % separates
+    # the two clearly (the numbers: benchmarks/physics.md, mean_f_cheb and
+    # mean_f_box_area).
     net, ys = packing_network.net, packing_network.ys
     tau = 0.0 if ys.contains_zero else 0.5 * (ys.tau_min + ys.tau_max)
     c = force_space(net, tau, interval=ys).chebyshev_center().center

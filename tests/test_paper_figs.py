@@ -540,7 +540,7 @@ def test_extra_packings_are_scheduled_only_when_fig4_is_built(tmp_path):
     # a second build finds them in the cache
     s = run_dummy(["fig4"], tmp_path / "c", cfg)
     assert PACKED == [] and s.n_computed == 0
-    # --spread-packings 0: one packing per z, as before
+    # --spread-packings 0: one packing per z
     s = run_dummy(["fig4"], tmp_path / "d", cfg.replace(spread_packings=0))
     assert s.n_packing_tasks == nz and s.n_extra_packing_tasks == 0
     assert all(t.seed == cfg.seed for t in PACKED)

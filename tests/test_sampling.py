@@ -259,8 +259,9 @@ def test_time_budget_counts_burn_in():
     Without the budget this burn-in (4 x 1e8 CHR steps) would take far
     longer than the budget; with a 1 s budget the call must end within the
     budget plus the measured set-up plus a generous 5 s (a few driver blocks
-    on a loaded machine): loose, but it fails if burn-in ignores the budget.  The structure is asserted exactly: burn-in stopped by the
-    budget, fewer steps than planned, a main phase of >= 4 samples.
+    on a loaded machine): loose, but it fails if burn-in ignores the budget.
+    The structure is asserted exactly: burn-in stopped by the budget, fewer
+    steps than planned, a main phase of >= 4 samples.
     """
     P = simplex(30)
     with warnings.catch_warnings():

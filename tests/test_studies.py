@@ -150,10 +150,15 @@ def test_scaling_study_solves_one_lp_per_packing_and_reads_the_cache(cache_dir, 
     assert st2.fits.keys() == {5.0, 6.0}
 
 
-def test_one_packing_per_n_z_seed_across_studies(cache_dir):
+def test_one_packing_per_n_z_seed_across_studies(tmp_path):
+    """The spread and the sweep plan the same packing task for (N, z, seed): the sweep reads
+    the packing the spread computed (a fresh cache, so nothing else could have stored it)."""
     cfg = studies.study_config(N, [5.0], n_tau=3, seed=1, **SAMPLER)
-    spread, _ = run(studies.spread_study, cfg, [1], sample_L=False, cache_dir=cache_dir)
-    sweep, _ = run(studies.scaling_study, cfg, cache_dir=cache_dir)
+    spread, oc1 = run(studies.spread_study, cfg, [1], sample_L=False, cache_dir=tmp_path)
+    sweep, oc2 = run(studies.scaling_study, cfg, cache_dir=tmp_path)
+    (pk1,) = [o for o in oc1 if o.task.kind == "packing"]
+    (pk2,) = [o for o in oc2 if o.task.kind == "packing"]
+    assert not pk1.cached and pk2.cached and pk2.task == pk1.task
     assert (sweep.tables["scaling_table"]["tau_m_exact"].item()
             == spread.tables["packings"]["tau_m_exact"].item())
 

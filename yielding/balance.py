@@ -226,7 +226,7 @@ def constrained_space(network, rows_extra: np.ndarray, b_extra: np.ndarray) -> P
     B = force_balance_matrix(network)
     A = sp.vstack([B, sp.csr_array(rows_extra)], format="csr")
     b = np.concatenate([np.zeros(B.shape[0]), b_extra])
-    return Polytope(sp.csr_array(A), b)
+    return Polytope(A, b)
 
 
 def force_space_free_shear(network) -> tuple[Polytope, np.ndarray]:

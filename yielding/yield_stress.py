@@ -42,7 +42,8 @@ from polytope.lp import LPStatus, check_backend, solve_lp
 
 from ._checks import check_real, readonly
 from .balance import constrained_space, force_space_free_shear, stress_rows_dense
-from .errors import EmptyForceSpaceError, InvalidNetworkError, InvalidOptionError, YieldingWarning
+from .contacts import check_forces
+from .errors import EmptyForceSpaceError, InvalidOptionError, YieldingWarning
 
 __all__ = ["YieldStress", "yield_stress", "effective_coordination"]
 
@@ -84,10 +85,8 @@ def effective_coordination(network, f, zero_tol: float = ZERO_TOL) -> tuple[floa
     isostatic (paper, Fig. 4e). ``2 n_eff / network.n_particles`` counts the
     new rattlers too (:attr:`YieldStress.z_vertex_max`).
     """
-    f = np.asarray(f, dtype=np.float64)
     pairs = np.asarray(network.pairs)
-    if f.shape != (pairs.shape[0],):
-        raise InvalidNetworkError(f"f must have shape ({pairs.shape[0]},); got {f.shape}")
+    f = check_forces(f, pairs.shape[0])
     carrying = f > zero_tol
     n_eff = int(carrying.sum())
     n_active = int(np.unique(pairs[carrying]).size)
@@ -253,7 +252,6 @@ def _polish_vertex(F, x: np.ndarray) -> np.ndarray:
     if not (r1 <= r0 and np.all(g[S] >= 0)):
         return x
     return g
-
 
 
 #: HiGHS options of the two interval LPs: interior point + crossover ends at a

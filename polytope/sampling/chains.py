@@ -19,7 +19,7 @@ from .geometry import SamplerGeometry
 from .kernels import KERNELS
 from .observables import BatchMeans, Moments
 
-__all__ = ["Chain", "Runner", "advance", "add_counters", "TRACE_CAP"]
+__all__ = ["Chain", "Runner", "advance", "add_counters", "collect_cap", "TRACE_CAP"]
 
 #: a kept trace longer than this (per chain) is decimated by 2 (memory bound)
 TRACE_CAP = 1 << 22
@@ -29,6 +29,11 @@ TRACE_CAP = 1 << 22
 #: COLLECT_MIN_ROWS rows: memory O(chains x n), whatever the burn-in length
 COLLECT_CAP_DOUBLES = 1 << 22
 COLLECT_MIN_ROWS = 2048
+
+
+def collect_cap(n_free: int) -> int:
+    """Rows of ``n_free`` doubles kept per chain and phase before halving (the cap above)."""
+    return max(COLLECT_MIN_ROWS, COLLECT_CAP_DOUBLES // max(1, n_free))
 
 
 @dataclass
@@ -88,8 +93,7 @@ class Chain:
         self.collected.append(X[idx % self.collect_stride == 0].copy())
         self.collect_seen += X.shape[0]
         self.collect_rows += self.collected[-1].shape[0]
-        cap = max(COLLECT_MIN_ROWS, COLLECT_CAP_DOUBLES // max(1, X.shape[1]))
-        if self.collect_rows > cap:
+        if self.collect_rows > collect_cap(X.shape[1]):
             kept = np.concatenate(self.collected)[::2].copy()
             self.collected, self.collect_rows = [kept], kept.shape[0]
             self.collect_stride *= 2
@@ -115,12 +119,15 @@ def add_counters(acc: dict, c: dict) -> None:
 
 def advance(ch: Chain, geom: SamplerGeometry, method: str, n_samples: int, thin: int,
             block_samples: int, m: np.ndarray | None, *, burn: bool = False,
-            collect: bool = False, keep: bool = False, deadline: float | None = None) -> Chain:
+            keep: bool = False, deadline: float | None = None) -> Chain:
     """Advance one chain by ``n_samples`` kept samples (``n_samples * thin`` steps).
 
     Blocks of ``block_samples`` kept samples are aligned to the chain's own
     counter ``ch.counter``: the chain is re-synchronised onto the hull at the
-    end of each, and during burn-in (``burn``) the kernel adapts after each.
+    end of each.  During burn-in (``burn``) the kernel adapts after each
+    block and the samples are collected (:meth:`Chain.collect`); otherwise
+    they are fed to the accumulators (:meth:`Chain.feed`; ``keep``: also
+    stored whole).
 
     ``deadline`` (a ``time.perf_counter`` value; burn-in only): blocks are
     run in pieces sized from the measured rate, and the call stops at the
@@ -152,8 +159,7 @@ def advance(ch: Chain, geom: SamplerGeometry, method: str, n_samples: int, thin:
             sec_per = max(1e-12, (time.perf_counter() - ts) / r)
         add_counters(ch.counters, c)
         if burn:
-            if collect:
-                ch.collect(out[:r])
+            ch.collect(out[:r])
             add_counters(blockc, c)
             ch.burn_samples += r
         else:
@@ -176,7 +182,7 @@ def advance(ch: Chain, geom: SamplerGeometry, method: str, n_samples: int, thin:
     return ch
 
 
-def advance_group(chs, geom, method, n_samples, thin, block_samples, m, burn, collect, keep,
+def advance_group(chs, geom, method, n_samples, thin, block_samples, m, *, burn=False, keep=False,
                   deadline=None):
     """Advance the chains ``chs`` one after the other.
 
@@ -191,7 +197,7 @@ def advance_group(chs, geom, method, n_samples, thin, block_samples, m, burn, co
     for j, c in enumerate(chs):
         dl = None if deadline is None else start + (j + 1) / k * (deadline - start)
         out.append(advance(c, geom, method, n_samples, thin, block_samples, m,
-                           burn=burn, collect=collect, keep=keep, deadline=dl))
+                           burn=burn, keep=keep, deadline=dl))
     return out
 
 
@@ -228,12 +234,12 @@ class Runner:
                     else:
                         os.environ[k] = v
 
-    def run(self, chs, *args):
-        """``advance_group(chs, *args)``, the chains split over the workers."""
+    def run(self, chs, *args, **kwargs):
+        """``advance_group(chs, *args, **kwargs)``, the chains split over the workers."""
         if self.pool is None:
-            return advance_group(chs, *args)
+            return advance_group(chs, *args, **kwargs)
         groups = [list(range(i, len(chs), self.jobs)) for i in range(self.jobs)]
-        futs = [self.pool.submit(advance_group, [chs[i] for i in g], *args) for g in groups]
+        futs = [self.pool.submit(advance_group, [chs[i] for i in g], *args, **kwargs) for g in groups]
         out = list(chs)
         for g, f in zip(groups, futs):
             for i, c in zip(g, f.result()):

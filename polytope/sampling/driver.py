@@ -26,7 +26,7 @@ from polytope.errors import (
 )
 
 from . import diagnostics as dg
-from .chains import COLLECT_CAP_DOUBLES, COLLECT_MIN_ROWS, Chain, Runner, add_counters
+from .chains import Chain, Runner, add_counters, collect_cap
 from .estimates import (ESS_MIN, RHAT_MAX, conservative_se, estimates, finalize_observables,
                         inf_errors, target_rel_error)
 from .geometry import SamplerGeometry, build_geometry
@@ -213,7 +213,7 @@ def validate_options(P, method="auto", *, chains=None, n_steps=None, burn_in=Non
     rounding = _check_rounding(rounding)
     options = dict(options or {})
     hull = P.hull
-    if hull.empty or hull.dim < 0:
+    if hull.empty:
         raise InfeasiblePolytopeError(f"the polytope (n={P.n}) is empty: nothing to sample")
     chains, starts = ints["chains"], None
     if isinstance(state, ChainState):
@@ -264,12 +264,11 @@ def dispersed_starts(P, geom: SamplerGeometry, chains: int, rng) -> np.ndarray:
     return np.maximum(out, 0.0)
 
 
-def _check_start_points(P, geom, X, tol=1e-9) -> np.ndarray:
-    """Validate start points ``X (chains, n)``; return them in free coordinates."""
+def _check_inside(P, geom, X, tol=1e-9) -> np.ndarray:
+    """Raise ``StartPointError`` unless every row of ``X (chains, n)`` lies in P; return ``X``."""
     X = np.asarray(X, dtype=np.float64)
     if not np.all(np.isfinite(X)):
         raise StartPointError(f"state: start points must be finite; got {X!r}")
-    out = []
     scale = max(1.0, float(np.max(np.abs(geom.x0))) if geom.n_free else 1.0)
     for k, x in enumerate(X):
         eq, mn = P.residuals(x)
@@ -280,8 +279,14 @@ def _check_start_points(P, geom, X, tol=1e-9) -> np.ndarray:
                 f"{eq:.3g} (tol {tol:g}), min coordinate {mn:.3g} (must be >= {-tol * scale:.3g}), "
                 f"max |x| on coordinates fixed to 0: {fixed:.3g}"
             )
-        out.append(x[geom.free])
-    Xf, _ = geom.resync(np.array(out))
+    return X
+
+
+def _check_start_points(P, geom, X) -> np.ndarray:
+    """Validate the user's start points ``X (chains, n)``; return them in free coordinates,
+    re-synced and moved off the facets."""
+    X = _check_inside(P, geom, X)
+    Xf, _ = geom.resync(np.ascontiguousarray(X[:, geom.free]))
     Xf = np.maximum(Xf, 0.0)
     # a start exactly on a facet is legal, but at a vertex CHR can be stuck for
     # ever (no coordinate direction enters the vertex cone): move a fraction
@@ -333,9 +338,8 @@ def start_chains(P, opts: SampleOptions, rng) -> Start:
     st = opts.state
     if st is not None:
         geom = geom.with_rounding(st.T)
-        _check_start_points(P, geom, st.x)
-        # the stored points are the chain: keep them bit-exact (checked above)
-        X0 = np.ascontiguousarray(np.asarray(st.x, dtype=np.float64)[:, geom.free])
+        # the stored points are the chain: checked, then kept bit-exact
+        X0 = np.ascontiguousarray(_check_inside(P, geom, st.x)[:, geom.free])
         rngs = _generators(st)
         params = [dict(p) for p in st.kernel_params]
         kstates = [dict(k) for k in st.kernel_states]
@@ -413,7 +417,7 @@ def _pool_append(parts: list, X: np.ndarray) -> None:
     """Add one phase's samples to a chain's pilot pool, halving it (every 2nd row) beyond the cap."""
     parts.append(X)
     rows = sum(p.shape[0] for p in parts)
-    if rows > max(COLLECT_MIN_ROWS, COLLECT_CAP_DOUBLES // max(1, X.shape[1])):
+    if rows > collect_cap(X.shape[1]):
         parts[:] = [np.concatenate(parts)[::2].copy()]
 
 
@@ -524,8 +528,8 @@ def run_burn_in(start: Start, opts: SampleOptions, runner: Runner, *, t0: float,
     pool = [[] for _ in chs]  # burn-in samples per chain (pilot fits)
 
     def phase(chs_, n_, geom_):
-        return runner.run(chs_, geom_, opts.method, n_, thin, start.block_samples, None, True, True, False,
-                          deadline)
+        return runner.run(chs_, geom_, opts.method, n_, thin, start.block_samples, None, burn=True,
+                          deadline=deadline)
 
     def late():
         return deadline is not None and time.perf_counter() >= deadline
@@ -724,8 +728,8 @@ def run_main_rounds(P, chs, start: Start, burn: BurnIn, opts: SampleOptions, run
     while True:
         if r > 0:
             ts = time.perf_counter()
-            chs = runner.run(chs, burn.geom, opts.method, r, thin, block_samples, burn.m, False, False,
-                             opts.keep_samples)
+            chs = runner.run(chs, burn.geom, opts.method, r, thin, block_samples, burn.m,
+                             keep=opts.keep_samples)
             dt = time.perf_counter() - ts
             done += r
             if bar is not None:

@@ -52,7 +52,8 @@ class SamplerGeometry:
     center : (n_free,) float64
         Chebyshev centre within the hull.
     A_red : sparse (rank, n_free) or None
-        Independent equality rows on the free columns (for residuals).
+        Independent equality rows on the free columns (the billiard walk's
+        sparse route applies its projector from them).
     b_red : (rank,) float64 or None
     """
 
@@ -185,7 +186,7 @@ def build_geometry(P) -> SamplerGeometry:
     InfeasiblePolytopeError, UnboundedPolytopeError
     """
     hull = P.hull
-    if hull.empty or hull.dim < 0:
+    if hull.empty:
         raise InfeasiblePolytopeError(f"the polytope (n={P.n}) is empty: nothing to sample")
     check_bounded(P)
     free = np.asarray(hull.free, dtype=bool)
@@ -201,5 +202,5 @@ def build_geometry(P) -> SamplerGeometry:
     return SamplerGeometry(
         n=int(P.n), free=readonly(free.copy()), Q=readonly(Q), x0=readonly(x0), T=None,
         r_cheb=r, center=readonly(center), A_red=hull.A_red,
-        b_red=None if hull.b_red is None else readonly(np.array(hull.b_red, dtype=np.float64)),
+        b_red=readonly(np.array(hull.b_red, dtype=np.float64)),
     )

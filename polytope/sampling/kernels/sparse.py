@@ -151,9 +151,8 @@ class SparseProjector:
     def resync(self, x):
         """Nearest point of ``{M x = b}`` to ``x``; returns ``(x_new, max correction)``."""
         x = np.asarray(x, dtype=np.float64)
-        res = sp.csc_array((self.Mx, self.Mi, self.Mp), shape=(self.m, self.n)) @ x - self.b
-        w = self.solve(res)
-        c = sp.csc_array((self.Mx, self.Mi, self.Mp), shape=(self.m, self.n)).T @ w
+        M = sp.csc_array((self.Mx, self.Mi, self.Mp), shape=(self.m, self.n))
+        c = M.T @ self.solve(M @ x - self.b)
         return x - c, float(np.max(np.abs(c), initial=0.0))
 
     @property
