@@ -65,7 +65,23 @@ def packing(N: int, z: float, seed: int, *, z_tol: float | None = None):
     pk = yielding.generate_packing(N, z=z, rng=seed, **kw)
     seconds = time.perf_counter() - t
     pk.save(path)
+    text = f"{seconds!r}\n"
+    atomic_write(generation_time_path(path), lambda fh: fh.write(text.encode()))
     return pk, seconds
+
+
+def generation_time_path(path: Path) -> Path:
+    """Side file of a cached packing holding the wall seconds its generation took."""
+    return path.with_suffix(".seconds")
+
+
+def generation_seconds(N: int, z: float, seed: int, *, z_tol: float | None = None) -> float | None:
+    """Wall seconds the cached packing took to generate (None if not recorded)."""
+    p = generation_time_path(packing_path(N, z, seed, z_tol=z_tol))
+    try:
+        return float(p.read_text())
+    except (OSError, ValueError):
+        return None
 
 
 def case_seed(N: int, z: float) -> int:

@@ -57,3 +57,45 @@ class ConvergenceWarning(PolytopeWarning):
 
 class NumericalWarning(PolytopeWarning):
     """A solver ended with an inaccurate or uncertain answer."""
+
+
+class MemoryLimitError(PolytopeError, MemoryError):
+    """A computation would need more memory than the limit allows.
+
+    Raised before anything large is allocated; the message names the
+    computation, the estimated bytes and the limit (see
+    :func:`polytope.memory.limit_bytes`).
+
+    Parameters
+    ----------
+    what : str
+        The computation or array that would not fit.
+    needed : float
+        Estimated bytes.
+    limit : float
+        The limit in force (bytes).
+    """
+
+    def __init__(self, what: str, needed: float, limit: float, hint: str = ""):
+        self.what = what
+        self.needed = float(needed)
+        self.limit = float(limit)
+        self.hint = hint
+        msg = (f"{what}: needs an estimated {format_bytes(needed)}, more than the memory "
+               f"limit of {format_bytes(limit)}")
+        if hint:
+            msg += f"; {hint}"
+        super().__init__(msg)
+
+    def __reduce__(self):
+        # picklable (raised in a worker process, re-raised in the caller)
+        return type(self), (self.what, self.needed, self.limit, self.hint)
+
+
+def format_bytes(n: float) -> str:
+    """``1.5e9 -> '1.50 GB'`` (decimal units, as the limits are stated)."""
+    n = float(n)
+    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if abs(n) >= size:
+            return f"{n / size:.2f} {unit}"
+    return f"{n:.0f} B"

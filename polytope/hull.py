@@ -5,9 +5,18 @@ It runs three phases, each a function of its own:
 
 1. :func:`_implicit_equalities`: LPs decide which coordinates are positive
    somewhere on P; the others are the implicit equalities ``x_i = 0`` [1]_.
-2. :func:`_rank_and_basis`: a QR with column pivoting of the free columns
-   gives the rank, the independent rows and an orthonormal basis of the
-   directions of the hull [3]_.
+2. The rank, the independent rows and the directions of the hull, by one of
+   two routes:
+
+   * dense (:func:`_rank_and_basis`): a QR with column pivoting of the free
+     columns gives an orthonormal basis of the directions [3]_;
+   * sparse (:func:`_rank_sparse`): the pivots of an unpivoted sparse
+     factorisation of ``A A^T`` give the dependent rows, verified on a
+     factorisation of the kept rows (:func:`polytope.sparse_factor.independent_rows`),
+     and a selected inversion gives the diagonal of the projector onto the
+     directions (:meth:`polytope.sparse_factor.SparseProjector.projector_diag`)
+     [4]_; memory O(nnz of the factor), no basis.
+
 3. :func:`_interior_point`: the Chebyshev centre within the hull [2]_, a
    point of the relative interior.
 
@@ -21,6 +30,8 @@ References
 .. [3] Businger & Golub, "Linear least squares solutions by Householder
    transformations", Numer. Math. 7, 269 (1965), doi:10.1007/BF01436084
    (QR with column pivoting as a rank-revealing factorisation).
+.. [4] Erisman & Tinney, "On computing certain elements of the inverse of a
+   sparse matrix", Commun. ACM 18, 177 (1975), doi:10.1145/360680.360704.
 """
 
 from __future__ import annotations
@@ -36,15 +47,27 @@ import scipy.sparse.linalg  # noqa: F401  (sp.linalg.norm)
 
 from . import _highs
 from ._checks import readonly
-from .errors import InfeasiblePolytopeError, LPError, NumericalWarning
+from .errors import InfeasiblePolytopeError, InvalidPolytopeError, LPError, NumericalWarning
 from .lp import LPResult, LPStatus, solve_lp
+from .memory import check_fits, fits
+from .sparse_factor import SparseProjector, independent_rows
 
-__all__ = ["AffineHull", "ChebyshevResult", "compute_hull", "solve_chebyshev"]
+__all__ = ["AffineHull", "ChebyshevResult", "HULL_ROUTES", "compute_hull", "solve_chebyshev",
+           "check_route"]
+
+#: Routes of the rank phase: "auto" chooses (see :func:`compute_hull`).
+HULL_ROUTES = ("auto", "dense", "sparse")
 
 #: Relative tolerance on |R_kk| / |R_00| of the pivoted QR, as in
 #: ``numpy.linalg.matrix_rank`` (max(shape) * eps), times 10 for safety
 #: against the slightly weaker rank revelation of pivoted QR versus SVD.
 _RANK_RTOL_FACTOR = 10.0
+
+#: ``route="auto"`` takes the dense route up to this many free coordinates
+#: (where it fits memory): above it the sparse route is faster on force
+#: spaces (rank phase alone, measured from N = 32 to 512 disks: even at
+#: n_free ~ 380).
+_AUTO_DENSE_MAX_FREE = 400
 
 #: Above this many columns the from-scratch LPs of the reduction (first
 #: implicit-equality round, Chebyshev centre) go to HiGHS' interior point
@@ -64,7 +87,7 @@ _X0_RADIUS_CAP = 1e4
 class AffineHull:
     r"""The affine hull of a polytope ``P = {x : A x = b, x >= 0}``.
 
-    ``aff P = {x : A x = b, x[~free] = 0} = x0 + range(basis)``.
+    ``aff P = {x : A x = b, x[~free] = 0} = x0 + {d : A_red d_F = 0, d[~free] = 0}``.
 
     Attributes
     ----------
@@ -75,20 +98,22 @@ class AffineHull:
     x0 : (n,) float
         A point of the relative interior (the Chebyshev centre within the
         hull when it is bounded); ``x0[~free] == 0``. nan if P is empty.
-    basis : (n, D) float
+    basis : (n, D) float or None
         Orthonormal columns spanning ``{d : A d = 0, d[~free] = 0}``; rows of
-        implicit zeros are 0.
+        implicit zeros are 0. None on the sparse route: use ``factor``.
     rank : int
         Rank of ``A[:, free]``.
     dim : int
         ``D = n_free - rank``; 0 for a single point, -1 if P is empty.
     row_norms : (n,) float
-        ``||basis[i, :]||``: the distance, within the hull, from a point x to
-        the facet ``x_i = 0`` is ``x_i / row_norms[i]``. 0 on implicit zeros
-        (and on coordinates constant over P).
+        ``||basis[i, :]|| = sqrt(P_ii)``, P the orthogonal projector onto the
+        directions of the hull: the distance, within the hull, from a point x
+        to the facet ``x_i = 0`` is ``x_i / row_norms[i]``. 0 on implicit
+        zeros (and on coordinates constant over P).
     A_red : scipy.sparse.csr_array (rank, n_free)
         Linearly independent rows of ``A[:, free]``, each scaled to unit
-        Euclidean norm, in the pivot order of the QR.
+        Euclidean norm (over all of A's columns): in the pivot order of the
+        QR on the dense route, in increasing row order on the sparse route.
     b_red : (rank,) float
         The matching entries of b, scaled with their rows.
     empty : bool
@@ -99,14 +124,29 @@ class AffineHull:
         Indices into the rows of A of the rows kept in ``A_red``.
     n_lp : int
         LPs solved to find the implicit equalities.
+    route : str
+        ``"dense"`` or ``"sparse"``: how the rank phase ran.
+    factor : polytope.sparse_factor.SparseProjector or None
+        The factorisation of ``A_red A_red^T`` (projector, solves, re-sync)
+        on the sparse route; None on the dense route (where the QR factor
+        serves) and when ``rank == 0``.
+    pivot_gap : float
+        Evidence of the rank: the smallest kept pivot over the largest
+        dropped one, pivots of the Gram matrix ``A A^T`` (squared distances
+        of rows from the span of the rows before them): from the factor on
+        the sparse route, ``(|R_kk| / |R_k+1,k+1|)^2`` at the cut of the QR
+        on the dense route; inf if no row was dropped.
+    nnz_factor : int
+        Stored entries of the factor that serves :meth:`resync`: L and U on
+        the sparse route, the triangle of R on the dense route.
     timings : dict
-        CPU seconds of the three phases ``"implicit"``, ``"qr"``, ``"x0"``.
+        CPU seconds of the three phases ``"implicit"``, ``"rank"``, ``"x0"``.
     """
 
     n: int
     free: np.ndarray
     x0: np.ndarray
-    basis: np.ndarray
+    basis: np.ndarray | None
     rank: int
     dim: int
     row_norms: np.ndarray
@@ -116,12 +156,17 @@ class AffineHull:
     scale: float
     rows: np.ndarray
     n_lp: int
+    route: str
+    factor: SparseProjector | None
+    pivot_gap: float
+    nnz_factor: int
     # R factor (rank, rank) of the pivoted QR, A_red^T = Q1 R11, so that
-    # A_red A_red^T = R11^T R11 (least-squares corrections without Q1).
-    _R11: np.ndarray = field(repr=False)
+    # A_red A_red^T = R11^T R11 (least-squares corrections without Q1); None
+    # on the sparse route.
+    _R11: np.ndarray | None = field(repr=False)
     # Coordinates seen at (numerically) 0 in some feasible LP solution.
     _zero_seen: np.ndarray = field(repr=False)
-    #: CPU seconds of the phases ("implicit", "qr", "x0"), for benchmarks.
+    #: CPU seconds of the phases ("implicit", "rank", "x0"), for benchmarks.
     timings: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -149,7 +194,7 @@ class AffineHull:
         """
         if self.empty:
             raise InfeasiblePolytopeError("the polytope is empty: it has no affine hull")
-        return _project_affine(x, self.free, self.A_red, self.b_red, self._R11)
+        return _project_affine(x, self.free, self.A_red, self.b_red, self._R11, self.factor)
 
 
 @dataclass(frozen=True, eq=False)
@@ -191,16 +236,30 @@ class _Subspace:
     """What phase 2 found: the independent rows and the directions of the hull."""
 
     rank: int
+    dim: int
     rows: np.ndarray        # (rank,) int
     A_red: sp.csr_array     # (rank, n_free)
     b_red: np.ndarray       # (rank,)
-    R11: np.ndarray         # (rank, rank)
-    basis: np.ndarray       # (n, D)
+    R11: np.ndarray | None  # (rank, rank); None on the sparse route
+    basis: np.ndarray | None  # (n, D); None on the sparse route
     row_norms: np.ndarray   # (n,)
+    route: str = "dense"
+    factor: SparseProjector | None = None
+    pivot_gap: float = float("inf")
+    nnz_factor: int = 0
+    consistent: bool = True   # False: a dropped row contradicts the kept ones (P empty)
 
 
-def compute_hull(A: sp.csr_array, b: np.ndarray,
-                 tol: float) -> tuple[AffineHull, ChebyshevResult | None]:
+def check_route(route) -> str:
+    """``route`` if it is one of :data:`HULL_ROUTES`, else InvalidPolytopeError."""
+    if not isinstance(route, str) or route not in HULL_ROUTES:
+        raise InvalidPolytopeError(
+            f"hull_route must be one of {', '.join(map(repr, HULL_ROUTES))}; got {route!r}")
+    return route
+
+
+def compute_hull(A: sp.csr_array, b: np.ndarray, tol: float,
+                 route: str = "auto") -> tuple[AffineHull, ChebyshevResult | None]:
     """The affine hull of ``{x : A x = b, x >= 0}``, and its Chebyshev centre if found on the way.
 
     Parameters
@@ -209,6 +268,15 @@ def compute_hull(A: sp.csr_array, b: np.ndarray,
     b : (m,) float
     tol : float
         Relative tolerance of the implicit zeros (see :class:`polytope.Polytope`).
+    route : {"auto", "dense", "sparse"}
+        Rank phase. "dense": pivoted QR and an orthonormal basis (memory
+        O(n_free (m + D))); "sparse": sparse factorisation, no basis (memory
+        O(nnz of the factor)); "auto": dense up to a few hundred free
+        coordinates (where it is the faster) if it fits the memory limit,
+        else sparse. The sparse route falls back to the dense one, with a
+        NumericalWarning, when its rank is not established (pivot gap below
+        :data:`polytope.sparse_factor.PIVOT_GAP_MIN` or a dropped row off the
+        span of the kept ones).
 
     Returns
     -------
@@ -217,7 +285,16 @@ def compute_hull(A: sp.csr_array, b: np.ndarray,
         The Chebyshev centre (backend ``"highs"``) when the LP of the
         interior point already is the Chebyshev LP (dim > 0, the radius cap
         not reached); None otherwise.
+
+    Raises
+    ------
+    InvalidPolytopeError
+        If ``route`` is not one of :data:`HULL_ROUTES`.
+    MemoryLimitError
+        If the dense route is needed (``route="dense"``, or a fallback) and
+        its arrays do not fit the memory limit; raised before allocating.
     """
+    route = check_route(route)
     n = A.shape[1]
     An, bn = _row_normalise(A, b)
     # Rows with A_i = 0: consistent iff b_i = 0 (HiGHS would also say so).
@@ -229,15 +306,18 @@ def compute_hull(A: sp.csr_array, b: np.ndarray,
     if imp.empty:
         return _empty_hull(n, imp.n_lp), None
     t1 = time.process_time()
-    sub = _rank_and_basis(An, bn, imp.free)
+    sub = _rank_phase(An, bn, imp.free, route)
+    if not sub.consistent:
+        return _empty_hull(n, imp.n_lp), None
     t2 = time.process_time()
     x0, radius, lp = _interior_point(sub, imp, tol)
     hull = AffineHull(
         n=n, free=readonly(imp.free.copy()), x0=readonly(x0), basis=sub.basis, rank=sub.rank,
-        dim=sub.basis.shape[1], row_norms=sub.row_norms, A_red=sub.A_red, b_red=sub.b_red,
-        empty=False, scale=imp.scale, rows=sub.rows, n_lp=imp.n_lp, _R11=sub.R11,
+        dim=sub.dim, row_norms=sub.row_norms, A_red=sub.A_red, b_red=sub.b_red,
+        empty=False, scale=imp.scale, rows=sub.rows, n_lp=imp.n_lp, route=sub.route,
+        factor=sub.factor, pivot_gap=sub.pivot_gap, nnz_factor=sub.nnz_factor, _R11=sub.R11,
         _zero_seen=readonly(imp.zero_seen.copy()),
-        timings=dict(implicit=t1 - t0, qr=t2 - t1, x0=time.process_time() - t2))
+        timings=dict(implicit=t1 - t0, rank=t2 - t1, x0=time.process_time() - t2))
     center = None
     if lp is not None:
         center = ChebyshevResult(hull.x0, radius, lp.status, lp.message, "highs")
@@ -258,21 +338,28 @@ def _empty_hull(n: int, n_lp: int) -> AffineHull:
         basis=readonly(np.zeros((n, 0))), rank=0, dim=-1,
         row_norms=readonly(np.zeros(n)), A_red=sp.csr_array((0, 0)),
         b_red=readonly(np.zeros(0)), empty=True, scale=float("nan"),
-        rows=readonly(np.zeros(0, int)), n_lp=n_lp,
+        rows=readonly(np.zeros(0, int)), n_lp=n_lp, route="dense", factor=None,
+        pivot_gap=float("inf"), nnz_factor=0,
         _R11=readonly(np.zeros((0, 0))), _zero_seen=readonly(np.zeros(n, bool)))
 
 
-def _project_affine(x, free, A_red, b_red, R11) -> np.ndarray:
-    """``x`` projected orthogonally onto ``{A_red x_F = b_red, x[~free] = 0}``."""
+def _project_affine(x, free, A_red, b_red, R11, factor=None) -> np.ndarray:
+    """``x`` projected orthogonally onto ``{A_red x_F = b_red, x[~free] = 0}``.
+
+    ``x <- x - A^T (A A^T)^{-1} (A x - b)`` with ``A A^T = R^T R`` (dense
+    route) or the sparse factor; a second pass (iterative refinement)
+    brings the residual to rounding.
+    """
     x = np.array(x, dtype=np.float64, copy=True)
     out = np.zeros(free.size)
     xf = x[free]
-    if R11.shape[0]:
-        # x <- x - A^T (A A^T)^{-1} (A x - b) with A A^T = R^T R; a second
-        # pass (iterative refinement) brings the residual to rounding.
+    if A_red.shape[0]:
         for _ in range(2):
-            z = sla.solve_triangular(R11, A_red @ xf - b_red, trans="T", check_finite=False)
-            xf = xf - A_red.T @ sla.solve_triangular(R11, z, check_finite=False)
+            if factor is not None:
+                xf, _ = factor.resync(xf)
+            else:
+                z = sla.solve_triangular(R11, A_red @ xf - b_red, trans="T", check_finite=False)
+                xf = xf - A_red.T @ sla.solve_triangular(R11, z, check_finite=False)
     out[free] = xf
     return out
 
@@ -392,25 +479,99 @@ def _lower_caps(h, undecided: np.ndarray, u_lp: float) -> None:
 
 # ----------------------------------------------------------------- phase 2
 
-def _rank_and_basis(An: sp.csr_array, bn: np.ndarray, free: np.ndarray) -> _Subspace:
-    """Phase 2: rank, independent rows and null-space basis of ``A[:, free]`` (rows normalised)."""
+def _rank_phase(An: sp.csr_array, bn: np.ndarray, free: np.ndarray, route: str) -> _Subspace:
+    """Phase 2 on the route asked for ("auto" resolved here, see :func:`compute_hull`)."""
+    n_f, k = int(free.sum()), An.shape[0]
+    nbytes = _dense_bytes(free.size, n_f, k)
+    if route == "auto":
+        route = "dense" if n_f <= _AUTO_DENSE_MAX_FREE and fits(nbytes) else "sparse"
+    if route == "dense":
+        return _rank_and_basis(An, bn, free)
+    sub = _rank_sparse(An, bn, free)
+    if sub is not None:
+        return sub
+    return _rank_and_basis(An, bn, free, hint="the sparse rank test was inconclusive (see the "
+                           "NumericalWarning): no route can establish the rank within the limit")
+
+
+def _dense_bytes(n: int, n_f: int, k: int) -> float:
+    """Bytes of the dense route: ``A_F^T`` (n_f x k) and its QR copy, the null-space
+    block and its copy (n_f x D each), the basis (n x D)."""
+    D = max(n_f - min(n_f, k), 0)
+    return 8.0 * (2.0 * n_f * k + 2.0 * n_f * D + float(n) * D)
+
+
+def _rank_and_basis(An: sp.csr_array, bn: np.ndarray, free: np.ndarray,
+                    hint: str = 'use hull_route="sparse" (no dense basis)') -> _Subspace:
+    """Phase 2, dense route: rank, independent rows and null-space basis of ``A[:, free]``.
+
+    Raises
+    ------
+    MemoryLimitError
+        If the dense arrays (:func:`_dense_bytes`) exceed the memory limit.
+    """
     n, m = free.size, An.shape[0]
     fidx = np.flatnonzero(free)
     n_f = fidx.size
+    check_fits(f"the dense rank phase of the hull (QR of {n_f} x {m}, basis of {n} x "
+               f"{max(n_f - min(n_f, m), 0)})", _dense_bytes(n, n_f, m), hint=hint)
     Af = sp.csr_array(An[:, fidx])
     keep_rows = np.flatnonzero(sp.linalg.norm(Af, axis=1) > 0) if m else np.zeros(0, int)
+    gap = float("inf")
     if n_f == 0 or keep_rows.size == 0:
         rank, rows = 0, np.zeros(0, int)
         R11 = np.zeros((0, 0))
         N = np.eye(n_f)
     else:
-        rank, piv, R11, N = _pivoted_qr_null_space(Af[keep_rows].toarray().T)
+        rank, piv, R11, N, gap = _pivoted_qr_null_space(Af[keep_rows].toarray().T)
         rows = keep_rows[piv[:rank]]
     basis = np.zeros((n, n_f - rank))
     basis[fidx] = N
-    return _Subspace(rank=rank, rows=readonly(rows), A_red=sp.csr_array(An[rows][:, fidx]),
-                     b_red=readonly(bn[rows].copy()), R11=readonly(R11), basis=readonly(basis),
-                     row_norms=readonly(np.linalg.norm(basis, axis=1)))
+    return _Subspace(rank=rank, dim=n_f - rank, rows=readonly(rows),
+                     A_red=sp.csr_array(An[rows][:, fidx]), b_red=readonly(bn[rows].copy()),
+                     R11=readonly(R11), basis=readonly(basis),
+                     row_norms=readonly(np.linalg.norm(basis, axis=1)), route="dense",
+                     pivot_gap=gap, nnz_factor=rank * (rank + 1) // 2)
+
+
+def _rank_sparse(An: sp.csr_array, bn: np.ndarray, free: np.ndarray) -> _Subspace | None:
+    """Phase 2, sparse route: rank and independent rows by the pivots of ``A_F A_F^T``.
+
+    Returns None (after a NumericalWarning) when the rank is not established
+    (:attr:`polytope.sparse_factor.RowRank.clear`): the caller then takes
+    the dense route. ``consistent=False`` when a dropped row's b contradicts
+    the kept rows: P is empty. ``row_norms = sqrt(P_ii)`` from the factor's
+    selected inverse.
+    """
+    n = free.size
+    fidx = np.flatnonzero(free)
+    n_f = fidx.size
+    Af = sp.csr_array(An[:, fidx])
+    nz = np.flatnonzero(sp.linalg.norm(Af, axis=1) > 0) if An.shape[0] else np.zeros(0, int)
+    row_norms = np.zeros(n)
+    if n_f == 0 or nz.size == 0:
+        row_norms[fidx] = 1.0
+        return _Subspace(rank=0, dim=n_f, rows=readonly(np.zeros(0, int)),
+                         A_red=sp.csr_array((0, n_f)), b_red=readonly(np.zeros(0)), R11=None,
+                         basis=None, row_norms=readonly(row_norms), route="sparse")
+    rr = independent_rows(Af[nz], bn[nz])
+    if not rr.clear:
+        warnings.warn(
+            f"hull: the sparse rank test is inconclusive (pivot gap {rr.pivot_gap:.3g}, "
+            f"span residual of the dropped rows {rr.span_residual:.3g}); using the dense route",
+            NumericalWarning, stacklevel=4)
+        return None
+    rows = nz[rr.kept]
+    if not rr.consistent:
+        return _Subspace(rank=rows.size, dim=-1, rows=readonly(rows), A_red=sp.csr_array((0, n_f)),
+                         b_red=readonly(np.zeros(0)), R11=None, basis=None,
+                         row_norms=readonly(row_norms), route="sparse", consistent=False)
+    factor = rr.factor
+    row_norms[fidx] = np.sqrt(factor.projector_diag())
+    return _Subspace(rank=rows.size, dim=n_f - rows.size, rows=readonly(rows),
+                     A_red=sp.csr_array(An[rows][:, fidx]), b_red=readonly(bn[rows].copy()),
+                     R11=None, basis=None, row_norms=readonly(row_norms), route="sparse",
+                     factor=factor, pivot_gap=rr.pivot_gap, nnz_factor=factor.nnz_factor)
 
 
 def _pivoted_qr_null_space(M: np.ndarray):
@@ -429,6 +590,9 @@ def _pivoted_qr_null_space(M: np.ndarray):
     R11 : (rank, rank) upper triangular
     N : (n_f, n_f - rank)
         Orthonormal basis of ``{d : M^T d = 0}``.
+    gap : float
+        ``(|R_kk| / |R_k+1,k+1|)^2`` at the cut k = rank (inf without a
+        dropped column): the gap in the units of Gram-matrix pivots.
 
     Notes
     -----
@@ -460,7 +624,8 @@ def _pivoted_qr_null_space(M: np.ndarray):
     else:
         N = np.ascontiguousarray(C)
     R11 = np.triu(qr[:rank, :rank])
-    return rank, jpvt[:k] - 1, R11, N
+    gap = float((d[rank - 1] / d[rank]) ** 2) if 0 < rank < d.size and d[rank] > 0 else float("inf")
+    return rank, jpvt[:k] - 1, R11, N, gap
 
 
 # ----------------------------------------------------------------- phase 3
@@ -478,8 +643,9 @@ def _interior_point(sub: _Subspace, imp: _Implicit, tol: float):
         None for dim 0 (x0 is then the single point, from phase 1).
     """
     free, scale = imp.free, imp.scale
-    if sub.basis.shape[1] == 0:
-        x0 = _project_affine(np.where(free, imp.point, 0.0), free, sub.A_red, sub.b_red, sub.R11)
+    if sub.dim == 0:
+        x0 = _project_affine(np.where(free, imp.point, 0.0), free, sub.A_red, sub.b_red, sub.R11,
+                             sub.factor)
         return x0, float("nan"), None
     n_f = int(free.sum())
     lp = _chebyshev_lp(sub.A_red, sub.b_red / scale, sub.row_norms[free], _X0_RADIUS_CAP, "highs")
@@ -487,7 +653,7 @@ def _interior_point(sub: _Subspace, imp: _Implicit, tol: float):
         raise _lp_failure("Chebyshev LP of the hull reduction", lp.status.name, lp.message)
     x0 = np.zeros(free.size)
     x0[free] = lp.x[:n_f] * scale
-    x0 = _project_affine(x0, free, sub.A_red, sub.b_red, sub.R11)
+    x0 = _project_affine(x0, free, sub.A_red, sub.b_red, sub.R11, sub.factor)
     r = lp.x[n_f]
     if r <= tol:
         warnings.warn(
@@ -551,8 +717,9 @@ def solve_chebyshev(h: AffineHull, backend: str) -> ChebyshevResult:
     """The Chebyshev centre within a non-empty hull, by a new LP on `backend`.
 
     ``max r  s.t.  A_red x_F = b_red,  x_i >= r ||B_i||  (i free),  r >= 0``
-    with B = ``h.basis`` [2]_, solved in units where the typical coordinate
-    is 1. dim 0: the single point, radius 0.
+    with ``||B_i|| = h.row_norms[i]`` [2]_ (B any orthonormal basis of the
+    directions), solved in units where the typical coordinate is 1. dim 0:
+    the single point, radius 0.
     """
     if h.dim == 0:
         return ChebyshevResult(readonly(h.x0.copy()), 0.0, LPStatus.OPTIMAL,

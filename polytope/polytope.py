@@ -2,7 +2,8 @@ r"""Polytopes in standard form, :math:`P = \{x \in \mathbb{R}^n : A x = b,\ x \g
 
 The geometry (affine hull, dimension, implicit equalities, Chebyshev centre,
 coordinate ranges, optimal faces) is computed by linear programming and one
-rank-revealing QR factorisation; nothing here knows about grains.
+rank-revealing factorisation (a dense pivoted QR, or a sparse factorisation
+of ``A A^T`` for large sparse A); nothing here knows about grains.
 :class:`Polytope` holds the data and the cached results; the hull reduction
 lives in :mod:`polytope.hull`, the coordinate ranges in :mod:`polytope.facets`.
 
@@ -36,7 +37,7 @@ from . import _highs
 from ._checks import check_scalar, readonly
 from .errors import InfeasiblePolytopeError, InvalidPolytopeError, LPError, NumericalWarning
 from .facets import FacetBounds, _facet_bounds
-from .hull import AffineHull, ChebyshevResult, compute_hull, solve_chebyshev
+from .hull import AffineHull, ChebyshevResult, check_route, compute_hull, solve_chebyshev
 from .lp import LPResult, LPStatus, check_backend, solve_lp
 from .qp import project_nonneg
 
@@ -127,11 +128,17 @@ class Polytope:
         Relative tolerance of the geometry, in units of the typical positive
         coordinate (``hull.scale``): a coordinate whose largest value over P
         is below ``tol * scale`` counts as an implicit zero. Default 1e-7.
+    hull_route : {"auto", "dense", "sparse"}, optional
+        Route of the rank phase of :attr:`hull` (see
+        :func:`polytope.hull.compute_hull`): "dense" (pivoted QR, an
+        orthonormal ``hull.basis``), "sparse" (sparse factorisation,
+        ``hull.basis`` None, ``hull.factor`` set), "auto" (default: dense for
+        small problems that fit memory, sparse otherwise).
 
     Raises
     ------
     InvalidPolytopeError
-        On wrong shapes, non-finite entries, or n == 0.
+        On wrong shapes, non-finite entries, n == 0, or an unknown ``hull_route``.
 
     Notes
     -----
@@ -149,7 +156,11 @@ class Polytope:
     2. *Rank.* QR with column pivoting of ``A[:, free]^T`` (rows of A first
        scaled to unit norm) gives the rank ``r`` [3]_, the independent rows
        (the first r pivots) and an orthonormal null-space basis (the trailing
-       columns of the full Q).
+       columns of the full Q). The sparse route instead factorises
+       ``A_F A_F^T`` without pivoting: dependent rows have pivots at the
+       rounding level, and are verified to lie in the span of the others;
+       ``row_norms`` come from the diagonal of the projector, by selected
+       inversion (:mod:`polytope.sparse_factor`).
     3. *Interior point.* The Chebyshev centre within the hull [2]_,
        ``max r  s.t.  A x = b, x_i >= r * row_norms[i] (i free)``.
 
@@ -177,11 +188,18 @@ class Polytope:
     >>> Q = Polytope([[1.0, 1, 1, 0], [1, 1, 1, 1]], [1.0, 1])
     >>> Q.dim, Q.hull.implicit_zeros
     (2, array([3]))
+
+    The same hull by the sparse route (no basis; the factor of ``A A^T``):
+
+    >>> S = Polytope([[1.0, 1, 1, 0], [1, 1, 1, 1]], [1.0, 1], hull_route="sparse")
+    >>> S.dim, S.hull.route, S.hull.basis is None, S.hull.row_norms.round(6)
+    (2, 'sparse', True, array([0.816497, 0.816497, 0.816497, 0.      ]))
     """
 
     A: sp.csr_array
     b: np.ndarray
     tol: float = 1e-7
+    hull_route: str = "auto"
 
     def __post_init__(self):
         # Normalise the constructor's own arguments (private read-only
@@ -193,6 +211,7 @@ class Polytope:
         object.__setattr__(self, "A", A)
         object.__setattr__(self, "b", readonly(b))
         object.__setattr__(self, "tol", tol)
+        check_route(self.hull_route)
 
     # ------------------------------------------------------------------ basics
     @property
@@ -363,7 +382,7 @@ class Polytope:
         """P with the rows ``x_j = 0`` (j in `zero`) appended."""
         E = sp.csr_array((np.ones(zero.size), (np.arange(zero.size), zero)), shape=(zero.size, self.n))
         return Polytope(sp.vstack([self.A, E], format="csr"), np.r_[self.b, np.zeros(zero.size)],
-                        tol=self.tol)
+                        tol=self.tol, hull_route=self.hull_route)
 
     @cached_property
     def is_bounded(self) -> bool:
@@ -390,7 +409,7 @@ class Polytope:
     def _reduction(self) -> tuple[AffineHull, ChebyshevResult | None]:
         # The reduction's interior point is the Chebyshev centre (HiGHS): kept
         # for chebyshev_center() when that LP was the exact one.
-        return compute_hull(self.A, self.b, self.tol)
+        return compute_hull(self.A, self.b, self.tol, self.hull_route)
 
     @cached_property
     def hull(self) -> AffineHull:
@@ -422,7 +441,8 @@ class Polytope:
         Notes
         -----
         ``max r  s.t.  A_red x_F = b_red,  x_i >= r ||B_i||  (i free),  r >= 0``
-        with B = ``hull.basis``: within the hull the distance from x to the
+        with ``||B_i|| = hull.row_norms[i]`` (B an orthonormal basis of the
+        hull's directions): within the hull the distance from x to the
         facet ``x_i = 0`` is ``x_i / ||B_i||`` [2]_. Solved in units where
         the typical coordinate is 1.
 
@@ -571,7 +591,7 @@ class Polytope:
         ``min ||y - x||^2  s.t.  A_red y_F = b_red, y_F >= 0, y[~free] = 0``
         by OSQP with solution polishing [4]_ (active-set refinement), then an
         exact clean-up: orthogonal projection onto the affine hull (least
-        squares through the QR factor of the hull) and clipping of the tiny
+        squares through the factor of the hull) and clipping of the tiny
         negatives this creates, twice.
         """
         x = self._vector(x, "x")

@@ -379,7 +379,7 @@ def test_chebyshev_center_kept_from_the_reduction():
     fresh = solve_chebyshev(P.hull, "highs")
     assert fresh.radius == pytest.approx(c.radius, rel=1e-12)
     np.testing.assert_allclose(fresh.center, c.center, atol=1e-12)
-    assert set(P.hull.timings) == {"implicit", "qr", "x0"}
+    assert set(P.hull.timings) == {"implicit", "rank", "x0"}
 
 
 # ----------------------------------------------------------------- project

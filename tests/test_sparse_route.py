@@ -1,12 +1,14 @@
 """Sparse projector route: factorised P = I - M^T (M M^T)^{-1} M.
 
 The sparse and dense routes consume the random stream identically (dense with
-``direction="projector"``), so for the same seed they must give the same
-chain to round-off; polytope billiards have zero Lyapunov exponent (flat
+``direction="projector"`` or ``"sparse"``, with or without a hull basis), so
+for the same seed they must give the same chain to round-off; polytope billiards have zero Lyapunov exponent (flat
 walls), so round-off differences grow only slowly along a chain.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -15,6 +17,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from polytope.errors import SamplingError
+from polytope.sampling.kernels import billiard as bmod
 from polytope.sampling.kernels import sparse as spmod
 from polytope.sampling.kernels.billiard import BilliardKernel
 from polytope.sampling.kernels.sparse import SparseProjector
@@ -52,13 +55,31 @@ def test_projector_matches_dense():
     assert corr > 0
 
 
+def xspace(geom):
+    """The same polytope without its basis (what a sparse hull gives the sampler)."""
+    return dataclasses.replace(geom, Q=None, dim=geom.D)
+
+
+#: (label, geometry without basis?, options): every billiard route that draws
+#: P g / |P g| directions, which consume the random stream as the sparse route
+ROUTES = [
+    ("dense-projector", False, dict(route="dense", direction="projector")),
+    ("hybrid", False, dict(route="dense", direction="sparse")),
+    ("x-space hybrid", True, dict(route="dense")),
+    ("x-space dense-projector", True, dict(route="dense", direction="projector")),
+    ("x-space sparse", True, dict(route="sparse")),
+]
+
+
 @pytest.mark.parametrize("maker", [sparse_polytope, random_polytope])
-def test_same_chain_as_dense(maker):
+@pytest.mark.parametrize("label, no_basis, opts", ROUTES, ids=[r[0] for r in ROUTES])
+def test_same_chain_as_sparse(maker, label, no_basis, opts):
+    """Dense, hybrid-dense and sparse billiards: the same chain to round-off for a seed."""
     A, b = maker()
     geom = geom_from_standard_form(A, b)
-    kd = BilliardKernel(geom, tune=False, route="dense", direction="projector")
     ks = BilliardKernel(geom, tune=False, route="sparse")
-    assert ks.route == "sparse" and kd.route == "dense"
+    kd = BilliardKernel(xspace(geom) if no_basis else geom, tune=False, **opts)
+    assert ks.route == "sparse" and kd.route == opts["route"]
     n = geom.n_free
     xd, xs = geom.center.copy(), geom.center.copy()
     od, os_ = np.empty((300, n)), np.empty((300, n))
@@ -67,7 +88,47 @@ def test_same_chain_as_dense(maker):
     assert cd["bounces"] == cs["bounces"] and cd["bounces"] > 1000
     scale = np.abs(od).max()
     assert np.abs(od - os_).max() < 1e-9 * scale
-    assert os_.min() >= 0 and np.abs(os_ @ A.T - b).max() < 1e-11 * np.abs(b).max()
+    for o in (od, os_):
+        assert o.min() >= 0 and np.abs(o @ A.T - b).max() < 1e-11 * np.abs(b).max()
+
+
+def test_route_labels():
+    geom = geom_from_standard_form(*sparse_polytope())
+    labels = {(False, "auto"): "dense", (True, "auto"): "hybrid", (False, "sparse"): "sparse",
+              (True, "sparse"): "sparse"}
+    for (no_basis, route), want in labels.items():
+        k = BilliardKernel(xspace(geom) if no_basis else geom, tune=False, route=route)
+        assert k.route_label == want
+        x = geom.center.copy()
+        info = k.run(x, 2, 1, np.random.default_rng(0), np.empty((2, geom.n_free)))
+        assert info["billiard_route"] == want
+
+
+def test_projector_from_factor_matches_basis():
+    """Without a basis the dense P is built from the factor: equal to Q Q^T."""
+    A, b = sparse_polytope()
+    geom = geom_from_standard_form(A, b)
+    _, P, pdiag, _ = bmod._dense_arrays(xspace(geom), "float64")
+    Q = np.asarray(geom.Q)
+    assert np.abs(P - Q @ Q.T).max() < 1e-12
+    assert np.array_equal(pdiag, np.diagonal(P))
+
+
+def test_projector_blocks_invariant(monkeypatch):
+    """Blocks of a few columns (several solve_many calls) give the same P."""
+    geom = xspace(geom_from_standard_form(*sparse_polytope()))
+    _, P1, _, _ = bmod._dense_arrays(geom, "float64")
+    monkeypatch.setattr(bmod, "P_BLOCK_DOUBLES", 7 * 2 * (geom.n_free + geom.A_red.shape[0]))
+    assert bmod._p_block(geom.n_free, geom.A_red.shape[0]) == 7
+    g2 = xspace(geom_from_standard_form(*sparse_polytope()))
+    _, P2, _, _ = bmod._dense_arrays(g2, "float64")
+    assert np.abs(P1 - P2).max() < 1e-14
+
+
+def test_direction_basis_needs_a_basis():
+    geom = xspace(geom_from_standard_form(*cube(3)))
+    with pytest.raises(SamplingError, match="direction='basis'.*billiard"):
+        BilliardKernel(geom, route="dense", direction="basis")
 
 
 def test_sparse_route_cube_moments():
@@ -87,8 +148,11 @@ def test_auto_route_by_size(monkeypatch):
     A, b = sparse_polytope()
     geom = geom_from_standard_form(A, b)
     assert BilliardKernel(geom, tune=False).route == "dense"
-    monkeypatch.setattr(spmod, "DENSE_MAX_N", A.shape[1] - 1)
+    n = A.shape[1]
+    monkeypatch.setattr(spmod, "DENSE_MAX_BYTES", 8.0 * n * n - 1)
     assert BilliardKernel(geom, tune=False).route == "sparse"
+    monkeypatch.setattr(spmod, "DENSE_MAX_BYTES", 8.0 * n * n)
+    assert BilliardKernel(geom, tune=False).route == "dense"
 
 
 def test_rank_deficient_named():
@@ -106,8 +170,6 @@ def test_bad_b_named():
 
 def test_sparse_refuses_rounding():
     A, b = cube(3)
-    import dataclasses
-
     geom = dataclasses.replace(geom_from_standard_form(A, b), T=np.eye(3))
     with pytest.raises(SamplingError, match="rounding"):
         BilliardKernel(geom, route="sparse")

@@ -151,7 +151,7 @@ def test_real_packing_interval(net_and_ys):
         if P.dim == 0:
             np.testing.assert_allclose(P.hull.x0, f, atol=1e-7)
         else:
-            support = np.abs(P.hull.basis).max(axis=1) > 1e-9
+            support = P.hull.row_norms > 1e-9       # coordinates that move along the face
             assert support.sum() < 0.05 * net.n_contacts        # local
     with pytest.raises(InfeasibleStressError):
         force_space(net, ys.tau_max + 1e-6 * ys.width, interval=ys)

@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from polytope import memory
+
 from .geometry import SamplerGeometry
 from .kernels import KERNELS
 from .observables import BatchMeans, Moments
@@ -26,14 +28,26 @@ TRACE_CAP = 1 << 22
 
 #: burn-in samples kept per chain and phase (for the pilot fit and the phase
 #: tail) are decimated by 2 beyond this many doubles, but never below
-#: COLLECT_MIN_ROWS rows: memory O(chains x n), whatever the burn-in length
+#: COLLECT_MIN_ROWS rows, and never above COLLECT_MAX_BYTES (down to
+#: COLLECT_FLOOR_ROWS rows): memory O(chains x n), whatever the burn-in length
 COLLECT_CAP_DOUBLES = 1 << 22
 COLLECT_MIN_ROWS = 2048
+#: bytes of burn-in samples kept per chain (and as many again for a pilot pool)
+COLLECT_MAX_BYTES = 1 << 27
+#: fewest rows kept per chain and phase (the R-hat of a phase needs >= 4 per half)
+COLLECT_FLOOR_ROWS = 64
 
 
 def collect_cap(n_free: int) -> int:
-    """Rows of ``n_free`` doubles kept per chain and phase before halving (the cap above)."""
-    return max(COLLECT_MIN_ROWS, COLLECT_CAP_DOUBLES // max(1, n_free))
+    """Rows of ``n_free`` doubles kept per chain and phase before halving (the caps above).
+
+    Examples
+    --------
+    >>> collect_cap(100), collect_cap(3000), collect_cap(49000)
+    (41943, 2048, 342)
+    """
+    rows = max(COLLECT_MIN_ROWS, COLLECT_CAP_DOUBLES // max(1, n_free))
+    return max(COLLECT_FLOOR_ROWS, min(rows, COLLECT_MAX_BYTES // (8 * max(1, n_free))))
 
 
 @dataclass
@@ -106,9 +120,12 @@ class Chain:
 
 
 def add_counters(acc: dict, c: dict) -> None:
-    """Sum counters; keys starting with ``max_`` are maxima, ``min_`` minima."""
+    """Sum counters; keys starting with ``max_`` are maxima, ``min_`` minima; strings
+    (labels such as the billiard's route) are kept as given."""
     for k, v in c.items():
-        if isinstance(v, (int, float, np.integer, np.floating)):
+        if isinstance(v, str):
+            acc[k] = v
+        elif isinstance(v, (int, float, np.integer, np.floating)):
             if k.startswith("max_"):
                 acc[k] = max(acc.get(k, -np.inf), v)
             elif k.startswith("min_"):
@@ -210,6 +227,8 @@ class Runner:
 
     #: thread-count variables set to 1 in the workers (one BLAS thread each)
     THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+    #: the memory limit passed to the workers (:mod:`polytope.memory`)
+    LIMIT_VAR = "POLYTOPE_MEMORY_LIMIT"
 
     def __init__(self, jobs: int, chains: int):
         self.jobs = max(1, min(int(jobs), chains))
@@ -219,11 +238,14 @@ class Runner:
             import multiprocessing as mp
 
             # set before the spawned interpreters import numpy (they copy
-            # os.environ at start-up)
-            old = {k: os.environ.get(k) for k in self.THREAD_VARS}
+            # os.environ at start-up); the memory limit in force here
+            # (memory.set_limit included) becomes the workers' limit
+            names = self.THREAD_VARS + (self.LIMIT_VAR,)
+            old = {k: os.environ.get(k) for k in names}
             try:
                 for k in self.THREAD_VARS:
                     os.environ[k] = "1"
+                os.environ[self.LIMIT_VAR] = repr(memory.limit_bytes())
                 self.pool = cf.ProcessPoolExecutor(self.jobs, mp_context=mp.get_context("spawn"))
                 # start the workers now, while the environment is set
                 list(self.pool.map(_noop, range(self.jobs)))

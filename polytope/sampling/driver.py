@@ -1,8 +1,9 @@
 """The sampling driver: :func:`sample`, composed of named phases.
 
 ``sample`` runs :func:`validate_options` (one frozen :class:`SampleOptions`)
--> :func:`start_chains` (geometry, rounding, start points, generators) ->
-:func:`run_burn_in` -> :func:`run_main_rounds` (each round sized by the pure
+-> :func:`start_chains` (geometry, rounding, start points, generators, kernel
+options resolved) -> :func:`check_memory` -> :func:`run_burn_in` ->
+:func:`run_main_rounds` (each round sized by the pure
 :func:`next_round_size`) -> :func:`assemble_result`.  Kernels only move one
 chain (``kernels/base.py``); :mod:`polytope.sampling.chains` advances chains
 in blocks, serially or in processes.
@@ -17,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from polytope import memory
 from polytope._checks import check_scalar, readonly
 from polytope.errors import (
     ConvergenceWarning,
@@ -29,7 +31,7 @@ from . import diagnostics as dg
 from .chains import Chain, Runner, add_counters, collect_cap
 from .estimates import (ESS_MIN, RHAT_MAX, conservative_se, estimates, finalize_observables,
                         inf_errors, target_rel_error)
-from .geometry import SamplerGeometry, build_geometry
+from .geometry import SamplerGeometry, build_geometry, check_dense_basis_fits
 from .kernels import KERNELS
 from .observables import OBSERVABLE_TYPES, BatchMeans, Moments, pooled_batch_stderr
 from .result import ChainState, SampleResult
@@ -37,7 +39,7 @@ from .rounding import rounding_matrix
 
 __all__ = ["sample", "dispersed_starts", "validate_options", "SampleOptions", "start_chains",
            "run_burn_in", "burn_in_verdict", "run_main_rounds", "sample_cap", "first_round_size",
-           "next_round_size", "assemble_result"]
+           "next_round_size", "assemble_result", "kept_bytes", "check_kept_fits"]
 
 #: flops of kernel work per driver block; blocks are the unit of re-sync,
 #: time checks and observable updates.
@@ -182,20 +184,45 @@ def _check_starts(state, n: int, chains: int) -> np.ndarray:
     return Xs
 
 
+def _no_basis(hull) -> bool:
+    """Whether the hull has no dense basis (a large polytope: x-space geometry only)."""
+    return getattr(hull, "basis", None) is None
+
+
+def _needs_basis(method: str, rounding, state=None) -> bool:
+    """Whether the sampler moves along an orthonormal basis of the hull or uses a rounding map."""
+    T = getattr(state, "T", None)
+    return bool(KERNELS[method].needs_basis or rounding is not None or T is not None)
+
+
+def _check_basis_needs(hull, method: str, rounding, state=None) -> None:
+    """On a hull without a basis, check that the basis a method or rounding needs fits memory.
+
+    The basis is then computed on demand (:func:`~polytope.sampling.geometry.dense_basis`);
+    one that cannot fit is refused here, before any sampling, naming what asked for it.
+    """
+    if not _no_basis(hull) or hull.dim < 1 or not _needs_basis(method, rounding, state):
+        return
+    what = f"method={method!r}" if KERNELS[method].needs_basis else "a rounding map"
+    check_dense_basis_fits(hull, what)
+
+
 def validate_options(P, method="auto", *, chains=None, n_steps=None, burn_in=None, thin=None,
                      time_budget=None, target_rel_error=None, target="mean_sq_distance",
                      observables=(), rounding=None, state=None, keep_samples=False, jobs=1,
                      progress=False, options=None) -> SampleOptions:
     """Check the arguments of :func:`sample` once; return them as a frozen record.
 
-    Computes the affine hull of ``P`` (its dimension decides ``"auto"``).
+    Computes the affine hull of ``P`` (its dimension, and whether it has a
+    dense basis, decide ``"auto"``).
 
     Raises
     ------
     SamplingError
-        A bad argument (named in the message, with what was received), or an
+        A bad argument (named in the message, with what was received), an
         explicit ``chains`` / ``thin`` / ``method`` that disagrees with the
-        continued ``state``.
+        continued ``state``, or a method or rounding that needs a basis of
+        the hull when it has none (large polytopes: use ``"billiard"``).
     StartPointError
         Start points or a chain state of the wrong shape.
     InfeasiblePolytopeError
@@ -224,12 +251,13 @@ def validate_options(P, method="auto", *, chains=None, n_steps=None, burn_in=Non
     else:
         chains = DEFAULT_CHAINS if chains is None else chains
         if method == "auto":
-            method = "billiard" if (hull.dim > 50 and "billiard" in KERNELS) else "chr"
+            method = "billiard" if ((hull.dim > 50 or _no_basis(hull)) and "billiard" in KERNELS) else "chr"
         if state is not None:
             starts = _check_starts(state, P.n, chains)
         state = None
     if method not in KERNELS:
         raise SamplingError(f"method must be 'auto' or one of {sorted(KERNELS)}; got {method!r}")
+    _check_basis_needs(hull, method, rounding, state)
     return SampleOptions(
         method=method, chains=chains, dim=int(hull.dim), n_steps=ints["n_steps"], burn_in=ints["burn_in"],
         thin=ints["thin"], time_budget=reals["time_budget"], target_rel_error=reals["target_rel_error"],
@@ -324,15 +352,22 @@ def _generators(state: ChainState) -> list:
     return out
 
 
+def _processes(opts: SampleOptions) -> int:
+    """Processes that run chains (:class:`Runner`): each holds its own kernel arrays."""
+    return max(1, min(opts.jobs, opts.chains))
+
+
 def start_chains(P, opts: SampleOptions, rng) -> Start:
     """Geometry (with the initial rounding map), start points and one generator per chain.
 
     A continued state brings everything back exactly (points, generators,
     kernel parameters and counters, rounding map, pilot mean, thin, block
     length); a fresh run draws dispersed starts (or checks the user's) and
-    spawns the chains' generators from ``rng``.
+    spawns the chains' generators from ``rng``.  The kernel options are
+    resolved against the geometry by ``Kernel.prepare`` (which raises
+    ``MemoryLimitError`` for a dense projector that does not fit).
     """
-    geom = build_geometry(P)
+    geom = build_geometry(P, need_basis=_needs_basis(opts.method, opts.rounding, opts.state))
     kcls = KERNELS[opts.method]
     rng = np.random.default_rng(rng)
     st = opts.state
@@ -341,7 +376,7 @@ def start_chains(P, opts: SampleOptions, rng) -> Start:
         # the stored points are the chain: checked, then kept bit-exact
         X0 = np.ascontiguousarray(_check_inside(P, geom, st.x)[:, geom.free])
         rngs = _generators(st)
-        params = [dict(p) for p in st.kernel_params]
+        params = [kcls.prepare(geom, p, processes=_processes(opts)) for p in st.kernel_params]
         kstates = [dict(k) for k in st.kernel_states]
         m = np.asarray(st.pilot_mean, dtype=np.float64)[geom.free]
         thin, block_samples, counter0 = st.thin, st.block_samples, st.samples_done
@@ -357,7 +392,10 @@ def start_chains(P, opts: SampleOptions, rng) -> Start:
             X0 = dispersed_starts(P, geom, opts.chains, rng)
         thin = opts.thin if opts.thin is not None else kcls.default_thin(geom)
         rngs = rng.spawn(opts.chains)
-        params = [dict(opts.options) for _ in range(opts.chains)]
+        # resolved once here (e.g. the billiard's route, checked against the
+        # memory limit), so that every chain and worker runs the same kernel
+        resolved = kcls.prepare(geom, opts.options, processes=_processes(opts))
+        params = [dict(resolved) for _ in range(opts.chains)]
         kstates = [kcls.init_state() for _ in range(opts.chains)]
         m, counter0 = None, 0
         burn = DEFAULT_BURN_SAMPLES * thin if opts.burn_in is None else opts.burn_in
@@ -569,6 +607,49 @@ def run_burn_in(start: Start, opts: SampleOptions, runner: Runner, *, t0: float,
 
 
 # --------------------------------------------------------------------------
+# memory known in advance
+# --------------------------------------------------------------------------
+def kept_bytes(chains: int, n_samples: int, n_free: int, n: int) -> float:
+    """Bytes that ``keep_samples=True`` needs for ``n_samples`` kept samples per chain.
+
+    The kept blocks (``n_free`` doubles per sample) plus the result's
+    ``(chains, n_samples, n)`` array, which is filled from them.
+
+    Examples
+    --------
+    >>> kept_bytes(4, 1000, 2500, 2600) / 1e6
+    163.2
+    """
+    return 8.0 * chains * n_samples * (n_free + n)
+
+
+def check_kept_fits(opts: SampleOptions, geom: SamplerGeometry, n_samples: int, when: str) -> None:
+    """Raise ``MemoryLimitError`` before keeping ``n_samples`` per chain that would not fit."""
+    if not opts.keep_samples:
+        return
+    memory.check_fits(
+        f"kept samples (keep_samples=True: {opts.chains} chains x {n_samples} samples x n = {geom.n}, {when})",
+        kept_bytes(opts.chains, n_samples, geom.n_free, geom.n),
+        hint="keep_samples=False streams every estimate and observable in O(chains x n) memory; "
+             "or ask for fewer kept samples (n_steps, thin)")
+
+
+def check_memory(start: Start, opts: SampleOptions) -> None:
+    """What is known before burn-in: the kept samples of a run of known length.
+
+    Streaming estimates, observables and diagnostics take ``O(chains x n)``
+    memory (bounded traces and burn-in collections, :mod:`.chains`); the
+    dense projector of the billiard walk is checked by its ``prepare``.
+    Runs sized by ``time_budget`` / ``target_rel_error`` are checked before
+    each round instead (:func:`run_main_rounds`).
+    """
+    adaptive = opts.time_budget is not None or opts.target_rel_error is not None
+    if not adaptive:
+        n_samples = sample_cap(opts.n_steps, start.thin, None, None)
+        check_kept_fits(opts, start.geom, n_samples, "the whole run")
+
+
+# --------------------------------------------------------------------------
 # main rounds: sizing decisions are pure functions of measured numbers
 # --------------------------------------------------------------------------
 def sample_cap(n_steps: int | None, thin: int, time_budget: float | None,
@@ -711,6 +792,8 @@ def run_main_rounds(P, chs, start: Start, burn: BurnIn, opts: SampleOptions, run
     """Run rounds of kept samples until a stopping rule holds; returns ``(chains, stopped_by)``.
 
     The estimates use only these samples (fresh accumulators on every chain).
+    With ``keep_samples`` every round is first checked against the memory
+    limit (``MemoryLimitError`` before it runs, naming the estimate).
     """
     thin, block_samples = start.thin, start.block_samples
     _prepare_main(chs, burn.geom, P, opts, start.counter0)
@@ -727,6 +810,7 @@ def run_main_rounds(P, chs, start: Start, burn: BurnIn, opts: SampleOptions, run
         bar = tqdm(total=max_samples, unit="sample", desc=f"sample[{opts.method}]")
     while True:
         if r > 0:
+            check_kept_fits(opts, burn.geom, done + r, f"after the next round of {r}")
             ts = time.perf_counter()
             chs = runner.run(chs, burn.geom, opts.method, r, thin, block_samples, burn.m,
                              keep=opts.keep_samples)
@@ -770,11 +854,15 @@ def _point_result(P, opts: SampleOptions, t0: float, c0: float) -> SampleResult:
     )
 
 
-def _run_counters(chs, burn: BurnIn, opts: SampleOptions, thin: int, msd_raw: float, setup: tuple) -> dict:
+def _run_counters(chs, burn: BurnIn, opts: SampleOptions, thin: int, msd_raw: float, setup: tuple,
+                  hull_route: str) -> dict:
     """Kernel counters summed over chains, and the burn-in and set-up record (``sample`` Notes)."""
     counters = {}
     for c in chs:
         add_counters(counters, c.counters)
+    counters["hull_route"] = hull_route
+    if "p_build_time" in counters or "p_build_time" in burn.counters:
+        counters["p_build_time"] = counters.get("p_build_time", 0.0) + burn.counters.get("p_build_time", 0.0)
     counters["max_resync_correction"] = max(c.max_corr for c in chs)
     counters["burn_in"] = burn.counters
     counters["burn_in_steps"] = min(c.burn_samples for c in chs) * thin
@@ -789,6 +877,18 @@ def _run_counters(chs, burn: BurnIn, opts: SampleOptions, thin: int, msd_raw: fl
     # the estimate before the O(1/ESS) bias correction (2 sum var, ddof=1)
     counters["mean_sq_distance_uncorrected"] = msd_raw
     return counters
+
+
+def _kept_samples(chs, geom: SamplerGeometry) -> np.ndarray:
+    """The kept samples ``(chains, n_samples, n)``, filled block by block (no stacked copy)."""
+    k = sum(part.shape[0] for part in chs[0].kept)
+    out = np.zeros((len(chs), k, geom.n))
+    for i, c in enumerate(chs):
+        r0 = 0
+        for part in c.kept:
+            out[i, r0:r0 + part.shape[0]][:, geom.free] = part
+            r0 += part.shape[0]
+    return readonly(out)
 
 
 def _chain_state(chs, geom: SamplerGeometry, opts: SampleOptions, m, thin: int, block_samples: int) -> ChainState:
@@ -830,9 +930,7 @@ def assemble_result(P, chs, start: Start, burn: BurnIn, opts: SampleOptions, *, 
         mean_se = np.full_like(mean_se, np.inf)
         obs_res = {k: inf_errors(v) for k, v in obs_res.items()}
     res_eq = [P.residuals(geom.to_full(c.x)) for c in chs]
-    samples = None
-    if opts.keep_samples:
-        samples = readonly(geom.to_full(np.stack([np.concatenate(c.kept) for c in chs])))
+    samples = _kept_samples(chs, geom) if opts.keep_samples else None
 
     def full(v):
         return readonly(geom.to_full(v))
@@ -846,7 +944,7 @@ def assemble_result(P, chs, start: Start, burn: BurnIn, opts: SampleOptions, *, 
         max_eq_residual=float(max(e for e, _ in res_eq)), min_x=float(min(mn for _, mn in res_eq)),
         observables=obs_res, state=_chain_state(chs, geom, opts, burn.m, thin, start.block_samples),
         samples=samples, warnings=tuple(msgs),
-        counters=_run_counters(chs, burn, opts, thin, est.msd_raw, setup),
+        counters=_run_counters(chs, burn, opts, thin, est.msd_raw, setup, getattr(P.hull, "route", "dense")),
     )
 
 
@@ -865,8 +963,8 @@ def sample(P, method: str = "auto", *, chains: int | None = None, n_steps: int |
     ----------
     P : Polytope
     method : {"auto", "chr", "har", "ball", "billiard", ...}
-        A key of ``polytope.sampling.KERNELS``; ``"auto"`` is ``"billiard"``
-        when ``dim > 50``, else ``"chr"``.
+        A key of ``polytope.sampling.KERNELS``; ``"auto"``: ``"billiard"`` if ``dim > 50``
+        or ``hull.basis is None`` (the others refuse it), else ``"chr"``.
     chains : int, optional
         Independent chains (generators spawned from ``rng``).  Default: 4, or
         the continued state's (an explicit other number is an error).
@@ -905,7 +1003,7 @@ def sample(P, method: str = "auto", *, chains: int | None = None, n_steps: int |
         rounding, kernel parameters and counters, pilot mean); an array
         ``(n,)`` or ``(chains, n)`` gives start points (checked).
     keep_samples : bool
-        Also return all kept samples ``(chains, n_samples, n)``.
+        Also return all kept samples ``(chains, n_samples, n)`` (memory checked first).
     jobs : int
         Processes (one BLAS thread each); results are identical to ``jobs=1``.
     progress : bool
@@ -917,10 +1015,11 @@ def sample(P, method: str = "auto", *, chains: int | None = None, n_steps: int |
     Returns
     -------
     SampleResult
+        Its ``counters`` also hold ``hull_route``, ``billiard_route``, ``p_build_time``.
 
     Raises
     ------
-    InfeasiblePolytopeError, UnboundedPolytopeError, StartPointError, SamplingError
+    InfeasiblePolytopeError, UnboundedPolytopeError, StartPointError, SamplingError, MemoryLimitError
 
     Notes
     -----
@@ -958,6 +1057,7 @@ def sample(P, method: str = "auto", *, chains: int | None = None, n_steps: int |
     if opts.dim == 0:
         return _point_result(P, opts, t0, c0)
     start = start_chains(P, opts, rng)
+    check_memory(start, opts)
     runner = Runner(opts.jobs, opts.chains)
     # everything so far (hull, geometry, start points, worker start-up) is
     # set-up that no budget can shorten: measured and reported

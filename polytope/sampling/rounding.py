@@ -79,6 +79,7 @@ def ellipsoid_rounding(geom) -> np.ndarray:
 
 def rounding_matrix(geom, kind: str, samples=None) -> np.ndarray:
     """``T (D, D)`` for ``kind`` in ``{"pilot", "ellipsoid"}``."""
+    geom.require_basis(f"rounding={kind!r}")
     if kind == "pilot":
         return pilot_rounding(geom, samples)
     if kind == "ellipsoid":

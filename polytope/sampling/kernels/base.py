@@ -34,6 +34,11 @@ Parameters, state and info are kept apart, as in blackjax:
   rebuilds an identical kernel.
 - ``default_thin(geom)`` is the default number of steps per kept sample, and
   ``cost_per_step(geom)`` a rough flop count used to size driver blocks.
+- ``prepare(geom, options)`` resolves the options against the geometry once,
+  in the driver's process, before any chain moves (e.g. the billiard walk's
+  route, checked against the memory limit); the resolved options are the
+  chains' parameters.  Kernels with ``needs_basis`` (the default) refuse a
+  geometry without an orthonormal basis (``geom.Q is None``).
 
 New kernels register with :func:`register_kernel`.
 """
@@ -74,6 +79,8 @@ class Kernel:
     option_defaults: dict = {}
     #: per-chain counters advanced by ``run`` / ``adapt`` (see :meth:`init_state`)
     state_defaults: dict = {}
+    #: whether the kernel moves along ``geom.W = Q T`` (refuses a geometry without ``Q``)
+    needs_basis: bool = True
 
     def __init__(self, geom, **options):
         unknown = set(options) - set(self.option_defaults)
@@ -82,6 +89,8 @@ class Kernel:
                 f"kernel {self.name!r} got unknown option(s) {sorted(unknown)}; "
                 f"accepted: {sorted(self.option_defaults)}"
             )
+        if self.needs_basis and getattr(geom, "Q", None) is None:
+            geom.require_basis(f"method={self.name!r}")
         self.geom = geom
         self.options = {**self.option_defaults, **options}
 
@@ -132,6 +141,22 @@ class Kernel:
     def params(self) -> dict:
         """Parameters that rebuild this kernel exactly (after tuning)."""
         return dict(self.options)
+
+    @classmethod
+    def prepare(cls, geom, options: dict, processes: int = 1) -> dict:
+        """Options resolved against ``geom`` before the chains run (default: unchanged).
+
+        ``processes`` is the number of processes that will run chains (each
+        holds its own copy of whatever the kernel precomputes).
+
+        Raises
+        ------
+        SamplingError
+            The kernel needs a basis and ``geom`` has none.
+        """
+        if cls.needs_basis and getattr(geom, "Q", None) is None:
+            geom.require_basis(f"method={cls.name!r}")
+        return dict(options)
 
     @classmethod
     def default_thin(cls, geom) -> int:

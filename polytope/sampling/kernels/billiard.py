@@ -26,11 +26,18 @@ Implementation
   A bounce is O(n) instead of the O(n D) of forming ``Q Q_i`` on the fly:
   a branch-free (SIMD) move-and-reflect pass ``x += t d; d -= c P[i]``, then
   one fused select-and-arg-min pass (``d_j < 0``, min of ``-x_j / d_j``).
-* Two routes, one compiled trajectory loop (:func:`billiard_trajectories`):
-  the dense route stores ``P``; the sparse route (``n_free > DENSE_MAX_N``,
-  a dense ``P`` above 2 GB, or ``route="sparse"``) applies it by sparse
-  solves (:mod:`polytope.sampling.kernels.sparse`): one per direction and
-  one per bounce, no dense array at all.
+* Routes, one compiled trajectory loop (:func:`billiard_trajectories`):
+  the dense route stores ``P`` (``8 n^2`` bytes); the sparse route
+  (``route="sparse"``, or ``"auto"`` when a dense ``P`` exceeds
+  ``DENSE_MAX_BYTES`` = 2 GB or the memory limit of :mod:`polytope.memory`)
+  applies it by sparse solves (:mod:`polytope.sampling.kernels.sparse`): one
+  per direction and one per bounce, no dense array at all.  Without a hull
+  basis (``geom.Q is None``, large polytopes) the dense ``P`` is built in
+  blocks of columns from the sparse factor, ``P e_j = e_j - M^T (M M^T)^{-1}
+  M e_j``, and the directions ``d = P g / |P g|`` cost one sparse solve
+  (O(nnz of the factor)) instead of a dense product: the hybrid route
+  (``direction="sparse"``, also available with a basis).  Re-syncs use
+  ``Q`` when there is one, else one sparse solve.
 * Every iterate is feasible: the hit coordinate is set to exactly 0, other
   coordinates that round-off pushes below 0 are clipped (counted in
   ``"clipped"``, largest magnitude in ``"max_clip"``), and ``x`` is
@@ -55,7 +62,8 @@ Implementation
   of burn-in, a transient run at the default); each block measures the expected squared
   jump of ``g = |x - c|^2`` between consecutive trajectories (``c`` the
   running mean of the burn-in samples) per unit of *modelled* cost
-  (dense route: ``n D`` per direction + ``BOUNCE_COST * n`` per bounce;
+  (dense route: ``n D`` per direction + ``BOUNCE_COST * n`` per bounce, a
+  sparse direction counting the stored entries of the factor and of ``M``;
   sparse route: one solve each; deterministic, so the tuned value and the
   chain are reproducible for a seed).  Once every
   candidate has been measured and half of the burn-in is done, ``m`` is
@@ -76,7 +84,8 @@ Random stream (chunk-invariant)
 -------------------------------
 Each trajectory consumes one row of ``rng.standard_normal((k, ncol + 2))``
 (``ncol = D``, or ``n_free`` when directions are drawn as ``P g / |P g|``:
-``direction="projector"`` and the sparse route): ``u = z[:ncol]`` gives the
+``direction="projector"`` or ``"sparse"`` and the sparse route, which thus
+give the same chain to round-off): ``u = z[:ncol]`` gives the
 direction, ``E = (z[ncol]^2 + z[ncol+1]^2) / 2 ~ Exp(1)`` the length, and the
 angle ``atan2(z[ncol+1], z[ncol])`` (uniform, independent of ``E``) decides
 the re-sync.  Blocks of k and k' trajectories thus consume the stream exactly
@@ -86,21 +95,31 @@ as one block of k + k'.
 from __future__ import annotations
 
 import math
+import time
 import weakref
 
 import numpy as np
+import scipy.sparse as sp
 from numba import njit
 
+from polytope import memory
 from polytope.errors import SamplingError
 
+from ..geometry import solve_many
 from .base import Kernel, register_kernel
 from . import sparse as _sparse_route
-from .sparse import SparseProjector, normal_sparse, project_sparse, resync_sparse
+from .sparse import normal_sparse, project_sparse, resync_sparse
 
-__all__ = ["BilliardKernel", "billiard_trajectories", "N_STATS", "TUNE_GRID", "BOUNCE_COST"]
+__all__ = ["BilliardKernel", "billiard_trajectories", "resolve_route", "dense_bytes", "N_STATS",
+           "TUNE_GRID", "BOUNCE_COST", "DIR_BASIS", "DIR_PROJECTOR", "DIR_SPARSE"]
 
 N_STATS = 7
 _TWO_PI = 2.0 * math.pi
+#: how a trajectory's direction is drawn (``billiard_trajectories``' ``dir_mode``)
+DIR_BASIS, DIR_PROJECTOR, DIR_SPARSE = 0, 1, 2
+_DIR_MODES = {"basis": DIR_BASIS, "projector": DIR_PROJECTOR, "sparse": DIR_SPARSE}
+#: doubles of one block of columns of ``P`` built from the sparse factor
+P_BLOCK_DOUBLES = 1 << 23
 #: candidate trajectory-length multipliers scanned during burn-in
 TUNE_GRID = (1.0, 2.0, 4.0, 8.0, 16.0)
 #: share of burn-in run at the default m before scoring starts
@@ -259,15 +278,15 @@ def _project_dense(x, x0, Q):
 
 @njit(cache=True)
 def billiard_trajectories(x, z, thin, out, stats, c, gtrace, ell, cap, resync_every,
-                          sparse, projector_dirs, dense_arrays, sparse_arrays):
-    """Run ``z.shape[0]`` trajectories from ``x`` (in place), on either route.
+                          dir_mode, sparse_reflect, sparse_resync, dense_arrays, sparse_arrays):
+    """Run ``z.shape[0]`` trajectories from ``x`` (in place), on any route.
 
     Parameters
     ----------
     x : (n,) float64, modified in place
     z : (k, D + 2) or (k, n + 2) float64
         Standard normals, one row per trajectory (``n + 2`` columns with
-        projector directions: ``projector_dirs`` or the sparse route).
+        projector directions: ``dir_mode`` 1 or 2).
     thin : int
         Every ``thin``-th iterate is written to ``out``.
     out : (k // thin, n) float64
@@ -283,18 +302,22 @@ def billiard_trajectories(x, z, thin, out, stats, c, gtrace, ell, cap, resync_ev
         start (volesti's ``BilliardWalk::apply``).
     resync_every : int
         Mean period of the re-synchronisation onto the hull (0: never).
-    sparse : bool
-        The sparse route: ``sparse_arrays`` apply ``P`` by sparse solves.
-    projector_dirs : bool
-        Dense route: draw ``d = P g / |P g|`` (``g = z[:n]``) instead of
-        ``B u / |u|``.
+    dir_mode : int
+        How a direction is drawn: ``DIR_BASIS`` (0) ``d = B u / |u|``,
+        ``DIR_PROJECTOR`` (1) ``d = P g / |P g|`` with the dense ``P``,
+        ``DIR_SPARSE`` (2) ``d = P g / |P g|`` by one sparse solve.
+    sparse_reflect : bool
+        Facet normals ``P e_i`` by one sparse solve per bounce (the sparse
+        route) instead of row ``i`` of the dense ``P``.
+    sparse_resync : bool
+        Re-syncs by one sparse solve instead of the basis ``Q``.
     dense_arrays : tuple
         ``(B (n, D), P (n, n) float64 or float32, diag P (n,), Q (n, D),
         x0 (n,))``: direction map ``Q`` or ``Q T``, metric projector
         ``B B^T``, its diagonal in float64, and the orthonormal hull basis and
-        a hull point for the float64 re-sync (empty on the sparse route).
+        a hull point for the float64 re-sync (empty where unused).
     sparse_arrays : tuple
-        :attr:`SparseProjector.arrays` (empty on the dense route).
+        :attr:`SparseProjector.arrays` (empty where unused).
 
     Returns
     -------
@@ -313,10 +336,10 @@ def billiard_trajectories(x, z, thin, out, stats, c, gtrace, ell, cap, resync_ev
     k_out = 0
     for it in range(z.shape[0]):
         zr = z[it]
-        if sparse:
+        if dir_mode == DIR_SPARSE:
             project_sparse(Mp, Mi, Mx, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, zr[:ncol], d, r, work, w)
             _normalize(d)
-        elif projector_dirs:
+        elif dir_mode == DIR_PROJECTOR:
             _direction_projector(P, zr[:ncol], d)
         else:
             _direction_basis(B, zr[:ncol], d)
@@ -331,7 +354,7 @@ def billiard_trajectories(x, z, thin, out, stats, c, gtrace, ell, cap, resync_ev
             if nb >= cap:
                 capped = True
                 break
-            if sparse:
+            if sparse_reflect:
                 normal_sparse(imin, Mp, Mi, Mx, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, r, work, w, prow)
                 coef = 2.0 * d[imin] / prow[imin]
                 length -= tmin
@@ -351,7 +374,7 @@ def billiard_trajectories(x, z, thin, out, stats, c, gtrace, ell, cap, resync_ev
         stats[0] += 1.0
         stats[1] += nb
         if window > 0.0 and math.atan2(b, a) + math.pi < window:
-            if sparse:
+            if sparse_resync:
                 corr = resync_sparse(x, Mp, Mi, Mx, bvec, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, r, work, w)
             else:
                 corr = _project_dense(x, x0, Q)
@@ -371,37 +394,97 @@ def billiard_trajectories(x, z, thin, out, stats, c, gtrace, ell, cap, resync_ev
 
 
 # The driver rebuilds a kernel per chain and phase: the O(n^2 D) products are
-# cached per geometry object (frozen, identity-hashed; entries die with it).
+# cached per geometry object (frozen, identity-hashed; entries die with it;
+# a worker process keeps the geometry it last received, see geometry.py).
 _CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
+def dense_bytes(geom, p_dtype: str = "float64") -> tuple[float, float]:
+    """``(bytes of P, peak bytes of building it)`` for the dense route of ``geom``.
+
+    With a basis ``P = W W^T`` is formed in float64 from a copy of ``W``
+    (and cast for float32); without one it is filled by blocks of columns
+    ``e_j - M^T (M M^T)^{-1} M e_j`` (:data:`P_BLOCK_DOUBLES` per block).
+    """
+    n = geom.n_free
+    item = 4.0 if p_dtype == "float32" else 8.0
+    p = item * n * n
+    if geom.Q is not None:
+        return p, 8.0 * n * n + (p if p_dtype == "float32" else 0.0) + 8.0 * n * geom.D
+    m = geom.A_red.shape[0]
+    return p, p + 8.0 * 2 * _p_block(n, m) * (n + m)
+
+
+def _p_block(n: int, m: int) -> int:
+    """Columns of ``P`` per block when it is built from the sparse factor."""
+    return int(max(1, min(n, P_BLOCK_DOUBLES // max(1, 2 * (n + m)))))
+
+
 def _dense_arrays(geom, p_dtype):
-    """(W, P = W W^T, diag P) of a geometry, cached per geometry and dtype."""
+    """(W, P = W W^T, diag P, build seconds) of a geometry, cached per geometry and dtype.
+
+    Without a basis ``W`` is empty and ``P`` comes from the sparse factor
+    (:func:`_projector_from_factor`).
+    """
     entry = _CACHE.setdefault(geom, {})
     key = ("dense", p_dtype)
     if key not in entry:
-        W = np.ascontiguousarray(geom.W, dtype=np.float64)
-        pdiag = np.einsum("ij,ij->i", W, W)
-        # a coordinate constant on the hull (P_ii ~ 0, only round-off left in
-        # its row) can never be hit: zero its row so that d_i == 0 exactly.
-        fixed = pdiag <= 1e-24 * max(1.0, float(np.max(pdiag)))
-        if np.any(fixed):
-            W = W.copy()
-            W[fixed] = 0.0
-            pdiag[fixed] = 1.0
-        P = np.ascontiguousarray(W @ W.T, dtype=np.float32 if p_dtype == "float32" else np.float64)
+        t0 = time.perf_counter()
+        if geom.Q is None:
+            W = _NO_ROWS
+            P, pdiag = _projector_from_factor(geom, p_dtype)
+        else:
+            W = np.ascontiguousarray(geom.W, dtype=np.float64)
+            pdiag = np.einsum("ij,ij->i", W, W)
+            # a coordinate constant on the hull (P_ii ~ 0, only round-off left in
+            # its row) can never be hit: zero its row so that d_i == 0 exactly.
+            fixed = pdiag <= 1e-24 * max(1.0, float(np.max(pdiag)))
+            if np.any(fixed):
+                W = W.copy()
+                W[fixed] = 0.0
+                pdiag[fixed] = 1.0
+            P = np.ascontiguousarray(W @ W.T, dtype=np.float32 if p_dtype == "float32" else np.float64)
         for a in (W, P, pdiag):
             a.setflags(write=False)
-        entry[key] = (W, P, pdiag)
+        entry[key] = (W, P, pdiag, time.perf_counter() - t0)
     return entry[key]
 
 
-def _sparse_projector(geom):
-    """The factorised projector of a geometry, cached per geometry."""
-    entry = _CACHE.setdefault(geom, {})
-    if "sparse" not in entry:
-        entry["sparse"] = SparseProjector(geom.A_red, geom.b_red)
-    return entry["sparse"]
+def _projector_from_factor(geom, p_dtype):
+    """``P = I - M^T (M M^T)^{-1} M`` dense, by blocks of columns, without a basis.
+
+    Column ``j`` is ``e_j - M^T w_j`` with ``(M M^T) w_j = M e_j``: ``k``
+    right-hand sides per block (:func:`polytope.sampling.geometry.solve_many`
+    on the geometry's factor); ``P`` is symmetric, so each block is stored as
+    rows (contiguous).  Rows and columns of coordinates constant on the hull
+    (``P_ii`` at round-off) are zeroed, as the basis route does.
+
+    Returns
+    -------
+    P : (n, n) float64 or float32
+    pdiag : (n,) float64
+    """
+    fac = geom.projector
+    M = sp.csc_array(geom.A_red, dtype=np.float64)
+    MT = sp.csr_array(M.T)
+    m, n = M.shape
+    k = _p_block(n, m)
+    P = np.empty((n, n), dtype=np.float32 if p_dtype == "float32" else np.float64)
+    pdiag = np.empty(n)
+    for j0 in range(0, n, k):
+        j1 = min(n, j0 + k)
+        Y = solve_many(fac, M[:, j0:j1].toarray())
+        blk = -(MT @ Y)                               # (n, j1 - j0)
+        cols = np.arange(j1 - j0)
+        blk[j0 + cols, cols] += 1.0
+        pdiag[j0:j1] = blk[j0 + cols, cols]
+        P[j0:j1] = blk.T
+    fixed = pdiag <= 1e-24 * max(1.0, float(np.max(pdiag)))
+    if np.any(fixed):
+        P[fixed, :] = 0.0
+        P[:, fixed] = 0.0
+        pdiag[fixed] = 1.0
+    return P, pdiag
 
 
 def _radius_in_metric(center, pdiag):
@@ -412,6 +495,68 @@ def _radius_in_metric(center, pdiag):
     return float(np.min(center[ok] / np.sqrt(pdiag[ok])))
 
 
+def _check_option_values(o: dict) -> float:
+    """Validate the billiard options (named in the messages); return ``m``."""
+    try:
+        m = float(o["m"])
+    except (TypeError, ValueError) as e:
+        raise SamplingError(f"billiard: option m must be a positive number, got {o['m']!r}") from e
+    if not (np.isfinite(m) and m > 0):
+        raise SamplingError(f"billiard: option m must be a positive number, got {o['m']!r}")
+    if o["route"] not in ("auto", "dense", "sparse"):
+        raise SamplingError(f"billiard: option route must be 'auto', 'dense' or 'sparse', got {o['route']!r}")
+    if o["p_dtype"] not in ("float64", "float32"):
+        raise SamplingError(f"billiard: option p_dtype must be 'float64' or 'float32', got {o['p_dtype']!r}")
+    if o["direction"] not in ("auto",) + tuple(_DIR_MODES):
+        raise SamplingError("billiard: option direction must be 'auto', 'basis', 'projector' or 'sparse', "
+                            f"got {o['direction']!r}")
+    re = o["resync_every"]
+    if not (isinstance(re, (int, np.integer)) and re >= 0):
+        raise SamplingError(f"billiard: option resync_every must be an int >= 0, got {re!r}")
+    return m
+
+
+def resolve_route(geom, route: str = "auto", direction: str = "auto",
+                  p_dtype: str = "float64", copies: int = 1) -> tuple[str, str]:
+    """The billiard route and direction mode that ``geom`` gets: ``(route, direction)``.
+
+    ``route="auto"`` is ``"dense"`` when the dense ``P`` is within
+    ``DENSE_MAX_BYTES`` and its build fits the memory limit
+    (:func:`polytope.memory.fits`), else ``"sparse"``; ``route="dense"`` that
+    does not fit raises.  ``direction="auto"`` is ``"basis"`` with a basis,
+    else ``"sparse"`` (the hybrid: dense reflections, sparse directions);
+    the sparse route always draws ``"sparse"`` directions.  ``copies``:
+    processes that each hold their own ``P`` (the driver's workers).
+
+    Raises
+    ------
+    MemoryLimitError
+        ``route="dense"`` and the build of ``P`` exceeds the memory limit.
+    SamplingError
+        ``direction="basis"`` without a basis, or ``"projector"`` with rounding.
+    """
+    n = geom.n_free
+    p_bytes, need = dense_bytes(geom, p_dtype)
+    copies = max(1, int(copies))
+    need = need + (copies - 1) * p_bytes
+    if route == "auto":
+        route = "dense" if p_bytes <= _sparse_route.DENSE_MAX_BYTES and memory.fits(need) else "sparse"
+    elif route == "dense":
+        each = f", one per process x {copies}" if copies > 1 else ""
+        memory.check_fits(f"billiard route 'dense': the projector P ({n} x {n}, {p_dtype}{each}) and its build",
+                          need, hint="route='sparse' needs no dense array (one sparse solve per bounce), "
+                                     "route='auto' falls back to it")
+    if route == "sparse":
+        return route, "sparse"
+    if direction == "auto":
+        direction = "basis" if geom.Q is not None else "sparse"
+    if direction == "basis" and geom.Q is None:
+        geom.require_basis("billiard: direction='basis'")
+    if direction == "projector" and geom.T is not None:
+        raise SamplingError("billiard: direction='projector' needs T = None (no rounding)")
+    return route, direction
+
+
 @register_kernel
 class BilliardKernel(Kernel):
     """Billiard walk (see the module docstring for the algorithm and options).
@@ -419,8 +564,9 @@ class BilliardKernel(Kernel):
     Parameters
     ----------
     geom : SamplerGeometry
-        Uses ``W (n_free, D)``, ``Q``, ``x0``, ``T``, ``r_cheb``, ``center``;
-        on the sparse route ``A_red (rank, n_free)`` and ``b_red``.
+        Uses ``W (n_free, D)``, ``Q``, ``x0``, ``T``, ``r_cheb``, ``center``
+        (a geometry without a basis, ``Q = None``, works: see ``route``);
+        on the sparse route and for sparse directions ``geom.projector``.
     m : float, default 4
         Trajectory-length multiplier: mean length ``m r sqrt(D)``.
     tune : bool, default True
@@ -431,80 +577,72 @@ class BilliardKernel(Kernel):
         Mean number of trajectories between float64 re-syncs onto the hull
         (0: never).
     route : {"auto", "dense", "sparse"}
-        ``"auto"``: dense if ``n_free <= DENSE_MAX_N`` (the dense ``P``
-        within 2 GB), else sparse.
+        ``"dense"`` stores the ``n x n`` projector (from ``W`` or, without
+        a basis, from the sparse factor); ``"sparse"`` one sparse solve per
+        bounce; ``"auto"`` (:func:`resolve_route`): dense if ``P`` is within
+        2 GB and fits the memory limit, else sparse.
     p_dtype : {"float64", "float32"}
         Storage of the dense ``P`` used by the reflections.
-    direction : {"basis", "projector"}
-        Dense route: ``d = W u / |u|`` (O(n D), default) or ``d = P g / |P g|``
-        (O(n^2); same random stream as the sparse route; needs ``T = None``).
+    direction : {"auto", "basis", "projector", "sparse"}
+        Dense route: ``d = W u / |u|`` (O(n D), ``"auto"`` with a basis),
+        ``d = P g / |P g|`` by the dense ``P`` (O(n^2)) or by one sparse
+        solve (O(nnz of the factor), ``"auto"`` without a basis: the hybrid
+        route).  ``"projector"`` and ``"sparse"`` consume the random stream
+        as the sparse route does and need ``T = None``.
 
     Raises
     ------
     SamplingError
         On bad option values (the message names the option and the value).
+    MemoryLimitError
+        ``route="dense"`` whose projector does not fit the memory limit.
     """
 
     name = "billiard"
+    needs_basis = False
     option_defaults = {"m": 4.0, "tune": True, "max_bounces": None, "resync_every": 16,
-                       "route": "auto", "p_dtype": "float64", "direction": "basis"}
+                       "route": "auto", "p_dtype": "float64", "direction": "auto"}
+
+    @classmethod
+    def prepare(cls, geom, options, processes=1):
+        """Options with ``route`` and ``direction`` resolved (:func:`resolve_route`).
+
+        The driver calls this once, before any chain moves, so that every
+        chain (and every worker process) runs the same route, and a
+        continued chain keeps it; ``processes`` hold one dense ``P`` each.
+        """
+        o = {**cls.option_defaults, **options}
+        _check_option_values(o)
+        route, direction = resolve_route(geom, o["route"], o["direction"], o["p_dtype"], copies=processes)
+        return {**options, "route": route, "direction": direction}
 
     def __init__(self, geom, **options):
         super().__init__(geom, **options)
         o = self.options
-        try:
-            m = float(o["m"])
-        except (TypeError, ValueError) as e:
-            raise SamplingError(f"billiard: option m must be a positive number, got {o['m']!r}") from e
-        if not (np.isfinite(m) and m > 0):
-            raise SamplingError(f"billiard: option m must be a positive number, got {o['m']!r}")
-        if o["route"] not in ("auto", "dense", "sparse"):
-            raise SamplingError(f"billiard: option route must be 'auto', 'dense' or 'sparse', got {o['route']!r}")
-        if o["p_dtype"] not in ("float64", "float32"):
-            raise SamplingError(f"billiard: option p_dtype must be 'float64' or 'float32', got {o['p_dtype']!r}")
-        if o["direction"] not in ("basis", "projector"):
-            raise SamplingError(f"billiard: option direction must be 'basis' or 'projector', got {o['direction']!r}")
-        re = o["resync_every"]
-        if not (isinstance(re, (int, np.integer)) and re >= 0):
-            raise SamplingError(f"billiard: option resync_every must be an int >= 0, got {re!r}")
+        self.m = _check_option_values(o)
         n, D = geom.n_free, geom.D
         if D < 1:
             raise SamplingError(f"billiard: needs dim >= 1, got dim {D}")
-        route = o["route"]
-        if route == "auto":
-            route = "dense" if n <= _sparse_route.DENSE_MAX_N else "sparse"
-        self.route = route
+        self.route, direction = resolve_route(geom, o["route"], o["direction"], o["p_dtype"])
+        o["route"], o["direction"] = self.route, direction
         cap = o["max_bounces"]
         if cap is None:
             cap = 50 * D
         if not (isinstance(cap, (int, np.integer)) and cap >= 1):
             raise SamplingError(f"billiard: option max_bounces must be an int >= 1, got {cap!r}")
         self.cap = int(cap)
-        self.m = m
         self._center = np.ascontiguousarray(geom.center, dtype=np.float64)
-        if route == "dense":
-            if o["direction"] == "projector" and geom.T is not None:
-                raise SamplingError("billiard: direction='projector' needs T = None (no rounding)")
-            W, P, pdiag = _dense_arrays(geom, o["p_dtype"])
-            self._dense = (W, P, pdiag, np.ascontiguousarray(geom.Q, dtype=np.float64),
-                           np.ascontiguousarray(geom.x0, dtype=np.float64))
-            self._ncol = n if o["direction"] == "projector" else D
-            self._projector_dirs = o["direction"] == "projector"
-            self.radius = float(geom.r_cheb) if geom.T is None else _radius_in_metric(self._center, pdiag)
+        self._dir_mode = _DIR_MODES[direction]
+        self._ncol = D if self._dir_mode == DIR_BASIS else n
+        self.p_build_time = 0.0
+        if self.route == "dense":
+            self._setup_dense(o["p_dtype"])
         else:
-            if geom.T is not None:
-                raise SamplingError("billiard: the sparse route does not support rounding (T must be None)")
-            if geom.A_red is None or geom.b_red is None:
-                raise SamplingError("billiard: the sparse route needs geom.A_red and geom.b_red")
-            self._sparse = _sparse_projector(geom)
-            if self._sparse.n != n:
-                raise SamplingError(f"billiard: A_red has {self._sparse.n} columns, expected n_free = {n}")
-            self._ncol = n
-            self._projector_dirs = True
-            self.radius = float(geom.r_cheb)
+            self._setup_sparse()
         if not (np.isfinite(self.radius) and self.radius > 0):
             raise SamplingError(f"billiard: inscribed radius must be > 0, got {self.radius!r} (flat polytope?)")
         self.ell = self.m * self.radius * math.sqrt(D)
+        self._report_build = self.p_build_time
         # burn-in tuning state (not part of the Markov chain)
         self._tuning = bool(o["tune"])
         self._scores: dict[float, list[float]] = {}
@@ -513,6 +651,49 @@ class BilliardKernel(Kernel):
         self._block_g: list[np.ndarray] = []
         self._block_cost = 0.0
         self._block_traj = 0.0
+
+    def _setup_dense(self, p_dtype):
+        geom = self.geom
+        built = ("dense", p_dtype) not in _CACHE.get(geom, {})
+        W, P, pdiag, seconds = _dense_arrays(geom, p_dtype)
+        self.p_build_time = seconds if built else 0.0
+        if geom.Q is None:
+            self._dense = (W, P, pdiag, _NO_ROWS, _NO_VALUES)
+        else:
+            self._dense = (W, P, pdiag, np.ascontiguousarray(geom.Q, dtype=np.float64),
+                           np.ascontiguousarray(geom.x0, dtype=np.float64))
+        # sparse directions (hybrid) and x-space re-syncs use the factor
+        self._sparse = self._factor() if (self._dir_mode == DIR_SPARSE or geom.Q is None) else None
+        self.radius = float(geom.r_cheb) if geom.T is None else _radius_in_metric(self._center, pdiag)
+
+    def _setup_sparse(self):
+        geom = self.geom
+        if geom.T is not None:
+            raise SamplingError("billiard: the sparse route does not support rounding (T must be None)")
+        if geom.A_red is None or geom.b_red is None:
+            raise SamplingError("billiard: the sparse route needs geom.A_red and geom.b_red")
+        self._dense = _NO_DENSE
+        self._sparse = self._factor()
+        self.radius = float(geom.r_cheb)
+
+    def _factor(self):
+        """The geometry's sparse factor (its build time counted if made here)."""
+        geom = self.geom
+        made = geom.factor is None and "projector" not in geom.__dict__
+        t0 = time.perf_counter()
+        fac = geom.projector
+        if made:
+            self.p_build_time += time.perf_counter() - t0
+        if fac.n != geom.n_free:
+            raise SamplingError(f"billiard: A_red has {fac.n} columns, expected n_free = {geom.n_free}")
+        return fac
+
+    @property
+    def route_label(self) -> str:
+        """``"dense"``, ``"hybrid"`` (dense reflections, sparse directions) or ``"sparse"``."""
+        if self.route == "dense" and self._dir_mode == DIR_SPARSE:
+            return "hybrid"
+        return self.route
 
     # -------------------------------------------------------------- contract
     def run(self, x, n_out, thin, rng, out, state=None):
@@ -525,7 +706,10 @@ class BilliardKernel(Kernel):
         dict
             ``steps`` (trajectories), ``bounces``, ``capped``, ``clipped``,
             ``max_clip``, ``resyncs``, ``max_resync`` (the two ``max_*`` are
-            maxima over this call; the tuned ``m`` is in :attr:`params`).
+            maxima over this call; the tuned ``m`` is in :attr:`params`),
+            ``billiard_route`` (:attr:`route_label`) and ``p_build_time``
+            (seconds this kernel spent building its projector or factor,
+            reported by its first call only).
         """
         n_out, thin = int(n_out), int(thin)
         if n_out < 0 or thin < 1:
@@ -541,6 +725,9 @@ class BilliardKernel(Kernel):
         per_block = max(1, _BLOCK_DOUBLES // ((ncol + 2) * thin))
         k_done = 0
         record = self._tuning
+        sparse_reflect = self.route == "sparse"
+        sparse_resync = sparse_reflect or self.geom.Q is None
+        sparse_arrays = self._sparse.arrays if self._sparse is not None else _NO_SPARSE
         while k_done < n_out:
             k = min(per_block, n_out - k_done)
             s0 = stats.copy()
@@ -548,11 +735,9 @@ class BilliardKernel(Kernel):
             g = np.empty(k * thin) if record else np.empty(0)
             dst = out[k_done:k_done + k]
             buf = dst if dst.flags.c_contiguous and dst.dtype == np.float64 else np.empty((k, n))
-            sparse = self.route == "sparse"
             billiard_trajectories(xc, z, thin, buf, stats, self._g_c, g, self.ell, self.cap,
-                                  int(self.options["resync_every"]), sparse, self._projector_dirs,
-                                  _NO_DENSE if sparse else self._dense,
-                                  self._sparse.arrays if sparse else _NO_SPARSE)
+                                  int(self.options["resync_every"]), self._dir_mode, sparse_reflect,
+                                  sparse_resync, self._dense, sparse_arrays)
             if buf is not dst:
                 dst[...] = buf
             if record:
@@ -560,17 +745,22 @@ class BilliardKernel(Kernel):
             k_done += k
         if xc is not x:
             x[...] = xc
+        built, self._report_build = self._report_build, 0.0
         return {"steps": int(stats[0]), "bounces": int(stats[1]), "capped": int(stats[2]),
                 "clipped": int(stats[3]), "max_clip": float(stats[4]), "resyncs": int(stats[5]),
-                "max_resync": float(stats[6])}
+                "max_resync": float(stats[6]), "billiard_route": self.route_label, "p_build_time": built}
 
     # --------------------------------------------------------------- tuning
     def _costs(self):
-        """Modelled (direction, bounce) costs: dense ``(n ncol, BOUNCE_COST n)``;
-        sparse: one solve each, ``(1, 1)``."""
+        """Modelled (direction, bounce) costs: dense ``(n ncol, BOUNCE_COST n)``,
+        with sparse directions ``(nnz(L + U) + 2 nnz(M) + 2 n, BOUNCE_COST n)``
+        (one multiply-add per stored entry); sparse: one solve each, ``(1, 1)``."""
         if self.route == "sparse":
             return 1.0, 1.0
         n = float(self.geom.n_free)
+        if self._dir_mode == DIR_SPARSE:
+            f = self._sparse
+            return float(f.nnz_factor + 2 * f.Mx.shape[0]) + 2.0 * n, BOUNCE_COST * n
         return n * self._ncol, BOUNCE_COST * n
 
     def _record(self, g, stats, samples):

@@ -1,0 +1,266 @@
+"""The sampler at scale: polytopes without a dense hull basis, billiard routes, memory.
+
+A large polytope's hull has no dense basis (``hull.basis is None``); the
+sampler then works in x-space from the sparse factor of the equality rows.
+Small polytopes are given such a hull here by hiding their basis
+(:func:`without_basis`), so that every x-space answer can be checked against
+a closed form or against the same polytope with its basis.
+"""
+
+from __future__ import annotations
+
+import pickle
+import warnings
+
+import numpy as np
+import pytest
+
+from polytope import memory
+from polytope.errors import MemoryLimitError, SamplingError
+from polytope.polytope import Polytope
+from polytope.sampling import driver, sample
+from polytope.sampling.geometry import build_geometry
+from polytope.sampling.kernels import KERNELS
+
+from test_billiard import cube, simplex
+from test_sparse_route import sparse_polytope
+
+
+class _HullWithoutBasis:
+    """A hull as a sparse reduction reports it: the same, without ``basis``."""
+
+    basis = None
+    route = "sparse"
+
+    def __init__(self, hull):
+        self._hull = hull
+
+    def __getattr__(self, name):
+        return getattr(self._hull, name)
+
+
+def without_basis(A, b) -> Polytope:
+    """``Polytope(A, b)`` whose hull has no dense basis (an x-space geometry)."""
+    P = Polytope(A, b)
+    P.__dict__["hull"] = _HullWithoutBasis(P.hull)  # the cached_property's slot
+    return P
+
+
+@pytest.fixture
+def limit():
+    """Set the memory limit for one test, restored afterwards."""
+    try:
+        yield memory.set_limit
+    finally:
+        memory.set_limit(None)
+
+
+# ------------------------------------------------------------ x-space geometry
+def test_xspace_geometry_matches_basis_geometry():
+    A, b = sparse_polytope()
+    g = build_geometry(Polytope(A, b))
+    gx = build_geometry(without_basis(A, b))
+    assert g.has_basis and not gx.has_basis and gx.Q is None
+    assert (gx.n_free, gx.D) == (g.n_free, g.D)
+    r = np.random.default_rng(0)
+    X = g.center + 0.1 * r.standard_normal((3, g.n_free))
+    (xa, ca), (xb, cb) = g.resync(X), gx.resync(X)
+    assert np.abs(xa - xb).max() < 1e-12 and abs(ca - cb) < 1e-12
+    assert np.abs(g.resync(X[0])[0] - gx.resync(X[0])[0]).max() < 1e-12
+    v = r.standard_normal(g.n_free)
+    assert np.abs(g.project_direction(v) - gx.project_direction(v)).max() < 1e-12
+    with pytest.raises(SamplingError, match="to_hull.*billiard"):
+        gx.to_hull(X)
+    with pytest.raises(SamplingError, match="direction matrix"):
+        gx.W  # noqa: B018
+    with pytest.raises(SamplingError, match="rounding map"):
+        gx.with_rounding(np.eye(gx.D))
+
+
+def test_xspace_geometry_reuses_the_hull_factor():
+    A, b = sparse_polytope()
+    P = without_basis(A, b)
+    fac = build_geometry(P).projector
+    P.__dict__["hull"].factor = fac  # a hull that carries its factor
+    g = build_geometry(P)
+    assert g.factor is fac and g.projector is fac
+
+
+def test_geometry_pickles_once_per_process():
+    """A worker receiving the same geometry again gets the same object (its caches
+    survive), with the factor it was sent (no second factorisation)."""
+    g = build_geometry(without_basis(*sparse_polytope()))
+    fac = g.projector
+    g1 = pickle.loads(pickle.dumps(g))
+    g2 = pickle.loads(pickle.dumps(g))
+    assert g1 is g2 and g1 is not g and g1.token == g.token
+    assert "projector" not in g1.__dict__ and g1.factor is not None and g1.factor is not fac
+    assert np.array_equal(g1.factor.Lx, fac.Lx) and np.array_equal(g1.center, g.center)
+
+
+# ------------------------------------------------------------ sampling without a basis
+def test_xspace_simplex_mean_within_5_sigma():
+    """Dirichlet(1^k) on the simplex: E x_i = 1/k; auto picks the billiard (hybrid route)."""
+    k = 12
+    P = without_basis(*simplex(k))
+    res = sample(P, chains=4, n_steps=3000, rng=11)
+    assert res.method == "billiard" and res.converged
+    assert res.counters["hull_route"] == "sparse" and res.counters["billiard_route"] == "hybrid"
+    assert res.counters["p_build_time"] > 0
+    z = np.abs(res.mean - 1 / k) / res.mean_stderr
+    assert np.all(z < 5), z.max()
+    # L^2 = 2 sum Var x_i = 2 k (k - 1) / (k^2 (k + 1)) within 5 reported errors
+    msd = 2 * (k - 1) / (k * (k + 1))
+    assert abs(res.mean_sq_distance - msd) < 5 * res.mean_sq_distance_stderr
+    assert res.min_x >= 0 and res.max_eq_residual < 1e-12
+
+
+def test_xspace_sparse_route_same_chain_as_hybrid():
+    """Through the driver: sparse and x-space hybrid give the same chain to round-off."""
+    P = without_basis(*sparse_polytope())
+    kw = dict(chains=2, n_steps=60, burn_in=20, rng=4, keep_samples=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # short runs may warn about R-hat
+        rs = sample(P, "billiard", options={"route": "sparse", "tune": False}, **kw)
+        rh = sample(P, "billiard", options={"tune": False}, **kw)
+    assert rs.counters["billiard_route"] == "sparse" and rh.counters["billiard_route"] == "hybrid"
+    assert np.abs(rs.samples - rh.samples).max() < 1e-9 * np.abs(rs.samples).max()
+
+
+@pytest.mark.parametrize("method", ["chr", "har", "ball"])
+def test_methods_needing_a_basis_get_one_on_demand(method):
+    """On a hull without a basis, CHR / HAR / ball compute one (same chain as with the hull's)."""
+    A, b = cube(3)
+    r = sample(without_basis(A, b), method, chains=4, n_steps=4000, rng=3)
+    # x_i ~ U(0, 1) on the unit cube: the exact mean within 5 standard errors
+    assert r.converged and r.dim == 3
+    assert np.all(np.abs(r.mean - 0.5) < 5 * r.mean_stderr)
+    # the basis spans the hull's directions: the same projector as the dense hull's
+    g0, g1 = build_geometry(Polytope(A, b)), build_geometry(without_basis(A, b), need_basis=True)
+    np.testing.assert_allclose(g0.Q @ g0.Q.T, g1.Q @ g1.Q.T, atol=1e-12)
+    with pytest.raises(SamplingError, match=f"method='{method}'.*billiard"):
+        KERNELS[method](build_geometry(without_basis(A, b)))
+
+
+@pytest.mark.parametrize("method", ["chr", "har"])
+def test_basis_on_demand_that_does_not_fit_is_refused(method, limit):
+    P = without_basis(*cube(3))
+    limit("100B")
+    with pytest.raises(MemoryLimitError, match=f"method='{method}'.*dense orthonormal basis.*billiard"):
+        sample(P, method, n_steps=10, rng=0)
+
+
+@pytest.mark.parametrize("rounding", ["pilot", "ellipsoid", np.eye(3)])
+def test_rounding_without_basis_gets_one_on_demand(rounding, limit):
+    P = without_basis(*cube(3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = sample(P, "billiard", chains=2, n_steps=40, burn_in=20, rounding=rounding, rng=0)
+    assert r.state.T is not None and r.state.T.shape == (3, 3)
+    limit("100B")
+    with pytest.raises(MemoryLimitError, match="rounding map.*dense orthonormal basis"):
+        sample(P, "billiard", n_steps=10, rounding=rounding, rng=0)
+
+
+# ------------------------------------------------------------ routes and their counters
+def test_default_counters_carry_the_routes():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = sample(Polytope(*cube(3)), "billiard", chains=2, n_steps=20, burn_in=10, rng=0)
+    c = res.counters
+    assert c["hull_route"] == "dense" and c["billiard_route"] == "dense"
+    assert c["p_build_time"] > 0 and c["burn_in"]["billiard_route"] == "dense"
+    assert all(p["route"] == "dense" and p["direction"] == "basis" for p in res.state.kernel_params)
+
+
+def test_dense_route_that_does_not_fit(limit):
+    """route='dense' raises before burn-in, naming estimate and limit; 'auto' falls back."""
+    A, b = sparse_polytope()   # n = 60: P takes 28.8 kB
+    limit("20kB")
+    for P in (Polytope(A, b), without_basis(A, b)):
+        with pytest.raises(MemoryLimitError, match=r"route 'dense'.*estimated .* kB.*limit of 20.00 kB"):
+            sample(P, "billiard", n_steps=10, options={"route": "dense"}, rng=0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = sample(P, "billiard", chains=2, n_steps=10, burn_in=5, rng=0)
+        assert res.counters["billiard_route"] == "sparse"
+
+
+def test_auto_route_counts_one_projector_per_process(limit):
+    """Two worker processes hold two copies of P: 'auto' falls back when they do not fit."""
+    from polytope.sampling.kernels.billiard import BilliardKernel, dense_bytes, resolve_route
+
+    g = build_geometry(Polytope(*sparse_polytope()))
+    p_bytes, need = dense_bytes(g)
+    assert p_bytes == 8.0 * g.n_free ** 2
+    limit(need + 0.5 * p_bytes)
+    assert resolve_route(g) == ("dense", "basis")
+    assert resolve_route(g, copies=2) == ("sparse", "sparse")
+    assert BilliardKernel.prepare(g, {}, processes=2)["route"] == "sparse"
+    with pytest.raises(MemoryLimitError, match="one per process x 2"):
+        resolve_route(g, "dense", copies=2)
+
+
+# ------------------------------------------------------------ memory known in advance
+def test_keep_samples_too_big_refused_before_burn_in(limit, monkeypatch):
+    def no_burn_in(*a, **k):
+        raise AssertionError("burn-in started")
+
+    monkeypatch.setattr(driver, "run_burn_in", no_burn_in)
+    limit("10MB")
+    P = Polytope(*cube(3))
+    # 4 chains x 10^6 samples x (6 + 6) doubles = 384 MB
+    with pytest.raises(MemoryLimitError, match=r"kept samples.*384.00 MB.*limit of 10.00 MB.*keep_samples=False"):
+        sample(P, "billiard", chains=4, n_steps=10**6, keep_samples=True, rng=0)
+    assert driver.kept_bytes(4, 10**6, 6, 6) == 384e6
+
+
+def test_keep_samples_checked_before_each_round(limit, monkeypatch):
+    """With a time budget the rounds are checked as they come, before they run."""
+    rounds = []
+    run = driver.Runner.run
+
+    def counting(self, chs, *a, **k):
+        if not k.get("burn"):
+            rounds.append(a[3])
+        return run(self, chs, *a, **k)
+
+    monkeypatch.setattr(driver.Runner, "run", counting)
+    P = Polytope(*cube(3))
+    per_sample = driver.kept_bytes(4, 1, 6, 6)
+    limit(per_sample * 3)   # no round of >= 4 samples per chain can be kept
+    with pytest.raises(MemoryLimitError, match="kept samples.*after the next round"):
+        sample(P, "billiard", chains=4, time_budget=2.0, burn_in=10, keep_samples=True, rng=0)
+    assert rounds == []
+    # the same run without kept samples needs no such memory
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = sample(P, "billiard", chains=4, time_budget=0.5, burn_in=10, rng=0)
+    assert res.samples is None and len(rounds) >= 1
+
+
+def test_kept_samples_assembled_as_before():
+    """The kept samples are the chains' iterates embedded in all n coordinates."""
+    A = np.zeros((3, 5))
+    A[:2, :4] = np.hstack([np.eye(2), np.eye(2)])
+    A[2, 4] = 1.0
+    b = np.array([1.0, 1.0, 0.0])
+    P = Polytope(A, b)                   # the last coordinate is fixed to 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = sample(P, "billiard", chains=2, n_steps=30, burn_in=5, keep_samples=True, rng=1)
+    assert r.samples.shape == (2, 30, 5) and not r.samples.flags.writeable
+    assert np.all(r.samples[:, :, 4] == 0) and np.all(r.samples[:, -1] == r.state.x)
+    assert np.abs(r.samples @ A.T - b).max() < 1e-12
+
+
+@pytest.mark.slow
+def test_xspace_jobs_identical_to_serial():
+    """Worker processes receive the geometry with its factor: same chains as jobs=1."""
+    P = without_basis(*sparse_polytope())
+    kw = dict(chains=2, n_steps=40, burn_in=20, rng=8)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r1 = sample(P, "billiard", jobs=1, **kw)
+        r2 = sample(P, "billiard", jobs=2, **kw)
+    assert np.array_equal(r1.state.x, r2.state.x) and r2.counters["billiard_route"] == "hybrid"
