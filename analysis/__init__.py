@@ -30,7 +30,7 @@ from .ensemble import combine_estimates, combine_packings
 from .errors import AnalysisError, AnalysisWarning, FitError, InvalidInputError
 from .scaling import (Z_C, L_m_prediction, fit_proportional, fit_scalings, scaling_table,
                       tau_m_prediction)
-from .size import default_taus, size_from_l2, size_row, size_sweep
+from .size import approach_exponent, default_taus, size_from_l2, size_row, size_sweep
 
 __all__ = [
     "SecondOrderBound", "angle_bin_centres", "angle_bin_edges", "angle_labels", "b2_sweep",
@@ -45,5 +45,5 @@ __all__ = [
     "AnalysisError", "AnalysisWarning", "FitError", "InvalidInputError",
     "Z_C", "L_m_prediction", "fit_proportional", "fit_scalings", "scaling_table",
     "tau_m_prediction",
-    "default_taus", "size_from_l2", "size_row", "size_sweep",
+    "approach_exponent", "default_taus", "size_from_l2", "size_row", "size_sweep",
 ]

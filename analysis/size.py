@@ -17,7 +17,7 @@ import pandas as pd
 from ._common import add_params, as_finite_real, as_float_array, as_positive_int, get_attr
 from .errors import InvalidInputError
 
-__all__ = ["size_from_l2", "size_row", "size_sweep", "default_taus"]
+__all__ = ["size_from_l2", "size_row", "size_sweep", "default_taus", "approach_exponent"]
 
 
 def size_from_l2(L2, L2_stderr) -> tuple[np.ndarray, np.ndarray]:
@@ -125,3 +125,77 @@ def default_taus(tau_m: float, n_tau: int = 8) -> np.ndarray:
     tau_m = as_finite_real(tau_m, "tau_m", lo=0.0, lo_open=True, must="finite and > 0")
     n_tau = as_positive_int(n_tau, "n_tau")
     return tau_m * np.arange(n_tau) / n_tau
+
+
+def approach_exponent(eps, L2, L2_stderr, *, L2_face: float = 0.0, L2_face_stderr: float = 0.0,
+                      eps_max: float = 0.1, params: Mapping[str, Any] | None = None) -> pd.DataFrame:
+    r"""Exponent ``alpha`` of ``L^2 - L_face^2 ~ eps^(2 alpha)`` as ``eps = 1 - tau/tau_m -> 0``.
+
+    Parameters
+    ----------
+    eps : (n,) float
+        ``1 - tau / tau_m`` of each point, in (0, 1].
+    L2, L2_stderr : (n,) float
+        Mean squared distance and its standard error at each point (an
+        infinite error marks a run that did not converge: left out).
+    L2_face, L2_face_stderr : float
+        ``L^2`` of the optimal face at ``tau_m`` (0 and 0 when the face is a
+        single network).
+    eps_max : float
+        Only the points with ``eps <= eps_max`` are fitted (the approach).
+    params : mapping, optional
+        Added to the row.
+
+    Returns
+    -------
+    DataFrame
+        One row: ``alpha, alpha_stderr`` (from the given errors),
+        ``alpha_stderr_scaled`` (Birge-scaled), ``log_prefactor``, ``chi2_dof``,
+        ``n_points, eps_min, eps_max, L2_face`` and `params`.
+
+    Raises
+    ------
+    FitError
+        Fewer than two usable points (with a finite error and ``L^2 > L_face^2``).
+
+    Notes
+    -----
+    Near an end point F_tau is, to first order in eps, the optimal face G at
+    ``tau_m`` thickened by a cross-section of the local cone that shrinks
+    linearly in ``tau_m - tau``. The squared distance of two uniform points
+    then splits into the face's part and the transversal part, ``L^2 ~ L_G^2
+    + c eps^2``: ``alpha = 1`` for the geometry of a polytope near a face.
+    The ellipse law ``(L/L_m)^2 + (tau/tau_m)^2 = 1`` of Snoeijer et al. (2006),
+    doi:10.1103/PhysRevLett.96.098001, gives ``alpha = 1/2`` instead. The fit
+    is weighted least squares of ``ln(L^2 - L_G^2) = 2 alpha ln eps + c``
+    with ``sigma_y = sqrt(se^2 + se_G^2) / (L^2 - L_G^2)`` (the face's error is
+    common to all points; treating it as independent is conservative for
+    ``alpha``).
+    """
+    from ._common import fit_with_known_errors
+    from .errors import FitError
+
+    e = as_float_array(eps, "eps")
+    y2 = as_float_array(L2, "L2", nonneg=True)
+    se = as_float_array(L2_stderr, "L2_stderr", finite=False)
+    if not (e.shape == y2.shape == se.shape):
+        raise InvalidInputError(f"eps, L2, L2_stderr must have the same length; got {e.size}, {y2.size}, {se.size}")
+    if np.any((e <= 0) | (e > 1)):
+        raise InvalidInputError(f"eps = 1 - tau/tau_m must lie in (0, 1]; got {e.tolist()}")
+    face = as_finite_real(L2_face, "L2_face", lo=0.0, must="finite and >= 0")
+    face_se = as_finite_real(L2_face_stderr, "L2_face_stderr", lo=0.0, must="finite and >= 0")
+    emax = as_finite_real(eps_max, "eps_max", lo=0.0, lo_open=True, must="> 0")
+    d = y2 - face
+    use = (e <= emax) & (d > 0) & np.isfinite(se) & (se > 0)
+    if use.sum() < 2:
+        raise FitError(f"approach exponent: {int(use.sum())} usable point(s) with eps <= {emax:g} "
+                       "(finite error, L^2 above the face's); need 2")
+    y = np.log(d[use])
+    sy = np.sqrt(se[use] ** 2 + face_se ** 2) / d[use]
+    X = np.column_stack([2.0 * np.log(e[use]), np.ones(int(use.sum()))])
+    fit, _ = fit_with_known_errors(X, y, sy, what="approach exponent")
+    row = dict(alpha=float(fit.coef[0]), alpha_stderr=float(fit.stderr[0]),
+               alpha_stderr_scaled=float(fit.stderr_scaled[0]), log_prefactor=float(fit.coef[1]),
+               chi2_dof=float(fit.chi2_dof), n_points=int(use.sum()), eps_min=float(e[use].min()),
+               eps_max=float(e[use].max()), L2_face=face)
+    return add_params(pd.DataFrame([row]), params)

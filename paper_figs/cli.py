@@ -29,12 +29,17 @@ from pathlib import Path
 
 from .errors import PaperFigsError
 
-__all__ = ["main", "build", "parse_args", "FIGURE_NAMES", "figure_modules", "BuildData",
+__all__ = ["main", "build", "parse_args", "FIGURE_NAMES", "DEFAULT_FIGURES", "figure_modules", "BuildData",
            "BuildSummary", "SampleView"]
 
-FIGURE_NAMES = ("fig1", "fig2", "fig3", "fig4", "convergence")
+FIGURE_NAMES = ("fig1", "fig2", "fig3", "fig4", "yield", "convergence")
+#: What ``python -m paper_figs`` builds without figure names: the paper's figures and
+#: the convergence figure. The approach to yield (``yield``) is built when named: its
+#: ensembles at 0.99-0.999 tau_m do not converge within the build's budgets yet
+#: (benchmarks/near_yield.md), and would take most of the build's time.
+DEFAULT_FIGURES = ("fig1", "fig2", "fig3", "fig4", "convergence")
 _MODULES = {"fig1": "fig1", "fig2": "fig2", "fig3": "fig3", "fig4": "fig4",
-            "convergence": "fig_convergence"}
+            "yield": "fig_yield", "convergence": "fig_convergence"}
 
 
 def figure_modules(names=FIGURE_NAMES) -> dict:
@@ -408,7 +413,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     )
     zs = lambda c: ", ".join(f"{z:g}" for z in c.z_values)  # noqa: E731
     ap.add_argument("figures", nargs="*", metavar="FIGURE",
-                    help=f"figures to build, any of {', '.join(FIGURE_NAMES)} (default: all). "
+                    help=f"figures to build, any of {', '.join(FIGURE_NAMES)} (default: "
+                         f"{', '.join(DEFAULT_FIGURES)}). "
                          "Only what these figures draw is computed.")
     ap.add_argument("--quick", action="store_true",
                     help=f"reduced run: N = {quick.N}, z in {{{zs(quick)}}}, fewer tau values, short "
@@ -481,7 +487,7 @@ def main(argv=None) -> int:
     from .report import summary_line
 
     args = parse_args(argv)
-    names = tuple(dict.fromkeys(args.figures)) or FIGURE_NAMES
+    names = tuple(dict.fromkeys(args.figures)) or DEFAULT_FIGURES
     changes = {"seed": args.seed}
     # options left at None keep the configuration's own value
     for name in ("time_per_task", "max_time_per_task", "rounding", "spread_packings"):

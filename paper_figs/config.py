@@ -126,6 +126,12 @@ class RunConfig:
         If set, every ensemble runs exactly this many kernel steps per chain
         (times its budget fraction) instead of a wall-time budget: a
         deterministic build, independent of the machine's load (tests).
+    yield_z : tuple of float or None
+        z values of the approach-to-yield figure (each in ``z_values``); None:
+        the z values from 4.5 up (:meth:`yield_z_values`).
+    yield_eps : tuple of float
+        ``1 - tau/tau_m`` of its ensembles, in (0, 1] (1: tau = 0); the face at
+        tau_m is always added.
     spread_packings : int
         Extra packings per z (same N, z, potential; seeds from
         :meth:`spread_seeds`) whose exact yield interval (LP only, no
@@ -164,6 +170,8 @@ class RunConfig:
     draw_window: float = 0.5
     n_steps: int | None = None
     spread_packings: int = 8
+    yield_z: tuple | None = None
+    yield_eps: tuple = (1.0, 0.4, 0.2, 0.1, 0.05, 0.01, 0.003, 0.001)
 
     def __post_init__(self):
         from ._checks import check_value
@@ -179,6 +187,11 @@ class RunConfig:
             check_value("z_values entries", z, lo=4.0, hi=7.0, lo_open=True)
         for t in self.tau_fractions:
             check_value("tau_fractions entries", t, lo=0.0, hi=1.0)
+        for e in self.yield_eps:
+            check_value("yield_eps entries", e, lo=0.0, hi=1.0, lo_open=True)
+        for z in self.yield_z or ():
+            if float(z) not in {float(v) for v in self.z_values}:
+                raise ConfigError(f"yield_z entry {z!r} is not one of z_values = {self.z_values}")
         check_value("time_per_task", self.time_per_task, lo=0.0, lo_open=True, suffix=" seconds")
         check_value("max_time_per_task", self.max_time_per_task, lo=self.time_per_task,
                     suffix=" seconds (time_per_task)")
@@ -198,6 +211,14 @@ class RunConfig:
     def replace(self, **changes) -> "RunConfig":
         """Return a copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
+
+    def yield_z_values(self) -> tuple:
+        """z values of the approach-to-yield figure: ``yield_z``, or those of ``z_values`` from 4.5 up
+        (all of them if none is)."""
+        if self.yield_z is not None:
+            return tuple(float(z) for z in self.yield_z)
+        zs = tuple(float(z) for z in self.z_values if float(z) >= 4.5)
+        return zs or tuple(float(z) for z in self.z_values)
 
     def fig3_taus_for(self, z: float) -> tuple:
         """Absolute tau values of Fig. 3 at ``z`` (empty if z is not in Fig. 3)."""
@@ -256,6 +277,7 @@ def quick_config(**changes) -> RunConfig:
         time_per_task=4.0, max_time_per_task=12.0, chains=4, n_phi_bins=10, n_f_bins=30,
         convergence_points=((5.0, 0.0),), convergence_budgets=(0.25, 0.5, 1.0),
         draw_window=1.0, spread_packings=3,
+        yield_eps=(1.0, 0.05, 0.01, 0.001),
     )
     base.update(changes)
     return RunConfig(**base)
@@ -272,6 +294,7 @@ def tiny_config(**changes) -> RunConfig:
         time_per_task=0.6, max_time_per_task=1.2, n_steps=6000, method="billiard", target_rel_error=0.05, chains=2, n_phi_bins=6, n_f_bins=10,
         convergence_points=((5.0, 0.0),), convergence_budgets=(0.5, 1.0),
         draw_window=1.0, spread_packings=2,
+        yield_eps=(1.0, 0.5, 0.01),
     )
     base.update(changes)
     return RunConfig(**base)

@@ -225,3 +225,42 @@ def test_ellipse_without_any_known_error_is_unweighted_with_inf_errors():
     row = fit.table()
     assert np.isinf(row["L_m_stderr"].item()) and np.isinf(row["tau_m_fit_stderr_scaled"].item())
     assert np.isnan(row["tau_m_pull"].item())       # not 0: the comparison is unknown
+
+
+# ------------------------------------------------------------ approach to yield
+
+def test_approach_exponent_recovers_a_known_power_law_within_its_error():
+    """L^2 = L_G^2 + c eps^(2 alpha) with Gaussian noise of known size: alpha within 5 sigma."""
+    from analysis import approach_exponent
+
+    rng = np.random.default_rng(3)
+    eps = np.array([0.1, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001])
+    for alpha, face in ((1.0, 2.0), (0.5, 0.0)):
+        L2 = face + 40.0 * eps ** (2 * alpha)
+        se = 2e-3 * (L2 - face)
+        row = approach_exponent(eps, L2 + se * rng.standard_normal(eps.size), se, L2_face=face,
+                                params=dict(z=5.0)).iloc[0]
+        assert abs(row["alpha"] - alpha) < 5 * row["alpha_stderr"], row
+        assert row["n_points"] == eps.size and row["z"] == 5.0
+
+
+def test_approach_exponent_leaves_out_far_and_unconverged_points():
+    from analysis import approach_exponent
+
+    eps = np.array([1.0, 0.5, 0.1, 0.01, 0.001])
+    L2 = 10.0 * eps
+    se = np.array([0.01, 0.01, 0.01, np.inf, 1e-4])
+    row = approach_exponent(eps, L2, se, eps_max=0.2).iloc[0]
+    assert row["n_points"] == 2 and row["eps_min"] == 0.001 and row["eps_max"] == 0.1
+    assert row["alpha"] == pytest.approx(0.5, rel=1e-12)
+
+
+def test_approach_exponent_refuses_bad_input_by_name():
+    from analysis import FitError, InvalidInputError, approach_exponent
+
+    with pytest.raises(InvalidInputError, match="eps"):
+        approach_exponent([0.0, 0.1], [1.0, 2.0], [0.1, 0.1])
+    with pytest.raises(FitError, match="usable"):
+        approach_exponent([0.1, 0.01], [1.0, 2.0], [0.1, 0.1], L2_face=5.0)
+    with pytest.raises(InvalidInputError, match="same length"):
+        approach_exponent([0.1, 0.01], [1.0], [0.1, 0.1])

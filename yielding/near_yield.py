@@ -1,0 +1,169 @@
+"""Sampling F_tau near yield: the face rounding of the slab F_tau -> G as tau -> tau_m.
+
+As ``tau -> tau_m`` the force space ``F_tau`` collapses onto the optimal face
+``G`` of ``max sigma_xy`` over F (Snoeijer et al., Phys. Rev. Lett. 96,
+098001 (2006), doi:10.1103/PhysRevLett.96.098001: the yield stress is that
+maximum). When ``G`` is not a single network (dimension ``k > 0``: extra
+contacts of rigid clusters whose self-stresses leave every stress component
+unchanged, see :func:`yielding.force_space`), F_tau is a slab: extent O(1)
+along G's ``k`` directions, O(tau_m - tau) across them.
+:func:`near_yield_setup` builds what :func:`polytope.sampling.sample` needs
+to sample such a slab: the rounding map of
+:mod:`polytope.sampling.face_rounding` (face directions scaled by the
+face's own spread, transversal ones by their measured spread) and start
+points dispersed along the face.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import numpy as np
+
+from polytope import sample
+from polytope.errors import ConvergenceWarning
+from polytope.sampling import KERNELS, build_geometry
+from polytope.sampling.face_rounding import (face_directions, face_rounding, face_starts,
+                                             transversal_scale)
+
+from ._checks import check_real
+from .balance import force_space_free_shear
+from .errors import InfeasibleStressError, InvalidOptionError, InvalidStressError
+from .force_space import _interval_of, force_space
+
+__all__ = ["near_yield_setup", "face_at_yield"]
+
+#: steps per chain of the face's own sampler run (CHR for k <= 50): its covariance
+FACE_STEPS = 2000
+#: billiard trajectories from the centre that measure the transversal spread
+PILOT_TRAJECTORIES = 60
+
+
+def face_at_yield(network, *, interval=None):
+    """The optimal face of ``max sigma_xy`` over F: where F_tau ends at ``tau_m``.
+
+    Parameters
+    ----------
+    network : ContactNetwork
+    interval : YieldStress or (float, float), optional
+        Not used for the face itself (decided by an interior-point solve of
+        its own), only checked against ``network`` when given.
+
+    Returns
+    -------
+    polytope.OptimalFace
+        ``.face`` (the polytope G, ``G.dim = k``) and ``.support`` (contacts
+        that carry force on G's relative interior).
+    """
+    if interval is not None:
+        _interval_of(interval, network)
+    F, c_xy = force_space_free_shear(network)
+    return F.optimal_face(c_xy, sense="max")
+
+
+def _face_scale(of, geom_free, Q_face, rng) -> np.ndarray:
+    """Square root ``S (k, k)`` of the covariance of G's uniform distribution, in U's coordinates."""
+    G = of.face
+    with warnings.catch_warnings():
+        # a short run: its covariance is a rounding map, not a reported estimate
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        res = sample(G, n_steps=FACE_STEPS, keep_samples=True, rng=rng)
+    X = res.samples.reshape(-1, G.n)[:, geom_free]
+    Y = X @ Q_face
+    C = np.atleast_2d(np.cov(Y, rowvar=False))
+    lam, V = np.linalg.eigh(C)
+    lam = np.maximum(lam, 1e-12 * max(lam.max(), 1e-300))
+    return (V * np.sqrt(lam)[None, :]) @ V.T
+
+
+def _transversal_eps(geom, U, rng) -> float:
+    """Spread per transversal direction from a short unrounded billiard run from the centre."""
+    kern = KERNELS["billiard"](geom, tune=False)
+    x = np.array(geom.center, dtype=np.float64)
+    out = np.empty((PILOT_TRAJECTORIES, geom.n_free))
+    kern.run(x, PILOT_TRAJECTORIES, 1, rng, out)
+    return transversal_scale(geom, U, out[PILOT_TRAJECTORIES // 3:])
+
+
+def near_yield_setup(network, tau, *, interval, chains: int = 4, face=None, rng=None) -> dict:
+    """Keyword arguments of :func:`polytope.sampling.sample` for F_tau near ``tau_m``.
+
+    Parameters
+    ----------
+    network : ContactNetwork
+    tau : float
+        Shear stress, ``tau_min < tau < tau_max``.
+    interval : YieldStress or (float, float)
+        The feasible interval (:func:`yielding.yield_stress`).
+    chains : int
+        Number of start points.
+    face : polytope.OptimalFace, optional
+        :func:`face_at_yield` of this network, if already computed (it is
+        the same for every tau).
+    rng : seed or Generator
+
+    Returns
+    -------
+    dict
+        The arguments of ``polytope.sample(**setup, ...)``: ``"P"`` (F_tau,
+        with the dense hull route: the map needs its orthonormal basis),
+        ``"method": "billiard"``, ``"rounding"``: T (D, D) in the hull
+        coordinates of that ``P``, ``"state"``: start points (chains,
+        n_contacts). With a face of dimension 0 (a single optimal network:
+        nothing to separate) only ``P`` and the method, i.e. the default
+        walk.
+
+    Raises
+    ------
+    InvalidOptionError
+        ``chains`` is not a positive integer.
+    InvalidStressError, InfeasibleStressError
+        As :func:`yielding.force_space`; also for ``tau`` at an end point
+        (F_tau is then the face itself: sample it directly).
+
+    Notes
+    -----
+    Cost: the face's interior-point LP (one solve over F) unless ``face``
+    is given, F_tau's hull and Chebyshev LP (as any sampling of F_tau
+    needs), a short CHR run on the k-dimensional face for its covariance and
+    ``PILOT_TRAJECTORIES`` billiard trajectories from F_tau's centre for the
+    transversal spread. The map is that of
+    :func:`polytope.sampling.face_rounding.face_rounding` with the face's
+    covariance square root and the transversal standard deviation, so the
+    rounded slab has unit spread in every direction whatever
+    ``tau_m - tau``.
+
+    Examples
+    --------
+    >>> from yielding import contact_network, generate_packing, yield_stress
+    >>> net = contact_network(generate_packing(64, z=5.0, rng=1))
+    >>> ys = yield_stress(net)
+    >>> setup = near_yield_setup(net, 0.99 * ys.tau_max, interval=ys, rng=0)
+    >>> sorted(setup)                      # a vertex at tau_m: the default walk
+    ['P', 'method']
+    """
+    rng = np.random.default_rng(rng)
+    chains = check_real("chains", chains, "chains must be a positive integer; got {value!r}",
+                        kind="int", lo=1, error=InvalidOptionError)
+    t = check_real("tau", tau, "tau must be a finite real number; got {value!r} ({type})",
+                   error=InvalidStressError)
+    lo, hi = _interval_of(interval, network)
+    if t == hi or t == lo:
+        raise InfeasibleStressError(t, lo, hi, "near_yield_setup needs tau inside the interval: at an "
+                                    "end point F_tau is the optimal face, sample it directly")
+    P = force_space(network, t, interval=interval)
+    of = face_at_yield(network) if face is None else face
+    if of.face.dim <= 0:
+        return {"P": P, "method": "billiard"}
+    # the map lives in the hull coordinates: it needs the orthonormal basis
+    P = dataclasses.replace(P, hull_route="dense")
+    geom = build_geometry(P)
+    U = face_directions(geom, support=np.asarray(of.support))
+    if U.shape[1] == 0 or U.shape[1] >= geom.D:
+        return {"P": P, "method": "billiard"}
+    S = _face_scale(of, geom.free, geom.Q @ U, rng)
+    eps = _transversal_eps(geom, U, rng)
+    T = face_rounding(geom, U, eps, S)
+    starts = face_starts(P, geom, U, chains, scale=S, rng=rng)
+    return {"P": P, "method": "billiard", "rounding": T, "state": starts}
