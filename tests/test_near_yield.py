@@ -137,6 +137,24 @@ def test_rounded_sampler_exact_mean_on_thin_rhombus(method):
     assert abs(res.mean_sq_distance - msd) <= 5 * res.mean_sq_distance_stderr
 
 
+def test_rounded_billiard_on_a_slab_whose_centre_is_not_unique():
+    """[0, 1] x [0, delta]: every (x, delta/2) with delta/2 <= x <= 1 - delta/2 is a Chebyshev
+    centre; the trajectories are scaled by the inradius of the *rounded* body, not by the
+    distance of whichever centre the LP returned (near an end: far too short)."""
+    delta = 1e-4
+    P = Polytope(np.array([[1.0, 1, 0, 0], [0, 0, 1, 1]]), np.array([1.0, delta]))
+    g = build_geometry(P)
+    U = face_directions(g, basis=np.array([[1.0], [-1.0], [0.0], [0.0]]))
+    T = face_rounding(g, U, delta / 12 ** 0.5, 1 / 12 ** 0.5)
+    X = face_starts(P, g, U, 4, rng=2)
+    res = sample(P, "billiard", rounding=T, state=X, n_steps=4000, burn_in=200, rng=3)
+    assert res.converged
+    exact = np.array([0.5, 0.5, delta / 2, delta / 2])
+    assert np.all(np.abs(res.mean - exact) <= 5 * res.mean_stderr)
+    msd = 2 * (2 / 12 + 2 * delta ** 2 / 12)
+    assert abs(res.mean_sq_distance - msd) <= 5 * res.mean_sq_distance_stderr
+
+
 def test_unrounded_walk_fails_on_thin_rhombus():
     # the same run without the map: the face direction does not mix (the test above is not trivial)
     delta = 1e-4

@@ -495,6 +495,34 @@ def _radius_in_metric(center, pdiag):
     return float(np.min(center[ok] / np.sqrt(pdiag[ok])))
 
 
+def _rounded_radius(geom, pdiag):
+    """Inscribed radius of the polytope in the metric of a rounding map, cached per geometry.
+
+    The Chebyshev LP ``max r  s.t.  x in hull, x_i >= r |W_i|`` with ``W = Q T``
+    (the distance of x to facet i in rounded coordinates is ``x_i / |W_i|``).
+    The original Chebyshev centre is a poor stand-in: where the centre of the
+    unrounded body is not unique (a slab), the LP returns a point at an end
+    of its optimal set, whose distance to the nearest facet in the rounded
+    metric can be orders of magnitude below the rounded body's inradius, and
+    the trajectories (length ``m r sqrt(D)``) would be that much too short.
+    Falls back to the distance of the original centre if the LP fails.
+    """
+    from polytope.hull import _chebyshev_lp
+    from polytope.lp import LPStatus
+
+    entry = _CACHE.setdefault(geom, {})
+    if "rounded_radius" not in entry:
+        r0 = _radius_in_metric(np.asarray(geom.center), pdiag)
+        w = np.sqrt(np.where(pdiag > 1e-24 * max(1.0, float(np.max(pdiag))), pdiag, 0.0))
+        s = float(geom.scale)
+        lp = _chebyshev_lp(geom.A_red, np.asarray(geom.b_red) / s, w, None, "highs")
+        r = r0
+        if lp.status is LPStatus.OPTIMAL and lp.x is not None:
+            r = max(r0, float(lp.x[-1]) * s)
+        entry["rounded_radius"] = r
+    return entry["rounded_radius"]
+
+
 def _check_option_values(o: dict) -> float:
     """Validate the billiard options (named in the messages); return ``m``."""
     try:
@@ -664,7 +692,7 @@ class BilliardKernel(Kernel):
                            np.ascontiguousarray(geom.x0, dtype=np.float64))
         # sparse directions (hybrid) and x-space re-syncs use the factor
         self._sparse = self._factor() if (self._dir_mode == DIR_SPARSE or geom.Q is None) else None
-        self.radius = float(geom.r_cheb) if geom.T is None else _radius_in_metric(self._center, pdiag)
+        self.radius = float(geom.r_cheb) if geom.T is None else _rounded_radius(geom, pdiag)
 
     def _setup_sparse(self):
         geom = self.geom
