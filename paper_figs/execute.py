@@ -75,9 +75,21 @@ def _store(t, payload, first, cache, resumed: bool) -> None:
                     _observables(t))
 
 
-def _collect(futures: dict, started: dict, cache, resume: dict, on_done, bar) -> dict:
+def _show_running(bar, futures: dict, workers: int) -> None:
+    """Name on the bar the task that is running (the first one submitted and not finished)."""
+    if bar is None:
+        return
+    pending = [t for f, t in futures.items() if not f.done()]
+    if not pending:
+        return
+    more = min(len(pending), max(1, workers)) - 1
+    bar.set_postfix_str(f"running {pending[0].label()[:40]}" + (f" (+{more})" if more else ""))
+
+
+def _collect(futures: dict, started: dict, cache, resume: dict, on_done, bar, workers: int = 1) -> dict:
     """Outcomes of the submitted tasks, in completion order."""
     out = {}
+    _show_running(bar, futures, workers)
     for fut in cf.as_completed(futures):
         t = futures[fut]
         oc = TaskOutcome(t, seconds=time.perf_counter() - started[t.key])
@@ -94,7 +106,7 @@ def _collect(futures: dict, started: dict, cache, resume: dict, on_done, bar) ->
         if on_done:
             on_done(oc)
         if bar is not None:
-            bar.set_postfix_str(t.label()[:40])
+            _show_running(bar, futures, workers)
             bar.update(1)
     return out
 
@@ -115,7 +127,9 @@ def execute(tasks: list, fn, executor, cache, *, args_for=None, progress: bool =
     args_for : callable, optional
         Extra positional arguments for a task (e.g. the packing it samples).
     progress : bool
-        tqdm bar on stderr.
+        tqdm bar on stderr; its postfix names the task that is running.  An
+        in-process executor runs the tasks one at a time (each is named
+        before it starts, and stored as soon as it ends).
     on_done : callable, optional
         Called with each TaskOutcome as it completes.
 
@@ -134,15 +148,27 @@ def execute(tasks: list, fn, executor, cache, *, args_for=None, progress: bool =
     if progress:
         from tqdm.auto import tqdm
         bar = tqdm(total=len(todo), desc=desc, unit="task", leave=True)
-    futures, started = {}, {}
-    for t in todo:
+    def submit(t):
         extra = tuple(args_for(t)) if args_for else ()
         if t.key in resume:
             extra = extra + (resume[t.key],)
         started[t.key] = time.perf_counter()
-        futures[executor.submit(fn, t, *extra)] = t
+        return executor.submit(fn, t, *extra)
+
+    started = {}
+    workers = int(getattr(executor, "n_workers", 1))
     try:
-        out.update(_collect(futures, started, cache, resume, on_done, bar))
+        if getattr(executor, "kind", None) == "serial":
+            # submit runs the task at once: one at a time, so the bar names it first
+            for t in todo:
+                if bar is not None:
+                    bar.set_postfix_str(f"running {t.label()[:40]}")
+                out.update(_collect({submit(t): t}, started, cache, resume, on_done, bar))
+        else:
+            futures = {}
+            for t in todo:
+                futures[submit(t)] = t
+            out.update(_collect(futures, started, cache, resume, on_done, bar, workers))
     finally:
         if bar is not None:
             bar.close()

@@ -15,7 +15,6 @@ import warnings
 import numpy as np
 import pytest
 
-from polytope import memory
 from polytope.errors import MemoryLimitError, SamplingError
 from polytope.polytope import Polytope
 from polytope.sampling import driver, sample
@@ -44,15 +43,6 @@ def without_basis(A, b) -> Polytope:
     P = Polytope(A, b)
     P.__dict__["hull"] = _HullWithoutBasis(P.hull)  # the cached_property's slot
     return P
-
-
-@pytest.fixture
-def limit():
-    """Set the memory limit for one test, restored afterwards."""
-    try:
-        yield memory.set_limit
-    finally:
-        memory.set_limit(None)
 
 
 # ------------------------------------------------------------ x-space geometry

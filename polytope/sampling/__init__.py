@@ -2,7 +2,10 @@
 
 Entry point :func:`sample` (:mod:`.driver`); kernels in :mod:`.kernels`; the
 result types and their array codec (:func:`encode_result`, :func:`decode_result`,
-:func:`encode_state`, :func:`decode_state`) in :mod:`.result`.
+:func:`encode_state`, :func:`decode_state`) in :mod:`.result`.  A result
+carries the per-chain traces its diagnostics use (``SampleResult.traces``,
+``SampleResult.to_arviz()`` with the optional ArviZ) and, when asked, kept
+samples (all, or at most ``max_keep`` per chain, evenly spread).
 """
 
 from .driver import dispersed_starts, sample

@@ -21,10 +21,18 @@ from .geometry import SamplerGeometry
 from .kernels import KERNELS
 from .observables import BatchMeans, Moments
 
-__all__ = ["Chain", "Runner", "advance", "add_counters", "collect_cap", "TRACE_CAP"]
+__all__ = ["Chain", "Runner", "Halving", "advance", "add_counters", "collect_cap", "trace_rows",
+           "TRACE_CAP", "TRACE_ROWS"]
 
 #: a kept trace longer than this (per chain) is decimated by 2 (memory bound)
 TRACE_CAP = 1 << 22
+#: the traces returned with a result hold at most this many draws per chain
+#: (thinned by halving beyond), and at most TRACE_DOUBLES doubles per chain
+#: (wide traces, e.g. a LabelMean of many labels), but never fewer than
+#: TRACE_MIN_ROWS draws
+TRACE_ROWS = 1 << 16
+TRACE_DOUBLES = 1 << 22
+TRACE_MIN_ROWS = 1 << 10
 
 #: burn-in samples kept per chain and phase (for the pilot fit and the phase
 #: tail) are decimated by 2 beyond this many doubles, but never below
@@ -50,6 +58,124 @@ def collect_cap(n_free: int) -> int:
     return max(COLLECT_FLOOR_ROWS, min(rows, COLLECT_MAX_BYTES // (8 * max(1, n_free))))
 
 
+def trace_rows(width: int) -> int:
+    """Draws per chain of a returned trace of ``width`` values per draw before halving.
+
+    Examples
+    --------
+    >>> trace_rows(1), trace_rows(64), trace_rows(1000), trace_rows(10**6)
+    (65536, 65536, 4194, 1024)
+    """
+    return max(TRACE_MIN_ROWS, min(TRACE_ROWS, TRACE_DOUBLES // max(1, width)))
+
+
+class Halving:
+    """Every ``stride``-th of the rows fed, at most ``cap`` of them (thinning by halving).
+
+    Row ``i`` (counted from 0 over all rows fed) is held when ``i % stride
+    == 0``.  When a new block would exceed ``cap`` rows, every other held
+    row is dropped (in place) and ``stride`` doubles, so the held rows stay
+    evenly spread over everything fed, in ``cap * width`` doubles at most;
+    after ``n`` rows ``stride`` is the smallest power of 2 with
+    ``ceil(n / stride) <= cap``.  ``cap=None`` holds every row.
+
+    The buffer of ``cap`` rows is allocated at the first row (``cap=None``:
+    a list of the blocks, no copies); ``seconds`` is the wall time spent storing
+    and ``written`` the rows stored (the driver reserves as much time again
+    per row for the result's copy within a time budget).
+
+    Examples
+    --------
+    >>> h = Halving(4, 1)
+    >>> h.add(np.arange(10.0)[:, None])
+    >>> h.rows[:, 0], h.stride, h.index
+    (array([0., 4., 8.]), 4, array([0, 4, 8]))
+    """
+
+    def __init__(self, cap: int | None, width: int):
+        self.cap = None if cap is None else int(cap)
+        self.width = int(width)
+        self.buf = np.empty((0, self.width))
+        self.blocks: list = []   # cap None: the rows held, block by block
+        self.k = 0               # rows held
+        self.stride = 1
+        self.seen = 0            # rows fed
+        self.written = 0         # rows stored (some dropped since by halving)
+        self.seconds = 0.0
+
+    @property
+    def rows(self) -> np.ndarray:
+        """The rows held, ``(k, width)`` (a view; a new array with ``cap=None``)."""
+        if self.cap is None:
+            return np.concatenate(self.blocks) if self.blocks else np.empty((0, self.width))
+        return self.buf[: self.k]
+
+    def copy_into(self, out: np.ndarray) -> None:
+        """Write the rows held into ``out (k, width)`` (no intermediate copy)."""
+        if self.cap is not None:
+            out[:] = self.buf[: self.k]
+            return
+        r0 = 0
+        for b in self.blocks:
+            out[r0: r0 + b.shape[0]] = b
+            r0 += b.shape[0]
+
+    @property
+    def index(self) -> np.ndarray:
+        """Position of every held row among the rows fed, ``(k,)`` int64."""
+        return np.arange(self.k, dtype=np.int64) * self.stride
+
+    def _halve(self) -> None:
+        # row j <- row 2j, in doubling chunks so that no source row is
+        # overwritten before it is read (chunk [a, a + s) reads [2a, 2a + 2s))
+        k, a = self.k, 1
+        while 2 * a < k:
+            s = min(a, (k - 1) // 2 - a + 1)
+            self.buf[a: a + s] = self.buf[2 * a: 2 * (a + s): 2]
+            a += s
+        self.k = (k + 1) // 2
+        self.stride *= 2
+
+    def _reserve(self, k: int) -> None:
+        # all cap rows at once: the memory was checked for them, and pages
+        # never written are never touched
+        if k > self.buf.shape[0]:
+            buf = np.empty((self.cap, self.width))
+            buf[: self.k] = self.buf[: self.k]
+            self.buf = buf
+
+    def __getstate__(self):
+        # processes exchange the rows held, not the unused rows of the buffer
+        st = dict(self.__dict__)
+        st["buf"] = self.buf[: self.k].copy()
+        return st
+
+    def add(self, Y: np.ndarray, cols=None) -> None:
+        """Feed rows ``Y (r, p)``; ``cols``: the columns of a row they fill (others 0)."""
+        ts = time.perf_counter()
+        r = Y.shape[0]
+        first = -self.seen % self.stride   # first new row held
+        take = np.arange(first, r, self.stride)
+        while self.cap is not None and self.k + take.size > self.cap:
+            self._halve()
+            take = take[(self.seen + take) % self.stride == 0]
+        if self.cap is None:
+            self.blocks.append(np.empty((take.size, self.width)))
+            dst = self.blocks[-1]
+        else:
+            self._reserve(self.k + take.size)
+            dst = self.buf[self.k: self.k + take.size]
+        if cols is None:
+            dst[:] = Y[take]
+        else:
+            dst[:] = 0.0
+            dst[:, cols] = Y[take]
+        self.k += take.size
+        self.seen += r
+        self.written += take.size
+        self.seconds += time.perf_counter() - ts
+
+
 @dataclass
 class Chain:
     """One chain's state and accumulators (free coordinates)."""
@@ -66,7 +192,9 @@ class Chain:
     trace_len: int = 0
     trace_stride: int = 1
     trace_seen: int = 0
-    kept: list = field(default_factory=list)
+    draws: Halving | None = None   # returned traces: g and the scalar observables per sample
+    keeper: Halving | None = None  # kept samples, full length (keep_samples / max_keep)
+    keep_cols: np.ndarray | None = None  # where the free coordinates go in a kept row (None: all)
     collected: list = field(default_factory=list)
     collect_stride: int = 1        # every collect_stride-th burn-in sample is collected
     collect_seen: int = 0
@@ -84,12 +212,20 @@ class Chain:
         self.max_corr = max(self.max_corr, corr)
 
     def feed(self, X: np.ndarray, m: np.ndarray, keep: bool) -> None:
-        """Add kept samples ``X (r, n_free)`` to the accumulators and the trace ``|x - m|^2``."""
+        """Add kept samples ``X (r, n_free)`` to the accumulators and the trace ``|x - m|^2``.
+
+        With ``draws`` the per-sample values of g and of the scalar
+        observables are stored too, and with ``keep`` (and a ``keeper``) the
+        samples themselves, as full-length rows.
+        """
         self.moments.update(X)
         self.bm.update(X)
-        for a in self.obs:
-            a.update(X)
+        vals = [a.update(X) for a in self.obs]
         g = ((X - m) ** 2).sum(axis=1)
+        if self.draws is not None:
+            self.draws.add(np.column_stack([g] + [v for v in vals if v is not None]))
+        if keep and self.keeper is not None:
+            self.keeper.add(X, cols=self.keep_cols)
         r = X.shape[0]
         idx = self.trace_seen + np.arange(r)
         self.trace.append(g[idx % self.trace_stride == 0])
@@ -98,8 +234,6 @@ class Chain:
         if self.trace_len > TRACE_CAP:
             t = np.concatenate(self.trace)[::2]
             self.trace, self.trace_len, self.trace_stride = [t], t.size, 2 * self.trace_stride
-        if keep:
-            self.kept.append(X.copy())
 
     def collect(self, X: np.ndarray) -> None:
         """Keep burn-in samples ``X (r, n_free)``, decimated so that memory stays bounded."""
@@ -248,7 +382,13 @@ class Runner:
                 os.environ[self.LIMIT_VAR] = repr(memory.limit_bytes())
                 self.pool = cf.ProcessPoolExecutor(self.jobs, mp_context=mp.get_context("spawn"))
                 # start the workers now, while the environment is set
-                list(self.pool.map(_noop, range(self.jobs)))
+                try:
+                    list(self.pool.map(_noop, range(self.jobs)))
+                except cf.process.BrokenProcessPool as e:
+                    self.pool.shutdown(wait=False, cancel_futures=True)
+                    self.pool = None
+                    _explain_broken_start(e, self.jobs)
+                    raise
             finally:
                 for k, v in old.items():
                     if v is None:
@@ -275,3 +415,38 @@ class Runner:
 
 def _noop(i):
     return i
+
+
+def _main_unguarded() -> str | None:
+    """The path of the main script if its top level runs code without an
+    ``if __name__ == "__main__":`` guard (None: guarded, or no script file)."""
+    import ast
+    import sys
+
+    path = getattr(sys.modules.get("__main__"), "__file__", None)
+    if not path or not os.path.isfile(path):
+        return None
+    try:
+        with open(path, encoding="utf-8") as fh:
+            tree = ast.parse(fh.read())
+    except (OSError, SyntaxError, UnicodeDecodeError, ValueError):
+        return None
+    for node in tree.body:
+        if isinstance(node, ast.If) and "__main__" in ast.unparse(node.test) and "__name__" in ast.unparse(node.test):
+            return None
+    return path
+
+
+def _explain_broken_start(e: Exception, jobs: int) -> None:
+    """Raise ``SamplingError`` (from ``e``) when the workers died because the main
+    script has no ``__main__`` guard; return otherwise (the caller re-raises ``e``)."""
+    from polytope.errors import SamplingError
+
+    path = _main_unguarded()
+    if path is None:
+        return
+    raise SamplingError(
+        f"jobs={jobs}: the worker processes failed at start-up. They are spawned and import the main "
+        f"script {path!r}, which has no `if __name__ == \"__main__\":` guard, so every worker ran the "
+        f"script again and tried to start workers of its own. Put the script's code (the call of "
+        f"sample) under `if __name__ == \"__main__\":`, or use jobs=1") from e

@@ -28,7 +28,7 @@ from polytope.errors import (
 )
 
 from . import diagnostics as dg
-from .chains import Chain, Runner, add_counters, collect_cap
+from .chains import Chain, Halving, Runner, add_counters, collect_cap, trace_rows
 from .estimates import (ESS_MIN, RHAT_MAX, conservative_se, estimates, finalize_observables,
                         inf_errors, target_rel_error)
 from .geometry import SamplerGeometry, build_geometry, check_dense_basis_fits
@@ -39,7 +39,7 @@ from .rounding import rounding_matrix
 
 __all__ = ["sample", "dispersed_starts", "validate_options", "SampleOptions", "start_chains",
            "run_burn_in", "burn_in_verdict", "run_main_rounds", "sample_cap", "first_round_size",
-           "next_round_size", "assemble_result", "kept_bytes", "check_kept_fits"]
+           "next_round_size", "assemble_result", "kept_bytes", "kept_rows", "check_kept_fits", "check_rng"]
 
 #: flops of kernel work per driver block; blocks are the unit of re-sync,
 #: time checks and observable updates.
@@ -107,10 +107,16 @@ class SampleOptions:
     jobs: int
     progress: bool
     options: dict = field(default_factory=dict)
+    max_keep: int | None = None
 
     @property
     def continuing(self) -> bool:
         return self.state is not None
+
+    @property
+    def keeps(self) -> bool:
+        """Whether kept samples are returned (``keep_samples`` or ``max_keep``)."""
+        return self.keep_samples or self.max_keep is not None
 
     @property
     def rounding_name(self) -> str:
@@ -207,10 +213,34 @@ def _check_basis_needs(hull, method: str, rounding, state=None) -> None:
     check_dense_basis_fits(hull, what)
 
 
+def check_rng(rng) -> None:
+    """Refuse an ``rng`` that cannot seed the chains' generators, naming what to pass.
+
+    The chains' generators are spawned from ``numpy.random.default_rng(rng)``,
+    which takes None, an int seed, a ``SeedSequence``, a ``BitGenerator``
+    or a ``Generator``; a legacy ``RandomState`` has no spawnable seed.
+
+    Examples
+    --------
+    >>> check_rng(np.random.RandomState(0))  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    polytope.errors.SamplingError: rng: a legacy numpy.random.RandomState ...; pass numpy.random.default_rng(seed) ...
+    """
+    if isinstance(rng, np.random.RandomState):
+        raise SamplingError("rng: a legacy numpy.random.RandomState cannot seed the chains' generators; "
+                            "pass numpy.random.default_rng(seed) or an int seed")
+    try:
+        np.random.default_rng(rng)
+    except (TypeError, ValueError) as e:
+        raise SamplingError(f"rng must be None, an int seed >= 0, a numpy.random.SeedSequence or a "
+                            f"numpy.random.Generator (numpy.random.default_rng(seed)); got {rng!r}") from e
+
+
 def validate_options(P, method="auto", *, chains=None, n_steps=None, burn_in=None, thin=None,
                      time_budget=None, target_rel_error=None, target="mean_sq_distance",
-                     observables=(), rounding=None, state=None, keep_samples=False, jobs=1,
-                     progress=False, options=None) -> SampleOptions:
+                     observables=(), rounding=None, state=None, keep_samples=False, max_keep=None,
+                     jobs=1, progress=False, options=None) -> SampleOptions:
     """Check the arguments of :func:`sample` once; return them as a frozen record.
 
     Computes the affine hull of ``P`` (its dimension, and whether it has a
@@ -230,7 +260,7 @@ def validate_options(P, method="auto", *, chains=None, n_steps=None, burn_in=Non
     """
     ints = {name: check_scalar(name, v, kind="int", lo=lo, allow_none=name != "jobs", error=SamplingError)
             for name, v, lo in (("chains", chains, 1), ("n_steps", n_steps, 0), ("burn_in", burn_in, 0),
-                                ("thin", thin, 1), ("jobs", jobs, 1))}
+                                ("thin", thin, 1), ("jobs", jobs, 1), ("max_keep", max_keep, 1))}
     if not (hasattr(P, "hull") and hasattr(P, "A") and hasattr(P, "b")):
         raise SamplingError(f"P must be a polytope.Polytope; got {type(P).__name__}")
     reals = {name: check_scalar(name, v, kind="float", lo=0.0, lo_open=True, allow_none=True,
@@ -263,6 +293,7 @@ def validate_options(P, method="auto", *, chains=None, n_steps=None, burn_in=Non
         thin=ints["thin"], time_budget=reals["time_budget"], target_rel_error=reals["target_rel_error"],
         target=target, observables=specs, rounding=rounding, state=state, starts=starts,
         keep_samples=bool(keep_samples), jobs=ints["jobs"], progress=bool(progress), options=options,
+        max_keep=ints["max_keep"],
     )
 
 
@@ -610,43 +641,61 @@ def run_burn_in(start: Start, opts: SampleOptions, runner: Runner, *, t0: float,
 # memory known in advance
 # --------------------------------------------------------------------------
 def kept_bytes(chains: int, n_samples: int, n_free: int, n: int) -> float:
-    """Bytes that ``keep_samples=True`` needs for ``n_samples`` kept samples per chain.
+    """Bytes that keeping ``n_samples`` samples per chain needs.
 
-    The kept blocks (``n_free`` doubles per sample) plus the result's
-    ``(chains, n_samples, n)`` array, which is filled from them.
+    Every chain's store of full-length rows (``n`` doubles per sample) plus
+    the result's ``(chains, n_samples, n)`` array, which is copied from
+    them.  ``n_free`` (the coordinates that move) does not change it.
 
     Examples
     --------
     >>> kept_bytes(4, 1000, 2500, 2600) / 1e6
-    163.2
+    166.4
     """
-    return 8.0 * chains * n_samples * (n_free + n)
+    return 16.0 * chains * n_samples * n
+
+
+def kept_rows(opts: SampleOptions, max_samples: int | None) -> int | None:
+    """Rows a chain's store of kept samples holds at most (None: all, length not known).
+
+    Examples
+    --------
+    >>> o = SampleOptions("chr", 4, 2, None, None, None, None, None, "L", (), None, None, None, False, 1,
+    ...                   False, max_keep=500)
+    >>> kept_rows(o, 300), kept_rows(o, None), kept_rows(o, 10**6)
+    (300, 500, 500)
+    """
+    if opts.max_keep is None:
+        return max_samples
+    return opts.max_keep if max_samples is None else min(opts.max_keep, max_samples)
 
 
 def check_kept_fits(opts: SampleOptions, geom: SamplerGeometry, n_samples: int, when: str) -> None:
     """Raise ``MemoryLimitError`` before keeping ``n_samples`` per chain that would not fit."""
-    if not opts.keep_samples:
+    if not opts.keeps:
         return
+    how = "keep_samples=True" if opts.max_keep is None else f"max_keep={opts.max_keep}"
     memory.check_fits(
-        f"kept samples (keep_samples=True: {opts.chains} chains x {n_samples} samples x n = {geom.n}, {when})",
+        f"kept samples ({how}: {opts.chains} chains x {n_samples} samples x n = {geom.n}, {when})",
         kept_bytes(opts.chains, n_samples, geom.n_free, geom.n),
         hint="keep_samples=False streams every estimate and observable in O(chains x n) memory; "
-             "or ask for fewer kept samples (n_steps, thin)")
+             "or keep a bounded, evenly spread subset (max_keep), or fewer samples (n_steps, thin)")
 
 
 def check_memory(start: Start, opts: SampleOptions) -> None:
-    """What is known before burn-in: the kept samples of a run of known length.
+    """What is known before burn-in: the kept samples of a run of known length or ``max_keep``.
 
     Streaming estimates, observables and diagnostics take ``O(chains x n)``
     memory (bounded traces and burn-in collections, :mod:`.chains`); the
     dense projector of the billiard walk is checked by its ``prepare``.
-    Runs sized by ``time_budget`` / ``target_rel_error`` are checked before
-    each round instead (:func:`run_main_rounds`).
+    Runs sized by ``time_budget`` / ``target_rel_error`` that keep every
+    sample are checked before each round instead (:func:`run_main_rounds`).
     """
     adaptive = opts.time_budget is not None or opts.target_rel_error is not None
-    if not adaptive:
-        n_samples = sample_cap(opts.n_steps, start.thin, None, None)
-        check_kept_fits(opts, start.geom, n_samples, "the whole run")
+    if adaptive and opts.max_keep is None:
+        return
+    rows = kept_rows(opts, sample_cap(opts.n_steps, start.thin, opts.time_budget, opts.target_rel_error))
+    check_kept_fits(opts, start.geom, rows, "at most, whatever the run length" if adaptive else "the whole run")
 
 
 # --------------------------------------------------------------------------
@@ -778,13 +827,68 @@ def next_round_size(done: int, *, rel: float = np.inf, ess: float = 0.0, rhat: f
     return max(1, nxt), None
 
 
-def _prepare_main(chs, geom: SamplerGeometry, P, opts: SampleOptions, counter0: int) -> None:
-    """Fresh accumulators on every chain, its sample counter back to the run's own."""
+def _prepare_main(chs, geom: SamplerGeometry, P, opts: SampleOptions, counter0: int,
+                  max_samples: int | None) -> None:
+    """Fresh accumulators and stores on every chain, its sample counter back to the run's own."""
+    cols = None if geom.free.all() else np.flatnonzero(geom.free)
     for c in chs:
         c.counter = counter0
         c.moments = Moments(geom.n_free)
         c.bm = BatchMeans(geom.n_free)
         c.obs = [o.bind(geom.free, P.n) for o in opts.observables]
+        width = 1 + sum(a.trace_width for a in c.obs)
+        c.draws = Halving(trace_rows(width), width)
+        c.keeper = Halving(kept_rows(opts, max_samples), geom.n) if opts.keeps else None
+        c.keep_cols = cols
+
+
+def _keep_cost(chs) -> tuple[float, float]:
+    """Seconds that copying the kept samples into the result will take: now, and per further sample.
+
+    Modelled as the time storing them took per row (both write the same
+    rows to fresh memory), for every row the result will hold; per further
+    sample per chain, a row per chain every ``stride`` samples.
+    """
+    ks = [c.keeper for c in chs if c.keeper is not None]
+    written = sum(k.written for k in ks)
+    if not written:
+        return 0.0, 0.0
+    per_row = sum(k.seconds for k in ks) / written
+    full = ks[0].cap is not None and ks[0].k >= ks[0].cap
+    return per_row * sum(k.k for k in ks), 0.0 if full else per_row * len(ks) / ks[0].stride
+
+
+class _Progress:
+    """A tqdm bar over the main rounds: seconds against the time budget, else samples
+    against the cap; the relative error of the target and R-hat of g as postfix."""
+
+    def __init__(self, opts: SampleOptions, max_samples: int | None, t0: float):
+        from tqdm.auto import tqdm
+
+        self.t0, self.timed = t0, opts.time_budget is not None
+        if self.timed:
+            self.bar = tqdm(total=opts.time_budget, desc=f"sample[{opts.method}]", unit="s",
+                            bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s{postfix}")
+        else:
+            self.bar = tqdm(total=max_samples, desc=f"sample[{opts.method}]", unit="sample")
+
+    def update(self, done: int, rel: float, rhat: float) -> None:
+        now = time.perf_counter() - self.t0
+        self.bar.n = min(now, self.bar.total) if self.timed else done
+        self.bar.set_postfix_str(f"rel err {rel:.3g}, R-hat {rhat:.4f}", refresh=False)
+        self.bar.refresh()
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _measure(chs, opts: SampleOptions, done: int):
+    """``(rel, ess, rhat, converged)`` of the chains so far (inf, 0, nan, False below 4 samples)."""
+    if done < 4:
+        return np.inf, 0.0, float("nan"), False
+    est = estimates(chs)
+    obs_res = finalize_observables(chs, opts.observables) if opts.target not in BUILTIN_TARGETS else {}
+    return target_rel_error(opts.target, est.msd, est.se, obs_res), est.ess, est.rhat, est.converged
 
 
 def run_main_rounds(P, chs, start: Start, burn: BurnIn, opts: SampleOptions, runner: Runner, *,
@@ -792,46 +896,46 @@ def run_main_rounds(P, chs, start: Start, burn: BurnIn, opts: SampleOptions, run
     """Run rounds of kept samples until a stopping rule holds; returns ``(chains, stopped_by)``.
 
     The estimates use only these samples (fresh accumulators on every chain).
-    With ``keep_samples`` every round is first checked against the memory
-    limit (``MemoryLimitError`` before it runs, naming the estimate).
+    With ``keep_samples`` (and no ``max_keep``) every round is first
+    checked against the memory limit (``MemoryLimitError`` before it runs,
+    naming the estimate).  Within a time budget the copy of the kept
+    samples into the result is reserved for (:func:`_keep_cost`).
     """
     thin, block_samples = start.thin, start.block_samples
-    _prepare_main(chs, burn.geom, P, opts, start.counter0)
     max_samples = sample_cap(opts.n_steps, thin, opts.time_budget, opts.target_rel_error)
+    _prepare_main(chs, burn.geom, P, opts, start.counter0, max_samples)
     left = None if opts.time_budget is None else opts.time_budget - (time.perf_counter() - t0)
     r = first_round_size(block_samples=block_samples, max_samples=max_samples,
                          adaptive=opts.time_budget is not None or opts.target_rel_error is not None,
                          time_left=left, burn_rate=burn.rate)
-    done, ess, rh = 0, 0.0, float("nan")
-    bar = None
-    if opts.progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=max_samples, unit="sample", desc=f"sample[{opts.method}]")
-    while True:
-        if r > 0:
-            check_kept_fits(opts, burn.geom, done + r, f"after the next round of {r}")
-            ts = time.perf_counter()
-            chs = runner.run(chs, burn.geom, opts.method, r, thin, block_samples, burn.m,
-                             keep=opts.keep_samples)
-            dt = time.perf_counter() - ts
-            done += r
+    done = 0
+    bar = _Progress(opts, max_samples, t0) if opts.progress else None
+    try:
+        while True:
+            if r > 0:
+                if opts.max_keep is None:
+                    check_kept_fits(opts, burn.geom, done + r, f"after the next round of {r}")
+                ts = time.perf_counter()
+                chs = runner.run(chs, burn.geom, opts.method, r, thin, block_samples, burn.m,
+                                 keep=opts.keeps)
+                dt = time.perf_counter() - ts
+                done += r
+            rel, ess, rh, conv = np.inf, 0.0, float("nan"), False
+            if opts.target_rel_error is not None or bar is not None:
+                rel, ess, rh, conv = _measure(chs, opts, done)
             if bar is not None:
-                bar.update(r)
-        rel, conv = np.inf, False
-        if opts.target_rel_error is not None and done >= 4:
-            est = estimates(chs)
-            obs_res = finalize_observables(chs, opts.observables) if opts.target not in BUILTIN_TARGETS else {}
-            rel = target_rel_error(opts.target, est.msd, est.se, obs_res)
-            ess, rh, conv = est.ess, est.rhat, est.converged
-        r, stopped_by = next_round_size(
-            done, rel=rel, ess=ess, rhat=rh, converged=conv, elapsed=time.perf_counter() - t0,
-            rate=r / max(dt, 1e-9) if r > 0 else 1.0, max_samples=max_samples,
-            time_budget=opts.time_budget, target_rel_error=opts.target_rel_error)
-        if stopped_by is not None:
-            break
-    if bar is not None:
-        bar.close()
+                bar.update(done, rel, rh)
+            reserve, per_sample = _keep_cost(chs)
+            sec_per = dt / r if r > 0 else 1.0
+            r, stopped_by = next_round_size(
+                done, rel=rel, ess=ess, rhat=rh, converged=conv,
+                elapsed=time.perf_counter() - t0 + reserve, rate=1.0 / max(sec_per + per_sample, 1e-9),
+                max_samples=max_samples, time_budget=opts.time_budget, target_rel_error=opts.target_rel_error)
+            if stopped_by is not None:
+                break
+    finally:
+        if bar is not None:
+            bar.close()
     return chs, stopped_by
 
 
@@ -849,7 +953,8 @@ def _point_result(P, opts: SampleOptions, t0: float, c0: float) -> SampleResult:
         ess=float("inf"), rhat=1.0, converged=True, stopped_by="n_steps",
         wall_time=time.perf_counter() - t0, cpu_time=time.process_time() - c0,
         max_eq_residual=eq, min_x=mn, observables={}, state=None,
-        samples=np.broadcast_to(x, (opts.chains, 1, x.size)) if opts.keep_samples else None,
+        samples=np.broadcast_to(x, (opts.chains, 1, x.size)) if opts.keeps else None,
+        sample_index=readonly(np.zeros((opts.chains, 1), dtype=np.int64)) if opts.keeps else None,
         warnings=("dim == 0: the polytope is a single point; no sampling was done",),
     )
 
@@ -879,16 +984,27 @@ def _run_counters(chs, burn: BurnIn, opts: SampleOptions, thin: int, msd_raw: fl
     return counters
 
 
-def _kept_samples(chs, geom: SamplerGeometry) -> np.ndarray:
-    """The kept samples ``(chains, n_samples, n)``, filled block by block (no stacked copy)."""
-    k = sum(part.shape[0] for part in chs[0].kept)
-    out = np.zeros((len(chs), k, geom.n))
+def _kept_samples(chs, geom: SamplerGeometry) -> tuple[np.ndarray, np.ndarray]:
+    """The kept samples ``(chains, k, n)`` and their main-phase sample numbers ``(chains, k)``."""
+    k = chs[0].keeper.k
+    out = np.empty((len(chs), k, geom.n))
     for i, c in enumerate(chs):
-        r0 = 0
-        for part in c.kept:
-            out[i, r0:r0 + part.shape[0]][:, geom.free] = part
-            r0 += part.shape[0]
-    return readonly(out)
+        c.keeper.copy_into(out[i])
+    index = np.broadcast_to(chs[0].keeper.index, (len(chs), k)).copy()
+    return readonly(out), readonly(index)
+
+
+def _traces(chs, specs) -> tuple[dict, int]:
+    """The returned traces ``{name: (chains, n_draws[, n_labels])}`` and their stride."""
+    D = np.stack([c.draws.rows for c in chs])
+    out, col = {"g": readonly(D[:, :, 0].copy())}, 1
+    for spec, acc in zip(specs, chs[0].obs):
+        w = acc.trace_width
+        if w:
+            v = D[:, :, col:col + w] if hasattr(spec, "labels") else D[:, :, col]
+            out[spec.name] = readonly(np.ascontiguousarray(v))
+            col += w
+    return out, int(chs[0].draws.stride)
 
 
 def _chain_state(chs, geom: SamplerGeometry, opts: SampleOptions, m, thin: int, block_samples: int) -> ChainState:
@@ -930,7 +1046,8 @@ def assemble_result(P, chs, start: Start, burn: BurnIn, opts: SampleOptions, *, 
         mean_se = np.full_like(mean_se, np.inf)
         obs_res = {k: inf_errors(v) for k, v in obs_res.items()}
     res_eq = [P.residuals(geom.to_full(c.x)) for c in chs]
-    samples = _kept_samples(chs, geom) if opts.keep_samples else None
+    samples, index = _kept_samples(chs, geom) if opts.keeps else (None, None)
+    traces, stride = _traces(chs, opts.observables)
 
     def full(v):
         return readonly(geom.to_full(v))
@@ -943,7 +1060,7 @@ def assemble_result(P, chs, start: Start, burn: BurnIn, opts: SampleOptions, *, 
         wall_time=time.perf_counter() - t0, cpu_time=time.process_time() - c0,
         max_eq_residual=float(max(e for e, _ in res_eq)), min_x=float(min(mn for _, mn in res_eq)),
         observables=obs_res, state=_chain_state(chs, geom, opts, burn.m, thin, start.block_samples),
-        samples=samples, warnings=tuple(msgs),
+        samples=samples, sample_index=index, traces=traces, trace_stride=stride, warnings=tuple(msgs),
         counters=_run_counters(chs, burn, opts, thin, est.msd_raw, setup, getattr(P.hull, "route", "dense")),
     )
 
@@ -951,12 +1068,28 @@ def assemble_result(P, chs, start: Start, burn: BurnIn, opts: SampleOptions, *, 
 # --------------------------------------------------------------------------
 # the public entry point
 # --------------------------------------------------------------------------
+def _run(P, opts: SampleOptions, rng, t0: float, c0: float) -> SampleResult:
+    """The phases of :func:`sample` after validation (``dim >= 1``)."""
+    start = start_chains(P, opts, rng)
+    check_memory(start, opts)
+    runner = Runner(opts.jobs, opts.chains)
+    # everything so far (hull, geometry, start points, worker start-up) is
+    # set-up that no budget can shorten: measured and reported
+    setup = (time.perf_counter() - t0, time.process_time() - c0)
+    try:
+        chs, burn = run_burn_in(start, opts, runner, t0=t0, setup_time=setup[0])
+        chs, stopped_by = run_main_rounds(P, chs, start, burn, opts, runner, t0=t0)
+    finally:
+        runner.close()
+    return assemble_result(P, chs, start, burn, opts, stopped_by=stopped_by, t0=t0, c0=c0, setup=setup)
+
+
 def sample(P, method: str = "auto", *, chains: int | None = None, n_steps: int | None = None,
            burn_in: int | None = None, thin: int | None = None,
            time_budget: float | None = None, target_rel_error: float | None = None,
            target: str = "mean_sq_distance", observables=(), rounding=None, state=None,
-           keep_samples: bool = False, jobs: int = 1, progress: bool = False, rng=None,
-           options: dict | None = None) -> SampleResult:
+           keep_samples: bool = False, max_keep: int | None = None, jobs: int = 1,
+           progress: bool = False, rng=None, options: dict | None = None) -> SampleResult:
     """Sample a bounded polytope ``{x : A x = b, x >= 0}`` uniformly (MCMC).
 
     Parameters
@@ -1004,11 +1137,17 @@ def sample(P, method: str = "auto", *, chains: int | None = None, n_steps: int |
         ``(n,)`` or ``(chains, n)`` gives start points (checked).
     keep_samples : bool
         Also return all kept samples ``(chains, n_samples, n)`` (memory checked first).
+    max_keep : int, optional
+        Keep at most this many samples per chain (implies keeping), evenly
+        spread by thinning by halving (:class:`~.chains.Halving`; numbers in
+        ``res.sample_index``); ``2 chains max_keep n`` doubles, checked first.
     jobs : int
         Processes (one BLAS thread each); results are identical to ``jobs=1``.
+        A script needs an ``if __name__ == "__main__":`` guard (spawned workers).
     progress : bool
-        Show a tqdm bar over rounds.
-    rng : seed or Generator
+        A tqdm bar per main round: seconds against ``time_budget`` (else
+        samples), relative error of ``target`` and R-hat of g (measured).
+    rng : None, int seed, SeedSequence or Generator (not a legacy RandomState)
     options : dict, optional
         Kernel options (e.g. ``{"delta": 0.1}`` for the ball walk).
 
@@ -1050,24 +1189,13 @@ def sample(P, method: str = "auto", *, chains: int | None = None, n_steps: int |
     1000
     """
     t0, c0 = time.perf_counter(), time.process_time()
+    check_rng(rng)
     opts = validate_options(P, method, chains=chains, n_steps=n_steps, burn_in=burn_in, thin=thin,
                             time_budget=time_budget, target_rel_error=target_rel_error, target=target,
                             observables=observables, rounding=rounding, state=state,
-                            keep_samples=keep_samples, jobs=jobs, progress=progress, options=options)
-    if opts.dim == 0:
-        return _point_result(P, opts, t0, c0)
-    start = start_chains(P, opts, rng)
-    check_memory(start, opts)
-    runner = Runner(opts.jobs, opts.chains)
-    # everything so far (hull, geometry, start points, worker start-up) is
-    # set-up that no budget can shorten: measured and reported
-    setup = (time.perf_counter() - t0, time.process_time() - c0)
-    try:
-        chs, burn = run_burn_in(start, opts, runner, t0=t0, setup_time=setup[0])
-        chs, stopped_by = run_main_rounds(P, chs, start, burn, opts, runner, t0=t0)
-    finally:
-        runner.close()
-    res = assemble_result(P, chs, start, burn, opts, stopped_by=stopped_by, t0=t0, c0=c0, setup=setup)
+                            keep_samples=keep_samples, max_keep=max_keep, jobs=jobs, progress=progress,
+                            options=options)
+    res = _point_result(P, opts, t0, c0) if opts.dim == 0 else _run(P, opts, rng, t0, c0)
     if not res.converged:
         warnings.warn(res.warnings[-1], ConvergenceWarning, stacklevel=2)
     return res

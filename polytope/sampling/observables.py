@@ -337,6 +337,9 @@ class LabelHistogram:
 
 
 class _HistAcc:
+    #: values per sample in the returned traces (a histogram has none: too wide)
+    trace_width = 0
+
     def __init__(self, spec, free, n):
         lab, L, e = spec._validate(n)
         self.spec, self.L, self.edges = spec, L, e
@@ -354,9 +357,10 @@ class _HistAcc:
         return b
 
     def update(self, X):
+        """Add samples ``X (k, n_free)``; returns None (no per-sample trace)."""
         k = X.shape[0]
         if k == 0:
-            return
+            return None
         p = self.L * self.w
         # sub-chunks keep the (rows, p) count matrix below ~4M entries
         step = max(1, (1 << 22) // max(p, 1))
@@ -367,6 +371,7 @@ class _HistAcc:
             flat = flat + (np.arange(ks) * p)[:, None]
             Y = np.bincount(flat.ravel(), minlength=ks * p).reshape(ks, p).astype(np.float64)
             self.stream.update(Y)
+        return None
 
     @staticmethod
     def finalize(accs) -> HistogramResult:
@@ -424,10 +429,14 @@ class _LabelMeanAcc:
         M[np.arange(lf.size), lf] = inv[lf]
         self.M = M
         self.stream = _Stream(L)
+        self.trace_width = L
 
     def update(self, X):
+        """Add samples ``X (k, n_free)``; returns the per-sample label means ``(k, n_labels)``."""
+        Y = X @ self.M
         if X.shape[0]:
-            self.stream.update(X @ self.M)
+            self.stream.update(Y)
+        return Y
 
     @staticmethod
     def finalize(accs) -> LabelMeanResult:
@@ -459,6 +468,8 @@ class Threshold:
 
 
 class _ThresholdAcc:
+    trace_width = 1
+
     def __init__(self, spec, free, n):
         thr = float(spec.threshold)
         if not np.isfinite(thr):
@@ -468,9 +479,11 @@ class _ThresholdAcc:
         self.stream = _Stream(1)
 
     def update(self, X):
+        """Add samples ``X (k, n_free)``; returns the per-sample counts ``(k, 1)``."""
+        c = ((X < self.thr).sum(axis=1).astype(np.float64) + self.n_zero_below)[:, None]
         if X.shape[0]:
-            c = (X < self.thr).sum(axis=1).astype(np.float64) + self.n_zero_below
-            self.stream.update(c[:, None])
+            self.stream.update(c)
+        return c
 
     @staticmethod
     def finalize(accs) -> ThresholdResult:

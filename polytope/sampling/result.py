@@ -210,8 +210,24 @@ class SampleResult:
     observables : dict[str, HistogramResult | LabelMeanResult | ThresholdResult]
     state : ChainState or None
         For continuation (None when ``dim == 0``).
-    samples : (chains, n_samples, n) or None
-        Only with ``keep_samples=True``.
+    samples : (chains, k, n) or None
+        Kept samples (full-length networks), only with ``keep_samples=True``
+        (all of them, ``k = n_samples``) or ``max_keep`` (``k <= max_keep``,
+        evenly spread over the main phase by thinning by halving).
+    sample_index : (chains, k) int64 or None
+        With ``samples``: the main-phase sample number (0 to ``n_samples -
+        1``, this call) of every kept sample.
+    traces : dict[str, ndarray]
+        Per-sample traces of this call's main phase, per chain: ``"g"``, the
+        statistic ``|x - m|^2`` whose R-hat and ESS are reported, ``(chains,
+        n_draws)``; every ``Threshold`` observable's count ``(chains,
+        n_draws)``; every ``LabelMean``'s label means ``(chains, n_draws,
+        n_labels)`` (``LabelHistogram`` has none).  Draw ``j`` is sample
+        ``j * trace_stride``: at most 2^16 draws per chain are held (fewer
+        for very wide traces, :func:`polytope.sampling.chains.trace_rows`),
+        longer runs are thinned by halving.  :meth:`to_arviz` wraps them.
+    trace_stride : int
+        Main-phase samples per draw of ``traces`` (a power of 2).
     warnings : tuple of str
     counters : dict
         Kernel counters summed over chains (steps, accepted, ...; ``max_*``
@@ -250,6 +266,9 @@ class SampleResult:
     observables: dict = field(default_factory=dict)
     state: ChainState | None = None
     samples: np.ndarray | None = None
+    sample_index: np.ndarray | None = None
+    traces: dict = field(default_factory=dict)
+    trace_stride: int = 1
     warnings: tuple = ()
     counters: dict = field(default_factory=dict)
 
@@ -264,6 +283,50 @@ class SampleResult:
         L = self.L
         return float(self.mean_sq_distance_stderr / (2 * L)) if L > 0 else 0.0
 
+    def to_arviz(self):
+        """The traces as an ``arviz.InferenceData`` (its ``posterior`` group).
+
+        One variable per entry of ``traces`` (dims ``chain``, ``draw`` and,
+        for a ``LabelMean``, ``<name>_label``); the attributes give the
+        method and ``trace_stride``.  ArviZ is an optional dependency.
+
+        Raises
+        ------
+        ImportError
+            ArviZ is not installed (``pip install arviz``).
+        SamplingError
+            The result holds no traces (``dim == 0``, or decoded from an
+            encoding written before traces were stored).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from polytope import Polytope
+        >>> from polytope.sampling import sample
+        >>> res = sample(Polytope(np.ones((1, 3)), np.ones(1)), "chr", n_steps=4000, rng=0)
+        >>> idata = res.to_arviz()  # doctest: +SKIP
+        >>> idata.posterior["g"].shape  # doctest: +SKIP
+        (4, 2000)
+        """
+        try:
+            import warnings
+
+            with warnings.catch_warnings():
+                # ArviZ announces its refactor with a FutureWarning on import
+                warnings.simplefilter("ignore", FutureWarning)
+                import arviz
+        except ImportError as e:
+            raise ImportError("SampleResult.to_arviz needs ArviZ: pip install arviz "
+                              "(or the package's 'arviz' extra)") from e
+        if not self.traces:
+            raise SamplingError("to_arviz: this result holds no traces (dim == 0, or decoded from an "
+                                "encoding written before traces were stored)")
+        dims = {k: [f"{k}_label"] for k, v in self.traces.items() if v.ndim == 3}
+        idata = arviz.from_dict(posterior={k: np.asarray(v) for k, v in self.traces.items()}, dims=dims)
+        idata.posterior.attrs.update(method=self.method, trace_stride=int(self.trace_stride),
+                                     n_samples=int(self.n_samples))
+        return idata
+
 
 # --------------------------------------------------------------------------
 # codec: results <-> flat dicts of numpy arrays
@@ -271,6 +334,7 @@ class SampleResult:
 #: key prefixes of the chain state and of the observables
 STATE_PREFIX = "state."
 OBS_PREFIX = "obs."
+TRACES_PREFIX = "traces."
 _TYPE_KEY = "type"
 _OBSERVABLE_RESULTS = {c.__name__: c for c in (HistogramResult, LabelMeanResult, ThresholdResult)}
 
@@ -399,7 +463,8 @@ def encode_result(res: SampleResult) -> dict[str, np.ndarray]:
     """A :class:`SampleResult` as a flat dict of numpy arrays.
 
     Keys: the field names for the scalars, arrays, ``warnings`` and
-    ``counters`` (JSON text) and ``samples`` (absent when not kept);
+    ``counters`` (JSON text) and ``samples`` / ``sample_index`` (absent
+    when not kept); ``"traces.<name>"`` for every trace;
     ``"obs.<name>.<field>"`` and ``"obs.<name>.type"`` (the result class)
     for every observable; :func:`encode_state` of ``res.state`` (absent for
     ``dim == 0``).  Every value is a numpy array that
@@ -423,7 +488,9 @@ def encode_result(res: SampleResult) -> dict[str, np.ndarray]:
     >>> back.mean_sq_distance == res.mean_sq_distance, back.observables["small"].mean == res.observables["small"].mean
     (True, True)
     """
-    out = _encode_fields(res, "", skip=("observables", "state"))
+    out = _encode_fields(res, "", skip=("observables", "state", "traces"))
+    for name, v in res.traces.items():
+        out[TRACES_PREFIX + name] = np.array(v)
     for name, r in res.observables.items():
         pre = f"{OBS_PREFIX}{name}."
         out[pre + _TYPE_KEY] = np.array(type(r).__name__)
@@ -437,8 +504,10 @@ def decode_result(arrays: Mapping[str, np.ndarray]) -> SampleResult:
 
     Observables come back as their own result types, ``counters`` as a dict,
     ``warnings`` as a tuple, arrays read-only.  Keys that are not fields
-    (nor ``"obs.*"`` / ``"state.*"``) are ignored, so a payload may carry
-    its own entries beside the codec's.
+    (nor ``"obs.*"`` / ``"state.*"`` / ``"traces.*"``) are ignored, so a
+    payload may carry its own entries beside the codec's.  An encoding
+    written before traces were stored decodes with ``traces == {}``,
+    ``trace_stride == 1`` and ``sample_index`` None.
 
     Examples
     --------
@@ -462,5 +531,7 @@ def decode_result(arrays: Mapping[str, np.ndarray]) -> SampleResult:
                 raise SamplingError(f"decode: {key!r} names {kind!r}, not one of {sorted(_OBSERVABLE_RESULTS)}")
             cls = _OBSERVABLE_RESULTS[kind]
             obs[name] = cls(**_decode_fields(cls, arrays, f"{OBS_PREFIX}{name}."))
-    kw = _decode_fields(SampleResult, arrays, "", skip=("observables", "state"))
-    return SampleResult(**kw, observables=obs, state=decode_state(arrays))
+    traces = {str(k)[len(TRACES_PREFIX):]: readonly(np.array(arrays[k])) for k in arrays
+              if str(k).startswith(TRACES_PREFIX)}
+    kw = _decode_fields(SampleResult, arrays, "", skip=("observables", "state", "traces"))
+    return SampleResult(**kw, observables=obs, traces=traces, state=decode_state(arrays))
