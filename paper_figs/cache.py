@@ -3,8 +3,11 @@
 Every task result is a flat mapping ``str -> numpy array | scalar | str | None``.
 It is stored under a key that hashes the task's inputs (canonical JSON) together
 with the installed package version (``importlib.metadata.version(
-"sheared-force-networks")``) and the cache schema, so that a changed input or a
-new release never reuses an old result.
+"sheared-force-networks")``), a content hash of the package's own source files
+(every ``*.py`` of ``polytope``, ``yielding``, ``analysis`` and ``paper_figs``,
+:func:`source_hash`) and the cache schema, so that a changed input, a new
+release or an edited source file (an editable install keeps its version
+string) never reuses an old result.
 
 File layout (one file per entry)::
 
@@ -25,7 +28,9 @@ fig3 build can reuse the ensemble a fig3+fig4 build already computed.
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import importlib.util
 import io
 import json
 from dataclasses import dataclass, field
@@ -35,8 +40,9 @@ import numpy as np
 
 from .errors import CacheError
 
-__all__ = ["Cache", "CacheStats", "task_key", "input_seed", "package_version", "encode", "decode",
-           "MAGIC", "SCHEMA", "SAMPLE_ESTIMATOR"]
+__all__ = ["Cache", "CacheStats", "task_key", "input_seed", "package_version", "source_hash",
+           "source_digest", "SOURCE_PACKAGES", "encode", "decode", "MAGIC", "SCHEMA",
+           "SAMPLE_ESTIMATOR"]
 
 MAGIC = b"SFNCACHE1\n"
 END = b"\nSFNEND\n"
@@ -66,6 +72,50 @@ def package_version() -> str:
         return "unknown"
 
 
+#: Packages whose source files key every cache entry (:func:`source_hash`).
+SOURCE_PACKAGES = ("polytope", "yielding", "analysis", "paper_figs")
+
+
+def _source_roots() -> dict:
+    """Directory of each package of :data:`SOURCE_PACKAGES` (found without importing it)."""
+    roots = {}
+    for name in SOURCE_PACKAGES:
+        spec = importlib.util.find_spec(name)
+        if spec is not None and spec.submodule_search_locations:
+            roots[name] = Path(list(spec.submodule_search_locations)[0])
+    return roots
+
+
+def source_digest(roots: dict) -> str:
+    """sha256 (hex) of every ``*.py`` under each ``roots[name]``: names, relative paths, bytes.
+
+    Files are taken in sorted order of their path relative to their package,
+    and each enters as its path and length before its bytes, so moving,
+    renaming or editing any file changes the digest.
+    """
+    h = hashlib.sha256()
+    for name in sorted(roots):
+        root = Path(roots[name])
+        for f in sorted(root.rglob("*.py"), key=lambda p: p.relative_to(root).as_posix()):
+            data = f.read_bytes()
+            h.update(f"{name}/{f.relative_to(root).as_posix()}\0{len(data)}\0".encode())
+            h.update(data)
+    return h.hexdigest()
+
+
+@functools.lru_cache(maxsize=1)
+def source_hash() -> str:
+    """Content hash of the package's source files, computed once per process.
+
+    The digest (:func:`source_digest`) of every ``*.py`` of
+    :data:`SOURCE_PACKAGES` as found on ``sys.path``, so that results
+    computed by edited code (same version string) are not reused. A file
+    edited while the process runs does not change it (nor the code already
+    imported); ``source_hash.cache_clear()`` recomputes it.
+    """
+    return source_digest(_source_roots())
+
+
 def _canonical(obj):
     """JSON-able canonical form of task inputs (floats by repr, so 0.1 != 0.1000001)."""
     if isinstance(obj, dict):
@@ -86,8 +136,9 @@ def _canonical(obj):
                     f"got {type(obj).__name__}: {obj!r}")
 
 
-def task_key(inputs: dict, *, version: str | None = None) -> str:
-    """Content key of a task: sha256 of its canonical inputs, package version and schema.
+def task_key(inputs: dict, *, version: str | None = None, source: str | None = None) -> str:
+    """Content key of a task: sha256 of its canonical inputs, package version,
+    source hash and schema.
 
     Sampled ensembles (``inputs["kind"] == "sample"``) also key on
     :data:`SAMPLE_ESTIMATOR`.
@@ -98,13 +149,17 @@ def task_key(inputs: dict, *, version: str | None = None) -> str:
         JSON-like description of everything the result depends on.
     version : str, optional
         Package version to key on (default: the installed one).
+    source : str, optional
+        Source hash to key on (default: :func:`source_hash`, this process's
+        source files).
 
     Returns
     -------
     str
         40 hexadecimal digits.
     """
-    doc = {"inputs": _canonical(inputs), "version": version or package_version(), "schema": SCHEMA}
+    doc = {"inputs": _canonical(inputs), "version": version or package_version(),
+           "source": source or source_hash(), "schema": SCHEMA}
     if isinstance(inputs, dict) and inputs.get("kind") == "sample":
         doc["estimator"] = SAMPLE_ESTIMATOR
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:40]

@@ -6,7 +6,9 @@ below it: force networks exist), the value from the ellipse fit of L(tau)
 (z, tau) of panels (b-d).  (b-d) part of a *sampled* force network (the final
 state of chain 0 of the ensemble, not the mean) at three (z, tau): segments
 between the centres of contacting grains, line width proportional to the
-force, in the periodic box.
+force, in the periodic box.  The networks drawn in (b-d) are written to
+``<out>/networks/`` (``fig1_<panel>_z<z>.npz`` and ``.csv``, by
+:func:`yielding.write_networks`; read back with :func:`yielding.read_networks`).
 
 Snoeijer et al., PRL 96, 098001 (2006), doi:10.1103/PhysRevLett.96.098001.
 """
@@ -103,6 +105,32 @@ def _draw_network(ax, d, window):
     ax.set_yticks([])
 
 
+def write_drawn_networks(res: FigureResult, out_dir) -> list:
+    """Write the force networks of panels (b-d) to ``<out_dir>/networks/`` (npz + csv each).
+
+    Each file holds one network (chain 0, sample 0: the final state of chain
+    0 of its ensemble, or the single network of a point F_tau) on the
+    packing's contact network; a note naming the files is added to ``res``.
+    """
+    from pathlib import Path
+
+    from yielding import write_networks
+
+    out = Path(out_dir) / "networks"
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    for label, d in zip("bcd", res.extra["nets"][:3]):
+        stem = f"{NAME}_{label}_z{d['z']:g}"
+        for suffix in (".npz", ".csv"):
+            files.append(write_networks(out / (stem + suffix), d["net"], d["f"][None, :]))
+    if files:
+        res.notes.append("The force networks drawn in (b-d) are in networks/: "
+                         + ", ".join(f"`{f.name}`" for f in files)
+                         + " (npz: pairs, phi, forces, positions, radii, box; csv: one row per "
+                           "contact, columns i, j, phi, force, sample, chain).")
+    return files
+
+
 def draw(res: FigureResult, out_dir) -> list:
     import matplotlib
     matplotlib.use("Agg")
@@ -136,4 +164,4 @@ def draw(res: FigureResult, out_dir) -> list:
         _draw_network(a2, d, res.extra["window"])
         a2.set_title(f"({labels[k]}) z = {d['z_reached']:.2f}, tau = {d['tau']:.3g}", fontsize=9)
     fig.tight_layout()
-    return save_figure(fig, out_dir, NAME)
+    return save_figure(fig, out_dir, NAME) + write_drawn_networks(res, out_dir)

@@ -3,19 +3,22 @@
 Modules, each importing only those above it:
 
 packing       the Packing value and its file formats
-contacts      ContactNetwork: contacts, rattlers, the packing's own forces
+contacts      ContactNetwork: contacts, rattlers, the packing's own forces;
+              networks from contacts you bring (walls: boundary grains)
 generate      jammed bidisperse packings by FIRE minimisation
 balance       force-balance matrix, stress rows, the force space F
 yield_stress  the exact feasible interval [tau_min, tau_max] (two LPs over F)
 force_space   the force spaces F_tau at a given shear stress
+io            packings from LAMMPS dumps, extxyz, CSV, x y r text; force networks to files
 """
 
 from .packing import Packing, load_packing
 from .generate import generate_packing
-from .contacts import ContactNetwork, contact_network
+from .contacts import ContactNetwork, contact_network, contact_pairs
 from .balance import force_balance_matrix, force_space_free_shear, stress_rows, stress_tensor
 from .yield_stress import YieldStress, yield_stress
 from .force_space import force_space, force_space_stress
+from .io import ForceNetworks, read_networks, read_packing, write_networks, write_packing
 
 __all__ = [
     "Packing",
@@ -23,6 +26,7 @@ __all__ = [
     "generate_packing",
     "ContactNetwork",
     "contact_network",
+    "contact_pairs",
     "force_balance_matrix",
     "stress_rows",
     "stress_tensor",
@@ -31,4 +35,9 @@ __all__ = [
     "force_space_stress",
     "yield_stress",
     "YieldStress",
+    "read_packing",
+    "write_packing",
+    "ForceNetworks",
+    "write_networks",
+    "read_networks",
 ]

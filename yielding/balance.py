@@ -24,6 +24,13 @@ Stress normalisation
 --------------------
 ``sigma_ab = (1/V) sum_c f_c (n_c)_a (r_c)_b`` with ``r_c = branch[c]`` and
 ``V = sum_c |r_c|`` (see :func:`stress_rows` for why).
+
+Boundary grains
+---------------
+A network in a box with walls (:meth:`yielding.ContactNetwork.from_contacts`
+with ``boundary=``) has grains whose wall forces are unknown: their
+force-balance rows are left out of ``B``; the stress rows keep every
+grain-grain contact (see :func:`stress_rows`, Notes).
 """
 
 from __future__ import annotations
@@ -117,12 +124,16 @@ def force_balance_matrix(network) -> sp.csr_array:
 
     Returns
     -------
-    B : (2 n_particles, n_contacts) scipy.sparse.csr_array, float64, dimensionless
+    B : (2 n_balanced, n_contacts) scipy.sparse.csr_array, float64, dimensionless
         Row ``2 k`` (``2 k + 1``) is the x (y) component of the net force on
-        grain ``network.particles[k]``: ``(B f)[2k:2k+2] = sum_j f_kj n_kj``,
+        grain ``network.balanced[k]``: ``(B f)[2k:2k+2] = sum_j f_kj n_kj``,
         with ``n_kj`` the unit vector from ``j`` to ``k``. Column ``c`` holds
         ``+normal[c]`` in the rows of ``pairs[c, 0]`` and ``-normal[c]`` in those
         of ``pairs[c, 1]``. A force network is balanced iff ``B f = 0``.
+        The balanced grains are the non-rattlers without the boundary grains
+        (``network.boundary``, grains held by walls with unknown forces,
+        :meth:`yielding.ContactNetwork.from_contacts`), which have no rows;
+        without boundary grains ``n_balanced = n_particles``.
 
     Notes
     -----
@@ -131,15 +142,36 @@ def force_balance_matrix(network) -> sp.csr_array:
     vanishes identically, so ``rank B <= 2 n_particles - 2``. In a periodic box
     there is no further identity (a global torque identity exists only for an
     open cluster), so for a generic network ``rank B = 2 n_particles - 2``.
+    With boundary grains the rows of the balanced grains alone obey no such
+    identity (a contact to a boundary grain appears in one row block only):
+    generically ``rank B = 2 n_balanced``.
     """
     local, _, _, normal = _checked_geometry(network)
-    n_p = int(np.asarray(network.particles).size)
+    block, n_b = _balance_blocks(network)
+    local = block[local]
     n_c = local.shape[0]
-    cols = np.arange(n_c)
+    cols = np.tile(np.arange(n_c), 4)
     rows = np.concatenate([2 * local[:, 0], 2 * local[:, 0] + 1,
                            2 * local[:, 1], 2 * local[:, 1] + 1])
     vals = np.concatenate([normal[:, 0], normal[:, 1], -normal[:, 0], -normal[:, 1]])
-    return sp.csr_array((vals, (rows, np.tile(cols, 4))), shape=(2 * n_p, n_c))
+    on = np.concatenate([local[:, 0] >= 0, local[:, 0] >= 0, local[:, 1] >= 0, local[:, 1] >= 0])
+    return sp.csr_array((vals[on], (rows[on], cols[on])), shape=(2 * n_b, n_c))
+
+
+def _balance_blocks(network) -> tuple[np.ndarray, int]:
+    """Row block of each particle (position in ``network.particles``): its place
+    among the balanced particles, -1 for a boundary grain; and their number."""
+    particles = np.asarray(network.particles)
+    boundary = getattr(network, "boundary", None)
+    boundary = np.zeros(0, dtype=np.int64) if boundary is None else np.asarray(boundary)
+    if boundary.size and (boundary.ndim != 1 or not np.issubdtype(boundary.dtype, np.integer)
+                          or not np.all(np.isin(boundary, particles))):
+        raise InvalidNetworkError("network.boundary must be a 1-d int array of indices in "
+                                  "network.particles")
+    keep = ~np.isin(particles, boundary)
+    block = np.full(particles.size, -1, dtype=np.int64)
+    block[keep] = np.arange(int(keep.sum()))
+    return block, int(keep.sum())
 
 
 def stress_rows_dense(network) -> np.ndarray:
@@ -192,6 +224,12 @@ def stress_rows(network) -> sp.csr_array:
     prefactor ``N_c <|r|> / A = z N <|r|> / (2 A)`` is not 1 and grows with
     z, so the mean force would depend on the density: that is why the box
     area is not used.
+
+    *Boundary grains.* For a network with boundary grains (walls) the sum
+    runs over the grain-grain contacts only: the unknown wall forces are not
+    in ``f``. ``sigma`` is then the contact stress of the grain-grain
+    network, with ``sigma_xx + sigma_yy`` its branch-weighted mean force, not
+    the stress on the walls (which adds the moments of the wall forces).
 
     The off-diagonal row uses ``(n_c)_x (r_c)_y``; it equals
     ``(n_c)_y (r_c)_x`` since ``n_c`` is parallel to ``r_c``, so the stress is

@@ -1,4 +1,4 @@
-"""Contact networks of periodic disk packings.
+"""Contact networks of disk packings: periodic packings, or contacts you bring.
 
 :func:`contact_network` turns a :class:`~yielding.Packing` into the fixed
 contact geometry on which the force ensemble is built (Snoeijer, Ellenbroek,
@@ -29,24 +29,38 @@ half-plane (the largest angular gap between consecutive contact directions is
 plane, so no set of positive forces can balance on it. Removing a rattler
 removes its contacts, which can turn neighbours into rattlers (chain
 reaction); the loop runs until no rattler is left.
+
+Contacts you bring
+------------------
+:meth:`ContactNetwork.from_contacts` builds the same value from positions and
+a list of contacts (measured, e.g. in a photoelastic experiment, or found by
+:func:`contact_pairs`), in a periodic box or without periodicity (branch
+vectors are then plain differences of centres), with optional *boundary*
+grains: grains that touch a wall or a driving boundary with unknown forces.
+Their force balance is not imposed (their rows are left out of the
+force-balance matrix, :func:`yielding.force_balance_matrix`); their
+grain-grain contacts stay, and so do their stress rows. Boundary grains are
+never rattlers (the wall can balance them), unless they have no contact left.
 """
 
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ._checks import check_real, readonly
 from ._neighbours import candidate_pairs
 from ._potentials import POTENTIALS, pair_force
-from .errors import (DegenerateGeometryError, InvalidNetworkError, InvalidPackingError,
-                     InvalidTypeError)
+from .errors import (ContactIndexError, DegenerateGeometryError, DuplicateContactError,
+                     InvalidContactsError, InvalidNetworkError, InvalidPackingError,
+                     InvalidTypeError, SelfContactError)
 from .packing import Packing
 
-__all__ = ["ContactNetwork", "contact_network", "DEFAULT_TOL", "HALF_PLANE_TOL",
-           "DEGENERATE_REL"]
+__all__ = ["ContactNetwork", "contact_network", "contact_pairs", "DEFAULT_TOL",
+           "HALF_PLANE_TOL", "DEGENERATE_REL"]
 
 #: Default relative contact tolerance of :func:`contact_network`.
 DEFAULT_TOL = 1e-9
@@ -85,8 +99,10 @@ class ContactNetwork:
     md_forces : (n_contacts,) float or None
         Force magnitudes of the packing's own potential (``>= 0``, units of
         ``epsilon / length``); ``None`` when the packing has no known potential.
-    box : (2,) float
-        Periodic box ``(Lx, Ly)``.
+    box : (2,) float or None
+        Periodic box ``(Lx, Ly)``; ``None`` for a network without periodicity
+        (:meth:`from_contacts` with ``box=None``: branch vectors are plain
+        differences of centres).
     n_particles, n_contacts : int
     z : float
         ``2 n_contacts / n_particles`` (0.0 when no particle is left).
@@ -95,7 +111,16 @@ class ContactNetwork:
     range_factor : float
         ``lambda``: contacts are pairs with ``d < lambda (R_i + R_j) (1 + tol)``.
     tol : float
-        Relative contact tolerance used.
+        Relative contact tolerance used (``nan`` for contacts given by the
+        caller, as is ``range_factor``).
+    boundary : (n_boundary,) int
+        Packing indices of the boundary grains, a subset of ``particles``:
+        grains whose force balance is not imposed (they touch walls with
+        unknown forces); empty for a periodic packing.
+    positions : (n_total, 2) float or None
+        Centres of every disk (rattlers included), as given.
+    radii : (n_total,) float or None
+        Radii of every disk, when known.
     """
 
     n_total: int
@@ -111,6 +136,9 @@ class ContactNetwork:
     potential: str | None
     range_factor: float
     tol: float
+    boundary: np.ndarray = field(default_factory=lambda: readonly(np.zeros(0, dtype=np.int64)))
+    positions: np.ndarray | None = None
+    radii: np.ndarray | None = None
 
     @property
     def n_particles(self) -> int:
@@ -133,6 +161,22 @@ class ContactNetwork:
         if self.n_particles == 0:
             return 0.0
         return 2.0 * self.n_contacts / self.n_particles
+
+    @property
+    def periodic(self) -> bool:
+        """Whether the network lives in a periodic box (``box`` is not None)."""
+        return self.box is not None
+
+    @property
+    def n_boundary(self) -> int:
+        """Number of boundary grains (force balance not imposed)."""
+        return int(self.boundary.shape[0])
+
+    @functools.cached_property
+    def balanced(self) -> np.ndarray:
+        """(n_balanced,) int: the particles whose force balance is imposed
+        (``particles`` without ``boundary``), increasing."""
+        return readonly(np.setdiff1d(self.particles, self.boundary, assume_unique=True))
 
     @functools.cached_property
     def row_of(self) -> np.ndarray:
@@ -162,6 +206,93 @@ class ContactNetwork:
         np.add.at(out, self.pairs[:, 1], -fn)
         return out
 
+    @classmethod
+    def from_contacts(cls, positions, pairs, *, radii=None, box=None, boundary=None,
+                      remove_rattlers: bool = True) -> "ContactNetwork":
+        """Contact network from positions and a list of contacts.
+
+        Parameters
+        ----------
+        positions : (N, 2) array_like of float
+            Grain centres (length unit of the radii).
+        pairs : (P, 2) array_like of int
+            Contacts ``(i, j)`` as grain indices in ``[0, N)``, in any order and
+            orientation; each contact once.
+        radii : (N,) array_like of float, optional
+            Grain radii (> 0), kept for writing and drawing; they do not
+            decide the contacts. Without them a branch vector is degenerate
+            when shorter than ``1e-9`` of the median branch length.
+        box : (2,) array_like of float, or float, optional
+            Periodic box ``(Lx, Ly)``: branch vectors follow the minimum-image
+            convention (each contact must be shorter than half a box side).
+            ``None`` (default): no periodicity, branch vectors are plain
+            differences ``r_i - r_j``.
+        boundary : array_like of int, optional
+            Grains whose force balance is NOT imposed: they touch walls (or
+            any body outside the network) with unknown forces. Their rows are
+            left out of :func:`yielding.force_balance_matrix`; their contacts
+            and stress rows stay.
+        remove_rattlers : bool
+            Remove rattlers iteratively as :func:`contact_network` does;
+            boundary grains are rattlers only when no contact is left to them.
+
+        Returns
+        -------
+        ContactNetwork
+            ``potential`` and ``md_forces`` are None, ``range_factor`` and
+            ``tol`` nan; ``boundary`` holds the boundary grains that are not
+            rattlers.
+
+        Raises
+        ------
+        InvalidContactsError
+            Wrong shapes, NaN or inf, radii <= 0, bad box, boundary indices
+            out of range or repeated.
+        ContactIndexError, SelfContactError, DuplicateContactError
+            (subclasses of InvalidContactsError) A pair index outside
+            ``[0, N)``; a contact ``(i, i)``; a contact listed twice (also as
+            ``(i, j)`` and ``(j, i)``).
+        DegenerateGeometryError
+            A zero-length branch vector (coincident centres).
+
+        Notes
+        -----
+        *Stress with boundary grains.* The stress rows of
+        :func:`yielding.stress_rows` sum over the grain-grain contacts only,
+        ``sigma_ab = (1/V) sum_c f_c (n_c)_a (r_c)_b`` with
+        ``V = sum_c |r_c|``; the unknown wall forces do not enter. In a
+        periodic packing this is the whole stress (Love-Weber). In a box with
+        walls it is the contact stress of the grain-grain network, normalised
+        so that ``sigma_xx + sigma_yy`` is the branch-weighted mean
+        grain-grain force; the stress on the walls differs from it by the
+        moments of the wall forces on the boundary grains. The force space
+        ``{f >= 0 : B f = 0, S f = s}`` then holds the grain-grain force
+        networks that balance every interior grain and carry the imposed
+        contact stress, whatever the walls do.
+
+        Without periodicity every grain must not be balanced: for a free
+        cluster in which every grain balances, ``sum_c f_c n_c r_c^T =
+        sum_i F_i x_i^T = 0`` (virial theorem), so no stress can be carried
+        and :func:`yielding.yield_stress` raises
+        :class:`~yielding.errors.EmptyForceSpaceError`.
+
+        Examples
+        --------
+        One grain held by six boundary grains at 60 degree steps:
+
+        >>> import numpy as np
+        >>> from yielding import ContactNetwork, yield_stress
+        >>> ang = np.arange(6) * np.pi / 3
+        >>> xy = np.vstack([[0.0, 0.0], np.column_stack([np.cos(ang), np.sin(ang)])])
+        >>> net = ContactNetwork.from_contacts(xy, [(0, k) for k in range(1, 7)],
+        ...                                    boundary=range(1, 7))
+        >>> net.n_contacts, net.n_boundary, net.balanced.tolist()
+        (6, 6, [0])
+        >>> round(float(yield_stress(net).tau_max * np.sqrt(3)), 12)    # exactly 1 / sqrt(3)
+        1.0
+        """
+        return _network_from_contacts(positions, pairs, radii, box, boundary, remove_rattlers)
+
     def __setstate__(self, state):
         # unpickled arrays come back writeable: keep the read-only promise
         for v in state.values():
@@ -171,9 +302,11 @@ class ContactNetwork:
 
     def summary(self) -> str:
         """One-line description."""
+        extra = f", n_boundary={self.n_boundary}" if self.n_boundary else ""
+        extra += "" if self.periodic else ", periodic=False"
         return (f"ContactNetwork(n_total={self.n_total}, n_particles={self.n_particles}, "
                 f"n_rattlers={self.n_rattlers}, n_contacts={self.n_contacts}, z={self.z:.6g}, "
-                f"potential={self.potential!r})")
+                f"potential={self.potential!r}{extra})")
 
     def __repr__(self) -> str:
         return self.summary()
@@ -198,7 +331,8 @@ def _max_gap(owner: np.ndarray, angle: np.ndarray, n: int) -> np.ndarray:
     return gap
 
 
-def find_rattlers(n: int, i: np.ndarray, j: np.ndarray, branch: np.ndarray) -> np.ndarray:
+def find_rattlers(n: int, i: np.ndarray, j: np.ndarray, branch: np.ndarray,
+                  exempt: np.ndarray | None = None) -> np.ndarray:
     """Iterative rattler removal; returns the (n,) bool mask of rattlers.
 
     Parameters
@@ -209,7 +343,11 @@ def find_rattlers(n: int, i: np.ndarray, j: np.ndarray, branch: np.ndarray) -> n
         Contacts.
     branch : (P, 2) float
         ``r_i - r_j`` of each contact.
+    exempt : (n,) bool, optional
+        Grains balanced by forces outside the network (boundary grains): they
+        are rattlers only once they have no contact left.
     """
+    exempt = np.zeros(n, dtype=bool) if exempt is None else exempt
     # direction from i towards j is -branch, from j towards i is +branch
     ang_i = np.arctan2(-branch[:, 1], -branch[:, 0])
     ang_j = np.arctan2(branch[:, 1], branch[:, 0])
@@ -220,7 +358,8 @@ def find_rattlers(n: int, i: np.ndarray, j: np.ndarray, branch: np.ndarray) -> n
         angle = np.concatenate([ang_i[keep], ang_j[keep]])
         count = np.bincount(owner, minlength=n)
         gap = _max_gap(owner, angle, n)
-        new = ~rattler & ((count < 3) | (gap >= np.pi - HALF_PLANE_TOL))
+        unbalanceable = (count < 3) | (gap >= np.pi - HALF_PLANE_TOL)
+        new = ~rattler & np.where(exempt, count == 0, unbalanceable)
         if not new.any():
             return rattler
         rattler |= new
@@ -356,6 +495,8 @@ def contact_network(packing: Packing, *, remove_rattlers: bool = True,
         potential=potential,
         range_factor=lam,
         tol=tol,
+        positions=packing.positions,
+        radii=packing.radii,
     )
 
 
@@ -377,3 +518,190 @@ def check_forces(f, n_contacts: int) -> np.ndarray:
         k = int(np.flatnonzero(~np.isfinite(f))[0])
         raise InvalidNetworkError(f"f must be finite, got f[{k}] = {float(f[k])!r}")
     return f
+
+
+# ---------------------------------------------------------------- contacts you bring
+
+def _float_array(a, name: str, shape: tuple) -> np.ndarray:
+    """A private float64 copy of ``a`` with ``shape`` (-1: any length), finite."""
+    if np.iscomplexobj(a):
+        raise InvalidContactsError(f"{name} must be real numbers, got complex values {a!r:.80}")
+    try:
+        out = np.array(a, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise InvalidContactsError(f"{name} must be an array of numbers, got {a!r:.80}") from e
+    if out.ndim != len(shape) or any(s not in (-1, t) for s, t in zip(shape, out.shape)):
+        want = "(" + ", ".join("N" if s == -1 else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+        raise InvalidContactsError(f"{name} must have shape {want}, got shape {out.shape}")
+    bad = ~np.isfinite(out)
+    if bad.any():
+        k = np.argwhere(bad)[0]
+        idx = int(k[0]) if out.ndim else ()
+        raise InvalidContactsError(f"{name} must be finite: {name}[{idx}] = {out[idx]!r}")
+    return out
+
+
+def _index_array(a, name: str, n: int, ndim: int) -> np.ndarray:
+    """Integer indices (int64) with ``ndim`` dims; integral floats accepted."""
+    arr = np.asarray(a)
+    if arr.size == 0:
+        return np.zeros((0, 2) if ndim == 2 else (0,), dtype=np.int64)
+    if not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
+        raise InvalidContactsError(f"{name} must hold integer grain indices, got dtype {arr.dtype}")
+    if np.issubdtype(arr.dtype, np.floating):
+        if not np.all(np.isfinite(arr)) or np.any(arr != np.round(arr)):
+            raise InvalidContactsError(f"{name} must hold integer grain indices, got {arr!r:.80}")
+    if arr.ndim != ndim or (ndim == 2 and arr.shape[1] != 2):
+        want = "(P, 2)" if ndim == 2 else "(k,)"
+        raise InvalidContactsError(f"{name} must have shape {want}, got shape {arr.shape}")
+    idx = arr.astype(np.int64)
+    bad = (idx < 0) | (idx >= n)
+    if bad.any():
+        k = int(np.argwhere(bad)[0][0])
+        raise ContactIndexError(f"{name}[{k}] = {idx[k].tolist()} names a grain outside [0, N = {n})")
+    return idx
+
+
+def _canonical_pairs(pairs: np.ndarray) -> np.ndarray:
+    """Pairs as ``i < j``, sorted; refuses self contacts and duplicates."""
+    self_c = pairs[:, 0] == pairs[:, 1]
+    if self_c.any():
+        k = int(np.flatnonzero(self_c)[0])
+        raise SelfContactError(f"pairs[{k}] = {pairs[k].tolist()} joins grain {pairs[k, 0]} to itself")
+    i, j = pairs.min(axis=1), pairs.max(axis=1)
+    order = np.lexsort((j, i))
+    same = (np.diff(i[order]) == 0) & (np.diff(j[order]) == 0)
+    if same.any():
+        a, b = order[np.flatnonzero(same)[0]], order[np.flatnonzero(same)[0] + 1]
+        a, b = min(a, b), max(a, b)
+        raise DuplicateContactError(
+            f"pairs[{a}] = {pairs[a].tolist()} and pairs[{b}] = {pairs[b].tolist()} are the same "
+            f"contact ({i[order][np.flatnonzero(same)[0]]}, {j[order][np.flatnonzero(same)[0]]})")
+    return np.column_stack([i[order], j[order]]).reshape(-1, 2)
+
+
+def _checked_box(box) -> np.ndarray | None:
+    if box is None:
+        return None
+    b = _float_array(box, "box", (2,) if np.ndim(box) else ())
+    if b.ndim == 0:
+        b = np.array([b, b])
+    if np.any(b <= 0):
+        raise InvalidContactsError(f"box must be > 0, got box = {b.tolist()}")
+    return b
+
+
+def _branch_vectors(pos, pairs, radii, box):
+    """``r_i - r_j`` (minimum image in a periodic box) and lengths; refuses zero length."""
+    branch = pos[pairs[:, 0]] - pos[pairs[:, 1]]
+    if box is not None:
+        branch -= box * np.round(branch / box)
+    dist = np.hypot(branch[:, 0], branch[:, 1])
+    if dist.size:
+        scale = (radii[pairs[:, 0]] + radii[pairs[:, 1]] if radii is not None
+                 else np.full(dist.size, np.median(dist)))
+        bad = ~(dist >= DEGENERATE_REL * scale) | (dist == 0)
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise DegenerateGeometryError(
+                f"contact ({pairs[k, 0]}, {pairs[k, 1]}) has a (nearly) zero branch vector: "
+                f"length {dist[k]!r} < {DEGENERATE_REL:g} * {scale[k]!r}; the contact normal is undefined")
+    return branch, dist
+
+
+def _boundary_indices(boundary, n: int) -> np.ndarray:
+    """Boundary grains as int64 indices (a list, range or array of indices, or an (N,) bool mask)."""
+    if boundary is None:
+        return np.zeros(0, dtype=np.int64)
+    arr = boundary if isinstance(boundary, np.ndarray) else np.asarray(list(boundary))
+    if arr.dtype == bool:
+        if arr.shape != (n,):
+            raise InvalidContactsError(f"a boolean boundary mask must have shape ({n},), got {arr.shape}")
+        return np.flatnonzero(arr)
+    return _index_array(arr, "boundary", n, 1)
+
+
+def _network_from_contacts(positions, pairs, radii, box, boundary, remove_rattlers) -> ContactNetwork:
+    """Validate the inputs of :meth:`ContactNetwork.from_contacts` and build the network."""
+    pos = _float_array(positions, "positions", (-1, 2))
+    n = pos.shape[0]
+    if radii is not None:
+        radii = _float_array(radii, "radii", (n,))
+        if np.any(radii <= 0):
+            k = int(np.flatnonzero(radii <= 0)[0])
+            raise InvalidContactsError(f"radii must be > 0: radii[{k}] = {radii[k]!r}")
+    box = _checked_box(box)
+    pairs = _canonical_pairs(_index_array(pairs, "pairs", n, 2))
+    bnd = _boundary_indices(boundary, n)
+    if np.unique(bnd).size != bnd.size:
+        raise InvalidContactsError(f"boundary lists a grain more than once: {bnd.tolist()!r:.80}")
+    branch, dist = _branch_vectors(pos, pairs, radii, box)
+    i, j = pairs[:, 0], pairs[:, 1]
+    is_bnd = np.zeros(n, dtype=bool)
+    is_bnd[bnd] = True
+    rattler = (find_rattlers(n, i, j, branch, exempt=is_bnd) if remove_rattlers
+               else np.zeros(n, dtype=bool))
+    keep = ~rattler[i] & ~rattler[j]
+    pairs, branch, dist = pairs[keep], branch[keep], dist[keep]
+    normal = branch / dist[:, None]
+    phi = np.mod(np.arctan2(normal[:, 1], normal[:, 0]), np.pi)
+    phi[phi >= np.pi] = 0.0
+    return ContactNetwork(
+        n_total=n, particles=readonly(np.flatnonzero(~rattler)),
+        rattlers=readonly(np.flatnonzero(rattler)), pairs=readonly(pairs.astype(np.int64)),
+        branch=readonly(branch.reshape(-1, 2)), length=readonly(dist),
+        normal=readonly(normal.reshape(-1, 2)), phi=readonly(phi), md_forces=None,
+        box=None if box is None else readonly(box), potential=None,
+        range_factor=float("nan"), tol=float("nan"),
+        boundary=readonly(np.flatnonzero(is_bnd & ~rattler)),
+        positions=readonly(pos), radii=None if radii is None else readonly(radii))
+
+
+def contact_pairs(positions, radii, *, box=None, tol: float = DEFAULT_TOL) -> np.ndarray:
+    """Touching or overlapping disks: pairs with ``d < (R_i + R_j)(1 + tol)``.
+
+    Parameters
+    ----------
+    positions : (N, 2) array_like of float
+    radii : (N,) array_like of float
+    box : (2,) array_like of float, optional
+        Periodic box (minimum-image distances); None: no periodicity.
+    tol : float
+        Relative contact tolerance, ``0 <= tol < 0.1``.
+
+    Returns
+    -------
+    (P, 2) int64
+        Pairs ``i < j``, sorted; ready for :meth:`ContactNetwork.from_contacts`.
+
+    Examples
+    --------
+    >>> contact_pairs([[0.0, 0.0], [1.0, 0.0], [3.0, 0.0]], [0.5, 0.5, 0.5]).tolist()
+    [[0, 1]]
+    """
+    tol = check_real("tol", tol, "tol must be a relative tolerance in [0, 0.1), got tol={value!r}",
+                     lo=0.0, hi=0.1, hi_open=True)
+    pos = _float_array(positions, "positions", (-1, 2))
+    r = _float_array(radii, "radii", (pos.shape[0],))
+    if np.any(r <= 0):
+        raise InvalidContactsError(f"radii must be > 0: radii[{int(np.flatnonzero(r <= 0)[0])}] "
+                                   f"= {r[r <= 0][0]!r}")
+    box = _checked_box(box)
+    reach = 2.0 * r.max() * (1.0 + tol) if r.size else 0.0
+    if box is not None:
+        if reach >= 0.5 * box.min():
+            raise InvalidContactsError(f"box = {box.tolist()} is too small: the contact range "
+                                       f"{reach:.6g} must be below half the smallest box side")
+        wrapped = np.mod(pos, box)
+        wrapped[wrapped >= box] = 0.0      # np.mod of a tiny negative number can round to L
+        i, j, _, dist = candidate_pairs(wrapped, box, reach)
+    else:
+        found = cKDTree(pos).query_pairs(reach, output_type="ndarray").astype(np.int64)
+        found = found.reshape(-1, 2)
+        i, j = found.min(axis=1), found.max(axis=1)
+        order = np.lexsort((j, i))
+        i, j = i[order], j[order]
+        d = pos[i] - pos[j]
+        dist = np.hypot(d[:, 0], d[:, 1])
+    touch = dist < (r[i] + r[j]) * (1.0 + tol)
+    return np.column_stack([i[touch], j[touch]]).astype(np.int64).reshape(-1, 2)

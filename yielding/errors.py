@@ -74,3 +74,46 @@ class InvalidTypeError(YieldingError, TypeError):
     """An argument has the wrong type (e.g. ``contact_network`` given something
     that is not a :class:`~yielding.Packing`): the message names the argument
     and the type received."""
+
+
+class InvalidContactsError(InvalidNetworkError):
+    """A contact list given by the caller (:meth:`ContactNetwork.from_contacts`)
+    is malformed: wrong shapes, non-finite numbers, bad boundary indices. The
+    subclasses name the commonest problems of the pairs themselves."""
+
+
+class ContactIndexError(InvalidContactsError, IndexError):
+    """A contact names a grain index outside ``[0, N)``."""
+
+
+class SelfContactError(InvalidContactsError):
+    """A contact joins a grain to itself (``i == j``)."""
+
+
+class DuplicateContactError(InvalidContactsError):
+    """The same contact is listed twice (as ``(i, j)`` twice, or as ``(i, j)`` and ``(j, i)``)."""
+
+
+class InvalidFileError(InvalidPackingError):
+    """A file (packing or force networks) is malformed.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file.
+    line : int or None
+        1-based line number of the problem (None when it concerns the whole
+        file or a binary archive).
+    problem : str
+        What is wrong.
+    """
+
+    def __init__(self, path, line, problem: str):
+        self.path = str(path)
+        self.line = None if line is None else int(line)
+        self.problem = str(problem)
+        where = self.path if self.line is None else f"{self.path}: line {self.line}"
+        super().__init__(f"{where}: {self.problem}")
+
+    def __reduce__(self):
+        return (type(self), (self.path, self.line, self.problem))

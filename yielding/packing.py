@@ -288,7 +288,10 @@ def load_packing(path: str | os.PathLike) -> Packing:
     Parameters
     ----------
     path : str or path-like
-        ``*.npz`` or a text file (format in the module docstring).
+        ``*.npz`` or a text file (format in the module docstring). A LAMMPS
+        dump (``*.dump``, ``*.lammpstrj``), extxyz (``*.xyz``, ``*.extxyz``)
+        or CSV (``*.csv``, with a ``# box`` line) file is read by
+        :func:`yielding.read_packing`.
 
     Returns
     -------
@@ -305,6 +308,12 @@ def load_packing(path: str | os.PathLike) -> Packing:
     path = Path(path)
     if path.suffix.lower() == ".npz":
         return _load_npz(path)
+    from .io import FORMATS
+
+    if any(path.suffix.lower() in FORMATS[k] for k in ("lammps", "extxyz", "csv")):
+        from .io import read_packing
+
+        return read_packing(path)
     return _load_text(path)
 
 
@@ -377,7 +386,9 @@ def _load_text(path: Path) -> Packing:
             raise InvalidPackingError(f"{where}: radius must be finite and > 0, got r={r!r}")
         rows.append((x, y, r))
     if box is None:
-        raise InvalidPackingError(f"{path}: no '# box Lx Ly' header line")
+        raise InvalidPackingError(
+            f"{path}: no '# box Lx Ly' header line (for header-less 'x y r' text use "
+            "yielding.read_packing(path, box=(Lx, Ly)))")
     if len(rows) < 2:
         raise InvalidPackingError(f"{path}: a packing needs N >= 2 disks, found {len(rows)} data line(s)")
     data = np.array(rows, dtype=np.float64)

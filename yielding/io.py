@@ -1,0 +1,789 @@
+"""Packings from other programs' files, and force networks to files.
+
+Packings
+--------
+:func:`read_packing` reads a 2D disk packing into a :class:`~yielding.Packing`
+(ready for :func:`yielding.contact_network`) from, chosen by ``format`` or the
+file name:
+
+``"npz"``, ``"text"``   the package's own formats (:meth:`Packing.save`):
+                        ``*.npz``; text ``x y r`` with a ``# box Lx Ly`` line
+``"lammps"``            a LAMMPS dump (``*.dump``, ``*.lammpstrj``): the
+                        ``ITEM: BOX BOUNDS`` (orthogonal box; x and y bounds,
+                        z ignored) and ``ITEM: ATOMS`` with columns ``x y``
+                        (or ``xu yu``, or scaled ``xs ys``) and ``radius`` or
+                        ``diameter`` (``id`` optional: rows are sorted by it)
+``"extxyz"``            extended XYZ (``*.xyz``, ``*.extxyz``): ``Lattice``
+                        (rectangular in x-y), ``Properties`` with ``pos`` and
+                        a ``radius`` (or ``radii``, ``diameter``) column; read
+                        with :mod:`ase.io` when it is installed (the ``io``
+                        extra), by a small parser of this subset otherwise
+``"csv"``               comma-separated with a header naming the columns:
+                        ``x, y`` and one of ``r, radius, diameter``; ``id``
+                        optional (rows sorted by it), other columns ignored;
+                        the box from a ``# box Lx Ly`` line above the header
+                        or from ``box=``
+``"xyr"``               header-less text, one disk per line ``x y r``
+                        (``#`` comment lines ignored); the box from ``box=``
+
+Positions are taken relative to the box's lower corner (``xlo, ylo`` of a
+LAMMPS dump; recorded in ``meta["origin"]`` when non-zero). Whether the file
+declares the box periodic is recorded in ``meta["periodic"]`` (LAMMPS
+boundary flags ``p``, extxyz ``pbc``): :func:`yielding.contact_network` uses
+periodic minimum images, so for a box with walls build the network with
+:meth:`yielding.ContactNetwork.from_contacts` (``box=None``, contacts from
+:func:`yielding.contact_pairs`, the grains at the walls as ``boundary``).
+:func:`write_packing` writes every format but ``"text"``/``"npz"`` (use
+:meth:`Packing.save`) with 17 significant digits, so a write/read round trip
+reproduces every float64 of positions, radii and box exactly.
+
+A malformed file raises :class:`~yielding.errors.InvalidFileError` (a
+``ValueError``) naming the file, the line and the problem.
+
+Force networks
+--------------
+:func:`write_networks` writes sampled force networks on one contact network
+(e.g. ``SampleResult.samples``, ``(chains, k, n_contacts)``) as ``*.npz``
+(arrays ``pairs (n, 2)``, ``phi (n,)``, ``forces (K, n)``, ``chain (K,)``,
+``sample (K,)`` and, when known, ``positions``, ``radii``, ``box``,
+``boundary``) or as a tidy ``*.csv`` edge list with columns
+``i, j, phi, force, sample, chain``, one row per contact per network.
+:func:`read_networks` reads either back exactly into a :class:`ForceNetworks`.
+"""
+
+from __future__ import annotations
+
+import io as _stdio
+import json
+import math
+import shlex
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ._checks import readonly
+from .errors import InvalidFileError, InvalidNetworkError, InvalidOptionError, InvalidPackingError
+from .packing import Packing, atomic_write, load_packing
+
+__all__ = ["read_packing", "write_packing", "read_lammps_dump", "write_lammps_dump",
+           "read_extxyz", "write_extxyz", "read_csv", "write_csv", "read_xyr", "write_xyr",
+           "ForceNetworks", "write_networks", "read_networks", "FORMATS", "format_of"]
+
+#: Packing file formats and the file-name suffixes that select them.
+FORMATS = {"npz": (".npz",), "text": (".txt", ".dat"), "lammps": (".dump", ".lammpstrj"),
+           "extxyz": (".xyz", ".extxyz"), "csv": (".csv",), "xyr": (".xyr",)}
+_G = "%.17g"
+
+
+def format_of(path, format: str | None = None) -> str:
+    """The packing format of ``path``: ``format`` if given, else from the suffix.
+
+    A suffix that names no format means text: ``"text"`` if the file has a
+    ``# box`` line, else ``"xyr"``.
+    """
+    if format is not None:
+        if format not in FORMATS:
+            raise InvalidOptionError(f"format must be one of {sorted(FORMATS)}, got {format!r}")
+        return format
+    suffix = Path(path).suffix.lower()
+    for name, suffixes in FORMATS.items():
+        if suffix in suffixes and name != "text":
+            return name
+    return "text" if _has_box_line(Path(path)) else "xyr"
+
+
+def _has_box_line(path: Path) -> bool:
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            return any(line.strip().startswith("#") and line.strip()[1:].split()[:1] == ["box"]
+                       for line in fh)
+    except FileNotFoundError:
+        raise
+    except OSError:
+        return False
+
+
+def read_packing(path, *, format: str | None = None, box=None, frame: int = -1) -> Packing:
+    """Read a 2D disk packing from a file of any supported format.
+
+    Parameters
+    ----------
+    path : str or path-like
+    format : {"npz", "text", "lammps", "extxyz", "csv", "xyr"}, optional
+        Default: from the suffix (see :func:`format_of`).
+    box : (2,) array_like of float, or float, optional
+        The box ``(Lx, Ly)`` of formats that may lack one (``"csv"``,
+        ``"xyr"``); refused for the others.
+    frame : int
+        Frame of a multi-frame LAMMPS dump or extxyz file (default the last).
+
+    Returns
+    -------
+    Packing
+
+    Raises
+    ------
+    InvalidFileError
+        A malformed file (message: file, line, problem).
+    FileNotFoundError
+        No such file.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, numpy as np
+    >>> from yielding import Packing
+    >>> from yielding.io import read_packing, write_packing
+    >>> pk = Packing([[0.5, 0.5], [1.5, 0.5]], [0.5, 0.5], (4.0, 3.0))
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     p = write_packing(pathlib.Path(d) / "pk.dump", pk)
+    ...     back = read_packing(p)
+    >>> bool(np.array_equal(back.positions, pk.positions)), back.box.tolist()
+    (True, [4.0, 3.0])
+    """
+    path = Path(path)
+    fmt = format_of(path, format)
+    if box is not None and fmt not in ("csv", "xyr"):
+        raise InvalidOptionError(f"box= is only for the csv and xyr formats; {path} is {fmt!r} "
+                                 "and holds its own box")
+    if fmt in ("npz", "text"):
+        return load_packing(path)
+    if fmt == "lammps":
+        return read_lammps_dump(path, frame=frame)
+    if fmt == "extxyz":
+        return read_extxyz(path, frame=frame)
+    if fmt == "csv":
+        return read_csv(path, box=box)
+    return read_xyr(path, box=box)
+
+
+def write_packing(path, packing: Packing, *, format: str | None = None) -> Path:
+    """Write a packing as LAMMPS dump, extxyz, csv or header-less xyr (by ``format`` or suffix).
+
+    ``"npz"`` and ``"text"`` (and a suffix that names no format) go to
+    :meth:`Packing.save`; ``"xyr"`` needs ``format="xyr"`` or the suffix
+    ``.xyr``. Numbers are written
+    with 17 significant digits: :func:`read_packing` gives back positions,
+    radii and box bit for bit (the xyr format holds no box: pass it back as
+    ``box=``).
+    """
+    path = Path(path)
+    if format is not None:
+        fmt = format_of(path, format)
+    else:
+        fmt = next((k for k, v in FORMATS.items() if path.suffix.lower() in v), "text")
+    if not isinstance(packing, Packing):
+        raise InvalidPackingError(f"packing must be a yielding.Packing, got {type(packing).__name__}")
+    writer = {"lammps": write_lammps_dump, "extxyz": write_extxyz, "csv": write_csv,
+              "xyr": write_xyr}.get(fmt)
+    if writer is None:
+        return packing.save(path)
+    return writer(path, packing)
+
+
+def _write_text(path, text: str) -> Path:
+    path = Path(path)
+    data = text.encode("utf-8")
+    atomic_write(path, lambda fh: fh.write(data))
+    return path
+
+
+def _lines(path: Path) -> list[str]:
+    try:
+        return path.read_text(encoding="utf-8").splitlines()
+    except UnicodeDecodeError as e:
+        raise InvalidFileError(path, None, f"not a UTF-8 text file ({e})") from e
+
+
+def _number(path, line: int, s: str, what: str) -> float:
+    try:
+        return float(s)
+    except ValueError as e:
+        raise InvalidFileError(path, line, f"{what} = {s!r} is not a number") from e
+
+
+def _packing(path, line, positions, radii, box, meta) -> Packing:
+    """The Packing of parsed arrays; a bad value becomes an InvalidFileError of the file."""
+    if positions.shape[0] < 2:
+        raise InvalidFileError(path, line, f"a packing needs N >= 2 disks, found {positions.shape[0]}")
+    bad = np.flatnonzero(~(np.isfinite(radii) & (radii > 0)))
+    if bad.size:
+        raise InvalidFileError(path, line, f"radius of disk {bad[0]} must be finite and > 0, "
+                                           f"got {radii[bad[0]]!r}")
+    bad = np.flatnonzero(~np.all(np.isfinite(positions), axis=1))
+    if bad.size:
+        raise InvalidFileError(path, line, f"position of disk {bad[0]} must be finite, "
+                                           f"got {positions[bad[0]].tolist()}")
+    try:
+        return Packing(positions, radii, box, meta)
+    except InvalidPackingError as e:
+        raise InvalidFileError(path, line, str(e)) from e
+
+
+def _box_of(path, box) -> np.ndarray:
+    if box is None:
+        raise InvalidFileError(path, None, "the file holds no box: pass box=(Lx, Ly) "
+                                           "(or add a '# box Lx Ly' line)")
+    b = np.array(box, dtype=np.float64)
+    b = np.array([b, b]) if b.ndim == 0 else b
+    if b.shape != (2,) or not np.all(np.isfinite(b)) or np.any(b <= 0):
+        raise InvalidOptionError(f"box must be (Lx, Ly), finite and > 0; got box={box!r}")
+    return b
+
+
+def _sorted_by_id(path, line, ids, *arrays):
+    """Arrays reordered by increasing integer id (ids must be unique integers)."""
+    if np.any(ids != np.round(ids)):
+        raise InvalidFileError(path, line, "the id column must hold integers")
+    if np.unique(ids).size != ids.size:
+        raise InvalidFileError(path, line, "the id column holds a repeated id")
+    order = np.argsort(ids, kind="stable")
+    return [a[order] for a in arrays]
+
+
+# ------------------------------------------------------------------ table rows
+
+def _table(path, rows: list[tuple[int, str]], ncol: int, split=str.split, use=None) -> np.ndarray:
+    """Float table of ``rows`` (line number, text), ``ncol`` fields each; columns ``use`` (all)."""
+    use = list(range(ncol)) if use is None else list(use)
+    out = np.empty((len(rows), len(use)))
+    for k, (ln, text) in enumerate(rows):
+        fields = split(text)
+        if len(fields) != ncol:
+            raise InvalidFileError(path, ln, f"expected {ncol} fields, got {len(fields)}: {text.strip()!r:.80}")
+        for a, c in enumerate(use):
+            try:
+                out[k, a] = float(fields[c])
+            except ValueError as e:
+                raise InvalidFileError(path, ln, f"field {c + 1} = {fields[c].strip()!r} is not a number") from e
+    return out
+
+
+# ------------------------------------------------------------------ LAMMPS dump
+
+_LAMMPS_XY = (("x", "y", False), ("xu", "yu", False), ("xs", "ys", True), ("xsu", "ysu", True))
+
+
+def _lammps_frames(path: Path, lines: list[str]) -> list[dict]:
+    """Headers of every frame: timestep, n, bounds, flags, columns, first atom line index."""
+    frames, k = [], 0
+    cur: dict = {}
+    while k < len(lines):
+        line = lines[k].strip()
+        if not line:
+            k += 1
+            continue
+        if not line.startswith("ITEM:"):
+            raise InvalidFileError(path, k + 1, f"expected an 'ITEM:' line, got {line!r:.80}")
+        item = line[5:].strip()
+        if item.startswith("TIMESTEP"):
+            cur = {"timestep": int(_number(path, k + 2, _at(path, lines, k + 1), "timestep"))}
+            k += 2
+        elif item.startswith("NUMBER OF ATOMS"):
+            n = _number(path, k + 2, _at(path, lines, k + 1), "number of atoms")
+            if n != int(n) or n < 0:
+                raise InvalidFileError(path, k + 2, f"number of atoms must be a count, got {n!r}")
+            cur["n"] = int(n)
+            k += 2
+        elif item.startswith("BOX BOUNDS"):
+            k = _lammps_box(path, lines, k, item, cur)
+        elif item.startswith("ATOMS"):
+            if "n" not in cur or "bounds" not in cur:
+                raise InvalidFileError(path, k + 1, "ITEM: ATOMS before NUMBER OF ATOMS and BOX BOUNDS")
+            cur["columns"] = item[5:].split()
+            cur["start"] = k + 1
+            frames.append(cur)
+            k += 1 + cur["n"]
+            if k > len(lines):
+                raise InvalidFileError(path, len(lines), f"the file ends inside ITEM: ATOMS "
+                                                         f"({cur['n']} atoms announced)")
+        else:
+            raise InvalidFileError(path, k + 1, f"unknown item {line!r:.80}")
+    if not frames:
+        raise InvalidFileError(path, None, "no 'ITEM: ATOMS' section: not a LAMMPS dump")
+    return frames
+
+
+def _at(path, lines, k) -> str:
+    if k >= len(lines):
+        raise InvalidFileError(path, k, "the file ends after an ITEM line")
+    return lines[k].strip()
+
+
+def _lammps_box(path, lines, k, item, cur) -> int:
+    """Parse ``ITEM: BOX BOUNDS [flags]`` and its three lines into ``cur``; next line index."""
+    words = item.split()[2:]
+    if any(w in ("xy", "xz", "yz") for w in words):
+        raise InvalidFileError(path, k + 1, "a triclinic box is not supported (orthogonal boxes only)")
+    flags = [w for w in words if w not in ("abc", "origin")]
+    bounds = []
+    for d in range(3):
+        fields = _at(path, lines, k + 1 + d).split()
+        if len(fields) != 2:
+            raise InvalidFileError(path, k + 2 + d, f"box bounds need 'lo hi', got {' '.join(fields)!r:.60}")
+        bounds.append([_number(path, k + 2 + d, s, "box bound") for s in fields])
+    for d in range(2):
+        lo, hi = bounds[d]
+        if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+            raise InvalidFileError(path, k + 2 + d, f"box bounds must be finite with hi > lo, got {lo!r} {hi!r}")
+    cur["bounds"] = bounds[:2]
+    cur["periodic"] = [len(flags) > d and flags[d] == "pp" for d in range(2)]
+    return k + 4
+
+
+def read_lammps_dump(path, *, frame: int = -1) -> Packing:
+    """Read one frame of a 2D LAMMPS dump (format in the module docstring).
+
+    Returns a :class:`Packing` with ``meta`` ``{"timestep", "periodic"}``
+    (and ``"origin"`` when the box's lower corner is not 0).
+    """
+    path = Path(path)
+    lines = _lines(path)
+    frames = _lammps_frames(path, lines)
+    try:
+        fr = frames[frame]
+    except (IndexError, TypeError) as e:
+        raise InvalidOptionError(f"frame = {frame!r}: {path} has {len(frames)} frame(s)") from e
+    cols = [c.lower() for c in fr["columns"]]
+    head = fr["start"]
+    names = next(((x, y, s) for x, y, s in _LAMMPS_XY if x in cols and y in cols), None)
+    if names is None:
+        raise InvalidFileError(path, head, f"ITEM: ATOMS needs x y (or xu yu, xs ys) columns, got {cols}")
+    size = next((c for c in ("radius", "diameter") if c in cols), None)
+    if size is None:
+        raise InvalidFileError(path, head, f"ITEM: ATOMS needs a radius or diameter column, got {cols}")
+    data = _table(path, [(head + 1 + a, lines[head + a]) for a in range(fr["n"])], len(cols))
+    lo = np.array([fr["bounds"][0][0], fr["bounds"][1][0]])
+    box = np.array([fr["bounds"][0][1], fr["bounds"][1][1]]) - lo
+    xy = data[:, [cols.index(names[0]), cols.index(names[1])]]
+    pos = xy * box if names[2] else xy - lo
+    r = data[:, cols.index(size)] * (0.5 if size == "diameter" else 1.0)
+    if "id" in cols:
+        pos, r = _sorted_by_id(path, head, data[:, cols.index("id")], pos, r)
+    meta = {"timestep": fr["timestep"] if "timestep" in fr else None, "periodic": fr["periodic"]}
+    if np.any(lo != 0):
+        meta["origin"] = lo.tolist()
+    return _packing(path, head, pos, r, box, meta)
+
+
+def write_lammps_dump(path, packing: Packing, *, timestep: int = 0) -> Path:
+    """Write a packing as a one-frame LAMMPS dump: ``id type x y z radius``, box ``[0, L)``, periodic."""
+    L = packing.box
+    z_hi = 2.0 * float(packing.radii.max())
+    out = ["ITEM: TIMESTEP", str(int(timestep)), "ITEM: NUMBER OF ATOMS", str(packing.n),
+           "ITEM: BOX BOUNDS pp pp pp", f"0 {L[0]:.17g}", f"0 {L[1]:.17g}",
+           f"{-z_hi:.17g} {z_hi:.17g}", "ITEM: ATOMS id type x y z radius"]
+    out += [f"{k + 1} 1 {x:.17g} {y:.17g} 0 {r:.17g}"
+            for k, ((x, y), r) in enumerate(zip(packing.positions, packing.radii))]
+    return _write_text(path, "\n".join(out) + "\n")
+
+
+# ------------------------------------------------------------------ extended XYZ
+
+def _ase_read(path: Path, frame: int):
+    """``(positions (N, 2), radii, box, pbc)`` through ase.io, or None if ase is not installed."""
+    try:
+        import ase.io
+    except ImportError:
+        return None
+    try:
+        atoms = ase.io.read(str(path), index=frame, format="extxyz")
+    except Exception as e:  # ase raises many types; the hand parser below names the line
+        _extxyz_by_hand(path, frame)
+        raise InvalidFileError(path, None, f"ase.io could not read it as extxyz: {e}") from e
+    cell = np.asarray(atoms.cell.array, dtype=np.float64)
+    arrays = {k.lower(): v for k, v in atoms.arrays.items()}
+    radii = _radius_column(path, 2, arrays)
+    return np.asarray(atoms.positions, dtype=np.float64), radii, cell, list(atoms.pbc)
+
+
+def _radius_column(path, line, arrays: dict) -> np.ndarray:
+    for name, factor in (("radius", 1.0), ("radii", 1.0), ("diameter", 0.5)):
+        if name in arrays:
+            return np.asarray(arrays[name], dtype=np.float64).reshape(-1) * factor
+    raise InvalidFileError(path, line, f"no radius, radii or diameter column among {sorted(arrays)}")
+
+
+def _extxyz_properties(path, line: int, spec: str) -> list[tuple[str, str, int]]:
+    fields = spec.split(":")
+    if len(fields) % 3:
+        raise InvalidFileError(path, line, f"Properties must be name:type:count triples, got {spec!r:.80}")
+    props = []
+    for a in range(0, len(fields), 3):
+        name, typ, cnt = fields[a:a + 3]
+        if typ not in ("S", "R", "I", "L") or not cnt.isdigit():
+            raise InvalidFileError(path, line, f"bad Properties entry {':'.join(fields[a:a + 3])!r}")
+        props.append((name.lower(), typ, int(cnt)))
+    return props
+
+
+def _extxyz_by_hand(path: Path, frame: int):
+    """The subset of extxyz this package writes: ``(positions (N, 3), radii, cell, pbc)``."""
+    lines = _lines(path)
+    starts, k = [], 0
+    while k < len(lines):
+        if not lines[k].strip():
+            k += 1
+            continue
+        n = _number(path, k + 1, lines[k].strip(), "number of atoms")
+        if n != int(n) or n < 0:
+            raise InvalidFileError(path, k + 1, f"number of atoms must be a count, got {lines[k].strip()!r}")
+        starts.append((k, int(n)))
+        k += 2 + int(n)
+        if k > len(lines):
+            raise InvalidFileError(path, len(lines), f"the file ends inside a frame of {int(n)} atoms")
+    if not starts:
+        raise InvalidFileError(path, None, "empty file: no extxyz frame")
+    try:
+        k, n = starts[frame]
+    except (IndexError, TypeError) as e:
+        raise InvalidOptionError(f"frame = {frame!r}: {path} has {len(starts)} frame(s)") from e
+    try:
+        info = dict(t.split("=", 1) for t in shlex.split(lines[k + 1]) if "=" in t)
+    except ValueError as e:
+        raise InvalidFileError(path, k + 2, f"comment line is not key=value pairs ({e})") from e
+    info = {a.lower(): b for a, b in info.items()}
+    if "lattice" not in info:
+        raise InvalidFileError(path, k + 2, "no Lattice=\"...\" on the comment line: the box is unknown")
+    cell = [_number(path, k + 2, s, "Lattice entry") for s in info["lattice"].split()]
+    if len(cell) != 9:
+        raise InvalidFileError(path, k + 2, f"Lattice needs 9 numbers, got {len(cell)}")
+    props = _extxyz_properties(path, k + 2, info.get("properties", "species:S:1:pos:R:3"))
+    width = sum(c for _, _, c in props)
+    rows = [lines[k + 2 + a].split() for a in range(n)]
+    for a, row in enumerate(rows):
+        if len(row) != width:
+            raise InvalidFileError(path, k + 3 + a, f"expected {width} fields, got {len(row)}")
+    arrays, col = {}, 0
+    for name, typ, cnt in props:
+        if typ == "R":
+            block = [(k + 3 + a, " ".join(r[col:col + cnt])) for a, r in enumerate(rows)]
+            arrays[name] = _table(path, block, cnt)
+        col += cnt
+    if "pos" not in arrays or arrays["pos"].shape[1] != 3:
+        raise InvalidFileError(path, k + 2, "Properties lack pos:R:3")
+    pbc = [s.upper() in ("T", "TRUE", "1") for s in info.get("pbc", "T T T").split()]
+    return arrays["pos"], _radius_column(path, k + 2, arrays), np.array(cell).reshape(3, 3), pbc
+
+
+def read_extxyz(path, *, frame: int = -1, use_ase: bool | None = None) -> Packing:
+    """Read one frame of an extended XYZ file (format in the module docstring).
+
+    ``use_ase``: True requires :mod:`ase`, False uses the package's parser of
+    the subset it writes, None (default) uses ase when it is importable. The
+    z coordinate must be the same for every disk; ``meta["periodic"]`` is the
+    x and y entries of ``pbc``.
+    """
+    path = Path(path)
+    got = None
+    if use_ase is not False:
+        got = _ase_read(path, frame)
+        if got is None and use_ase:
+            raise ImportError("read_extxyz(use_ase=True) needs ase: pip install ase "
+                              "(or pip install 'sheared-force-networks[io]')")
+    pos, radii, cell, pbc = got if got is not None else _extxyz_by_hand(path, frame)
+    if np.any(cell[:2, 2] != 0) or cell[0, 1] != 0 or cell[1, 0] != 0:
+        raise InvalidFileError(path, 2, f"the lattice must be rectangular in x-y (vectors (Lx, 0, 0), "
+                                        f"(0, Ly, 0)), got {cell[:2].tolist()}")
+    if not (cell[0, 0] > 0 and cell[1, 1] > 0):
+        raise InvalidFileError(path, 2, f"no box: Lattice=\"...\" is missing or gives sides "
+                                        f"{cell[0, 0]!r}, {cell[1, 1]!r}")
+    if pos.shape[0] and np.ptp(pos[:, 2]) != 0:
+        raise InvalidFileError(path, None, "not a 2D packing: the z coordinates differ")
+    return _packing(path, None, pos[:, :2], radii, np.array([cell[0, 0], cell[1, 1]]),
+                    {"periodic": [bool(p) for p in pbc[:2]]})
+
+
+def write_extxyz(path, packing: Packing) -> Path:
+    """Write a packing as one extxyz frame (``species pos radius``, pbc T T F), 17 digits."""
+    L = packing.box
+    lz = 2.0 * float(packing.radii.max())
+    head = (f'Lattice="{L[0]:.17g} 0 0 0 {L[1]:.17g} 0 0 0 {lz:.17g}" '
+            'Properties=species:S:1:pos:R:3:radius:R:1 pbc="T T F"')
+    out = [str(packing.n), head]
+    out += [f"X {x:.17g} {y:.17g} 0 {r:.17g}" for (x, y), r in zip(packing.positions, packing.radii)]
+    return _write_text(path, "\n".join(out) + "\n")
+
+
+# ------------------------------------------------------------------ CSV and xyr
+
+def _comment_box(path, lines) -> tuple[np.ndarray | None, dict, int]:
+    """``# box`` and ``# meta`` comment lines before the data; index of the first other line."""
+    box, meta, k = None, {}, 0
+    while k < len(lines) and (not lines[k].strip() or lines[k].lstrip().startswith("#")):
+        word, _, rest = lines[k].strip()[1:].strip().partition(" ")
+        if word == "box":
+            fields = rest.split()
+            if len(fields) != 2:
+                raise InvalidFileError(path, k + 1, f"'# box' needs two numbers 'Lx Ly', got {rest!r:.60}")
+            box = np.array([_number(path, k + 1, s, "box") for s in fields])
+        elif word == "meta":
+            try:
+                meta = json.loads(rest)
+            except json.JSONDecodeError as e:
+                raise InvalidFileError(path, k + 1, f"'# meta' is not valid JSON ({e})") from e
+        k += 1
+    return box, meta, k
+
+
+def _resolve_box(path, in_file, given):
+    if in_file is not None and given is not None and not np.array_equal(in_file, _box_of(path, given)):
+        raise InvalidFileError(path, None, f"the file's '# box' {in_file.tolist()} differs from "
+                                           f"box={given!r}")
+    return _box_of(path, in_file if in_file is not None else given)
+
+
+def read_csv(path, *, box=None) -> Packing:
+    """Read a CSV packing: a header naming ``x, y`` and ``r``/``radius``/``diameter`` (``id`` optional)."""
+    path = Path(path)
+    lines = _lines(path)
+    file_box, meta, k = _comment_box(path, lines)
+    if k >= len(lines):
+        raise InvalidFileError(path, None, "no header line naming the columns")
+    cols = [c.strip().lower() for c in lines[k].split(",")]
+    for need in ("x", "y"):
+        if need not in cols:
+            raise InvalidFileError(path, k + 1, f"the header must name an {need!r} column, got {cols}")
+    size = next((c for c in ("r", "radius", "diameter") if c in cols), None)
+    if size is None:
+        raise InvalidFileError(path, k + 1, f"the header must name an r, radius or diameter column, got {cols}")
+    rows = [(a + 1, s) for a, s in enumerate(lines) if a > k and s.strip()]
+    use = [cols.index(c) for c in ("x", "y", size)] + ([cols.index("id")] if "id" in cols else [])
+    data = _table(path, rows, len(cols), split=lambda s: s.split(","), use=use)
+    pos, r = data[:, :2], data[:, 2] * (0.5 if size == "diameter" else 1.0)
+    if "id" in cols:
+        pos, r = _sorted_by_id(path, k + 1, data[:, 3], pos, r)
+    return _packing(path, None, pos, r, _resolve_box(path, file_box, box), meta)
+
+
+def write_csv(path, packing: Packing) -> Path:
+    """Write ``# box``, ``# meta`` lines, then ``id,x,y,radius`` rows (17 digits)."""
+    L = packing.box
+    out = [f"# box {L[0]:.17g} {L[1]:.17g}", f"# meta {json.dumps(dict(packing.meta))}", "id,x,y,radius"]
+    out += [f"{k},{x:.17g},{y:.17g},{r:.17g}"
+            for k, ((x, y), r) in enumerate(zip(packing.positions, packing.radii))]
+    return _write_text(path, "\n".join(out) + "\n")
+
+
+def read_xyr(path, *, box) -> Packing:
+    """Read header-less text, one disk per line ``x y r`` (``#`` lines ignored); ``box`` required."""
+    path = Path(path)
+    lines = _lines(path)
+    file_box, meta, _ = _comment_box(path, lines)
+    rows = [(a + 1, s) for a, s in enumerate(lines) if s.strip() and not s.lstrip().startswith("#")]
+    data = _table(path, rows, 3) if rows else np.zeros((0, 3))
+    return _packing(path, None, data[:, :2], data[:, 2], _resolve_box(path, file_box, box), meta)
+
+
+def write_xyr(path, packing: Packing) -> Path:
+    """Write header-less ``x y r`` lines (17 digits); the box is not stored."""
+    out = [f"{x:.17g} {y:.17g} {r:.17g}" for (x, y), r in zip(packing.positions, packing.radii)]
+    return _write_text(path, "\n".join(out) + "\n")
+
+
+# ------------------------------------------------------------------ force networks
+
+_CSV_COLUMNS = ("i", "j", "phi", "force", "sample", "chain")
+
+
+@dataclass(frozen=True, eq=False)
+class ForceNetworks:
+    """Force networks on one contact network, as written by :func:`write_networks`.
+
+    Attributes
+    ----------
+    pairs : (n, 2) int
+        Contacts ``(i, j)`` (packing indices).
+    phi : (n,) float
+        Contact angles in ``[0, pi)``.
+    forces : (K, n) float
+        One force network per row.
+    chain, sample : (K,) int
+        Chain and sample number of each network.
+    positions : (N, 2) float or None
+    radii : (N,) float or None
+    box : (2,) float or None
+        None when not stored (the CSV edge list; a network without periodicity).
+    boundary : (k,) int or None
+        Boundary grains of the network (npz only).
+    """
+
+    pairs: np.ndarray
+    phi: np.ndarray
+    forces: np.ndarray
+    chain: np.ndarray
+    sample: np.ndarray
+    positions: np.ndarray | None = None
+    radii: np.ndarray | None = None
+    box: np.ndarray | None = None
+    boundary: np.ndarray | None = None
+
+    @property
+    def n_networks(self) -> int:
+        return int(self.forces.shape[0])
+
+    @property
+    def n_contacts(self) -> int:
+        return int(self.pairs.shape[0])
+
+
+def _network_forces(network, forces) -> tuple[np.ndarray, tuple]:
+    """Forces as (K, n) float64 and the leading shape ((chains, k), (k,) or ())."""
+    try:
+        pairs = np.asarray(network.pairs)
+        n = int(pairs.shape[0])
+        np.asarray(network.phi)
+    except (AttributeError, IndexError) as e:
+        raise InvalidNetworkError(f"network must be a ContactNetwork, got {type(network).__name__}") from e
+    if np.iscomplexobj(forces):
+        raise InvalidNetworkError("forces must be real force magnitudes, got complex values")
+    try:
+        f = np.asarray(forces, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise InvalidNetworkError(f"forces must be an array of numbers, got {forces!r:.80}") from e
+    if f.ndim not in (1, 2, 3) or f.shape[-1] != n:
+        raise InvalidNetworkError(f"forces must have shape (chains, k, {n}), (k, {n}) or ({n},) for "
+                                  f"a network of {n} contacts; got shape {f.shape}")
+    if not np.all(np.isfinite(f)):
+        raise InvalidNetworkError("forces must be finite")
+    return f.reshape(-1, n), f.shape[:-1]
+
+
+def _labels(name, given, lead: tuple, default) -> np.ndarray:
+    K = int(np.prod(lead)) if lead else 1
+    if given is None:
+        return default.reshape(-1).astype(np.int64)
+    a = np.asarray(given)
+    if a.size != K or not np.issubdtype(a.dtype, np.integer) or a.shape not in (lead, (K,)):
+        raise InvalidNetworkError(f"{name} must be {K} integers of shape {lead} or ({K},), got "
+                                  f"shape {a.shape}, dtype {a.dtype}")
+    return a.reshape(-1).astype(np.int64)
+
+
+def write_networks(path, network, forces, *, chain=None, sample=None) -> Path:
+    """Write force networks on a contact network as ``*.npz`` or a ``*.csv`` edge list.
+
+    Parameters
+    ----------
+    path : str or path-like
+        ``*.npz`` (arrays: see the module docstring) or ``*.csv`` (columns
+        ``i, j, phi, force, sample, chain``; one row per contact per network,
+        network after network). Parent directories must exist.
+    network : ContactNetwork
+    forces : (chains, k, n) or (k, n) or (n,) array_like of float
+        Force networks, e.g. ``SampleResult.samples``.
+    chain, sample : array_like of int, optional
+        Chain and sample number of each network, shaped like the leading axes
+        of ``forces`` (or flat). Default: the chain axis index (0 without
+        one) and the position along the ``k`` axis.
+
+    Returns
+    -------
+    Path
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, numpy as np
+    >>> from yielding import contact_network, generate_packing
+    >>> from yielding.io import read_networks, write_networks
+    >>> net = contact_network(generate_packing(32, z=5.0, rng=1))
+    >>> f = np.random.default_rng(0).random((2, 3, net.n_contacts))
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     back = read_networks(write_networks(pathlib.Path(d) / "nets.csv", net, f))
+    >>> bool(np.array_equal(back.forces, f.reshape(6, -1))), back.chain.tolist()
+    (True, [0, 0, 0, 1, 1, 1])
+    """
+    path = Path(path)
+    f, lead = _network_forces(network, forces)
+    chains, k = (lead if len(lead) == 2 else (1, lead[0] if lead else 1))
+    chain = _labels("chain", chain, lead, np.repeat(np.arange(chains), k))
+    sample = _labels("sample", sample, lead, np.tile(np.arange(k), chains))
+    pairs = np.asarray(network.pairs, dtype=np.int64)
+    phi = np.asarray(network.phi, dtype=np.float64)
+    suffix = path.suffix.lower()
+    if suffix == ".npz":
+        arrays = dict(pairs=pairs, phi=phi, forces=f, chain=chain, sample=sample)
+        for name in ("positions", "radii", "box", "boundary"):
+            v = getattr(network, name, None)
+            if v is not None:
+                arrays[name] = np.asarray(v)
+        atomic_write(path, lambda fh: np.savez(fh, **arrays))
+    elif suffix == ".csv":
+        atomic_write(path, lambda fh: _write_edge_list(fh, pairs, phi, f, chain, sample))
+    else:
+        raise InvalidOptionError(f"path must end in .npz or .csv, got {str(path)!r}")
+    return path
+
+
+def _write_edge_list(fh, pairs, phi, f, chain, sample) -> None:
+    """CSV rows network by network (one block of n rows each), floats with 17 digits."""
+    fh.write((",".join(_CSV_COLUMNS) + "\n").encode())
+    n = pairs.shape[0]
+    for q in range(f.shape[0]):
+        buf = _stdio.StringIO()
+        block = [f"{i},{j},{p:.17g},{x:.17g},{sample[q]},{chain[q]}"
+                 for (i, j), p, x in zip(pairs.tolist(), phi.tolist(), f[q].tolist())]
+        buf.write("\n".join(block) + ("\n" if n else ""))
+        fh.write(buf.getvalue().encode())
+
+
+def read_networks(path) -> ForceNetworks:
+    """Read force networks written by :func:`write_networks` (``*.npz`` or ``*.csv``), exactly."""
+    path = Path(path)
+    if path.suffix.lower() == ".npz":
+        return _read_networks_npz(path)
+    if path.suffix.lower() == ".csv":
+        return _read_edge_list(path)
+    raise InvalidOptionError(f"path must end in .npz or .csv, got {str(path)!r}")
+
+
+def _read_networks_npz(path: Path) -> ForceNetworks:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            missing = [k for k in ("pairs", "phi", "forces", "chain", "sample") if k not in z.files]
+            if missing:
+                raise InvalidFileError(path, None, f"npz archive lacks the array(s) {missing}")
+            a = {k: z[k] for k in z.files}
+    except InvalidFileError:
+        raise
+    except (OSError, ValueError) as e:
+        raise InvalidFileError(path, None, f"not a readable npz archive ({e})") from e
+    n = a["pairs"].shape[0] if a["pairs"].ndim == 2 else -1
+    K = a["forces"].shape[0] if a["forces"].ndim == 2 else -1
+    if (n < 0 or a["pairs"].shape[1] != 2 or a["phi"].shape != (n,) or a["forces"].shape != (K, n)
+            or a["chain"].shape != (K,) or a["sample"].shape != (K,)):
+        raise InvalidFileError(path, None, "inconsistent shapes: " + ", ".join(
+            f"{k} {a[k].shape}" for k in ("pairs", "phi", "forces", "chain", "sample")))
+    return ForceNetworks(**{k: readonly(v) for k, v in a.items() if k in ForceNetworks.__annotations__})
+
+
+def _read_edge_list(path: Path) -> ForceNetworks:
+    lines = _lines(path)
+    if not lines or tuple(c.strip() for c in lines[0].split(",")) != _CSV_COLUMNS:
+        raise InvalidFileError(path, 1, f"the header must be {','.join(_CSV_COLUMNS)!r}, got "
+                                        f"{(lines[0] if lines else '')!r:.80}")
+    rows = [(a + 1, s) for a, s in enumerate(lines) if a > 0 and s.strip()]
+    t = _table(path, rows, 6, split=lambda s: s.split(","))
+    for c in (0, 1, 4, 5):
+        bad = np.flatnonzero(t[:, c] != np.round(t[:, c]))
+        if bad.size:
+            raise InvalidFileError(path, rows[bad[0]][0], f"column {_CSV_COLUMNS[c]} must be an integer")
+    ij = t[:, :2].astype(np.int64)
+    again = np.flatnonzero(np.all(ij == ij[0], axis=1))[1:] if len(rows) else []
+    n = int(again[0]) if len(again) else len(rows)
+    if n == 0 or len(rows) % n:
+        raise InvalidFileError(path, None, f"{len(rows)} rows are not whole networks of {n} contacts")
+    blocks = t.reshape(-1, n, 6)
+    for q in range(1, blocks.shape[0]):
+        same = (np.array_equal(blocks[q, :, :3], blocks[0, :, :3])
+                and np.all(blocks[q, :, 4:] == blocks[q, 0, 4:]))
+        if not same:
+            raise InvalidFileError(path, rows[q * n][0], f"network {q} (rows from here) does not list "
+                                                         "the contacts of the first in the same order")
+    if not np.all(blocks[0, :, 4:] == blocks[0, 0, 4:]):
+        raise InvalidFileError(path, 2, "sample and chain change inside the first network")
+    return ForceNetworks(pairs=readonly(ij[:n].copy()), phi=readonly(t[:n, 2].copy()),
+                         forces=readonly(blocks[:, :, 3].copy()),
+                         chain=readonly(blocks[:, 0, 5].astype(np.int64)),
+                         sample=readonly(blocks[:, 0, 4].astype(np.int64)))
+
