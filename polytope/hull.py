@@ -48,15 +48,18 @@ import scipy.sparse.linalg  # noqa: F401  (sp.linalg.norm)
 from . import _highs
 from ._checks import readonly
 from .errors import InfeasiblePolytopeError, InvalidPolytopeError, LPError, NumericalWarning
-from .lp import LPResult, LPStatus, solve_lp
+from .lp import LPResult, LPStatus, solve_lp, solve_lp_clarabel
 from .memory import check_fits, fits
 from .sparse_factor import SparseProjector, independent_rows
 
-__all__ = ["AffineHull", "ChebyshevResult", "HULL_ROUTES", "compute_hull", "solve_chebyshev",
-           "check_route"]
+__all__ = ["AffineHull", "ChebyshevResult", "HULL_ROUTES", "IMPLICIT_ROUTES", "compute_hull",
+           "solve_chebyshev", "check_route", "check_implicit"]
 
 #: Routes of the rank phase: "auto" chooses (see :func:`compute_hull`).
 HULL_ROUTES = ("auto", "dense", "sparse")
+
+#: Routes of the implicit-equality phase (see :func:`compute_hull`).
+IMPLICIT_ROUTES = ("auto", "lp", "centre")
 
 #: Relative tolerance on |R_kk| / |R_00| of the pivoted QR, as in
 #: ``numpy.linalg.matrix_rank`` (max(shape) * eps), times 10 for safety
@@ -250,6 +253,14 @@ class _Subspace:
     consistent: bool = True   # False: a dropped row contradicts the kept ones (P empty)
 
 
+def check_implicit(implicit) -> str:
+    """``implicit`` if it is one of :data:`IMPLICIT_ROUTES`, else InvalidPolytopeError."""
+    if not isinstance(implicit, str) or implicit not in IMPLICIT_ROUTES:
+        raise InvalidPolytopeError(
+            f"implicit must be one of {', '.join(map(repr, IMPLICIT_ROUTES))}; got {implicit!r}")
+    return implicit
+
+
 def check_route(route) -> str:
     """``route`` if it is one of :data:`HULL_ROUTES`, else InvalidPolytopeError."""
     if not isinstance(route, str) or route not in HULL_ROUTES:
@@ -258,8 +269,8 @@ def check_route(route) -> str:
     return route
 
 
-def compute_hull(A: sp.csr_array, b: np.ndarray, tol: float,
-                 route: str = "auto") -> tuple[AffineHull, ChebyshevResult | None]:
+def compute_hull(A: sp.csr_array, b: np.ndarray, tol: float, route: str = "auto",
+                 implicit: str = "auto") -> tuple[AffineHull, ChebyshevResult | None]:
     """The affine hull of ``{x : A x = b, x >= 0}``, and its Chebyshev centre if found on the way.
 
     Parameters
@@ -277,19 +288,32 @@ def compute_hull(A: sp.csr_array, b: np.ndarray, tol: float,
         NumericalWarning, when its rank is not established (pivot gap below
         :data:`polytope.sparse_factor.PIVOT_GAP_MIN` or a dropped row off the
         span of the kept ones).
+    implicit : {"auto", "lp", "centre"}
+        Phase 1. "lp": rounds of LPs from the start
+        (:func:`_implicit_equalities`); "centre": first the rank phase and
+        the Chebyshev LP as if every coordinate were free
+        (:func:`_centre_probe`): a point of that LP positive on every
+        coordinate proves them all free, and phases 1 and 3 are then that
+        one LP; otherwise the LP rounds decide the coordinates it left at 0
+        (and the hull is reduced again). "auto": "centre" above
+        :data:`_IPM_MIN_COLS` columns, else "lp". Both give the same free
+        set: a coordinate is free only at a feasible point where it is
+        positive, an implicit zero only by an LP round with optimum 0.
 
     Returns
     -------
     hull : AffineHull
     center : ChebyshevResult or None
-        The Chebyshev centre (backend ``"highs"``) when the LP of the
-        interior point already is the Chebyshev LP (dim > 0, the radius cap
-        not reached); None otherwise.
+        The Chebyshev centre when the LP of the interior point already is
+        the Chebyshev LP (dim > 0, the radius cap not reached); None
+        otherwise. Its backend is ``"highs"``, or ``"clarabel"`` for the
+        interior point method of the large LPs (:data:`_IPM_MIN_COLS`).
 
     Raises
     ------
     InvalidPolytopeError
-        If ``route`` is not one of :data:`HULL_ROUTES`.
+        If ``route`` is not one of :data:`HULL_ROUTES` or ``implicit`` not
+        one of :data:`IMPLICIT_ROUTES`.
     MemoryLimitError
         If the dense route is needed (``route="dense"``, or a fallback) and
         its arrays do not fit the memory limit; raised before allocating.
@@ -301,26 +325,36 @@ def compute_hull(A: sp.csr_array, b: np.ndarray, tol: float,
     zero_rows = np.asarray(sp.linalg.norm(A, axis=1) == 0) if A.shape[0] else np.zeros(0, bool)
     if np.any(zero_rows & (b != 0)):
         return _empty_hull(n, 0), None
-    t0 = time.process_time()
-    imp = _implicit_equalities(An, bn, tol)
-    if imp.empty:
-        return _empty_hull(n, imp.n_lp), None
-    t1 = time.process_time()
-    sub = _rank_phase(An, bn, imp.free, route)
-    if not sub.consistent:
-        return _empty_hull(n, imp.n_lp), None
-    t2 = time.process_time()
-    x0, radius, lp = _interior_point(sub, imp, tol)
+    implicit = check_implicit(implicit)
+    if implicit == "auto":
+        implicit = "centre" if n > _IPM_MIN_COLS else "lp"
+    probe = _centre_probe(An, bn, tol, route) if implicit == "centre" else None
+    if probe is not None and probe.imp.free.all():
+        imp, sub, (x0, radius, lp) = probe.imp, probe.sub, probe.interior
+        timings = dict(implicit=probe.t_lp, rank=probe.t_rank, x0=0.0)
+    else:
+        t0 = time.process_time()
+        imp = _implicit_equalities(An, bn, tol, None if probe is None else probe.imp)
+        if imp.empty:
+            return _empty_hull(n, imp.n_lp), None
+        t1 = time.process_time()
+        sub = _rank_phase(An, bn, imp.free, route)
+        if not sub.consistent:
+            return _empty_hull(n, imp.n_lp), None
+        t2 = time.process_time()
+        x0, radius, lp = _interior_point(sub, imp, tol)
+        timings = dict(implicit=t1 - t0, rank=t2 - t1, x0=time.process_time() - t2)
+        if probe is not None:
+            timings.update(implicit=t1 - t0 + probe.t_lp, rank=t2 - t1 + probe.t_rank)
     hull = AffineHull(
         n=n, free=readonly(imp.free.copy()), x0=readonly(x0), basis=sub.basis, rank=sub.rank,
         dim=sub.dim, row_norms=sub.row_norms, A_red=sub.A_red, b_red=sub.b_red,
         empty=False, scale=imp.scale, rows=sub.rows, n_lp=imp.n_lp, route=sub.route,
         factor=sub.factor, pivot_gap=sub.pivot_gap, nnz_factor=sub.nnz_factor, _R11=sub.R11,
-        _zero_seen=readonly(imp.zero_seen.copy()),
-        timings=dict(implicit=t1 - t0, rank=t2 - t1, x0=time.process_time() - t2))
+        _zero_seen=readonly(imp.zero_seen.copy()), timings=timings)
     center = None
     if lp is not None:
-        center = ChebyshevResult(hull.x0, radius, lp.status, lp.message, "highs")
+        center = ChebyshevResult(hull.x0, radius, lp.status, lp.message, lp.backend)
     return hull, center
 
 
@@ -366,7 +400,8 @@ def _project_affine(x, free, A_red, b_red, R11, factor=None) -> np.ndarray:
 
 # ----------------------------------------------------------------- phase 1
 
-def _implicit_equalities(An: sp.csr_array, bn: np.ndarray, tol: float) -> _Implicit:
+def _implicit_equalities(An: sp.csr_array, bn: np.ndarray, tol: float,
+                         known: _Implicit | None = None) -> _Implicit:
     """Phase 1: the coordinates positive somewhere on P, by rounds of one warm LP.
 
     Each round solves
@@ -379,15 +414,17 @@ def _implicit_equalities(An: sp.csr_array, bn: np.ndarray, tol: float) -> _Impli
     solution) and, if far from the unit, the LP is re-posed with
     ``b / scale`` so that ``s_i <= 1`` means "a typical coordinate". When a
     round finds no new free coordinate the rest are 0 on all of P.
-    Infeasibility in the first round means that P is empty.
+    Infeasibility in the first round means that P is empty. ``known``: the
+    decisions of a feasible point met before (:func:`_centre_probe`), whose
+    free coordinates need no round and whose LPs are counted in ``n_lp``.
     """
     n = An.shape[1]
     big = sp.hstack([An, An], format="csc")
-    free = np.zeros(n, bool)
-    zero_seen = np.zeros(n, bool)
-    undecided = np.ones(n, bool)
-    s0, scale, n_lp, n_round = 1.0, None, 0, 1
-    point = np.zeros(n)
+    free = np.zeros(n, bool) if known is None else known.free.copy()
+    zero_seen = np.zeros(n, bool) if known is None else known.zero_seen.copy()
+    undecided = ~free
+    s0, scale, n_lp, n_round = 1.0, None, 0 if known is None else known.n_lp, 1
+    point = np.zeros(n) if known is None else known.point.copy()
     h = _implicit_model(big, bn / s0, undecided)
     while undecided.any():
         name, sol, msg, n_lp = _implicit_round(h, n_lp)
@@ -435,8 +472,11 @@ def _implicit_model(big: sp.csc_array, b: np.ndarray, undecided: np.ndarray):
     opts = dict(_highs.GEOM_OPTIONS)
     if n > _IPM_MIN_COLS:
         # From scratch IPX + crossover beats the dual simplex here; later
-        # rounds are warm-started simplex from the crossover basis.
-        opts["solver"] = "ipm"
+        # rounds are warm-started simplex from the crossover basis. HiGHS'
+        # presolve reduces nothing here (no singleton or fixed column) and its
+        # search for dependent equations, on rows made dense by the stress
+        # constraints, costs more than the LP.
+        opts.update(solver="ipm", presolve="off")
     hh = _highs.new_highs(opts)
     u = undecided.astype(float)
     _highs.pass_lp(hh, np.concatenate([u, np.zeros(n)]), big, b, b,
@@ -475,6 +515,79 @@ def _lower_caps(h, undecided: np.ndarray, u_lp: float) -> None:
     h.changeColsBounds(und.size, und, np.zeros(und.size), np.full(und.size, u_lp))
     h.setOptionValue("solver", "simplex")
     h.setOptionValue("simplex_strategy", _WARM_STRATEGY)
+
+
+@dataclass(frozen=True, eq=False)
+class _Probe:
+    """The Chebyshev LP solved as if every coordinate were free (:func:`_centre_probe`)."""
+
+    imp: _Implicit          # free: positive at the LP's point; n_lp 1
+    sub: _Subspace          # the rank phase on all coordinates
+    interior: tuple         # (x0, radius, lp) as :func:`_interior_point` returns them
+    t_rank: float           # CPU seconds of the rank phase
+    t_lp: float             # CPU seconds of the LP
+
+
+def _centre_probe(An: sp.csr_array, bn: np.ndarray, tol: float, route: str) -> _Probe | None:
+    """Phases 2 and 3 on all coordinates: a point that may prove every coordinate free.
+
+    The rank phase runs on all columns and the Chebyshev LP within that
+    affine hull ``max r  s.t.  x = t + r w,  t >= 0`` is solved (in the unit
+    of the least-norm solution of ``A x = b``). Its point, projected onto
+    ``{A x = b}``, is feasible; every coordinate above ``tol`` times its
+    typical coordinate is free. If that is every coordinate, the hull on the
+    free set is the one just computed and the LP is its Chebyshev LP. If not
+    (implicit zeros force ``r = 0``; an interior point method then ends
+    inside P, positive on most free coordinates), the LP rounds decide the
+    rest (:func:`_implicit_equalities` with ``known``).
+
+    Returns None (nothing decided) when the probe cannot tell: a rank not
+    established on all columns, an inconsistent or single-point system, or
+    no point from the LP; the LP rounds then decide everything, as for
+    ``implicit="lp"``.
+    """
+    n = An.shape[1]
+    free = np.ones(n, bool)
+    t0 = time.process_time()
+    if route == "dense" or (route == "auto" and n <= _AUTO_DENSE_MAX_FREE
+                            and fits(_dense_bytes(n, n, An.shape[0]))):
+        sub = _rank_and_basis(An, bn, free)
+    else:
+        with warnings.catch_warnings():
+            # Inconclusive on all columns: return None and let the rounds decide.
+            warnings.simplefilter("ignore", NumericalWarning)
+            sub = _rank_sparse(An, bn, free)
+    t1 = time.process_time()
+    if sub is None or not sub.consistent or sub.dim <= 0:
+        return None
+    s0 = _typical(np.abs(_project_affine(np.zeros(n), free, sub.A_red, sub.b_red, sub.R11,
+                                         sub.factor)))
+    lp = _chebyshev_lp(sub.A_red, sub.b_red / s0, sub.row_norms, _X0_RADIUS_CAP,
+                       _large_lp_backend(n))
+    t2 = time.process_time()
+    if lp.x is None:
+        return None
+    x = _project_affine(lp.x[:n] * s0, free, sub.A_red, sub.b_red, sub.R11, sub.factor)
+    scale = _typical(x)
+    pos = x > tol * scale
+    # A certificate only if feasible: every row of A (the dense route keeps
+    # no record of the dropped rows' consistency), x >= 0 to the tolerance.
+    res = np.abs(An @ x - bn)
+    if np.any(res > 1e-9 * (abs(An) @ np.abs(x) + np.abs(bn))) or x.min() < -tol * scale:
+        return None
+    imp = _Implicit(False, pos, ~pos, scale, x, 1)
+    r = lp.x[n]
+    radius, center = float("nan"), None
+    if lp.status is LPStatus.OPTIMAL and r < _X0_RADIUS_CAP * (1 - 1e-9):
+        radius, center = float(r * s0), lp
+    if pos.all() and r * s0 <= tol * scale:
+        _warn_small_radius(r * s0, tol * scale, 4)
+    return _Probe(imp, sub, (x, radius, center), t1 - t0, t2 - t1)
+
+
+def _large_lp_backend(n_free: int) -> str:
+    """Solver of the Chebyshev LP: CLARABEL above :data:`_IPM_MIN_COLS` columns, else HiGHS."""
+    return "clarabel" if n_free > _IPM_MIN_COLS else "highs"
 
 
 # ----------------------------------------------------------------- phase 2
@@ -648,7 +761,8 @@ def _interior_point(sub: _Subspace, imp: _Implicit, tol: float):
                              sub.factor)
         return x0, float("nan"), None
     n_f = int(free.sum())
-    lp = _chebyshev_lp(sub.A_red, sub.b_red / scale, sub.row_norms[free], _X0_RADIUS_CAP, "highs")
+    lp = _chebyshev_lp(sub.A_red, sub.b_red / scale, sub.row_norms[free], _X0_RADIUS_CAP,
+                       _large_lp_backend(n_f))
     if lp.x is None:
         raise _lp_failure("Chebyshev LP of the hull reduction", lp.status.name, lp.message)
     x0 = np.zeros(free.size)
@@ -656,13 +770,17 @@ def _interior_point(sub: _Subspace, imp: _Implicit, tol: float):
     x0 = _project_affine(x0, free, sub.A_red, sub.b_red, sub.R11, sub.factor)
     r = lp.x[n_f]
     if r <= tol:
-        warnings.warn(
-            f"the Chebyshev radius within the affine hull is {r * scale:.3g} "
-            f"(<= tol * scale = {tol * scale:.3g}): an implicit equality may have been missed",
-            NumericalWarning, stacklevel=3)
+        _warn_small_radius(r * scale, tol * scale, 4)
     if lp.status is LPStatus.OPTIMAL and r < _X0_RADIUS_CAP * (1 - 1e-9):
         return x0, float(r * scale), lp
     return x0, float("nan"), None
+
+
+def _warn_small_radius(radius: float, floor: float, stacklevel: int) -> None:
+    warnings.warn(
+        f"the Chebyshev radius within the affine hull is {radius:.3g} "
+        f"(<= tol * scale = {floor:.3g}): an implicit equality may have been missed",
+        NumericalWarning, stacklevel=stacklevel)
 
 
 def _lp_failure(what: str, status: str, message: str):
@@ -683,6 +801,9 @@ def _chebyshev_lp(A_red, b: np.ndarray, w: np.ndarray, cap: float | None,
     cap : float or None
         Upper bound on r.
     backend : str
+        A backend of :func:`polytope.lp.solve_lp`, or ``"clarabel"``:
+        CLARABEL's interior point method (:func:`polytope.lp.solve_lp_clarabel`),
+        HiGHS' (IPX, no crossover) if it does not end OPTIMAL.
 
     Notes
     -----
@@ -698,14 +819,23 @@ def _chebyshev_lp(A_red, b: np.ndarray, w: np.ndarray, cap: float | None,
     ub = np.full(n_f + 1, np.inf)
     if cap is not None:
         ub[-1] = cap
-    opts = None
-    if backend == "highs":
-        opts = dict(_highs.GEOM_OPTIONS)
-        if n_f > _IPM_MIN_COLS:
-            # One dense column (a) slows the simplex; IPX is accurate enough here.
-            opts.update(solver="ipm", run_crossover="off")
-    lp = solve_lp(c, A_eq=A_eq, b_eq=b, lb=0.0, ub=ub, maximize=True,
-                  backend=backend, options=opts)
+    lp = None
+    if backend == "clarabel":
+        # A direct LDL^T of the KKT system: the dense column a and the dense
+        # rows of A_red cost it little, unlike IPX's preconditioned normal
+        # equations.
+        lp = solve_lp_clarabel(c, A_eq=A_eq, b_eq=b, ub=ub, maximize=True)
+        if lp.status is not LPStatus.OPTIMAL:
+            lp, backend = None, "highs"
+    if lp is None:
+        opts = None
+        if backend == "highs":
+            opts = dict(_highs.GEOM_OPTIONS)
+            if n_f > _IPM_MIN_COLS:
+                # One dense column (a) slows the simplex; IPX is accurate enough here.
+                opts.update(solver="ipm", run_crossover="off")
+        lp = solve_lp(c, A_eq=A_eq, b_eq=b, lb=0.0, ub=ub, maximize=True,
+                      backend=backend, options=opts)
     if lp.x is None:
         return lp
     xr = np.array(lp.x, copy=True)

@@ -35,7 +35,7 @@ from . import _highs
 from ._checks import readonly
 from .errors import InvalidPolytopeError, LPError, NumericalWarning
 
-__all__ = ["LPStatus", "LPResult", "BACKENDS", "solve_lp", "check_backend"]
+__all__ = ["LPStatus", "LPResult", "BACKENDS", "solve_lp", "check_backend", "solve_lp_clarabel"]
 
 #: The LP backends understood by every function taking ``backend=``.
 BACKENDS = ("highs", "scipy", "cvxpy")
@@ -340,3 +340,124 @@ def _solve_cvxpy(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options) -> _Raw:
         return _Raw("LIMIT", xv, val, message)
     # optimal_inaccurate, infeasible_inaccurate, unbounded_inaccurate, solver_error
     return _Raw("NUMERICAL", xv, val if xv is not None else np.nan, message)
+
+
+#: CLARABEL status name -> :class:`LPStatus` member name ("AMBIGUOUS": a dual
+#: infeasibility certificate, which does not prove that a point exists).
+_CLARABEL_STATUS = {"Solved": "OPTIMAL", "PrimalInfeasible": "INFEASIBLE",
+                    "DualInfeasible": "AMBIGUOUS", "MaxIterations": "LIMIT", "MaxTime": "LIMIT"}
+
+
+def solve_lp_clarabel(c, *, A_eq, b_eq, ub=None, maximize: bool = False,
+                      options: dict | None = None, crossover: bool = False) -> LPResult:
+    """``min/max c.x  s.t.  A_eq x = b_eq,  0 <= x <= ub`` by CLARABEL called directly.
+
+    The interior point method of the large LPs of the hull reduction and of
+    the yield stress: it factorises the sparse KKT system (LDL^T), so a few
+    dense rows or columns cost little, and its answer lies in the relative
+    interior of the optimal face.
+
+    Parameters
+    ----------
+    c : (n,) float
+    A_eq : scipy.sparse (m, n)
+    b_eq : (m,) float
+    ub : (n,) float or None
+        Upper bounds (``inf`` for none).
+    maximize : bool
+    options : dict, optional
+        CLARABEL settings (names of ``clarabel.DefaultSettings``) over
+        :data:`CLARABEL_OPTIONS` and one thread (deterministic).
+    crossover : bool
+        Move the interior solution (primal and dual) to an optimal vertex
+        by HiGHS' crossover, confirmed by its simplex (tolerances
+        :data:`polytope._highs.GEOM_OPTIONS`); the result is that vertex.
+
+    Returns
+    -------
+    LPResult
+        backend ``"clarabel"`` (``"clarabel+highs"`` after a crossover);
+        never raises because of the solver. A status NUMERICAL (CLARABEL's
+        "almost solved", "insufficient progress", numerical errors, a
+        crossover that did not end optimal) carries the inaccurate point,
+        if any, and emits no warning: callers fall back to another solver.
+
+    Notes
+    -----
+    Goulart & Chen, "Clarabel: an interior-point solver for conic programs
+    with quadratic objectives" (2024), arXiv:2405.12762. Conic form:
+    ``A_eq x + s = b_eq`` (zero cone), ``-x + s = 0`` and ``x + s = ub``
+    (non-negative cone), with duals ``z``; the row duals handed to HiGHS
+    are ``y = -/+ z_eq`` (minimise / maximise), the reduced costs
+    ``c - A_eq^T y``.
+    """
+    c = np.asarray(c, dtype=np.float64)
+    A_eq = sp.csc_array(A_eq, dtype=np.float64)
+    b_eq = np.asarray(b_eq, dtype=np.float64)
+    name, x, z, message = _clarabel(c, A_eq, b_eq, ub, maximize, options)
+    backend = "clarabel"
+    if crossover and name == "OPTIMAL":
+        name, x, message = _crossover(c, A_eq, b_eq, ub, maximize, x, z, message)
+        backend = "clarabel+highs"
+    fun = float(c @ x) if x is not None else float("nan")
+    return LPResult(LPStatus[name], None if x is None else readonly(x), fun, message, backend)
+
+
+def _clarabel(c, A_eq, b_eq, ub, maximize, options):
+    """(status name, x or None, equality duals z_eq or None, message) of CLARABEL."""
+    import clarabel
+
+    n = c.size
+    fu = np.zeros(0, int) if ub is None else np.flatnonzero(np.isfinite(ub))
+    blocks = [A_eq, -sp.eye_array(n, format="csc")]
+    rhs = [b_eq, np.zeros(n)]
+    if fu.size:
+        blocks.append(sp.csc_array((np.ones(fu.size), (np.arange(fu.size), fu)), shape=(fu.size, n)))
+        rhs.append(np.asarray(ub, dtype=np.float64)[fu])
+    Acl = sp.csc_matrix(sp.vstack(blocks, format="csc"))
+    cones = [clarabel.ZeroConeT(A_eq.shape[0]), clarabel.NonnegativeConeT(n + fu.size)]
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.max_threads = 1
+    for key, value in {**CLARABEL_OPTIONS, **(options or {})}.items():
+        setattr(settings, key, value)
+    sign = -1.0 if maximize else 1.0
+    solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), sign * c, Acl, np.concatenate(rhs),
+                                    cones, settings)
+    sol = solver.solve()
+    name = _CLARABEL_STATUS.get(str(sol.status), "NUMERICAL")
+    message = f"clarabel: {sol.status} after {sol.iterations} iterations"
+    x = z = None
+    if name in ("OPTIMAL", "LIMIT", "NUMERICAL"):
+        x = np.asarray(sol.x, dtype=np.float64)
+        # HiGHS' row duals y: c - A^T y are the reduced costs (either sense)
+        z = -sign * np.asarray(sol.z, dtype=np.float64)[:A_eq.shape[0]]
+        if x.shape != (n,) or not np.all(np.isfinite(x)):
+            x, z, name = None, None, ("NUMERICAL" if name == "OPTIMAL" else name)
+    if name == "AMBIGUOUS":
+        name, message = "NUMERICAL", message + " (dual infeasible: unbounded or infeasible)"
+    return name, x, z, message
+
+
+def _crossover(c, A_eq, b_eq, ub, maximize, x, z, message):
+    """HiGHS' crossover from an interior primal-dual pair, then its simplex: (name, vertex, message)."""
+    import highspy
+
+    n = c.size
+    h = _highs.new_highs(_highs.GEOM_OPTIONS)
+    _highs.pass_lp(h, c, A_eq, b_eq, b_eq, np.zeros(n),
+                   np.full(n, np.inf) if ub is None else ub, maximize=maximize)
+    xp = np.clip(x, 0.0, ub) if ub is not None else np.maximum(x, 0.0)
+    sol = highspy.HighsSolution()
+    sol.col_value = xp
+    sol.row_value = A_eq @ xp
+    sol.value_valid = True
+    sol.row_dual = z
+    sol.col_dual = c - A_eq.T @ z
+    sol.dual_valid = True
+    h.crossover(sol)
+    # The simplex from the crossover basis confirms optimality to the
+    # tolerances (usually without a pivot).
+    h.setOptionValue("solver", "simplex")
+    name, xv, _, msg = _highs.run(h)
+    return name, xv, f"{message}; highs crossover + simplex: {msg}"

@@ -38,7 +38,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
-from polytope.lp import LPStatus, check_backend, solve_lp
+from polytope.lp import LPStatus, check_backend, solve_lp, solve_lp_clarabel
 
 from ._checks import check_real, readonly
 from .balance import constrained_space, force_space_free_shear, stress_rows_dense
@@ -78,11 +78,15 @@ def effective_coordination(network, f, zero_tol: float = ZERO_TOL) -> tuple[floa
 
     Notes
     -----
-    At a vertex of F (a simplex optimum) at most ``rank = 2 n_active`` forces
-    are non-zero among the active particles (``2 n_active - 2`` independent
-    balance rows plus the two normal-stress rows), so ``z_backbone <= 4``:
-    the optimal networks at the ends of the tau interval are effectively
-    isostatic (paper, Fig. 4e). ``2 n_eff / network.n_particles`` counts the
+    At a vertex of F (a simplex optimum) of a periodic network at most
+    ``rank = 2 n_active`` forces are non-zero among the active particles
+    (``2 n_active - 2`` independent balance rows plus the two normal-stress
+    rows), so ``z_backbone <= 4``: the optimal networks at the ends of the
+    tau interval are effectively isostatic (paper, Fig. 4e). With boundary
+    grains only the balanced particles have balance rows (``2 n_balanced``,
+    generically independent): at most ``2 n_b + 2`` forces are non-zero,
+    ``n_b`` the balanced active particles, so ``z_backbone <= 4`` still
+    holds once a boundary grain is active. ``2 n_eff / network.n_particles`` counts the
     new rattlers too (:attr:`YieldStress.z_vertex_max`).
     """
     pairs = np.asarray(network.pairs)
@@ -116,7 +120,7 @@ class YieldStress:
         ``2 n_eff / n_active``, the contacts with ``f > zero_tol`` over the
         particles that keep at least one of them (see
         :func:`effective_coordination`; ``nan`` without a network). At a
-        non-degenerate vertex ``n_eff = 2 n_active`` exactly, so
+        non-degenerate vertex of a periodic network ``n_eff = 2 n_active`` exactly, so
         ``z_backbone = 4``, the isostatic value (paper, Fig. 4e:
         ``z_eff -> z_c`` at tau_m).
     n_eff_min, n_eff_max, n_active_min, n_active_max : int
@@ -263,10 +267,22 @@ _SCIPY_LP_OPTIONS = {"method": "highs-ipm"}
 _LP_OPTIONS = {"highs": _HIGHS_LP_OPTIONS, "scipy": _SCIPY_LP_OPTIONS}
 
 
+#: Above this many contacts the "highs" backend first solves an interval LP
+#: by CLARABEL's interior point method (a direct LDL^T of the KKT system,
+#: which the dense stress rows do not fill) and moves its primal-dual
+#: solution to an optimal vertex by HiGHS' crossover and simplex; IPX (below)
+#: if that does not end optimal.
+_CLARABEL_MIN_COLS = 5000
+
+
 def _solve(F, c, sense, backend):
     # lp.solve_lp is the front end behind Polytope.maximize; called directly
     # only to pass the HiGHS options above (Polytope.maximize takes none).
     check_backend(backend)
+    if backend == "highs" and c.size > _CLARABEL_MIN_COLS:
+        r = solve_lp_clarabel(c, A_eq=F.A, b_eq=F.b, maximize=sense > 0, crossover=True)
+        if r.status is LPStatus.OPTIMAL:
+            return r
     return solve_lp(c, A_eq=F.A, b_eq=F.b, lb=0.0, maximize=sense > 0, backend=backend,
                     options=_LP_OPTIONS.get(backend))
 
@@ -355,7 +371,9 @@ def yield_stress(network, *, backend: str = "highs", cross_check=(), strict: boo
         LP backend (:func:`polytope.lp.solve_lp`, the front end behind
         :meth:`polytope.Polytope.maximize`) for the primary solve. ``"highs"``
         runs HiGHS's interior point method with crossover (a vertex, as the
-        simplex gives, and faster on large networks), ``"scipy"`` the same
+        simplex gives, and faster on large networks; above
+        ``_CLARABEL_MIN_COLS`` contacts CLARABEL's interior point method
+        with HiGHS' crossover, backend ``"clarabel+highs"``), ``"scipy"`` the same
         through ``linprog(method="highs-ipm")``; ``"cvxpy"`` (CLARABEL,
         interior point) ends near, not at, a vertex.
     cross_check : sequence of str
