@@ -277,9 +277,11 @@ def force_space_free_shear(network) -> tuple[Polytope, np.ndarray]:
     Returns
     -------
     F : polytope.Polytope
-        ``{f >= 0 : B f = 0, sigma_xx = sigma_yy = 1/2}``, ``m = 2 n_particles
-        + 2`` rows (two redundant). Its generic dimension is
-        ``n_contacts - (2 n_particles - 2) - 2 = (z - 4) n_particles / 2``.
+        ``{f >= 0 : B f = 0, sigma_xx = sigma_yy = 1/2}``, ``m = 2 n_balanced
+        + 2`` rows. In a periodic network two are redundant and the generic
+        dimension is ``n_contacts - (2 n_particles - 2) - 2 = (z - 4)
+        n_particles / 2``; with boundary grains none is, and it is
+        ``n_contacts - 2 n_balanced - 2``.
     c_xy : (n_contacts,) ndarray, float64, read-only
         ``sigma_xy = c_xy @ f`` on F, so ``tau = 2 c_xy @ f``.
     """

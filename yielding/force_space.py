@@ -45,8 +45,9 @@ def force_space_stress(network, sigma) -> Polytope:
     P : polytope.Polytope
         ``{f in R^n_contacts : B f = 0, S f = (s_xx, s_yy, s_xy), f >= 0}``
         with ``B`` from :func:`yielding.force_balance_matrix`, ``S`` from
-        :func:`yielding.stress_rows`; ``m = 2 n_particles + 3`` rows, two of which are
-        redundant (see :func:`yielding.force_balance_matrix`). Feasibility is not
+        :func:`yielding.stress_rows`; ``m = 2 n_balanced + 3`` rows, two of which are
+        redundant in a periodic network (``n_balanced = n_particles``; with boundary
+        grains generically none, see :func:`yielding.force_balance_matrix`). Feasibility is not
         decided here: for a stress outside the feasible set ``P.is_empty``.
 
     Raises
@@ -117,9 +118,11 @@ def force_space(network, tau, *, interval=None, backend: str = "highs") -> Polyt
     -------
     P : polytope.Polytope
         ``{f >= 0 : B f = 0, sigma_xx = sigma_yy = 1/2, sigma_xy = tau/2}``;
-        ``m = 2 n_particles + 3`` rows, two of them redundant. For a generic
-        network and ``tau_min < tau < tau_max``,
-        ``P.dim = n_contacts - (2 n_particles - 2) - 3 = (z - 4) n_particles / 2 - 1``.
+        ``m = 2 n_balanced + 3`` rows (:func:`yielding.force_balance_matrix`).
+        For a generic network and ``tau_min < tau < tau_max``: periodic
+        (``n_balanced = n_particles``, two rows redundant),
+        ``P.dim = n_contacts - (2 n_particles - 2) - 3 = (z - 4) n_particles / 2 - 1``;
+        with boundary grains (no row redundant) ``P.dim = n_contacts - 2 n_balanced - 3``.
         At an end point of the interval (``tau`` equal to ``tau_min`` or
         ``tau_max`` as given) P is the optimal face of the LP of
         :func:`yield_stress`, found by :meth:`polytope.Polytope.optimal_face`
