@@ -182,6 +182,10 @@ def _draw_alpha(ax, expo):
     if len(expo):
         ax.errorbar(expo["z"], expo["alpha"], yerr=expo["alpha_stderr_scaled"], fmt="o", color="k", capsize=3,
                     label=r"fit ($\sigma\sqrt{\max(1,\chi^2/\nu)}$)")
+    else:
+        ax.text(0.5, 0.75, "no exponent: fewer than two converged\npoints with "
+                rf"$1-\tau/\tau_m \leq {EPS_FIT:g}$ at any $z$", transform=ax.transAxes, ha="center",
+                va="center", fontsize=9)
     ax.axhline(0.5, color="C3", ls="--", lw=1, label="ellipse law: 1/2")
     ax.axhline(1.0, color="C0", ls=":", lw=1, label="local cone: 1")
     ax.set_xlabel(r"$z$")
