@@ -93,6 +93,8 @@ def _bounce_cost(P, route: str, n_traj: int, seed: int) -> dict:
 
 
 def _sample_row(P, tag: str, budget: float, jobs: int, seed: int, options: dict) -> dict:
+    """One L run: its estimate, diagnostics, wall time and bounces (``cpu_main``: the
+    calling process only, without its workers')."""
     from polytope import sample
 
     r, wall = _timed(sample, P, chains=4, target_rel_error=0.01, time_budget=budget, jobs=jobs, rng=seed,
@@ -102,7 +104,7 @@ def _sample_row(P, tag: str, budget: float, jobs: int, seed: int, options: dict)
     return {f"L_{tag}": float(r.L) if hasattr(r, "L") else float(np.sqrt(r.mean_sq_distance)),
             f"L_{tag}_rel": float(r.mean_sq_distance_stderr / r.mean_sq_distance / 2),
             f"rhat_{tag}": float(r.rhat), f"ess_{tag}": float(r.ess), f"converged_{tag}": bool(r.converged),
-            f"wall_{tag}_s": wall, f"cpu_{tag}_s": float(r.cpu_time), f"bounces_{tag}": bounces,
+            f"wall_{tag}_s": wall, f"cpu_main_{tag}_s": float(r.cpu_time), f"bounces_{tag}": bounces,
             f"route_{tag}": str(c.get("billiard_route", "")), f"p_build_{tag}_s": float(c.get("p_build_time", 0.0))}
 
 
