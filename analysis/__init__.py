@@ -13,6 +13,8 @@ ellipse       the ellipse law (L/L_m)^2 + (tau/tau_m)^2 = 1
 scaling       L_m ~ sqrt(N(z-4)), tau_m ~ 2(z-4)/z across z
 coordination  z_eff(tau) from the Threshold observable
 ensemble      packing-to-packing spread vs sampling error
+packing_average  the mean over packings with the error bar a figure draws
+finite_size   means over packings, sd(tau_m) against N, N -> infinity, z_c
 convergence   error against run time, the 1/sqrt(t) law
 plotting      plot_x(df, ax=None) -> Axes helpers (matplotlib imported lazily)
 """
@@ -27,12 +29,15 @@ from .coordination import (DEFAULT_THRESHOLD, DEFAULT_THRESHOLDS, threshold_name
                            z_eff_sensitivity, z_eff_sweep)
 from .ellipse import EllipseFit, ellipse_L, fit_ellipse
 from .ensemble import combine_estimates, combine_packings
+from .packing_average import mean_rows, packing_mean
+from .finite_size import EXTRAPOLATIONS, extrapolate, fit_z_c, packing_means, power_law
 from .errors import AnalysisError, AnalysisWarning, FitError, InvalidInputError
 from .scaling import (Z_C, L_m_prediction, fit_proportional, fit_scalings, scaling_table,
                       tau_m_prediction)
 from .size import approach_exponent, default_taus, size_from_l2, size_row, size_sweep
 from .friction import fbar_table, friction_observables, friction_summary, p_fn_table
-from .tails import ensemble_tail, fit_tail, select_contacts, tail_depth
+from .tails import (TailDesign, design_tail, ensemble_tail, fit_tail, overlap_check, pps_probabilities,
+                    proxy_log_size, tail_depth)
 
 __all__ = [
     "SecondOrderBound", "angle_bin_centres", "angle_bin_edges", "angle_bin_offset", "angle_labels", "b2_sweep",
@@ -44,10 +49,13 @@ __all__ = [
     "z_eff", "z_eff_from_counts", "z_eff_from_forces", "z_eff_sensitivity", "z_eff_sweep",
     "EllipseFit", "ellipse_L", "fit_ellipse",
     "combine_estimates", "combine_packings",
+    "mean_rows", "packing_mean",
+    "EXTRAPOLATIONS", "extrapolate", "fit_z_c", "packing_means", "power_law",
     "AnalysisError", "AnalysisWarning", "FitError", "InvalidInputError",
     "Z_C", "L_m_prediction", "fit_proportional", "fit_scalings", "scaling_table",
     "tau_m_prediction",
     "approach_exponent", "default_taus", "size_from_l2", "size_row", "size_sweep",
     "fbar_table", "friction_observables", "friction_summary", "p_fn_table",
-    "ensemble_tail", "fit_tail", "select_contacts", "tail_depth",
+    "TailDesign", "design_tail", "ensemble_tail", "fit_tail", "overlap_check", "pps_probabilities",
+    "proxy_log_size", "tail_depth",
 ]

@@ -3,50 +3,80 @@ r"""The tail of the force distribution P(f) over all contacts, from windowed mar
 :func:`polytope.sampling.windowed.windowed_marginal` gives the density of one
 contact force ``p_j(f)`` down to 1e-30 and below.  The distribution of all
 contact forces is their average, ``P(f) = (1/n) sum_j p_j(f)``; this module
-chooses which contacts to measure (:func:`select_contacts`), combines them
-into ``P(f)`` with its covariance (:func:`ensemble_tail`), and fits ``ln P =
-k - c f^a`` over the tail (:func:`fit_tail`).
+chooses which contacts to measure and how deep (:func:`design_tail`),
+combines them into an unbiased estimate of ``P(f)`` with its covariance
+(:func:`ensemble_tail`), checks it against a direct histogram of all
+contacts (:func:`overlap_check`), and fits ``ln P = k - c f^a`` over the tail
+(:func:`fit_tail`).
 
 Notes
 -----
-*Which contacts.*  Windows on every contact would cost n times the windows of
-one (n = 2560 contacts at N = 1024).  Deep in the tail ``P(f)`` is carried by
-very few contacts: a Gaussian extrapolation of each contact's direct-sample
-mean ``m_j`` and standard deviation ``s_j``, ``w_j(f) = exp(-(f - m_j)^2 / (2
-s_j^2))``, gives one contact 80 % of the weight at f = 6 and 99 % at f = 8
-(N = 256, z = 5), so a uniform random subset would almost always miss them.
-The contacts are therefore split into two strata (Cochran, *Sampling
-Techniques*, 3rd ed., Wiley 1977, ch. 5): the ``n_top`` contacts of largest
-``w_j`` at the depth ``f*`` where the extrapolated average reaches the floor
-are all measured (a take-all stratum), and ``n_random`` of the remaining
-``n - n_top`` are drawn uniformly without replacement.  The estimator
+*Why a design.*  Windows on every contact would cost n times the windows of
+one (n = 2560 at N = 1024).  Which contacts carry ``P`` changes with depth:
+at the end of the direct histogram tens of contacts share it, deep in the
+tail a handful.  A take-all stratum of the largest proxy plus a few
+uniformly drawn contacts misses the intermediate carriers (most uniform
+draws carry nothing there; the few that do are rarely drawn) and its
+between-contact error rests on one degree of freedom.
 
-    P(f) = (1/n) [ sum_{j in top} p_j(f) + (n - n_top) mean_{k in random} p_k(f) ]
+*Probability-proportional-to-size draws by depth level.*  The range of f is
+cut at depths ``b_1 < b_2 < ...`` (where the proxy average reaches given
+levels of P).  Level l draws ``m_l`` contacts with replacement with
+probabilities ``pi^l_j`` proportional to a size: contact j's largest share
+``w_j(f) / sum_k w_k(f)`` over the level's range of depths, ``w_j`` the
+Gaussian extrapolation ``N(f; m_j, s_j)`` of its direct-sample mean and
+standard deviation (then no contact's share of P in the range is much
+larger than its draw probability), mixed with a uniform share ``epsilon``
+(defensive mixture, Hesterberg, Technometrics 37, 185 (1995)): ``pi^l =
+(1 - epsilon) w / sum w + epsilon / n``.  A contact drawn at level l is
+measured down to ``b_{l+1}`` (the last level: to the floor).  A bin of
+level l (``b_l <= f < b_{l+1}``) is measured by every draw of the levels
+``k >= l``, which together are draws from the mixture ``pi_mix^l = sum_{k
+>= l} m_k pi^k / M_l``: the Hansen-Hurwitz estimator with the balance
+heuristic (Hansen & Hurwitz, Ann. Math. Stat. 14, 333 (1943); Veach &
+Guibas, SIGGRAPH 1995)
 
-is unbiased whatever the proxy's quality (which affects only its variance),
-and the random stratum's spread gives the between-contact error with the
-finite-population factor ``1 - n_random / (n - n_top)``.  A ranking error of
-the proxy shows up in that error, not as a bias.  Cost: ``n_top + n_random``
-windowed runs per case, each about ``ln(1/floor) / ln(1/q)`` windows (30 at
-1e-30 with q = 0.1).  Windows on the largest force of a network would need
-no selection, but ``max_j f_j`` is not linear and its slabs are not
-polytopes.
+    P(f) = (1 / M_l) sum_{draws i of levels >= l} p_{J_i}(f) / (n pi_mix^l(J_i))
 
-*The bulk* is measured best by a direct histogram of all contacts, which
-leaves none out: where its relative error is at most 10 % it is ``P``, and
-the stratified estimate (whose between-contact error rests on only
-``n_random - 1`` degrees of freedom) takes over beyond.
+is unbiased for any sizes with ``pi > 0`` (the defensive share guarantees
+it and bounds every term).  The levels' draws are independent, so its
+variance is ``sum_{k >= l} (m_k / M_l)^2 Var_k(y) / m_k``, estimated from
+the spread of the terms ``y`` within each level (``m_k >= 2``): an honest
+between-contact error whatever the proxy's quality, which affects only its
+size.  Each distinct contact is measured once (a contact drawn twice is
+reused); its stitching covariance enters by the delta method on top of the
+spread, which already holds part of it (conservative).
 
-*Beyond a contact's last window* its density is below the floor relative to
-the others and, being log-concave, below its last measured value: it is
-counted as 0 there.
+*How deep each contact goes.*  A contact drawn at level l goes to ``b_{l+1}``
+(``t_stop``) or until its density falls below ``eta min_{k <= l} n
+pi_mix^k_j P_k``, ``P_k`` the lowest P of level k; beyond its last window
+its density counts as 0.  ``p_j`` is log-concave (a marginal of a uniform
+point of a convex body), so beyond the last window it stays below that
+floor: each such term is below ``eta P_k <= eta P(f)`` in a bin of level k,
+and the bias is downward and at most ``eta`` relative.  The cost goes with
+the decades of its own density a contact is followed through, one window
+per ``ln(1/q)``: most draws are cheap (they stop at the first levels'
+depths, or at their floor), only the deep levels' few go to the floor.
+Following every draw as deep as it matters against a proxy of P(f)
+instead (a stopping curve, bounded by the tangent of the log-concave
+density) was measured to cost more windows for the same floor: the
+exponential bound of a concave ``ln p_j`` is loose far beyond the last
+window.
+
+*Anchoring at the census.*  Where a direct histogram of all contacts is
+precise (relative error <= ``census_rel``) it is ``P``: no contact is left
+out there.  The windowed estimate is kept alongside (``P_windowed``) for
+the overlap check, and ``P_measured = (1/n) sum_{measured j} p_j`` over the
+distinct measured contacts, divided by the census, says how much of ``P``
+the measured set carries (column ``carried``).
 
 *Fit range.*  ``ln P = k - c f^a`` is fitted by generalised least squares,
 with the full covariance of ``ln P`` over the bins (stitching errors are
-shared along each contact's chain of windows), over the bins with ``f >=
-f_fit`` (default 2: twice the mean force, past the peak and the bulk) and
-``P`` at least the floor.  Standard errors of ``a, c, k`` from the inverse
-of the GLS normal matrix, also given scaled by ``sqrt(max(1, chi2/dof))``.
+shared along each contact's chain of windows, between-contact errors along
+the draws), over the bins with ``f >= f_fit`` (default 2: twice the mean
+force, past the peak and the bulk) and ``P`` at least the floor.  Standard
+errors of ``a, c, k`` from the inverse of the GLS normal matrix, also given
+scaled by ``sqrt(max(1, chi2/dof))``.
 """
 
 from __future__ import annotations
@@ -59,7 +89,8 @@ import pandas as pd
 from ._common import add_params
 from .errors import FitError, InvalidInputError
 
-__all__ = ["select_contacts", "tail_depth", "ensemble_tail", "fit_tail", "TailDesign"]
+__all__ = ["tail_depth", "proxy_log_size", "pps_probabilities", "design_tail", "TailDesign", "ensemble_tail",
+           "overlap_check", "fit_tail"]
 
 
 def tail_depth(mean, sd, floor: float) -> float:
@@ -87,7 +118,7 @@ def tail_depth(mean, sd, floor: float) -> float:
     lf = np.log(floor)
 
     def g(f):
-        lw = -0.5 * ((f - m) / s) ** 2 - np.log(s * np.sqrt(2 * np.pi))
+        lw = proxy_log_size(m, s, f)
         top = lw.max()
         return top + np.log(np.mean(np.exp(lw - top))) - lf
 
@@ -96,6 +127,18 @@ def tail_depth(mean, sd, floor: float) -> float:
     while g(hi) > 0:
         hi = lo + 2.0 * (hi - lo)
     return float(brentq(g, lo, hi)) if g(lo) > 0 else lo
+
+
+def proxy_log_size(mean, sd, f: float) -> np.ndarray:
+    r"""``ln N(f; m_j, s_j)``: the Gaussian extrapolation of each contact's density at f.
+
+    Examples
+    --------
+    >>> proxy_log_size([0.0], [1.0], 0.0).round(4).tolist()
+    [-0.9189]
+    """
+    m, s = _moments(mean, sd)
+    return -0.5 * ((f - m) / s) ** 2 - np.log(s * np.sqrt(2 * np.pi))
 
 
 def _moments(mean, sd):
@@ -108,139 +151,250 @@ def _moments(mean, sd):
     return m, s
 
 
+def pps_probabilities(log_size, defensive: float) -> np.ndarray:
+    r"""Draw probabilities proportional to ``exp(log_size)``, mixed with a uniform share.
+
+    Parameters
+    ----------
+    log_size : (n,) float
+    defensive : float in (0, 1]
+        ``pi = (1 - defensive) w / sum w + defensive / n``: every contact can
+        be drawn, and ``p_j / (n pi_j) <= p_j / defensive``.
+
+    Examples
+    --------
+    >>> pps_probabilities(np.log([3.0, 1.0]), 0.5).tolist()
+    [0.625, 0.375]
+    """
+    lw = np.asarray(log_size, dtype=np.float64)
+    if lw.ndim != 1 or lw.size == 0 or np.any(np.isnan(lw)):
+        raise InvalidInputError(f"log_size must be 1-D, non-empty, not nan; got shape {lw.shape}")
+    if not 0.0 < defensive <= 1.0:
+        raise InvalidInputError(f"defensive must be in (0, 1]; got {defensive!r}")
+    w = np.exp(lw - lw.max())
+    return (1.0 - defensive) * w / w.sum() + defensive / lw.size
+
+
 class TailDesign(dict):
-    """The stratified choice of contacts: ``top``, ``random`` (indices into the candidates),
-    ``n`` (candidates), ``f_star``, ``log_weight`` (the proxy)."""
+    r"""The depth-graded draws of contacts (a dict).
+
+    Keys: ``n`` (candidates), ``bounds`` ((L + 1,) depths ``b_0 = 0 < b_1 < ... < b_L = inf`` of the
+    levels' ranges of f), ``depth`` ((L, 2) the proxy's depths of each level's range of sizes), ``p_levels``
+    ((L,) the lowest P of each level), ``m`` ((L,) draws per level), ``pi`` ((L, n) draw probabilities),
+    ``draws`` (list of L int arrays: the contacts drawn, with replacement), ``contacts`` (sorted distinct
+    drawn contacts), ``deepest`` (per distinct contact: the deepest level it was drawn in), ``t_stop`` (per
+    distinct contact: ``b_{l+1}`` of that level, inf for the last), ``floor`` (per distinct contact: the
+    density below which its terms are negligible, ``eta min_l n pi_mix^l P_l`` over its levels), ``pi_mix``
+    ((n,) the pooled draws' probabilities of all levels).
+    """
 
 
-def select_contacts(mean, sd, *, floor: float, n_top: int, n_random: int, rng=None) -> TailDesign:
-    r"""Which contacts to measure: the take-all stratum by the Gaussian proxy, and a random rest.
+def design_tail(mean, sd, *, floor: float, levels=((1e-8, 16), (None, 6)), p_start: float = 1e-2,
+                defensive: float = 0.2, eta: float = 0.01, rng=None) -> TailDesign:
+    r"""Which contacts to measure, and how deep: probability-proportional-to-size draws by depth level.
 
     Parameters
     ----------
     mean, sd : (n,) float
-        Direct-sample mean and standard deviation of each candidate contact's force.
-    floor : float
-        Depth of the tail the design aims at (:func:`tail_depth`).
-    n_top : int >= 0
-        Contacts of largest proxy weight ``-(f* - m_j)^2 / (2 s_j^2)``, all measured.
-    n_random : int
-        Drawn uniformly without replacement from the rest; at least 2 if any
-        contact is left (the between-contact error needs two).
-    rng : None, int or Generator
+        Direct-sample mean and standard deviation of each candidate contact's
+        force (from a sample independent of the measurements).
+    floor : float in (0, 1)
+        The lowest P of the tail.
+    levels : sequence of (P_level or None, m)
+        Per level, the lowest P of its range (None: the floor; only the last)
+        and its number of draws (>= 2).  Level l's sizes are taken over the
+        depths between the proxy's depths of the previous level's P and of
+        its own.
+    p_start : float
+        The P where the first level's range of sizes starts.
+    defensive : float in (0, 1]
+        Uniform share of the draw probabilities (:func:`pps_probabilities`).
+    eta : float in (0, 1)
+        A contact's term below ``eta`` times P is negligible.
+    rng : None, int, SeedSequence or Generator
 
     Returns
     -------
     TailDesign
 
+    Raises
+    ------
+    InvalidInputError
+        Bad moments, levels or settings.
+
     Examples
     --------
-    >>> d = select_contacts([1.0, 1.0, 2.0, 1.0], [0.5, 0.5, 0.5, 0.9], floor=1e-10, n_top=1,
-    ...                     n_random=2, rng=0)
-    >>> d["top"], len(d["random"]), d["n"]
-    ([3], 2, 4)
+    >>> d = design_tail([1.0, 1.0, 1.0, 1.2], [0.4, 0.4, 0.9, 0.5], floor=1e-12,
+    ...                 levels=((1e-4, 3), (None, 2)), rng=0)
+    >>> len(d["draws"][0]), len(d["draws"][1]), bool(np.all(np.diff(d["bounds"]) > 0))
+    (3, 2, True)
     """
     m, s = _moments(mean, sd)
     n = m.size
-    if not (isinstance(n_top, (int, np.integer)) and 0 <= n_top <= n):
-        raise InvalidInputError(f"n_top must be an int in [0, {n}]; got {n_top!r}")
-    rest = n - int(n_top)
-    if not (isinstance(n_random, (int, np.integer)) and 0 <= n_random <= rest):
-        raise InvalidInputError(f"n_random must be an int in [0, {rest}]; got {n_random!r}")
-    if rest > 0 and n_random < 2:
-        raise InvalidInputError(f"n_random must be >= 2 when {rest} contacts are left outside the top stratum "
-                                f"(their spread is the between-contact error); got {n_random}")
-    f_star = tail_depth(m, s, floor)
-    lw = -0.5 * ((f_star - m) / s) ** 2 - np.log(s)
-    order = np.argsort(-lw, kind="stable")
-    top = sorted(int(i) for i in order[:n_top])
-    others = np.setdiff1d(np.arange(n), top)
-    rnd = np.random.default_rng(rng).choice(others, size=int(n_random), replace=False) if n_random else []
-    return TailDesign(top=top, random=sorted(int(i) for i in rnd), n=n, f_star=f_star, log_weight=lw)
+    lv = _check_levels(levels, floor, p_start, defensive, eta)
+    p_lev = np.array([floor if p is None else p for p, _ in lv])
+    cuts = np.array([tail_depth(m, s, p) for p in p_lev])
+    if np.any(np.diff(cuts) <= 0):
+        raise InvalidInputError(f"the levels' depths must increase; got {cuts.round(3).tolist()} for P levels "
+                                f"{p_lev.tolist()}")
+    starts = np.r_[tail_depth(m, s, p_start), cuts[:-1]]
+    depth = np.column_stack([starts, cuts])
+    pi = np.array([pps_probabilities(_level_log_size(m, s, a, b), defensive) for a, b in depth])
+    g = np.random.default_rng(rng)
+    ms = np.array([k for _, k in lv], dtype=np.int64)
+    draws = [np.sort(g.choice(n, size=int(k), replace=True, p=p)) for k, p in zip(ms, pi)]
+    contacts = np.unique(np.concatenate(draws))
+    deepest = np.array([max(l for l, d in enumerate(draws) if j in d) for j in contacts], dtype=np.int64)
+    bounds = np.r_[0.0, cuts[:-1], np.inf]
+    mix = np.array([_mixture(pi, ms, l) for l in range(ms.size)])       # (L, n): draws of levels >= l
+    fl = np.array([min(eta * n * mix[k, j] * p_lev[k] for k in range(l + 1)) for j, l in zip(contacts, deepest)])
+    return TailDesign(n=n, bounds=bounds, depth=depth, p_levels=p_lev, m=ms, pi=pi, draws=draws,
+                      contacts=contacts, deepest=deepest, t_stop=bounds[deepest + 1], floor=np.minimum(fl, 1e-2),
+                      pi_mix=mix[0])
 
 
-def ensemble_tail(edges, top: list, random: list, n: int, *, floor: float = 0.0, census=None,
+def _check_levels(levels, floor, p_start, defensive, eta) -> list:
+    try:
+        lv = [(None if p is None else float(p), int(k)) for p, k in levels]
+    except (TypeError, ValueError) as e:
+        raise InvalidInputError(f"levels must be a sequence of (P_level or None, m); got {levels!r:.80}") from e
+    if not lv or lv[-1][0] is not None or any(p is None for p, _ in lv[:-1]):
+        raise InvalidInputError(f"levels: only the last level (and it must) reaches the floor (None); got {lv}")
+    ps = [p_start] + [p for p, _ in lv[:-1]] + [floor]
+    if not (0 < floor < 1 and all(a > b for a, b in zip(ps, ps[1:]))):
+        raise InvalidInputError(f"levels: P levels must decrease from p_start to the floor in (0, 1); got {ps}")
+    if any(k < 2 for _, k in lv):
+        raise InvalidInputError(f"levels: every level needs m >= 2 draws (their spread is the error); got {lv}")
+    if not (0.0 < defensive <= 1.0 and 0.0 < eta < 1.0):
+        raise InvalidInputError(f"defensive must be in (0, 1] and eta in (0, 1); got {defensive!r}, {eta!r}")
+    return lv
+
+
+def _level_log_size(m, s, a, b, k: int = 9) -> np.ndarray:
+    """ln of each contact's largest proxy share of the average over the depths [a, b] (k points)."""
+    L = np.array([proxy_log_size(m, s, f) for f in np.linspace(a, b, k)])      # (k, n)
+    top = L.max(axis=1, keepdims=True)
+    share = L - top - np.log(np.exp(L - top).sum(axis=1, keepdims=True))
+    return share.max(axis=0)
+
+
+def _mixture(pi, ms, level: int = 0) -> np.ndarray:
+    """Draw probabilities of the pooled draws of the levels >= ``level``."""
+    ms = np.asarray(ms)[level:]
+    return (ms / ms.sum()) @ np.asarray(pi)[level:]
+
+
+def _bin_levels(e, bounds) -> np.ndarray:
+    """Level of each bin: the level whose range of f holds the bin's upper edge."""
+    return np.clip(np.searchsorted(bounds, e[1:], side="left") - 1, 0, bounds.size - 2)
+
+
+def ensemble_tail(edges, design: Mapping, measured: Mapping, *, floor: float = 0.0, census=None,
                   census_rel: float = 0.1, params: Mapping[str, Any] | None = None
                   ) -> tuple[pd.DataFrame, np.ndarray]:
-    r"""P(f) over all n contacts from the measured ones (stratified estimator), with its covariance.
+    r"""P(f) over all n contacts from the drawn ones (Hansen-Hurwitz by depth level), with its covariance.
 
     Parameters
     ----------
     edges : (m + 1,) float
         Common bins of every contact's density.
-    top, random : list of (density (m,), cov (m, m))
-        Per measured contact: its density (nan where not measured: counted as
-        0, see the module Notes) and the covariance of its ``ln`` density.
-    n : int
-        Number of contacts in the ensemble (``len(top)`` of them in the top stratum).
+    design : TailDesign
+        From :func:`design_tail` (keys ``n, bounds, m, pi, draws``).
+    measured : mapping contact -> (density (m,), cov (m, m))
+        Every distinct drawn contact: its density (nan where not measured:
+        counted as 0, see the module Notes) and the covariance of its ``ln``
+        density.
     floor : float
         Bins where P is below it are dropped.
     census : (P (m,), stderr (m,)), optional
-        A direct histogram of all n contacts.  Where its relative error is at
-        most ``census_rel`` it is P (no contact is left out there, so no
-        between-contact error); the stratified estimate is used beyond.
+        A direct histogram of all n contacts; where its relative error is at
+        most ``census_rel`` it is P.
     census_rel : float
     params : mapping, optional
 
     Returns
     -------
     table : DataFrame
-        ``f, f_lo, f_hi, P, P_stderr, lnP, lnP_stderr, P_windowed, P_windowed_stderr,
-        P_top, P_random, between_stderr, source`` ("direct" or "windowed"; one row per kept bin).
+        ``f, f_lo, f_hi, level, P, P_stderr, lnP, lnP_stderr, P_windowed, P_windowed_stderr,
+        between_stderr, P_measured, census, census_stderr, carried, source`` ("direct" or
+        "windowed"); one row per kept bin.
     lnP_cov : (k, k) float
         Covariance of ``lnP`` over the rows of the table.
 
     Examples
     --------
-    Two contacts measured exactly (no error) out of n = 2, both in the top stratum:
+    Two contacts of n = 2, each drawn once per level with certainty-like sizes, measured exactly:
 
     >>> import numpy as np
     >>> e = np.array([0.0, 1.0, 2.0])
+    >>> d = dict(n=2, bounds=np.array([0.0, np.inf]), m=np.array([2]), pi=np.array([[0.5, 0.5]]),
+    ...          draws=[np.array([0, 1])])
     >>> z = np.zeros((2, 2))
-    >>> t, C = ensemble_tail(e, [(np.array([0.6, 0.4]), z), (np.array([0.8, 0.2]), z)], [], 2)
-    >>> t["P"].round(3).tolist(), t["P_stderr"].tolist()
-    ([0.7, 0.3], [0.0, 0.0])
+    >>> t, C = ensemble_tail(e, d, {0: (np.array([0.6, 0.4]), z), 1: (np.array([0.8, 0.2]), z)})
+    >>> t["P"].round(3).tolist()
+    [0.7, 0.3]
     """
     e = np.asarray(edges, dtype=np.float64)
-    m = e.size - 1
-    n_top, n_rand = len(top), len(random)
-    if n_top + n_rand == 0 or n < n_top + n_rand:
-        raise InvalidInputError(f"need measured contacts and n >= their number; got {n_top} + {n_rand}, n = {n}")
-    if n_rand == 1 or (n_rand == 0 and n > n_top):
-        raise InvalidInputError(f"{n - n_top} contacts outside the top stratum need >= 2 random ones; got {n_rand}")
-    wr = (n - n_top) / (n * n_rand) if n_rand else 0.0
-    P = np.zeros(m)
-    C = np.zeros((m, m))
-    parts = {}
-    for name, group, w in (("top", top, 1.0 / n), ("random", random, wr)):
-        Y = []
-        for dens, cov in group:
-            d = np.nan_to_num(np.asarray(dens, dtype=np.float64), nan=0.0)
-            cv = np.nan_to_num(np.asarray(cov, dtype=np.float64), nan=0.0)
-            if d.shape != (m,) or cv.shape != (m, m):
-                raise InvalidInputError(f"a contact's density must have shape ({m},) and cov ({m}, {m}); "
-                                        f"got {d.shape}, {cv.shape}")
-            P += w * d
-            C += (w * d)[:, None] * cv * (w * d)[None, :]     # delta method: cov of w p = (w p)(w p)' cov(ln p)
-            Y.append(d)
-        parts[name] = w * np.sum(Y, axis=0) if Y else np.zeros(m)
-        if name == "random" and n_rand >= 2:
-            Yr = np.asarray(Y)
-            S = np.cov(Yr, rowvar=False, ddof=1).reshape(m, m)
-            fpc = 1.0 - n_rand / (n - n_top)
-            C_between = ((n - n_top) / n) ** 2 * fpc * S / n_rand
-            C += C_between
-            parts["between"] = np.sqrt(np.diag(C_between))
+    nb = e.size - 1
+    n, ms, pi = int(design["n"]), np.asarray(design["m"]), np.asarray(design["pi"], dtype=np.float64)
+    draws = [np.asarray(d, dtype=np.int64) for d in design["draws"]]
+    if len(draws) != ms.size or pi.shape != (ms.size, n) or any(len(d) != k for d, k in zip(draws, ms)):
+        raise InvalidInputError(f"design: draws, m and pi disagree (levels {len(draws)}, m {ms.tolist()}, "
+                                f"pi {pi.shape}, n = {n})")
+    dens, lcov = _measured_arrays(measured, draws, nb)
+    lev = _bin_levels(e, np.asarray(design["bounds"], dtype=np.float64))
+    mix = np.array([_mixture(pi, ms, l) for l in range(ms.size)])       # (L, n)
+    M = np.array([ms[l:].sum() for l in range(ms.size)])
+    P = np.zeros(nb)
+    C_between = np.zeros((nb, nb))
+    coef = {}
+    for k, dk in enumerate(draws):
+        # the term of a draw of j in a bin of level l <= k: p_j / (M_l n pi_mix^l_j), scaled so that
+        # P = sum over levels of the mean of Y
+        W = np.where(k >= lev[None, :], 1.0 / (M[lev][None, :] * n * mix[lev][:, dk].T), 0.0)   # (m_k, nb)
+        Y = ms[k] * W * np.array([dens[int(j)] for j in dk])
+        P += Y.mean(axis=0)
+        C_between += np.cov(Y, rowvar=False, ddof=1).reshape(nb, nb) / ms[k]
+        for r, j in enumerate(dk):
+            coef[int(j)] = coef.get(int(j), 0.0) + W[r]
+    C_meas = np.zeros((nb, nb))
+    for j, a in coef.items():
+        ap = a * dens[j]
+        C_meas += ap[:, None] * lcov[j] * ap[None, :]
+    P_meas = np.sum([dens[j] for j in coef], axis=0) / n
+    return _census_table(e, lev, P, C_between + C_meas, C_between, P_meas, floor, census, census_rel, params)
+
+
+def _measured_arrays(measured, draws, nb):
+    dens, lcov = {}, {}
+    for j in np.unique(np.concatenate(draws)):
+        if int(j) not in measured:
+            raise InvalidInputError(f"contact {int(j)} was drawn but is not among the measured ones")
+        d, cv = measured[int(j)]
+        d = np.nan_to_num(np.asarray(d, dtype=np.float64), nan=0.0)
+        cv = np.nan_to_num(np.asarray(cv, dtype=np.float64), nan=0.0)
+        if d.shape != (nb,) or cv.shape != (nb, nb):
+            raise InvalidInputError(f"contact {int(j)}: density must have shape ({nb},) and cov ({nb}, {nb}); "
+                                    f"got {d.shape}, {cv.shape}")
+        dens[int(j)], lcov[int(j)] = d, cv
+    return dens, lcov
+
+
+def _census_table(e, lev, P, C, C_between, P_meas, floor, census, census_rel, params):
+    """P from the census where it is precise, the windowed estimate beyond; the tidy table."""
+    nb = e.size - 1
     Pw, sew = P.copy(), np.sqrt(np.diag(C))
-    src = np.full(m, "windowed", dtype=object)
+    src = np.full(nb, "windowed", dtype=object)
+    cP = cse = np.full(nb, np.nan)
     if census is not None:
         cP, cse = (np.asarray(v, dtype=np.float64) for v in census)
-        if cP.shape != (m,) or cse.shape != (m,):
-            raise InvalidInputError(f"census must be two arrays of shape ({m},); got {cP.shape}, {cse.shape}")
+        if cP.shape != (nb,) or cse.shape != (nb,):
+            raise InvalidInputError(f"census must be two arrays of shape ({nb},); got {cP.shape}, {cse.shape}")
         with np.errstate(divide="ignore", invalid="ignore"):
             # a bin of one or two counts can have a zero batch-means error: never trusted
             use = (cP > 0) & np.isfinite(cse) & (cse > 0) & (cse / cP <= census_rel)
         P = np.where(use, cP, P)
+        C = C.copy()
         C[use, :] = 0.0
         C[:, use] = 0.0
         C[use, use] = cse[use] ** 2
@@ -249,17 +403,63 @@ def ensemble_tail(edges, top: list, random: list, n: int, *, floor: float = 0.0,
     se = np.sqrt(np.diag(C))
     with np.errstate(divide="ignore", invalid="ignore"):
         lnC = C / np.outer(P, P)
-        lnse = se / P
+        carried = np.where(cP > 0, P_meas / cP, np.nan)
+        rel = se / P
     table = pd.DataFrame({
-        "f": 0.5 * (e[:-1] + e[1:])[keep], "f_lo": e[:-1][keep], "f_hi": e[1:][keep],
-        "P": P[keep], "P_stderr": se[keep], "lnP": np.log(P[keep]), "lnP_stderr": lnse[keep],
+        "f": 0.5 * (e[:-1] + e[1:])[keep], "f_lo": e[:-1][keep], "f_hi": e[1:][keep], "level": lev[keep],
+        "P": P[keep], "P_stderr": se[keep], "lnP": np.log(P[keep]), "lnP_stderr": rel[keep],
         "P_windowed": Pw[keep], "P_windowed_stderr": sew[keep],
-        "P_top": parts["top"][keep], "P_random": parts["random"][keep],
-        "between_stderr": parts.get("between", np.zeros(m))[keep], "source": src[keep]})
+        "between_stderr": np.sqrt(np.clip(np.diag(C_between), 0, None))[keep], "P_measured": P_meas[keep],
+        "census": cP[keep], "census_stderr": cse[keep], "carried": carried[keep], "source": src[keep]})
     return add_params(table, params), lnC[np.ix_(keep, keep)]
 
 
-def fit_tail(f, lnP, cov, *, f_fit: float = 2.0, floor: float = 0.0, a0: float = 2.0,
+def overlap_check(table: pd.DataFrame, *, census_rel: float = 0.3, min_rel: float = 0.0,
+                  f_from: float = -np.inf) -> dict:
+    r"""The windowed P(f) against the census where both exist: z-scores and chi2.
+
+    Parameters
+    ----------
+    table : DataFrame
+        From :func:`ensemble_tail` (columns ``f, P_windowed, P_windowed_stderr, census, census_stderr``).
+    census_rel : float
+        Bins whose census has a relative error at most this (and > 0).
+    min_rel : float
+        And whose windowed estimate has a relative error above this (0: all).
+    f_from : float
+        And ``f >= f_from`` (e.g. where the design's first level starts: in the
+        bulk the draws' sizes are not matched to the contacts' shares, the
+        census stands alone there).
+
+    Returns
+    -------
+    dict
+        ``bins, chi2, max_abs_z, mean_z, f_min, f_max`` (bins = 0: nan elsewhere).  The
+        census and the windowed estimate come from independent samples; the bins'
+        correlations are ignored (the chi2 is per bin).
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> t = pd.DataFrame(dict(f=[1.0, 2.0], P_windowed=[1.1, 0.5], P_windowed_stderr=[0.1, 0.1],
+    ...                       census=[1.0, 0.5], census_stderr=[0.0001, 0.1]))
+    >>> overlap_check(t, census_rel=0.3)["bins"]
+    2
+    """
+    c, cs = table["census"].to_numpy(float), table["census_stderr"].to_numpy(float)
+    w, ws = table["P_windowed"].to_numpy(float), table["P_windowed_stderr"].to_numpy(float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ok = ((c > 0) & (cs > 0) & (cs / c <= census_rel) & (w > 0) & np.isfinite(ws) & (ws / w > min_rel)
+              & (table["f"].to_numpy(float) >= f_from))
+        z = (w - c) / np.hypot(ws, cs)
+    if not ok.any():
+        return dict(bins=0, chi2=np.nan, max_abs_z=np.nan, mean_z=np.nan, f_min=np.nan, f_max=np.nan)
+    f = table["f"].to_numpy(float)[ok]
+    return dict(bins=int(ok.sum()), chi2=float(np.sum(z[ok] ** 2)), max_abs_z=float(np.max(np.abs(z[ok]))),
+                mean_z=float(np.mean(z[ok])), f_min=float(f.min()), f_max=float(f.max()))
+
+
+def fit_tail(f, lnP, cov, *, f_fit: float = 2.0, floor: float = 0.0, a0: float = 2.0, p_max: float = np.inf,
              params: Mapping[str, Any] | None = None) -> pd.DataFrame:
     r"""Fit ``ln P = k - c f^a`` over the tail by generalised least squares.
 
@@ -273,6 +473,9 @@ def fit_tail(f, lnP, cov, *, f_fit: float = 2.0, floor: float = 0.0, a0: float =
     floor : float
     a0 : float
         Start of the exponent.
+    p_max : float
+        And only bins with ``P <= p_max`` (e.g. the deep tail beyond a direct
+        histogram, whose small errors would otherwise dominate the fit).
     params : mapping, optional
 
     Returns
@@ -301,9 +504,9 @@ def fit_tail(f, lnP, cov, *, f_fit: float = 2.0, floor: float = 0.0, a0: float =
     C = np.asarray(cov, dtype=np.float64)
     C = np.diag(C ** 2) if C.ndim == 1 else C
     sel = np.flatnonzero((f >= f_fit) & np.isfinite(y) & (y >= (np.log(floor) if floor > 0 else -np.inf))
-                         & np.isfinite(np.diag(C)))
+                         & (y <= np.log(p_max)) & np.isfinite(np.diag(C)))
     if sel.size < 4:
-        raise FitError(f"fit_tail: {sel.size} bins with f >= {f_fit:g} (need >= 4)")
+        raise FitError(f"fit_tail: {sel.size} bins with f >= {f_fit:g} and P <= {p_max:g} (need >= 4)")
     fs, ys, Cs = f[sel], y[sel], C[np.ix_(sel, sel)]
     try:
         L = np.linalg.cholesky(Cs + 1e-12 * np.diag(np.diag(Cs)))

@@ -1,14 +1,16 @@
-"""Cost of the windowed tail of one contact force: per window and in total.
+"""Cost of the windowed tail of P(f) of all contacts of one packing: per drawn contact and in total.
 
-    OMP_NUM_THREADS=1 python -m benchmarks.bench_tails --N 1024 --floor 1e-30 --n-samples 600
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_tails --N 1024 --floor 1e-30
 
-Runs :func:`polytope.sampling.windowed.windowed_marginal` on the contact of
-largest Gaussian-extrapolated tail weight (the first contact of the tail
-figure's design) of the packing ``generate_packing(N, z, seed)`` at tau = 0,
-with the tail figure's settings, and prints one row per window (edges,
-overlap fraction, stitching error so far, R-hat, ESS of t, wall and CPU
-seconds) and the totals.  The figure runs ``n_top + n_random`` such contacts
-per case as separate tasks, two at a time on two workers.
+Runs the tail figure's procedure for one case (tau = 0, all contacts) with
+the paper settings of :class:`paper_figs.fig_tails.TailSettings`: the census
+sample, the depth-graded design (:func:`analysis.tails.design_tail`), the
+direct sample shared as window 0, and
+:func:`polytope.sampling.windowed.windowed_marginal` for each distinct
+drawn contact, in one process.  Prints one row per contact (draw
+probability, windows, where it stopped, CPU seconds, largest R-hat) and the
+totals, and the overlap check against the census.  The figure runs the
+same work as ``parts`` tasks per case on the build's workers.
 """
 
 from __future__ import annotations
@@ -23,50 +25,66 @@ from ._common import packing
 
 
 def main(argv=None) -> int:
+    from paper_figs.fig_tails import TailSettings
+
+    d0 = TailSettings()
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--N", type=int, default=1024)
     ap.add_argument("--z", type=float, default=5.0)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--floor", type=float, default=1e-30)
-    ap.add_argument("--n-samples", type=int, default=600)
-    ap.add_argument("--direct-samples", type=int, default=1500)
-    ap.add_argument("--overlap", type=float, default=0.1)
+    ap.add_argument("--floor", type=float, default=d0.floor)
+    ap.add_argument("--n-samples", type=int, default=d0.n_samples)
+    ap.add_argument("--max-contacts", type=int, default=None, help="measure only the first K contacts (by depth)")
     a = ap.parse_args(argv)
 
     import yielding
-    from analysis.tails import select_contacts
+    from analysis.tails import design_tail, ensemble_tail, overlap_check
     from polytope import sample
     from polytope.errors import ConvergenceWarning
+    from polytope.sampling import LabelHistogram
     from polytope.sampling.windowed import windowed_marginal
 
+    s = d0
     net = yielding.contact_network(packing(a.N, a.z, a.seed)[0])
     P = yielding.force_space(net, 0.0)
-    t0, c0 = time.perf_counter(), time.process_time()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ConvergenceWarning)
-        res = sample(P, "billiard", n_steps=a.direct_samples, rng=a.seed)
-    direct = (time.perf_counter() - t0, time.process_time() - c0)
-    sd = np.sqrt(res.var)
+    edges = np.arange(0.0, 3.0 * np.sqrt(np.log(1.0 / a.floor)) + s.df, s.df)
+    warnings.simplefilter("ignore", ConvergenceWarning)
+    c0 = time.process_time()
+    cen = sample(P, "billiard", chains=s.chains, n_steps=s.census_samples, rng=a.seed,
+                 observables=(LabelHistogram(np.ones(P.n, np.int64), edges, name="c", n_labels=2),))
+    c1 = time.process_time()
+    sd = np.sqrt(cen.var)
     live = np.flatnonzero(sd > 0)
-    d = select_contacts(res.mean[live], sd[live], floor=a.floor, n_top=1,
-                        n_random=0 if live.size == 1 else 2, rng=a.seed)
-    j = int(live[d["top"][0]])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ConvergenceWarning)
-        wm = windowed_marginal(P, np.eye(P.n)[j], floor=a.floor, overlap=a.overlap, n_samples=a.n_samples,
-                               method="billiard", rng=a.seed)
-    print(f"N = {a.N}, z = {a.z:g}, n = {P.n}, dim = {P.dim}; contact {j} (mean {res.mean[j]:.3f}, sd {sd[j]:.3f}, "
-          f"f* = {d['f_star']:.2f}); direct sample {a.direct_samples} x 4: {direct[0]:.1f} s wall, {direct[1]:.1f} CPU-s")
-    print("| window | lo | hi | U (to next) | se ln Z | R-hat g | ESS t | wall s | CPU s |")
+    d = design_tail(cen.mean[live], sd[live], floor=a.floor, levels=s.levels, defensive=s.defensive, eta=s.eta,
+                    rng=a.seed + 1)
+    direct = sample(P, "billiard", chains=s.chains, n_steps=s.direct_samples, max_keep=s.direct_samples,
+                    rng=a.seed + 2)
+    c2 = time.process_time()
+    print(f"N = {a.N}, z = {a.z:g}, n = {P.n} ({live.size} carry a force), dim = {P.dim}; draws per level "
+          f"{d['m'].tolist()}, {len(d['contacts'])} distinct; census {c1 - c0:.1f} CPU-s, direct {c2 - c1:.1f} CPU-s")
+    print("| contact | levels drawn | pi_mix | windows | reached | last lo | R-hat g | R-hat f | CPU s |")
     print("|---|---|---|---|---|---|---|---|---|")
-    dg = wm.diagnostics
-    for k in range(wm.n_windows):
-        print(f"| {k} | {wm.lo[k]:.3f} | {wm.hi[k]:.3f} | {wm.frac_up[k]:.3f} | {wm.log_Z_stderr[k]:.3f} | "
-              f"{dg['rhat'][k]:.4f} | {dg['ess_t'][k]:.0f} | {dg['wall'][k]:.1f} | {dg['cpu'][k]:.1f} |")
-    ok = np.isfinite(wm.log_density)
-    print(f"reached: {wm.reached}; {wm.n_windows} windows; smallest density {np.nanmin(wm.density):.3g} at "
-          f"f = {wm.centres[ok][-1]:.2f}, its se(ln p) {wm.log_density_stderr[ok][-1]:.3f}; converged: {wm.converged}")
-    print(f"total: {wm.wall_time:.1f} s wall, {wm.cpu_time:.1f} CPU-s (windows), + direct {direct[1]:.1f} CPU-s")
+    order = np.lexsort((-d["pi_mix"][d["contacts"]], -d["deepest"]))[:a.max_contacts]   # deepest first
+    meas = {}
+    for i in order:
+        j = int(d["contacts"][i])
+        wm = windowed_marginal(P, np.eye(P.n)[live[j]], floor=float(d["floor"][i]), overlap=s.overlap,
+                               n_samples=a.n_samples, chains=s.chains, method="billiard", max_windows=s.max_windows,
+                               edges=edges, window_burn_in=s.window_burn_in, direct=direct,
+                               t_stop=float(d["t_stop"][i]) if np.isfinite(d["t_stop"][i]) else None,
+                               rng=a.seed + 10 + j)
+        meas[j] = (wm.density, wm.log_density_cov())
+        lv = sorted({lvl for lvl, x in enumerate(d["draws"]) if j in x})
+        dg = wm.diagnostics
+        print(f"| {live[j]} | {lv} | {d['pi_mix'][j]:.3g} | {wm.n_windows} | {wm.reached} | {wm.lo[-1]:.2f} | "
+              f"{np.nanmax(dg['rhat']):.4f} | {np.nanmax(dg['rhat_t']):.4f} | {wm.cpu_time:.1f} |")
+    c3 = time.process_time()
+    print(f"total: {c3 - c0:.1f} CPU-s ({c3 - c2:.1f} in the windows)")
+    if a.max_contacts is None:
+        h = cen.observables["c"]
+        t, _ = ensemble_tail(edges, d, meas, census=(h.density[1], h.density_stderr[1]), floor=a.floor)
+        chk = overlap_check(t, f_from=float(d["depth"][0, 0]))
+        print(f"overlap with the census: {chk}; smallest P {t['P'].min():.3g} at f = {t['f'].max():.2f}")
     return 0
 
 

@@ -1,7 +1,7 @@
 """``python -m paper_figs``: build the paper's figures, or run a study.
 
 ``python -m paper_figs [FIGURE ...] [options]`` builds figures (``--help``);
-``python -m paper_figs spread|scaling ...`` runs a study of
+``python -m paper_figs spread|sweep|scaling ...`` runs a study of
 :mod:`paper_figs.studies` on the same tasks, cache and executors
 (``python -m paper_figs spread --help``).
 """
@@ -18,7 +18,7 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
 
 
 def main(argv=None) -> int:
-    """Dispatch: a study command first (``spread``, ``scaling``), else the figure build."""
+    """Dispatch: a study command first (``spread``, ``sweep``, ``scaling``), else the figure build."""
     import sys
 
     from paper_figs.studies import COMMANDS

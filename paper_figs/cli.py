@@ -116,8 +116,12 @@ class SampleView:
             why.append(f"warnings: {str(self.p['warnings'])[:300]}")
         return "; ".join(why)
 
-    def describe(self) -> str:
-        return f"z = {self.z:g}, tau = {self.tau:.4g} ({self.tau_frac:.3g} tau_m)"
+    def describe(self, main_seed: int | None = None) -> str:
+        """``z, tau (tau / tau_m)``; with ``main_seed`` also the packing's seed when it is another."""
+        s = f"z = {self.z:g}, tau = {self.tau:.4g} ({self.tau_frac:.3g} tau_m)"
+        if main_seed is not None and int(self.task.packing.seed) != int(main_seed):
+            s += f", packing seed {self.task.packing.seed}"
+        return s
 
 
 @dataclass
@@ -125,7 +129,7 @@ class BuildData:
     """Everything a figure's ``compute`` may read: packings and finished ensembles."""
 
     config: object
-    packings: dict = field(default_factory=dict)      # z -> payload
+    packings: dict = field(default_factory=dict)      # z -> payload of the build's own packing
     samples: dict = field(default_factory=dict)       # point -> SampleView
     index: dict = field(default_factory=dict)         # Need -> point
     by_key: dict = field(default_factory=dict)        # PackingTask.key -> payload (every packing)
@@ -134,25 +138,35 @@ class BuildData:
     own_errors: dict = field(default_factory=dict)    # key of a figure's own task -> error
     _networks: dict = field(default_factory=dict)
 
-    def packing(self, z: float) -> dict:
-        return self.packings[float(z)]
+    def packing(self, z: float, seed: int | None = None) -> dict:
+        """Payload of the packing at ``z``: the build's own (``seed`` None or ``config.seed``), or
+        the packing of ``seed`` (raises KeyError naming it if it was not built or failed)."""
+        if seed is None or int(seed) == int(self.config.seed):
+            return self.packings[float(z)]
+        from .plan import PackingTask
+
+        t = PackingTask.of(self.config, z, seed=int(seed))
+        if t.key not in self.by_key:
+            raise KeyError(f"{t.label()}: {self.packing_errors.get(t.key, 'not built')}")
+        return self.by_key[t.key]
 
     def packing_of(self, task) -> dict | None:
         """Payload of any packing task of the build (main or from ``needs_packings``);
         None if it failed (its error is ``packing_errors[task.key]``)."""
         return self.by_key.get(task.key)
 
-    def tau_m(self, z: float) -> float:
-        return float(self.packings[float(z)]["tau_max"])
+    def tau_m(self, z: float, seed: int | None = None) -> float:
+        return float(self.packing(z, seed)["tau_max"])
 
-    def network(self, z: float):
-        """The contact network of the packing at ``z`` (rebuilt from the cached packing)."""
+    def network(self, z: float, seed: int | None = None):
+        """The contact network of the packing at ``z`` (of ``seed``, default the build's own),
+        rebuilt from the cached packing."""
         from .codecs import network_from_payload
 
-        z = float(z)
-        if z not in self._networks:
-            self._networks[z] = network_from_payload(self.packings[z])
-        return self._networks[z]
+        key = (float(z), int(self.config.seed) if seed is None else int(seed))
+        if key not in self._networks:
+            self._networks[key] = network_from_payload(self.packing(z, seed))
+        return self._networks[key]
 
     def get(self, need) -> SampleView:
         """The ensemble serving ``need`` (raises KeyError if it was not computed)."""
@@ -207,24 +221,31 @@ def _tasks_table(samples: dict):
 
 
 def _packings_table(packings: dict, cached: dict):
+    """One row per sampled packing; ``packings`` and ``cached`` keyed by ``(z, seed)``."""
     import pandas as pd
 
     from .codecs import exact_row
 
     rows = []
-    for z, p in sorted(packings.items()):
+    for (z, seed), p in sorted(packings.items()):
         ex = exact_row(p)
-        rows.append(dict(z_target=z, z_reached=ex["z"], n_particles=ex["N_particles"],
+        rows.append(dict(z_target=z, seed=seed, z_reached=ex["z"], n_particles=ex["N_particles"],
                          n_contacts=ex["n_contacts"], rattlers=p["n_rattlers"],
                          tau_min=ex["tau_min_exact"], tau_m_LP=ex["tau_m_exact"],
                          two_z_minus_4_over_z=ex["tau_m_pred"], z_backbone_at_tau_m=ex["z_backbone_at_tau_m"],
                          z_vertex_at_tau_m=ex["z_vertex_at_tau_m"], LP_status=ex["LP_status"],
-                         packing_s=p["packing_seconds"], yield_s=p["yield_seconds"], cached=cached.get(z, False)))
+                         packing_s=p["packing_seconds"], yield_s=p["yield_seconds"],
+                         cached=cached.get((z, seed), False)))
     return pd.DataFrame(rows)
 
 
 def _run_packings(config, needs_of: dict, extra_of: dict, fn, executor, cache, progress, notes) -> tuple:
-    """Packing stage: ``(data, main tasks, extra tasks, outcomes, cached-by-z)``."""
+    """Packing stage: ``(data, main tasks, extra tasks, outcomes, cached-by-(z, seed))``.
+
+    The main tasks are the packings the needs sample (the build's own packing
+    of each z first, then those of the further sampled seeds); the extra ones
+    are the LP-only packings of ``needs_packings`` that no need samples.
+    """
     from .execute import execute
     from .plan import plan_packings
 
@@ -248,19 +269,25 @@ def _run_packings(config, needs_of: dict, extra_of: dict, fn, executor, cache, p
     cached = {}
     for t in main:
         if out[t.key].ok:
-            data.packings[float(t.z)] = out[t.key].payload
-            cached[float(t.z)] = out[t.key].cached
+            if int(t.seed) == int(config.seed):
+                data.packings[float(t.z)] = out[t.key].payload
+            cached[(float(t.z), int(t.seed))] = out[t.key].cached
     return data, main, extra, out, cached
 
 
 def _drop_figures_without_packings(statuses: dict, needs_of: dict, data, main: list, out: dict) -> None:
-    """Mark failed (and stop planning for) every figure whose main packing failed."""
+    """Mark failed (and stop planning for) every figure whose sampled packing failed."""
+    from .plan import PackingTask
+
     for n, nds in list(needs_of.items()):
-        bad = sorted({nd.z for nd in nds if float(nd.z) not in data.packings})
+        bad = sorted({(float(nd.z), nd.packing_seed(data.config)) for nd in nds
+                      if PackingTask.of(data.config, nd.z, seed=nd.packing_seed(data.config)).key
+                      not in data.by_key})
         if bad:
-            errs = [out[t.key].error for t in main if t.z in bad]
+            errs = [out[t.key].error for t in main if (float(t.z), int(t.seed)) in bad]
+            where = ", ".join(f"z = {z:g}" + ("" if s == data.config.seed else f" (seed {s})") for z, s in bad)
             statuses[n].state = "failed"
-            statuses[n].error = f"packing(s) at z = {bad} failed: {'; '.join(map(str, errs))}"
+            statuses[n].error = f"packing(s) at {where} failed: {'; '.join(map(str, errs))}"
             del needs_of[n]
 
 
@@ -269,15 +296,20 @@ def _run_samples(config, needs_of: dict, data, fn, executor, cache, progress, no
     from .execute import execute
     from .plan import plan_samples
 
+    from .plan import PackingTask
+
     all_needs = [nd for v in needs_of.values() for nd in v]
-    tau_m = {z: float(p["tau_max"]) for z, p in data.packings.items()}
+    tau_m = {}
+    for nd in all_needs:
+        seed = nd.packing_seed(config)
+        tau_m[(float(nd.z), seed)] = float(data.by_key[PackingTask.of(config, nd.z, seed=seed).key]["tau_max"])
     tasks, data.index, cap_notes = plan_samples(config, all_needs, tau_m) if all_needs else ([], {}, [])
     notes.extend(cap_notes)
     # longest first (a cost hint: z and closeness to tau_m), so that the tasks that
     # need their continuation do not end up alone in the tail while workers idle
     order = sorted(tasks, key=lambda t: -t.cost_hint())
     out = execute(order, fn, executor, cache, progress=progress, desc="ensembles",
-                  args_for=lambda t: (data.packings[float(t.packing.z)],)) if tasks else {}
+                  args_for=lambda t: (data.by_key[t.packing.key],)) if tasks else {}
     failed = {}
     for t in tasks:
         oc = out[t.key]
@@ -393,13 +425,24 @@ def _header(config, executor, names, command, main, extra, pk_out, s_tasks, s_ou
               f"{sum(o.cached for o in s_out.values())} from cache)")
     return {"command": command or "(library call)", "configuration": config.name,
             "N": config.N, "z values": ", ".join(f"{z:g}" for z in config.z_values),
-            "seed": config.seed,
+            "seed": config.seed, "packings sampled": packings_sampled_text(config),
             "sampler": f"method={config.method}, chains={config.chains}, first pass "
                        f"{config.time_per_task:g} s per task, continued (if not converged) up to "
                        f"{config.max_time_per_task:g} s, target relative error of L^2 "
                        f"{config.target_rel_error:g}, rounding {rounding}",
             "executor": executor.description, "package version": package_version(),
             "figures requested": ", ".join(names), "tasks": tasks}
+
+
+def packings_sampled_text(config) -> str:
+    """What the report header says of K_s, the packings per z the ensembles are sampled on."""
+    k = int(config.sample_packings)
+    seeds = ", ".join(str(s) for s in config.sample_seeds())
+    txt = (f"ensembles sampled on {k} packing(s) per z (seed(s) {seeds}); --packings K for more "
+           f"(up to 1 + spread packings = {1 + int(config.spread_packings)})")
+    if k > 1 and config.single_packing:
+        txt += "; --single-packing: Figs. 1(a), 3 and 4(a) draw the first packing's curves"
+    return txt
 
 
 def build(names, config, *, out_dir, cache, executor, progress: bool = False, figures=None,
@@ -454,7 +497,8 @@ def build(names, config, *, out_dir, cache, executor, progress: bool = False, fi
     report = write_report(
         out_dir / "report.md", statuses=list(statuses.values()),
         header=_header(config, executor, names, command, main, extra, pk_out, s_tasks, s_out),
-        packings=_packings_table(data.packings, pk_cached) if data.packings else None,
+        packings=_packings_table({(float(t.z), int(t.seed)): data.by_key[t.key] for t in main
+                                  if t.key in data.by_key}, pk_cached) if data.packings else None,
         tasks_table=_tasks_table(data.samples) if data.samples else None,
         notes=notes, cache_stats=cache.stats, wall_seconds=wall)
     return BuildSummary(list(statuses.values()), report, len(main) + len(extra), len(s_tasks),
@@ -512,9 +556,18 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--spread-packings", type=int, default=None, metavar="K",
                     help="extra packings per z (same N, z, potential; seeds derived from --seed) "
                          "whose exact tau_m (LP only, no sampling) gives the packing-to-packing "
-                         "spread drawn in Fig. 4(d) and tabulated as tau_m_spread; only fig4 "
-                         f"asks for them (default: {paper.spread_packings}, --quick: "
+                         "spread drawn in Figs. 1(a) and 4(d) and tabulated as tau_m_spread "
+                         f"(default: {paper.spread_packings}, --quick: "
                          f"{quick.spread_packings}; 0: none, one packing per z)")
+    ap.add_argument("--packings", type=int, default=None, metavar="K",
+                    help="packings per z on which the ensembles of Figs. 1(a), 3 and 4(a) are "
+                         "sampled (K_s): the --seed packing first, then the first K - 1 packings of "
+                         "the tau_m spread; those figures draw the packing mean with its error "
+                         f"(default: {paper.sample_packings}; at most 1 + the spread packings, "
+                         f"{1 + paper.spread_packings}, --quick: {1 + quick.spread_packings})")
+    ap.add_argument("--single-packing", action="store_true",
+                    help="with --packings K > 1: draw the curves of the first packing only in "
+                         "Figs. 1(a), 3 and 4(a) (the per-packing and mean tables are written either way)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
     from .cache import package_version
 
@@ -535,6 +588,15 @@ def _check_args(ap, args) -> None:
         ap.error(f"--spread-packings must be >= 0, got {args.spread_packings}")
     if args.jobs is not None and args.jobs < 1:
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
+    if args.packings is not None:
+        from .config import default_config, quick_config
+
+        spread = args.spread_packings if args.spread_packings is not None else (
+            quick_config() if args.quick else default_config()).spread_packings
+        if not 1 <= args.packings <= 1 + spread:
+            ap.error(f"--packings must be between 1 and 1 + the spread packings per z = {1 + spread} "
+                     f"(the sampled packings are the --seed packing and the first K - 1 of the spread; "
+                     f"raise --spread-packings for more), got {args.packings}")
     if args.time_per_task is not None and not (0 < args.time_per_task < float("inf")):
         ap.error(f"--time-per-task must be > 0 seconds, got {args.time_per_task}")
     if args.max_time_per_task is not None and not (0 < args.max_time_per_task < float("inf")):
@@ -561,6 +623,10 @@ def main(argv=None) -> int:
     for name in ("time_per_task", "max_time_per_task", "rounding", "spread_packings"):
         if getattr(args, name) is not None:
             changes[name] = getattr(args, name)
+    if args.packings is not None:
+        changes["sample_packings"] = args.packings
+    if args.single_packing:
+        changes["single_packing"] = True
     try:
         make = quick_config if args.quick else default_config
         if args.time_per_task is not None and args.max_time_per_task is None:

@@ -12,8 +12,11 @@ continued exactly up to ``max_time_per_task`` seconds in all.  The tasks are
 submitted longest first (``cost_hint``), so a long task does not run alone at
 the end.  At tau = tau_m the force space is the optimal face of the yield LP
 (usually a single network, where L = 0 exactly; sampled when it is not a
-point).  Fig. 4 also asks for ``spread_packings`` extra packings per z for
-the packing-to-packing spread of the exact tau_m: LP only, no sampling.
+point).  Figs. 1 and 4 also ask for ``spread_packings`` extra packings per z
+for the packing-to-packing spread of the exact tau_m: LP only, no sampling.
+The ensembles of Figs. 1(a), 3 and 4(a) are sampled on ``sample_packings``
+packings per z, the build's own and the first of those extra ones, and drawn
+as packing means.
 """
 
 from __future__ import annotations
@@ -149,7 +152,18 @@ class RunConfig:
         :meth:`spread_seeds`) whose exact yield interval (LP only, no
         sampling) gives the packing-to-packing spread of tau_m in Fig. 4(d)
         and the table ``tau_m_spread``.  0 disables them (Fig. 4 as drawn
-        from one packing per z).  Only Fig. 4 asks for them.
+        from one packing per z).  Figs. 1 and 4 ask for them.
+    sample_packings : int
+        K_s: the packings per z on which the ensembles of Figs. 1(a), 3 and
+        4(a) are sampled: the build's own packing (``seed``) first, then the
+        first ``K_s - 1`` extra packings of :meth:`spread_seeds` (the same
+        packings as the tau_m spread, so none is generated twice).  Between 1
+        and ``1 + spread_packings``.  Those figures draw the packing mean;
+        with 1 they draw the one packing, with its sampling errors.
+    single_packing : bool
+        Draw the curves of the build's own packing in Figs. 1(a), 3 and 4(a)
+        even when ``sample_packings > 1`` (the per-packing and mean tables are
+        written either way).  Drawing only: no task depends on it.
     """
 
     name: str = "paper"
@@ -186,6 +200,8 @@ class RunConfig:
     spread_packings: int = 8
     yield_z: tuple | None = None
     yield_eps: tuple = (1.0, 0.4, 0.2, 0.1, 0.05, 0.01, 0.003, 0.001)
+    sample_packings: int = 1
+    single_packing: bool = False
 
     def __post_init__(self):
         from ._checks import check_value
@@ -195,6 +211,11 @@ class RunConfig:
         check_value("chains", self.chains, integer=True, lo=1)
         check_value("seed", self.seed, integer=True, lo=0)
         check_value("spread_packings", self.spread_packings, integer=True, lo=0)
+        check_value("sample_packings", self.sample_packings, integer=True, lo=1)
+        if self.sample_packings > 1 + self.spread_packings:
+            raise ConfigError(f"sample_packings = {self.sample_packings} needs as many packings per z, "
+                              f"but there are only 1 + spread_packings = {1 + self.spread_packings}: "
+                              f"raise spread_packings to at least {self.sample_packings - 1}")
         if not self.z_values:
             raise ConfigError("z_values must not be empty")
         for z in self.z_values:
@@ -203,6 +224,8 @@ class RunConfig:
             check_value("tau_fractions entries", t, lo=0.0, hi=1.0)
         for e in self.yield_eps:
             check_value("yield_eps entries", e, lo=0.0, hi=1.0, lo_open=True)
+        if not isinstance(self.single_packing, bool):
+            raise ConfigError(f"single_packing must be True or False, got single_packing={self.single_packing!r}")
         for z in self.yield_z or ():
             if float(z) not in {float(v) for v in self.z_values}:
                 raise ConfigError(f"yield_z entry {z!r} is not one of z_values = {self.z_values}")
@@ -271,6 +294,27 @@ class RunConfig:
             if s != int(self.seed) and s not in out:
                 out.append(s)
         return tuple(out)
+
+    def sample_seeds(self) -> tuple:
+        """Seeds of the ``sample_packings`` packings per z the figures' ensembles are sampled on.
+
+        The build's own ``seed`` first (so that a build with one packing is the
+        build of one packing, with the same tasks and cache entries), then the
+        first ``sample_packings - 1`` seeds of :meth:`spread_seeds`, whose
+        packings the tau_m spread already uses.
+
+        Returns
+        -------
+        tuple of int
+            ``sample_packings`` distinct seeds.
+
+        Examples
+        --------
+        >>> c = default_config(sample_packings=3)
+        >>> c.sample_seeds() == (c.seed,) + c.spread_seeds()[:2]
+        True
+        """
+        return (int(self.seed),) + self.spread_seeds()[:int(self.sample_packings) - 1]
 
     def as_dict(self) -> dict:
         """Plain dict of the configuration (for the report)."""

@@ -10,23 +10,80 @@ force, in the periodic box.  The networks drawn in (b-d) are written to
 ``<out>/networks/`` (``fig1_<panel>_z<z>.npz`` and ``.csv``, by
 :func:`yielding.write_networks`; read back with :func:`yielding.read_networks`).
 
+Beyond the paper: with extra packings (``config.spread_packings``) the exact
+tau_m of (a) is the mean over the build's own and the extra packings, drawn
+with the packing sd; with ``config.sample_packings`` = K_s > 1 the ellipse-fit
+tau_m is the mean over the K_s sampled packings, with the sem over packings
+(:func:`tau_m_tables`).  ``config.single_packing`` draws the build's own
+packing only.
+
 Snoeijer et al., PRL 96, 098001 (2006), doi:10.1103/PhysRevLett.96.098001.
 """
 
 from __future__ import annotations
 
 from .report import FigureResult, max_rel, save_figure
-from .plan import Need, Tau
+from .plan import Need, Tau, on_packings, plan_spread_packings
 
 NAME = "fig1"
 TITLE = "The z-tau plane with the yield stress tau_m(z); force networks at three (z, tau)"
 
 
 def needs(config) -> list:
-    """The L(tau) sweep of every z (moments only) for the ellipse-fit tau_m, and three snapshots."""
-    out = [Need(float(z), Tau.frac(f)) for z in config.z_values for f in config.tau_fractions]
+    """The L(tau) sweep of every z (moments only) for the ellipse-fit tau_m, on each of the
+    ``config.sample_packings`` packings per z, and three snapshots (the build's own packing)."""
+    out = on_packings(config, [Need(float(z), Tau.frac(f)) for z in config.z_values for f in config.tau_fractions])
     out += [Need(float(z), Tau.frac(f), frozenset({"snapshot"})) for z, f in config.fig1_points]
     return out
+
+
+def needs_packings(config) -> list:
+    """The packings of the tau_m spread (LP only): panel (a) draws the packing mean of tau_m."""
+    return plan_spread_packings(config)
+
+
+def tau_m_tables(config, data, sweep_needs) -> tuple:
+    """Panel (a) per packing and as packing means.
+
+    Returns
+    -------
+    per : pandas.DataFrame
+        One row per packing of each z (the build's own, then the extra ones
+        of the tau_m spread; :func:`paper_figs.fig4.spread_packings_table`):
+        ``z_target, role, seed, z, tau_m_LP, tau_min_LP, sampled`` (an
+        ensemble sweep on it) and, for the sampled ones, ``tau_m_fit,
+        tau_m_fit_stderr, chi2_dof`` of the ellipse fit.
+    mean : pandas.DataFrame
+        :func:`analysis.packing_average.packing_mean` per ``z_target`` of
+        ``tau_m_LP`` and ``z`` over every packing, and of ``tau_m_fit`` over
+        the sampled ones.
+    problems : list of str
+        Extra packings left out (failed, or no finite interval).
+    """
+    import pandas as pd
+    from analysis.packing_average import packing_mean
+
+    from . import fig4
+
+    per, problems = fig4.spread_packings_table(config, data)
+    per = per.rename(columns={"tau_m_exact": "tau_m_LP", "tau_min_exact": "tau_min_LP"})
+    sampled = set(config.sample_seeds())
+    per["sampled"] = per["seed"].isin(sampled)
+    fits = {}
+    for seed in config.sample_seeds():
+        for z in config.z_values:
+            fit = fig4.sweep(config, data, z, sweep_needs, seed)[1]
+            fits[(float(z), seed)] = (fit.tau_m, fit.tau_m_stderr, fit.chi2_dof)
+    nan = (float("nan"),) * 3
+    vals = [fits.get((z, s), nan) for z, s in zip(per["z_target"], per["seed"])]
+    for k, col in enumerate(("tau_m_fit", "tau_m_fit_stderr", "chi2_dof")):
+        per[col] = [v[k] for v in vals]
+    cols = ["z_target", "role", "seed", "z", "tau_m_LP", "tau_min_LP", "tau_m_pred", "sampled", "tau_m_fit",
+            "tau_m_fit_stderr", "chi2_dof", "LP_status"]
+    per = per[cols]
+    mean = pd.concat([packing_mean(per, ["tau_m_LP", "z"], by=("z_target",)),
+                      packing_mean(per[per["sampled"]], "tau_m_fit", by=("z_target",))], ignore_index=True)
+    return per, mean, problems
 
 
 def compute(config, data) -> FigureResult:
@@ -38,12 +95,16 @@ def compute(config, data) -> FigureResult:
 
     nds = needs(config)
     sweep_needs = [n for n in nds if "snapshot" not in n.observables]
-    rows, uncertain = [], []
+    per, mean, uncertain = tau_m_tables(config, data, sweep_needs)
+    rows = []
     for z in config.z_values:
         pk = data.packing(z)
         ex = exact_row(pk)
+        for seed in config.sample_seeds()[1:]:
+            views = fig4.sweep(config, data, z, sweep_needs, seed)[2]
+            uncertain += [f"{v.describe(config.seed)}: {v.uncertain}" for v in views if v.uncertain]
         table, fit, views = fig4.sweep(config, data, z, sweep_needs)
-        rows.append(dict(z_target=float(z), z=ex["z"], tau_m_LP=ex["tau_m_exact"],
+        rows.append(dict(z_target=float(z), seed=int(config.seed), z=ex["z"], tau_m_LP=ex["tau_m_exact"],
                          tau_min_LP=ex["tau_min_exact"], LP_status=ex["LP_status"],
                          tau_m_fit=fit.tau_m, tau_m_fit_stderr=fit.tau_m_stderr,
                          chi2_dof=fit.chi2_dof, two_z_minus_4_over_z=ex["tau_m_pred"]))
@@ -72,12 +133,38 @@ def compute(config, data) -> FigureResult:
             uncertain.append(f"network {v.describe()}: {v.uncertain}")
     mre, what = max_rel(plane["tau_m_fit"], plane["tau_m_fit_stderr"],
                         [f"ellipse-fit tau_m at z = {z:g}" for z in plane["z_target"]])
-    notes = ["Networks (b-d) are single sampled force networks (not ensemble means); line width "
-             "proportional to the force; a window of "
+    plane["K_s"] = int(config.sample_packings)
+    single = bool(config.single_packing) or len(per) == len(config.z_values)
+    notes = [_panel_a_note(config, per, single),
+             "Networks (b-d) are single sampled force networks (not ensemble means) of the build's own "
+             "packing; line width proportional to the force; a window of "
              f"{config.draw_window:g} of the box side is drawn."]
-    return FigureResult(tables={"a_tau_m": plane, "bcd_networks": pd.DataFrame(nrows)},
+    return FigureResult(tables={"a_tau_m": plane, "a_tau_m_packings": per, "a_tau_m_mean": mean,
+                                "bcd_networks": pd.DataFrame(nrows)},
                         max_rel_error=mre, max_rel_error_what=what, notes=notes,
-                        uncertain=uncertain, extra={"nets": nets, "window": config.draw_window})
+                        uncertain=uncertain, extra={"nets": nets, "window": config.draw_window,
+                                                    "single_packing": single})
+
+
+def _panel_a_note(config, per, single: bool) -> str:
+    """Which tau_m panel (a) draws and what its error bars hold."""
+    K = int(config.sample_packings)
+    n_lp = per.groupby("z_target").size()
+    n_txt = str(int(n_lp.min())) if n_lp.min() == n_lp.max() else f"{int(n_lp.min())}-{int(n_lp.max())}"
+    if single:
+        why = "--single-packing" if config.single_packing else "one packing per z"
+        return (f"Panel (a) draws the build's own packing of each z ({why}): its exact tau_m (LP) and "
+                "the ellipse-fit tau_m with the fit's sampling error; a_tau_m_packings and a_tau_m_mean "
+                "hold every packing and the packing means.")
+    fit = ("the ellipse-fit tau_m (circles): the mean over the K_s = {K} sampled packings with the sem "
+           "over packings as error bar (spread and sampling noise)" if K > 1 else
+           "the ellipse-fit tau_m (circles): one sampled packing per z (K_s = 1; --packings K for more), "
+           "error bar its sampling error alone, the packing spread not measured").format(K=K)
+    return (f"Panel (a): the boundary (dashed line, grey region) is the packing mean of the exact tau_m "
+            f"(LP) over {n_txt} packings per z (the build's own and the extra packings of the tau_m "
+            f"spread), with the packing sd as error bar (squares; no sampling error: LP values); {fit}. "
+            "x: the mean reached z. a_tau_m is the build's own packing, a_tau_m_packings every packing "
+            "(column seed), a_tau_m_mean the means (sd, sem = sd / sqrt(K), sampling_stderr, K).")
 
 
 def _draw_network(ax, d, window):
@@ -131,21 +218,44 @@ def write_drawn_networks(res: FigureResult, out_dir) -> list:
     return files
 
 
+def _draw_plane(ax, res):
+    """The tau_m of panel (a): the build's own packing, or the packing means; returns the z drawn."""
+    import numpy as np
+
+    if res.extra.get("single_packing", True):
+        plane = res.tables["a_tau_m"].sort_values("z")
+        z, t = plane["z"].to_numpy(float), plane["tau_m_LP"].to_numpy(float)
+        fz, f, fe, lab = z, plane["tau_m_fit"], plane["tau_m_fit_stderr"], ""
+    else:
+        from analysis.packing_average import mean_rows
+
+        m = res.tables["a_tau_m_mean"]
+        zm, lp, fit = mean_rows(m, "z"), mean_rows(m, "tau_m_LP"), mean_rows(m, "tau_m_fit")
+        z, t = zm["mean"].to_numpy(float), lp["mean"].to_numpy(float)
+        order = np.argsort(z)
+        z, t, zm, lp = z[order], t[order], zm.iloc[order], lp.iloc[order]
+        ax.errorbar(z, t, yerr=np.nan_to_num(lp["sd"].to_numpy(float)), fmt="s", ms=3, color="k", capsize=2,
+                    label=rf"$\tau_m$ exact (LP): mean of {int(lp['K'].min())} packings $\pm$ sd")
+        zf = dict(zip(zm["z_target"], zm["mean"]))
+        fz, f, fe = np.array([zf[q] for q in fit["z_target"]]), fit["mean"], fit["mean_error"]
+        K = int(fit["K"].max())
+        lab = f", mean of {K} packings $\\pm$ sem" if K > 1 else ""
+    ax.fill_between(np.r_[4.0, z], 0, np.r_[0.0, t], color="0.85", label="force networks exist")
+    ax.plot(np.r_[4.0, z], np.r_[0.0, t], "k--", label=r"$\tau_m$ exact (LP)")
+    ax.errorbar(fz, f, yerr=fe, fmt="o", mfc="none", color="C0", capsize=2,
+                label=r"$\tau_m$ from the ellipse fit of $L(\tau)$" + lab)
+    return z
+
+
 def draw(res: FigureResult, out_dir) -> list:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
-    plane = res.tables["a_tau_m"].sort_values("z")
     fig = plt.figure(figsize=(10, 7))
     ax = fig.add_subplot(2, 3, (1, 3))
-    z = plane["z"].to_numpy()
-    t = plane["tau_m_LP"].to_numpy()
-    ax.fill_between(np.r_[4.0, z], 0, np.r_[0.0, t], color="0.85", label="force networks exist")
-    ax.plot(np.r_[4.0, z], np.r_[0.0, t], "k--", label=r"$\tau_m$ exact (LP)")
-    ax.errorbar(z, plane["tau_m_fit"], yerr=plane["tau_m_fit_stderr"], fmt="o", mfc="none", color="C0",
-                capsize=2, label=r"$\tau_m$ from the ellipse fit of $L(\tau)$")
+    z = _draw_plane(ax, res)
     zz = np.linspace(4.0, max(6.2, float(z.max()) + 0.2), 50)
     ax.plot(zz, 2 * (zz - 4) / zz, "-", color="C3", lw=1, label=r"$2(z-4)/z$")
     labels = "bcd"

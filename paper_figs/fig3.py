@@ -20,6 +20,12 @@ contact-to-contact scatter) gives b_2 in (c, d) too and every coefficient of
 (e, f).  An ensemble that did not converge is drawn hollow without error
 bars, and its errors in the tables are infinite.
 
+With ``config.sample_packings`` = K_s > 1, (a-d) are the means over K_s
+packings per z at each requested tau (:func:`packing_means`), with the sem
+over packings as error bar (``ab_fbar_mean``, ``cd_b2_mean``; the
+per-packing tables carry ``seed``); (e, f) are the build's own packing, and
+``config.single_packing`` draws (a-d) from it too.
+
 Snoeijer et al., PRL 96, 098001 (2006), doi:10.1103/PhysRevLett.96.098001.
 """
 
@@ -27,7 +33,7 @@ from __future__ import annotations
 
 from .fig2 import converged_view
 from .report import FigureResult, max_rel, save_figure
-from .plan import Need, Tau
+from .plan import Need, Tau, on_packings
 
 NAME = "fig3"
 TITLE = "fbar(phi) at z = 5 and 6 with the b_2 fits; Fourier coefficients and b_2 against tau"
@@ -35,7 +41,9 @@ OBSERVABLES = frozenset({"fbar"})
 
 
 def needs(config) -> list:
-    return [Need(float(z), Tau.abs(t), OBSERVABLES) for z in config.fig3_z for t in config.fig3_taus_for(z)]
+    """fbar at the absolute tau of each z, on each of the ``config.sample_packings`` packings per z."""
+    return on_packings(config, [Need(float(z), Tau.abs(t), OBSERVABLES) for z in config.fig3_z
+                                for t in config.fig3_taus_for(z)])
 
 
 def _no_errors_unless(df, ok: bool):
@@ -69,7 +77,12 @@ def fourier_row(result, net, tau: float, params: dict):
     return pd.DataFrame([row])
 
 
-def compute(config, data) -> FigureResult:
+def _per_packing(config, data) -> tuple:
+    """``(fbar rows, b_2 rows, Fourier rows, uncertain)`` of every sampled packing.
+
+    Each row carries ``z_target, seed, tau_target`` (the requested tau, which a
+    packing may cap below its own tau_m) besides the reached z and tau.
+    """
     import pandas as pd
     from analysis.angular import fbar_binned, fit_b2
 
@@ -80,39 +93,117 @@ def compute(config, data) -> FigureResult:
         if v.task.key in seen:  # two requested tau capped to the same value
             continue
         seen.add(v.task.key)
-        net = data.network(n.z)
+        seed = n.packing_seed(config)
+        net = data.network(n.z, seed)
         r, ok = v.result, converged_view(v)
-        p = dict(z_target=float(n.z), z=float(net.z), tau=v.tau, tau_over_tau_m=v.tau_frac)
+        p = dict(z_target=float(n.z), seed=seed, tau_target=float(n.tau.value), z=float(net.z), tau=v.tau,
+                 tau_over_tau_m=v.tau_frac)
         fb.append(_no_errors_unless(fbar_binned(r, net, name="fbar", params=p), ok))
-        row = fit_b2(r, net, v.tau, method="bins", name="fbar", params=dict(z_target=float(n.z)))
+        row = fit_b2(r, net, v.tau, method="bins", name="fbar",
+                     params=dict(z_target=float(n.z), seed=seed, tau_target=float(n.tau.value)))
         cont = fit_b2(r, net, v.tau, method="contacts", params=dict(z_target=float(n.z)))
         row["b2_contacts"] = float(cont["b2"].iloc[0])
         row["b2_contacts_stderr"] = float(cont["b2_stderr"].iloc[0])
         b2.append(_no_errors_unless(row, ok))
         four.append(_no_errors_unless(fourier_row(r, net, v.tau, p), ok))
         if v.uncertain:
-            uncertain.append(f"{v.describe()}: {v.uncertain}")
-    fbar = pd.concat(fb, ignore_index=True)
-    b2t = pd.concat(b2, ignore_index=True)
+            uncertain.append(f"{v.describe(config.seed)}: {v.uncertain}")
+    cat = lambda x: pd.concat(x, ignore_index=True)  # noqa: E731
+    return cat(fb), cat(b2), cat(four), uncertain
+
+
+def packing_means(fbar, b2t):
+    """The packing means of Fig. 3 (:func:`analysis.packing_average.packing_mean`).
+
+    Returns
+    -------
+    fbar_mean : pandas.DataFrame
+        ``fbar`` per ``(z_target, tau_target, phi)`` (phi: the bin centre).
+    b2_mean : pandas.DataFrame
+        ``b2`` (the fit to the bins, its Birge-scaled error as sampling
+        error), ``b2_contacts`` and ``tau`` per ``(z_target, tau_target)``.
+    """
+    from analysis.packing_average import packing_mean
+
+    fbar_mean = packing_mean(fbar, "fbar", by=("z_target", "tau_target", "phi"), ok="converged")
+    se = "b2_stderr_scaled" if "b2_stderr_scaled" in b2t else "b2_stderr"
+    b2_mean = packing_mean(b2t, ["b2", "b2_contacts", "tau"], by=("z_target", "tau_target"), ok="converged",
+                           stderr={"b2": se, "tau": None})
+    return fbar_mean, b2_mean
+
+
+def compute(config, data) -> FigureResult:
+    fbar, b2t, four, uncertain = _per_packing(config, data)
+    fbar_mean, b2_mean = packing_means(fbar, b2t)
+    K = int(config.sample_packings)
+    fbar["K_s"] = b2t["K_s"] = four["K_s"] = K
     for r in b2t.itertuples():
         if r.converged and r.dof > 0 and r.chi2 / r.dof > 3:
-            uncertain.append(f"b_2 fit at z = {r.z_target:g}, tau = {r.tau:.3g}: chi2/dof = "
+            who = "" if r.seed == config.seed else f", packing seed {r.seed}"
+            uncertain.append(f"b_2 fit at z = {r.z_target:g}, tau = {r.tau:.3g}{who}: chi2/dof = "
                              f"{r.chi2 / r.dof:.3g} (one harmonic does not describe fbar; errors scaled)")
-    what = [f"fbar at z = {r.z_target:g}, tau = {r.tau:.3g}, phi = {r.phi:.3f}" for r in fbar.itertuples()]
-    mre, mwhat = max_rel(fbar["fbar"], fbar["fbar_stderr"], what)
-    notes = ["Points: angle-bin means of fbar with the sampler's errors; curves: weighted fits of "
+    single = bool(config.single_packing) or K == 1
+    if single:
+        main = fbar[fbar["seed"] == config.seed]
+        what = [f"fbar at z = {r.z_target:g}, tau = {r.tau:.3g}, phi = {r.phi:.3f}" for r in main.itertuples()]
+        mre, mwhat = max_rel(main["fbar"], main["fbar_stderr"], what)
+    else:
+        what = [f"mean fbar at z = {r.z_target:g}, tau = {r.tau_target:.3g}, phi = {r.phi:.3f}"
+                for r in fbar_mean.itertuples()]
+        mre, mwhat = max_rel(fbar_mean["mean"], fbar_mean["mean_error"], what)
+    from .fig4 import bar_note
+
+    drawn = ("Panels (a-d) draw the build's own packing of each z (--single-packing); its error bars are "
+             f"its sampling errors; the means over the K_s = {K} packings are in ab_fbar_mean and cd_b2_mean."
+             if K > 1 and single else bar_note(K, "Panels (a-d), fbar(phi) and b_2"))
+    notes = [drawn,
+             "Points: angle-bin means of fbar with the sampler's errors; curves: weighted fits of "
              "1 + 2 tau sin 2phi - b_2 cos 4phi to the bins (b2, b2_stderr_scaled); b2_contacts: "
-             "the per-contact regression.",
+             "the per-contact regression. ab_fbar, cd_b2 and ef_fourier have one row per packing (column "
+             "seed; tau_target: the tau asked for, tau: the one sampled, capped below a packing's own "
+             "tau_m); ab_fbar_mean and cd_b2_mean the means over packings at each tau_target (b2 with "
+             "its Birge-scaled error as sampling error).",
              "ef_fourier: the free fit a_0 + a_1 sin 2phi + b_1 cos 2phi + a_2 sin 4phi - b_2 cos 4phi "
              "over the contacts' own angles (b2 in the paper's sign); errors are sandwich errors "
              "holding the contact-to-contact scatter, conservative for a_0, a_1, b_1 (the stress "
-             "constraints tie them to 1, 2 tau, 0 up to the fabric's anisotropy).",
+             "constraints tie them to 1, 2 tau, 0 up to the fabric's anisotropy). Panels (e, f) draw "
+             "the build's own packing.",
              "An ensemble that did not converge has infinite errors in these tables (converged = NO) "
-             "and is drawn hollow without error bars.",
+             "and is drawn hollow without error bars; a mean over packings with one of them has no "
+             "error bar either.",
              "Largest relative error is that of the plotted fbar points (b_2 itself can be ~0)."]
-    return FigureResult(tables={"ab_fbar": fbar, "cd_b2": b2t, "ef_fourier": pd.concat(four, ignore_index=True)},
+    return FigureResult(tables={"ab_fbar": fbar, "ab_fbar_mean": fbar_mean, "cd_b2": b2t,
+                                "cd_b2_mean": b2_mean, "ef_fourier": four},
                         max_rel_error=mre, max_rel_error_what=mwhat, notes=notes, uncertain=uncertain,
-                        extra={"zs": [float(z) for z in config.fig3_z], "N": int(config.N)})
+                        extra={"zs": [float(z) for z in config.fig3_z], "N": int(config.N), "K": K,
+                               "single_packing": single, "seed": int(config.seed)})
+
+
+def drawn_tables(res):
+    """``(fbar, b2)`` as panels (a-d) draw them: the build's own packing (columns as in
+    ``ab_fbar``, ``cd_b2``), or the packing means in the same columns (``fbar``,
+    ``fbar_stderr`` = the bar, ``converged``; ``tau`` the mean tau of each tau_target)."""
+    import pandas as pd
+    from analysis.packing_average import mean_rows
+
+    t = res.tables
+    if res.extra.get("single_packing", True):
+        seed = res.extra.get("seed")
+        fb, b2 = t["ab_fbar"], t["cd_b2"]
+        if seed is not None and "seed" in fb:
+            fb, b2 = fb[fb["seed"] == seed], b2[b2["seed"] == seed]
+        return fb, b2
+    bm = t["cd_b2_mean"]
+    tau = mean_rows(bm, "tau").set_index(["z_target", "tau_target"])["mean"]
+    fm = t["ab_fbar_mean"]
+    mean_tau = lambda d: [tau[(z, tt)] for z, tt in zip(d["z_target"], d["tau_target"])]  # noqa: E731
+    fb = pd.DataFrame(dict(z_target=fm["z_target"], phi=fm["phi"], fbar=fm["mean"], fbar_stderr=fm["mean_error"],
+                           converged=fm["converged"], tau=mean_tau(fm)))
+    b, c = mean_rows(bm, "b2"), mean_rows(bm, "b2_contacts")
+    b2 = pd.DataFrame(dict(z_target=b["z_target"], tau=mean_tau(b), b2=b["mean"], b2_stderr=b["mean_error"],
+                           b2_contacts=c["mean"], b2_contacts_stderr=c["mean_error"],
+                           converged=b["converged"] & c["converged"]))
+    return fb, b2
 
 
 def _draw_fbar(ax, res, z, draw_limit: bool):
@@ -120,7 +211,7 @@ def _draw_fbar(ax, res, z, draw_limit: bool):
     from analysis.angular import fbar_truncated, limit_curve
     from analysis.plotting import errorbar_converged, mark_principal_axes, pi_ticks
 
-    fbar, b2 = res.tables["ab_fbar"], res.tables["cd_b2"]
+    fbar, b2 = drawn_tables(res)
     phi = np.linspace(0, np.pi, 300)
     d = fbar[fbar["z_target"] == z]
     for i, t in enumerate(sorted(d["tau"].unique())):
@@ -148,7 +239,7 @@ def _draw_fbar(ax, res, z, draw_limit: bool):
 def _draw_b2(ax, res, z):
     from analysis.plotting import errorbar_converged
 
-    d = res.tables["cd_b2"]
+    d = drawn_tables(res)[1]
     d = d[d["z_target"] == z].sort_values("tau")
     se = d["b2_stderr_scaled"] if "b2_stderr_scaled" in d else d["b2_stderr"]
     ax.plot(d["tau"], d["b2"], "-", color="k", lw=0.6)
@@ -167,6 +258,8 @@ def _draw_coefficients(ax, res, z):
     from analysis.plotting import errorbar_converged
 
     d = res.tables["ef_fourier"]
+    if res.extra.get("seed") is not None and "seed" in d:
+        d = d[d["seed"] == res.extra["seed"]]
     d = d[d["z_target"] == z].sort_values("tau")
     for col, mk, lab in (("a0", "o", "$a_0$"), ("a1_over_2tau", "s", r"$a_1/2\tau$"),
                          ("b1", "^", "$b_1$"), ("b2", "D", "$b_2$")):
@@ -196,6 +289,8 @@ def draw(res: FigureResult, out_dir) -> list:
         _draw_coefficients(axs[2, k], res, z)
         axs[2, k].set_title(rf"({'abcdefgh'[2 * nz + k]}) free fit, $z = {z:g}$: "
                             r"$a_0 = 1$, $a_1 = 2\tau$, $b_1 = 0$?", fontsize=10)
-    fig.suptitle(rf"Mean force per contact direction $\bar f(\phi)$, $N = {res.extra['N']}$", fontsize=11)
+    K = int(res.extra.get("K", 1))
+    how = "" if res.extra.get("single_packing", True) else f"; (a-d): mean of {K} packings per z $\\pm$ sem"
+    fig.suptitle(rf"Mean force per contact direction $\bar f(\phi)$, $N = {res.extra['N']}$" + how, fontsize=11)
     fig.tight_layout()
     return save_figure(fig, out_dir, NAME)

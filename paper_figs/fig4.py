@@ -28,6 +28,15 @@ packing standard deviation as error bar, the table ``tau_m_spread`` gives it
 per z, ``tau_m_spread_packings`` lists every packing, and
 ``tau_m_spread_fit`` fits ``tau_m = a 2(z-4)/z`` over the per-packing values
 with the packing spread of each z as their error.
+
+With ``config.sample_packings`` = K_s > 1 the sweep of panel (a) is sampled on
+K_s packings per z (:meth:`~paper_figs.config.RunConfig.sample_seeds`: the
+build's own and the first extra ones) and drawn as the packing mean at each
+tau / tau_m (:func:`packing_means`, :mod:`analysis.packing_average`), with
+the sem over packings as error bar; ``a_L_of_tau`` and ``a_ellipse_fits``
+hold every packing (column ``seed``), ``a_L_of_tau_mean`` and
+``a_ellipse_fits_mean`` the means.  Panels (c, d, e) use the build's own
+packing; ``config.single_packing`` draws (a) from it too.
 """
 
 from __future__ import annotations
@@ -36,7 +45,7 @@ import math
 from dataclasses import dataclass
 
 from .report import FigureResult, max_rel, save_figure
-from .plan import Need, PackingBoundTask, PackingTask, Tau, plan_spread_packings
+from .plan import Need, PackingBoundTask, PackingTask, Tau, on_packings, plan_spread_packings
 
 NAME = "fig4"
 TITLE = "L(tau) with ellipse fits, the shrinking force space, L_m and tau_m scalings, z_eff(tau)"
@@ -47,8 +56,10 @@ SLICE_CUTS = 9
 
 
 def needs(config) -> list:
-    """One ensemble per (z, tau fraction), measuring z_eff (no histograms, no fbar)."""
-    return [Need(float(z), Tau.frac(f), OBSERVABLES) for z in config.z_values for f in config.tau_fractions]
+    """One ensemble per (z, tau fraction) on each of the ``config.sample_packings`` packings per
+    z (:func:`paper_figs.plan.on_packings`), measuring z_eff (no histograms, no fbar)."""
+    return on_packings(config, [Need(float(z), Tau.frac(f), OBSERVABLES) for z in config.z_values
+                                for f in config.tau_fractions])
 
 
 def needs_packings(config) -> list:
@@ -404,15 +415,79 @@ def z_eff_table(items, network, params=None):
                        params=params)
 
 
-def sweep(config, data, z, need_list):
+def sweep(config, data, z, need_list, seed=None):
     """``(size table, ellipse fit, views)`` of one z from the ensembles of ``need_list``
-    (:func:`size_and_fit`; views in tau order)."""
-    views = [data.get(n) for n in need_list if float(n.z) == float(z)]
+    on the packing of ``seed`` (default: the build's own) (:func:`size_and_fit`; views in tau
+    order; the table carries ``seed``)."""
+    seed = int(config.seed) if seed is None else int(seed)
+    views = [data.get(n) for n in need_list if float(n.z) == float(z) and n.packing_seed(config) == seed]
     views = sorted({v.task.key: v for v in views}.values(), key=lambda v: v.tau)
-    pk = data.packing(z)
-    params = dict(N=config.N, z=float(z), z_reached=float(pk["z_reached"]))
+    pk = data.packing(z, seed)
+    params = dict(N=config.N, z=float(z), z_reached=float(pk["z_reached"]), seed=seed)
     table, fit = size_and_fit([(v.tau, v.result) for v in views], float(pk["tau_max"]), params)
     return table, fit, views
+
+
+def _packing_sweeps(config, data, nds) -> tuple:
+    """Fig. 4(a) on every sampled packing: ``(size rows, ellipse rows, fits, uncertain)``.
+
+    ``fits`` maps ``(z, seed)`` to the :class:`~analysis.ellipse.EllipseFit`;
+    the rows carry ``seed``, ``main`` (the build's own packing) and
+    ``tau_frac`` (tau / tau_m rounded, the column the packing mean groups by).
+    """
+    sizes, rows, fits, uncertain = [], [], {}, []
+    for seed in config.sample_seeds():
+        for z in config.z_values:
+            pk = data.packing(z, seed)
+            table, fit, views = sweep(config, data, z, nds, seed)
+            main = seed == int(config.seed)
+            table["main"] = main
+            table["tau_frac"] = table["tau_over_tau_m"].round(6)
+            sizes.append(table)
+            fits[(float(z), seed)] = fit
+            rows.append(fit.table(params=dict(N=config.N, N_particles=int(pk["n_particles"]),
+                                              z=float(pk["z_reached"]), z_target=float(z), seed=seed,
+                                              main=main)))
+            uncertain += [f"{v.describe(config.seed)}: {v.uncertain}" for v in views if v.uncertain]
+            if pk["yield_status"] != "OPTIMAL":
+                uncertain.append(f"z = {z:g}, packing seed {seed}: tau_m LP status {pk['yield_status']}")
+    return sizes, rows, fits, uncertain
+
+
+def packing_means(size, ell):
+    """The packing means of Fig. 4(a) (:func:`analysis.packing_average.packing_mean`).
+
+    Returns
+    -------
+    L_mean : pandas.DataFrame
+        ``L`` and ``tau`` per ``(z, tau_frac)`` over the sampled packings (at
+        a fixed tau / tau_m of each packing; tau exact, so its ``sd`` is the
+        packing spread of the x position).
+    fit_mean : pandas.DataFrame
+        ``L_m`` and ``tau_m_fit`` per ``z_target``, the per-packing fits with
+        their Birge-scaled errors as sampling errors (the unscaled ones for a
+        fit without degrees of freedom, where the Birge factor is undefined).
+    """
+    from analysis.packing_average import packing_mean
+
+    L_mean = packing_mean(size, ["L", "tau"], by=("z", "tau_frac"), ok="ok", stderr={"tau": None})
+    # the Birge-scaled error where the fit has degrees of freedom, else the propagated one
+    fits = ell.assign(**{f"{q}_stderr_used": ell[f"{q}_stderr_scaled"].fillna(ell[f"{q}_stderr"])
+                         for q in ("L_m", "tau_m_fit")})
+    fit_mean = packing_mean(fits, ["L_m", "tau_m_fit"], by=("z_target",),
+                            stderr={"L_m": "L_m_stderr_used", "tau_m_fit": "tau_m_fit_stderr_used"})
+    return L_mean, fit_mean
+
+
+def bar_note(K: int, what: str) -> str:
+    """The report's sentence on the error bar of a packing mean over ``K`` packings."""
+    if K > 1:
+        return (f"{what}: the mean over K_s = {K} packings per z; error bar: the sem over packings "
+                "(packing sd / sqrt(K_s)), which holds the packing-to-packing spread and the sampling "
+                "noise of each packing; sampling_stderr (sqrt(sum se_i^2) / K_s) is the sampling error "
+                "alone.")
+    return (f"{what}: one packing per z (K_s = 1; --packings K for more): the error bar is the sampling "
+            "error alone; the packing-to-packing spread is not measured.")
 
 
 def compute(config, data) -> FigureResult:
@@ -422,38 +497,34 @@ def compute(config, data) -> FigureResult:
     from analysis.scaling import fit_scalings, scaling_table
 
     nds = needs(config)
-    sizes, fits, rows, zeffs, uncertain = [], {}, [], [], []
+    sizes, rows, fits_all, uncertain = _packing_sweeps(config, data, nds)
+    fits = {z: f for (z, seed), f in fits_all.items() if seed == int(config.seed)}
+    zeffs = []
     for z in config.z_values:
         pk = data.packing(z)
-        table, fit, views = sweep(config, data, z, nds)
-        sizes.append(table)
-        fits[float(z)] = fit
-        rows.append(fit.table(params=dict(N=config.N, N_particles=int(pk["n_particles"]),
-                                          z=float(pk["z_reached"]), z_target=float(z))))
+        views = sweep(config, data, z, nds)[2]
         ze = z_eff_table([(v.tau, v.result) for v in views], data.network(z),
                          params=dict(z_target=float(z), z_reached=float(pk["z_reached"])))
         ok = {round(v.tau, 12): _view_ok(v) for v in views}
         ze["converged"] = [ok.get(round(t, 12), True) for t in ze["tau"]]
         zeffs.append(ze)
-        for v in views:
-            if v.uncertain:
-                uncertain.append(f"{v.describe()}: {v.uncertain}")
-        if pk["yield_status"] != "OPTIMAL":
-            uncertain.append(f"z = {z:g}: tau_m LP status {pk['yield_status']}")
     size = pd.concat(sizes, ignore_index=True)
     size["ok"] = size["exact"].astype(bool) | (size["converged"].fillna(False).astype(bool)
                                                & np.isfinite(size["L_stderr"].astype(float)))
     ell = pd.concat(rows, ignore_index=True)
-    scal = scaling_table(ell)
+    L_mean, fit_mean = packing_means(size, ell)
+    size["K_s"] = ell["K_s"] = int(config.sample_packings)
+    scal = scaling_table(ell[ell["main"]].drop(columns=["seed", "main", "K_s"]).reset_index(drop=True))
     laws = fit_scalings(scal)
     zeff = pd.concat(zeffs, ignore_index=True)
     zref = zeff[np.isclose(zeff["threshold"], DEFAULT_THRESHOLD)].reset_index(drop=True)
     sampled = size[~size["exact"].astype(bool)]
-    what = [f"L at z = {r.z:g}, tau = {r.tau:.3g}" for r in sampled.itertuples()]
+    what = [f"L at z = {r.z:g}, tau = {r.tau:.3g}, packing seed {r.seed}" for r in sampled.itertuples()]
     mre, mwhat = max_rel(sampled["L"], sampled["L_stderr"], what)
     for r in ell.itertuples():
         if r.chi2_dof > 3:
-            uncertain.append(f"ellipse fit at z = {r.z_target:g}: chi2/dof = {r.chi2_dof:.3g} "
+            who = "" if r.main else f", packing seed {r.seed}"
+            uncertain.append(f"ellipse fit at z = {r.z_target:g}{who}: chi2/dof = {r.chi2_dof:.3g} "
                              "(the ellipse law is only approximate here; use the scaled errors)")
     tables_spread = {}
     if int(config.spread_packings) > 0:
@@ -480,7 +551,10 @@ def compute(config, data) -> FigureResult:
              "sensitivity table gives it at other thresholds.",
              "Panels (c, d) draw the Birge-scaled errors of L_m and tau_m^fit "
              "(L_m_stderr_scaled, tau_m_fit_stderr_scaled: the fit's error times "
-             "sqrt(max(1, chi2/dof))); the unscaled ones are in the table too."]
+             "sqrt(max(1, chi2/dof))); the unscaled ones are in the table too. They are the fits of "
+             "the build's own packing of each z (cd_scaling); a_ellipse_fits holds the fit of every "
+             "sampled packing and a_ellipse_fits_mean their packing mean.",
+             _panel_a_note(config)]
     if tables_spread:
         notes.append(
             f"Beyond the paper: tau_m_spread combines the exact (LP) tau_m of the main packing and "
@@ -494,10 +568,27 @@ def compute(config, data) -> FigureResult:
             "fits every packing's tau_m with its z's sd as error; cd_scaling_fits fits the main "
             "packing of each z only.")
     return FigureResult(
-        tables={"a_L_of_tau": size, "a_ellipse_fits": ell, **tables_slice, "cd_scaling": scal,
+        tables={"a_L_of_tau": size, "a_L_of_tau_mean": L_mean, "a_ellipse_fits": ell,
+                "a_ellipse_fits_mean": fit_mean, **tables_slice, "cd_scaling": scal,
                 "cd_scaling_fits": laws, "e_z_eff": zref, "e_z_eff_all_thresholds": zeff, **tables_spread},
         max_rel_error=mre, max_rel_error_what=mwhat, notes=notes, uncertain=uncertain,
-        extra={"fits": fits, "slice": slice_p, "N": int(config.N)})
+        extra={"fits": fits, "slice": slice_p, "N": int(config.N), "K": int(config.sample_packings),
+               "single_packing": bool(config.single_packing) or int(config.sample_packings) == 1})
+
+
+def _panel_a_note(config) -> str:
+    """Which L(tau) panel (a) draws and what its error bars hold."""
+    K = int(config.sample_packings)
+    if K > 1 and config.single_packing:
+        return (f"Panel (a) draws the build's own packing of each z (--single-packing); its error bars are "
+                f"that packing's sampling errors. a_L_of_tau has every one of the K_s = {K} sampled packings "
+                "per z (column seed) and a_L_of_tau_mean their mean at each tau / tau_m (tau_frac).")
+    txt = bar_note(K, "Panel (a), L(tau)")
+    if K > 1:
+        txt += (" Each point is at a fixed tau / tau_m of each packing (tau_frac): x is the packing mean of "
+                "tau with its sd as horizontal bar; the curve is the ellipse with the packing means of the "
+                "fitted L_m and tau_m (a_ellipse_fits_mean). a_L_of_tau has every packing (column seed).")
+    return txt
 
 
 def _view_ok(v) -> bool:
@@ -513,11 +604,28 @@ def _scaled(scal, name: str):
 
 
 def _draw_L(ax, res, col):
+    if res.extra.get("single_packing", True):
+        _draw_L_single(ax, res, col)
+    else:
+        _draw_L_mean(ax, res, col)
+    ax.set_xlabel(r"$\tau$")
+    ax.set_ylabel(r"$L$")
+    K = int(res.extra.get("K", 1))
+    what = "" if res.extra.get("single_packing", True) else rf"; mean of {K} packings $\pm$ sem"
+    ax.set_title(r"(a) size of $\mathbf{F}_\tau$; curves: $(L/L_m)^2 + (\tau/\tau_m)^2 = 1$" + what,
+                 fontsize=9)
+    ax.legend(fontsize=7)
+
+
+def _draw_L_single(ax, res, col):
+    """Panel (a) from the build's own packing of each z, with its sampling errors."""
     import numpy as np
     from analysis.ellipse import ellipse_L
     from analysis.plotting import errorbar_converged
 
     size = res.tables["a_L_of_tau"]
+    if "main" in size:
+        size = size[size["main"].astype(bool)]
     for z in sorted(size["z"].unique()):
         d = size[size["z"] == z]
         errorbar_converged(ax, d["tau"], d["L"], d["L_stderr"], d["ok"], fmt="o", ms=4, color=col[z],
@@ -525,10 +633,33 @@ def _draw_L(ax, res, col):
         f = res.extra["fits"][z]
         t = np.linspace(0, f.tau_m, 200)
         ax.plot(t, ellipse_L(t, f.L_m, f.tau_m), "-", color=col[z], lw=1)
-    ax.set_xlabel(r"$\tau$")
-    ax.set_ylabel(r"$L$")
-    ax.set_title(r"(a) size of $\mathbf{F}_\tau$; curves: $(L/L_m)^2 + (\tau/\tau_m)^2 = 1$", fontsize=9)
-    ax.legend(fontsize=7)
+
+
+def _draw_L_mean(ax, res, col):
+    """Panel (a) as packing means: L +- sem at the mean tau +- sd of each tau / tau_m; the ellipse of
+    the mean fitted L_m and tau_m."""
+    import numpy as np
+    from analysis.ellipse import ellipse_L
+    from analysis.packing_average import mean_rows
+    from analysis.plotting import errorbar_converged
+
+    m = res.tables["a_L_of_tau_mean"]
+    L, tau = mean_rows(m, "L"), mean_rows(m, "tau")
+    fm = res.tables["a_ellipse_fits_mean"]
+    Lm, tm = mean_rows(fm, "L_m").set_index("z_target"), mean_rows(fm, "tau_m_fit").set_index("z_target")
+    zr = res.tables["a_L_of_tau"].groupby("z")["z_reached"].mean()
+    for z in sorted(L["z"].unique()):
+        sel = (L["z"] == z).to_numpy()
+        x, xe = tau.loc[sel, "mean"].to_numpy(float), tau.loc[sel, "sd"].to_numpy(float)
+        y = L.loc[sel, "mean"].to_numpy(float)
+        # the horizontal bars (packing sd of tau) apart: the vertical ones follow convergence
+        ax.errorbar(x, y, xerr=np.nan_to_num(xe), fmt="none", color=col[z], lw=0.8, capsize=0)
+        errorbar_converged(ax, x, y, L.loc[sel, "mean_error"], L.loc[sel, "converged"], fmt="o", ms=4, color=col[z],
+                           capsize=2, label=rf"$z = {zr[z]:.2f}$ (mean of {int(L.loc[sel, 'K'].max())})")
+        a, b = float(Lm.loc[z, "mean"]), float(tm.loc[z, "mean"])
+        if np.isfinite(a) and np.isfinite(b) and b > 0:
+            t = np.linspace(0, b, 200)
+            ax.plot(t, ellipse_L(t, a, b), "-", color=col[z], lw=1)
 
 
 def draw_slice(ax, p) -> None:
@@ -631,6 +762,7 @@ def draw(res: FigureResult, out_dir) -> list:
     import matplotlib.pyplot as plt
 
     size = res.tables["a_L_of_tau"]
+    size = size[size["main"].astype(bool)] if "main" in size else size
     fig = plt.figure(figsize=(13, 8.2))
     gs = fig.add_gridspec(2, 3, hspace=0.32, wspace=0.28)
     cmap = plt.get_cmap("viridis")

@@ -234,6 +234,7 @@ def _sample_tables(config, data, s):
         for df, out in ((fb, fbars), (pf, pfns)):
             df.insert(0, "tau", row["tau"])
             df.insert(0, "mu", row["mu"])
+            df["converged"] = row["converged"]     # an unconverged ensemble's errors are inf: flagged
             out.append(df)
     return pd.DataFrame(rows), pd.concat(fbars, ignore_index=True), pd.concat(pfns, ignore_index=True), uncertain
 

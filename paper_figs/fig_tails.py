@@ -4,7 +4,7 @@ The force network ensemble predicts a distribution of contact forces that
 decays faster than exponentially, ``P(f) ~ exp(-c f^a)`` with ``a`` close to 2
 in 2D (van Eerd, Ellenbroek, van Hecke, Snoeijer & Vlugt, Phys. Rev. E 75,
 060302 (2007), doi:10.1103/PhysRevE.75.060302).  A direct histogram of F_tau
-ends near f = 3-4; windows on single contact forces
+ends near f = 3-5; windows on single contact forces
 (:func:`polytope.sampling.windowed.windowed_marginal`) go down to the floor.
 
 (a) ``P(f)`` at ``tau = 0`` for each N of the settings, windowed (points with
@@ -14,10 +14,15 @@ ends near f = 3-4; windows on single contact forces
     ``pi/16`` of the major axis ``phi = pi/4`` (the compressive principal
     direction of ``sigma_xy > 0``) and of the minor axis ``3 pi/4``.
 
-Each contact's windows are one task (``TailTask``): the task samples F_tau
-directly (fixed seed and length, so every task of a case sees the same
-direct sample), chooses the case's contacts from it
-(:func:`analysis.tails.select_contacts`) and runs the windows of its own.
+A case (N, tau, axis) runs as ``parts`` tasks (``TailTask``).  Every part
+samples F_tau twice with fixed seeds, so all parts see the same samples: the
+*census* (a histogram of all the case's contacts, and each contact's mean
+and spread, from which :func:`analysis.tails.design_tail` draws the
+contacts to measure and their depths) and the *direct sample* (window 0 of
+every contact's windows, kept samples).  The census is independent of the
+windows, so the check of the windowed P(f) against it is a check between
+independent estimates.  Each part then runs the windows of its share of the
+drawn contacts.
 """
 
 from __future__ import annotations
@@ -38,56 +43,69 @@ AXES = {"all": None, "major": math.pi / 4, "minor": 3 * math.pi / 4}
 
 @dataclass(frozen=True)
 class TailSettings:
-    """What the tail figure computes at a run size (enters every task's key)."""
+    """What the tail figure computes at a run size (enters every task's key).
+
+    ``levels``: per depth level of the design, the lowest P it covers (None: the
+    floor) and its number of draws (:func:`analysis.tails.design_tail`).
+    """
 
     Ns: tuple = (256, 1024)
     shear_N: int = 256
     floor: float = 1e-30
-    n_top: int = 2
-    n_random: int = 2
-    n_samples: int = 600         # per window and chain (billiard trajectories)
-    direct_samples: int = 1500   # the direct sample of F_tau, per chain
+    levels: tuple = ((1e-5, 8), (1e-14, 4), (None, 3))
+    defensive: float = 0.2
+    eta: float = 0.01
+    n_samples: int = 300         # per window and chain (billiard trajectories)
+    window_burn_in: int = 40     # per window started from the previous window's draws
+    census_samples: int = 1500   # the census sample of F_tau, per chain
+    direct_samples: int = 600    # the direct sample (window 0), per chain, all kept
     chains: int = 4
     overlap: float = 0.1
     df: float = 0.1              # bins of f (units of the mean force)
     max_windows: int = 60
     shear_fraction: float = 0.5
+    parts: int = 2
 
     def inputs(self) -> dict:
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+        def plain(v):
+            return [plain(x) for x in v] if isinstance(v, tuple) else v
+        return {k: plain(v) for k, v in asdict(self).items()}
 
 
 def settings_for(config) -> TailSettings:
     """The settings of ``config.name``: "paper" (N = 256 and 1024 to 1e-30), "quick"
-    (N = 256 to 1e-10), "tiny" (N = 64, 1e-4, few windows)."""
+    (N = 256 to 1e-10), "tiny" (N = 64, 1e-5, few windows)."""
     if config.name == "tiny":
-        return TailSettings(Ns=(int(config.N),), shear_N=int(config.N), floor=1e-4, n_top=1, n_random=2,
-                            n_samples=200, direct_samples=800, chains=2, df=0.25, max_windows=6)
+        return TailSettings(Ns=(int(config.N),), shear_N=int(config.N), floor=1e-5, levels=((1e-3, 4), (None, 2)),
+                            n_samples=150, window_burn_in=20, census_samples=600, direct_samples=300, chains=2,
+                            df=0.25, max_windows=8)
     if config.name == "quick":
-        return TailSettings(Ns=(256,), shear_N=256, floor=1e-10, n_samples=400, direct_samples=1000)
+        return TailSettings(Ns=(256,), shear_N=256, floor=1e-10, levels=((1e-5, 8), (None, 6)))
     return TailSettings()
 
 
 @dataclass(frozen=True)
 class TailTask(PackingBoundTask):
-    """The windowed density of one contact's force in one case (N, tau, axis)."""
+    """One part of a case (N, tau, axis): the windows of its share of the drawn contacts."""
 
     packing: PackingTask
     tau_fraction: float
     axis: str
-    slot: int                 # position in the case's design: top stratum first, then the random ones
+    part: int
     settings: TailSettings
 
     def inputs(self) -> dict:
-        return {"kind": "tail_contact", "packing": self.packing.inputs(), "tau_fraction": float(self.tau_fraction),
-                "axis": self.axis, "slot": int(self.slot), "settings": self.settings.inputs()}
+        return {"kind": "tail_part", "packing": self.packing.inputs(), "tau_fraction": float(self.tau_fraction),
+                "axis": self.axis, "part": int(self.part), "settings": self.settings.inputs()}
 
     def label(self) -> str:
         return (f"tail N={self.packing.N} z={self.packing.z:g} tau={self.tau_fraction:g} tau_m "
-                f"axis={self.axis} contact #{self.slot}")
+                f"axis={self.axis} part {self.part + 1}/{self.settings.parts}")
 
     def cost_hint(self) -> float:
-        return float(self.packing.N) * self.settings.n_samples * math.log(1 / self.settings.floor)
+        s = self.settings
+        draws = sum(m for _, m in s.levels)
+        return float(self.packing.N) * s.n_samples * math.log(1 / s.floor) * draws / s.parts
 
     def run(self, payload) -> dict:
         import time
@@ -103,66 +121,86 @@ def _case_seed(task: TailTask) -> list:
             list(AXES).index(task.axis)]
 
 
-def _direct(task: TailTask, P, net, edges):
-    """The case's direct sample (the same in every task of the case) and its design."""
-    import warnings
-
+def _candidates(task: TailTask, P, net):
     import numpy as np
-    from polytope.errors import ConvergenceWarning
-    from analysis.tails import select_contacts
-    from polytope import sample
-    from polytope.sampling import LabelHistogram
 
-    s = task.settings
     centre = AXES[task.axis]
     if centre is None:
-        cand = np.arange(P.n)
-    else:
-        d = np.abs(((np.asarray(net.phi) - centre + np.pi / 2) % np.pi) - np.pi / 2)
-        cand = np.flatnonzero(d <= AXIS_HALF_WIDTH)
-    labels = np.zeros(P.n, np.int64)
-    labels[cand] = 1
-    with warnings.catch_warnings():   # recorded in the payload (direct_converged), reported by compute
-        warnings.simplefilter("ignore", ConvergenceWarning)
-        res = sample(P, "billiard", chains=s.chains, n_steps=s.direct_samples,
-                     rng=np.random.SeedSequence(_case_seed(task)),
-                     observables=(LabelHistogram(labels, edges, name="direct", n_labels=2),))
-    sd = np.sqrt(np.asarray(res.var)[cand])
-    live = sd > 0
-    design = select_contacts(np.asarray(res.mean)[cand][live], sd[live], floor=s.floor, n_top=s.n_top,
-                             n_random=min(s.n_random, int(live.sum()) - s.n_top),
-                             rng=np.random.SeedSequence(_case_seed(task) + [1]))
-    idx = cand[live]
-    return res, [int(idx[i]) for i in design["top"]], [int(idx[i]) for i in design["random"]], design, len(cand)
+        return np.arange(P.n)
+    d = np.abs(((np.asarray(net.phi) - centre + np.pi / 2) % np.pi) - np.pi / 2)
+    return np.flatnonzero(d <= AXIS_HALF_WIDTH)
 
 
-def _own_direct(task: TailTask, P, j: int, edges):
-    """A direct histogram of contact j alone (an independent sample): the check of its windows."""
+def _census(task: TailTask, P, cand, edges):
+    """The census sample (histogram of the candidates, their moments) and the design drawn from it."""
     import warnings
 
     import numpy as np
+    from analysis.tails import design_tail
     from polytope import sample
     from polytope.errors import ConvergenceWarning
     from polytope.sampling import LabelHistogram
 
     s = task.settings
-    lab = np.zeros(P.n, np.int64)
-    lab[j] = 1
-    with warnings.catch_warnings():   # an unconverged check sample has inf errors: its bins drop out
+    labels = np.zeros(P.n, np.int64)
+    labels[cand] = 1
+    with warnings.catch_warnings():   # recorded in the payload (census_converged), reported by compute
         warnings.simplefilter("ignore", ConvergenceWarning)
-        res = sample(P, "billiard", chains=s.chains, n_steps=s.direct_samples,
-                     rng=np.random.SeedSequence(_case_seed(task) + [3, int(j)]),
-                     observables=(LabelHistogram(lab, edges, name="own", n_labels=2),))
-    return res.observables["own"]
+        res = sample(P, "billiard", chains=s.chains, n_steps=s.census_samples,
+                     rng=np.random.SeedSequence(_case_seed(task) + [0]),
+                     observables=(LabelHistogram(labels, edges, name="census", n_labels=2),))
+    sd = np.sqrt(np.asarray(res.var)[cand])
+    live = cand[sd > 0]          # contacts that carry no force in any state have no tail
+    design = design_tail(np.asarray(res.mean)[live], np.sqrt(np.asarray(res.var)[live]), floor=s.floor,
+                         levels=s.levels, defensive=s.defensive, eta=s.eta,
+                         rng=np.random.SeedSequence(_case_seed(task) + [1]))
+    return res, live, design
+
+
+def _share(design, part: int, parts: int):
+    """This part's distinct contacts (positions in ``design["contacts"]``): dealt out largest expected
+    cost first (the decades of its deepest level), each to the part with the least expected cost so far."""
+    import numpy as np
+
+    cost = -np.log(np.asarray(design["p_levels"])[design["deepest"]])
+    order = np.lexsort((-design["pi_mix"][design["contacts"]], -cost))
+    load, mine = np.zeros(parts), []
+    for i in order:
+        k = int(np.argmin(load))
+        load[k] += cost[i]
+        if k == part:
+            mine.append(int(i))
+    return mine
+
+
+def _measure(task: TailTask, P, j: int, design_row: dict, direct, edges):
+    import warnings
+
+    import numpy as np
+    from polytope.errors import ConvergenceWarning
+    from polytope.sampling.windowed import windowed_marginal
+
+    s = task.settings
+    c = np.zeros(P.n)
+    c[j] = 1.0
+    t_stop = float(design_row["t_stop"])
+    with warnings.catch_warnings():   # recorded per window (converged, max_rhat), reported by compute
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        return windowed_marginal(P, c, floor=float(design_row["floor"]), overlap=s.overlap, n_samples=s.n_samples,
+                                 chains=s.chains, method="billiard", max_windows=s.max_windows, edges=edges,
+                                 window_burn_in=s.window_burn_in, direct=direct,
+                                 t_stop=t_stop if math.isfinite(t_stop) else None,
+                                 rng=np.random.SeedSequence(_case_seed(task) + [3, int(j)]))
 
 
 def _run_tail_task(task: TailTask, payload) -> dict:
+    import time
     import warnings
 
     import numpy as np
-    from polytope.errors import ConvergenceWarning
     import yielding
-    from polytope.sampling.windowed import windowed_marginal
+    from polytope import sample
+    from polytope.errors import ConvergenceWarning
 
     from .codecs import network_from_payload
 
@@ -171,31 +209,54 @@ def _run_tail_task(task: TailTask, payload) -> dict:
     P = yielding.force_space(net, task.tau_fraction * float(payload["tau_max"]))
     f_end = 3.0 * math.sqrt(math.log(1.0 / s.floor))     # beyond the reach at the floor (mean force 1)
     edges = np.arange(0.0, f_end + s.df, s.df)
-    res, top, rnd, design, n_cand = _direct(task, P, net, edges)
-    chosen = top + rnd
-    if task.slot >= len(chosen):
-        raise ValueError(f"slot {task.slot} beyond the {len(chosen)} contacts of the design")
-    j = chosen[task.slot]
-    c = np.zeros(P.n)
-    c[j] = 1.0
-    with warnings.catch_warnings():   # recorded per window (converged, max_rhat), reported by compute
+    c0 = time.process_time()
+    cres, live, design = _census(task, P, _candidates(task, P, net), edges)
+    with warnings.catch_warnings():   # recorded in the payload (direct_converged)
         warnings.simplefilter("ignore", ConvergenceWarning)
-        wm = windowed_marginal(P, c, floor=s.floor * 1e-2, overlap=s.overlap, n_samples=s.n_samples,
-                               chains=s.chains, method="billiard", max_windows=s.max_windows, edges=edges,
-                               rng=np.random.SeedSequence(_case_seed(task) + [2, int(j)]))
-    own = _own_direct(task, P, j, edges)
-    h = res.observables["direct"]
-    d = wm.diagnostics
-    return dict(edges=edges, density=np.asarray(wm.density), log_density_cov=wm.log_density_cov(),
-                log_density_stderr=np.asarray(wm.log_density_stderr), window=np.asarray(wm.window),
-                contact=int(j), stratum="top" if task.slot < len(top) else "random", n_candidates=int(n_cand),
-                n_top=len(top), n_random=len(rnd), f_star=float(design["f_star"]),
-                direct_density=np.asarray(h.density[1]), direct_stderr=np.asarray(h.density_stderr[1]),
-                direct_converged=bool(res.converged), n_windows=int(wm.n_windows), reached=wm.reached,
-                max_rhat=float(np.nanmax(d["rhat"])), min_ess_t=float(np.nanmin(d["ess_t"])),
-                converged=bool(wm.converged), t_max=float(wm.t_max), lo=np.asarray(wm.lo),
-                frac_up=np.asarray(wm.frac_up), own_direct_density=np.asarray(own.density[1]),
-                own_direct_stderr=np.asarray(own.density_stderr[1]), own_direct_counts=np.asarray(own.counts[1]))
+        direct = sample(P, "billiard", chains=s.chains, n_steps=s.direct_samples, max_keep=s.direct_samples,
+                        rng=np.random.SeedSequence(_case_seed(task) + [2]))
+    samples_cpu = time.process_time() - c0
+    mine = _share(design, task.part, s.parts)
+    rows = []
+    for i in mine:
+        row = {k: design[k][i] for k in ("contacts", "floor", "t_stop")}
+        wm = _measure(task, P, int(live[row["contacts"]]), row, direct, edges)
+        rows.append((i, wm))
+    return _payload(edges, cres, live, design, direct, rows, samples_cpu)
+
+
+def _payload(edges, cres, live, design, direct, rows, samples_cpu) -> dict:
+    """The flat payload: the census, the design, and per measured contact its windowed density."""
+    import numpy as np
+
+    h = cres.observables["census"]
+    K = max([wm.n_windows for _, wm in rows], default=1)
+    lzs = np.full((len(rows), K), np.nan)
+    for r, (_, wm) in enumerate(rows):
+        lzs[r, :wm.n_windows] = wm.log_Z_stderr
+    nb = edges.size - 1        # a part may hold no contact (fewer distinct draws than parts)
+    stack = (lambda f, dt=np.float64: np.array([f(wm) for _, wm in rows], dtype=dt).reshape(len(rows), nb))
+    levels_of_draws = np.concatenate([np.full(len(d), l) for l, d in enumerate(design["draws"])])
+    return dict(
+        edges=edges, n_candidates=int(design["n"]), live=np.asarray(live), bounds=design["bounds"],
+        m=design["m"], pi=design["pi"], draws=np.concatenate(design["draws"]), draw_level=levels_of_draws,
+        depth=design["depth"], design_floor=design["floor"], design_t_stop=design["t_stop"],
+        design_deepest=design["deepest"], design_contacts=design["contacts"],
+        census_density=np.asarray(h.density[1]), census_stderr=np.asarray(h.density_stderr[1]),
+        census_converged=bool(cres.converged), direct_converged=bool(direct.converged),
+        samples_cpu=float(samples_cpu),
+        rows=np.array([i for i, _ in rows], dtype=np.int64),
+        density=stack(lambda w: w.density), window=stack(lambda w: w.window, np.int64),
+        bin_stderr=stack(lambda w: w.bin_stderr), log_Z_stderr=lzs,
+        n_windows=np.array([wm.n_windows for _, wm in rows], dtype=np.int64),
+        reached=",".join(wm.reached for _, wm in rows),
+        max_rhat=np.array([np.nanmax(wm.diagnostics["rhat"]) for _, wm in rows]),
+        max_rhat_t=np.array([np.nanmax(wm.diagnostics["rhat_t"]) for _, wm in rows]),
+        min_ess_t=np.array([np.nanmin(wm.diagnostics["ess_t"]) for _, wm in rows]),
+        converged=np.array([wm.converged for _, wm in rows], dtype=bool),
+        contact_cpu=np.array([wm.cpu_time for _, wm in rows]),
+        t_max=np.array([wm.t_max for _, wm in rows]),
+        lo_last=np.array([wm.lo[-1] for _, wm in rows]))
 
 
 # --------------------------------------------------------------------------
@@ -223,19 +284,50 @@ def own_tasks(config, data) -> list:
     for N, tf, ax in _cases(config):
         pk = PackingTask(N, 5.0, int(config.seed), config.potential)
         data.packing_of(pk)      # KeyError if that packing failed: the figure fails, the build goes on
-        out += [TailTask(pk, tf, ax, k, s) for k in range(s.n_top + s.n_random)]
+        out += [TailTask(pk, tf, ax, k, s) for k in range(s.parts)]
     return out
 
 
 # --------------------------------------------------------------------------
 # compute and draw
 # --------------------------------------------------------------------------
+def _merge_parts(pays) -> tuple:
+    """The design (identical in every part) and the measured contacts of all parts."""
+    import numpy as np
+    from polytope.sampling.windowed import log_density_cov
+
+    p0 = pays[0]
+    for p in pays[1:]:
+        if not (np.array_equal(p["draws"], p0["draws"]) and np.array_equal(p["live"], p0["live"])):
+            raise ValueError("the parts of a case drew different designs (their census samples differ)")
+    lev = np.asarray(p0["draw_level"])
+    draws = [np.asarray(p0["draws"])[lev == l] for l in range(len(p0["m"]))]
+    design = dict(n=int(p0["n_candidates"]), bounds=np.asarray(p0["bounds"]), m=np.asarray(p0["m"]),
+                  pi=np.asarray(p0["pi"]), draws=draws)
+    measured, rows = {}, []
+    for p in pays:
+        reached = str(p["reached"]).split(",") if len(p["rows"]) else []
+        for r, i in enumerate(np.asarray(p["rows"])):
+            j = int(np.asarray(p0["design_contacts"])[i])
+            cov = log_density_cov(p["window"][r], p["log_Z_stderr"][r], p["bin_stderr"][r])
+            measured[j] = (np.asarray(p["density"][r]), cov)
+            rows.append(dict(contact=int(np.asarray(p0["live"])[j]), deepest_level=int(p0["design_deepest"][i]),
+                             draws=int(np.sum(np.asarray(p0["draws"]) == j)),
+                             pi_max=float(np.asarray(p0["pi"])[:, j].max()), floor=float(p0["design_floor"][i]),
+                             t_stop=float(p0["design_t_stop"][i]), n_windows=int(p["n_windows"][r]),
+                             reached=reached[r], f_last_window=float(p["lo_last"][r]), t_max=float(p["t_max"][r]),
+                             max_rhat=float(p["max_rhat"][r]), max_rhat_t=float(p["max_rhat_t"][r]),
+                             min_ess_t=float(p["min_ess_t"][r]),
+                             converged=bool(p["converged"][r]), cpu_time=float(p["contact_cpu"][r])))
+    return design, measured, rows
+
+
 def _case_tables(config, data, case, tasks):
-    """(P(f) table, direct table, fit rows, per-contact rows, problems) of one case."""
+    """(P(f) table, direct table, fit row, per-contact rows, check row, problems) of one case."""
     import numpy as np
     import pandas as pd
     from analysis.errors import FitError
-    from analysis.tails import ensemble_tail, fit_tail
+    from analysis.tails import ensemble_tail, fit_tail, overlap_check
 
     N, tf, ax = case
     s = settings_for(config)
@@ -243,50 +335,53 @@ def _case_tables(config, data, case, tasks):
     p0 = pays[0]
     edges = np.asarray(p0["edges"])
     params = dict(N=N, z_target=5.0, tau_fraction=tf, axis=ax)
-    groups = {"top": [], "random": []}
-    for p in pays:
-        groups[str(p["stratum"])].append((np.asarray(p["density"]), np.asarray(p["log_density_cov"])))
-    dd, ds = np.asarray(p0["direct_density"]), np.asarray(p0["direct_stderr"])
-    table, lnC = ensemble_tail(edges, groups["top"], groups["random"], int(p0["n_candidates"]),
-                               floor=s.floor, census=(dd, ds), params=params)
+    design, measured, rows = _merge_parts(pays)
+    dd, ds = np.asarray(p0["census_density"]), np.asarray(p0["census_stderr"])
+    table, lnC = ensemble_tail(edges, design, measured, floor=s.floor, census=(dd, ds), params=params)
     fc = 0.5 * (edges[1:] + edges[:-1])
     ok = dd > 0
     direct = pd.DataFrame({"f": fc[ok], "P": dd[ok], "P_stderr": ds[ok]})
     for k, v in params.items():
         direct.insert(0, k, v)
-    problems = []
-    try:
-        fit = fit_tail(table["f"], table["lnP"], lnC, floor=s.floor, params=params)
-    except FitError as e:
-        problems.append(f"N = {N}, tau = {tf:g} tau_m, {ax}: no fit ({e})")
-        fit = pd.DataFrame([params])
-    contacts = pd.DataFrame([dict(params, contact=int(p["contact"]), stratum=str(p["stratum"]),
-                                  **_overlap_check(p),
-                                  n_windows=int(p["n_windows"]), reached=str(p["reached"]),
-                                  f_max_window=float(np.asarray(p["lo"])[-1]), t_max=float(p["t_max"]),
-                                  max_rhat=float(p["max_rhat"]), min_ess_t=float(p["min_ess_t"]),
-                                  converged=bool(p["converged"]), cpu_time=float(p["cpu_time"]),
-                                  wall_time=float(p["wall_time"])) for p in pays])
+    problems, fits = [], []
+    win = (table["source"] == "windowed").to_numpy()
+    for name, rows_ in (("f >= 2", np.ones(len(table), bool)), ("beyond the census", win)):
+        idx = np.flatnonzero(rows_)
+        try:
+            fits.append(fit_tail(table["f"].to_numpy()[idx], table["lnP"].to_numpy()[idx], lnC[np.ix_(idx, idx)],
+                                 floor=s.floor, params=dict(params, range=name)))
+        except FitError as e:
+            problems.append(f"N = {N}, tau = {tf:g} tau_m, {ax}: no fit over {name} ({e})")
+            fits.append(pd.DataFrame([dict(params, range=name)]))
+    fit = pd.concat(fits, ignore_index=True)
+    contacts = pd.DataFrame([dict(params, **r) for r in rows])
+    chk = overlap_check(table, f_from=float(np.asarray(p0["depth"])[0, 0]))
+    junction = table[(table["source"] == "windowed") & np.isfinite(table["carried"])]
+    check = dict(params, **{f"check_{k}": v for k, v in chk.items()}, n_candidates=design["n"],
+                 draws=int(sum(design["m"])), distinct=len(measured),
+                 windows=int(contacts["n_windows"].sum()) if len(contacts) else 0,
+                 carried_at_junction=float(junction["carried"].iloc[0]) if len(junction) else np.nan,
+                 f_junction=float(junction["f"].iloc[0]) if len(junction) else np.nan,
+                 cpu_time=float(sum(p["cpu_time"] for p in pays)), samples_cpu=float(p0["samples_cpu"]))
+    problems += _case_problems(case, contacts, chk, pays)
+    return table, direct, fit, contacts, check, problems
+
+
+def _case_problems(case, contacts, chk, pays) -> list:
+    N, tf, ax = case
+    out = []
     bad = contacts[~contacts["converged"]]
-    for r in bad.itertuples():
-        problems.append(f"N = {N}, {ax}, contact {r.contact}: a window did not converge (R-hat {r.max_rhat:.4g})")
-    if not bool(p0["direct_converged"]):
-        problems.append(f"N = {N}, {ax}: the direct sample did not converge")
-    return table, direct, fit, contacts, problems
-
-
-def _overlap_check(p) -> dict:
-    """One contact's windowed density against an independent direct histogram of it, where the
-    direct one has at least 30 counts: chi2 over those bins and the largest |z|."""
-    import numpy as np
-
-    w, lse = np.asarray(p["density"]), np.asarray(p["log_density_stderr"])
-    d, dse, cnt = (np.asarray(p[k]) for k in ("own_direct_density", "own_direct_stderr", "own_direct_counts"))
-    ok = np.isfinite(w) & np.isfinite(lse) & np.isfinite(dse) & (cnt >= 30)
-    if not ok.any():
-        return dict(check_bins=0, check_chi2=np.nan, check_max_abs_z=np.nan)
-    z = (w[ok] - d[ok]) / np.hypot(w[ok] * lse[ok], dse[ok])
-    return dict(check_bins=int(ok.sum()), check_chi2=float(np.sum(z ** 2)), check_max_abs_z=float(np.abs(z).max()))
+    if len(bad):
+        out.append(f"N = {N}, tau = {tf:g} tau_m, {ax}: {len(bad)} of {len(contacts)} measured contacts have a "
+                   f"window whose sampler did not converge (largest R-hat of g {bad['max_rhat'].max():.4g}, of "
+                   f"the contact force itself {bad['max_rhat_t'].max():.4g}; smallest ESS of the force "
+                   f"{bad['min_ess_t'].min():.0f})")
+    if not all(bool(p["census_converged"]) and bool(p["direct_converged"]) for p in pays):
+        out.append(f"N = {N}, {ax}: the census or direct sample did not converge")
+    if chk["bins"] and chk["max_abs_z"] > 5.0:
+        out.append(f"N = {N}, tau = {tf:g} tau_m, {ax}: the windowed P(f) departs from the census by up to "
+                   f"{chk['max_abs_z']:.1f} sigma over {chk['bins']} bins (chi2 {chk['chi2']:.1f})")
+    return out
 
 
 def compute(config, data) -> FigureResult:
@@ -294,49 +389,49 @@ def compute(config, data) -> FigureResult:
 
     tasks = own_tasks(config, data)
     s = settings_for(config)
-    tabs, directs, fits, contacts, uncertain = [], [], [], [], []
-    per = s.n_top + s.n_random
+    out = {k: [] for k in ("a_p_f", "b_direct", "c_fits", "d_contacts", "e_overlap_check")}
+    uncertain = []
     for i, case in enumerate(_cases(config)):
-        t, d, f, c, probs = _case_tables(config, data, case, tasks[i * per:(i + 1) * per])
-        tabs.append(t)
-        directs.append(d)
-        fits.append(f)
-        contacts.append(c)
+        *tabs, check, probs = _case_tables(config, data, case, tasks[i * s.parts:(i + 1) * s.parts])
+        for k, t in zip(("a_p_f", "b_direct", "c_fits", "d_contacts"), tabs):
+            out[k].append(t)
+        out["e_overlap_check"].append(pd.DataFrame([check]))
         uncertain += probs
-    fit = pd.concat(fits, ignore_index=True)
-    # the design's limit, stated on every build: the random stratum is small
-    uncertain.append(
-        f"P(f) of all contacts beyond the direct histogram rests on {s.n_top} take-all and {s.n_random} "
-        "random contacts per case: the between-contact spread is estimated from that few, and contacts "
-        "outside the design that carry the intermediate tail are missed, so the combined P(f) can fall "
-        "below the direct histogram where both exist; the fitted exponents a are provisional")
+    levels = ", ".join(f"{m} to {'the floor' if p is None else f'{p:g}'}" for p, m in s.levels)
     notes = [
         "P(f): the distribution of all contact forces of the case (f in units of the mean force), from "
-        "windowed marginals of single contacts combined by a stratified design: the contacts of largest "
-        "Gaussian-extrapolated tail weight all measured, a uniform random sample of the rest "
-        "(analysis.tails). Errors: stitching (grows with the number of windows) and the between-contact "
-        "spread of the random stratum.",
-        "P is the direct histogram of all contacts where its relative error is <= 10 % (column "
-        "source), the windowed estimate beyond; d_contacts checks each measured contact's windowed "
-        "density against an independent direct histogram of that contact (check_chi2 over check_bins).",
-        "Fit: ln P = k - c f^a by generalised least squares over f >= 2 and P >= the floor, with the full "
-        "covariance of ln P; a_stderr_scaled = a_stderr sqrt(max(1, chi2/dof)).",
+        "windowed marginals of single contacts drawn with probability proportional to a size (the largest "
+        "Gaussian-extrapolated share of P over a depth range, with a uniform share) in depth levels "
+        f"({levels} draws; a draw followed down to its level's depth), combined by the Hansen-Hurwitz "
+        "estimator of each depth level from the draws of that level and the deeper ones (analysis.tails; "
+        f"column level). Errors: stitching (grows with the number of windows) and the between-draw spread "
+        f"within each level. Bias: downward, at most {s.eta:g} of P (a contact's terms below that are "
+        "not followed).",
+        "P is the census (direct histogram of all contacts, an independent sample) where its relative error "
+        "is <= 10 % (column source), the windowed estimate beyond. e_overlap_check compares the windowed "
+        "estimate with the census where the census error is <= 30 % and f is beyond the start of the first "
+        "depth level (check_chi2 over check_bins); "
+        "carried_at_junction is the share of the census carried by the distinct measured contacts where "
+        "the windowed estimate takes over.",
+        "Fit: ln P = k - c f^a by generalised least squares over f >= 2 and P >= the floor (solid lines), and "
+        "over the rows beyond the census only (column range; dashed), with the full covariance of ln P; "
+        "a_stderr_scaled = a_stderr sqrt(max(1, chi2/dof)).",
         f"Major/minor axes: contacts with |phi - pi/4| or |phi - 3 pi/4| <= pi/16 at tau = "
         f"{s.shear_fraction:g} tau_m (sigma_xy > 0: pi/4 is the compressive principal direction).",
     ]
-    return FigureResult(tables={"a_p_f": pd.concat(tabs, ignore_index=True),
-                                "b_direct": pd.concat(directs, ignore_index=True),
-                                "c_fits": fit, "d_contacts": pd.concat(contacts, ignore_index=True)},
-                        notes=notes, uncertain=uncertain)
+    tables = {k: pd.concat(v, ignore_index=True) for k, v in out.items()}
+    return FigureResult(tables=tables, notes=notes, uncertain=uncertain)
 
 
 def _label(fit, base):
     import numpy as np
 
-    r = fit.iloc[0] if len(fit) else None
-    if r is None or "a" not in fit.columns or not np.isfinite(r.get("a", np.nan)):
-        return base
-    return rf"{base}: $a = {r['a']:.2f} \pm {r['a_stderr_scaled']:.2f}$"
+    parts = []
+    for r in fit.itertuples():
+        if np.isfinite(getattr(r, "a", np.nan)):
+            where = r"$f \geq 2$" if r.range == "f >= 2" else r.range
+            parts.append(rf"$a = {r.a:.2f} \pm {r.a_stderr_scaled:.2f}$ ({where})")
+    return f"{base}: " + ", ".join(parts) if parts else base
 
 
 def _panel(ax, res, sel, title):
@@ -353,21 +448,22 @@ def _panel(ax, res, sel, title):
             mf &= (fit[k] == v).to_numpy()
         tt, dd, ff = t[m], d[md], fit[mf]
         col = f"C{i}"
-        ax.plot(dd["f"], dd["P"], "-", color="0.6", lw=2.5, alpha=0.7, zorder=1,
-                label="direct histogram" if i == 0 else None)
+        ok = (dd["P_stderr"] > 0) & (dd["P_stderr"] <= 0.5 * dd["P"])   # bins of more than a few counts
+        ax.plot(dd["f"][ok], dd["P"][ok], "-", color="0.6", lw=2.5, alpha=0.7, zorder=1,
+                label="direct histogram (error <= 50 %)" if i == 0 else None)
         lo = tt["P"] * np.exp(-tt["lnP_stderr"])
         hi = tt["P"] * np.exp(tt["lnP_stderr"])
         ax.errorbar(tt["f"], tt["P"], yerr=[tt["P"] - lo, hi - tt["P"]], fmt="o", ms=2.5, color=col,
                     elinewidth=0.8, label=_label(ff, lab), zorder=2)
-        if len(ff) and "a" in ff.columns and np.isfinite(ff["a"].iloc[0]):
-            r = ff.iloc[0]
-            xx = np.linspace(r["f_min"], r["f_max"], 100)
-            ax.plot(xx, np.exp(r["k"] - r["c"] * xx ** r["a"]), "-", color=col, lw=1)
+        for r, ls in zip(ff.itertuples(), ("-", "--")):
+            if np.isfinite(getattr(r, "a", np.nan)):
+                xx = np.linspace(r.f_min, r.f_max, 100)
+                ax.plot(xx, np.exp(r.k - r.c * xx ** r.a), ls, color=col, lw=1)
     ax.set_yscale("log")
     ax.set_xlabel(r"$f / \langle f \rangle$")
     ax.set_ylabel(r"$P(f)$")
     ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=6.5)
 
 
 def draw(res: FigureResult, out_dir) -> list:

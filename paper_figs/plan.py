@@ -25,7 +25,7 @@ from .observables import NAMES as OBSERVABLES
 from .observables import zeff_thresholds
 
 __all__ = ["OBSERVABLES", "Tau", "Need", "PackingTask", "SampleTask", "resolve", "plan_packings",
-           "plan_spread_packings", "plan_samples"]
+           "plan_spread_packings", "plan_samples", "on_packings"]
 
 
 @dataclass(frozen=True)
@@ -73,6 +73,9 @@ class Need:
         same chains are continued once per entry for that fraction of
         ``time_per_task`` (no target-error stop), each rung estimated from its
         own samples only.
+    seed : int or None
+        Seed of the packing to sample (same N, z and potential); None: the
+        build's own packing (``config.seed``).  See :func:`on_packings`.
     """
 
     z: float
@@ -82,6 +85,7 @@ class Need:
     budget: float = 1.0
     stop_at_target: bool = True
     ladder: tuple = ()
+    seed: int | None = None
 
     def __post_init__(self):
         if not isinstance(self.observables, frozenset):
@@ -92,13 +96,52 @@ class Need:
         if not isinstance(self.ladder, tuple) or any(
                 not (isinstance(b, float) and math.isfinite(b) and b > 0) for b in self.ladder):
             raise ConfigError(f"ladder fractions must be floats > 0, got ladder={self.ladder!r}")
+        if self.seed is not None and not (isinstance(self.seed, int) and not isinstance(self.seed, bool)
+                                          and self.seed >= 0):
+            raise ConfigError(f"seed must be None or an int >= 0, got seed={self.seed!r}")
 
     @classmethod
     def of(cls, z, tau: Tau, observables=(), *, replicate: int = 0, budget: float = 1.0,
-           stop_at_target: bool = True, ladder=()) -> "Need":
+           stop_at_target: bool = True, ladder=(), seed=None) -> "Need":
         """A :class:`Need` from loose values (any iterable of names, ladder of numbers)."""
         return cls(float(z), tau, frozenset(observables), int(replicate), float(budget),
-                   bool(stop_at_target), tuple(float(b) for b in ladder))
+                   bool(stop_at_target), tuple(float(b) for b in ladder), None if seed is None else int(seed))
+
+    def packing_seed(self, config) -> int:
+        """The seed of the packing this need samples: ``seed``, or ``config.seed`` when None."""
+        return int(config.seed) if self.seed is None else int(self.seed)
+
+
+def on_packings(config, needs) -> list:
+    """``needs`` on each of the ``config.sample_packings`` packings per z.
+
+    The needs themselves (the build's own packing) come first, then a copy of
+    each on every further packing of :meth:`RunConfig.sample_seeds`.  With one
+    packing per z the list is ``needs`` unchanged, so its tasks and cache keys
+    are those of a build that knows nothing of several packings.
+
+    Parameters
+    ----------
+    config : RunConfig
+    needs : sequence of Need
+        Needs on the build's own packing (``seed`` None).
+
+    Returns
+    -------
+    list of Need
+
+    Examples
+    --------
+    >>> from paper_figs.config import tiny_config
+    >>> c = tiny_config(sample_packings=2)
+    >>> out = on_packings(c, [Need(5.0, Tau.frac(0.5))])
+    >>> [n.seed for n in out] == [None, c.sample_seeds()[1]]
+    True
+    """
+    import dataclasses
+
+    needs = list(needs)
+    return needs + [dataclasses.replace(n, seed=int(s)) for s in config.sample_seeds()[1:] for n in needs]
 
 
 def _key(inputs: dict) -> str:
@@ -270,9 +313,11 @@ class SampleTask:
 
     @property
     def point(self) -> tuple:
-        """(z, tau, replicate, time_budget, endpoint, stops at target, ladder): the ensemble's identity."""
+        """(z, tau, replicate, time_budget, endpoint, stops at target, ladder, packing seed): the
+        ensemble's identity."""
         return (float(self.packing.z), float(self.tau), int(self.replicate), float(self.time_budget),
-                bool(self.endpoint), self.target_rel_error is not None, tuple(self.ladder))
+                bool(self.endpoint), self.target_rel_error is not None, tuple(self.ladder),
+                int(self.packing.seed))
 
     def label(self) -> str:
         s = f"z={self.packing.z:g} tau={self.tau:.4g}"
@@ -324,9 +369,11 @@ def _known_z(config, zs, what: str) -> list:
 
 
 def plan_packings(config, needs: list) -> list:
-    """The distinct packings a list of needs draws on (one per z), in z order."""
+    """The distinct packings a list of needs draws on: the build's own packing of each z, in z
+    order, then those of other seeds (:attr:`Need.seed`) in (z, seed) order."""
     zs = _known_z(config, [n.z for n in needs], "a figure needs")
-    return [PackingTask.of(config, z) for z in zs]
+    others = sorted({(float(n.z), n.packing_seed(config)) for n in needs} - {(z, int(config.seed)) for z in zs})
+    return [PackingTask.of(config, z) for z in zs] + [PackingTask.of(config, z, seed=s) for z, s in others]
 
 
 def plan_spread_packings(config, z_values=None) -> list:
@@ -359,18 +406,30 @@ def _points(config, needs: list, tau_m: dict) -> tuple[dict, dict, list]:
     index = {}
     notes = []
     for need in needs:
-        t, endpoint, note = resolve(need.tau, tau_m[float(need.z)], config.tau_cap)
+        seed = need.packing_seed(config)
+        t, endpoint, note = resolve(need.tau, _tau_m_of(config, tau_m, need.z, seed), config.tau_cap)
         if note:
-            notes.append(f"z = {need.z:g}: {note}")
+            notes.append(f"z = {need.z:g}{'' if seed == config.seed else f', seed {seed}'}: {note}")
         budget = float(config.time_per_task * need.budget)
         # tau values are rounded to 12 digits so that 0.5 * tau_m computed twice is one
         # point; an end point keeps tau_m exactly (force_space recognises it by equality)
         lad = tuple(round(float(config.time_per_task * b), 9) for b in need.ladder)
         point = (float(need.z), t if endpoint else round(t, 12), int(need.replicate), round(budget, 9),
-                 endpoint, bool(need.stop_at_target), lad)
+                 endpoint, bool(need.stop_at_target), lad, seed)
         index[need] = point
         by_point[point] = by_point.get(point, frozenset()) | need.observables
     return by_point, index, notes
+
+
+def _tau_m_of(config, tau_m: dict, z, seed: int) -> float:
+    """The exact tau_m of the packing (z, seed): ``tau_m[(z, seed)]``, or ``tau_m[z]`` for the
+    build's own packing."""
+    z = float(z)
+    if (z, seed) in tau_m:
+        return float(tau_m[(z, seed)])
+    if seed == int(config.seed) and z in tau_m:
+        return float(tau_m[z])
+    raise ConfigError(f"no tau_m given for the packing at z = {z:g}, seed {seed}")
 
 
 def rounding_for(config, tau: float, tau_m: float, endpoint: bool) -> str | None:
@@ -397,20 +456,21 @@ def plan_samples(config, needs: list, tau_m: dict) -> tuple[list, dict, list]:
     ----------
     config : RunConfig
     needs : list of Need
-    tau_m : dict float -> float
-        Exact tau_m (LP) of the packing at each z.
+    tau_m : dict
+        Exact tau_m (LP) of each packing: ``z -> tau_m`` for the build's own
+        packing, ``(z, seed) -> tau_m`` for any (needs with :attr:`Need.seed`).
 
     Returns
     -------
     tasks : list of SampleTask
-        One per distinct (z, tau, replicate, budget) with the union of observables.
+        One per distinct (packing, tau, replicate, budget) with the union of observables.
     index : dict Need -> tuple
         The task point each need maps to (look results up with it).
     notes : list of str
         Capping notes.
     """
     by_point, index, notes = _points(config, needs, tau_m)
-    pk = {p.z: p for p in plan_packings(config, needs)}
+    pk = {(p.z, p.seed): p for p in plan_packings(config, needs)}
     ratio = float(config.max_time_per_task) / float(config.time_per_task)
 
     def in_steps(seconds: float) -> int:
@@ -418,17 +478,18 @@ def plan_samples(config, needs: list, tau_m: dict) -> tuple[list, dict, list]:
         return max(1, int(round(config.n_steps * seconds / config.time_per_task)))
 
     tasks = []
-    for (z, t, rep, budget, endpoint, target, lad), obs in sorted(by_point.items()):
+    for (z, t, rep, budget, endpoint, target, lad, seed), obs in sorted(by_point.items()):
         steps = None if config.n_steps is None else in_steps(budget)
         lad_steps = () if steps is None else tuple(in_steps(b) for b in lad)
+        tm = _tau_m_of(config, tau_m, z, seed)
         tasks.append(SampleTask(
-            packing=pk[z], tau=t, tau_m=float(tau_m[z]), endpoint=endpoint, observables=obs,
+            packing=pk[(z, seed)], tau=t, tau_m=tm, endpoint=endpoint, observables=obs,
             time_budget=budget, replicate=rep, method=config.method, chains=int(config.chains),
             target_rel_error=float(config.target_rel_error) if target else None,
             n_phi_bins=int(config.n_phi_bins), n_f_bins=int(config.n_f_bins),
             f_hist_max=float(config.f_hist_max), zero_threshold=float(config.zero_threshold),
             n_steps=steps, max_time=float(budget * ratio),
             max_steps=None if steps is None else int(round(steps * ratio)),
-            rounding=rounding_for(config, t, float(tau_m[z]), endpoint), ladder=lad, ladder_steps=lad_steps,
+            rounding=rounding_for(config, t, tm, endpoint), ladder=lad, ladder_steps=lad_steps,
             continue_short_burn_in=bool(config.continue_short_burn_in)))
     return tasks, index, notes

@@ -242,6 +242,8 @@ def _summary_lines(statuses, header, wall_seconds, unc, claims) -> list:
          f"{len(statuses)} figure(s) built; configuration `{header.get('configuration', '?')}`, "
          f"N = {header.get('N', '?')}, z = {header.get('z values', '?')}; "
          f"{len(unc)} uncertain result(s) (listed below).", ""]
+    if header.get("packings sampled"):
+        L += [f"Packings: {header['packings sampled']}.", ""]
     L += [f"- {summary_line(st)}" for st in statuses] + [""]
     L += ["### The paper's claims against this build", "",
           "Snoeijer, Ellenbroek, Vlugt and van Hecke, PRL 96, 098001 (2006). `agree`: *yes* within "
@@ -451,6 +453,8 @@ def _claims_yield_point(t4, N) -> list:
 
     rows = []
     size = t4["a_L_of_tau"]
+    if "main" in size:
+        size = size[size["main"].astype(bool)]      # z_eff (panel e) is the build's own packing's
     ep = size[size["endpoint"].astype(bool)]
     dims = ", ".join(f"{int(d)} (z = {z:.2f})" for d, z in zip(ep["dim"].fillna(0), ep["z_reached"]))
     rows.append(_row("F_tau at tau_m", "a single force network (L = 0)", f"dimension of the optimal face: {dims}",
@@ -491,7 +495,7 @@ def _claims_fourier(t3, N) -> list:
                          f"{fmt(np.abs(p[ok]).max(), 3)}", N, "yes" if np.abs(p[ok]).max() <= 3 else "no",
                          f"free fit over contacts, {int(ok.sum())} converged ensembles at z = "
                          f"{', '.join(f'{z:g}' for z in sorted(d['z_target'].unique()))}; |pull| <= 3"))
-    b2 = t3["cd_b2"]
+    b2, how = _b2_claim_rows(t3)
     b2 = b2[b2["converged"].astype(bool)]
     parts, grows = [], []
     for z, g in b2.groupby("z_target"):
@@ -504,8 +508,25 @@ def _claims_fourier(t3, N) -> list:
     if parts:
         rows.append(_row("fbar: b_2", "b_2 grows with tau, towards 1/3 (limit curve) at z = 6",
                          "; ".join(parts), N, "yes" if all(grows) else "no",
-                         "one-parameter fit to the angle bins; growth: last - first > 3 sigma"))
+                         f"one-parameter fit to the angle bins{how}; growth: last - first > 3 sigma"))
     return rows
+
+
+def _b2_claim_rows(t3):
+    """``(b_2 rows with tau, b2, b2_stderr, converged; what they are)``: the packing means of
+    ``cd_b2_mean`` (error: sem over packings) when Fig. 3 was sampled on several packings, else
+    the one packing's rows of ``cd_b2``."""
+    import pandas as pd
+
+    m = t3.get("cd_b2_mean")
+    if m is None or not len(m) or int(m["K"].max()) < 2:
+        return t3["cd_b2"], ""
+    b, tau = m[m["quantity"] == "b2"], m[m["quantity"] == "tau"]
+    tau = tau.set_index(["z_target", "tau_target"])["mean"]
+    rows = pd.DataFrame(dict(z_target=b["z_target"].to_numpy(), b2=b["mean"].to_numpy(),
+                             b2_stderr=b["mean_error"].to_numpy(), converged=b["converged"].to_numpy(),
+                             tau=[tau[(z, t)] for z, t in zip(b["z_target"], b["tau_target"])]))
+    return rows, f", mean of {int(m['K'].max())} packings per z (error: sem over packings)"
 
 
 def _claims_bound(t4, N) -> list:

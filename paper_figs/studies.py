@@ -1,4 +1,4 @@
-r"""Studies beyond the figures, on the figures' machinery: ``python -m paper_figs spread|scaling``.
+r"""Studies beyond the figures, on the figures' machinery: ``python -m paper_figs spread|sweep|scaling``.
 
 Two studies of Snoeijer et al., PRL 96, 098001 (2006),
 doi:10.1103/PhysRevLett.96.098001, each planned as
@@ -49,7 +49,7 @@ __all__ = ["COMMANDS", "SWEEP_OBSERVABLES", "Study", "study_config", "spread_stu
            "sweep_tables", "main"]
 
 #: Sub-commands of ``python -m paper_figs`` that run a study instead of building figures.
-COMMANDS = ("spread", "scaling")
+COMMANDS = ("spread", "sweep", "scaling")
 #: Observables of a tau sweep: Fig. 4's, z_eff (L and the per-contact means behind
 #: fbar's Fourier coefficients come from the always-on moments), so that a figure
 #: build's ensembles serve a sweep with the same settings.
@@ -358,7 +358,7 @@ def scaling_study(config, *, cache=None, executor=None, on_done=None) -> Study:
 # --------------------------------------------------------------------------- command line
 
 _EPILOG = """examples:
-  python -m paper_figs scaling --N 1024 --z 4.25 4.5 5 5.5 6 --seed 1 --n-tau 8 \\
+  python -m paper_figs sweep --N 1024 --z 4.25 4.5 5 5.5 6 --seed 1 --n-tau 8 \\
       --method billiard --n-steps 300 --out results/scaling_N1024
   python -m paper_figs spread --N 256 --z 5 --seeds 1 2 3 4 --method billiard --n-steps 300
   python -m paper_figs spread --N 1024 --z 5 --seeds 1 2 3 4 5 6 7 8 --no-L --out results/spread_z5
@@ -382,6 +382,11 @@ def _add_common(s) -> None:
                    help="relative error of L^2 at which a timed ensemble stops early "
                         f"(default: the figures' {figs.target_rel_error:g})")
     s.add_argument("--out", type=Path, default=None, metavar="DIR", help="directory for CSV tables")
+    add_machinery_options(s)
+
+
+def add_machinery_options(s) -> None:
+    """``--jobs``, ``--scheduler``, ``--cache-dir``, ``--no-cache`` of every study's parser."""
     s.add_argument("--jobs", type=int, default=None, metavar="J",
                    help="local worker processes (default: number of CPUs); 1 runs in-process")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -393,14 +398,15 @@ def _add_common(s) -> None:
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    """Parse ``python -m paper_figs spread|scaling ...``."""
+    """Parse ``python -m paper_figs spread|sweep ...`` (``scaling``: :func:`paper_figs.finite_size.parse_args`)."""
     ap = argparse.ArgumentParser(
         prog="python -m paper_figs", epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Studies on the figures' tasks, cache and executors: the packing-to-packing "
-                    "spread and the tau sweep / scaling study (Snoeijer et al., PRL 96, 098001 (2006)).")
+                    "spread and the tau sweep of one packing per z (Snoeijer et al., PRL 96, 098001 (2006)); "
+                    "`python -m paper_figs scaling --help`: the finite-size scaling study over packing ensembles.")
     sub = ap.add_subparsers(dest="cmd", required=True)
-    sc = sub.add_parser("scaling", help="per z: exact interval, L(tau), ellipse fit, b2, z_eff; "
-                                        "then the scalings of L_m and tau_m over z")
+    sc = sub.add_parser("sweep", help="one packing per z: exact interval, L(tau), ellipse fit, b2, z_eff; "
+                                      "then the scalings of L_m and tau_m over z")
     sp = sub.add_parser("spread", help="exact interval (and L at one tau) over many packings")
     for s in (sc, sp):
         _add_common(s)
@@ -421,7 +427,7 @@ def parse_args(argv=None) -> argparse.Namespace:
         ap.error(f"--time-budget must be > 0 seconds, got {a.time_budget}")
     if a.cmd == "spread" and min(a.seeds) < 0:
         ap.error(f"--seeds must be >= 0, got {a.seeds}")
-    if a.cmd == "scaling" and a.seed < 0:
+    if a.cmd == "sweep" and a.seed < 0:
         ap.error(f"--seed must be >= 0, got {a.seed}")
     return a
 
@@ -433,7 +439,7 @@ def _setup(a):
     from .cache import Cache
     from .executors import make_executor
 
-    z = a.z if a.cmd == "scaling" else [a.z]
+    z = a.z if a.cmd == "sweep" else [a.z]
     config = study_config(a.N, z, seed=getattr(a, "seed", 0), n_tau=getattr(a, "n_tau", 8),
                           method=a.method, chains=a.chains, n_steps=a.n_steps,
                           time_budget=a.time_budget, target_rel_error=a.target_rel_error)
@@ -484,10 +490,14 @@ def _print_study(cmd: str, study: Study) -> None:
 
 
 def main(argv=None) -> int:
-    """Entry point of ``python -m paper_figs spread|scaling ...``; returns the exit status."""
+    """Entry point of ``python -m paper_figs spread|sweep|scaling ...``; returns the exit status."""
     import pandas as pd
 
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "scaling":
+        from .finite_size import main as scaling_main
+
+        return scaling_main(argv[1:])
     a = parse_args(argv)
     try:
         config, cache, executor = _setup(a)
@@ -497,7 +507,7 @@ def main(argv=None) -> int:
     t0, c0 = time.perf_counter(), time.process_time()
     try:
         with executor:
-            if a.cmd == "scaling":
+            if a.cmd == "sweep":
                 study = scaling_study(config, cache=cache, executor=executor, on_done=_progress(t0))
             else:
                 study = spread_study(config, a.seeds, tau=a.tau, sample_L=not a.no_L, cache=cache,

@@ -19,8 +19,22 @@ def test_settings_enter_the_task_keys():
     a = fig_tails.TailTask(pk, 0.0, "all", 0, s)
     b = fig_tails.TailTask(pk, 0.0, "all", 0, fig_tails.TailSettings(floor=1e-5))
     c = fig_tails.TailTask(pk, 0.0, "all", 1, s)
-    assert len({a.key, b.key, c.key}) == 3
-    assert a.inputs()["kind"] == "tail_contact" and a.packing_key == pk.key
+    d = fig_tails.TailTask(pk, 0.0, "all", 0, fig_tails.TailSettings(levels=((1e-5, 9), (None, 3))))
+    assert len({a.key, b.key, c.key, d.key}) == 4
+    assert a.inputs()["kind"] == "tail_part" and a.packing_key == pk.key
+    assert a.inputs()["settings"]["levels"][-1][0] is None        # JSON-like: lists, None for the floor
+
+
+def test_parts_share_out_the_design():
+    from analysis.tails import design_tail
+
+    rng = np.random.default_rng(0)
+    d = design_tail(rng.normal(1, 0.1, 40), 0.3 * np.exp(rng.normal(0, 0.3, 40)), floor=1e-20,
+                    levels=((1e-6, 8), (None, 4)), rng=2)
+    parts = [fig_tails._share(d, k, 2) for k in range(2)]
+    assert sorted(parts[0] + parts[1]) == list(range(len(d["contacts"])))
+    cost = [(-np.log(d["p_levels"][d["deepest"][p]])).sum() for p in parts]
+    assert abs(cost[0] - cost[1]) <= -np.log(d["p_levels"][-1])    # balanced to within one deepest contact
 
 
 @pytest.mark.slow
@@ -37,8 +51,11 @@ def test_tiny_tails_build(tmp_path):
     assert set(p["axis"]) == {"all", "major", "minor"}
     assert p["P"].min() < 1e-3                   # well below the direct histogram's reach
     assert np.all(np.isfinite(p["lnP_stderr"]))
-    chk = t["d_contacts"]
-    assert chk["check_bins"].sum() > 0          # bins of an unconverged check sample drop out
-    assert (chk["check_max_abs_z"].dropna() < 5).all()   # each contact's windows agree with its direct histogram
+    chk = t["e_overlap_check"]
+    assert len(chk) == 3 and (chk["distinct"] >= 1).all()
+    assert (chk["check_max_abs_z"].dropna() < 5).all()     # the windowed P(f) agrees with the census
+    c = t["d_contacts"]
+    assert (c["n_windows"] >= 1).all() and set(c["reached"]) <= {"floor", "t_stop", "t_max", "max_windows"}
     assert set(p["source"]) == {"direct", "windowed"}
+    assert len(t["c_fits"]) == 6 and set(t["c_fits"]["range"]) == {"f >= 2", "beyond the census"}
     assert (tmp_path / "report.md").exists()

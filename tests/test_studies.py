@@ -180,7 +180,7 @@ def test_cli_spread_exact_only(cache_dir, tmp_path, capsys):
 
 
 def test_cli_scaling_writes_every_table(cache_dir, tmp_path, capsys):
-    assert main(["scaling", "--N", str(N), "--z", "5", "--seed", "1", "--n-tau", "3",
+    assert main(["sweep", "--N", str(N), "--z", "5", "--seed", "1", "--n-tau", "3",
                  "--n-steps", "1000", "--chains", "4", "--jobs", "1", "--cache-dir", str(cache_dir),
                  "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
@@ -210,7 +210,7 @@ def test_python_m_paper_figs_spread(cache_dir):
 
 def test_cli_exit_status_of_bad_options_and_failed_tasks(cache_dir, capsys):
     common = ["--N", str(N), "--jobs", "1", "--cache-dir", str(cache_dir)]
-    assert main(["scaling", *common, "--z", "5", "--n-tau", "1"]) == 2
+    assert main(["sweep", *common, "--z", "5", "--n-tau", "1"]) == 2
     assert "n_tau must be an integer >= 2" in capsys.readouterr().err
     # tau below tau_min: F_tau is empty, the ensemble fails and the study says which
     assert main(["spread", *common, "--z", "5", "--seeds", "1", "--tau", "-5", "--n-steps", "100"]) == 1

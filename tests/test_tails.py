@@ -1,10 +1,13 @@
-"""The tail of P(f): contact selection, the stratified estimator, the fit, and windowed vs direct."""
+"""The tail of P(f): the depth-graded design, the Hansen-Hurwitz estimator, the fit, and the windowed
+P(f) of all contacts against the direct histogram of all contacts."""
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from analysis.errors import FitError, InvalidInputError
-from analysis.tails import ensemble_tail, fit_tail, select_contacts, tail_depth
+from analysis.tails import (design_tail, ensemble_tail, fit_tail, overlap_check, pps_probabilities,
+                            tail_depth)
 
 
 def test_fit_recovers_a_and_c_within_errors():
@@ -29,47 +32,156 @@ def test_fit_with_shared_errors_uses_the_covariance():
     assert r["k_stderr"] > 1.9 and r["a_stderr"] < 0.05
 
 
+def test_fit_over_the_deep_tail_only():
+    f = np.linspace(2.0, 8.0, 30)
+    y = -0.5 * f ** 2
+    y[f < 4] = -0.2 * f[f < 4] ** 2.6         # another law where P is large
+    r = fit_tail(f, y, np.full(30, 0.1), p_max=np.exp(-0.5 * 4.0 ** 2)).iloc[0]
+    assert r["a"] == pytest.approx(2.0, abs=1e-6) and r["f_min"] >= 4.0
+
+
 def test_fit_needs_points():
     with pytest.raises(FitError, match="need >= 4"):
         fit_tail([2.0, 3.0, 4.0], [-1.0, -2.0, -3.0], [0.1, 0.1, 0.1])
 
 
-def test_stratified_estimator_by_hand():
+def _design(n, bounds, m, pi, draws):
+    return dict(n=n, bounds=np.asarray(bounds, float), m=np.asarray(m), pi=np.asarray(pi, float),
+                draws=[np.asarray(d) for d in draws])
+
+
+def test_hansen_hurwitz_by_hand():
+    # 3 contacts, one level, 2 draws with pi = (0.5, 0.25, 0.25): contacts 0 and 2 drawn
     e = np.array([0.0, 1.0, 2.0])
+    d = _design(3, [0.0, np.inf], [2], [[0.5, 0.25, 0.25]], [[0, 2]])
     zero = np.zeros((2, 2))
-    top = [(np.array([0.5, 0.5]), zero)]
-    rnd = [(np.array([0.9, 0.1]), zero), (np.array([0.7, 0.3]), zero)]
-    t, C = ensemble_tail(e, top, rnd, 5)
-    # (1/5)[p_top + 4 mean(random)]
-    assert t["P"].tolist() == pytest.approx([(0.5 + 4 * 0.8) / 5, (0.5 + 4 * 0.2) / 5])
-    # between: (4/5)^2 (1 - 2/4) s^2 / 2, s^2 = 0.02 in both bins
-    var = (4 / 5) ** 2 * 0.5 * 0.02 / 2
-    assert t["P_stderr"].tolist() == pytest.approx([np.sqrt(var)] * 2)
-    assert C[0, 1] == pytest.approx(-var / (t["P"][0] * t["P"][1]))   # the contacts' curves anticorrelate
+    p0, p2 = np.array([0.6, 0.4]), np.array([0.9, 0.1])
+    t, C = ensemble_tail(e, d, {0: (p0, zero), 2: (p2, zero)})
+    y = np.array([p0 / (3 * 0.5), p2 / (3 * 0.25)])          # the terms p_J / (n pi_J)
+    assert t["P"].tolist() == pytest.approx(y.mean(axis=0).tolist())
+    var = y.var(axis=0, ddof=1) / 2
+    assert t["P_stderr"].tolist() == pytest.approx(np.sqrt(var).tolist())
+    cov01 = np.cov(y, rowvar=False, ddof=1)[0, 1] / 2
+    assert C[0, 1] == pytest.approx(cov01 / (t["P"][0] * t["P"][1]))
+    assert t["P_measured"].tolist() == pytest.approx(((p0 + p2) / 3).tolist())
+
+
+def test_levels_pool_the_deeper_draws():
+    # bin 0 is level 0 (draws of both levels, mixture probabilities, variance stratified by level), bin 1
+    # level 1 (its own draws only)
+    e = np.array([0.0, 1.0, 2.0])
+    pi = np.array([[0.5, 0.5], [0.2, 0.8]])
+    d = _design(2, [0.0, 1.0, np.inf], [2, 2], pi, [[0, 1], [1, 1]])
+    zero = np.zeros((2, 2))
+    p = {0: (np.array([0.6, np.nan]), zero), 1: (np.array([0.8, 0.3]), zero)}
+    t, _ = ensemble_tail(e, d, p)
+    mix = 0.5 * pi[0] + 0.5 * pi[1]
+    y0 = np.array([0.6 / (2 * mix[0]), 0.8 / (2 * mix[1])])       # level 0's terms in bin 0
+    y1 = 0.8 / (2 * mix[1])                                      # level 1's (twice contact 1)
+    assert t["P"][0] == pytest.approx((y0.sum() + 2 * y1) / 4)
+    assert t["P"][1] == pytest.approx(0.3 / (2 * 0.8))
+    assert t["between_stderr"][0] == pytest.approx((2 / 4) * np.sqrt(y0.var(ddof=1) / 2))
+    assert t["level"].tolist() == [0, 1]
+    with pytest.raises(InvalidInputError, match="not among the measured"):
+        ensemble_tail(e, d, {0: p[0]})
+    with pytest.raises(InvalidInputError, match="disagree"):
+        ensemble_tail(e, _design(2, [0.0, 1.0, np.inf], [3, 2], pi, [[0, 1], [1, 1]]), p)
 
 
 def test_stitching_errors_propagate():
     e = np.array([0.0, 1.0, 2.0])
     cov = np.array([[0.01, 0.01], [0.01, 0.04]])
-    t, C = ensemble_tail(e, [(np.array([0.8, 0.2]), cov)], [], 1)
+    d = _design(1, [0.0, np.inf], [2], [[1.0]], [[0, 0]])
+    t, C = ensemble_tail(e, d, {0: (np.array([0.8, 0.2]), cov)})
+    # both draws are the one contact: no spread; its measurement counts twice with weight 1/2 each
     assert t["lnP_stderr"].tolist() == pytest.approx([0.1, 0.2])
     assert C == pytest.approx(cov)
 
 
-def test_selection_takes_the_heavy_tail():
+def _stopped(p, edges, floor, t_stop, start):
+    """A density followed as windowed_marginal follows it: from ``start`` (the direct sample's upper
+    decile) on, up to ``t_stop`` or until it falls below ``floor``; nan beyond."""
+    out = p.copy()
+    up = edges[1:]
+    out[up > t_stop] = np.nan
+    below = np.flatnonzero((up > start) & (p < floor))
+    if below.size:
+        out[below[0] + 1:] = np.nan
+    return out
+
+
+def test_estimator_unbiased_on_a_synthetic_population():
+    """300 Gaussian 'contacts' with a heavy spread of scales, the proxy perturbed, each drawn contact
+    followed only as deep as the design says (its level's depth, its floor): over repeated designs the estimate's mean equals the
+    known P(f) within its standard error plus the stated bias bound (eta = 1 % of P), and the mean of the
+    estimated variance matches the spread of the estimates (the between-contact error is honest)."""
+    rng = np.random.default_rng(11)
+    n, reps = 300, 150
+    m = rng.normal(1.0, 0.15, n).clip(0.3)
+    s = 0.3 * np.exp(rng.normal(0.0, 0.35, n))
+    edges = np.linspace(0.0, 6.0, 49)
+    D = np.diff(stats.norm.cdf(edges[None, :], m[:, None], s[:, None]), axis=1) / np.diff(edges)
+    P_true = D.mean(axis=0)
+    pm, ps = m * (1 + 0.05 * rng.normal(size=n)), s * (1 + 0.1 * rng.normal(size=n))
+    est, var = np.zeros((reps, 48)), np.zeros((reps, 48))
+    for r in range(reps):
+        d = design_tail(pm, ps, floor=1e-12, levels=((1e-4, 8), (None, 4)), rng=r)
+        meas = {int(j): (_stopped(D[j], edges, fl, ts, m[j] + 1.3 * s[j]), np.zeros((48, 48)))
+                for j, fl, ts in zip(d["contacts"], d["floor"], d["t_stop"])}
+        t, _ = ensemble_tail(edges, d, meas)
+        idx = np.searchsorted(0.5 * (edges[1:] + edges[:-1]), t["f"].to_numpy())
+        est[r, idx], var[r, idx] = t["P_windowed"], t["P_windowed_stderr"] ** 2
+    assert P_true.min() < 1e-7                            # the population's tail is deep
+    sem = est.std(axis=0, ddof=1) / np.sqrt(reps)
+    bias = 0.01 * P_true                                  # eta P: the bound of the terms not followed
+    assert np.all(np.abs(est.mean(axis=0) - P_true) < 5.0 * sem + bias)
+    ratio = var.mean(axis=0) / est.var(axis=0, ddof=1)
+    # the variance of a sample variance of `reps` heavy-tailed terms: a factor 2 either way is far outside
+    assert np.all((ratio > 0.5) & (ratio < 2.0)), ratio.round(2)
+
+
+def test_design_levels_and_depths():
+    rng = np.random.default_rng(3)
+    m, s = rng.normal(1.0, 0.1, 50), 0.3 * np.exp(rng.normal(0, 0.3, 50))
+    d = design_tail(m, s, floor=1e-20, levels=((1e-6, 6), (1e-12, 3), (None, 3)), rng=1)
+    assert d["bounds"][0] == 0 and np.isinf(d["bounds"][-1]) and np.all(np.diff(d["bounds"]) > 0)
+    assert d["bounds"][1] == pytest.approx(tail_depth(m, s, 1e-6))
+    assert [len(x) for x in d["draws"]] == [6, 3, 3]
+    assert np.allclose(d["pi"].sum(axis=1), 1.0) and np.all(d["pi"] >= 0.2 / 50 - 1e-15)
+    for j, l, ts, fl in zip(d["contacts"], d["deepest"], d["t_stop"], d["floor"]):
+        assert j in d["draws"][l] and all(j not in x for x in d["draws"][l + 1:])
+        assert ts == d["bounds"][l + 1]
+        mix_l = (d["m"][l:] / d["m"][l:].sum()) @ d["pi"][l:]
+        assert fl <= 0.01 * 50 * mix_l[j] * d["p_levels"][l] * (1 + 1e-12)
+    assert d["pi_mix"] == pytest.approx((6 * d["pi"][0] + 3 * d["pi"][1] + 3 * d["pi"][2]) / 12)
+    # the deepest level favours the contact of the largest proxy share at the floor's depth
+    from analysis.tails import proxy_log_size
+    assert np.argmax(d["pi"][2]) == np.argmax(proxy_log_size(m, s, tail_depth(m, s, 1e-20)))
+    assert pps_probabilities(np.array([0.0, -np.inf]), 0.5).tolist() == [0.75, 0.25]
+    with pytest.raises(InvalidInputError, match="m >= 2"):
+        design_tail(m, s, floor=1e-20, levels=((1e-6, 1), (None, 3)))
+    with pytest.raises(InvalidInputError, match="only the last level"):
+        design_tail(m, s, floor=1e-20, levels=((1e-6, 4), (1e-9, 3)))
+    with pytest.raises(InvalidInputError, match="decrease"):
+        design_tail(m, s, floor=1e-20, levels=((1e-1, 4), (None, 3)))
+
+
+def test_overlap_check_by_hand():
+    import pandas as pd
+    t = pd.DataFrame(dict(f=[1.0, 2.0, 3.0], P_windowed=[1.2, 0.5, 0.1], P_windowed_stderr=[0.1, 0.1, 0.1],
+                          census=[1.0, 0.5, 0.1], census_stderr=[0.0, 0.1, 0.02]))
+    r = overlap_check(t, f_from=1.5)
+    assert r["bins"] == 2 and r["chi2"] == pytest.approx(0.0) and r["f_min"] == 2.0
+
+
+def test_tail_depth_and_its_bad_input():
     m = np.array([1.0, 1.0, 1.0, 1.2, 0.8, 1.0])
     s = np.array([0.4, 0.4, 0.9, 0.5, 0.4, 0.4])
-    d = select_contacts(m, s, floor=1e-20, n_top=1, n_random=2, rng=1)
-    assert d["top"] == [2]
-    assert len(set(d["random"])) == 2 and 2 not in d["random"]
-    assert d["f_star"] > m.max()
-    assert tail_depth(m, s, 1e-20) == pytest.approx(d["f_star"])
-    with pytest.raises(InvalidInputError, match="n_random must be >= 2"):
-        select_contacts(m, s, floor=1e-20, n_top=1, n_random=1)
+    f = tail_depth(m, s, 1e-20)
+    lw = -0.5 * ((f - m) / s) ** 2 - np.log(s * np.sqrt(2 * np.pi))
+    assert f > m.max() and np.log(np.mean(np.exp(lw))) == pytest.approx(np.log(1e-20), abs=1e-8)
     with pytest.raises(InvalidInputError, match="sd > 0"):
-        select_contacts(m, np.zeros(6), floor=1e-20, n_top=1, n_random=2)
-    with pytest.raises(InvalidInputError, match="random ones"):
-        ensemble_tail([0.0, 1.0], [(np.ones(1), np.zeros((1, 1)))], [], 3)
+        tail_depth(m, np.zeros(6), 1e-20)
 
 
 @pytest.mark.slow
@@ -94,3 +206,53 @@ def test_windowed_matches_direct_on_a_force_space():
     z = (wm.density[ok] - d[ok]) / np.hypot(wm.density[ok] * wm.log_density_stderr[ok], se[ok])
     assert np.max(np.abs(z)) < 5.0
     assert np.nanmin(wm.density) < 1e-5 < d[d > 0].min()   # and it goes far below the direct sample
+
+
+def _all_contacts_check(N, seed, levels, floor, n_samples=400, census=4000):
+    """The windowed P(f) of all contacts of a packing against an independent census, over the overlap."""
+    import warnings
+
+    import yielding
+    from polytope import sample
+    from polytope.errors import ConvergenceWarning
+    from polytope.sampling import LabelHistogram
+    from polytope.sampling.windowed import windowed_marginal
+
+    net = yielding.contact_network(yielding.generate_packing(N, z=5.0, rng=seed))
+    P = yielding.force_space(net, 0.0)
+    edges = np.arange(0.0, 9.0, 0.2)
+    warnings.simplefilter("ignore", ConvergenceWarning)
+    cen = sample(P, "billiard", n_steps=census, rng=seed + 1,
+                 observables=(LabelHistogram(np.ones(P.n, np.int64), edges, name="c", n_labels=2),))
+    sd = np.sqrt(cen.var)
+    live = np.flatnonzero(sd > 0)
+    d = design_tail(cen.mean[live], sd[live], floor=floor, levels=levels, rng=seed + 2)
+    direct = sample(P, "billiard", n_steps=800, max_keep=800, rng=seed + 3)
+    meas = {}
+    for j, fl, ts in zip(d["contacts"], d["floor"], d["t_stop"]):
+        wm = windowed_marginal(P, np.eye(P.n)[live[j]], floor=float(fl), n_samples=n_samples, window_burn_in=40,
+                               t_stop=None if np.isinf(ts) else float(ts), direct=direct, method="billiard",
+                               edges=edges, rng=seed + 10 + int(j))
+        meas[int(j)] = (wm.density, wm.log_density_cov())
+    h = cen.observables["c"]
+    t, _ = ensemble_tail(edges, d, meas, census=(h.density[1], h.density_stderr[1]))
+    return t, overlap_check(t, f_from=float(d["depth"][0, 0])), d
+
+
+def test_all_contacts_windowed_matches_census_small():
+    """N = 64: where the windowed P(f) of all contacts and the census overlap, they agree within errors
+    (chi2 below its 5-sigma quantile, every |z| < 5), and the windowed P(f) reaches far below the census."""
+    t, chk, d = _all_contacts_check(64, 5, ((1e-4, 8), (None, 3)), 1e-6, n_samples=200, census=2000)
+    assert chk["bins"] >= 5
+    assert chk["chi2"] < stats.chi2.ppf(1.0 - 3e-7, chk["bins"])
+    assert chk["max_abs_z"] < 5.0
+    assert t["P"].min() < 1e-5 and set(t["source"]) == {"direct", "windowed"}
+
+
+@pytest.mark.slow
+def test_all_contacts_windowed_matches_census_N128():
+    t, chk, d = _all_contacts_check(128, 7, ((1e-5, 16), (None, 4)), 1e-12)
+    assert chk["bins"] >= 5
+    assert chk["chi2"] < stats.chi2.ppf(1.0 - 3e-7, chk["bins"])
+    assert chk["max_abs_z"] < 5.0
+    assert t["P"].min() < 1e-11

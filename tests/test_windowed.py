@@ -149,3 +149,35 @@ def test_density_vanishing_at_the_end_of_the_range():
                            max_windows=200, rng=0)
     assert wm.reached == "t_max" and wm.n_windows < 200
     assert 3.0 - wm.lo[-1] <= 1e-6
+
+
+def test_simplex_with_a_given_direct_sample_and_short_burn_in():
+    """Window 0 from a sample of P made elsewhere, the later windows with a short fixed burn-in: still the
+    closed form to 1e-20."""
+    from polytope import sample
+
+    n = 20
+    P = simplex(n)
+    direct = sample(P, "billiard", n_steps=1500, max_keep=1500, rng=11)
+    wm = windowed_marginal(P, np.eye(n)[0], floor=1e-20, n_samples=1500, method="billiard", window_burn_in=40,
+                           direct=direct, rng=4)
+    check_against_simplex(wm, n, 1e-20)
+    assert wm.diagnostics["cpu"][0] == 0.0 and wm.diagnostics["draws"][0] == 1500
+    with pytest.raises(SamplingError, match="kept samples"):
+        windowed_marginal(P, np.eye(n)[0], direct=sample(P, "billiard", n_steps=600, rng=1))
+
+
+def test_t_stop():
+    n = 10
+    P = simplex(n)
+    kw = dict(n_samples=600, method="billiard", rng=8)
+    wm = windowed_marginal(P, np.eye(n)[0], floor=1e-12, t_stop=4.0, **kw)
+    assert wm.reached == "t_stop" and wm.lo[-1] < 4.0
+    ok = wm.centres < 4.0
+    assert np.all(np.isfinite(wm.density[ok]))
+    # the same draws as without t_stop up to where it stopped
+    b = windowed_marginal(P, np.eye(n)[0], floor=1e-12, **kw)
+    assert b.n_windows > wm.n_windows
+    np.testing.assert_array_equal(b.lo[:wm.n_windows], wm.lo)
+    with pytest.raises(SamplingError, match="t_stop"):
+        windowed_marginal(P, np.eye(n)[0], t_stop=np.nan)

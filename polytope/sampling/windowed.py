@@ -48,7 +48,7 @@ from .kernels import KERNELS
 from .observables import LabelMean
 
 __all__ = ["window_polytope", "windowed_marginal", "WindowedMarginal", "next_window", "decay_length",
-           "stitch_windows", "bin_windows"]
+           "stitch_windows", "bin_windows", "log_density_cov"]
 
 #: name of the observable that traces ``u = c . x - lo`` in every window
 _TRACE = "window_t"
@@ -143,7 +143,8 @@ def _sample_window(P, c, lo, hi, starts, settings, rng) -> _Window:
     t0, c0 = time.perf_counter(), time.process_time()
     method = validate_options(W, settings["method"]).method
     thin = KERNELS[method].default_thin(SimpleNamespace(D=W.dim))
-    burn = None if settings["burn_in"] is None else settings["burn_in"] * thin
+    b = settings["burn_in"] if starts is None else settings["window_burn_in"]
+    burn = None if b is None else b * thin
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ConvergenceWarning)
         res = sample(W, method, chains=settings["chains"], n_steps=settings["n_samples"] * thin, thin=thin,
@@ -159,6 +160,21 @@ def _sample_window(P, c, lo, hi, starts, settings, rng) -> _Window:
                 ess_t=float(dg.ess_bulk(t)), converged=bool(res.converged),
                 wall=time.perf_counter() - t0, cpu=time.process_time() - c0)
     return _Window(float(lo), float(np.inf if hi is None else hi), t, S[:, :n], S[:, n] + lo, diag)
+
+
+def _direct_window(res, cv, t_min) -> _Window:
+    """Window 0 from a given uniform sample of P (a ``SampleResult`` with kept samples)."""
+    S = getattr(res, "samples", None)
+    if S is None or np.ndim(S) != 3 or np.shape(S)[2] != cv.size or np.shape(S)[1] < 8:
+        raise SamplingError("windowed_marginal: direct must be a SampleResult of P with kept samples "
+                            f"(max_keep >= 8 or keep_samples=True) of length n = {cv.size}")
+    S = np.asarray(S, dtype=np.float64)
+    t = S @ cv
+    flat = S.reshape(-1, cv.size)
+    diag = dict(dim=int(res.dim), n_samples=int(res.n_samples), draws=int(t.shape[1]), ess=float(res.ess),
+                rhat=float(res.rhat), rhat_t=float(dg.rhat(t)), ess_t=float(dg.ess_bulk(t)),
+                converged=bool(res.converged), wall=0.0, cpu=0.0)
+    return _Window(float(t_min), np.inf, t, flat, flat @ cv, diag)
 
 
 def _fraction(t: np.ndarray, a: float, b: float) -> tuple[float, float]:
@@ -412,7 +428,8 @@ class WindowedMarginal:
         (the windows reached the end of the range, or slabs within 1e-7 of the
         range's length of it), ``"max_windows"`` or
         ``"no_overlap"`` (the last window shares no draws with the one before:
-        its bins are not stitched and stay nan).
+        its bins are not stitched and stay nan) or ``"t_stop"`` (the windows
+        reached beyond the requested ``t_stop``).
     wall_time, cpu_time : float
         Seconds of the whole call (cpu of this process).
     """
@@ -454,29 +471,53 @@ class WindowedMarginal:
         return bool(np.all(self.diagnostics.get("converged", [False])))
 
     def log_density_cov(self) -> np.ndarray:
-        r"""Covariance ``(m, m)`` of ``ln p`` over the bins.
+        r"""Covariance ``(m, m)`` of ``ln p`` over the bins (:func:`log_density_cov`)."""
+        return log_density_cov(self.window, self.log_Z_stderr, self.bin_stderr)
 
+
+def log_density_cov(window, log_Z_stderr, bin_stderr) -> np.ndarray:
+    r"""Covariance ``(m, m)`` of ``ln p`` over the bins of a windowed marginal.
+
+    Parameters
+    ----------
+    window : (m,) int
+        The window that measured each bin (-1: none).
+    log_Z_stderr : (K,) float
+        Stitching errors of the windows (trailing nan allowed beyond K).
+    bin_stderr : (m,) float
+        Each bin's own relative error.
+
+    Returns
+    -------
+    (m, m) float
         Bins measured by windows k and l share the stitching error of the
         chain up to ``min(k, l)``: ``cov = Var ln Z_min(k, l)``, plus the
         bin's own variance on the diagonal (the small negative covariance of
         bins of one window, which share its draws, is neglected).  Rows of
         bins without a measurement are nan.
-        """
-        w = self.window
-        ok = w >= 0
-        vz = np.asarray(self.log_Z_stderr) ** 2
-        C = np.full((w.size, w.size), np.nan)
-        ww = np.minimum.outer(np.maximum(w, 0), np.maximum(w, 0))
-        C[np.ix_(ok, ok)] = vz[ww[np.ix_(ok, ok)]]
-        idx = np.flatnonzero(ok)
-        C[idx, idx] += self.bin_stderr[idx] ** 2
-        return C
+
+    Examples
+    --------
+    >>> log_density_cov([0, 1, -1], [0.0, 0.1], [0.1, 0.1, np.nan]).round(3)[:2, :2].tolist()
+    [[0.01, 0.0], [0.0, 0.02]]
+    """
+    w = np.asarray(window, dtype=np.int64)
+    ok = w >= 0
+    vz = np.asarray(log_Z_stderr, dtype=np.float64) ** 2
+    be = np.asarray(bin_stderr, dtype=np.float64)
+    C = np.full((w.size, w.size), np.nan)
+    ww = np.minimum.outer(np.maximum(w, 0), np.maximum(w, 0))
+    C[np.ix_(ok, ok)] = vz[ww[np.ix_(ok, ok)]]
+    idx = np.flatnonzero(ok)
+    C[idx, idx] += be[idx] ** 2
+    return C
 
 
 # --------------------------------------------------------------------------
 # the procedure: validate -> range -> windows -> stitch -> bin
 # --------------------------------------------------------------------------
-def _settings(floor, overlap, n_samples, burn_in, chains, method, max_windows, bins_per_window, options) -> dict:
+def _settings(floor, overlap, n_samples, burn_in, chains, method, max_windows, bins_per_window, options,
+              window_burn_in=None, t_stop=None) -> dict:
     e = SamplingError
     s = dict(floor=check_scalar("floor", floor, lo=0.0, hi=1.0, lo_open=True, hi_open=True, error=e),
              overlap=check_scalar("overlap", overlap, lo=0.01, hi=0.5, error=e),
@@ -485,7 +526,12 @@ def _settings(floor, overlap, n_samples, burn_in, chains, method, max_windows, b
              chains=check_scalar("chains", chains, kind="int", lo=2, error=e),
              max_windows=check_scalar("max_windows", max_windows, kind="int", lo=1, error=e),
              bins_per_window=check_scalar("bins_per_window", bins_per_window, kind="int", lo=1, error=e),
-             method=str(method), options=dict(options or {}))
+             method=str(method), options=dict(options or {}),
+             window_burn_in=check_scalar("window_burn_in", window_burn_in, kind="int", lo=0, allow_none=True,
+                                         error=e),
+             t_stop=check_scalar("t_stop", t_stop, allow_none=True, error=e))
+    if s["window_burn_in"] is None:
+        s["window_burn_in"] = s["burn_in"]
     return s
 
 
@@ -500,10 +546,11 @@ def _range(P, c) -> tuple[float, float]:
     return float(lo.fun), float(hi.fun)
 
 
-def _run_windows(P, c, t_min, t_max, s, rng) -> tuple[list, str]:
-    """Sample window 0 (all of P), then step outwards until the floor, t_max or max_windows
-    (or, should two windows share no draws, ``"no_overlap"``)."""
-    wins = [_sample_window(P, c, t_min, None, None, s, rng.spawn(1)[0])]
+def _run_windows(P, c, t_min, t_max, s, rng, direct=None) -> tuple[list, str]:
+    """Sample window 0 (all of P; or take ``direct``), then step outwards until the floor, t_stop,
+    t_max or max_windows (or, should two windows share no draws, ``"no_overlap"``)."""
+    g0 = rng.spawn(1)[0]
+    wins = [_sample_window(P, c, t_min, None, None, s, g0) if direct is None else _direct_window(direct, c, t_min)]
     log_z = 0.0    # ln Z of the last window
     while True:
         w = wins[-1]
@@ -521,6 +568,8 @@ def _run_windows(P, c, t_min, t_max, s, rng) -> tuple[list, str]:
         lo, hi, dens = next_window(w.t, w.lo, w.hi, t_max, overlap=s["overlap"])
         if log_z + np.log(max(dens, 1e-300)) < np.log(s["floor"]):
             return wins, "floor"
+        if s["t_stop"] is not None and lo >= s["t_stop"]:
+            return wins, "t_stop"     # this window's draws reach beyond t_stop: its bins are measured
         # slabs thinner than ~1e-7 of the range are at the LPs' tolerances: the end of the range
         if not (lo > w.lo and hi > lo) or t_max - lo <= 1e-7 * max(1.0, abs(t_max), t_max - t_min):
             return wins, "t_max"
@@ -550,7 +599,8 @@ def _default_edges(wins, t_min, t_max, per_window: int) -> np.ndarray:
 def windowed_marginal(P, c, *, floor: float = 1e-30, overlap: float = 0.1, n_samples: int = 1000,
                       burn_in: int | None = None, chains: int = 4, method: str = "auto",
                       max_windows: int = 60, bins_per_window: int = 4, edges=None, rng=None,
-                      options: dict | None = None) -> WindowedMarginal:
+                      options: dict | None = None, window_burn_in: int | None = None,
+                      t_stop: float | None = None, direct=None) -> WindowedMarginal:
     r"""Density of ``t = c . x`` for x uniform on P, from its bulk down to ``floor``.
 
     Parameters
@@ -586,6 +636,16 @@ def windowed_marginal(P, c, *, floor: float = 1e-30, overlap: float = 0.1, n_sam
         One generator per window is spawned from it.
     options : dict, optional
         Kernel options.
+    window_burn_in : int, optional
+        Burn-in of the windows after the first (default ``burn_in``): they
+        start from the previous window's draws in the overlap, already
+        distributed as the overlap's part of the window.
+    t_stop : float, optional
+        Stop before a window whose lower edge is at or above ``t_stop``
+        (``reached = "t_stop"``): every bin below ``t_stop`` is measured.
+    direct : SampleResult, optional
+        A uniform sample of P with kept samples (``max_keep``) as window 0,
+        e.g. shared by many functionals (its ``wall``, ``cpu`` are 0 here).
 
     Returns
     -------
@@ -640,22 +700,28 @@ def windowed_marginal(P, c, *, floor: float = 1e-30, overlap: float = 0.1, n_sam
     t0, c0 = time.perf_counter(), time.process_time()
     check_rng(rng)
     cv = _check_functional(P, c)
-    s = _settings(floor, overlap, n_samples, burn_in, chains, method, max_windows, bins_per_window, options)
+    s = _settings(floor, overlap, n_samples, burn_in, chains, method, max_windows, bins_per_window, options,
+                  window_burn_in, t_stop)
     e = None if edges is None else _check_edges(edges)
     rng = np.random.default_rng(rng)
     t_min, t_max = _range(P, cv)
-    wins, reached = _run_windows(P, cv, t_min, t_max, s, rng)
+    wins, reached = _run_windows(P, cv, t_min, t_max, s, rng, direct)
+    e = _default_edges(wins, t_min, t_max, s["bins_per_window"]) if e is None else e
+    return _result(wins, reached, e, t_min, t_max, s, t0, c0)
+
+
+def _result(wins, reached, e, t_min, t_max, s, t0, c0) -> WindowedMarginal:
+    """Stitch the windows, bin them on ``e``, warn if a window's sampler did not converge."""
     ov = _overlaps(wins)
     log_Z, log_Z_se = stitch_windows(ov["frac_up"][:-1], ov["frac_up_stderr"][:-1], ov["frac_low"][1:],
                                      ov["frac_low_stderr"][1:])
-    e = _default_edges(wins, t_min, t_max, s["bins_per_window"]) if e is None else e
     b = bin_windows(wins, log_Z, log_Z_se, e)
     diag = {k: np.array([w.diag[k] for w in wins]) for k in wins[0].diag}
     if not diag["converged"].all():
         bad = np.flatnonzero(~diag["converged"]).tolist()
         warnings.warn(f"windowed_marginal: the sampler did not converge in window(s) {bad} of {len(wins)} "
                       f"(largest R-hat {np.nanmax(diag['rhat']):.4g}); their errors may be too small",
-                      ConvergenceWarning, stacklevel=2)
+                      ConvergenceWarning, stacklevel=3)
     arrays = dict(edges=e, lo=np.array([w.lo for w in wins]), hi=np.array([min(w.hi, t_max) for w in wins]),
                   log_Z=log_Z, log_Z_stderr=log_Z_se, **ov, **b)
     return WindowedMarginal(**{k: readonly(np.asarray(v)) for k, v in arrays.items()},

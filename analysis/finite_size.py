@@ -1,0 +1,315 @@
+r"""Finite-size scaling over packing ensembles: means over packings, N -> infinity, z_c.
+
+The paper's laws (Snoeijer et al., PRL 96, 098001 (2006),
+doi:10.1103/PhysRevLett.96.098001, Eqs. 8-9),
+
+    tau_m ~ 2 (z - z_c) / z,        L_m ~ sqrt(N (z - z_c)),   z_c = 4,
+
+are stated for the thermodynamic limit and measured here on ensembles of
+packings at several N.  Every per-packing value carries its *sampling* error
+(zero for the exact LP tau_m); the functions below keep it apart from the
+packing-to-packing spread (:mod:`analysis.ensemble`) and fit across N and z:
+
+:func:`packing_means`
+    per (N, z): K, mean, sd, sem = sd / sqrt(K) and the sampling error of the
+    mean, ``sqrt(sum se_i^2) / K``, of each quantity.
+:func:`power_law`
+    ``y = A x^b`` by weighted least squares in ``ln y`` (e.g. ``sd(tau_m) ~ N^b``).
+:func:`extrapolate`
+    ``y(N) = y_inf + c N^-p`` for ``p = 1`` and ``p = 1/2``, with the form of
+    lower chi2 marked ``chosen``.
+:func:`fit_z_c`
+    the coefficient A and z_c of either law, z_c free and fixed at 4.
+
+Notes
+-----
+*Which error.*  The sem over packings is computed from the scatter of the
+per-packing values, which contains their sampling noise: it is the error of
+the population mean and is the one to fit with.  The sampling error of the
+mean says how much of it longer runs could remove; when it is much smaller
+than the sem, the spread is the packings' own (their fabric), not noise.
+With K = 1 no spread is measured; the sampling error is then the only error
+and the tables say so (``error_kind``).
+
+With few packings the sem can come out below the sampling error of the
+mean by chance (two packings of nearly equal value); since the scatter
+contains the sampling noise, the error used in fits is the larger of the two.
+
+*The error of a standard deviation.*  For K values drawn from a normal
+population the sample sd has relative standard error ``1/sqrt(2 (K - 1))``
+(e.g. Ahn & Fessler 2003, "Standard errors of mean, variance, and standard
+deviation estimators"); :func:`packing_means` reports it as ``sd_stderr`` and
+:func:`power_law` fits ``ln sd`` with it.
+
+*Which extrapolation.*  Corrections in 1/N (bulk) and in 1/sqrt(N) (a
+boundary or fluctuation term) are both plausible for a periodic packing; with
+the same number of parameters the fit of lower chi2 is preferred, and both
+are returned so that a reader sees how much the limit depends on the choice.
+The errors of ``y_inf`` are also given scaled by ``sqrt(max(1, chi2/dof))``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ._common import add_params, as_float_array, linear_fit
+from .errors import FitError, InvalidInputError
+
+__all__ = ["EXTRAPOLATIONS", "packing_means", "power_law", "extrapolate", "fit_z_c"]
+
+#: Forms of the finite-size correction: name -> exponent p of ``y_inf + c N^-p``.
+EXTRAPOLATIONS = {"1/N": 1.0, "1/sqrt(N)": 0.5}
+
+
+def packing_means(per: pd.DataFrame, values: Sequence[str], *, by: Sequence[str] = ("N", "z_target"),
+                  seed: str = "seed") -> pd.DataFrame:
+    r"""Per group, the mean of each quantity over packings with both of its errors (wide form).
+
+    :func:`analysis.packing_average.packing_mean` per value, on the rows
+    where the value was measured, one column set per value.
+
+    Parameters
+    ----------
+    per : DataFrame
+        One row per packing (and parameters), e.g. the per-packing table of
+        the scaling study, with a ``seed`` column naming the packing.  Rows
+        where a value is nan (not measured for that packing, e.g. L on a
+        packing that was not sampled) are left out of that value's mean; an
+        infinite error (a run that did not converge) makes its mean's error
+        infinite.
+    values : sequence of str
+        Columns to average; ``v + "_stderr"`` is the sampling error of ``v``
+        when present (else the values are exact).
+    by : sequence of str
+        Grouping columns.
+    seed : str
+        Column naming the packing.
+
+    Returns
+    -------
+    DataFrame
+        One row per group: the keys and, per value ``v``: ``v_K`` (packings),
+        ``v_mean``, ``v_sd`` (packing spread, ddof = 1), ``v_sd_stderr``
+        (``sd / sqrt(2 (K - 1))``), ``v_sem`` (``sd / sqrt(K)``), ``v_sampling_stderr``
+        (``sqrt(sum se^2) / K``), ``v_error`` (the error to fit with: the
+        larger of the sem and the sampling error, or the sampling error when
+        K = 1) and ``v_error_kind`` (``"packings"``, ``"sampling only"`` or
+        ``"not measured"``).
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> per = pd.DataFrame(dict(N=64, z_target=5.0, seed=[1, 2, 3], x=[1.0, 2.0, 3.0],
+    ...                         x_stderr=[0.1, 0.1, 0.1]))
+    >>> r = packing_means(per, ["x"]).iloc[0]
+    >>> float(r.x_mean), float(r.x_sd), round(float(r.x_sem), 6), round(float(r.x_sampling_stderr), 6)
+    (2.0, 1.0, 0.57735, 0.057735)
+    """
+    from .packing_average import packing_mean
+
+    by = list(by)
+    for col in by + [seed] + list(values):
+        if col not in per.columns:
+            raise InvalidInputError(f"packing_means: no column {col!r}; has {list(per.columns)}")
+    out = per[by].drop_duplicates().sort_values(by, ignore_index=True)
+    for v in values:
+        sub = per[np.isfinite(per[v].to_numpy(float))]
+        stderr = {v: v + "_stderr" if v + "_stderr" in per.columns else None}
+        m = packing_mean(sub, v, by=by, stderr=stderr, seed=seed)   # no rows: an empty table of its columns
+        m = m.rename(columns={"K": f"{v}_K", "mean": f"{v}_mean", "sd": f"{v}_sd", "sem": f"{v}_sem",
+                              "sampling_stderr": f"{v}_sampling_stderr", "mean_error": f"{v}_error"})
+        m[f"{v}_sd_stderr"] = m[f"{v}_sd"] / np.sqrt(2.0 * (m[f"{v}_K"].astype(float) - 1.0).clip(lower=1.0))
+        m[f"{v}_error_kind"] = np.where(m[f"{v}_K"].astype(float) >= 2, "packings", "sampling only")
+        keep = by + [f"{v}_{k}" for k in ("K", "mean", "sd", "sd_stderr", "sem", "sampling_stderr", "error",
+                                          "error_kind")]
+        out = out.merge(m[keep], on=by, how="left")
+        for k in ("mean", "sd", "sd_stderr", "sem", "sampling_stderr", "error"):   # float even when empty
+            out[f"{v}_{k}"] = pd.to_numeric(out[f"{v}_{k}"]).astype(float)
+        out[f"{v}_K"] = pd.to_numeric(out[f"{v}_K"]).fillna(0).astype(int)
+        out[f"{v}_error_kind"] = out[f"{v}_error_kind"].fillna("not measured")
+    return out
+
+
+def _finite_points(x, y, s, what: str, minimum: int):
+    x = as_float_array(x, "x")
+    y = as_float_array(y, "y", finite=False)
+    s = as_float_array(s, "y_stderr", finite=False)
+    if not (x.shape == y.shape == s.shape):
+        raise InvalidInputError(f"{what}: x, y and y_stderr must have one shape; got {x.shape}, {y.shape}, "
+                                f"{s.shape}")
+    ok = np.isfinite(y) & np.isfinite(s) & (s > 0)
+    if ok.sum() < minimum:
+        raise FitError(f"{what}: {int(ok.sum())} point(s) with a finite value and error > 0 (need {minimum})")
+    return x[ok], y[ok], s[ok]
+
+
+def _chi2_fields(fit) -> dict:
+    from scipy.stats import chi2 as chi2_dist
+
+    p = float(chi2_dist.sf(fit.chi2, fit.dof)) if fit.dof > 0 else np.nan
+    return dict(chi2=float(fit.chi2), dof=int(fit.dof), chi2_dof=float(fit.chi2_dof), p_value=p)
+
+
+def power_law(x, y, y_stderr, *, what: str = "power law") -> dict[str, float]:
+    r"""Fit ``y = A x^b`` by weighted least squares of ``ln y = ln A + b ln x``.
+
+    Parameters
+    ----------
+    x, y, y_stderr : (n,) float
+        ``y > 0`` with its standard error (``sigma_ln y = se / y``); points
+        with a non-finite value or error are left out.
+
+    Returns
+    -------
+    dict
+        ``A, A_stderr, b, b_stderr, b_stderr_scaled`` (by ``sqrt(max(1,
+        chi2/dof))``), ``chi2, dof, chi2_dof, p_value, n_points``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> N = np.array([256.0, 1024.0, 4096.0])
+    >>> r = power_law(N, 3.0 * N ** -0.5, 0.01 * 3.0 * N ** -0.5)
+    >>> round(r["b"], 10), round(r["A"], 10)
+    (-0.5, 3.0)
+    """
+    x, y, s = _finite_points(x, y, y_stderr, what, 2)
+    if np.any(x <= 0) or np.any(y <= 0):
+        raise FitError(f"{what}: x and y must be > 0 for a power law")
+    X = np.column_stack([np.ones_like(x), np.log(x)])
+    fit = linear_fit(X, np.log(y), s / y, what=what)
+    lnA, b = fit.coef
+    se = fit.stderr
+    return dict(A=float(np.exp(lnA)), A_stderr=float(np.exp(lnA) * se[0]), b=float(b), b_stderr=float(se[1]),
+                b_stderr_scaled=float(fit.stderr_scaled[1]), **_chi2_fields(fit), n_points=int(x.size))
+
+
+def extrapolate(N, y, y_stderr, *, forms: Sequence[str] = tuple(EXTRAPOLATIONS),
+                params: Mapping[str, Any] | None = None) -> pd.DataFrame:
+    r"""``y(N) = y_inf + c N^-p`` for each correction form, the better one marked.
+
+    Parameters
+    ----------
+    N, y, y_stderr : (n,) float
+        Sizes, values (e.g. the packing mean of ``tau_m / (2(z-4)/z)``) and
+        their errors (the sem over packings); points without a finite error
+        are left out.
+    forms : sequence of str
+        Keys of :data:`EXTRAPOLATIONS`.
+    params : mapping, optional
+        Added as columns.
+
+    Returns
+    -------
+    DataFrame
+        One row per form: ``form, y_inf, y_inf_stderr, y_inf_stderr_scaled, c,
+        c_stderr, chi2, dof, chi2_dof, p_value, n_points, chosen`` (True for
+        the form of lowest chi2 when every form has dof >= 1; no row is chosen
+        otherwise).
+
+    Raises
+    ------
+    FitError
+        Fewer than 2 usable points.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> N = np.array([256.0, 512.0, 1024.0, 2048.0])
+    >>> t = extrapolate(N, 0.9 + 2.0 / N, np.full(4, 1e-4))
+    >>> t[["form", "chosen"]].values.tolist()
+    [['1/N', True], ['1/sqrt(N)', False]]
+    >>> round(float(t["y_inf"].iloc[0]), 8)
+    0.9
+    """
+    unknown = [f for f in forms if f not in EXTRAPOLATIONS]
+    if unknown or not forms:
+        raise InvalidInputError(f"forms must be among {list(EXTRAPOLATIONS)}; got {list(forms)}")
+    x, yv, s = _finite_points(N, y, y_stderr, "extrapolation to N -> infinity", 2)
+    if np.any(x <= 0):
+        raise InvalidInputError(f"N must be > 0; got {x.tolist()}")
+    rows = []
+    for form in forms:
+        X = np.column_stack([np.ones_like(x), x ** -EXTRAPOLATIONS[form]])
+        fit = linear_fit(X, yv, s, what=f"extrapolation in {form}")
+        rows.append(dict(form=form, y_inf=float(fit.coef[0]), y_inf_stderr=float(fit.stderr[0]),
+                         y_inf_stderr_scaled=float(fit.stderr_scaled[0]) if fit.dof > 0 else np.nan,
+                         c=float(fit.coef[1]), c_stderr=float(fit.stderr[1]), **_chi2_fields(fit),
+                         n_points=int(x.size)))
+    t = pd.DataFrame(rows)
+    t["chosen"] = False
+    if (t["dof"] >= 1).all():
+        t.loc[int(t["chi2"].idxmin()), "chosen"] = True
+    return add_params(t, params)
+
+
+def fit_z_c(z, y, y_stderr, *, law: str, N=None, params: Mapping[str, Any] | None = None) -> pd.DataFrame:
+    r"""The coefficient A and z_c of ``tau_m = A 2(z - z_c)/z`` or ``L_m = A sqrt(N (z - z_c))``.
+
+    Both laws are linear after a change of variable: ``u = tau_m z / 2 = A z
+    - A z_c`` and ``u = L_m^2 / N = A^2 z - A^2 z_c``, fitted by weighted
+    least squares with ``sigma_u`` from ``sigma_y``; ``z_c`` and its error
+    follow from the two coefficients and their covariance (delta method).
+
+    Parameters
+    ----------
+    z : (n,) float
+        Reached coordination numbers (e.g. the packing mean per (N, z)).
+    y, y_stderr : (n,) float
+        tau_m or L_m and their errors.
+    law : {"tau_m", "L_m"}
+    N : float or (n,) float
+        Grains per packing; required for ``law = "L_m"``.
+    params : mapping, optional
+
+    Returns
+    -------
+    DataFrame
+        Two rows, ``z_c_free`` False (z_c = 4 fixed) and True: ``law, A,
+        A_stderr, z_c, z_c_stderr, chi2, dof, chi2_dof, p_value, n_points``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> z = np.array([4.5, 5.0, 5.5, 6.0])
+    >>> t = fit_z_c(z, 0.9 * 2 * (z - 3.9) / z, np.full(4, 1e-3), law="tau_m")
+    >>> [round(float(v), 8) for v in t.loc[t.z_c_free, ["A", "z_c"]].iloc[0]]
+    [0.9, 3.9]
+    """
+    if law not in ("tau_m", "L_m"):
+        raise InvalidInputError(f"law must be 'tau_m' or 'L_m'; got {law!r}")
+    zv, yv, s = _finite_points(z, y, y_stderr, f"{law} against z", 2)
+    if law == "tau_m":
+        u, su, power = yv * zv / 2.0, s * zv / 2.0, 1
+    else:
+        if N is None:
+            raise InvalidInputError("fit_z_c: law 'L_m' needs N")
+        Nv = np.broadcast_to(np.asarray(N, dtype=np.float64), np.shape(z))
+        Nv = Nv[np.isfinite(np.asarray(y, float)) & np.isfinite(np.asarray(y_stderr, float))
+                & (np.asarray(y_stderr, float) > 0)]
+        u, su, power = yv ** 2 / Nv, 2.0 * yv * s / Nv, 2
+    fixed = linear_fit((zv - 4.0)[:, None], u, su, what=f"{law} with z_c = 4")
+    rows = [dict(law=law, z_c_free=False, **_coefficient(fixed.coef[0], fixed.stderr[0], power),
+                 z_c=4.0, z_c_stderr=0.0, **_chi2_fields(fixed), n_points=int(zv.size))]
+    if zv.size >= 3:
+        free = linear_fit(np.column_stack([zv, np.ones_like(zv)]), u, su, what=f"{law} with z_c free")
+        B, C = free.coef
+        grad = np.array([C / B ** 2, -1.0 / B])          # z_c = -C / B
+        rows.append(dict(law=law, z_c_free=True, **_coefficient(B, free.stderr[0], power), z_c=float(-C / B),
+                         z_c_stderr=float(np.sqrt(grad @ free.cov @ grad)), **_chi2_fields(free),
+                         n_points=int(zv.size)))
+    return add_params(pd.DataFrame(rows), params)
+
+
+def _coefficient(B: float, B_se: float, power: int) -> dict:
+    """A from the fitted coefficient B = A^power."""
+    if power == 1:
+        return dict(A=float(B), A_stderr=float(B_se))
+    if B <= 0:
+        return dict(A=np.nan, A_stderr=np.nan)
+    A = float(np.sqrt(B))
+    return dict(A=A, A_stderr=float(B_se / (2.0 * A)))

@@ -1,0 +1,202 @@
+"""Finite-size scaling: the fits of analysis.finite_size against known answers, and the study
+python -m paper_figs scaling at tiny sizes (in-process, through the cache, on a Dask cluster)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from analysis.errors import FitError, InvalidInputError
+from analysis.finite_size import extrapolate, fit_z_c, packing_means, power_law
+from paper_figs.errors import ConfigError
+
+
+# --------------------------------------------------------------------------- analysis
+
+def test_packing_means_by_hand_and_the_single_packing_case():
+    per = pd.DataFrame(dict(N=[64, 64, 64, 128], z_target=5.0, seed=[1, 2, 3, 1], x=[1.0, 2.0, 4.0, 3.0],
+                            x_stderr=[0.3, 0.4, 0.0, 0.2], y=[1.0, np.nan, 3.0, np.nan]))
+    t = packing_means(per, ["x", "y"]).set_index("N")
+    r = t.loc[64]
+    assert r.x_K == 3 and r.x_mean == pytest.approx(7 / 3)
+    sd = np.std([1.0, 2.0, 4.0], ddof=1)
+    assert r.x_sd == pytest.approx(sd) and r.x_sem == pytest.approx(sd / np.sqrt(3))
+    assert r.x_sd_stderr == pytest.approx(sd / 2.0)
+    assert r.x_sampling_stderr == pytest.approx(0.5 / 3)
+    assert r.x_error == pytest.approx(r.x_sem) and r.x_error_kind == "packings"
+    close = packing_means(pd.DataFrame(dict(N=64, z_target=5.0, seed=[1, 2], x=[1.0, 1.0 + 1e-6], x_stderr=0.1)),
+                          ["x"])
+    assert close.x_error.item() == pytest.approx(0.1 / np.sqrt(2))    # never below the sampling error
+    assert r.y_K == 2 and r.y_mean == 2.0                     # the nan row is not measured: left out
+    one = t.loc[128]
+    assert one.x_K == 1 and one.x_error == pytest.approx(0.2) and one.x_error_kind == "sampling only"
+    assert one.y_K == 0 and one.y_error_kind == "not measured"
+    with pytest.raises(InvalidInputError, match="no column 'w'"):
+        packing_means(per, ["w"])
+
+
+def test_power_law_is_exact_on_a_law_and_its_error_covers_the_scatter():
+    N = np.array([256.0, 512.0, 1024.0, 2048.0, 4096.0])
+    r = power_law(N, 2.0 * N ** -0.4, 0.02 * 2.0 * N ** -0.4)
+    assert r["b"] == pytest.approx(-0.4, abs=1e-12) and r["A"] == pytest.approx(2.0, rel=1e-12)
+    rng = np.random.default_rng(3)
+    pulls = []
+    for _ in range(300):
+        y = 2.0 * N ** -0.4 * (1 + 0.05 * rng.standard_normal(N.size))
+        f = power_law(N, y, 0.05 * 2.0 * N ** -0.4)
+        pulls.append((f["b"] + 0.4) / f["b_stderr"])
+    # the stated error is the scatter's: the pulls' sd is 1 within its sampling error (1/sqrt(2*300))
+    assert abs(np.std(pulls) - 1.0) < 5 / np.sqrt(600) + 0.05     # + the log-linearisation of 5 % errors
+    assert abs(np.mean(pulls)) < 5 / np.sqrt(300)
+    with pytest.raises(FitError, match="need 2"):
+        power_law([1.0], [1.0], [0.1])
+
+
+def test_extrapolation_recovers_the_limit_and_prefers_the_true_form():
+    N = np.array([256.0, 512.0, 1024.0, 2048.0, 4096.0])
+    rng = np.random.default_rng(11)
+    se = np.full(N.size, 5e-4)     # small enough that the two forms are told apart (chi2 differ by ~40)
+    chosen, pulls = [], []
+    for _ in range(200):
+        y = 0.95 - 0.8 / np.sqrt(N) + se * rng.standard_normal(N.size)
+        t = extrapolate(N, y, se).set_index("form")
+        chosen.append(t.loc["1/sqrt(N)", "chosen"])
+        pulls.append((t.loc["1/sqrt(N)", "y_inf"] - 0.95) / t.loc["1/sqrt(N)", "y_inf_stderr"])
+    assert np.mean(chosen) > 0.95
+    assert abs(np.mean(pulls)) < 5 / np.sqrt(200) and abs(np.std(pulls) - 1) < 5 / np.sqrt(400)
+    two = extrapolate(N[:2], [1.0, 1.1], [0.01, 0.01])
+    assert not two["chosen"].any() and (two["dof"] == 0).all()     # no dof: no form preferred
+    with pytest.raises(InvalidInputError, match="forms must be among"):
+        extrapolate(N, N, N, forms=("1/N^2",))
+    with pytest.raises(FitError, match="1 point"):
+        extrapolate(N[:2], [1.0, np.nan], [0.01, 0.01])
+
+
+def test_z_c_of_both_laws_from_exact_and_noisy_points():
+    z = np.array([4.25, 4.5, 5.0, 5.5, 6.0])
+    t = fit_z_c(z, 0.92 * 2 * (z - 3.95) / z, np.full(5, 1e-4), law="tau_m").set_index("z_c_free")
+    assert t.loc[True, "A"] == pytest.approx(0.92, rel=1e-10) and t.loc[True, "z_c"] == pytest.approx(3.95)
+    assert t.loc[False, "z_c"] == 4.0 and t.loc[False, "chi2"] > 100      # z_c = 4 is ruled out here
+    Np = np.array([1000.0, 1010.0, 1020.0, 1015.0, 1024.0])
+    L = 1.12 * np.sqrt(Np * (z - 4.0))
+    t = fit_z_c(z, L, 1e-3 * L, law="L_m", N=Np).set_index("z_c_free")
+    assert t.loc[True, "z_c"] == pytest.approx(4.0, abs=1e-9) and t.loc[False, "A"] == pytest.approx(1.12)
+    rng = np.random.default_rng(5)
+    pulls = []
+    for _ in range(300):
+        se = 0.01 * L
+        r = fit_z_c(z, L + se * rng.standard_normal(5), se, law="L_m", N=Np).set_index("z_c_free")
+        pulls.append((r.loc[True, "z_c"] - 4.0) / r.loc[True, "z_c_stderr"])
+    assert abs(np.mean(pulls)) < 5 / np.sqrt(300) + 0.05 and abs(np.std(pulls) - 1) < 0.15
+    with pytest.raises(InvalidInputError, match="needs N"):
+        fit_z_c(z, L, L, law="L_m")
+    with pytest.raises(InvalidInputError, match="law must be"):
+        fit_z_c(z, L, L, law="L")
+
+
+# --------------------------------------------------------------------------- the study
+
+from paper_figs import finite_size as fs  # noqa: E402
+from paper_figs.cache import Cache  # noqa: E402
+from paper_figs.executors import make_executor  # noqa: E402
+
+TINY = fs.ScalingSettings(Ns=(32, 64), z_values=(5.0,), packings=(3, 3), sampled=(2, 2), ellipse_max_N=64,
+                          name="tiny", n_steps=1500, method="billiard")
+
+
+@pytest.fixture(scope="module")
+def tiny_study(tmp_path_factory):
+    root = tmp_path_factory.mktemp("fss")
+    st = fs.run_scaling(TINY, cache=Cache(root / "cache"), executor=make_executor(1))
+    return st, root
+
+
+def test_the_study_tables_are_the_means_of_their_packings(tiny_study):
+    st, _ = tiny_study
+    per, by = st.tables["packings"], st.tables["by_N_z"]
+    assert len(per) == 6 and per["sampled"].sum() == 4
+    assert per.loc[per["sampled"], "L_m_converged"].all(), st.notes
+    assert set(per["seed"]) == {1, 2, 3}
+    for r in by.itertuples():
+        g = per[per["N"] == r.N]
+        assert r.K == 3 and r.K_s == 2
+        assert r.tau_m_ratio_mean == pytest.approx(g["tau_m_ratio"].mean())
+        assert r.tau_m_exact_sem == pytest.approx(g["tau_m_exact"].std(ddof=1) / np.sqrt(3))
+        s = g[g["sampled"]]
+        assert r.L_m_ratio_mean == pytest.approx(s["L_m_ratio"].mean())
+        assert r.L_m_ratio_sampling_stderr == pytest.approx(np.sqrt((s["L_m_ratio_stderr"] ** 2).sum()) / 2)
+    # each ratio uses the packing's own reached z and non-rattler count
+    p = per.iloc[0]
+    assert p.tau_m_ratio == pytest.approx(p.tau_m_exact / (2 * (p.z - 4) / p.z))
+    assert p.L_m_pred == pytest.approx(np.sqrt(p.N_particles * (p.z - 4)))
+    ex = st.tables["extrapolation"]
+    assert set(ex["quantity"]) == {"tau_m_ratio", "L_m_ratio", "tau_m_fit_ratio"}
+
+
+def test_the_study_rerun_reads_every_task_from_the_cache(tiny_study, monkeypatch):
+    st, root = tiny_study
+    import yielding
+
+    def no_lp(*a, **k):
+        raise AssertionError("an LP was solved again")
+
+    monkeypatch.setattr(yielding, "yield_stress", no_lp)
+    again = fs.run_scaling(TINY, cache=Cache(root / "cache"), executor=make_executor(1))
+    assert again.cost["computed"] == 0
+    pd.testing.assert_frame_equal(again.tables["by_N_z"], st.tables["by_N_z"])
+
+
+def test_the_study_writes_its_report_figure_and_tables(tiny_study, tmp_path):
+    st, _ = tiny_study
+    paths = fs.write_outputs(st, tmp_path, "python -m paper_figs scaling (test)")
+    names = {p.name for p in paths}
+    assert {"scaling.png", "scaling_report.md", "by_N_z.csv", "packings.csv", "extrapolation.csv",
+            "sd_tau_m_law.csv", "z_c.csv"} <= names
+    md = (tmp_path / "scaling_report.md").read_text()
+    assert "| N | z (reached) | K | K_s |" in md and "mean ± sem" in md
+    assert len(pd.read_csv(tmp_path / "by_N_z.csv")) == 2
+    # the per-packing table is the primary data: the rest follows from it alone
+    again = fs.replot(tmp_path)
+    pd.testing.assert_frame_equal(again.tables["by_N_z"].reset_index(drop=True),
+                                  pd.read_csv(tmp_path / "by_N_z.csv"), check_dtype=False)
+    assert (tmp_path / "scaling_report.md").read_text() == md
+    with pytest.raises(ConfigError, match="no packings.csv"):
+        fs.replot(tmp_path / "nothing")
+
+
+def test_the_study_on_a_dask_cluster_of_two_worker_processes(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    s = fs.ScalingSettings(Ns=(32,), z_values=(5.0,), packings=(2,), sampled=(1,), tau_fractions=(0.0,),
+                           name="tiny", n_steps=100)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        with make_executor(scheduler=cluster) as ex:
+            st = fs.run_scaling(s, cache=Cache(None), executor=ex)
+    local = fs.run_scaling(s, cache=Cache(None), executor=make_executor(1))
+    pd.testing.assert_frame_equal(st.tables["packings"], local.tables["packings"])
+
+
+def test_settings_and_command_line_errors(capsys):
+    with pytest.raises(ConfigError, match="sampled packings"):
+        fs.ScalingSettings(Ns=(64,), packings=(2,), sampled=(3,))
+    with pytest.raises(ConfigError, match="tau_fractions must start at 0"):
+        fs.ScalingSettings(tau_fractions=(0.5,))
+    with pytest.raises(ConfigError, match="z must lie in"):
+        fs.ScalingSettings(z_values=(3.5,))
+    assert fs.main(["--N", "64", "128", "--packings", "2", "3", "4", "--no-cache"]) == 2
+    assert "--packings takes one number or one per N (2); got 3" in capsys.readouterr().err
+    assert fs.main(["--N", "64", "--packings", "2", "--sampled", "3", "--no-cache"]) == 2
+    assert "cannot exceed packings" in capsys.readouterr().err
+    assert [fs.default_packings(N) for N in (256, 1024, 2048, 4096, 16384)] == [16, 16, 8, 4, 2]
+    assert [fs.default_sampled(N) for N in (256, 1024, 2048, 4096, 16384)] == [3, 3, 2, 1, 0]
+
+
+def test_a_packing_whose_yield_lp_failed_is_left_out_and_not_sampled():
+    plan = fs.plan_scaling(fs.ScalingSettings(Ns=(32,), z_values=(5.0,), packings=(2,), sampled=(2,),
+                                              name="tiny", n_steps=10))
+    t1, t2 = plan.packings[(32, 5.0, 1)], plan.packings[(32, 5.0, 2)]
+    pays = {t1.key: dict(yield_status="OPTIMAL", tau_max=0.3), t2.key: dict(yield_status="NUMERICAL", tau_max=0.3)}
+    notes = fs._drop_failed_lps(plan, pays)
+    assert list(plan.sampled) == [(32, 5.0, 1)]
+    assert notes == ["N = 32, z = 5, seed 2: yield LP NUMERICAL; left out of every mean and not sampled"]
