@@ -409,7 +409,7 @@ def summarise(per):
 # --------------------------------------------------------------------------- command line
 
 _EPILOG = """examples:
-  python -m paper_figs scaling --out results/scaling             # the defaults (about 3900 CPU-s)
+  python -m paper_figs scaling --out results/scaling             # the defaults (30 min on 2 cores)
   python -m paper_figs scaling --quick --out results/scaling_quick
   python -m paper_figs scaling --N 1024 4096 16384 --z 5 6 --packings 16 4 2 --sampled 0 0 0
   python -m paper_figs scaling --scheduler tcp://host:8786 --out results/scaling
