@@ -275,7 +275,7 @@ def run_scaling(settings: ScalingSettings, *, cache=None, executor=None, on_done
     tables, more = scaling_tables(plan, payloads, views)
     cost = dict(wall_seconds=time.perf_counter() - t0,
                 packing_cpu_seconds=sum(float(p.get("cpu_seconds", 0.0)) for p in payloads.values()),
-                sampling_cpu_seconds=sum(float(v.p["cpu_time"]) for v in {id(v): v for v in views.values()}.values()),
+                sampling_cpu_seconds=sum(float(oc.payload["cpu_time"]) for oc in s_out.values()),
                 packings=len(pk_tasks), ensembles=len(tasks),
                 computed=sum(not o.cached for o in list(pk_out.values()) + list(s_out.values())))
     return ScalingStudy(tables, tuple(notes + more), settings, cost)

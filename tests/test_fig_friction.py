@@ -6,11 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from _tiny_build import tiny_figure
 
-from paper_figs import cli, fig_friction
-from paper_figs.cache import Cache
+from paper_figs import fig_friction
 from paper_figs.config import tiny_config
-from paper_figs.executors import make_executor
 
 
 def test_settings_enter_the_task_keys():
@@ -28,12 +27,7 @@ def test_settings_enter_the_task_keys():
 @pytest.mark.slow
 def test_tiny_friction_build(tmp_path):
     cfg = tiny_config()
-    with make_executor(1) as ex:
-        summary = cli.build(["friction"], cfg, out_dir=tmp_path, cache=Cache(None), executor=ex,
-                            figures={"friction": fig_friction})
-    st = summary.statuses[0]
-    assert st.state == "built", st.error
-    assert {".png", ".pdf"} <= {p.suffix for p in st.files}
+    st = tiny_figure("friction", fig_friction, tmp_path, cfg)
     t = st.result.tables
     a = t["a_tau_m_of_mu"]
     assert set(a["mu"]) == set(fig_friction.settings_for(cfg).mus)

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _tiny_build import tiny_figure
 
-from paper_figs import cli, fig_tails
-from paper_figs.cache import Cache
+from paper_figs import fig_tails
 from paper_figs.config import quick_config, tiny_config
-from paper_figs.executors import make_executor
 
 
 def test_settings_enter_the_task_keys():
@@ -40,12 +39,7 @@ def test_parts_share_out_the_design():
 @pytest.mark.slow
 def test_tiny_tails_build(tmp_path):
     cfg = tiny_config()
-    with make_executor(1) as ex:
-        summary = cli.build(["tails"], cfg, out_dir=tmp_path, cache=Cache(None), executor=ex,
-                            figures={"tails": fig_tails})
-    st = summary.statuses[0]
-    assert st.state == "built", st.error
-    assert {".png", ".pdf"} <= {p.suffix for p in st.files}
+    st = tiny_figure("tails", fig_tails, tmp_path, cfg)
     t = st.result.tables
     p = t["a_p_f"]
     assert set(p["axis"]) == {"all", "major", "minor"}
