@@ -166,7 +166,7 @@ def command_line(script: str, argv=None) -> str:
 
 def argument_parser(script: str, doc: str) -> argparse.ArgumentParser:
     """The parser of ``python -m benchmarks.<script>``, described by ``doc``'s first line."""
-    from paper_figs.cache import package_version
+    from paper_figs.run.cache import package_version
 
     ap = argparse.ArgumentParser(prog=f"python -m benchmarks.{script}", description=doc.split("\n")[0])
     ap.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")

@@ -7,9 +7,9 @@ A build:
    packings a figure asks for with ``needs_packings(config)`` (Fig. 4: the
    packing-to-packing spread of tau_m; LP only, never sampled);
 2. resolves tau (fractions of tau_m), merges the needs into de-duplicated
-   sampling tasks carrying the union of observables (:mod:`paper_figs.plan`),
+   sampling tasks carrying the union of observables (:mod:`paper_figs.run.plan`),
    and runs the ones not in the cache through the executor
-   (:mod:`paper_figs.execute`);
+   (:mod:`paper_figs.run.execute`);
 3. lets each figure compute its tables and draw its PNG and PDF;
 4. writes ``report.md`` and a CSV per figure, and prints one summary line per
    figure.
@@ -62,8 +62,8 @@ class SampleView:
 
     @cached_property
     def result(self):
-        """The :class:`polytope.sampling.SampleResult` of the ensemble (:func:`paper_figs.codecs.decode_sample`)."""
-        from .codecs import decode_sample
+        """The :class:`polytope.sampling.SampleResult` of the ensemble (:func:`paper_figs.run.codecs.decode_sample`)."""
+        from .run.codecs import decode_sample
 
         return decode_sample(self.p)
 
@@ -73,8 +73,8 @@ class SampleView:
         return self.result.dim == 0
 
     def observable(self, name: str):
-        """What the figures read of observable ``name`` (:data:`paper_figs.observables.REGISTRY`)."""
-        from .observables import REGISTRY
+        """What the figures read of observable ``name`` (:data:`paper_figs.run.observables.REGISTRY`)."""
+        from .run.observables import REGISTRY
 
         return REGISTRY[name].decode(self.p, self.result)
 
@@ -143,7 +143,7 @@ class BuildData:
         the packing of ``seed`` (raises KeyError naming it if it was not built or failed)."""
         if seed is None or int(seed) == int(self.config.seed):
             return self.packings[float(z)]
-        from .plan import PackingTask
+        from .run.plan import PackingTask
 
         t = PackingTask.of(self.config, z, seed=int(seed))
         if t.key not in self.by_key:
@@ -161,7 +161,7 @@ class BuildData:
     def network(self, z: float, seed: int | None = None):
         """The contact network of the packing at ``z`` (of ``seed``, default the build's own),
         rebuilt from the cached packing."""
-        from .codecs import network_from_payload
+        from .run.codecs import network_from_payload
 
         key = (float(z), int(self.config.seed) if seed is None else int(seed))
         if key not in self._networks:
@@ -202,7 +202,7 @@ class BuildSummary:
 def _tasks_table(samples: dict):
     import pandas as pd
 
-    from .cache import Cache
+    from .run.cache import Cache
 
     rows = []
     for pt, v in sorted(samples.items(), key=lambda kv: kv[0]):
@@ -224,7 +224,7 @@ def _packings_table(packings: dict, cached: dict):
     """One row per sampled packing; ``packings`` and ``cached`` keyed by ``(z, seed)``."""
     import pandas as pd
 
-    from .codecs import exact_row
+    from .run.codecs import exact_row
 
     rows = []
     for (z, seed), p in sorted(packings.items()):
@@ -246,8 +246,8 @@ def _run_packings(config, needs_of: dict, extra_of: dict, fn, executor, cache, p
     of each z first, then those of the further sampled seeds); the extra ones
     are the LP-only packings of ``needs_packings`` that no need samples.
     """
-    from .execute import execute
-    from .plan import plan_packings
+    from .run.execute import execute
+    from .run.plan import plan_packings
 
     all_needs = [nd for v in needs_of.values() for nd in v]
     data = BuildData(config)
@@ -277,7 +277,7 @@ def _run_packings(config, needs_of: dict, extra_of: dict, fn, executor, cache, p
 
 def _drop_figures_without_packings(statuses: dict, needs_of: dict, data, main: list, out: dict) -> None:
     """Mark failed (and stop planning for) every figure whose sampled packing failed."""
-    from .plan import PackingTask
+    from .run.plan import PackingTask
 
     for n, nds in list(needs_of.items()):
         bad = sorted({(float(nd.z), nd.packing_seed(data.config)) for nd in nds
@@ -293,10 +293,10 @@ def _drop_figures_without_packings(statuses: dict, needs_of: dict, data, main: l
 
 def _run_samples(config, needs_of: dict, data, fn, executor, cache, progress, notes) -> tuple:
     """Sampling stage: fills ``data.samples`` and ``data.index``; ``(tasks, outcomes, failed)``."""
-    from .execute import execute
-    from .plan import plan_samples
+    from .run.execute import execute
+    from .run.plan import plan_samples
 
-    from .plan import PackingTask
+    from .run.plan import PackingTask
 
     all_needs = [nd for v in needs_of.values() for nd in v]
     tau_m = {}
@@ -342,7 +342,7 @@ def _run_own(figures: dict, names, config, data, executor, cache, progress, note
     payload ``run`` receives) and ``cost_hint()``.  They run through the same
     executor and cache as the ensembles; payloads land in ``data.own``.
     """
-    from .execute import execute
+    from .run.execute import execute
 
     own_of = {}
     for n in names:
@@ -412,7 +412,7 @@ def _draw_figures(statuses: dict, figures: dict, needs_of: dict, data, failed: d
 
 
 def _header(config, executor, names, command, main, extra, pk_out, s_tasks, s_out) -> dict:
-    from .cache import package_version
+    from .run.cache import package_version
 
     rounding = config.rounding if config.rounding is not None else (
         "sampler default" if config.near_yield_rounding is None else
@@ -463,8 +463,8 @@ def build(names, config, *, out_dir, cache, executor, progress: bool = False, fi
     figures : dict name -> module, optional
         Figure modules (default: the package's own).  Tests inject stand-ins.
     packing_fn, sample_fn : callable, optional
-        Task functions (default :func:`paper_figs.workers.run_packing_task` and
-        :func:`~paper_figs.workers.run_sample_task`).  Tests inject cheap ones.
+        Task functions (default :func:`paper_figs.run.workers.run_packing_task` and
+        :func:`~paper_figs.run.workers.run_sample_task`).  Tests inject cheap ones.
     command : str
         Printed in the report header.
 
@@ -473,7 +473,7 @@ def build(names, config, *, out_dir, cache, executor, progress: bool = False, fi
     BuildSummary
     """
     from .report import FigureStatus, write_report
-    from .workers import run_packing_task, run_sample_task
+    from .run.workers import run_packing_task, run_sample_task
 
     t_start = time.perf_counter()
     out_dir = Path(out_dir)
@@ -508,7 +508,7 @@ def build(names, config, *, out_dir, cache, executor, progress: bool = False, fi
 
 def parse_args(argv=None) -> argparse.Namespace:
     """Parse the command line (see ``python -m paper_figs --help``)."""
-    from .config import default_config, quick_config
+    from .run.config import default_config, quick_config
 
     paper, quick = default_config(), quick_config()
     ap = argparse.ArgumentParser(
@@ -569,7 +569,7 @@ def parse_args(argv=None) -> argparse.Namespace:
                     help="with --packings K > 1: draw the curves of the first packing only in "
                          "Figs. 1(a), 3 and 4(a) (the per-packing and mean tables are written either way)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
-    from .cache import package_version
+    from .run.cache import package_version
 
     ap.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
     args = ap.parse_args(argv)
@@ -589,7 +589,7 @@ def _check_args(ap, args) -> None:
     if args.jobs is not None and args.jobs < 1:
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
     if args.packings is not None:
-        from .config import default_config, quick_config
+        from .run.config import default_config, quick_config
 
         spread = args.spread_packings if args.spread_packings is not None else (
             quick_config() if args.quick else default_config()).spread_packings
@@ -611,9 +611,9 @@ def main(argv=None) -> int:
     """Entry point of ``python -m paper_figs``; returns the exit status."""
     import os
 
-    from .cache import Cache
-    from .config import default_config, quick_config
-    from .executors import make_executor
+    from .run.cache import Cache
+    from .run.config import default_config, quick_config
+    from .run.executors import make_executor
     from .report import summary_line
 
     args = parse_args(argv)

@@ -23,7 +23,7 @@ Snoeijer et al., PRL 96, 098001 (2006), doi:10.1103/PhysRevLett.96.098001.
 from __future__ import annotations
 
 from .report import FigureResult, max_rel, save_figure
-from .plan import Need, Tau, on_packings, plan_spread_packings
+from .run.plan import Need, Tau, on_packings, plan_spread_packings
 
 NAME = "fig1"
 TITLE = "The z-tau plane with the yield stress tau_m(z); force networks at three (z, tau)"
@@ -91,7 +91,7 @@ def compute(config, data) -> FigureResult:
     import pandas as pd
 
     from . import fig4
-    from .codecs import exact_row
+    from .run.codecs import exact_row
 
     nds = needs(config)
     sweep_needs = [n for n in nds if "snapshot" not in n.observables]

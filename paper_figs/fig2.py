@@ -20,7 +20,7 @@ Snoeijer et al., PRL 96, 098001 (2006), doi:10.1103/PhysRevLett.96.098001.
 from __future__ import annotations
 
 from .report import FigureResult, max_rel, save_figure
-from .plan import Need, Tau
+from .run.plan import Need, Tau
 
 NAME = "fig2"
 TITLE = "Geometry; angle-resolved force distributions P_phi(f) and the total P(f)"

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 from .fig2 import converged_view
 from .report import FigureResult, max_rel, save_figure
-from .plan import Need, Tau, on_packings
+from .run.plan import Need, Tau, on_packings
 
 NAME = "fig3"
 TITLE = "fbar(phi) at z = 5 and 6 with the b_2 fits; Fourier coefficients and b_2 against tau"

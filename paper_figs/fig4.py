@@ -30,7 +30,7 @@ per z, ``tau_m_spread_packings`` lists every packing, and
 with the packing spread of each z as their error.
 
 With ``config.sample_packings`` = K_s > 1 the sweep of panel (a) is sampled on
-K_s packings per z (:meth:`~paper_figs.config.RunConfig.sample_seeds`: the
+K_s packings per z (:meth:`~paper_figs.run.config.RunConfig.sample_seeds`: the
 build's own and the first extra ones) and drawn as the packing mean at each
 tau / tau_m (:func:`packing_means`, :mod:`analysis.packing_average`), with
 the sem over packings as error bar; ``a_L_of_tau`` and ``a_ellipse_fits``
@@ -45,7 +45,7 @@ import math
 from dataclasses import dataclass
 
 from .report import FigureResult, max_rel, save_figure
-from .plan import Need, PackingBoundTask, PackingTask, Tau, on_packings, plan_spread_packings
+from .run.plan import Need, PackingBoundTask, PackingTask, Tau, on_packings, plan_spread_packings
 
 NAME = "fig4"
 TITLE = "L(tau) with ellipse fits, the shrinking force space, L_m and tau_m scalings, z_eff(tau)"
@@ -57,7 +57,7 @@ SLICE_CUTS = 9
 
 def needs(config) -> list:
     """One ensemble per (z, tau fraction) on each of the ``config.sample_packings`` packings per
-    z (:func:`paper_figs.plan.on_packings`), measuring z_eff (no histograms, no fbar)."""
+    z (:func:`paper_figs.run.plan.on_packings`), measuring z_eff (no histograms, no fbar)."""
     return on_packings(config, [Need(float(z), Tau.frac(f), OBSERVABLES) for z in config.z_values
                                 for f in config.tau_fractions])
 
@@ -172,7 +172,7 @@ def force_space_slice(payload, n_cuts: int = SLICE_CUTS, *, rng=None) -> dict:
     Parameters
     ----------
     payload : dict
-        A packing payload (:func:`paper_figs.workers.run_packing_task`).
+        A packing payload (:func:`paper_figs.run.workers.run_packing_task`).
     n_cuts : int
     rng : seed or Generator
         Picks the two in-plane directions.
@@ -189,7 +189,7 @@ def force_space_slice(payload, n_cuts: int = SLICE_CUTS, *, rng=None) -> dict:
     import numpy as np
     import yielding
 
-    from .codecs import network_from_payload
+    from .run.codecs import network_from_payload
 
     rng = np.random.default_rng(rng)
     v_m = payload.get("f_at_tau_max")
@@ -251,7 +251,7 @@ def slice_table(p) -> "object":
 
 
 #: Per-packing quantities combined over the packings of one z (names as in
-#: :func:`paper_figs.codecs.exact_row`).
+#: :func:`paper_figs.run.codecs.exact_row`).
 SPREAD_VALUES = ("z", "tau_m_exact", "tau_m_pred", "tau_m_ratio", "tau_min_exact",
                  "z_vertex_at_tau_m", "zero_in_interval")
 
@@ -271,7 +271,7 @@ def spread_packings_table(config, data):
         Extra packings that failed, LPs that did not end OPTIMAL.
     """
     import pandas as pd
-    from .codecs import exact_row
+    from .run.codecs import exact_row
 
     extra = {}
     for t in needs_packings(config):

@@ -20,7 +20,7 @@ of the build is shown too (grey).
 from __future__ import annotations
 
 from .report import FigureResult, max_rel, save_figure
-from .plan import Need, Tau
+from .run.plan import Need, Tau
 
 NAME = "convergence"
 TITLE = "Error against run time of the L estimates"

@@ -22,7 +22,7 @@ import math
 import time
 from dataclasses import dataclass
 
-from .plan import PackingBoundTask, PackingTask
+from .run.plan import PackingBoundTask, PackingTask
 from .report import FigureResult, max_rel, save_figure
 
 NAME = "friction"
@@ -81,7 +81,7 @@ class FrictionYieldTask(PackingBoundTask):
         import numpy as np
         from yielding.friction import frictional_yield_stress
 
-        from .codecs import network_from_payload
+        from .run.codecs import network_from_payload
 
         w0, c0 = time.perf_counter(), time.process_time()
         net = network_from_payload(payload)
@@ -136,7 +136,7 @@ class FrictionSampleTask(PackingBoundTask):
         from analysis.friction import fbar_table, friction_observables, friction_summary, p_fn_table
         from yielding.friction import frictional_force_space, frictional_yield_stress
 
-        from .codecs import network_from_payload
+        from .run.codecs import network_from_payload
 
         w0, c0 = time.perf_counter(), time.process_time()
         s = self.settings

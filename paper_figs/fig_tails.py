@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from .plan import PackingBoundTask, PackingTask
+from .run.plan import PackingBoundTask, PackingTask
 from .report import FigureResult, save_figure
 
 NAME = "tails"
@@ -202,7 +202,7 @@ def _run_tail_task(task: TailTask, payload) -> dict:
     from polytope import sample
     from polytope.errors import ConvergenceWarning
 
-    from .codecs import network_from_payload
+    from .run.codecs import network_from_payload
 
     s = task.settings
     net = network_from_payload(payload)

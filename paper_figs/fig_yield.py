@@ -21,7 +21,7 @@ Snoeijer et al., PRL 96, 098001 (2006), doi:10.1103/PhysRevLett.96.098001.
 
 from __future__ import annotations
 
-from .plan import Need, Tau
+from .run.plan import Need, Tau
 from .report import FigureResult, max_rel, save_figure
 
 NAME = "yield"

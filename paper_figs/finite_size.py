@@ -18,9 +18,9 @@ then per (N, z) the packing means with both errors
 (:mod:`analysis.finite_size`).  Every law uses the *reached* z and the
 number of non-rattler grains of each packing.
 
-The tasks are the figures' own (:class:`~paper_figs.plan.PackingTask`,
-:class:`~paper_figs.plan.SampleTask`), run by
-:func:`paper_figs.execute.execute` on the process pool or a Dask cluster and
+The tasks are the figures' own (:class:`~paper_figs.run.plan.PackingTask`,
+:class:`~paper_figs.run.plan.SampleTask`), run by
+:func:`paper_figs.run.execute.execute` on the process pool or a Dask cluster and
 cached with them: a rerun with more packings computes only the new ones.
 """
 
@@ -30,11 +30,11 @@ import json
 import math
 from dataclasses import asdict, dataclass, field
 
-from ._checks import check_value
-from .codecs import exact_row
-from .config import default_config
+from .run._checks import check_value
+from .run.codecs import exact_row
+from .run.config import default_config
 from .errors import ConfigError
-from .plan import Need, PackingTask, Tau, plan_samples
+from .run.plan import Need, PackingTask, Tau, plan_samples
 
 __all__ = ["ScalingSettings", "settings_named", "default_packings", "default_sampled", "scaling_config",
            "plan_scaling", "run_scaling", "ScalingStudy"]
@@ -147,7 +147,7 @@ def settings_named(name: str) -> ScalingSettings:
 
 
 def scaling_config(settings: ScalingSettings, N: int):
-    """The :class:`~paper_figs.config.RunConfig` of the ensembles at size N.
+    """The :class:`~paper_figs.run.config.RunConfig` of the ensembles at size N.
 
     The figures' sampler settings (target 1 % on L^2, converged = R-hat <
     1.01 and ESS >= 400, the Dikin rounding from 0.5 tau_m on); the time
@@ -244,7 +244,7 @@ def run_scaling(settings: ScalingSettings, *, cache=None, executor=None, on_done
     executor : ManagedExecutor, optional
         Default: in-process.
     on_done : callable, optional
-        Called with every finished :class:`~paper_figs.execute.TaskOutcome`.
+        Called with every finished :class:`~paper_figs.run.execute.TaskOutcome`.
 
     Raises
     ------
@@ -255,7 +255,7 @@ def run_scaling(settings: ScalingSettings, *, cache=None, executor=None, on_done
 
     from .cli import SampleView
     from .studies import _machinery, _run
-    from .workers import run_packing_task, run_sample_task
+    from .run.workers import run_packing_task, run_sample_task
 
     cache, executor = _machinery(cache, executor)
     t0 = time.perf_counter()
@@ -422,7 +422,7 @@ def parse_args(argv=None):
     import argparse
     from pathlib import Path
 
-    from .cache import package_version
+    from .run.cache import package_version
     from .studies import add_machinery_options
 
     d = ScalingSettings()
@@ -550,9 +550,9 @@ def main(argv=None) -> int:
     import time
     from pathlib import Path
 
-    from .cache import Cache
+    from .run.cache import Cache
     from .errors import PaperFigsError, TaskError
-    from .executors import make_executor
+    from .run.executors import make_executor
     from .fig_scaling import closing_table
     from .studies import _progress
 

@@ -2,8 +2,8 @@ r"""Studies beyond the figures, on the figures' machinery: ``python -m paper_fig
 
 Two studies of Snoeijer et al., PRL 96, 098001 (2006),
 doi:10.1103/PhysRevLett.96.098001, each planned as
-:class:`~paper_figs.plan.PackingTask` and :class:`~paper_figs.plan.SampleTask`
-values, run by :func:`paper_figs.execute.execute` through the same cache and
+:class:`~paper_figs.run.plan.PackingTask` and :class:`~paper_figs.run.plan.SampleTask`
+values, run by :func:`paper_figs.run.execute.execute` through the same cache and
 executor as a figure build (an ensemble with the same inputs that a build
 already sampled is read back, not sampled again), and reduced by the pure
 functions of :mod:`analysis` to tidy DataFrames:
@@ -36,14 +36,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import fig4
-from ._checks import check_value
+from .run._checks import check_value
 from .cli import SampleView
-from .codecs import exact_row, network_from_payload
-from .config import default_config
+from .run.codecs import exact_row, network_from_payload
+from .run.config import default_config
 from .errors import ConfigError, PaperFigsError, TaskError
-from .execute import execute
-from .plan import Need, PackingTask, Tau, plan_packings, plan_samples
-from .workers import run_packing_task, run_sample_task
+from .run.execute import execute
+from .run.plan import Need, PackingTask, Tau, plan_packings, plan_samples
+from .run.workers import run_packing_task, run_sample_task
 
 __all__ = ["COMMANDS", "SWEEP_OBSERVABLES", "Study", "study_config", "spread_study", "scaling_study",
            "sweep_tables", "main"]
@@ -59,7 +59,7 @@ SWEEP_OBSERVABLES = fig4.OBSERVABLES
 def study_config(N: int, z_values, *, seed: int = 1, potential: str = "wca", n_tau: int = 8,
                  method: str = "auto", chains: int = 4, n_steps: int | None = None,
                  time_budget: float | None = None, target_rel_error: float | None = None):
-    """The :class:`~paper_figs.config.RunConfig` of a study.
+    """The :class:`~paper_figs.run.config.RunConfig` of a study.
 
     Parameters
     ----------
@@ -68,7 +68,7 @@ def study_config(N: int, z_values, *, seed: int = 1, potential: str = "wca", n_t
     z_values : sequence of float
         Target coordination numbers.
     seed : int
-        Packing seed (:class:`~paper_figs.plan.PackingTask`); the sampler's
+        Packing seed (:class:`~paper_figs.run.plan.PackingTask`); the sampler's
         streams derive from each task's content.
     potential : str
     n_tau : int
@@ -109,7 +109,7 @@ def study_config(N: int, z_values, *, seed: int = 1, potential: str = "wca", n_t
 # --------------------------------------------------------------------------- running tasks
 
 def _run(tasks, fn, executor, cache, *, args_for=None, on_done=None, what="tasks") -> dict:
-    """``key -> TaskOutcome`` of ``tasks`` run by :func:`~paper_figs.execute.execute`.
+    """``key -> TaskOutcome`` of ``tasks`` run by :func:`~paper_figs.run.execute.execute`.
 
     Raises
     ------
@@ -127,8 +127,8 @@ def _run(tasks, fn, executor, cache, *, args_for=None, on_done=None, what="tasks
 def _machinery(cache, executor):
     """The cache and executor to use: none given means no cache and in-process tasks
     (the serial executor holds no resources, so it needs no shutdown)."""
-    from .cache import Cache
-    from .executors import make_executor
+    from .run.cache import Cache
+    from .run.executors import make_executor
 
     return (Cache(None) if cache is None else cache), (make_executor(1) if executor is None else executor)
 
@@ -215,13 +215,13 @@ def spread_study(config, seeds, *, tau: float = 0.0, sample_L: bool = True, cach
     executor : ManagedExecutor, optional
         Default: in-process.
     on_done : callable, optional
-        Called with each :class:`~paper_figs.execute.TaskOutcome` as it ends.
+        Called with each :class:`~paper_figs.run.execute.TaskOutcome` as it ends.
 
     Returns
     -------
     Study
         ``tables["packings"]``: one row per (z, seed) with ``N, z_target,
-        seed`` and the columns of :func:`paper_figs.codecs.exact_row` (``z``
+        seed`` and the columns of :func:`paper_figs.run.codecs.exact_row` (``z``
         reached, ``N_particles, n_contacts, tau_min_exact, tau_m_exact,
         tau_m_pred = 2(z-4)/z, tau_m_ratio`` with its own z,
         ``z_backbone_at_tau_m, z_vertex_at_tau_m, zero_in_interval,
@@ -367,7 +367,7 @@ Exit status: 0 done; 1 a task failed; 2 bad options."""
 
 
 def _add_common(s) -> None:
-    from .cache import package_version
+    from .run.cache import package_version
 
     figs = default_config()
     s.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
@@ -436,8 +436,8 @@ def _setup(a):
     """Configuration, cache and executor of the parsed options (raises PaperFigsError)."""
     import os
 
-    from .cache import Cache
-    from .executors import make_executor
+    from .run.cache import Cache
+    from .run.executors import make_executor
 
     z = a.z if a.cmd == "sweep" else [a.z]
     config = study_config(a.N, z, seed=getattr(a, "seed", 0), n_tau=getattr(a, "n_tau", 8),

@@ -1,9 +1,9 @@
 """A one-figure build at the test suite's tiny size (shared by the figure tests)."""
 
 from paper_figs import cli
-from paper_figs.cache import Cache
-from paper_figs.config import tiny_config
-from paper_figs.executors import make_executor
+from paper_figs.run.cache import Cache
+from paper_figs.run.config import tiny_config
+from paper_figs.run.executors import make_executor
 
 
 def tiny_figure(name, module, out_dir, config=None):

@@ -484,7 +484,7 @@ def test_paper_figs_cli_bad_options(capsys, argv, match):
     (dict(target_rel_error=NAN), r"target_rel_error must lie in \(0, 1\), got nan"),
 ])
 def test_paper_figs_config_bad_values(kw, match):
-    from paper_figs.config import default_config
+    from paper_figs.run.config import default_config
     with pytest.raises(ConfigError, match=match):
         default_config(**kw)
 
@@ -540,7 +540,7 @@ def test_failed_packing_save_midway_keeps_the_old_file(tmp_path, monkeypatch, pa
 
 
 def test_failed_cache_write_keeps_the_old_entry(tmp_path, monkeypatch):
-    from paper_figs.cache import Cache
+    from paper_figs.run.cache import Cache
     cache = Cache(tmp_path / "c")
     inputs = {"kind": "test", "x": 1}
     final = cache.store("k" * 40, inputs, {"a": np.arange(3.0)})

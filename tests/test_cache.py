@@ -1,14 +1,14 @@
-"""Tests of paper_figs.cache: content keys, verified atomic files, corruption handling."""
+"""Tests of paper_figs.run.cache: content keys, verified atomic files, corruption handling."""
 
 import os
 
 import numpy as np
 import pytest
 
-from paper_figs.cache import Cache, CorruptEntry, decode, encode, package_version, task_key
+from paper_figs.run.cache import Cache, CorruptEntry, decode, encode, package_version, task_key
 from paper_figs.errors import CacheError
-from paper_figs.executors import make_executor
-from paper_figs.execute import execute
+from paper_figs.run.executors import make_executor
+from paper_figs.run.execute import execute
 
 INPUTS = {"kind": "sample", "z": 5.0, "tau": 0.2, "N": 64, "nested": {"a": [1, 2.5, "x"]}}
 

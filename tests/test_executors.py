@@ -1,13 +1,13 @@
-"""Tests of paper_figs.executors: serial, local process pool, and a real Dask LocalCluster."""
+"""Tests of paper_figs.run.executors: serial, local process pool, and a real Dask LocalCluster."""
 
 import concurrent.futures as cf
 
 import pytest
 
-from paper_figs.cache import Cache, task_key
+from paper_figs.run.cache import Cache, task_key
 from paper_figs.errors import ConfigError
-from paper_figs.executors import THREAD_ENV, make_executor, worker_info
-from paper_figs.execute import execute
+from paper_figs.run.executors import THREAD_ENV, make_executor, worker_info
+from paper_figs.run.execute import execute
 
 
 def square(x):

@@ -9,7 +9,7 @@ import pytest
 from _tiny_build import tiny_figure
 
 from paper_figs import fig_friction
-from paper_figs.config import tiny_config
+from paper_figs.run.config import tiny_config
 
 
 def test_settings_enter_the_task_keys():

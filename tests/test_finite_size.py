@@ -98,8 +98,8 @@ def test_z_c_of_both_laws_from_exact_and_noisy_points():
 # --------------------------------------------------------------------------- the study
 
 from paper_figs import finite_size as fs  # noqa: E402
-from paper_figs.cache import Cache  # noqa: E402
-from paper_figs.executors import make_executor  # noqa: E402
+from paper_figs.run.cache import Cache  # noqa: E402
+from paper_figs.run.executors import make_executor  # noqa: E402
 
 TINY = fs.ScalingSettings(Ns=(32, 64), z_values=(5.0,), packings=(3, 3), sampled=(2, 2), ellipse_max_N=64,
                           name="tiny", n_steps=1500, method="billiard")

@@ -441,7 +441,7 @@ def test_networks_bad_input(tmp_path, network):
 
 @pytest.fixture
 def fresh_source_hash():
-    from paper_figs import cache
+    from paper_figs.run import cache
 
     cache.source_hash.cache_clear()
     yield cache

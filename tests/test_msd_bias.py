@@ -177,7 +177,7 @@ def test_simplex_end_to_end_mean_of_repeats():
 
 def test_cache_key_of_sampled_ensembles_depends_on_the_estimator_version(monkeypatch):
     # a stored ensemble of the old (biased) estimator must not be reused
-    from paper_figs import cache
+    from paper_figs.run import cache
 
     sample_inputs = {"kind": "sample", "tau": 0.1, "packing": {"kind": "packing", "N": 64}}
     packing_inputs = {"kind": "packing", "N": 64}

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from paper_figs.config import tiny_config
+from paper_figs.run.config import tiny_config
 from paper_figs.report import FigureResult
 
 from test_paper_figs import MODULES, dummy_module, run_dummy
@@ -25,7 +25,7 @@ class _OwnTask:
 
     @property
     def key(self) -> str:
-        from paper_figs.cache import task_key
+        from paper_figs.run.cache import task_key
         return task_key(self.inputs())
 
     def label(self) -> str:
@@ -38,7 +38,7 @@ class _OwnTask:
 
 
 def own_module(fail_at=None):
-    from paper_figs.plan import PackingTask
+    from paper_figs.run.plan import PackingTask
 
     def pk(config, z):
         return PackingTask.of(config, z)

@@ -10,11 +10,11 @@ import pytest
 from analysis.errors import InvalidInputError
 from analysis.packing_average import BAR_SAMPLING, BAR_SEM, mean_rows, packing_mean
 from paper_figs import cli, fig1, fig3, fig4
-from paper_figs.cache import Cache
-from paper_figs.config import default_config, quick_config, tiny_config
+from paper_figs.run.cache import Cache
+from paper_figs.run.config import default_config, quick_config, tiny_config
 from paper_figs.errors import ConfigError
-from paper_figs.executors import make_executor
-from paper_figs.plan import Need, PackingTask, Tau, plan_packings, plan_samples
+from paper_figs.run.executors import make_executor
+from paper_figs.run.plan import Need, PackingTask, Tau, plan_packings, plan_samples
 
 
 # --------------------------------------------------------------------- packing_mean

@@ -11,13 +11,13 @@ import pandas as pd
 import pytest
 
 from paper_figs import cli, fig1, fig2, fig3, fig4, fig_convergence
-from paper_figs.cache import Cache
-from paper_figs.config import default_config, quick_config, tiny_config
+from paper_figs.run.cache import Cache
+from paper_figs.run.config import default_config, quick_config, tiny_config
 from paper_figs.errors import ConfigError
-from paper_figs.executors import make_executor
+from paper_figs.run.executors import make_executor
 from paper_figs.report import FigureResult, fmt
-from paper_figs.codecs import decode_sample, encode_sample, packing_from_payload
-from paper_figs.plan import Need, Tau, plan_packings, plan_samples, resolve
+from paper_figs.run.codecs import decode_sample, encode_sample, packing_from_payload
+from paper_figs.run.plan import Need, Tau, plan_packings, plan_samples, resolve
 
 MODULES = {"fig1": fig1, "fig2": fig2, "fig3": fig3, "fig4": fig4, "convergence": fig_convergence}
 
@@ -379,8 +379,8 @@ def test_tasks_are_submitted_longest_first(tmp_path):
 
 @pytest.fixture(scope="module")
 def tiny_packing():
-    from paper_figs.plan import PackingTask
-    from paper_figs.workers import run_packing_task
+    from paper_figs.run.plan import PackingTask
+    from paper_figs.run.workers import run_packing_task
     return run_packing_task(PackingTask(64, 5.0, 0))
 
 
@@ -396,7 +396,7 @@ def test_a_first_pass_that_did_not_converge_is_continued_exactly(tiny_packing, m
     continuation of that pass, with the estimate from the continued segment."""
     import polytope
     import yielding
-    from paper_figs.workers import run_sample_task
+    from paper_figs.run.workers import run_sample_task
 
     calls = []
     real = polytope.sample
@@ -446,8 +446,8 @@ def test_a_larger_cap_continues_the_stored_first_pass_and_reuses_converged_ones(
                                                                                  monkeypatch):
     """Raising the cap recomputes nothing that converged in its first pass and continues
     the stored first pass of the others (bit-identical to a run with that cap from scratch)."""
-    from paper_figs.execute import execute
-    from paper_figs.workers import run_sample_task
+    from paper_figs.run.execute import execute
+    from paper_figs.run.workers import run_sample_task
 
     calls = []
     real = run_sample_task
@@ -490,7 +490,7 @@ def test_a_larger_cap_continues_the_stored_first_pass_and_reuses_converged_ones(
 
 
 def test_ladder_rungs_continue_the_chains_and_their_errors_fall_like_one_over_sqrt_t(tiny_packing):
-    from paper_figs.workers import run_sample_task
+    from paper_figs.run.workers import run_sample_task
 
     cfg = tiny_config(convergence_budgets=(0.25, 1.0))
     tasks, _, _ = plan_samples(cfg, fig_convergence.needs(cfg), {5.0: float(tiny_packing["tau_max"])})
@@ -508,7 +508,7 @@ def test_ladder_rungs_continue_the_chains_and_their_errors_fall_like_one_over_sq
 
 
 def test_which_first_passes_are_continued_and_with_what_budget():
-    from paper_figs.workers import _burn_in_cut_short, _continuation_budget
+    from paper_figs.run.workers import _burn_in_cut_short, _continuation_budget
 
     cfg = default_config()
     t = plan_samples(cfg, fig4.needs(cfg), fake_tau_m(cfg))[0][1]
@@ -694,7 +694,7 @@ def test_a_packing_without_a_finite_yield_interval_is_left_out_of_the_spread(tin
     """The main packing's row carries its payload's z_vertex and zero_in_interval (the
     yield_stress values); an extra packing whose LP gave no interval is reported, not averaged."""
     import yielding
-    from paper_figs.plan import PackingTask
+    from paper_figs.run.plan import PackingTask
 
     ys = yielding.yield_stress(yielding.contact_network(packing_from_payload(tiny_packing)))
     assert tiny_packing["z_vertex_max"] == ys.z_vertex_max
@@ -717,7 +717,7 @@ def test_a_packing_without_a_finite_yield_interval_is_left_out_of_the_spread(tin
 @pytest.mark.parametrize("argv", [["--version"], ["scaling", "--version"], ["spread", "--version"]])
 def test_every_command_line_prints_the_package_version(argv, capsys):
     from paper_figs.__main__ import main as entry
-    from paper_figs.cache import package_version
+    from paper_figs.run.cache import package_version
 
     with pytest.raises(SystemExit) as e:
         entry(argv)

@@ -4,14 +4,14 @@ face at tau_m, and the sample payload through the cache."""
 import numpy as np
 import pytest
 
-from paper_figs import observables as obs
-from paper_figs.cache import Cache
+from paper_figs.run import observables as obs
+from paper_figs.run.cache import Cache
 from paper_figs.cli import SampleView
-from paper_figs.codecs import decode_sample, network_from_payload
-from paper_figs.config import tiny_config
+from paper_figs.run.codecs import decode_sample, network_from_payload
+from paper_figs.run.config import tiny_config
 from paper_figs.errors import ConfigError
-from paper_figs.plan import Need, PackingTask, Tau, plan_samples
-from paper_figs.workers import run_packing_task, run_sample_task
+from paper_figs.run.plan import Need, PackingTask, Tau, plan_samples
+from paper_figs.run.workers import run_packing_task, run_sample_task
 
 ALL = frozenset(obs.NAMES)
 

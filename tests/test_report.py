@@ -76,8 +76,8 @@ def test_p_f_shape_peaked_monotonic_and_unknown():
 
 @pytest.fixture(scope="module")
 def packing64():
-    from paper_figs.plan import PackingTask
-    from paper_figs.workers import run_packing_task
+    from paper_figs.run.plan import PackingTask
+    from paper_figs.run.workers import run_packing_task
 
     return run_packing_task(PackingTask(64, 5.0, 0))
 
@@ -86,7 +86,7 @@ def test_force_space_slice_polygons_are_networks_of_f_tau_shrinking_to_the_verte
     """Every polygon vertex is a repulsive balanced network carrying tau of its cut (checked
     against the stress tensor), and the cuts shrink to the LP vertex at tau_m."""
     import yielding
-    from paper_figs.codecs import network_from_payload
+    from paper_figs.run.codecs import network_from_payload
 
     p = fig4.force_space_slice(packing64, 7, rng=3)
     assert p["available"] == 1 and p["residual"] < 1e-9
@@ -113,8 +113,8 @@ def test_force_space_slice_polygons_are_networks_of_f_tau_shrinking_to_the_verte
 
 
 def test_slice_task_is_keyed_on_its_packing_and_cuts():
-    from paper_figs.config import tiny_config
-    from paper_figs.plan import PackingTask
+    from paper_figs.run.config import tiny_config
+    from paper_figs.run.plan import PackingTask
 
     cfg = tiny_config()
     (t,) = fig4.own_tasks(cfg, None)

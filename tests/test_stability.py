@@ -243,12 +243,12 @@ def test_sampler_with_large_rhat_is_not_converged_and_warns(net128, ys128):
 
 
 def test_paper_figs_report_prints_the_flags(tmp_path, monkeypatch, pk128, net128, ys128):
-    from paper_figs.cache import CacheStats
+    from paper_figs.run.cache import CacheStats
     from paper_figs.cli import SampleView
-    from paper_figs.codecs import encode_sample
-    from paper_figs.plan import PackingTask
+    from paper_figs.run.codecs import encode_sample
+    from paper_figs.run.plan import PackingTask
     from paper_figs.report import FigureResult, FigureStatus, write_report
-    from paper_figs.workers import run_packing_task
+    from paper_figs.run.workers import run_packing_task
 
     # a non-converged ensemble is uncertain, and says why
     P = yielding.force_space(net128, 0.0, interval=ys128)

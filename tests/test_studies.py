@@ -15,9 +15,9 @@ import pytest
 import yielding
 from paper_figs import studies
 from paper_figs.__main__ import main
-from paper_figs.cache import Cache
+from paper_figs.run.cache import Cache
 from paper_figs.errors import ConfigError
-from paper_figs.executors import make_executor
+from paper_figs.run.executors import make_executor
 
 N = 64
 SAMPLER = dict(method="billiard", chains=4, n_steps=1000)

@@ -303,9 +303,9 @@ def test_progress_changes_no_sample(capsys):
 def test_execute_bar_names_the_running_task(monkeypatch):
     """The bar's postfix, set before a task runs, names that task (not the last one finished)."""
     pytest.importorskip("tqdm")
-    from paper_figs import execute as ex_mod
-    from paper_figs.cache import Cache
-    from paper_figs.executors import make_executor
+    from paper_figs.run import execute as ex_mod
+    from paper_figs.run.cache import Cache
+    from paper_figs.run.executors import make_executor
 
     class Task:
         def __init__(self, i):

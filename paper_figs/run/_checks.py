@@ -1,6 +1,6 @@
 """Validation helper of :mod:`paper_figs`: one scalar check for configuration values.
 
-Every scalar of a :class:`~paper_figs.config.RunConfig` (and the executor's
+Every scalar of a :class:`~paper_figs.run.config.RunConfig` (and the executor's
 ``jobs``) goes through :func:`check_value`, so a bad value gets the same kind
 of message, naming the field and the value, whichever field it is.  Read-only
 arrays come from :func:`polytope._checks.readonly` (no copy of it here).
@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import numbers
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 __all__ = ["check_value"]
 

@@ -1,7 +1,7 @@
 """Payload codecs: what a task's flat payload holds, and the objects it stands for.
 
 Every task returns a flat mapping ``str -> array | scalar | str`` (what the
-cache of :mod:`paper_figs.cache` stores, pickle-free).  Encoding and decoding
+cache of :mod:`paper_figs.run.cache` stores, pickle-free).  Encoding and decoding
 of each kind sit here side by side:
 
 - a packing: its arrays and meta (``positions, radii, box, meta_json``) <->

@@ -3,7 +3,7 @@
 The task functions are top-level (picklable) and import the lower layers
 (:mod:`yielding`, :mod:`polytope`, :mod:`analysis`) only when they run, so a
 spawned worker pins its thread pools before numpy loads.  Their payloads are
-laid out by :mod:`paper_figs.codecs`.
+laid out by :mod:`paper_figs.run.codecs`.
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ def run_packing_task(task, existing: dict | None = None) -> dict:
     ----------
     task : PackingTask
     existing : dict, optional
-        A payload holding the packing (:data:`paper_figs.codecs.PACKING_FIELDS`,
+        A payload holding the packing (:data:`paper_figs.run.codecs.PACKING_FIELDS`,
         and optionally its ``packing_seconds``): only its network and yield
         interval are computed.
 
@@ -236,13 +236,13 @@ def run_sample_task(task, packing_payload: dict, resume: dict | None = None) -> 
     stored first-pass payload that had not converged (with its chain state),
     skips the first pass and continues it.  When a continuation ran, the
     returned dict carries the first pass's own payload under
-    ``"first_pass_payload"`` (:func:`paper_figs.execute.execute` stores it separately).
+    ``"first_pass_payload"`` (:func:`paper_figs.run.execute.execute` stores it separately).
 
     Returns
     -------
     dict
         The sampler's result of the last pass under ``"result."``
-        (:func:`paper_figs.codecs.decode_sample` reads it back); ``tau, tau_m,
+        (:func:`paper_figs.run.codecs.decode_sample` reads it back); ``tau, tau_m,
         z_reached, n_contacts, n_particles``; ``warnings`` (the result's and
         those raised while building F_tau and sampling, joined); the
         observables' extras (``snapshot`` (n_contacts,)); the pass history

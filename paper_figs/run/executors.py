@@ -27,7 +27,7 @@ import os
 import sys
 
 from ._checks import check_value
-from .errors import ConfigError
+from ..errors import ConfigError
 
 __all__ = ["make_executor", "SerialExecutor", "ManagedExecutor", "pin_threads", "worker_info",
            "THREAD_ENV"]

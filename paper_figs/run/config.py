@@ -205,7 +205,7 @@ class RunConfig:
 
     def __post_init__(self):
         from ._checks import check_value
-        from .errors import ConfigError
+        from ..errors import ConfigError
 
         check_value("N", self.N, integer=True, lo=8)
         check_value("chains", self.chains, integer=True, lo=1)

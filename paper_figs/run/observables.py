@@ -1,6 +1,6 @@
 """The observables a sampling task can measure: one registry entry per name.
 
-A figure asks for observables by name (:class:`~paper_figs.plan.Need`); the
+A figure asks for observables by name (:class:`~paper_figs.run.plan.Need`); the
 worker measures the union asked for at one ensemble.  Each entry of
 :data:`REGISTRY` says everything about one observable:
 

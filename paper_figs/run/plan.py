@@ -8,11 +8,11 @@ fraction of tau_m is only known once the packing exists:
    contact network and its exact yield interval (LP).
 2. :class:`SampleTask` per (packing, tau, replicate, budget): one ensemble of
    F_tau, carrying the *union* of the observables every figure asked for at
-   that point (:mod:`paper_figs.observables`), so two figures that draw the
+   that point (:mod:`paper_figs.run.observables`), so two figures that draw the
    same ensemble share one run.
 
-Nothing here solves or samples: :mod:`paper_figs.execute` runs the tasks and
-:mod:`paper_figs.workers` is what one task does.
+Nothing here solves or samples: :mod:`paper_figs.run.execute` runs the tasks and
+:mod:`paper_figs.run.workers` is what one task does.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .errors import ConfigError
+from ..errors import ConfigError
 from .observables import NAMES as OBSERVABLES
 from .observables import zeff_thresholds
 
@@ -132,7 +132,7 @@ def on_packings(config, needs) -> list:
 
     Examples
     --------
-    >>> from paper_figs.config import tiny_config
+    >>> from paper_figs.run.config import tiny_config
     >>> c = tiny_config(sample_packings=2)
     >>> out = on_packings(c, [Need(5.0, Tau.frac(0.5))])
     >>> [n.seed for n in out] == [None, c.sample_seeds()[1]]
@@ -145,7 +145,7 @@ def on_packings(config, needs) -> list:
 
 
 def _key(inputs: dict) -> str:
-    """Content key of a task's inputs (:func:`paper_figs.cache.task_key`; imported when asked,
+    """Content key of a task's inputs (:func:`paper_figs.run.cache.task_key`; imported when asked,
     since the cache imports numpy)."""
     from .cache import task_key
 
@@ -436,7 +436,7 @@ def rounding_for(config, tau: float, tau_m: float, endpoint: bool) -> str | None
     """The sampler's rounding of the ensemble at ``tau``: ``config.rounding`` if set, else the
     near-yield rounding from ``near_yield_from * tau_m`` on (not at the end point itself).
 
-    >>> from paper_figs.config import default_config
+    >>> from paper_figs.run.config import default_config
     >>> c = default_config()
     >>> rounding_for(c, 0.2, 1.0, False), rounding_for(c, 0.99, 1.0, False), rounding_for(c, 1.0, 1.0, True)
     (None, 'dikin', None)

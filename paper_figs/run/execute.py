@@ -1,9 +1,9 @@
 """Execution: de-duplicated tasks through the verified cache and an executor.
 
-:func:`execute` runs tasks through any executor of :mod:`paper_figs.executors`
-with the verified cache of :mod:`paper_figs.cache` in front of it.  It takes
-the task function as an argument (:func:`paper_figs.workers.run_packing_task`,
-:func:`~paper_figs.workers.run_sample_task`, or a cheap stand-in in tests).
+:func:`execute` runs tasks through any executor of :mod:`paper_figs.run.executors`
+with the verified cache of :mod:`paper_figs.run.cache` in front of it.  It takes
+the task function as an argument (:func:`paper_figs.run.workers.run_packing_task`,
+:func:`~paper_figs.run.workers.run_sample_task`, or a cheap stand-in in tests).
 
 A task is anything with ``key``, ``inputs()`` and ``label()``; optionally
 ``observables`` (the cache tag) and, for tasks whose first pass is cached on
@@ -16,7 +16,7 @@ import concurrent.futures as cf
 import time
 from dataclasses import dataclass
 
-from .errors import TaskError
+from ..errors import TaskError
 
 __all__ = ["TaskOutcome", "execute"]
 

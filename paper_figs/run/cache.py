@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import CacheError
+from ..errors import CacheError
 
 __all__ = ["Cache", "CacheStats", "task_key", "input_seed", "package_version", "source_hash",
            "source_digest", "SOURCE_PACKAGES", "encode", "decode", "MAGIC", "SCHEMA",
@@ -47,7 +47,7 @@ __all__ = ["Cache", "CacheStats", "task_key", "input_seed", "package_version", "
 MAGIC = b"SFNCACHE1\n"
 END = b"\nSFNEND\n"
 #: Bump when the layout of stored results changes.  2: a sampled ensemble
-#: stores the sampler's whole result (:mod:`paper_figs.codecs`), the packing
+#: stores the sampler's whole result (:mod:`paper_figs.run.codecs`), the packing
 #: names its coordinations z_backbone / z_vertex, and tau = tau_m is sampled
 #: on the optimal face.
 SCHEMA = 2
