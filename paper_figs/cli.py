@@ -42,6 +42,51 @@ _MODULES = {"fig1": "fig1", "fig2": "fig2", "fig3": "fig3", "fig4": "fig4",
             "tails": "fig_tails"}
 
 
+def figure_settings(mod, config, overrides=None):
+    """The settings of figure module ``mod`` for ``config`` (its preset), with overrides."""
+    cls = getattr(mod, "Settings", None)
+    return None if cls is None else cls.preset(config.name, **dict(overrides or {}))
+
+
+def _new_protocol(mod) -> bool:
+    # transitional: figures move one by one to tasks/compute/layout/draw (paper_figs.run.figure)
+    return hasattr(mod, "layout")
+
+
+def _figure_needs(mod, config, s) -> list:
+    return list(mod.tasks(config, s) if _new_protocol(mod) else mod.needs(config))
+
+
+def _figure_packings(mod, config, s):
+    if _new_protocol(mod):
+        fn = getattr(mod, "packings", None)
+        return None if fn is None else list(fn(config, s))
+    fn = getattr(mod, "needs_packings", None)
+    return None if fn is None else list(fn(config))
+
+
+def save_figure(fig, out_dir, name: str) -> list:
+    """Save a matplotlib figure as ``<name>.png`` (150 dpi) and ``<name>.pdf``."""
+    out = []
+    for ext, kw in (("png", {"dpi": 150}), ("pdf", {})):
+        p = Path(out_dir) / f"{name}.{ext}"
+        fig.savefig(p, bbox_inches="tight", **kw)
+        out.append(p)
+    return out
+
+
+def _draw_new(mod, res, out_dir) -> list:
+    """Lay out, draw and save one figure of the protocol; write its data files."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=mod.FIGSIZE)
+    mod.draw(res, mod.layout(fig))
+    files = save_figure(fig, out_dir, mod.NAME)
+    for rel, write in res.files.items():
+        files += [Path(f) for f in write(Path(out_dir) / rel)]
+    return files
+
+
 def figure_modules(names=FIGURE_NAMES) -> dict:
     """Import the figure modules by name (``"fig1"`` ... ``"convergence"``)."""
     return {n: importlib.import_module(f"paper_figs.{_MODULES[n]}") for n in names}
@@ -332,7 +377,7 @@ def _own_args(data):
     return args_for
 
 
-def _run_own(figures: dict, names, config, data, executor, cache, progress, notes) -> tuple:
+def _run_own(figures: dict, names, config, settings, data, executor, cache, progress, notes) -> tuple:
     """Stage of the figures' own tasks (friction, tails, ...): after the packings.
 
     A figure module may define ``own_tasks(config, data) -> list`` of task
@@ -350,7 +395,7 @@ def _run_own(figures: dict, names, config, data, executor, cache, progress, note
         if fn is None:
             continue
         try:
-            own_of[n] = list(fn(config, data))
+            own_of[n] = list(fn(config, settings[n], data) if _new_protocol(figures[n]) else fn(config, data))
         except KeyError as e:   # a packing it needs failed: the figure fails, the build goes on
             own_of[n] = []
             notes.append(f"{n}: its own tasks could not be planned: {e}")
@@ -367,7 +412,7 @@ def _run_own(figures: dict, names, config, data, executor, cache, progress, note
     return own_of, out
 
 
-def _draw_figure(st, mod, config, data, out_dir) -> None:
+def _draw_figure(st, mod, config, s, data, out_dir) -> None:
     """Compute and draw one figure; its warnings become uncertainties, an exception its failure."""
     t0 = time.perf_counter()
     try:
@@ -375,9 +420,14 @@ def _draw_figure(st, mod, config, data, out_dir) -> None:
         # errors) are uncertainties of this figure: recorded, not raised
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            res = mod.compute(config, data)
-            st.result = res
-            st.files = [Path(f) for f in mod.draw(res, out_dir)]
+            if _new_protocol(mod):
+                res = mod.compute(config, s, data)
+                st.result = res
+                st.files = _draw_new(mod, res, out_dir)
+            else:
+                res = mod.compute(config, data)
+                st.result = res
+                st.files = [Path(f) for f in mod.draw(res, out_dir)]
         for w in caught:
             msg = f"{w.category.__name__}: {w.message}"
             if msg not in res.uncertain:
@@ -391,8 +441,8 @@ def _draw_figure(st, mod, config, data, out_dir) -> None:
     st.draw_seconds = time.perf_counter() - t0
 
 
-def _draw_figures(statuses: dict, figures: dict, needs_of: dict, data, failed: dict, config, out_dir,
-                  own_of=None, own_out=None) -> None:
+def _draw_figures(statuses: dict, figures: dict, needs_of: dict, data, failed: dict, config, settings,
+                  out_dir, own_of=None, own_out=None) -> None:
     own_of, own_out = own_of or {}, own_out or {}
     for n, st in statuses.items():
         if st.state != "pending":
@@ -408,7 +458,7 @@ def _draw_figures(statuses: dict, figures: dict, needs_of: dict, data, failed: d
         st.n_cached = sum(data.samples[p].cached for p in pts) + sum(own_out[t.key].cached for t in own)
         st.task_cpu_seconds = float(sum(float(data.samples[p].p["cpu_time"]) for p in pts)
                                     + sum(float(data.own[t.key].get("cpu_time", 0.0)) for t in own))
-        _draw_figure(st, figures[n], config, data, out_dir)
+        _draw_figure(st, figures[n], config, settings[n], data, out_dir)
 
 
 def _header(config, executor, names, command, main, extra, pk_out, s_tasks, s_out) -> dict:
@@ -446,7 +496,7 @@ def packings_sampled_text(config) -> str:
 
 
 def build(names, config, *, out_dir, cache, executor, progress: bool = False, figures=None,
-          packing_fn=None, sample_fn=None, command: str = "") -> BuildSummary:
+          packing_fn=None, sample_fn=None, command: str = "", settings=None) -> BuildSummary:
     """Build the figures ``names`` with ``config`` into ``out_dir``.
 
     Parameters
@@ -467,6 +517,8 @@ def build(names, config, *, out_dir, cache, executor, progress: bool = False, fi
         :func:`~paper_figs.run.workers.run_sample_task`).  Tests inject cheap ones.
     command : str
         Printed in the report header.
+    settings : dict name -> dict, optional
+        Overrides of each figure's settings (field -> value or command-line text).
 
     Returns
     -------
@@ -481,18 +533,18 @@ def build(names, config, *, out_dir, cache, executor, progress: bool = False, fi
     figures = figures if figures is not None else figure_modules(names)
     statuses = {n: FigureStatus(n, figures[n].TITLE) for n in names}
     notes: list = []
-    needs_of = {n: list(figures[n].needs(config)) for n in names}
+    settings = {n: figure_settings(figures[n], config, (settings or {}).get(n)) for n in names}
+    needs_of = {n: _figure_needs(figures[n], config, settings[n]) for n in names}
     # extra packings (LP only) a figure draws on besides the one packing per z
-    extra_of = {n: list(figures[n].needs_packings(config)) for n in names
-                if getattr(figures[n], "needs_packings", None) is not None}
+    extra_of = {n: v for n in names if (v := _figure_packings(figures[n], config, settings[n])) is not None}
     data, main, extra, pk_out, pk_cached = _run_packings(
         config, needs_of, extra_of, packing_fn or run_packing_task, executor, cache, progress, notes)
     _drop_figures_without_packings(statuses, needs_of, data, main, pk_out)
     s_tasks, s_out, failed = _run_samples(config, needs_of, data, sample_fn or run_sample_task,
                                           executor, cache, progress, notes)
-    own_of, own_out = _run_own(figures, [n for n in names if statuses[n].state == "pending"], config, data,
-                               executor, cache, progress, notes)
-    _draw_figures(statuses, figures, needs_of, data, failed, config, out_dir, own_of, own_out)
+    own_of, own_out = _run_own(figures, [n for n in names if statuses[n].state == "pending"], config, settings,
+                               data, executor, cache, progress, notes)
+    _draw_figures(statuses, figures, needs_of, data, failed, config, settings, out_dir, own_of, own_out)
     wall = time.perf_counter() - t_start
     report = write_report(
         out_dir / "report.md", statuses=list(statuses.values()),

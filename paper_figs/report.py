@@ -28,6 +28,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .run.figure import FigureResult
+
 __all__ = ["FigureResult", "FigureStatus", "fmt", "markdown_table", "write_report", "write_tables",
            "summary_line", "save_figure", "max_rel", "claims_table", "environment", "RHAT_MAX",
            "MAX_REPORT_ROWS"]
@@ -37,35 +39,6 @@ RHAT_MAX = 1.01
 
 #: Tables longer than this are written to their CSV only, not into report.md.
 MAX_REPORT_ROWS = 30
-
-
-@dataclass
-class FigureResult:
-    """What a figure module's ``compute`` returns.
-
-    Attributes
-    ----------
-    tables : dict str -> pandas.DataFrame
-        Tidy tables (one per panel); each written to ``<fig>_<table>.csv``
-        and, when short, into the report.
-    max_rel_error : float or None
-        Largest relative standard error of any plotted estimate.
-    max_rel_error_what : str
-        Which estimate it is.
-    notes : list of str
-        Remarks printed under the figure (left-out panels, capped tau...).
-    uncertain : list of str
-        Results that must not be read as certain.
-    extra : dict
-        Anything ``draw`` needs besides the tables (networks to draw...).
-    """
-
-    tables: dict = field(default_factory=dict)
-    max_rel_error: float | None = None
-    max_rel_error_what: str = ""
-    notes: list = field(default_factory=list)
-    uncertain: list = field(default_factory=list)
-    extra: dict = field(default_factory=dict)
 
 
 @dataclass
