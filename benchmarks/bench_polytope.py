@@ -115,7 +115,7 @@ def facet_floor(N, z, seed, k, jobs=2):
     import highspy
     import scipy.sparse as sp
     import scipy.sparse.linalg as spla
-    from polytope.facets import _dual_solver
+    from polytope.facets import dual_solver
 
     packing, _ = get_packing(N, z, seed)
     P = force_space(yielding.contact_network(packing), 0.0)
@@ -123,7 +123,7 @@ def facet_floor(N, z, seed, k, jobs=2):
     A = sp.csr_array(h.A_red)
     x0 = np.maximum(h.x0[h.free] / h.scale, 1e-300)
     m, n = A.shape
-    solve = _dual_solver(A, h.b_red / h.scale)      # the model facet_bounds uses
+    solve = dual_solver(A, h.b_red / h.scale)      # the model facet_bounds uses
     basic = int(highspy.HighsBasisStatus.kBasic)
     todo = np.ones(n, bool)
     v, prev_nb = x0, None

@@ -1,11 +1,11 @@
 r"""Range of every coordinate over a polytope: ``min x_j`` and ``max x_j`` by warm-started LPs.
 
-:func:`_facet_bounds` is the engine of :meth:`polytope.Polytope.facet_bounds`.
+:func:`compute_facet_bounds` is the engine of :meth:`polytope.Polytope.facet_bounds`.
 It works on the reduced system of the affine hull (``A_red x_F = b_red``,
 ``x_F >= 0``, in units of the typical coordinate) and runs
 
 * the maximisations, as chains of warm-started LPs (:func:`_max_chain`),
-  each the LP dual of ``max x_j`` in one HiGHS model (:func:`_dual_solver`);
+  each the LP dual of ``max x_j`` in one HiGHS model (:func:`dual_solver`);
 * the minimisations that the zeros of the vertices met leave open
   (:func:`_min_chain`), as chains too.
 
@@ -24,13 +24,13 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from . import _highs
-from ._checks import readonly
+from . import highs
+from .validation import readonly
 from .errors import NumericalWarning
 from .hull import AffineHull
 from .lp import LPStatus, solve_lp
 
-__all__ = ["FacetBounds"]
+__all__ = ["FacetBounds", "compute_facet_bounds", "dual_solver"]
 
 #: Above this many maximisations they are split into this many independent
 #: warm-start chains (interleaved coordinates), whatever ``jobs`` is, so that
@@ -82,7 +82,7 @@ class FacetBounds:
         return all(s is LPStatus.OPTIMAL for s in self.statuses.ravel() if s is not None)
 
 
-def _facet_bounds(h: AffineHull, tol: float, backend: str, progress: bool,
+def compute_facet_bounds(h: AffineHull, tol: float, backend: str, progress: bool,
                   indices: np.ndarray | None, time_limit: float | None = None,
                   jobs: int = 1) -> FacetBounds:
     """Bounds of the coordinates ``indices`` (default all) of the non-empty polytope of `h`.
@@ -367,7 +367,7 @@ def _max_chain(A_red, b, x0f, tol, backend, coords, deadline, bar, keep=False,
 def _make_solver(A_red, b, backend):
     """``solve(j, sense) -> (status name, x or None, max of sense * x_j, message)``.
 
-    Backend ``"highs"``: the warm-started dual model (:func:`_dual_solver`);
+    Backend ``"highs"``: the warm-started dual model (:func:`dual_solver`);
     ``"scipy"`` and ``"cvxpy"``: an independent LP from scratch per call,
     through :func:`polytope.lp.solve_lp` (a cross-check of the warm path).
     """
@@ -379,7 +379,7 @@ def _make_solver(A_red, b, backend):
                 return "UNBOUNDED", None, float("inf"), "no equality constraint on the free coordinates"
             return "OPTIMAL", np.zeros(n_f), 0.0, "no equality constraint on the free coordinates"
     elif backend == "highs":
-        return _dual_solver(A_red, b)
+        return dual_solver(A_red, b)
     else:
         def solve(j, sense):
             c = np.zeros(n_f)
@@ -390,7 +390,7 @@ def _make_solver(A_red, b, backend):
     return solve
 
 
-def _dual_solver(A_red, b: np.ndarray):
+def dual_solver(A_red, b: np.ndarray):
     r"""A warm-started HiGHS solver of ``max sense * x_j  s.t.  A_red x = b, x >= 0``.
 
     Solves the LP dual, ``min b.y  s.t.  A_red^T y >= sense * e_j`` (y free),
@@ -420,25 +420,25 @@ def _dual_solver(A_red, b: np.ndarray):
     fewer pivots per LP.
     """
     n_f = A_red.shape[1]
-    hs = _highs.new_highs(_highs.GEOM_OPTIONS)
-    _highs.pass_lp(hs, b, sp.csr_array(A_red.T), np.zeros(n_f), np.full(n_f, np.inf),
+    hs = highs.new_highs(highs.GEOM_OPTIONS)
+    highs.pass_lp(hs, b, sp.csr_array(A_red.T), np.zeros(n_f), np.full(n_f, np.inf),
                    np.full(A_red.shape[0], -np.inf), np.full(A_red.shape[0], np.inf),
                    maximize=False)
     prev = [None]
 
     def solve(j, sense):
         if prev[0] is not None:
-            hs.changeRowBounds(prev[0], 0.0, _highs.INF)
-        hs.changeRowBounds(int(j), float(sense), _highs.INF)
+            hs.changeRowBounds(prev[0], 0.0, highs.INF)
+        hs.changeRowBounds(int(j), float(sense), highs.INF)
         prev[0] = int(j)
-        name, x, fun, msg, piv = _highs.run_for_row_duals(hs)
+        name, x, fun, msg, piv = highs.run_for_row_duals(hs)
         solve.pivots[0] += piv
         if name in ("NUMERICAL", "LIMIT"):
             # A warm-started re-solve can end in numerical trouble (rarely):
             # solve this one again from scratch; the next LP warm-starts
             # from the new basis.
             hs.clearSolver()
-            name, x, fun, msg2, piv = _highs.run_for_row_duals(hs)
+            name, x, fun, msg2, piv = highs.run_for_row_duals(hs)
             solve.pivots[0] += piv
             msg = f"{msg2} (re-solved from scratch after: {msg})"
         # The primal is feasible (P is not empty), so the dual cannot be

@@ -45,15 +45,16 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg  # noqa: F401  (sp.linalg.norm)
 
-from . import _highs
-from ._checks import readonly
+from . import highs
+from .validation import readonly
 from .errors import InfeasiblePolytopeError, InvalidPolytopeError, LPError, NumericalWarning
 from .lp import LPResult, LPStatus, solve_lp, solve_lp_clarabel
 from .memory import check_fits, fits
 from .sparse_factor import SparseProjector, independent_rows
 
 __all__ = ["AffineHull", "ChebyshevResult", "HULL_ROUTES", "IMPLICIT_ROUTES", "compute_hull",
-           "solve_chebyshev", "check_route", "check_implicit"]
+           "solve_chebyshev", "check_route", "check_implicit", "chebyshev_lp",
+           "pivoted_qr_null_space", "row_normalise"]
 
 #: Routes of the rank phase: "auto" chooses (see :func:`compute_hull`).
 HULL_ROUTES = ("auto", "dense", "sparse")
@@ -320,7 +321,7 @@ def compute_hull(A: sp.csr_array, b: np.ndarray, tol: float, route: str = "auto"
     """
     route = check_route(route)
     n = A.shape[1]
-    An, bn = _row_normalise(A, b)
+    An, bn = row_normalise(A, b)
     # Rows with A_i = 0: consistent iff b_i = 0 (HiGHS would also say so).
     zero_rows = np.asarray(sp.linalg.norm(A, axis=1) == 0) if A.shape[0] else np.zeros(0, bool)
     if np.any(zero_rows & (b != 0)):
@@ -358,7 +359,7 @@ def compute_hull(A: sp.csr_array, b: np.ndarray, tol: float, route: str = "auto"
     return hull, center
 
 
-def _row_normalise(A: sp.csr_array, b: np.ndarray):
+def row_normalise(A: sp.csr_array, b: np.ndarray):
     norms = sp.linalg.norm(A, axis=1) if A.shape[0] else np.zeros(0)
     norms = np.asarray(norms, dtype=float)
     safe = np.where(norms > 0, norms, 1.0)
@@ -469,7 +470,7 @@ def _typical(xs: np.ndarray) -> float:
 def _implicit_model(big: sp.csc_array, b: np.ndarray, undecided: np.ndarray):
     """A new HiGHS model of the implicit-equality LP with caps ``s_i <= 1`` on the undecided."""
     n = undecided.size
-    opts = dict(_highs.GEOM_OPTIONS)
+    opts = dict(highs.GEOM_OPTIONS)
     if n > _IPM_MIN_COLS:
         # From scratch IPX + crossover beats the dual simplex here; later
         # rounds are warm-started simplex from the crossover basis. HiGHS'
@@ -477,16 +478,16 @@ def _implicit_model(big: sp.csc_array, b: np.ndarray, undecided: np.ndarray):
         # search for dependent equations, on rows made dense by the stress
         # constraints, costs more than the LP.
         opts.update(solver="ipm", presolve="off")
-    hh = _highs.new_highs(opts)
+    hh = highs.new_highs(opts)
     u = undecided.astype(float)
-    _highs.pass_lp(hh, np.concatenate([u, np.zeros(n)]), big, b, b,
+    highs.pass_lp(hh, np.concatenate([u, np.zeros(n)]), big, b, b,
                    np.zeros(2 * n), np.concatenate([u, np.full(n, np.inf)]), maximize=True)
     return hh
 
 
 def _implicit_round(h, n_lp: int):
     """Solve one round; return (status name, solution, message, LPs solved so far)."""
-    name, sol, _, msg = _highs.run(h)
+    name, sol, _, msg = highs.run(h)
     n_lp += 1
     if name == "NUMERICAL" and n_lp > 1:
         # A warm-started primal simplex can end "optimal" with a primal
@@ -494,7 +495,7 @@ def _implicit_round(h, n_lp: int):
         # this round from scratch with the dual simplex.
         h.clearSolver()
         h.setOptionValue("simplex_strategy", 1)
-        name, sol, _, msg = _highs.run(h)
+        name, sol, _, msg = highs.run(h)
         n_lp += 1
     return name, sol, msg, n_lp
 
@@ -562,7 +563,7 @@ def _centre_probe(An: sp.csr_array, bn: np.ndarray, tol: float, route: str) -> _
         return None
     s0 = _typical(np.abs(_project_affine(np.zeros(n), free, sub.A_red, sub.b_red, sub.R11,
                                          sub.factor)))
-    lp = _chebyshev_lp(sub.A_red, sub.b_red / s0, sub.row_norms, _X0_RADIUS_CAP,
+    lp = chebyshev_lp(sub.A_red, sub.b_red / s0, sub.row_norms, _X0_RADIUS_CAP,
                        _large_lp_backend(n))
     t2 = time.process_time()
     if lp.x is None:
@@ -636,7 +637,7 @@ def _rank_and_basis(An: sp.csr_array, bn: np.ndarray, free: np.ndarray,
         R11 = np.zeros((0, 0))
         N = np.eye(n_f)
     else:
-        rank, piv, R11, N, gap = _pivoted_qr_null_space(Af[keep_rows].toarray().T)
+        rank, piv, R11, N, gap = pivoted_qr_null_space(Af[keep_rows].toarray().T)
         rows = keep_rows[piv[:rank]]
     basis = np.zeros((n, n_f - rank))
     basis[fidx] = N
@@ -687,7 +688,7 @@ def _rank_sparse(An: sp.csr_array, bn: np.ndarray, free: np.ndarray) -> _Subspac
                      factor=factor, pivot_gap=rr.pivot_gap, nnz_factor=factor.nnz_factor)
 
 
-def _pivoted_qr_null_space(M: np.ndarray):
+def pivoted_qr_null_space(M: np.ndarray):
     """Rank, row pivots, R11 and an orthonormal null-space basis of ``M^T``.
 
     Parameters
@@ -761,7 +762,7 @@ def _interior_point(sub: _Subspace, imp: _Implicit, tol: float):
                              sub.factor)
         return x0, float("nan"), None
     n_f = int(free.sum())
-    lp = _chebyshev_lp(sub.A_red, sub.b_red / scale, sub.row_norms[free], _X0_RADIUS_CAP,
+    lp = chebyshev_lp(sub.A_red, sub.b_red / scale, sub.row_norms[free], _X0_RADIUS_CAP,
                        _large_lp_backend(n_f))
     if lp.x is None:
         raise _lp_failure("Chebyshev LP of the hull reduction", lp.status.name, lp.message)
@@ -787,7 +788,7 @@ def _lp_failure(what: str, status: str, message: str):
     return LPError(status, f"{what}: {message}", "highs")
 
 
-def _chebyshev_lp(A_red, b: np.ndarray, w: np.ndarray, cap: float | None,
+def chebyshev_lp(A_red, b: np.ndarray, w: np.ndarray, cap: float | None,
                   backend: str) -> LPResult:
     """Solve the Chebyshev LP in LP units; the solution is (x_free, r).
 
@@ -830,7 +831,7 @@ def _chebyshev_lp(A_red, b: np.ndarray, w: np.ndarray, cap: float | None,
     if lp is None:
         opts = None
         if backend == "highs":
-            opts = dict(_highs.GEOM_OPTIONS)
+            opts = dict(highs.GEOM_OPTIONS)
             if n_f > _IPM_MIN_COLS:
                 # One dense column (a) slows the simplex; IPX is accurate enough here.
                 opts.update(solver="ipm", run_crossover="off")
@@ -854,7 +855,7 @@ def solve_chebyshev(h: AffineHull, backend: str) -> ChebyshevResult:
     if h.dim == 0:
         return ChebyshevResult(readonly(h.x0.copy()), 0.0, LPStatus.OPTIMAL,
                                "single point (dim 0): radius 0 by convention", backend)
-    lp = _chebyshev_lp(h.A_red, h.b_red / h.scale, h.row_norms[h.free], None, backend)
+    lp = chebyshev_lp(h.A_red, h.b_red / h.scale, h.row_norms[h.free], None, backend)
     if lp.status is LPStatus.UNBOUNDED:
         return ChebyshevResult(readonly(np.array(h.x0, copy=True)), float("inf"),
                                lp.status, lp.message, backend)

@@ -31,8 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from . import _highs
-from ._checks import readonly
+from . import highs
+from .validation import readonly
 from .errors import InvalidPolytopeError, LPError, NumericalWarning
 
 __all__ = ["LPStatus", "LPResult", "BACKENDS", "solve_lp", "check_backend", "solve_lp_clarabel"]
@@ -241,12 +241,12 @@ def _empty_problem(b_eq, b_ub) -> _Raw:
 
 
 def _solve_highs(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options) -> _Raw:
-    h = _highs.new_highs(options)
+    h = highs.new_highs(options)
     A = sp.vstack([A_eq, A_ub], format="csc")
     row_lo = np.concatenate([b_eq, np.full(b_ub.shape[0], -np.inf)])
     row_hi = np.concatenate([b_eq, b_ub])
-    _highs.pass_lp(h, c, A, row_lo, row_hi, lb, ub, maximize=maximize)
-    name, x, fun, message = _highs.run(h)
+    highs.pass_lp(h, c, A, row_lo, row_hi, lb, ub, maximize=maximize)
+    name, x, fun, message = highs.run(h)
     return _Raw(name, x, fun, message)
 
 
@@ -371,7 +371,7 @@ def solve_lp_clarabel(c, *, A_eq, b_eq, ub=None, maximize: bool = False,
     crossover : bool
         Move the interior solution (primal and dual) to an optimal vertex
         by HiGHS' crossover, confirmed by its simplex (tolerances
-        :data:`polytope._highs.GEOM_OPTIONS`); the result is that vertex.
+        :data:`polytope.highs.GEOM_OPTIONS`); the result is that vertex.
 
     Returns
     -------
@@ -444,8 +444,8 @@ def _crossover(c, A_eq, b_eq, ub, maximize, x, z, message):
     import highspy
 
     n = c.size
-    h = _highs.new_highs(_highs.GEOM_OPTIONS)
-    _highs.pass_lp(h, c, A_eq, b_eq, b_eq, np.zeros(n),
+    h = highs.new_highs(highs.GEOM_OPTIONS)
+    highs.pass_lp(h, c, A_eq, b_eq, b_eq, np.zeros(n),
                    np.full(n, np.inf) if ub is None else ub, maximize=maximize)
     xp = np.clip(x, 0.0, ub) if ub is not None else np.maximum(x, 0.0)
     sol = highspy.HighsSolution()
@@ -459,5 +459,5 @@ def _crossover(c, A_eq, b_eq, ub, maximize, x, z, message):
     # The simplex from the crossover basis confirms optimality to the
     # tolerances (usually without a pivot).
     h.setOptionValue("solver", "simplex")
-    name, xv, _, msg = _highs.run(h)
+    name, xv, _, msg = highs.run(h)
     return name, xv, f"{message}; highs crossover + simplex: {msg}"

@@ -33,10 +33,10 @@ from types import MappingProxyType
 import numpy as np
 import scipy.sparse as sp
 
-from . import _highs
-from ._checks import check_scalar, readonly
+from . import highs
+from .validation import check_scalar, readonly
 from .errors import InfeasiblePolytopeError, InvalidPolytopeError, LPError, NumericalWarning
-from .facets import FacetBounds, _facet_bounds
+from .facets import FacetBounds, compute_facet_bounds
 from .hull import AffineHull, ChebyshevResult, check_route, compute_hull, solve_chebyshev
 from .lp import LPResult, LPStatus, check_backend, solve_lp
 from .qp import project_nonneg
@@ -400,7 +400,7 @@ class Polytope:
         ones = np.ones(n_f)
         res = solve_lp(ones, A_eq=h.A_red, b_eq=np.zeros(h.rank),
                        A_ub=ones[None, :], b_ub=np.ones(1), lb=0.0, maximize=True,
-                       options=_highs.GEOM_OPTIONS)
+                       options=highs.GEOM_OPTIONS)
         res.strict()
         return bool(res.fun <= 1e-7)
 
@@ -549,7 +549,7 @@ class Polytope:
                                   error=InvalidPolytopeError)
         jobs = check_scalar("jobs", jobs, kind="int", lo=1, error=InvalidPolytopeError)
         idx = None if indices is None else self._indices(indices)
-        return _facet_bounds(self._nonempty_hull(), self.tol, backend, progress, idx,
+        return compute_facet_bounds(self._nonempty_hull(), self.tol, backend, progress, idx,
                              time_limit, jobs=jobs)
 
     def _indices(self, indices) -> np.ndarray:
@@ -696,13 +696,13 @@ def _optimal_support(h: AffineHull, c: np.ndarray, sense: str):
     support = np.zeros(h.n, bool)
     gap, message = float("inf"), "constant objective on P: the face is P"
     if n_f and cs > 0 and h.rank:
-        hs = _highs.new_highs(_FACE_IPM_OPTIONS)
+        hs = highs.new_highs(_FACE_IPM_OPTIONS)
         b = h.b_red / h.scale
-        _highs.pass_lp(hs, sgn * cf / cs, h.A_red, b, b, np.zeros(n_f), np.full(n_f, np.inf),
+        highs.pass_lp(hs, sgn * cf / cs, h.A_red, b, b, np.zeros(n_f), np.full(n_f, np.inf),
                        maximize=True)
         hs.run()
         ms = hs.getModelStatus()
-        name = _highs.STATUS_MAP.get(ms, "NUMERICAL")
+        name = highs.STATUS_MAP.get(ms, "NUMERICAL")
         message = hs.modelStatusToString(ms)
         if name != "OPTIMAL":
             raise LPError(LPStatus[name if name != "AMBIGUOUS" else "UNBOUNDED"],

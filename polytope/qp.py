@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ._checks import check_scalar, readonly
+from .validation import check_scalar, readonly
 from .errors import InvalidPolytopeError, LPError, NumericalWarning
 from .lp import LPStatus
 

@@ -23,7 +23,7 @@ import scipy.sparse.linalg  # noqa: F401  (sp.linalg.norm)
 import yielding
 from polytope import hull as hull_mod
 from polytope.errors import InvalidPolytopeError
-from polytope.hull import _chebyshev_lp, _row_normalise, compute_hull
+from polytope.hull import chebyshev_lp, row_normalise, compute_hull
 from polytope.lp import LPStatus, solve_lp, solve_lp_clarabel
 
 from test_polytope import CASES, EMPTY, _random_polytope
@@ -146,7 +146,7 @@ def test_clarabel_chebyshev_lp_matches_highs():
     F = _force_space("force_packing_N256_z6.00_seed1.npz")
     h = compute_hull(F.A, F.b, F.tol, "sparse", "lp")[0]
     args = (h.A_red, h.b_red / h.scale, h.row_norms[h.free], None)
-    lp_h, lp_c = _chebyshev_lp(*args, "highs"), _chebyshev_lp(*args, "clarabel")
+    lp_h, lp_c = chebyshev_lp(*args, "highs"), chebyshev_lp(*args, "clarabel")
     assert lp_h.backend == "highs" and lp_c.backend == "clarabel"
     assert lp_c.status is LPStatus.OPTIMAL
     assert lp_c.fun == pytest.approx(lp_h.fun, rel=1e-7)
@@ -183,7 +183,7 @@ def test_centre_route_row_normalised_scale_invariance():
     h1, c1 = _hull(A, 1e4 * b, "centre")
     np.testing.assert_array_equal(h0.free, h1.free)
     assert c1.radius == pytest.approx(1e4 * c0.radius, rel=1e-7)
-    An, bn = _row_normalise(sp.csr_array(A), b)
+    An, bn = row_normalise(sp.csr_array(A), b)
     assert np.allclose(sp.linalg.norm(An, axis=1), 1.0)
 
 

@@ -295,8 +295,8 @@ def test_facet_bounds_progress_bar(capsys):
 # ---------------------------------------------------- phases of the reduction
 
 def _normalised(A, b):
-    from polytope.hull import _row_normalise
-    return _row_normalise(sp.csr_array(np.asarray(A, dtype=float)), np.asarray(b, dtype=float))
+    from polytope.hull import row_normalise
+    return row_normalise(sp.csr_array(np.asarray(A, dtype=float)), np.asarray(b, dtype=float))
 
 
 @pytest.mark.parametrize("case", CASES, ids=_ids(CASES))
@@ -663,7 +663,7 @@ def test_facet_bounds_chains_and_jobs_bit_identical(monkeypatch):
     # One chain (the order of a single warm start) and scipy's independent
     # LPs agree to simplex accuracy.
     monkeypatch.setattr(pp, "_FACET_CHAIN_MIN", 10 ** 9)
-    one = pp._facet_bounds(P1.hull, P1.tol, "highs", False, None, None)
+    one = pp.compute_facet_bounds(P1.hull, P1.tol, "highs", False, None, None)
     fs = P1.facet_bounds(backend="scipy")
     np.testing.assert_allclose(f1.hi, one.hi, rtol=1e-9)
     np.testing.assert_allclose(f1.hi, fs.hi, rtol=1e-9)
@@ -699,7 +699,7 @@ def test_facet_bounds_min_chains_jobs_bit_identical_and_exact(monkeypatch):
     _ = P.hull
     tick = itertools.count()
     monkeypatch.setattr(pp.time, "perf_counter", lambda: float(next(tick)))
-    fl = pp._facet_bounds(P.hull, P.tol, "highs", False, None, 110.0)
+    fl = pp.compute_facet_bounds(P.hull, P.tol, "highs", False, None, 110.0)
     for row, ref in ((0, f1.lo), (1, f1.hi)):
         lim = np.array([st is LPStatus.LIMIT for st in fl.statuses[row]])
         val = fl.lo if row == 0 else fl.hi
@@ -756,7 +756,7 @@ def test_optimal_face_matches_end_point_of_force_space():
 def test_facet_bounds_dual_model_retries_numerical(monkeypatch):
     # A warm re-solve that ends NUMERICAL (rare on large force spaces) is
     # solved again from scratch: same bounds, all OPTIMAL, no warning.
-    from polytope import _highs as hmod
+    from polytope import highs as hmod
     A, b = _random_polytope(15, 30, 5)
     ref = Polytope(A, b).facet_bounds()
     real = hmod.run_for_row_duals

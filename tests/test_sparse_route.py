@@ -18,9 +18,8 @@ import scipy.sparse.linalg as spla
 
 from polytope.errors import SamplingError
 from polytope.sampling.kernels import billiard as bmod
-from polytope.sampling.kernels import sparse as spmod
 from polytope.sampling.kernels.billiard import BilliardKernel
-from polytope.sampling.kernels.sparse import SparseProjector
+from polytope.sparse_factor import SparseProjector
 
 from test_billiard import assert_within, cube, geom_from_standard_form, random_polytope
 
@@ -149,9 +148,9 @@ def test_auto_route_by_size(monkeypatch):
     geom = geom_from_standard_form(A, b)
     assert BilliardKernel(geom, tune=False).route == "dense"
     n = A.shape[1]
-    monkeypatch.setattr(spmod, "DENSE_MAX_BYTES", 8.0 * n * n - 1)
+    monkeypatch.setattr(bmod, "DENSE_MAX_BYTES", 8.0 * n * n - 1)
     assert BilliardKernel(geom, tune=False).route == "sparse"
-    monkeypatch.setattr(spmod, "DENSE_MAX_BYTES", 8.0 * n * n)
+    monkeypatch.setattr(bmod, "DENSE_MAX_BYTES", 8.0 * n * n)
     assert BilliardKernel(geom, tune=False).route == "dense"
 
 

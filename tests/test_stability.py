@@ -216,7 +216,7 @@ def test_cvxpy_optimal_inaccurate_is_numerical_with_warning(monkeypatch):
 
 
 def test_highs_numerical_status_is_flagged_in_yield_stress(monkeypatch, net128):
-    import polytope._highs as hi
+    import polytope.highs as hi
     real = hi.run
 
     def unknown(h):

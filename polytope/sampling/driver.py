@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from polytope import memory
-from polytope._checks import check_scalar, readonly
+from polytope.validation import check_scalar, readonly
 from polytope.errors import (
     ConvergenceWarning,
     InfeasiblePolytopeError,

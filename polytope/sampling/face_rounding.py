@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from polytope._checks import check_scalar
+from polytope.validation import check_scalar
 from polytope.errors import SamplingError, StartPointError
 
 __all__ = ["face_directions", "face_rounding", "face_starts", "transversal_scale"]

@@ -28,7 +28,7 @@ from functools import cached_property
 
 import numpy as np
 
-from polytope._checks import readonly
+from polytope.validation import readonly
 from polytope.memory import check_fits
 from polytope.errors import (
     InfeasiblePolytopeError,
@@ -143,7 +143,7 @@ class SamplerGeometry:
             return self.factor
         if self.A_red is None or self.b_red is None:
             raise SamplingError("SamplerGeometry.projector: needs A_red and b_red")
-        from .kernels.sparse import SparseProjector
+        from polytope.sparse_factor import SparseProjector
 
         return SparseProjector(self.A_red, self.b_red)
 
@@ -275,17 +275,10 @@ _HELD: list = []
 def solve_many(factor, R: np.ndarray) -> np.ndarray:
     """``(M M^T)^{-1} R`` for ``R (m, k)`` with a :class:`SparseProjector` ``factor``.
 
-    Uses ``factor.solve_many`` when the factor has it, else one
-    ``factor.solve`` per column.
+    One call of :meth:`SparseProjector.solve_many` (blocks of right-hand sides).
     """
     R = np.asarray(R, dtype=np.float64)
-    many = getattr(factor, "solve_many", None)
-    if many is not None:
-        return np.asarray(many(R), dtype=np.float64).reshape(R.shape)
-    Y = np.empty(R.shape)
-    for j in range(R.shape[1]):
-        Y[:, j] = factor.solve(R[:, j])
-    return Y
+    return np.asarray(factor.solve_many(R), dtype=np.float64).reshape(R.shape)
 
 
 def check_bounded(P) -> None:
@@ -323,14 +316,14 @@ def dense_basis(hull) -> np.ndarray:
         If the QR finds another rank than the hull's (the hull's rows are
         independent by construction: this would be a numerical failure).
     """
-    from polytope.hull import _pivoted_qr_null_space
+    from polytope.hull import pivoted_qr_null_space
 
     check_dense_basis_fits(hull, "this sampler")
     free = np.asarray(hull.free, dtype=bool)
     if hull.rank == 0:
         N = np.eye(hull.n_free)
     else:
-        rank, _, _, N, _ = _pivoted_qr_null_space(hull.A_red.toarray().T)
+        rank, _, _, N, _ = pivoted_qr_null_space(hull.A_red.toarray().T)
         if rank != hull.rank:
             raise SamplingError(f"the dense QR of the hull's {hull.rank} independent rows found rank {rank}")
     basis = np.zeros((hull.n, N.shape[1]))

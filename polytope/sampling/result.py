@@ -17,7 +17,7 @@ from functools import cache
 
 import numpy as np
 
-from polytope._checks import readonly
+from polytope.validation import readonly
 from polytope.errors import SamplingError
 
 __all__ = [

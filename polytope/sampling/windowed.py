@@ -39,7 +39,7 @@ from types import SimpleNamespace
 import numpy as np
 import scipy.sparse as sp
 
-from polytope._checks import check_scalar, readonly
+from polytope.validation import check_scalar, readonly
 from polytope.errors import ConvergenceWarning, InvalidPolytopeError, SamplingError
 
 from . import diagnostics as dg

@@ -30,7 +30,7 @@ Implementation
   the dense route stores ``P`` (``8 n^2`` bytes); the sparse route
   (``route="sparse"``, or ``"auto"`` when a dense ``P`` exceeds
   ``DENSE_MAX_BYTES`` = 2 GB or the memory limit of :mod:`polytope.memory`)
-  applies it by sparse solves (:mod:`polytope.sampling.kernels.sparse`): one
+  applies it by sparse solves (:mod:`polytope.sparse_factor`): one
   per direction and one per bounce, no dense array at all.  Without a hull
   basis (``geom.Q is None``, large polytopes) the dense ``P`` is built in
   blocks of columns from the sparse factor, ``P e_j = e_j - M^T (M M^T)^{-1}
@@ -107,11 +107,19 @@ from polytope.errors import SamplingError
 
 from ..geometry import solve_many
 from .base import Kernel, register_kernel
-from . import sparse as _sparse_route
-from .sparse import normal_sparse, project_sparse, resync_sparse
+from polytope.sparse_factor import normal_sparse, project_sparse, resync_sparse
 
 __all__ = ["BilliardKernel", "billiard_trajectories", "resolve_route", "dense_bytes", "N_STATS",
-           "TUNE_GRID", "BOUNCE_COST", "DIR_BASIS", "DIR_PROJECTOR", "DIR_SPARSE"]
+           "TUNE_GRID", "BOUNCE_COST", "DIR_BASIS", "DIR_PROJECTOR", "DIR_SPARSE", "DENSE_MAX_BYTES",
+           "DENSE_MAX_N"]
+
+#: Memory allowed for the dense projector of the billiard kernel (bytes).
+DENSE_MAX_BYTES = 2.0e9
+#: Largest number of free coordinates for which ``route="auto"`` stores the
+#: dense ``n x n`` projector (``8 n^2 <= DENSE_MAX_BYTES``).  The limit is
+#: memory, not speed: a sparse-route bounce costs a sparse solve, far more
+#: than the O(n) dense one, and the factor's fill grows faster than n.
+DENSE_MAX_N = int((DENSE_MAX_BYTES / 8.0) ** 0.5)
 
 N_STATS = 7
 _TWO_PI = 2.0 * math.pi
@@ -507,7 +515,7 @@ def _rounded_radius(geom, pdiag):
     the trajectories (length ``m r sqrt(D)``) would be that much too short.
     Falls back to the distance of the original centre if the LP fails.
     """
-    from polytope.hull import _chebyshev_lp
+    from polytope.hull import chebyshev_lp
     from polytope.lp import LPStatus
 
     entry = _CACHE.setdefault(geom, {})
@@ -515,7 +523,7 @@ def _rounded_radius(geom, pdiag):
         r0 = _radius_in_metric(np.asarray(geom.center), pdiag)
         w = np.sqrt(np.where(pdiag > 1e-24 * max(1.0, float(np.max(pdiag))), pdiag, 0.0))
         s = float(geom.scale)
-        lp = _chebyshev_lp(geom.A_red, np.asarray(geom.b_red) / s, w, None, "highs")
+        lp = chebyshev_lp(geom.A_red, np.asarray(geom.b_red) / s, w, None, "highs")
         r = r0
         if lp.status is LPStatus.OPTIMAL and lp.x is not None:
             r = max(r0, float(lp.x[-1]) * s)
@@ -568,7 +576,7 @@ def resolve_route(geom, route: str = "auto", direction: str = "auto",
     copies = max(1, int(copies))
     need = need + (copies - 1) * p_bytes
     if route == "auto":
-        route = "dense" if p_bytes <= _sparse_route.DENSE_MAX_BYTES and memory.fits(need) else "sparse"
+        route = "dense" if p_bytes <= DENSE_MAX_BYTES and memory.fits(need) else "sparse"
     elif route == "dense":
         each = f", one per process x {copies}" if copies > 1 else ""
         memory.check_fits(f"billiard route 'dense': the projector P ({n} x {n}, {p_dtype}{each}) and its build",

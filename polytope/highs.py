@@ -1,4 +1,4 @@
-"""Private helpers around :mod:`highspy` (HiGHS, https://highs.dev).
+"""Helpers around :mod:`highspy` (HiGHS, https://highs.dev).
 
 Huangfu & Hall, "Parallelizing the dual revised simplex method",
 Math. Prog. Comp. 10, 119 (2018), doi:10.1007/s12532-017-0130-5.
