@@ -32,7 +32,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import highs
-from .validation import readonly
+from .validation import check_array, readonly
 from .errors import InvalidPolytopeError, LPError, NumericalWarning
 
 __all__ = ["LPStatus", "LPResult", "BACKENDS", "solve_lp", "check_backend", "solve_lp_clarabel"]
@@ -99,20 +99,13 @@ def check_backend(backend) -> str:
 
 
 def _vec(v, name: str, n: int | None, *, allow_inf=False) -> np.ndarray:
-    try:
-        arr = np.array(v, dtype=np.float64, copy=True)
-    except (TypeError, ValueError) as e:
-        raise InvalidPolytopeError(f"{name} must be a float array, got {name}={v!r}") from e
+    """``v`` as a private float64 vector of length ``n`` (a scalar is broadcast); nan refused,
+    inf too unless ``allow_inf`` (bounds)."""
+    arr = check_array(name, v, copy=True, allow_inf=allow_inf, error=InvalidPolytopeError)
     if arr.ndim == 0 and n is not None:
         arr = np.full(n, float(arr))
-    if arr.ndim != 1 or (n is not None and arr.shape[0] != n):
-        raise InvalidPolytopeError(
-            f"{name} must have shape ({n if n is not None else 'k'},), got shape {arr.shape}")
-    bad = np.isnan(arr) if allow_inf else ~np.isfinite(arr)
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise InvalidPolytopeError(f"{name} must be finite, got {name}[{i}]={float(arr[i])}")
-    return arr
+    return check_array(name, arr, ndim=1, shape=None if n is None else (n,), allow_inf=allow_inf,
+                       error=InvalidPolytopeError)
 
 
 def _mat(A, name: str, n: int) -> sp.csr_array:

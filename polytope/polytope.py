@@ -34,7 +34,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import highs
-from .validation import check_scalar, readonly
+from .validation import check_array, check_scalar, readonly
 from .errors import InfeasiblePolytopeError, InvalidPolytopeError, LPError, NumericalWarning
 from .facets import FacetBounds, compute_facet_bounds
 from .hull import AffineHull, ChebyshevResult, check_route, compute_hull, solve_chebyshev
@@ -238,16 +238,7 @@ class Polytope:
         return f"Polytope(m={self.m}, n={self.n}, nnz={self.A.nnz})"
 
     def _vector(self, x, name: str) -> np.ndarray:
-        try:
-            v = np.array(x, dtype=np.float64, copy=True)
-        except (TypeError, ValueError) as e:
-            raise InvalidPolytopeError(f"{name} must be a real array of shape ({self.n},), got {name}={x!r:.80}") from e
-        if v.shape != (self.n,):
-            raise InvalidPolytopeError(f"{name} must have shape ({self.n},), got shape {v.shape}")
-        if not np.all(np.isfinite(v)):
-            i = int(np.flatnonzero(~np.isfinite(v))[0])
-            raise InvalidPolytopeError(f"{name} must be finite, got {name}[{i}]={float(v[i])}")
-        return v
+        return check_array(name, x, shape=(self.n,), copy=True, error=InvalidPolytopeError)
 
     def _nonempty_hull(self) -> AffineHull:
         h = self.hull
@@ -634,13 +625,8 @@ def _checked_matrix(A) -> sp.csr_array:
         except (TypeError, ValueError) as e:
             raise InvalidPolytopeError(f"A must be a real matrix, got A of dtype {A.dtype}") from e
     else:
-        try:
-            Ad = np.array(A, dtype=np.float64, copy=True)
-        except (TypeError, ValueError) as e:
-            raise InvalidPolytopeError(f"A must be a real 2-D array, got A={A!r:.80}") from e
-        if Ad.ndim != 2:
-            raise InvalidPolytopeError(f"A must be 2-D, got A with shape {Ad.shape}")
-        A = sp.csr_array(Ad)
+        # finiteness is checked below, on the sparse entries (naming row and column)
+        A = sp.csr_array(check_array("A", A, ndim=2, copy=True, finite=False, error=InvalidPolytopeError))
     if A.ndim != 2:
         raise InvalidPolytopeError(f"A must be 2-D, got A with shape {A.shape}")
     if A.shape[1] == 0:
@@ -659,16 +645,10 @@ def _checked_matrix(A) -> sp.csr_array:
 
 def _checked_rhs(b, shape: tuple[int, int]) -> np.ndarray:
     """b as a private float64 copy of shape (m,), finite."""
-    try:
-        b = np.array(b, dtype=np.float64, copy=True)
-    except (TypeError, ValueError) as e:
-        raise InvalidPolytopeError(f"b must be a real 1-D array, got b={b!r:.80}") from e
-    if b.ndim != 1 or b.shape[0] != shape[0]:
+    b = check_array("b", b, ndim=1, copy=True, error=InvalidPolytopeError)
+    if b.shape[0] != shape[0]:
         raise InvalidPolytopeError(
             f"b must have shape ({shape[0]},) to match A with shape {shape}, got b with shape {b.shape}")
-    if not np.all(np.isfinite(b)):
-        i = int(np.flatnonzero(~np.isfinite(b))[0])
-        raise InvalidPolytopeError(f"b must be finite, got b[{i}]={float(b[i])}")
     return b
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .validation import check_scalar, readonly
+from .validation import check_array, check_scalar, readonly
 from .errors import InvalidPolytopeError, LPError, NumericalWarning
 from .lp import LPStatus
 
@@ -105,15 +105,10 @@ def project_nonneg(A, b, x, *, eps: float = 1e-10, max_iter: int = 20000) -> QPR
     max_iter = check_scalar("max_iter", max_iter, kind="int", lo=1, error=InvalidPolytopeError)
     A = sp.csr_array(A, dtype=np.float64)
     m, n = A.shape
-    b = np.asarray(b, dtype=np.float64)
-    x = np.asarray(x, dtype=np.float64)
-    if b.shape != (m,):
-        raise InvalidPolytopeError(f"b must have shape ({m},), got shape {b.shape}")
-    if x.shape != (n,):
-        raise InvalidPolytopeError(f"x must have shape ({n},), got shape {x.shape}")
-    for name, v in (("x", x), ("b", b), ("A", A.data)):
-        if not np.all(np.isfinite(v)):
-            raise InvalidPolytopeError(f"{name} must be finite, got a non-finite entry")
+    b = check_array("b", b, shape=(m,), error=InvalidPolytopeError)
+    x = check_array("x", x, shape=(n,), error=InvalidPolytopeError)
+    if not np.all(np.isfinite(A.data)):
+        raise InvalidPolytopeError("A must be finite, got a non-finite entry")
     # OSQP wants scipy.sparse csc_matrix (it re-converts arrays, with a warning).
     Acon = sp.csc_matrix(sp.vstack([A, sp.identity(n, format="csr")], format="csc"))
     lo = np.concatenate([b, np.zeros(n)])

@@ -51,6 +51,7 @@ import scipy.sparse.linalg as spla
 from numba import njit
 
 from .errors import SamplingError
+from .validation import check_array
 
 __all__ = ["SparseProjector", "RowRank", "independent_rows", "lu_solve", "lu_solve_many",
            "project_sparse", "normal_sparse", "resync_sparse", "PIVOT_RTOL", "PIVOT_GAP_MIN"]
@@ -300,11 +301,9 @@ def _checked_system(M, b) -> tuple[sp.csc_array, np.ndarray]:
     except (TypeError, ValueError) as e:
         raise SamplingError(f"M: cannot convert to a sparse float64 matrix ({type(M).__name__})") from e
     m, _ = Mc.shape
-    b = np.asarray(b, dtype=np.float64)
-    if b.shape != (m,):
-        raise SamplingError(f"b: expected shape ({m},), got {b.shape}")
-    if not (np.all(np.isfinite(Mc.data)) and np.all(np.isfinite(b))):
-        raise SamplingError("M, b: non-finite entries")
+    b = check_array("b", b, shape=(m,), error=SamplingError)
+    if not np.all(np.isfinite(Mc.data)):
+        raise SamplingError("M: non-finite entries")
     if m == 0:
         raise SamplingError("M: has no rows; use the dense route (P = I)")
     Mc = Mc.copy()

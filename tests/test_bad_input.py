@@ -294,10 +294,11 @@ def test_yield_stress_empty_force_space_says_why():
 @pytest.mark.parametrize("A, b, match", [
     ([[1.0, NAN]], [1.0], r"A must be finite, got A\[0, 1\]=nan"),
     ([[1.0, INF]], [1.0], r"A must be finite, got A\[0, 1\]=inf"),
-    ([[1.0, 1.0]], [INF], r"b must be finite, got b\[0\]=inf"),
-    ([[1.0, 1.0]], [NAN], r"b must be finite, got b\[0\]=nan"),
-    ([[1.0, 1.0]], ["a"], r"b must be a real 1-D array, got b=\['a'\]"),
-    ([[1.0, 1j]], [1.0], r"A must be a real 2-D array"),
+    ([[1.0, 1.0]], [INF], r"b must be finite; entry 0 is inf"),
+    ([[1.0, 1.0]], [NAN], r"b must be finite; entry 0 is nan"),
+    ([[1.0, 1.0]], ["a"], r"b must be an array of float64 numbers; got list"),
+    ([[1.0, 1j]], [1.0], r"A must hold real numbers; got complex values"),
+    ([1.0, 1.0], [1.0], r"A must be 2-dimensional; got shape \(2,\)"),
     ([[1.0, 1.0]], [1.0, 2.0], r"b must have shape \(1,\) .* got b with shape \(2,\)"),
     (np.zeros((1, 0)), [1.0], r"A must have at least one column, got A with shape \(1, 0\)"),
 ])
@@ -318,8 +319,8 @@ def simplex():
 
 @pytest.mark.parametrize("method", ["maximize", "minimize"])
 @pytest.mark.parametrize("c, match", [
-    ([NAN, 0, 0], r"c must be finite, got c\[0\]=nan"), ([0, INF, 0], r"c must be finite, got c\[1\]=inf"),
-    ([1, 0], r"c must have shape \(3,\), got shape \(2,\)"), ("abc", r"c must be a real array of shape \(3,\)")])
+    ([NAN, 0, 0], r"c must be finite; entry 0 is nan"), ([0, INF, 0], r"c must be finite; entry 1 is inf"),
+    ([1, 0], r"c must have shape \(3,\); got \(2,\)"), ("abc", r"c must be an array of float64 numbers; got str")])
 def test_polytope_objective(simplex, method, c, match):
     with pytest.raises(InvalidPolytopeError, match=match):
         getattr(simplex, method)(c)
@@ -329,10 +330,10 @@ def test_polytope_objective(simplex, method, c, match):
     (lambda P: P.maximize([1, 0, 0], backend="x"), r"backend must be one of .*, got backend='x'"),
     (lambda P: P.chebyshev_center(backend=3), r"got backend=3"),
     (lambda P: P.facet_bounds(backend=None), r"got backend=None"),
-    (lambda P: P.contains([NAN, 0, 0]), r"x must be finite, got x\[0\]=nan"),
+    (lambda P: P.contains([NAN, 0, 0]), r"x must be finite; entry 0 is nan"),
     (lambda P: P.contains([1, 0, 0], tol=NAN), r"tol must be a finite real number >= 0.0; got nan"),
-    (lambda P: P.residuals([INF, 0, 0]), r"x must be finite, got x\[0\]=inf"),
-    (lambda P: P.project([0, NAN, 0]), r"x must be finite, got x\[1\]=nan"),
+    (lambda P: P.residuals([INF, 0, 0]), r"x must be finite; entry 0 is inf"),
+    (lambda P: P.project([0, NAN, 0]), r"x must be finite; entry 1 is nan"),
     (lambda P: P.projection([1, 0, 0], eps=NAN), r"eps must be a finite real number > 0.0; got nan"),
     (lambda P: P.projection([1, 0, 0], max_iter=0), r"max_iter must be an integer >= 1; got 0"),
 ])

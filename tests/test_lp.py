@@ -165,12 +165,12 @@ def test_scipy_unknown_method_is_a_status_with_the_message():
 
 
 @pytest.mark.parametrize("kwargs,match", [
-    (dict(c=[1.0, np.nan]), r"c must be finite, got c\[1\]=nan"),
+    (dict(c=[1.0, np.nan]), r"c must be finite; entry 1 is nan"),
     (dict(c=[1.0, 1.0], A_eq=[[1.0]], b_eq=[1.0]), r"A_eq must have shape \(k, 2\)"),
     (dict(c=[1.0, 1.0], A_eq=[[1.0, 1.0]]), "A_eq and b_eq must be given together"),
     (dict(c=[1.0, 1.0], A_eq=[[1.0, 1.0]], b_eq=[1.0, 2.0]), r"b_eq must have shape \(1,\)"),
     (dict(c=[1.0, 1.0], A_ub=[[1.0, np.inf]], b_ub=[1.0]), "A_ub must be finite"),
-    (dict(c=[1.0, 1.0], lb=[0.0, np.nan]), r"lb must be finite"),
+    (dict(c=[1.0, 1.0], lb=[0.0, np.nan]), r"lb must be free of nan; entry 1 is nan"),
     (dict(c=[1.0, 1.0], lb=np.inf), "lb must be < inf"),
     (dict(c=[1.0, 1.0], backend="glpk"), "backend must be one of"),
 ])

@@ -163,7 +163,7 @@ def test_rank_deficient_named():
 
 def test_bad_b_named():
     A, b = sparse_polytope()
-    with pytest.raises(SamplingError, match="b: expected shape"):
+    with pytest.raises(SamplingError, match=r"b must have shape \(\d+,\); got"):
         SparseProjector(sp.csr_array(A), b[:-1])
 
 
