@@ -180,7 +180,7 @@ def test_burn_in_collection_is_bounded_and_keeps_every_stride_th_sample(monkeypa
 
     monkeypatch.setattr(ch_mod, "COLLECT_CAP_DOUBLES", 300)
     monkeypatch.setattr(ch_mod, "COLLECT_MIN_ROWS", 40)
-    c = ch_mod.Chain(x=np.zeros(3), rng=np.random.default_rng(0), params={})
+    c = ch_mod.Accumulators()
     seq = np.arange(1000.0)[:, None] * np.ones(3)
     for lo in range(0, 1000, 37):                 # uneven blocks, as the driver feeds them
         c.collect(seq[lo:lo + 37])
@@ -192,9 +192,9 @@ def test_burn_in_collection_is_bounded_and_keeps_every_stride_th_sample(monkeypa
 
 
 def test_burn_in_collection_below_the_cap_keeps_everything():
-    from polytope.sampling.chains import Chain
+    from polytope.sampling.chains import Accumulators
 
-    c = Chain(x=np.zeros(2), rng=np.random.default_rng(0), params={})
+    c = Accumulators()
     X = np.random.default_rng(1).random((500, 2))
     c.collect(X[:200])
     c.collect(X[200:])

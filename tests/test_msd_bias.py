@@ -16,7 +16,7 @@ import pytest
 
 from polytope.errors import SamplingError
 from polytope.polytope import Polytope
-from polytope.sampling.chains import Chain
+from polytope.sampling.chains import Accumulators
 from polytope.sampling.estimates import estimates
 from polytope.sampling import sample
 from polytope.sampling.observables import BatchMeans, Moments, pooled_batch_stderr, unbiased_variance
@@ -40,10 +40,10 @@ def var_chain_mean(n, rho):
 
 
 def fake_chains(X, mean):
-    """Driver chain objects fed with the samples X (m, n, d) by the driver's own accumulators."""
+    """The driver's own accumulators, fed with the samples X (m, n, d) of m chains."""
     chs = []
     for Xk in X:
-        c = Chain(x=Xk[-1].copy(), rng=np.random.default_rng(0), params={})
+        c = Accumulators()
         c.moments = Moments(X.shape[2])
         c.bm = BatchMeans(X.shape[2])
         # fed in blocks, as the driver does

@@ -163,20 +163,21 @@ def test_max_keep_must_be_a_positive_int(bad):
 
 
 def test_keep_cost_reserves_the_copy_of_the_rows_held():
-    chs = [ch_mod.Chain(x=np.zeros(2), rng=np.random.default_rng(0), params={}) for _ in range(3)]
+    chs = [ch_mod.Chain(ch_mod.WalkerState(x=np.zeros(2), rng=np.random.default_rng(0), params={}),
+                        ch_mod.Accumulators()) for _ in range(3)]
     for c in chs:
-        c.keeper = Halving(8, 2)
-        c.keeper.add(np.zeros((6, 2)))
-        c.keeper.seconds = 0.6                  # 0.1 s per row written
+        c.acc.keeper = Halving(8, 2)
+        c.acc.keeper.add(np.zeros((6, 2)))
+        c.acc.keeper.seconds = 0.6              # 0.1 s per row written
     reserve, per_sample = driver._keep_cost(chs)
     assert reserve == pytest.approx(3 * 6 * 0.1) and per_sample == pytest.approx(3 * 0.1)
     for c in chs:
-        c.keeper.add(np.zeros((10, 2)))        # 16 fed > 8: stride 2, 3 + 5 rows held: full
-        c.keeper.seconds = 1.1                 # 11 rows written
+        c.acc.keeper.add(np.zeros((10, 2)))    # 16 fed > 8: stride 2, 3 + 5 rows held: full
+        c.acc.keeper.seconds = 1.1             # 11 rows written
     reserve, per_sample = driver._keep_cost(chs)
-    assert chs[0].keeper.k == 8 and reserve == pytest.approx(3 * 8 * 0.1) and per_sample == 0.0
+    assert chs[0].acc.keeper.k == 8 and reserve == pytest.approx(3 * 8 * 0.1) and per_sample == 0.0
     for c in chs:
-        c.keeper = None
+        c.acc.keeper = None
     assert driver._keep_cost(chs) == (0.0, 0.0)
 
 

@@ -1,9 +1,11 @@
 """Per-chain work of the driver: advancing chains in blocks, serially or in processes.
 
 A :class:`Chain` is everything that moves with one chain between driver
-phases: its point, generator, kernel parameters and counters, and the
-streaming accumulators of the current phase.  It is a plain dataclass at
-module level so that it pickles for ``jobs > 1``.
+phases, in two parts kept apart as the kernels keep parameters, state and
+info apart (:mod:`.kernels.base`): the :class:`WalkerState` a kernel steps
+(point, generator, kernel parameters and counters) and the
+:class:`Accumulators` the driver sums (running moments, observables, traces,
+kept and burn-in samples).
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import math
 import os
 import time
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -21,7 +24,7 @@ from .geometry import SamplerGeometry
 from .kernels import KERNELS
 from .observables import BatchMeans, Moments
 
-__all__ = ["Chain", "Runner", "Halving", "advance", "add_counters", "collect_cap", "trace_rows",
+__all__ = ["Chain", "WalkerState", "Accumulators", "Runner", "Halving", "advance", "add_counters", "collect_cap", "trace_rows",
            "TRACE_CAP", "TRACE_ROWS"]
 
 #: a kept trace longer than this (per chain) is decimated by 2 (memory bound)
@@ -177,14 +180,43 @@ class Halving:
 
 
 @dataclass
-class Chain:
-    """One chain's state and accumulators (free coordinates)."""
+class WalkerState:
+    """What a kernel steps, for one chain (free coordinates).
+
+    The point, the generator, the kernel's parameters (tuned in burn-in, then
+    frozen) and per-chain counters (:meth:`Kernel.init_state`), and the
+    counters of the walk itself.  A :class:`~.result.ChainState` stores these
+    between calls.
+    """
 
     x: np.ndarray                  # (n_free,)
     rng: np.random.Generator
     params: dict                   # kernel parameters (tuned in burn-in, then frozen)
     kstate: dict = field(default_factory=dict)  # kernel counters (Kernel.init_state)
     counter: int = 0               # kept samples in the current phase (block alignment)
+    counters: dict = field(default_factory=dict)  # the kernel's info, summed over its calls
+    max_corr: float = 0.0          # largest re-sync correction
+    burn_samples: int = 0          # burn-in samples done (all phases)
+    interrupted: bool = False      # the last call stopped at its deadline
+
+    def resync(self, geom: SamplerGeometry) -> None:
+        """Re-project the point onto the affine hull (float64), recording the correction."""
+        xn, corr = geom.resync(self.x)
+        self.x = np.ascontiguousarray(xn)
+        self.max_corr = max(self.max_corr, corr)
+
+
+@dataclass
+class Accumulators:
+    """What the driver sums over one chain's samples (free coordinates).
+
+    In the main phase: the running moments and batch means, the observables'
+    accumulators, the trace of ``g = |x - m|^2`` (decimated by 2 beyond
+    ``TRACE_CAP``), the returned traces (``draws``) and the kept samples
+    (``keeper``).  In burn-in: the samples of the current phase, decimated so
+    that memory stays bounded (:meth:`collect`).
+    """
+
     moments: Moments | None = None
     bm: BatchMeans | None = None
     obs: list = field(default_factory=list)
@@ -199,17 +231,7 @@ class Chain:
     collect_stride: int = 1        # every collect_stride-th burn-in sample is collected
     collect_seen: int = 0
     collect_rows: int = 0
-    counters: dict = field(default_factory=dict)
-    max_corr: float = 0.0
-    burn_samples: int = 0          # burn-in samples done (all phases)
-    interrupted: bool = False      # the last call stopped at its deadline
     last_collected: np.ndarray | None = None
-
-    def resync(self, geom: SamplerGeometry) -> None:
-        """Re-project the point onto the affine hull (float64), recording the correction."""
-        xn, corr = geom.resync(self.x)
-        self.x = np.ascontiguousarray(xn)
-        self.max_corr = max(self.max_corr, corr)
 
     def feed(self, X: np.ndarray, m: np.ndarray, keep: bool) -> None:
         """Add kept samples ``X (r, n_free)`` to the accumulators and the trace ``|x - m|^2``.
@@ -253,6 +275,16 @@ class Chain:
         return X
 
 
+class Chain(NamedTuple):
+    """One chain between driver phases: the walker's state and the driver's accumulators.
+
+    A pair of plain dataclasses at module level, so that it pickles for ``jobs > 1``.
+    """
+
+    walker: WalkerState
+    acc: Accumulators
+
+
 def add_counters(acc: dict, c: dict) -> None:
     """Sum counters; keys starting with ``max_`` are maxima, ``min_`` minima; strings
     (labels such as the billiard's route) are kept as given."""
@@ -274,20 +306,21 @@ def advance(ch: Chain, geom: SamplerGeometry, method: str, n_samples: int, thin:
     """Advance one chain by ``n_samples`` kept samples (``n_samples * thin`` steps).
 
     Blocks of ``block_samples`` kept samples are aligned to the chain's own
-    counter ``ch.counter``: the chain is re-synchronised onto the hull at the
-    end of each.  During burn-in (``burn``) the kernel adapts after each
-    block and the samples are collected (:meth:`Chain.collect`); otherwise
-    they are fed to the accumulators (:meth:`Chain.feed`; ``keep``: also
-    stored whole).
+    counter ``walker.counter``: the chain is re-synchronised onto the hull at
+    the end of each.  During burn-in (``burn``) the kernel adapts after each
+    block and the samples are collected (:meth:`Accumulators.collect`);
+    otherwise they are fed to the accumulators (:meth:`Accumulators.feed`;
+    ``keep``: also stored whole).
 
     ``deadline`` (a ``time.perf_counter`` value; burn-in only): blocks are
     run in pieces sized from the measured rate, and the call stops at the
-    first piece that ends after it (``ch.interrupted`` says so); at least
+    first piece that ends after it (``walker.interrupted`` says so); at least
     one piece (1/16 of a block) is always run.  The kernel's adaptation is
     then closed as at the end of a phase (``adapt(.., fraction=1)``).
     """
-    kernel = KERNELS[method](geom, **ch.params)
-    ch.interrupted = False
+    w, acc = ch
+    kernel = KERNELS[method](geom, **w.params)
+    w.interrupted = False
     # short blocks during burn-in so that adaptive kernels get ~20 updates
     blk = max(1, min(block_samples, math.ceil(n_samples / 20))) if burn else block_samples
     out = np.empty((max(1, min(blk, n_samples)), geom.n_free))
@@ -295,7 +328,7 @@ def advance(ch: Chain, geom: SamplerGeometry, method: str, n_samples: int, thin:
     blockc: dict = {}
     sec_per = None  # measured seconds per kept sample (deadline runs only)
     while done < n_samples:
-        r = min(n_samples - done, blk - ch.counter % blk)
+        r = min(n_samples - done, blk - w.counter % blk)
         if deadline is not None:
             # a block can be far slower than modelled: probe with 1/16 of
             # one, then size the pieces to end at the deadline.  Pieces
@@ -305,31 +338,31 @@ def advance(ch: Chain, geom: SamplerGeometry, method: str, n_samples: int, thin:
             else:
                 r = min(r, max(1, int((deadline - time.perf_counter()) / sec_per)))
             ts = time.perf_counter()
-        c = kernel.run(ch.x, r, thin, ch.rng, out, ch.kstate)
+        c = kernel.run(w.x, r, thin, w.rng, out, w.kstate)
         if deadline is not None:
             sec_per = max(1e-12, (time.perf_counter() - ts) / r)
-        add_counters(ch.counters, c)
+        add_counters(w.counters, c)
         if burn:
-            ch.collect(out[:r])
+            acc.collect(out[:r])
             add_counters(blockc, c)
-            ch.burn_samples += r
+            w.burn_samples += r
         else:
-            ch.feed(out[:r], m, keep)
-        ch.counter += r
+            acc.feed(out[:r], m, keep)
+        w.counter += r
         done += r
-        at_end = ch.counter % blk == 0
+        at_end = w.counter % blk == 0
         if burn and (at_end or done == n_samples):
-            kernel.adapt(blockc, done / n_samples, ch.kstate)
+            kernel.adapt(blockc, done / n_samples, w.kstate)
             blockc = {}
         if at_end:
-            ch.resync(geom)
+            w.resync(geom)
         if deadline is not None and done < n_samples and time.perf_counter() >= deadline:
-            ch.interrupted = True
+            w.interrupted = True
             if burn:
                 # close the adaptation as at the end of a phase
-                kernel.adapt(blockc, 1.0, ch.kstate)
+                kernel.adapt(blockc, 1.0, w.kstate)
             break
-    ch.params = kernel.params
+    w.params = kernel.params
     return ch
 
 

@@ -28,7 +28,7 @@ from polytope.errors import (
 )
 
 from . import diagnostics as dg
-from .chains import Chain, Halving, Runner, add_counters, collect_cap, trace_rows
+from .chains import Accumulators, Chain, Halving, WalkerState, Runner, add_counters, collect_cap, trace_rows
 from .estimates import (ESS_MIN, RHAT_MAX, conservative_se, estimates, finalize_observables,
                         inf_errors, target_rel_error)
 from .geometry import SamplerGeometry, build_geometry, check_dense_basis_fits
@@ -432,7 +432,8 @@ def start_chains(P, opts: SampleOptions, rng) -> Start:
         m, counter0 = None, 0
         burn = DEFAULT_BURN_SAMPLES * thin if opts.burn_in is None else opts.burn_in
         block_samples = _block_samples(kcls, geom, thin)
-    chs = [Chain(x=np.ascontiguousarray(X0[i].copy()), rng=rngs[i], params=params[i], kstate=kstates[i])
+    chs = [Chain(WalkerState(x=np.ascontiguousarray(X0[i].copy()), rng=rngs[i], params=params[i],
+                             kstate=kstates[i]), Accumulators())
            for i in range(opts.chains)]
     return Start(geom=geom, chains=chs, thin=thin, block_samples=block_samples, m=m,
                  counter0=counter0, burn_steps=burn)
@@ -512,17 +513,17 @@ def _pilot_phases(chs, geom, n, pool, phase, late):
             cut = True
             break
         chs = phase(chs, nk, geom)
-        cut = cut or any(c.interrupted for c in chs)
-        Ys = [c.take_collected() for c in chs]
+        cut = cut or any(c.walker.interrupted for c in chs)
+        Ys = [c.acc.take_collected() for c in chs]
         for pl, Yc in zip(pool, Ys):
             _pool_append(pl, Yc)
         Y = np.concatenate([_later_half(pl) for pl in pool])
         if Y.shape[0] >= 2:
             geom = geom.with_rounding(rounding_matrix(geom, "pilot", samples=Y))
         for c, Yc in zip(chs, Ys):
-            c.counter = 0
+            c.walker.counter = 0
             # tail fallback if the budget ends burn-in right here
-            c.last_collected = Yc
+            c.acc.last_collected = Yc
     return chs, geom, cut
 
 
@@ -530,18 +531,18 @@ def _close_phase(chs, pool, geom) -> list:
     """End a burn-in phase: the later half of every chain's samples, chains re-synced."""
     tails = []
     for ic, c in enumerate(chs):
-        Xc = c.take_collected()
+        Xc = c.acc.take_collected()
         if Xc is not None:
             if pool is not None:
                 _pool_append(pool[ic], Xc)
-        elif c.last_collected is not None and c.last_collected.shape[0]:
-            Xc = c.last_collected
+        elif c.acc.last_collected is not None and c.acc.last_collected.shape[0]:
+            Xc = c.acc.last_collected
         else:
-            Xc = c.x[None]
-        c.last_collected = None
+            Xc = c.walker.x[None]
+        c.acc.last_collected = None
         tails.append(Xc[Xc.shape[0] // 2:])
-        c.counter = 0
-        c.resync(geom)
+        c.walker.counter = 0
+        c.walker.resync(geom)
     return tails
 
 
@@ -556,7 +557,7 @@ def _tails_rhat(tails, m) -> float:
 
 
 def _burn_in_warning(verdict, chs, *, adaptive, agreed, rhat, planned, thin, time_budget, setup_time):
-    done = min(c.burn_samples for c in chs) * thin
+    done = min(c.walker.burn_samples for c in chs) * thin
     if verdict == "time_budget" and adaptive and not agreed:
         return (f"burn-in stopped by the time budget after {done} "
                 f"steps per chain (share {BURN_BUDGET_SHARE:g} of the {time_budget:g} s budget after "
@@ -611,7 +612,7 @@ def run_burn_in(start: Start, opts: SampleOptions, runner: Runner, *, t0: float,
             n_rest = nb - max(1, nb // 2)
         if n_rest and not (cut and late()):
             chs = phase(chs, n_rest, geom)
-            cut = cut or any(c.interrupted for c in chs)
+            cut = cut or any(c.walker.interrupted for c in chs)
         planned += nb
         tails = _close_phase(chs, pool if pilot else None, geom)
         if not opts.continuing:
@@ -630,9 +631,9 @@ def run_burn_in(start: Start, opts: SampleOptions, runner: Runner, *, t0: float,
     wall, cpu = time.perf_counter() - tb0, time.process_time() - cb0
     counters = {}
     for c in chs:
-        add_counters(counters, c.counters)
-        c.counters = {}
-    rate = sum(c.burn_samples for c in chs) / wall if wall > 0 else 0.0
+        add_counters(counters, c.walker.counters)
+        c.walker.counters = {}
+    rate = sum(c.walker.burn_samples for c in chs) / wall if wall > 0 else 0.0
     m = np.asarray(geom.center, dtype=np.float64) if m is None else m
     return chs, BurnIn(geom=geom, m=m, stopped_by=verdict, rhat=rhat, planned=planned, wall=wall, cpu=cpu,
                        counters=counters, rate=rate, warnings=msgs)
@@ -833,14 +834,14 @@ def _prepare_main(chs, geom: SamplerGeometry, P, opts: SampleOptions, counter0: 
     """Fresh accumulators and stores on every chain, its sample counter back to the run's own."""
     cols = None if geom.free.all() else np.flatnonzero(geom.free)
     for c in chs:
-        c.counter = counter0
-        c.moments = Moments(geom.n_free)
-        c.bm = BatchMeans(geom.n_free)
-        c.obs = [o.bind(geom.free, P.n) for o in opts.observables]
-        width = 1 + sum(a.trace_width for a in c.obs)
-        c.draws = Halving(trace_rows(width), width)
-        c.keeper = Halving(kept_rows(opts, max_samples), geom.n) if opts.keeps else None
-        c.keep_cols = cols
+        c.walker.counter = counter0
+        c.acc.moments = Moments(geom.n_free)
+        c.acc.bm = BatchMeans(geom.n_free)
+        c.acc.obs = [o.bind(geom.free, P.n) for o in opts.observables]
+        width = 1 + sum(a.trace_width for a in c.acc.obs)
+        c.acc.draws = Halving(trace_rows(width), width)
+        c.acc.keeper = Halving(kept_rows(opts, max_samples), geom.n) if opts.keeps else None
+        c.acc.keep_cols = cols
 
 
 def _keep_cost(chs) -> tuple[float, float]:
@@ -850,7 +851,7 @@ def _keep_cost(chs) -> tuple[float, float]:
     rows to fresh memory), for every row the result will hold; per further
     sample per chain, a row per chain every ``stride`` samples.
     """
-    ks = [c.keeper for c in chs if c.keeper is not None]
+    ks = [c.acc.keeper for c in chs if c.acc.keeper is not None]
     written = sum(k.written for k in ks)
     if not written:
         return 0.0, 0.0
@@ -887,8 +888,8 @@ def _measure(chs, opts: SampleOptions, done: int):
     """``(rel, ess, rhat, converged)`` of the chains so far (inf, 0, nan, False below 4 samples)."""
     if done < 4:
         return np.inf, 0.0, float("nan"), False
-    est = estimates(chs)
-    obs_res = finalize_observables(chs, opts.observables) if opts.target not in BUILTIN_TARGETS else {}
+    est = estimates([c.acc for c in chs])
+    obs_res = finalize_observables([c.acc for c in chs], opts.observables) if opts.target not in BUILTIN_TARGETS else {}
     return target_rel_error(opts.target, est.msd, est.se, obs_res), est.ess, est.rhat, est.converged
 
 
@@ -965,13 +966,13 @@ def _run_counters(chs, burn: BurnIn, opts: SampleOptions, thin: int, msd_raw: fl
     """Kernel counters summed over chains, and the burn-in and set-up record (``sample`` Notes)."""
     counters = {}
     for c in chs:
-        add_counters(counters, c.counters)
+        add_counters(counters, c.walker.counters)
     counters["hull_route"] = hull_route
     if "p_build_time" in counters or "p_build_time" in burn.counters:
         counters["p_build_time"] = counters.get("p_build_time", 0.0) + burn.counters.get("p_build_time", 0.0)
-    counters["max_resync_correction"] = max(c.max_corr for c in chs)
+    counters["max_resync_correction"] = max(c.walker.max_corr for c in chs)
     counters["burn_in"] = burn.counters
-    counters["burn_in_steps"] = min(c.burn_samples for c in chs) * thin
+    counters["burn_in_steps"] = min(c.walker.burn_samples for c in chs) * thin
     counters["burn_in_steps_planned"] = burn.planned * thin
     counters["burn_in_rhat"] = burn.rhat
     counters["burn_in_stopped_by"] = burn.stopped_by
@@ -987,36 +988,36 @@ def _run_counters(chs, burn: BurnIn, opts: SampleOptions, thin: int, msd_raw: fl
 
 def _kept_samples(chs, geom: SamplerGeometry) -> tuple[np.ndarray, np.ndarray]:
     """The kept samples ``(chains, k, n)`` and their main-phase sample numbers ``(chains, k)``."""
-    k = chs[0].keeper.k
+    k = chs[0].acc.keeper.k
     out = np.empty((len(chs), k, geom.n))
     for i, c in enumerate(chs):
-        c.keeper.copy_into(out[i])
-    index = np.broadcast_to(chs[0].keeper.index, (len(chs), k)).copy()
+        c.acc.keeper.copy_into(out[i])
+    index = np.broadcast_to(chs[0].acc.keeper.index, (len(chs), k)).copy()
     return readonly(out), readonly(index)
 
 
 def _traces(chs, specs) -> tuple[dict, int]:
     """The returned traces ``{name: (chains, n_draws[, n_labels])}`` and their stride."""
-    D = np.stack([c.draws.rows for c in chs])
+    D = np.stack([c.acc.draws.rows for c in chs])
     out, col = {"g": readonly(D[:, :, 0].copy())}, 1
-    for spec, acc in zip(specs, chs[0].obs):
+    for spec, acc in zip(specs, chs[0].acc.obs):
         w = acc.trace_width
         if w:
             v = D[:, :, col:col + w] if hasattr(spec, "labels") else D[:, :, col]
             out[spec.name] = readonly(np.ascontiguousarray(v))
             col += w
-    return out, int(chs[0].draws.stride)
+    return out, int(chs[0].acc.draws.stride)
 
 
 def _chain_state(chs, geom: SamplerGeometry, opts: SampleOptions, m, thin: int, block_samples: int) -> ChainState:
     return ChainState(
-        method=opts.method, x=readonly(geom.to_full(np.stack([c.x for c in chs]))),
-        rng_states=tuple(c.rng.bit_generator.state for c in chs),
-        bit_generator=type(chs[0].rng.bit_generator).__name__,
-        kernel_params=tuple(dict(c.params) for c in chs),
-        kernel_states=tuple(dict(c.kstate) for c in chs),
+        method=opts.method, x=readonly(geom.to_full(np.stack([c.walker.x for c in chs]))),
+        rng_states=tuple(c.walker.rng.bit_generator.state for c in chs),
+        bit_generator=type(chs[0].walker.rng.bit_generator).__name__,
+        kernel_params=tuple(dict(c.walker.params) for c in chs),
+        kernel_states=tuple(dict(c.walker.kstate) for c in chs),
         T=geom.T, pilot_mean=readonly(geom.to_full(m)), thin=thin, block_samples=block_samples,
-        samples_done=chs[0].counter, dim=opts.dim,
+        samples_done=chs[0].walker.counter, dim=opts.dim,
     )
 
 
@@ -1028,25 +1029,25 @@ def assemble_result(P, chs, start: Start, burn: BurnIn, opts: SampleOptions, *, 
     message, if any, is the last entry of the result's ``warnings``.
     """
     geom, thin = burn.geom, start.thin
-    est = estimates(chs)
+    est = estimates([c.acc for c in chs])
     n_samples = int(est.moments.count // opts.chains)
     if n_samples < 2:
         raise SamplingError(f"n_steps={opts.n_steps} with thin={thin} gives {n_samples} kept sample(s) "
                             "per chain; need >= 2")
     se = est.se
-    mean_se = pooled_batch_stderr([c.bm for c in chs])
-    obs_res = finalize_observables(chs, opts.observables)
+    mean_se = pooled_batch_stderr([c.acc.bm for c in chs])
+    obs_res = finalize_observables([c.acc for c in chs], opts.observables)
     msgs = list(burn.warnings)
     if not est.converged:
         msgs.append(
             f"not converged: R-hat {est.rhat:.4f} (need < {RHAT_MAX}), bulk ESS {est.ess:.0f} (need >= "
             f"{ESS_MIN:.0f}) after {n_samples} samples x {opts.chains} chains; every standard error is "
             f"reported as inf (for mean_sq_distance the ESS-based one would be {se:.3g} and the "
-            f"between-chain one {conservative_se(chs):.3g}, neither trustworthy): run longer")
+            f"between-chain one {conservative_se([c.acc for c in chs]):.3g}, neither trustworthy): run longer")
         se = np.inf
         mean_se = np.full_like(mean_se, np.inf)
         obs_res = {k: inf_errors(v) for k, v in obs_res.items()}
-    res_eq = [P.residuals(geom.to_full(c.x)) for c in chs]
+    res_eq = [P.residuals(geom.to_full(c.walker.x)) for c in chs]
     samples, index = _kept_samples(chs, geom) if opts.keeps else (None, None)
     traces, stride = _traces(chs, opts.observables)
 

@@ -85,8 +85,9 @@ class Estimates(NamedTuple):
 Estimates.__new__.__module__ = __name__
 
 
-def estimates(chs) -> Estimates:
-    """Pooled moments and the estimate of L^2 with its diagnostics.
+def estimates(accs) -> Estimates:
+    """Pooled moments and the estimate of L^2 with its diagnostics, from the chains'
+    :class:`~.chains.Accumulators` ``accs``.
 
     Returns the pooled :class:`Moments`, ``msd = 2 sum_c var_c`` with the
     bias-corrected variances of :func:`unbiased_variance`, its first-order
@@ -94,13 +95,13 @@ def estimates(chs) -> Estimates:
     g, the convergence flag, and ``msd_raw = 2 sum_c S_c^2`` (pooled sample
     variances, ddof=1: the estimate before the correction).
     """
-    mom = chs[0].moments
-    for c in chs[1:]:
+    mom = accs[0].moments
+    for c in accs[1:]:
         mom = mom.merge(c.moments)
     msd_raw = float(2.0 * mom.var.sum())
-    var_hat, _ = unbiased_variance([c.moments for c in chs], [c.bm for c in chs])
+    var_hat, _ = unbiased_variance([c.moments for c in accs], [c.bm for c in accs])
     msd = float(2.0 * var_hat.sum())
-    traces = np.array([np.concatenate(c.trace) if c.trace else np.zeros(0) for c in chs])
+    traces = np.array([np.concatenate(c.trace) if c.trace else np.zeros(0) for c in accs])
     n = traces.shape[1]
     if n >= 4:
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -117,12 +118,12 @@ def estimates(chs) -> Estimates:
     return Estimates(mom, msd, se, ess, rh, converged, msd_raw)
 
 
-def conservative_se(chs) -> float:
+def conservative_se(accs) -> float:
     """Between-chain standard error of ``2 sum Var`` (quoted when not converged)."""
-    if len(chs) < 2:
+    if len(accs) < 2:
         return np.inf
-    per = np.array([2.0 * np.nansum(c.moments.var) for c in chs])
-    return float(per.std(ddof=1) / np.sqrt(len(chs)))
+    per = np.array([2.0 * np.nansum(c.moments.var) for c in accs])
+    return float(per.std(ddof=1) / np.sqrt(len(accs)))
 
 
 def target_rel_error(target: str, msd: float, se: float, obs_results: dict) -> float:
@@ -144,12 +145,12 @@ def target_rel_error(target: str, msd: float, se: float, obs_results: dict) -> f
     return float(np.nanmax(err[ok] / np.abs(mean[ok])))
 
 
-def finalize_observables(chs, specs) -> dict:
+def finalize_observables(accs, specs) -> dict:
     """``{name: result}`` of every observable, pooled over the chains."""
     out = {}
     for i, s in enumerate(specs):
-        accs = [c.obs[i] for c in chs]
-        out[s.name] = type(accs[0]).finalize(accs)
+        parts = [c.obs[i] for c in accs]
+        out[s.name] = type(parts[0]).finalize(parts)
     return out
 
 
