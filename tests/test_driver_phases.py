@@ -15,9 +15,10 @@ import pytest
 from polytope.errors import SamplingError
 from polytope.polytope import Polytope
 from polytope.sampling import KERNELS, sample
-from polytope.sampling import driver as drv
-from polytope.sampling.driver import (burn_in_verdict, first_round_size, next_round_size, sample_cap,
-                                      validate_options)
+from polytope.sampling import burn_in, main_rounds, options
+from polytope.sampling.burn_in import burn_in_verdict
+from polytope.sampling.main_rounds import first_round_size, next_round_size, sample_cap
+from polytope.sampling.options import validate_options
 
 
 def simplex(k=4):
@@ -99,14 +100,14 @@ def test_round_sizes_are_positive_whatever_the_numbers():
 
 def test_first_round_and_cap():
     assert sample_cap(1000, 3, None, None) == 334 and sample_cap(0, 3, None, None) == 0
-    assert sample_cap(None, 3, None, None) == drv.DEFAULT_SAMPLES
+    assert sample_cap(None, 3, None, None) == main_rounds.DEFAULT_SAMPLES
     assert sample_cap(None, 3, 1.0, None) is None
     assert first_round_size(block_samples=64, max_samples=500, adaptive=False) == 500
     assert first_round_size(block_samples=64, max_samples=None, adaptive=True) == 64
     assert first_round_size(block_samples=10**6, max_samples=100, adaptive=True) == 100
     # little time left: never below MIN_FIRST_ROUND
     assert first_round_size(block_samples=64, max_samples=None, adaptive=True, time_left=1e-6,
-                            burn_rate=10.0) == drv.MIN_FIRST_ROUND
+                            burn_rate=10.0) == main_rounds.MIN_FIRST_ROUND
 
 
 @pytest.mark.parametrize("kw, expect", [
@@ -114,7 +115,7 @@ def test_first_round_and_cap():
     (dict(cut=False, adaptive=True, agreed=False, late=True, doublings=0), "time_budget"),
     (dict(cut=False, adaptive=False, agreed=False, late=False, doublings=0), "burn_in"),
     (dict(cut=False, adaptive=True, agreed=True, late=False, doublings=3), "rhat"),
-    (dict(cut=False, adaptive=True, agreed=False, late=False, doublings=drv.MAX_BURN_DOUBLINGS),
+    (dict(cut=False, adaptive=True, agreed=False, late=False, doublings=burn_in.MAX_BURN_DOUBLINGS),
      "max_doublings"),
     (dict(cut=False, adaptive=True, agreed=False, late=False, doublings=0), None),
 ])
@@ -125,7 +126,7 @@ def test_burn_in_verdict(kw, expect):
 # ------------------------------------------------------------ validation and continuation
 def test_validate_options_is_frozen_and_resolves_method():
     opts = validate_options(simplex(), "auto", n_steps=10)
-    assert opts.method == "chr" and opts.chains == drv.DEFAULT_CHAINS and not opts.continuing
+    assert opts.method == "chr" and opts.chains == options.DEFAULT_CHAINS and not opts.continuing
     with pytest.raises(dataclasses.FrozenInstanceError):
         opts.chains = 2
 

@@ -17,7 +17,7 @@ import pytest
 
 from polytope.errors import MemoryLimitError, SamplingError
 from polytope.polytope import Polytope
-from polytope.sampling import driver, sample
+from polytope.sampling import driver, main_rounds, sample
 from polytope.sampling.geometry import build_geometry
 from polytope.sampling.kernels import KERNELS
 
@@ -202,7 +202,7 @@ def test_keep_samples_too_big_refused_before_burn_in(limit, monkeypatch):
     # 4 chains x 10^6 samples x (6 + 6) doubles = 384 MB
     with pytest.raises(MemoryLimitError, match=r"kept samples.*384.00 MB.*limit of 10.00 MB.*keep_samples=False"):
         sample(P, "billiard", chains=4, n_steps=10**6, keep_samples=True, rng=0)
-    assert driver.kept_bytes(4, 10**6, 6, 6) == 384e6
+    assert main_rounds.kept_bytes(4, 10**6, 6, 6) == 384e6
 
 
 def test_keep_samples_checked_before_each_round(limit, monkeypatch):
@@ -217,7 +217,7 @@ def test_keep_samples_checked_before_each_round(limit, monkeypatch):
 
     monkeypatch.setattr(driver.Runner, "run", counting)
     P = Polytope(*cube(3))
-    per_sample = driver.kept_bytes(4, 1, 6, 6)
+    per_sample = main_rounds.kept_bytes(4, 1, 6, 6)
     limit(per_sample * 3)   # no round of >= 4 samples per chain can be kept
     with pytest.raises(MemoryLimitError, match="kept samples.*after the next round"):
         sample(P, "billiard", chains=4, time_budget=2.0, burn_in=10, keep_samples=True, rng=0)

@@ -19,7 +19,7 @@ from polytope.errors import (
 )
 from polytope.polytope import Polytope
 from polytope.sampling import KERNELS, LabelHistogram, LabelMean, sample
-from polytope.sampling import driver as drv
+from polytope.sampling import burn_in, main_rounds, starts
 
 METHODS = ("chr", "har", "ball")
 Z = 4.0
@@ -112,7 +112,7 @@ def test_triangle_histogram_chisquare(method):
 @pytest.mark.parametrize("rounding", [None, "pilot"])
 def test_continuation_is_exact(method, rounding, monkeypatch):
     # small blocks so that re-syncs (and a partial block) happen inside the runs
-    monkeypatch.setattr(drv, "MAX_BLOCK_STEPS", 64)
+    monkeypatch.setattr(starts, "MAX_BLOCK_STEPS", 64)
     P = simplex(4, [1.0, 2.0, 3.0, 4.0])
     N = 50 * 3  # 50 kept samples of thin 3: not a multiple of the 21-sample block
     kw = dict(thin=3, burn_in=300, rounding=rounding, keep_samples=True)
@@ -282,8 +282,8 @@ def test_time_budget_counts_burn_in():
 def test_time_budget_stops_adaptive_burn_in(monkeypatch):
     # chains that never "agree" (threshold 0) and unlimited doublings: only
     # the budget can end the default burn-in
-    monkeypatch.setattr(drv, "BURN_RHAT", 0.0)
-    monkeypatch.setattr(drv, "MAX_BURN_DOUBLINGS", 60)
+    monkeypatch.setattr(burn_in, "BURN_RHAT", 0.0)
+    monkeypatch.setattr(burn_in, "MAX_BURN_DOUBLINGS", 60)
     P = simplex(30)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
@@ -305,7 +305,7 @@ def test_budget_shorter_than_setup_keeps_a_minimal_valid_run(rounding):
     c = res.counters
     assert c["burn_in_stopped_by"] == "time_budget"
     assert 0 < c["burn_in_steps"] < c["burn_in_steps_planned"]
-    assert res.n_samples == drv.MIN_FIRST_ROUND
+    assert res.n_samples == main_rounds.MIN_FIRST_ROUND
     assert not res.converged and res.mean_sq_distance_stderr == np.inf
     check_invariants(P, res)
 

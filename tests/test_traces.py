@@ -23,7 +23,7 @@ from polytope.polytope import Polytope
 from polytope.sampling import LabelHistogram, LabelMean, Threshold, decode_result, encode_result, sample
 from polytope.sampling import chains as ch_mod
 from polytope.sampling import diagnostics as dg
-from polytope.sampling import driver
+from polytope.sampling import driver, main_rounds, options
 from polytope.sampling.chains import Halving
 
 
@@ -147,7 +147,7 @@ def test_max_keep_memory_checked_before_burn_in(limit, monkeypatch):
 
     monkeypatch.setattr(driver, "run_burn_in", no_burn_in)
     P = Polytope(np.ones((1, 6)), np.ones(1))
-    limit(driver.kept_bytes(4, 1000, 5, 6) * 0.99)
+    limit(main_rounds.kept_bytes(4, 1000, 5, 6) * 0.99)
     # a time budget leaves the run length open; max_keep bounds it: checked up front
     with pytest.raises(MemoryLimitError, match=r"kept samples \(max_keep=1000: 4 chains x 1000 samples"):
         sample(P, "chr", time_budget=60.0, max_keep=1000, rng=0)
@@ -169,16 +169,16 @@ def test_keep_cost_reserves_the_copy_of_the_rows_held():
         c.acc.keeper = Halving(8, 2)
         c.acc.keeper.add(np.zeros((6, 2)))
         c.acc.keeper.seconds = 0.6              # 0.1 s per row written
-    reserve, per_sample = driver._keep_cost(chs)
+    reserve, per_sample = main_rounds.keep_cost(chs)
     assert reserve == pytest.approx(3 * 6 * 0.1) and per_sample == pytest.approx(3 * 0.1)
     for c in chs:
         c.acc.keeper.add(np.zeros((10, 2)))    # 16 fed > 8: stride 2, 3 + 5 rows held: full
         c.acc.keeper.seconds = 1.1             # 11 rows written
-    reserve, per_sample = driver._keep_cost(chs)
+    reserve, per_sample = main_rounds.keep_cost(chs)
     assert chs[0].acc.keeper.k == 8 and reserve == pytest.approx(3 * 8 * 0.1) and per_sample == 0.0
     for c in chs:
         c.acc.keeper = None
-    assert driver._keep_cost(chs) == (0.0, 0.0)
+    assert main_rounds.keep_cost(chs) == (0.0, 0.0)
 
 
 # ------------------------------------------------------------ traces
@@ -357,7 +357,7 @@ def test_bad_rng_is_refused(bad):
 
 @pytest.mark.parametrize("ok", [None, 3, np.random.SeedSequence(3), np.random.default_rng(3)])
 def test_good_rngs_pass(ok):
-    driver.check_rng(ok)
+    options.check_rng(ok)
 
 
 def _script(tmp_path, body):

@@ -8,7 +8,8 @@ carries the per-chain traces its diagnostics use (``SampleResult.traces``,
 samples (all, or at most ``max_keep`` per chain, evenly spread).
 """
 
-from .driver import dispersed_starts, sample
+from .driver import sample
+from .starts import dispersed_starts
 from .geometry import SamplerGeometry, build_geometry
 from .kernels import KERNELS, Kernel, register_kernel
 from .observables import BatchMeans, LabelHistogram, LabelMean, Moments, Threshold

@@ -43,7 +43,8 @@ from polytope.validation import check_scalar, readonly
 from polytope.errors import ConvergenceWarning, InvalidPolytopeError, SamplingError
 
 from . import diagnostics as dg
-from .driver import check_rng, sample, validate_options
+from .driver import sample
+from .options import check_rng, validate_options
 from .kernels import KERNELS
 from .observables import LabelMean
 
