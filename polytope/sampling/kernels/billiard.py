@@ -333,45 +333,23 @@ def billiard_trajectories(x, z, thin, out, stats, c, gtrace, ell, cap, resync_ev
         Number of iterates written to ``out``.
     """
     B, P, pdiag, Q, x0 = dense_arrays
-    Mp, Mi, Mx, bvec, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c = sparse_arrays
+    m = sparse_arrays[3].shape[0]
     n = x.shape[0]
     ncol = z.shape[1] - 2
     d = np.empty(n)
     xstart = np.empty(n)
     prow = np.empty(n)
-    r, work, w = np.empty(bvec.shape[0]), np.empty(bvec.shape[0]), np.empty(bvec.shape[0])
+    r, work, w = np.empty(m), np.empty(m), np.empty(m)
     window = _TWO_PI / resync_every if resync_every > 0 else -1.0
     k_out = 0
     for it in range(z.shape[0]):
         zr = z[it]
-        if dir_mode == DIR_SPARSE:
-            project_sparse(Mp, Mi, Mx, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, zr[:ncol], d, r, work, w)
-            _normalize(d)
-        elif dir_mode == DIR_PROJECTOR:
-            _direction_projector(P, zr[:ncol], d)
-        else:
-            _direction_basis(B, zr[:ncol], d)
+        _draw_direction(zr[:ncol], dir_mode, B, P, sparse_arrays, d, r, work, w)
         a = zr[ncol]
         b = zr[ncol + 1]
-        length = ell * 0.5 * (a * a + b * b)
         xstart[:] = x
-        tmin, imin = _first_hit(x, d)
-        nb = 0
-        capped = False
-        while not length <= tmin:
-            if nb >= cap:
-                capped = True
-                break
-            if sparse_reflect:
-                normal_sparse(imin, Mp, Mi, Mx, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, r, work, w, prow)
-                coef = 2.0 * d[imin] / prow[imin]
-                length -= tmin
-                tmin, imin = _reflect(x, d, prow, coef, tmin, imin, stats, True)
-            else:
-                coef = 2.0 * d[imin] / pdiag[imin]
-                length -= tmin
-                tmin, imin = _reflect(x, d, P[imin], coef, tmin, imin, stats, False)
-            nb += 1
+        length, nb, capped = _bounce(x, d, ell * 0.5 * (a * a + b * b), cap, sparse_reflect, P, pdiag,
+                                     sparse_arrays, prow, r, work, w, stats)
         if capped:
             x[:] = xstart
             stats[2] += 1.0
@@ -382,14 +360,7 @@ def billiard_trajectories(x, z, thin, out, stats, c, gtrace, ell, cap, resync_ev
         stats[0] += 1.0
         stats[1] += nb
         if window > 0.0 and math.atan2(b, a) + math.pi < window:
-            if sparse_resync:
-                corr = resync_sparse(x, Mp, Mi, Mx, bvec, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, r, work, w)
-            else:
-                corr = _project_dense(x, x0, Q)
-            _clip_negatives(x, stats)
-            stats[5] += 1.0
-            if corr > stats[6]:
-                stats[6] = corr
+            _resync(x, sparse_resync, Q, x0, sparse_arrays, r, work, w, stats)
         if gtrace.shape[0] > 0:
             g = 0.0
             for j in range(n):
@@ -399,6 +370,60 @@ def billiard_trajectories(x, z, thin, out, stats, c, gtrace, ell, cap, resync_ev
             out[k_out] = x
             k_out += 1
     return k_out
+
+
+@njit(cache=True)
+def _draw_direction(u, dir_mode, B, P, sparse_arrays, d, r, work, w):
+    """d <- the unit direction of the normals ``u`` (``dir_mode``, see :func:`billiard_trajectories`)."""
+    if dir_mode == DIR_SPARSE:
+        Mp, Mi, Mx, _, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c = sparse_arrays
+        project_sparse(Mp, Mi, Mx, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, u, d, r, work, w)
+        _normalize(d)
+    elif dir_mode == DIR_PROJECTOR:
+        _direction_projector(P, u, d)
+    else:
+        _direction_basis(B, u, d)
+
+
+@njit(cache=True)
+def _bounce(x, d, length, cap, sparse_reflect, P, pdiag, sparse_arrays, prow, r, work, w, stats):
+    """Follow ``d`` from ``x`` for ``length``, reflecting off the facets met (in place).
+
+    Stops before the last straight piece; returns ``(length left, bounces,
+    capped)``, ``capped`` when ``cap`` bounces did not suffice (``x`` is then
+    wherever the last bounce left it).
+    """
+    Mp, Mi, Mx, _, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c = sparse_arrays
+    tmin, imin = _first_hit(x, d)
+    nb = 0
+    while not length <= tmin:
+        if nb >= cap:
+            return length, nb, True
+        if sparse_reflect:
+            normal_sparse(imin, Mp, Mi, Mx, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, r, work, w, prow)
+            coef = 2.0 * d[imin] / prow[imin]
+            length -= tmin
+            tmin, imin = _reflect(x, d, prow, coef, tmin, imin, stats, True)
+        else:
+            coef = 2.0 * d[imin] / pdiag[imin]
+            length -= tmin
+            tmin, imin = _reflect(x, d, P[imin], coef, tmin, imin, stats, False)
+        nb += 1
+    return length, nb, False
+
+
+@njit(cache=True)
+def _resync(x, sparse_resync, Q, x0, sparse_arrays, r, work, w, stats):
+    """Re-project ``x`` onto the hull (one sparse solve, or the basis ``Q``) and clip; counted."""
+    if sparse_resync:
+        Mp, Mi, Mx, bvec, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c = sparse_arrays
+        corr = resync_sparse(x, Mp, Mi, Mx, bvec, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, r, work, w)
+    else:
+        corr = _project_dense(x, x0, Q)
+    _clip_negatives(x, stats)
+    stats[5] += 1.0
+    if corr > stats[6]:
+        stats[6] = corr
 
 
 # The driver rebuilds a kernel per chain and phase: the O(n^2 D) products are
