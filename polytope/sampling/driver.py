@@ -112,12 +112,9 @@ def sample(P, method: str = "auto", *, chains: int | None = None, n_steps: int |
         ``LabelMean`` / ``Threshold`` observable (max relative error over labels).
     observables : sequence of LabelHistogram | LabelMean | Threshold
     rounding : None, "pilot", "ellipsoid", "dikin" or (D, D) array
-        Affine rounding of the directions (:mod:`polytope.sampling.rounding`):
-        ``"pilot"`` refits the sample covariance's principal axes in burn-in,
-        ``"ellipsoid"`` is the maximum-volume inscribed ellipsoid (D <= 50),
-        ``"dikin"`` the Dikin ellipsoid at the analytic centre (for force
-        spaces near the end of their shear interval, benchmarks/near_yield.md).
-        Estimates stay in the original coordinates; the map is ``state.T``.
+        Affine rounding of the directions (the maps: :mod:`polytope.sampling.rounding`;
+        ``"pilot"`` is refitted in burn-in).  Estimates stay in the original
+        coordinates; the map is ``state.T``.
     state : ChainState or array_like, optional
         A ``ChainState`` continues a previous run exactly (generators,
         rounding, kernel parameters and counters, pilot mean); an array
@@ -129,8 +126,8 @@ def sample(P, method: str = "auto", *, chains: int | None = None, n_steps: int |
         spread by thinning by halving (:class:`~.chains.Halving`; numbers in
         ``res.sample_index``); ``2 chains max_keep n`` doubles, checked first.
     jobs : int
-        Processes (one BLAS thread each); results are identical to ``jobs=1``.
-        A script needs an ``if __name__ == "__main__":`` guard (spawned workers).
+        Processes (one BLAS thread each; a script needs an ``if __name__ ==
+        "__main__":`` guard); results are identical to ``jobs=1``.
     progress : bool
         A tqdm bar per main round: seconds against ``time_budget`` (else
         samples), relative error of ``target`` and R-hat of g (measured).
@@ -141,8 +138,8 @@ def sample(P, method: str = "auto", *, chains: int | None = None, n_steps: int |
     Returns
     -------
     SampleResult
-        Estimates and errors as the module Notes define them; its
-        ``counters`` also hold ``hull_route``, ``billiard_route``, ``p_build_time``.
+        Estimates and errors as the module Notes define them (with ``hull_route``,
+        ``billiard_route``, ``p_build_time`` in ``counters``).
 
     Raises
     ------

@@ -13,6 +13,29 @@ propagated errors.
 samples and stitches them and returns a :class:`WindowedMarginal`.  Nothing
 here knows what the coordinates mean.
 
+Notes
+-----
+Window 0 of :func:`windowed_marginal` is a direct sample of P; window
+``k + 1`` is the slab ``[lo_{k+1}, hi_{k+1}]`` with ``lo_{k+1}`` the
+``1 - overlap`` quantile of window k's draws and ``hi_{k+1}`` from the local
+decay length (:func:`next_window`), started from window k's kept samples
+inside it.  Each slab is a polytope
+(:func:`window_polytope`) sampled uniformly by :func:`sample` with the
+slack ``u = c . x - lo`` traced, so every window's fractions come with
+an MCSE from the ESS of their indicators [3]_.  To first order, the
+sampling error of the fraction above a quantile of the same draws moves
+into the quantile's position and has the variance ``q(1 - q)/ESS`` that
+the MCSE of the indicator estimates.
+
+The windows are stitched by their overlaps, ``Z_{k+1}/Z_k = U_k /
+L_{k+1}`` (:func:`stitch_windows`) [1]_ [2]_; the log-density's error
+grows like the square root of the number of windows, about
+``sqrt(K (1 - q) / (q ESS))`` after K windows of ``ESS`` each.  The
+gain per window is ``ln(1/q)`` of ``ln p``.
+
+``p`` is log-concave [4]_, so beyond the last window it stays below its
+value there: bins above the last window's draws are nan, never zero.
+
 References
 ----------
 .. [1] Torrie & Valleau, "Nonphysical sampling distributions in Monte Carlo
@@ -661,25 +684,8 @@ def windowed_marginal(P, c, *, floor: float = 1e-30, overlap: float = 0.1, n_sam
 
     Notes
     -----
-    Window 0 is a direct sample of P; window ``k + 1`` is the slab ``[lo_{k+1},
-    hi_{k+1}]`` with ``lo_{k+1}`` the ``1 - overlap`` quantile of window k's
-    draws and ``hi_{k+1}`` from the local decay length (:func:`next_window`),
-    started from window k's kept samples inside it.  Each slab is a polytope
-    (:func:`window_polytope`) sampled uniformly by :func:`sample` with the
-    slack ``u = c . x - lo`` traced, so every window's fractions come with
-    an MCSE from the ESS of their indicators [3]_.  To first order, the
-    sampling error of the fraction above a quantile of the same draws moves
-    into the quantile's position and has the variance ``q(1 - q)/ESS`` that
-    the MCSE of the indicator estimates.
-
-    The windows are stitched by their overlaps, ``Z_{k+1}/Z_k = U_k /
-    L_{k+1}`` (:func:`stitch_windows`) [1]_ [2]_; the log-density's error
-    grows like the square root of the number of windows, about
-    ``sqrt(K (1 - q) / (q ESS))`` after K windows of ``ESS`` each.  The
-    gain per window is ``ln(1/q)`` of ``ln p``.
-
-    ``p`` is log-concave [4]_, so beyond the last window it stays below its
-    value there: bins above the last window's draws are nan, never zero.
+    The method (windows, their placement and stitching, the errors) is in
+    the module docstring's Notes.
 
     Examples
     --------
