@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from polytope.validation import check_scalar
+from polytope.validation import check_array, check_scalar
 from polytope.errors import SamplingError, StartPointError
 
 __all__ = ["face_directions", "face_rounding", "face_starts", "transversal_scale"]
@@ -39,16 +39,8 @@ START_REACH = 0.7
 
 
 def _as_matrix(name, a, shape0=None) -> np.ndarray:
-    try:
-        a = np.array(a, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise SamplingError(f"{name} must be a numeric array; got {type(a).__name__}") from e
-    if a.ndim != 2 or (shape0 is not None and a.shape[0] != shape0):
-        want = f"({shape0}, k)" if shape0 is not None else "2-d"
-        raise SamplingError(f"{name} must have shape {want}; got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise SamplingError(f"{name} must be finite")
-    return a
+    return check_array(name, a, ndim=2, shape=None if shape0 is None else (shape0, None), copy=True,
+                       error=SamplingError)
 
 
 def face_directions(geom, *, support=None, basis=None, tol: float = 1e-7) -> np.ndarray:
@@ -141,8 +133,8 @@ def transversal_scale(geom, U, samples) -> float:
     SamplingError
         Fewer than 2 samples, a wrong shape, or no transversal direction.
     """
-    X = np.asarray(samples, dtype=np.float64)
-    if X.ndim != 2 or X.shape[1] != geom.n_free or X.shape[0] < 2:
+    X = check_array("samples", samples, shape=(None, geom.n_free), finite=False, error=SamplingError)
+    if X.shape[0] < 2:
         raise SamplingError(f"samples must have shape (>= 2, {geom.n_free}); got {X.shape}")
     U = np.asarray(U, dtype=np.float64)
     k = U.shape[1]
@@ -210,11 +202,9 @@ def face_rounding(geom, U, eps: float, extent) -> np.ndarray:
     if S.ndim == 0:
         S = float(check_scalar("extent", float(S), lo=0.0, lo_open=True, error=SamplingError)) * np.eye(k)
     elif S.ndim == 1:
-        if S.shape != (k,) or not np.all(np.isfinite(S)) or not np.all(S > 0):
-            raise SamplingError(f"extent must be positive and finite of shape ({k},); got {S.shape}")
-        S = np.diag(S)
-    elif S.shape != (k, k) or not np.all(np.isfinite(S)):
-        raise SamplingError(f"extent must be a number, ({k},) or ({k}, {k}) and finite; got {S.shape}")
+        S = np.diag(check_array("extent", S, shape=(k,), lo=0.0, lo_open=True, error=SamplingError))
+    else:
+        S = check_array("extent", S, shape=(k, k), error=SamplingError)
     if k and np.linalg.matrix_rank(S) < k:
         raise SamplingError("extent: the face's scale matrix is singular")
     T = eps * np.eye(D) + U @ (S - eps * np.eye(k)) @ U.T

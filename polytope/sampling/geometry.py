@@ -28,7 +28,7 @@ from functools import cached_property
 
 import numpy as np
 
-from polytope.validation import readonly
+from polytope.validation import check_array, readonly
 from polytope.memory import check_fits
 from polytope.errors import (
     InfeasiblePolytopeError,
@@ -181,11 +181,7 @@ class SamplerGeometry:
         """Same polytope with rounding map ``T (D, D)`` (``None`` removes it)."""
         if T is not None:
             self.require_basis("a rounding map")
-            T = readonly(np.array(T, dtype=np.float64))
-            if T.shape != (self.D, self.D) or not np.all(np.isfinite(T)):
-                raise SamplingError(
-                    f"rounding matrix must be finite of shape ({self.D}, {self.D}); got {T.shape}"
-                )
+            T = check_array("rounding matrix", T, shape=(self.D, self.D), frozen=True, error=SamplingError)
         return dataclasses.replace(self, T=T)
 
     def resync(self, x: np.ndarray) -> tuple[np.ndarray, float]:

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from polytope.errors import SamplingError
+from polytope.validation import check_array
 
 from .diagnostics import batch_means_stderr
 from .result import HistogramResult, LabelMeanResult, ThresholdResult
@@ -325,8 +326,8 @@ class LabelHistogram:
 
     def _validate(self, n):
         lab, L = _check_labels(self.labels, n, f"LabelHistogram {self.name!r}", self.n_labels)
-        e = np.asarray(self.edges, dtype=np.float64)
-        if e.ndim != 1 or e.size < 2 or not np.all(np.isfinite(e)) or np.any(np.diff(e) <= 0):
+        e = check_array(f"LabelHistogram {self.name!r}: edges", self.edges, ndim=1, error=SamplingError)
+        if e.size < 2 or np.any(np.diff(e) <= 0):
             raise SamplingError(
                 f"LabelHistogram {self.name!r}: edges must be finite, strictly increasing, length >= 2; got {e!r}"
             )

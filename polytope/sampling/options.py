@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from polytope.errors import InfeasiblePolytopeError, SamplingError, StartPointError
-from polytope.validation import check_scalar, readonly
+from polytope.validation import check_array, check_scalar, readonly
 
 from .geometry import check_dense_basis_fits
 from .kernels import KERNELS
@@ -131,7 +131,7 @@ def _check_state(state: ChainState, P, dim: int, method: str, chains, thin) -> N
 
 
 def _check_starts(state, n: int, chains: int) -> np.ndarray:
-    Xs = np.asarray(state, dtype=np.float64)
+    Xs = check_array("state: start points", state, finite=False, error=StartPointError)  # finite: check_inside
     if Xs.ndim == 1:
         Xs = np.broadcast_to(Xs, (chains, Xs.size))
     if Xs.shape != (chains, n):

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from polytope.errors import StartPointError
+from polytope.validation import check_array
 
 from .chains import Accumulators, Chain, WalkerState
 from .geometry import SamplerGeometry, build_geometry
@@ -67,9 +68,7 @@ def dispersed_starts(P, geom: SamplerGeometry, chains: int, rng) -> np.ndarray:
 
 def check_inside(P, geom, X, tol=1e-9) -> np.ndarray:
     """Raise ``StartPointError`` unless every row of ``X (chains, n)`` lies in P; return ``X``."""
-    X = np.asarray(X, dtype=np.float64)
-    if not np.all(np.isfinite(X)):
-        raise StartPointError(f"state: start points must be finite; got {X!r}")
+    X = check_array("state: start points", X, error=StartPointError)
     scale = max(1.0, float(np.max(np.abs(geom.x0))) if geom.n_free else 1.0)
     for k, x in enumerate(X):
         eq, mn = P.residuals(x)

@@ -62,7 +62,7 @@ from types import SimpleNamespace
 import numpy as np
 import scipy.sparse as sp
 
-from polytope.validation import check_scalar, readonly
+from polytope.validation import check_array, check_scalar, readonly
 from polytope.errors import ConvergenceWarning, InvalidPolytopeError, SamplingError
 
 from . import diagnostics as dg
@@ -84,7 +84,7 @@ _KEEP = 64
 # one window
 # --------------------------------------------------------------------------
 def _check_functional(P, c) -> np.ndarray:
-    v = P._vector(c, "c")          # a real, finite (n,) array, or InvalidPolytopeError naming c
+    v = check_array("c", c, shape=(P.n,), copy=True, error=InvalidPolytopeError)
     if not np.any(v):
         raise InvalidPolytopeError("c must not be zero: the functional c . x would be constant")
     return v
@@ -738,10 +738,7 @@ def _result(wins, reached, e, t_min, t_max, s, t0, c0) -> WindowedMarginal:
 
 
 def _check_edges(edges) -> np.ndarray:
-    try:
-        e = np.array(edges, dtype=np.float64)
-    except (TypeError, ValueError) as err:
-        raise InvalidPolytopeError(f"edges must be a 1-D array of floats; got {edges!r:.80}") from err
-    if e.ndim != 1 or e.size < 2 or not np.all(np.isfinite(e)) or np.any(np.diff(e) <= 0):
-        raise InvalidPolytopeError(f"edges must be finite, strictly increasing, of length >= 2; got {e!r:.80}")
+    e = check_array("edges", edges, ndim=1, copy=True, error=InvalidPolytopeError)
+    if e.size < 2 or np.any(np.diff(e) <= 0):
+        raise InvalidPolytopeError(f"edges must be strictly increasing, of length >= 2; got {e!r:.80}")
     return e
