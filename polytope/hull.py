@@ -3,12 +3,12 @@ r"""The affine hull of a polytope ``P = {x : A x = b, x >= 0}`` and its Chebyshe
 :func:`compute_hull` is the reduction behind :attr:`polytope.Polytope.hull`.
 It runs three phases, each a function of its own:
 
-1. :func:`_implicit_equalities`: LPs decide which coordinates are positive
+1. :func:`implicit_equalities`: LPs decide which coordinates are positive
    somewhere on P; the others are the implicit equalities ``x_i = 0`` [1]_.
 2. The rank, the independent rows and the directions of the hull, by one of
    two routes:
 
-   * dense (:func:`_rank_and_basis`): a QR with column pivoting of the free
+   * dense (:func:`rank_and_basis`): a QR with column pivoting of the free
      columns gives an orthonormal basis of the directions [3]_;
    * sparse (:func:`_rank_sparse`): the pivots of an unpivoted sparse
      factorisation of ``A A^T`` give the dependent rows, verified on a
@@ -17,7 +17,7 @@ It runs three phases, each a function of its own:
      directions (:meth:`polytope.sparse_factor.SparseProjector.projector_diag`)
      [4]_; memory O(nnz of the factor), no basis.
 
-3. :func:`_interior_point`: the Chebyshev centre within the hull [2]_, a
+3. :func:`interior_point`: the Chebyshev centre within the hull [2]_, a
    point of the relative interior.
 
 References
@@ -54,7 +54,7 @@ from .sparse_factor import SparseProjector, independent_rows
 
 __all__ = ["AffineHull", "ChebyshevResult", "HULL_ROUTES", "IMPLICIT_ROUTES", "compute_hull",
            "solve_chebyshev", "check_route", "check_implicit", "chebyshev_lp",
-           "pivoted_qr_null_space", "row_normalise"]
+           "pivoted_qr_null_space", "row_normalise", "implicit_equalities", "rank_and_basis", "interior_point"]
 
 #: Routes of the rank phase: "auto" chooses (see :func:`compute_hull`).
 HULL_ROUTES = ("auto", "dense", "sparse")
@@ -291,7 +291,7 @@ def compute_hull(A: sp.csr_array, b: np.ndarray, tol: float, route: str = "auto"
         span of the kept ones).
     implicit : {"auto", "lp", "centre"}
         Phase 1. "lp": rounds of LPs from the start
-        (:func:`_implicit_equalities`); "centre": first the rank phase and
+        (:func:`implicit_equalities`); "centre": first the rank phase and
         the Chebyshev LP as if every coordinate were free
         (:func:`_centre_probe`): a point of that LP positive on every
         coordinate proves them all free, and phases 1 and 3 are then that
@@ -335,7 +335,7 @@ def compute_hull(A: sp.csr_array, b: np.ndarray, tol: float, route: str = "auto"
         timings = dict(implicit=probe.t_lp, rank=probe.t_rank, x0=0.0)
     else:
         t0 = time.process_time()
-        imp = _implicit_equalities(An, bn, tol, None if probe is None else probe.imp)
+        imp = implicit_equalities(An, bn, tol, None if probe is None else probe.imp)
         if imp.empty:
             return _empty_hull(n, imp.n_lp), None
         t1 = time.process_time()
@@ -343,7 +343,7 @@ def compute_hull(A: sp.csr_array, b: np.ndarray, tol: float, route: str = "auto"
         if not sub.consistent:
             return _empty_hull(n, imp.n_lp), None
         t2 = time.process_time()
-        x0, radius, lp = _interior_point(sub, imp, tol)
+        x0, radius, lp = interior_point(sub, imp, tol)
         timings = dict(implicit=t1 - t0, rank=t2 - t1, x0=time.process_time() - t2)
         if probe is not None:
             timings.update(implicit=t1 - t0 + probe.t_lp, rank=t2 - t1 + probe.t_rank)
@@ -401,7 +401,7 @@ def _project_affine(x, free, A_red, b_red, R11, factor=None) -> np.ndarray:
 
 # ----------------------------------------------------------------- phase 1
 
-def _implicit_equalities(An: sp.csr_array, bn: np.ndarray, tol: float,
+def implicit_equalities(An: sp.csr_array, bn: np.ndarray, tol: float,
                          known: _Implicit | None = None) -> _Implicit:
     """Phase 1: the coordinates positive somewhere on P, by rounds of one warm LP.
 
@@ -524,7 +524,7 @@ class _Probe:
 
     imp: _Implicit          # free: positive at the LP's point; n_lp 1
     sub: _Subspace          # the rank phase on all coordinates
-    interior: tuple         # (x0, radius, lp) as :func:`_interior_point` returns them
+    interior: tuple         # (x0, radius, lp) as :func:`interior_point` returns them
     t_rank: float           # CPU seconds of the rank phase
     t_lp: float             # CPU seconds of the LP
 
@@ -540,7 +540,7 @@ def _centre_probe(An: sp.csr_array, bn: np.ndarray, tol: float, route: str) -> _
     free set is the one just computed and the LP is its Chebyshev LP. If not
     (implicit zeros force ``r = 0``; an interior point method then ends
     inside P, positive on most free coordinates), the LP rounds decide the
-    rest (:func:`_implicit_equalities` with ``known``).
+    rest (:func:`implicit_equalities` with ``known``).
 
     Returns None (nothing decided) when the probe cannot tell: a rank not
     established on all columns, an inconsistent or single-point system, or
@@ -552,7 +552,7 @@ def _centre_probe(An: sp.csr_array, bn: np.ndarray, tol: float, route: str) -> _
     t0 = time.process_time()
     if route == "dense" or (route == "auto" and n <= _AUTO_DENSE_MAX_FREE
                             and fits(_dense_bytes(n, n, An.shape[0]))):
-        sub = _rank_and_basis(An, bn, free)
+        sub = rank_and_basis(An, bn, free)
     else:
         with warnings.catch_warnings():
             # Inconclusive on all columns: return None and let the rounds decide.
@@ -600,11 +600,11 @@ def _rank_phase(An: sp.csr_array, bn: np.ndarray, free: np.ndarray, route: str) 
     if route == "auto":
         route = "dense" if n_f <= _AUTO_DENSE_MAX_FREE and fits(nbytes) else "sparse"
     if route == "dense":
-        return _rank_and_basis(An, bn, free)
+        return rank_and_basis(An, bn, free)
     sub = _rank_sparse(An, bn, free)
     if sub is not None:
         return sub
-    return _rank_and_basis(An, bn, free, hint="the sparse rank test was inconclusive (see the "
+    return rank_and_basis(An, bn, free, hint="the sparse rank test was inconclusive (see the "
                            "NumericalWarning): no route can establish the rank within the limit")
 
 
@@ -615,7 +615,7 @@ def _dense_bytes(n: int, n_f: int, k: int) -> float:
     return 8.0 * (2.0 * n_f * k + 2.0 * n_f * D + float(n) * D)
 
 
-def _rank_and_basis(An: sp.csr_array, bn: np.ndarray, free: np.ndarray,
+def rank_and_basis(An: sp.csr_array, bn: np.ndarray, free: np.ndarray,
                     hint: str = 'use hull_route="sparse" (no dense basis)') -> _Subspace:
     """Phase 2, dense route: rank, independent rows and null-space basis of ``A[:, free]``.
 
@@ -744,7 +744,7 @@ def pivoted_qr_null_space(M: np.ndarray):
 
 # ----------------------------------------------------------------- phase 3
 
-def _interior_point(sub: _Subspace, imp: _Implicit, tol: float):
+def interior_point(sub: _Subspace, imp: _Implicit, tol: float):
     """Phase 3: a point of the relative interior, the Chebyshev centre within the hull.
 
     Returns

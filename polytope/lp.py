@@ -35,7 +35,7 @@ from . import highs
 from .validation import check_array, readonly
 from .errors import InvalidPolytopeError, LPError, NumericalWarning
 
-__all__ = ["LPStatus", "LPResult", "BACKENDS", "solve_lp", "check_backend", "solve_lp_clarabel"]
+__all__ = ["LPStatus", "LPResult", "BACKENDS", "solve_lp", "check_backend", "solve_lp_clarabel", "solve_highs"]
 
 #: The LP backends understood by every function taking ``backend=``.
 BACKENDS = ("highs", "scipy", "cvxpy")
@@ -220,7 +220,7 @@ def _dispatch(backend, c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options) -> 
     if c.shape[0] == 0:
         return _empty_problem(b_eq, b_ub)
     if backend == "highs":
-        return _solve_highs(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options)
+        return solve_highs(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options)
     if backend == "scipy":
         return _solve_scipy(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options)
     return _solve_cvxpy(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options)
@@ -233,7 +233,7 @@ def _empty_problem(b_eq, b_ub) -> _Raw:
     return _Raw("INFEASIBLE", None, np.nan, "no variables; constraints violated at x = []")
 
 
-def _solve_highs(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options) -> _Raw:
+def solve_highs(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options) -> _Raw:
     h = highs.new_highs(options)
     A = sp.vstack([A_eq, A_ub], format="csc")
     row_lo = np.concatenate([b_eq, np.full(b_ub.shape[0], -np.inf)])

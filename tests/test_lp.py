@@ -66,7 +66,7 @@ def test_ambiguous_status_is_resolved(monkeypatch):
     # Fake a backend that can only say "infeasible or unbounded" on the
     # first call, then answer the feasibility LP honestly.
     calls = []
-    real = lpmod._solve_highs
+    real = lpmod.solve_highs
 
     def fake(c, *args):
         calls.append(np.array(c))
@@ -74,14 +74,14 @@ def test_ambiguous_status_is_resolved(monkeypatch):
             return lpmod._Raw("AMBIGUOUS", None, np.nan, "unbounded or infeasible")
         return real(c, *args)
 
-    monkeypatch.setattr(lpmod, "_solve_highs", fake)
+    monkeypatch.setattr(lpmod, "solve_highs", fake)
     r = solve_lp([1.0, 0.0], A_eq=[[1.0, -1.0]], b_eq=[1.0], maximize=True)
     assert r.status is LPStatus.UNBOUNDED and "unbounded" in r.message
     assert len(calls) == 2 and np.all(calls[1] == 0)
 
 
 def test_numerical_status_warns_and_keeps_message(monkeypatch):
-    monkeypatch.setattr(lpmod, "_solve_highs",
+    monkeypatch.setattr(lpmod, "solve_highs",
                         lambda *a: lpmod._Raw("NUMERICAL", np.array([1.0, 0.0]), 1.0,
                                               "Solve error: numerical difficulties"))
     with pytest.warns(NumericalWarning, match="numerical difficulties"):

@@ -303,9 +303,9 @@ def _normalised(A, b):
 def test_phase_implicit_equalities(case):
     # Phase 1 alone: the free coordinates are exactly the non-implicit zeros,
     # and the point it returns is feasible for the original rows.
-    from polytope.hull import _implicit_equalities
+    from polytope.hull import implicit_equalities
     An, bn = _normalised(case.A, case.b)
-    imp = _implicit_equalities(An, bn, 1e-7)
+    imp = implicit_equalities(An, bn, 1e-7)
     assert not imp.empty and imp.n_lp >= 1 and imp.scale > 0
     assert tuple(np.flatnonzero(~imp.free)) == case.zeros
     np.testing.assert_allclose(case.A @ imp.point, case.b, atol=1e-9)
@@ -316,15 +316,15 @@ def test_phase_implicit_equalities(case):
 
 @pytest.mark.parametrize("name,A,b", EMPTY[:2], ids=[e[0] for e in EMPTY[:2]])
 def test_phase_implicit_equalities_empty(name, A, b):
-    from polytope.hull import _implicit_equalities
-    imp = _implicit_equalities(*_normalised(A, b), 1e-7)
+    from polytope.hull import implicit_equalities
+    imp = implicit_equalities(*_normalised(A, b), 1e-7)
     assert imp.empty and imp.n_lp >= 1 and not imp.free.any()
 
 
 def test_phase_rank_and_basis_redundant_rows():
     # Phase 2 alone: duplicated and combined rows are dropped; the rows kept
     # are independent, the basis orthonormal and in the null space.
-    from polytope.hull import _rank_and_basis
+    from polytope.hull import rank_and_basis
     A, b = _random_polytope(12, 30, 4)
     Ad = A.toarray()
     A2 = np.vstack([Ad, Ad[:3], Ad[:2].sum(axis=0)])
@@ -332,7 +332,7 @@ def test_phase_rank_and_basis_redundant_rows():
     An, bn = _normalised(A2, b2)
     free = np.ones(30, bool)
     free[[4, 9]] = False
-    sub = _rank_and_basis(An, bn, free)
+    sub = rank_and_basis(An, bn, free)
     rank = np.linalg.matrix_rank(Ad[:, free])
     assert sub.rank == rank == sub.rows.size == sub.A_red.shape[0]
     assert np.linalg.matrix_rank(A2[sub.rows][:, free]) == rank
@@ -347,10 +347,10 @@ def test_phase_rank_and_basis_redundant_rows():
 def test_phase_interior_point_simplex(n):
     # Phase 3 alone: the interior point of the simplex is its centroid, the
     # Chebyshev centre, with radius 1 / sqrt(n (n - 1)).
-    from polytope.hull import _implicit_equalities, _interior_point, _rank_and_basis
+    from polytope.hull import implicit_equalities, interior_point, rank_and_basis
     An, bn = _normalised(np.ones((1, n)), np.ones(1))
-    imp = _implicit_equalities(An, bn, 1e-7)
-    x0, radius, lp = _interior_point(_rank_and_basis(An, bn, imp.free), imp, 1e-7)
+    imp = implicit_equalities(An, bn, 1e-7)
+    x0, radius, lp = interior_point(rank_and_basis(An, bn, imp.free), imp, 1e-7)
     np.testing.assert_allclose(x0, 1 / n, atol=1e-12)
     assert radius == pytest.approx(1 / np.sqrt(n * (n - 1)), rel=1e-12)
     assert lp.status is LPStatus.OPTIMAL
@@ -358,11 +358,11 @@ def test_phase_interior_point_simplex(n):
 
 def test_phase_interior_point_single_point():
     # dim 0: the point comes from phase 1, no Chebyshev LP.
-    from polytope.hull import _implicit_equalities, _interior_point, _rank_and_basis
+    from polytope.hull import implicit_equalities, interior_point, rank_and_basis
     A, b = np.array([[1.0, 1, 0], [1, 0, -1]]), np.array([1.0, 1])
     An, bn = _normalised(A, b)
-    imp = _implicit_equalities(An, bn, 1e-7)
-    x0, radius, lp = _interior_point(_rank_and_basis(An, bn, imp.free), imp, 1e-7)
+    imp = implicit_equalities(An, bn, 1e-7)
+    x0, radius, lp = interior_point(rank_and_basis(An, bn, imp.free), imp, 1e-7)
     np.testing.assert_allclose(x0, [1.0, 0, 0], atol=1e-14)
     assert lp is None and np.isnan(radius)
 
@@ -422,7 +422,7 @@ def test_project_dim0():
 
 def test_project_rejects_nan():
     P = Polytope(np.ones((1, 3)), np.ones(1))
-    with pytest.raises(InvalidPolytopeError, match=r"x\[1\]=nan"):
+    with pytest.raises(InvalidPolytopeError, match=r"x must be finite; entry 1 is nan"):
         P.project(np.array([0.0, np.nan, 1.0]))
     with pytest.raises(InvalidPolytopeError, match="shape"):
         P.project(np.zeros(4))
@@ -461,12 +461,12 @@ def test_inputs_not_modified_and_readonly():
 @pytest.mark.parametrize("A,b,match", [
     (np.array([[1.0, np.nan]]), [1.0], r"A must be finite, got A\[0, 1\]=nan"),
     (sp.csr_array(np.array([[1.0, np.inf]])), [1.0], r"A\[0, 1\]=inf"),
-    (np.array([[1.0, 1.0]]), [np.inf], r"b\[0\]=inf"),
+    (np.array([[1.0, 1.0]]), [np.inf], r"b must be finite; entry 0 is inf"),
     (np.array([[1.0, 1.0]]), [1.0, 2.0], r"b must have shape \(1,\)"),
-    (np.array([1.0, 1.0]), [1.0], "A must be 2-D"),
+    (np.array([1.0, 1.0]), [1.0], r"A must be 2-dimensional; got shape \(2,\)"),
     (np.zeros((1, 0)), [1.0], "at least one column"),
-    ([["a", "b"]], [1.0], "A must be a real"),
-    (np.ones((1, 2)), [[1.0]], "b must have shape"),
+    ([["a", "b"]], [1.0], "A must be an array of float64 numbers; got list"),
+    (np.ones((1, 2)), [[1.0]], r"b must be 1-dimensional; got shape \(1, 1\)"),
 ])
 def test_bad_inputs(A, b, match):
     with pytest.raises(InvalidPolytopeError, match=match):
@@ -479,7 +479,7 @@ def test_bad_arguments():
         P.maximize(np.ones(3), backend="gurobi")
     with pytest.raises(InvalidPolytopeError, match=r"c must have shape \(3,\)"):
         P.maximize(np.ones(2))
-    with pytest.raises(InvalidPolytopeError, match=r"c\[0\]=nan"):
+    with pytest.raises(InvalidPolytopeError, match=r"c must be finite; entry 0 is nan"):
         P.minimize(np.array([np.nan, 0, 0]))
     with pytest.raises(InvalidPolytopeError, match="tol"):
         Polytope(np.ones((1, 3)), np.ones(1), tol=-1.0)

@@ -107,7 +107,7 @@ def test_projector_from_factor_matches_basis():
     """Without a basis the dense P is built from the factor: equal to Q Q^T."""
     A, b = sparse_polytope()
     geom = geom_from_standard_form(A, b)
-    _, P, pdiag, _ = bmod._dense_arrays(xspace(geom), "float64")
+    _, P, pdiag, _ = bmod.dense_route_arrays(xspace(geom), "float64")
     Q = np.asarray(geom.Q)
     assert np.abs(P - Q @ Q.T).max() < 1e-12
     assert np.array_equal(pdiag, np.diagonal(P))
@@ -116,11 +116,11 @@ def test_projector_from_factor_matches_basis():
 def test_projector_blocks_invariant(monkeypatch):
     """Blocks of a few columns (several solve_many calls) give the same P."""
     geom = xspace(geom_from_standard_form(*sparse_polytope()))
-    _, P1, _, _ = bmod._dense_arrays(geom, "float64")
+    _, P1, _, _ = bmod.dense_route_arrays(geom, "float64")
     monkeypatch.setattr(bmod, "P_BLOCK_DOUBLES", 7 * 2 * (geom.n_free + geom.A_red.shape[0]))
-    assert bmod._p_block(geom.n_free, geom.A_red.shape[0]) == 7
+    assert bmod.p_block(geom.n_free, geom.A_red.shape[0]) == 7
     g2 = xspace(geom_from_standard_form(*sparse_polytope()))
-    _, P2, _, _ = bmod._dense_arrays(g2, "float64")
+    _, P2, _, _ = bmod.dense_route_arrays(g2, "float64")
     assert np.abs(P1 - P2).max() < 1e-14
 
 

@@ -372,14 +372,14 @@ def test_unguarded_main_script_is_recognised(tmp_path, monkeypatch):
     main = types.ModuleType("__main__")
     monkeypatch.setitem(sys.modules, "__main__", main)
     main.__file__ = str(_script(tmp_path, "import polytope\nres = polytope.sample(P, jobs=2)\n"))
-    assert ch_mod._main_unguarded() == main.__file__
+    assert ch_mod.main_unguarded() == main.__file__
     with pytest.raises(SamplingError, match=r'jobs=2.*if __name__ == "__main__":'):
-        ch_mod._explain_broken_start(RuntimeError("broken"), 2)
+        ch_mod.explain_broken_start(RuntimeError("broken"), 2)
     main.__file__ = str(_script(tmp_path, "def f():\n    pass\n\nif __name__ == '__main__':\n    f()\n"))
-    assert ch_mod._main_unguarded() is None
-    assert ch_mod._explain_broken_start(RuntimeError("broken"), 2) is None   # the caller re-raises
+    assert ch_mod.main_unguarded() is None
+    assert ch_mod.explain_broken_start(RuntimeError("broken"), 2) is None   # the caller re-raises
     del main.__file__                                                       # interactive
-    assert ch_mod._main_unguarded() is None
+    assert ch_mod.main_unguarded() is None
 
 
 @pytest.mark.slow

@@ -24,8 +24,8 @@ from .geometry import SamplerGeometry
 from .kernels import KERNELS
 from .observables import BatchMeans, Moments
 
-__all__ = ["Chain", "WalkerState", "Accumulators", "Runner", "Halving", "advance", "add_counters", "collect_cap", "trace_rows",
-           "TRACE_CAP", "TRACE_ROWS"]
+__all__ = ["Chain", "WalkerState", "Accumulators", "Runner", "Halving", "advance", "add_counters",
+           "collect_cap", "trace_rows", "main_unguarded", "explain_broken_start", "TRACE_CAP", "TRACE_ROWS"]
 
 #: a kept trace longer than this (per chain) is decimated by 2 (memory bound)
 TRACE_CAP = 1 << 22
@@ -420,7 +420,7 @@ class Runner:
                 except cf.process.BrokenProcessPool as e:
                     self.pool.shutdown(wait=False, cancel_futures=True)
                     self.pool = None
-                    _explain_broken_start(e, self.jobs)
+                    explain_broken_start(e, self.jobs)
                     raise
             finally:
                 for k, v in old.items():
@@ -450,7 +450,7 @@ def _noop(i):
     return i
 
 
-def _main_unguarded() -> str | None:
+def main_unguarded() -> str | None:
     """The path of the main script if its top level runs code without an
     ``if __name__ == "__main__":`` guard (None: guarded, or no script file)."""
     import ast
@@ -470,12 +470,12 @@ def _main_unguarded() -> str | None:
     return path
 
 
-def _explain_broken_start(e: Exception, jobs: int) -> None:
+def explain_broken_start(e: Exception, jobs: int) -> None:
     """Raise ``SamplingError`` (from ``e``) when the workers died because the main
     script has no ``__main__`` guard; return otherwise (the caller re-raises ``e``)."""
     from polytope.errors import SamplingError
 
-    path = _main_unguarded()
+    path = main_unguarded()
     if path is None:
         return
     raise SamplingError(

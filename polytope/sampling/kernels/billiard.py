@@ -111,7 +111,7 @@ from polytope.sparse_factor import normal_sparse, project_sparse, resync_sparse
 
 __all__ = ["BilliardKernel", "billiard_trajectories", "resolve_route", "dense_bytes", "N_STATS",
            "TUNE_GRID", "BOUNCE_COST", "DIR_BASIS", "DIR_PROJECTOR", "DIR_SPARSE", "DENSE_MAX_BYTES",
-           "DENSE_MAX_N"]
+           "DENSE_MAX_N", "dense_route_arrays", "p_block"]
 
 #: Memory allowed for the dense projector of the billiard kernel (bytes).
 DENSE_MAX_BYTES = 2.0e9
@@ -445,15 +445,15 @@ def dense_bytes(geom, p_dtype: str = "float64") -> tuple[float, float]:
     if geom.Q is not None:
         return p, 8.0 * n * n + (p if p_dtype == "float32" else 0.0) + 8.0 * n * geom.D
     m = geom.A_red.shape[0]
-    return p, p + 8.0 * 2 * _p_block(n, m) * (n + m)
+    return p, p + 8.0 * 2 * p_block(n, m) * (n + m)
 
 
-def _p_block(n: int, m: int) -> int:
+def p_block(n: int, m: int) -> int:
     """Columns of ``P`` per block when it is built from the sparse factor."""
     return int(max(1, min(n, P_BLOCK_DOUBLES // max(1, 2 * (n + m)))))
 
 
-def _dense_arrays(geom, p_dtype):
+def dense_route_arrays(geom, p_dtype):
     """(W, P = W W^T, diag P, build seconds) of a geometry, cached per geometry and dtype.
 
     Without a basis ``W`` is empty and ``P`` comes from the sparse factor
@@ -501,7 +501,7 @@ def _projector_from_factor(geom, p_dtype):
     M = sp.csc_array(geom.A_red, dtype=np.float64)
     MT = sp.csr_array(M.T)
     m, n = M.shape
-    k = _p_block(n, m)
+    k = p_block(n, m)
     P = np.empty((n, n), dtype=np.float32 if p_dtype == "float32" else np.float64)
     pdiag = np.empty(n)
     for j0 in range(0, n, k):
@@ -716,7 +716,7 @@ class BilliardKernel(Kernel):
     def _setup_dense(self, p_dtype):
         geom = self.geom
         built = ("dense", p_dtype) not in _CACHE.get(geom, {})
-        W, P, pdiag, seconds = _dense_arrays(geom, p_dtype)
+        W, P, pdiag, seconds = dense_route_arrays(geom, p_dtype)
         self.p_build_time = seconds if built else 0.0
         if geom.Q is None:
             self._dense = (W, P, pdiag, _NO_ROWS, _NO_VALUES)
