@@ -1,6 +1,8 @@
 """Uniform sampling of polytopes ``{x : A x = b, x >= 0}`` (MCMC).
 
-Entry point :func:`sample` (:mod:`.driver`); kernels in :mod:`.kernels`; the
+Entry point :func:`sample` (:mod:`.driver`, which calls the phases in
+:mod:`.options`, :mod:`.starts`, :mod:`.burn_in`, :mod:`.main_rounds` and
+:mod:`.assemble`); chains in :mod:`.chains`; kernels in :mod:`.kernels`; the
 result types and their array codec (:func:`encode_result`, :func:`decode_result`,
 :func:`encode_state`, :func:`decode_state`) in :mod:`.result`.  A result
 carries the per-chain traces its diagnostics use (``SampleResult.traces``,
