@@ -17,8 +17,10 @@ Parameters, state and info are kept apart, as in blackjax:
 - The chain's state is its point ``x`` plus the kernel's per-chain counters
   ``state`` (a dict from :meth:`Kernel.init_state`, e.g. the global step
   counter that aligns the direction products of ``har`` and ``ball``).  Both
-  are advanced in place by ``run`` and kept by the driver, in
-  :class:`polytope.sampling.result.ChainState` between calls.
+  are advanced in place by ``run`` and kept by the driver, in a
+  :class:`polytope.sampling.chains.WalkerState` during a call (apart from the
+  :class:`~polytope.sampling.chains.Accumulators` it sums the samples into)
+  and in :class:`polytope.sampling.result.ChainState` between calls.
 - ``run(x, n_out, thin, rng, out, state) -> info`` advances ``x`` by
   ``n_out * thin`` kernel steps, writing every ``thin``-th iterate into
   ``out[k]`` (``k < n_out``), and returns what the steps did (counters).
