@@ -131,6 +131,28 @@ def test_validate_options_is_frozen_and_resolves_method():
         opts.chains = 2
 
 
+def test_start_chains_give_walker_states_and_empty_accumulators():
+    """A chain is the state its kernel steps plus the driver's accumulators, kept apart;
+    the walkers hold what a ChainState stores, and the pair pickles (jobs > 1)."""
+    import pickle
+
+    from polytope.sampling.chains import Accumulators, Chain, WalkerState
+    from polytope.sampling.starts import start_chains
+
+    P = simplex()
+    start = start_chains(P, validate_options(P, "har", chains=3, n_steps=10), 0)
+    assert len(start.chains) == 3
+    for c in start.chains:
+        assert isinstance(c, Chain) and isinstance(c.walker, WalkerState) and isinstance(c.acc, Accumulators)
+        assert c.walker.counter == 0 and c.walker.counters == {} and c.walker.kstate == KERNELS["har"].init_state()
+        assert c.acc.moments is None and c.acc.trace == [] and c.acc.collected == []
+        back = pickle.loads(pickle.dumps(c))
+        assert np.array_equal(back.walker.x, c.walker.x)
+        assert back.walker.rng.bit_generator.state == c.walker.rng.bit_generator.state
+    # distinct generators, one per chain
+    assert len({str(c.walker.rng.bit_generator.state) for c in start.chains}) == 3
+
+
 def test_explicit_chains_differing_from_state_is_an_error():
     P = simplex()
     r = quiet(P, "chr", n_steps=100, chains=2, rng=0)
