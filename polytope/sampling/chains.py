@@ -285,6 +285,10 @@ class Chain(NamedTuple):
     acc: Accumulators
 
 
+# the API reference resolves the field annotations through the constructor's module
+Chain.__new__.__module__ = __name__
+
+
 def add_counters(acc: dict, c: dict) -> None:
     """Sum counters; keys starting with ``max_`` are maxima, ``min_`` minima; strings
     (labels such as the billiard's route) are kept as given."""
