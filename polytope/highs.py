@@ -1,4 +1,9 @@
-"""Helpers around :mod:`highspy` (HiGHS, https://highs.dev).
+"""Helpers around :mod:`highspy` (HiGHS, https://highs.dev): a silent model, an LP
+passed in one call, and its status, solution and row duals read back.
+
+:mod:`polytope.lp`, :mod:`polytope.hull`, :mod:`polytope.facets` and
+:class:`polytope.Polytope` call HiGHS only through these, as ``highs.run(h)``
+(looked up here at each call, so a test can substitute an outcome).
 
 Huangfu & Hall, "Parallelizing the dual revised simplex method",
 Math. Prog. Comp. 10, 119 (2018), doi:10.1007/s12532-017-0130-5.
@@ -15,6 +20,8 @@ import numpy as np
 import scipy.sparse as sp
 
 import highspy
+
+__all__ = ["new_highs", "pass_lp", "run", "run_for_row_duals", "GEOM_OPTIONS", "STATUS_MAP", "INF"]
 
 INF = highspy.kHighsInf
 
