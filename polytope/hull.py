@@ -3,12 +3,12 @@ r"""The affine hull of a polytope ``P = {x : A x = b, x >= 0}`` and its Chebyshe
 :func:`compute_hull` is the reduction behind :attr:`polytope.Polytope.hull`.
 It runs three phases, each a function of its own:
 
-1. :func:`_implicit_equalities`: LPs decide which coordinates are positive
+1. :func:`implicit_equalities`: LPs decide which coordinates are positive
    somewhere on P; the others are the implicit equalities ``x_i = 0`` [1]_.
 2. The rank, the independent rows and the directions of the hull, by one of
    two routes:
 
-   * dense (:func:`_rank_and_basis`): a QR with column pivoting of the free
+   * dense (:func:`rank_and_basis`): a QR with column pivoting of the free
      columns gives an orthonormal basis of the directions [3]_;
    * sparse (:func:`_rank_sparse`): the pivots of an unpivoted sparse
      factorisation of ``A A^T`` give the dependent rows, verified on a
@@ -17,7 +17,7 @@ It runs three phases, each a function of its own:
      directions (:meth:`polytope.sparse_factor.SparseProjector.projector_diag`)
      [4]_; memory O(nnz of the factor), no basis.
 
-3. :func:`_interior_point`: the Chebyshev centre within the hull [2]_, a
+3. :func:`interior_point`: the Chebyshev centre within the hull [2]_, a
    point of the relative interior.
 
 References
@@ -45,15 +45,16 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg  # noqa: F401  (sp.linalg.norm)
 
-from . import _highs
-from ._checks import readonly
+from . import highs
+from .validation import readonly
 from .errors import InfeasiblePolytopeError, InvalidPolytopeError, LPError, NumericalWarning
 from .lp import LPResult, LPStatus, solve_lp, solve_lp_clarabel
 from .memory import check_fits, fits
 from .sparse_factor import SparseProjector, independent_rows
 
 __all__ = ["AffineHull", "ChebyshevResult", "HULL_ROUTES", "IMPLICIT_ROUTES", "compute_hull",
-           "solve_chebyshev", "check_route", "check_implicit"]
+           "solve_chebyshev", "check_route", "check_implicit", "chebyshev_lp",
+           "pivoted_qr_null_space", "row_normalise", "implicit_equalities", "rank_and_basis", "interior_point"]
 
 #: Routes of the rank phase: "auto" chooses (see :func:`compute_hull`).
 HULL_ROUTES = ("auto", "dense", "sparse")
@@ -290,7 +291,7 @@ def compute_hull(A: sp.csr_array, b: np.ndarray, tol: float, route: str = "auto"
         span of the kept ones).
     implicit : {"auto", "lp", "centre"}
         Phase 1. "lp": rounds of LPs from the start
-        (:func:`_implicit_equalities`); "centre": first the rank phase and
+        (:func:`implicit_equalities`); "centre": first the rank phase and
         the Chebyshev LP as if every coordinate were free
         (:func:`_centre_probe`): a point of that LP positive on every
         coordinate proves them all free, and phases 1 and 3 are then that
@@ -320,7 +321,7 @@ def compute_hull(A: sp.csr_array, b: np.ndarray, tol: float, route: str = "auto"
     """
     route = check_route(route)
     n = A.shape[1]
-    An, bn = _row_normalise(A, b)
+    An, bn = row_normalise(A, b)
     # Rows with A_i = 0: consistent iff b_i = 0 (HiGHS would also say so).
     zero_rows = np.asarray(sp.linalg.norm(A, axis=1) == 0) if A.shape[0] else np.zeros(0, bool)
     if np.any(zero_rows & (b != 0)):
@@ -334,7 +335,7 @@ def compute_hull(A: sp.csr_array, b: np.ndarray, tol: float, route: str = "auto"
         timings = dict(implicit=probe.t_lp, rank=probe.t_rank, x0=0.0)
     else:
         t0 = time.process_time()
-        imp = _implicit_equalities(An, bn, tol, None if probe is None else probe.imp)
+        imp = implicit_equalities(An, bn, tol, None if probe is None else probe.imp)
         if imp.empty:
             return _empty_hull(n, imp.n_lp), None
         t1 = time.process_time()
@@ -342,7 +343,7 @@ def compute_hull(A: sp.csr_array, b: np.ndarray, tol: float, route: str = "auto"
         if not sub.consistent:
             return _empty_hull(n, imp.n_lp), None
         t2 = time.process_time()
-        x0, radius, lp = _interior_point(sub, imp, tol)
+        x0, radius, lp = interior_point(sub, imp, tol)
         timings = dict(implicit=t1 - t0, rank=t2 - t1, x0=time.process_time() - t2)
         if probe is not None:
             timings.update(implicit=t1 - t0 + probe.t_lp, rank=t2 - t1 + probe.t_rank)
@@ -358,7 +359,7 @@ def compute_hull(A: sp.csr_array, b: np.ndarray, tol: float, route: str = "auto"
     return hull, center
 
 
-def _row_normalise(A: sp.csr_array, b: np.ndarray):
+def row_normalise(A: sp.csr_array, b: np.ndarray):
     norms = sp.linalg.norm(A, axis=1) if A.shape[0] else np.zeros(0)
     norms = np.asarray(norms, dtype=float)
     safe = np.where(norms > 0, norms, 1.0)
@@ -400,7 +401,7 @@ def _project_affine(x, free, A_red, b_red, R11, factor=None) -> np.ndarray:
 
 # ----------------------------------------------------------------- phase 1
 
-def _implicit_equalities(An: sp.csr_array, bn: np.ndarray, tol: float,
+def implicit_equalities(An: sp.csr_array, bn: np.ndarray, tol: float,
                          known: _Implicit | None = None) -> _Implicit:
     """Phase 1: the coordinates positive somewhere on P, by rounds of one warm LP.
 
@@ -469,7 +470,7 @@ def _typical(xs: np.ndarray) -> float:
 def _implicit_model(big: sp.csc_array, b: np.ndarray, undecided: np.ndarray):
     """A new HiGHS model of the implicit-equality LP with caps ``s_i <= 1`` on the undecided."""
     n = undecided.size
-    opts = dict(_highs.GEOM_OPTIONS)
+    opts = dict(highs.GEOM_OPTIONS)
     if n > _IPM_MIN_COLS:
         # From scratch IPX + crossover beats the dual simplex here; later
         # rounds are warm-started simplex from the crossover basis. HiGHS'
@@ -477,16 +478,16 @@ def _implicit_model(big: sp.csc_array, b: np.ndarray, undecided: np.ndarray):
         # search for dependent equations, on rows made dense by the stress
         # constraints, costs more than the LP.
         opts.update(solver="ipm", presolve="off")
-    hh = _highs.new_highs(opts)
+    hh = highs.new_highs(opts)
     u = undecided.astype(float)
-    _highs.pass_lp(hh, np.concatenate([u, np.zeros(n)]), big, b, b,
+    highs.pass_lp(hh, np.concatenate([u, np.zeros(n)]), big, b, b,
                    np.zeros(2 * n), np.concatenate([u, np.full(n, np.inf)]), maximize=True)
     return hh
 
 
 def _implicit_round(h, n_lp: int):
     """Solve one round; return (status name, solution, message, LPs solved so far)."""
-    name, sol, _, msg = _highs.run(h)
+    name, sol, _, msg = highs.run(h)
     n_lp += 1
     if name == "NUMERICAL" and n_lp > 1:
         # A warm-started primal simplex can end "optimal" with a primal
@@ -494,7 +495,7 @@ def _implicit_round(h, n_lp: int):
         # this round from scratch with the dual simplex.
         h.clearSolver()
         h.setOptionValue("simplex_strategy", 1)
-        name, sol, _, msg = _highs.run(h)
+        name, sol, _, msg = highs.run(h)
         n_lp += 1
     return name, sol, msg, n_lp
 
@@ -523,7 +524,7 @@ class _Probe:
 
     imp: _Implicit          # free: positive at the LP's point; n_lp 1
     sub: _Subspace          # the rank phase on all coordinates
-    interior: tuple         # (x0, radius, lp) as :func:`_interior_point` returns them
+    interior: tuple         # (x0, radius, lp) as :func:`interior_point` returns them
     t_rank: float           # CPU seconds of the rank phase
     t_lp: float             # CPU seconds of the LP
 
@@ -539,7 +540,7 @@ def _centre_probe(An: sp.csr_array, bn: np.ndarray, tol: float, route: str) -> _
     free set is the one just computed and the LP is its Chebyshev LP. If not
     (implicit zeros force ``r = 0``; an interior point method then ends
     inside P, positive on most free coordinates), the LP rounds decide the
-    rest (:func:`_implicit_equalities` with ``known``).
+    rest (:func:`implicit_equalities` with ``known``).
 
     Returns None (nothing decided) when the probe cannot tell: a rank not
     established on all columns, an inconsistent or single-point system, or
@@ -551,7 +552,7 @@ def _centre_probe(An: sp.csr_array, bn: np.ndarray, tol: float, route: str) -> _
     t0 = time.process_time()
     if route == "dense" or (route == "auto" and n <= _AUTO_DENSE_MAX_FREE
                             and fits(_dense_bytes(n, n, An.shape[0]))):
-        sub = _rank_and_basis(An, bn, free)
+        sub = rank_and_basis(An, bn, free)
     else:
         with warnings.catch_warnings():
             # Inconclusive on all columns: return None and let the rounds decide.
@@ -562,7 +563,7 @@ def _centre_probe(An: sp.csr_array, bn: np.ndarray, tol: float, route: str) -> _
         return None
     s0 = _typical(np.abs(_project_affine(np.zeros(n), free, sub.A_red, sub.b_red, sub.R11,
                                          sub.factor)))
-    lp = _chebyshev_lp(sub.A_red, sub.b_red / s0, sub.row_norms, _X0_RADIUS_CAP,
+    lp = chebyshev_lp(sub.A_red, sub.b_red / s0, sub.row_norms, _X0_RADIUS_CAP,
                        _large_lp_backend(n))
     t2 = time.process_time()
     if lp.x is None:
@@ -599,11 +600,11 @@ def _rank_phase(An: sp.csr_array, bn: np.ndarray, free: np.ndarray, route: str) 
     if route == "auto":
         route = "dense" if n_f <= _AUTO_DENSE_MAX_FREE and fits(nbytes) else "sparse"
     if route == "dense":
-        return _rank_and_basis(An, bn, free)
+        return rank_and_basis(An, bn, free)
     sub = _rank_sparse(An, bn, free)
     if sub is not None:
         return sub
-    return _rank_and_basis(An, bn, free, hint="the sparse rank test was inconclusive (see the "
+    return rank_and_basis(An, bn, free, hint="the sparse rank test was inconclusive (see the "
                            "NumericalWarning): no route can establish the rank within the limit")
 
 
@@ -614,7 +615,7 @@ def _dense_bytes(n: int, n_f: int, k: int) -> float:
     return 8.0 * (2.0 * n_f * k + 2.0 * n_f * D + float(n) * D)
 
 
-def _rank_and_basis(An: sp.csr_array, bn: np.ndarray, free: np.ndarray,
+def rank_and_basis(An: sp.csr_array, bn: np.ndarray, free: np.ndarray,
                     hint: str = 'use hull_route="sparse" (no dense basis)') -> _Subspace:
     """Phase 2, dense route: rank, independent rows and null-space basis of ``A[:, free]``.
 
@@ -636,7 +637,7 @@ def _rank_and_basis(An: sp.csr_array, bn: np.ndarray, free: np.ndarray,
         R11 = np.zeros((0, 0))
         N = np.eye(n_f)
     else:
-        rank, piv, R11, N, gap = _pivoted_qr_null_space(Af[keep_rows].toarray().T)
+        rank, piv, R11, N, gap = pivoted_qr_null_space(Af[keep_rows].toarray().T)
         rows = keep_rows[piv[:rank]]
     basis = np.zeros((n, n_f - rank))
     basis[fidx] = N
@@ -687,7 +688,7 @@ def _rank_sparse(An: sp.csr_array, bn: np.ndarray, free: np.ndarray) -> _Subspac
                      factor=factor, pivot_gap=rr.pivot_gap, nnz_factor=factor.nnz_factor)
 
 
-def _pivoted_qr_null_space(M: np.ndarray):
+def pivoted_qr_null_space(M: np.ndarray):
     """Rank, row pivots, R11 and an orthonormal null-space basis of ``M^T``.
 
     Parameters
@@ -743,7 +744,7 @@ def _pivoted_qr_null_space(M: np.ndarray):
 
 # ----------------------------------------------------------------- phase 3
 
-def _interior_point(sub: _Subspace, imp: _Implicit, tol: float):
+def interior_point(sub: _Subspace, imp: _Implicit, tol: float):
     """Phase 3: a point of the relative interior, the Chebyshev centre within the hull.
 
     Returns
@@ -761,7 +762,7 @@ def _interior_point(sub: _Subspace, imp: _Implicit, tol: float):
                              sub.factor)
         return x0, float("nan"), None
     n_f = int(free.sum())
-    lp = _chebyshev_lp(sub.A_red, sub.b_red / scale, sub.row_norms[free], _X0_RADIUS_CAP,
+    lp = chebyshev_lp(sub.A_red, sub.b_red / scale, sub.row_norms[free], _X0_RADIUS_CAP,
                        _large_lp_backend(n_f))
     if lp.x is None:
         raise _lp_failure("Chebyshev LP of the hull reduction", lp.status.name, lp.message)
@@ -787,7 +788,7 @@ def _lp_failure(what: str, status: str, message: str):
     return LPError(status, f"{what}: {message}", "highs")
 
 
-def _chebyshev_lp(A_red, b: np.ndarray, w: np.ndarray, cap: float | None,
+def chebyshev_lp(A_red, b: np.ndarray, w: np.ndarray, cap: float | None,
                   backend: str) -> LPResult:
     """Solve the Chebyshev LP in LP units; the solution is (x_free, r).
 
@@ -830,7 +831,7 @@ def _chebyshev_lp(A_red, b: np.ndarray, w: np.ndarray, cap: float | None,
     if lp is None:
         opts = None
         if backend == "highs":
-            opts = dict(_highs.GEOM_OPTIONS)
+            opts = dict(highs.GEOM_OPTIONS)
             if n_f > _IPM_MIN_COLS:
                 # One dense column (a) slows the simplex; IPX is accurate enough here.
                 opts.update(solver="ipm", run_crossover="off")
@@ -854,7 +855,7 @@ def solve_chebyshev(h: AffineHull, backend: str) -> ChebyshevResult:
     if h.dim == 0:
         return ChebyshevResult(readonly(h.x0.copy()), 0.0, LPStatus.OPTIMAL,
                                "single point (dim 0): radius 0 by convention", backend)
-    lp = _chebyshev_lp(h.A_red, h.b_red / h.scale, h.row_norms[h.free], None, backend)
+    lp = chebyshev_lp(h.A_red, h.b_red / h.scale, h.row_norms[h.free], None, backend)
     if lp.status is LPStatus.UNBOUNDED:
         return ChebyshevResult(readonly(np.array(h.x0, copy=True)), float("inf"),
                                lp.status, lp.message, backend)

@@ -31,11 +31,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from . import _highs
-from ._checks import readonly
+from . import highs
+from .validation import check_array, readonly
 from .errors import InvalidPolytopeError, LPError, NumericalWarning
 
-__all__ = ["LPStatus", "LPResult", "BACKENDS", "solve_lp", "check_backend", "solve_lp_clarabel"]
+__all__ = ["LPStatus", "LPResult", "BACKENDS", "solve_lp", "check_backend", "solve_lp_clarabel", "solve_highs"]
 
 #: The LP backends understood by every function taking ``backend=``.
 BACKENDS = ("highs", "scipy", "cvxpy")
@@ -99,20 +99,13 @@ def check_backend(backend) -> str:
 
 
 def _vec(v, name: str, n: int | None, *, allow_inf=False) -> np.ndarray:
-    try:
-        arr = np.array(v, dtype=np.float64, copy=True)
-    except (TypeError, ValueError) as e:
-        raise InvalidPolytopeError(f"{name} must be a float array, got {name}={v!r}") from e
+    """``v`` as a private float64 vector of length ``n`` (a scalar is broadcast); nan refused,
+    inf too unless ``allow_inf`` (bounds)."""
+    arr = check_array(name, v, copy=True, allow_inf=allow_inf, error=InvalidPolytopeError)
     if arr.ndim == 0 and n is not None:
         arr = np.full(n, float(arr))
-    if arr.ndim != 1 or (n is not None and arr.shape[0] != n):
-        raise InvalidPolytopeError(
-            f"{name} must have shape ({n if n is not None else 'k'},), got shape {arr.shape}")
-    bad = np.isnan(arr) if allow_inf else ~np.isfinite(arr)
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise InvalidPolytopeError(f"{name} must be finite, got {name}[{i}]={float(arr[i])}")
-    return arr
+    return check_array(name, arr, ndim=1, shape=None if n is None else (n,), allow_inf=allow_inf,
+                       error=InvalidPolytopeError)
 
 
 def _mat(A, name: str, n: int) -> sp.csr_array:
@@ -227,7 +220,7 @@ def _dispatch(backend, c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options) -> 
     if c.shape[0] == 0:
         return _empty_problem(b_eq, b_ub)
     if backend == "highs":
-        return _solve_highs(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options)
+        return solve_highs(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options)
     if backend == "scipy":
         return _solve_scipy(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options)
     return _solve_cvxpy(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options)
@@ -240,13 +233,13 @@ def _empty_problem(b_eq, b_ub) -> _Raw:
     return _Raw("INFEASIBLE", None, np.nan, "no variables; constraints violated at x = []")
 
 
-def _solve_highs(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options) -> _Raw:
-    h = _highs.new_highs(options)
+def solve_highs(c, A_eq, b_eq, A_ub, b_ub, lb, ub, maximize, options) -> _Raw:
+    h = highs.new_highs(options)
     A = sp.vstack([A_eq, A_ub], format="csc")
     row_lo = np.concatenate([b_eq, np.full(b_ub.shape[0], -np.inf)])
     row_hi = np.concatenate([b_eq, b_ub])
-    _highs.pass_lp(h, c, A, row_lo, row_hi, lb, ub, maximize=maximize)
-    name, x, fun, message = _highs.run(h)
+    highs.pass_lp(h, c, A, row_lo, row_hi, lb, ub, maximize=maximize)
+    name, x, fun, message = highs.run(h)
     return _Raw(name, x, fun, message)
 
 
@@ -371,7 +364,7 @@ def solve_lp_clarabel(c, *, A_eq, b_eq, ub=None, maximize: bool = False,
     crossover : bool
         Move the interior solution (primal and dual) to an optimal vertex
         by HiGHS' crossover, confirmed by its simplex (tolerances
-        :data:`polytope._highs.GEOM_OPTIONS`); the result is that vertex.
+        :data:`polytope.highs.GEOM_OPTIONS`); the result is that vertex.
 
     Returns
     -------
@@ -444,8 +437,8 @@ def _crossover(c, A_eq, b_eq, ub, maximize, x, z, message):
     import highspy
 
     n = c.size
-    h = _highs.new_highs(_highs.GEOM_OPTIONS)
-    _highs.pass_lp(h, c, A_eq, b_eq, b_eq, np.zeros(n),
+    h = highs.new_highs(highs.GEOM_OPTIONS)
+    highs.pass_lp(h, c, A_eq, b_eq, b_eq, np.zeros(n),
                    np.full(n, np.inf) if ub is None else ub, maximize=maximize)
     xp = np.clip(x, 0.0, ub) if ub is not None else np.maximum(x, 0.0)
     sol = highspy.HighsSolution()
@@ -459,5 +452,5 @@ def _crossover(c, A_eq, b_eq, ub, maximize, x, z, message):
     # The simplex from the crossover basis confirms optimality to the
     # tolerances (usually without a pivot).
     h.setOptionValue("solver", "simplex")
-    name, xv, _, msg = _highs.run(h)
+    name, xv, _, msg = highs.run(h)
     return name, xv, f"{message}; highs crossover + simplex: {msg}"

@@ -33,10 +33,10 @@ from types import MappingProxyType
 import numpy as np
 import scipy.sparse as sp
 
-from . import _highs
-from ._checks import check_scalar, readonly
+from . import highs
+from .validation import check_array, check_scalar, readonly
 from .errors import InfeasiblePolytopeError, InvalidPolytopeError, LPError, NumericalWarning
-from .facets import FacetBounds, _facet_bounds
+from .facets import FacetBounds, compute_facet_bounds
 from .hull import AffineHull, ChebyshevResult, check_route, compute_hull, solve_chebyshev
 from .lp import LPResult, LPStatus, check_backend, solve_lp
 from .qp import project_nonneg
@@ -238,16 +238,7 @@ class Polytope:
         return f"Polytope(m={self.m}, n={self.n}, nnz={self.A.nnz})"
 
     def _vector(self, x, name: str) -> np.ndarray:
-        try:
-            v = np.array(x, dtype=np.float64, copy=True)
-        except (TypeError, ValueError) as e:
-            raise InvalidPolytopeError(f"{name} must be a real array of shape ({self.n},), got {name}={x!r:.80}") from e
-        if v.shape != (self.n,):
-            raise InvalidPolytopeError(f"{name} must have shape ({self.n},), got shape {v.shape}")
-        if not np.all(np.isfinite(v)):
-            i = int(np.flatnonzero(~np.isfinite(v))[0])
-            raise InvalidPolytopeError(f"{name} must be finite, got {name}[{i}]={float(v[i])}")
-        return v
+        return check_array(name, x, shape=(self.n,), copy=True, error=InvalidPolytopeError)
 
     def _nonempty_hull(self) -> AffineHull:
         h = self.hull
@@ -400,7 +391,7 @@ class Polytope:
         ones = np.ones(n_f)
         res = solve_lp(ones, A_eq=h.A_red, b_eq=np.zeros(h.rank),
                        A_ub=ones[None, :], b_ub=np.ones(1), lb=0.0, maximize=True,
-                       options=_highs.GEOM_OPTIONS)
+                       options=highs.GEOM_OPTIONS)
         res.strict()
         return bool(res.fun <= 1e-7)
 
@@ -549,7 +540,7 @@ class Polytope:
                                   error=InvalidPolytopeError)
         jobs = check_scalar("jobs", jobs, kind="int", lo=1, error=InvalidPolytopeError)
         idx = None if indices is None else self._indices(indices)
-        return _facet_bounds(self._nonempty_hull(), self.tol, backend, progress, idx,
+        return compute_facet_bounds(self._nonempty_hull(), self.tol, backend, progress, idx,
                              time_limit, jobs=jobs)
 
     def _indices(self, indices) -> np.ndarray:
@@ -634,13 +625,8 @@ def _checked_matrix(A) -> sp.csr_array:
         except (TypeError, ValueError) as e:
             raise InvalidPolytopeError(f"A must be a real matrix, got A of dtype {A.dtype}") from e
     else:
-        try:
-            Ad = np.array(A, dtype=np.float64, copy=True)
-        except (TypeError, ValueError) as e:
-            raise InvalidPolytopeError(f"A must be a real 2-D array, got A={A!r:.80}") from e
-        if Ad.ndim != 2:
-            raise InvalidPolytopeError(f"A must be 2-D, got A with shape {Ad.shape}")
-        A = sp.csr_array(Ad)
+        # finiteness is checked below, on the sparse entries (naming row and column)
+        A = sp.csr_array(check_array("A", A, ndim=2, copy=True, finite=False, error=InvalidPolytopeError))
     if A.ndim != 2:
         raise InvalidPolytopeError(f"A must be 2-D, got A with shape {A.shape}")
     if A.shape[1] == 0:
@@ -659,16 +645,10 @@ def _checked_matrix(A) -> sp.csr_array:
 
 def _checked_rhs(b, shape: tuple[int, int]) -> np.ndarray:
     """b as a private float64 copy of shape (m,), finite."""
-    try:
-        b = np.array(b, dtype=np.float64, copy=True)
-    except (TypeError, ValueError) as e:
-        raise InvalidPolytopeError(f"b must be a real 1-D array, got b={b!r:.80}") from e
-    if b.ndim != 1 or b.shape[0] != shape[0]:
+    b = check_array("b", b, ndim=1, copy=True, error=InvalidPolytopeError)
+    if b.shape[0] != shape[0]:
         raise InvalidPolytopeError(
             f"b must have shape ({shape[0]},) to match A with shape {shape}, got b with shape {b.shape}")
-    if not np.all(np.isfinite(b)):
-        i = int(np.flatnonzero(~np.isfinite(b))[0])
-        raise InvalidPolytopeError(f"b must be finite, got b[{i}]={float(b[i])}")
     return b
 
 
@@ -696,13 +676,13 @@ def _optimal_support(h: AffineHull, c: np.ndarray, sense: str):
     support = np.zeros(h.n, bool)
     gap, message = float("inf"), "constant objective on P: the face is P"
     if n_f and cs > 0 and h.rank:
-        hs = _highs.new_highs(_FACE_IPM_OPTIONS)
+        hs = highs.new_highs(_FACE_IPM_OPTIONS)
         b = h.b_red / h.scale
-        _highs.pass_lp(hs, sgn * cf / cs, h.A_red, b, b, np.zeros(n_f), np.full(n_f, np.inf),
+        highs.pass_lp(hs, sgn * cf / cs, h.A_red, b, b, np.zeros(n_f), np.full(n_f, np.inf),
                        maximize=True)
         hs.run()
         ms = hs.getModelStatus()
-        name = _highs.STATUS_MAP.get(ms, "NUMERICAL")
+        name = highs.STATUS_MAP.get(ms, "NUMERICAL")
         message = hs.modelStatusToString(ms)
         if name != "OPTIMAL":
             raise LPError(LPStatus[name if name != "AMBIGUOUS" else "UNBOUNDED"],

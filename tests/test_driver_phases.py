@@ -15,9 +15,10 @@ import pytest
 from polytope.errors import SamplingError
 from polytope.polytope import Polytope
 from polytope.sampling import KERNELS, sample
-from polytope.sampling import driver as drv
-from polytope.sampling.driver import (burn_in_verdict, first_round_size, next_round_size, sample_cap,
-                                      validate_options)
+from polytope.sampling import burn_in, main_rounds, options
+from polytope.sampling.burn_in import burn_in_verdict
+from polytope.sampling.main_rounds import first_round_size, next_round_size, sample_cap
+from polytope.sampling.options import validate_options
 
 
 def simplex(k=4):
@@ -99,14 +100,14 @@ def test_round_sizes_are_positive_whatever_the_numbers():
 
 def test_first_round_and_cap():
     assert sample_cap(1000, 3, None, None) == 334 and sample_cap(0, 3, None, None) == 0
-    assert sample_cap(None, 3, None, None) == drv.DEFAULT_SAMPLES
+    assert sample_cap(None, 3, None, None) == main_rounds.DEFAULT_SAMPLES
     assert sample_cap(None, 3, 1.0, None) is None
     assert first_round_size(block_samples=64, max_samples=500, adaptive=False) == 500
     assert first_round_size(block_samples=64, max_samples=None, adaptive=True) == 64
     assert first_round_size(block_samples=10**6, max_samples=100, adaptive=True) == 100
     # little time left: never below MIN_FIRST_ROUND
     assert first_round_size(block_samples=64, max_samples=None, adaptive=True, time_left=1e-6,
-                            burn_rate=10.0) == drv.MIN_FIRST_ROUND
+                            burn_rate=10.0) == main_rounds.MIN_FIRST_ROUND
 
 
 @pytest.mark.parametrize("kw, expect", [
@@ -114,7 +115,7 @@ def test_first_round_and_cap():
     (dict(cut=False, adaptive=True, agreed=False, late=True, doublings=0), "time_budget"),
     (dict(cut=False, adaptive=False, agreed=False, late=False, doublings=0), "burn_in"),
     (dict(cut=False, adaptive=True, agreed=True, late=False, doublings=3), "rhat"),
-    (dict(cut=False, adaptive=True, agreed=False, late=False, doublings=drv.MAX_BURN_DOUBLINGS),
+    (dict(cut=False, adaptive=True, agreed=False, late=False, doublings=burn_in.MAX_BURN_DOUBLINGS),
      "max_doublings"),
     (dict(cut=False, adaptive=True, agreed=False, late=False, doublings=0), None),
 ])
@@ -125,9 +126,31 @@ def test_burn_in_verdict(kw, expect):
 # ------------------------------------------------------------ validation and continuation
 def test_validate_options_is_frozen_and_resolves_method():
     opts = validate_options(simplex(), "auto", n_steps=10)
-    assert opts.method == "chr" and opts.chains == drv.DEFAULT_CHAINS and not opts.continuing
+    assert opts.method == "chr" and opts.chains == options.DEFAULT_CHAINS and not opts.continuing
     with pytest.raises(dataclasses.FrozenInstanceError):
         opts.chains = 2
+
+
+def test_start_chains_give_walker_states_and_empty_accumulators():
+    """A chain is the state its kernel steps plus the driver's accumulators, kept apart;
+    the walkers hold what a ChainState stores, and the pair pickles (jobs > 1)."""
+    import pickle
+
+    from polytope.sampling.chains import Accumulators, Chain, WalkerState
+    from polytope.sampling.starts import start_chains
+
+    P = simplex()
+    start = start_chains(P, validate_options(P, "har", chains=3, n_steps=10), 0)
+    assert len(start.chains) == 3
+    for c in start.chains:
+        assert isinstance(c, Chain) and isinstance(c.walker, WalkerState) and isinstance(c.acc, Accumulators)
+        assert c.walker.counter == 0 and c.walker.counters == {} and c.walker.kstate == KERNELS["har"].init_state()
+        assert c.acc.moments is None and c.acc.trace == [] and c.acc.collected == []
+        back = pickle.loads(pickle.dumps(c))
+        assert np.array_equal(back.walker.x, c.walker.x)
+        assert back.walker.rng.bit_generator.state == c.walker.rng.bit_generator.state
+    # distinct generators, one per chain
+    assert len({str(c.walker.rng.bit_generator.state) for c in start.chains}) == 3
 
 
 def test_explicit_chains_differing_from_state_is_an_error():
@@ -180,7 +203,7 @@ def test_burn_in_collection_is_bounded_and_keeps_every_stride_th_sample(monkeypa
 
     monkeypatch.setattr(ch_mod, "COLLECT_CAP_DOUBLES", 300)
     monkeypatch.setattr(ch_mod, "COLLECT_MIN_ROWS", 40)
-    c = ch_mod.Chain(x=np.zeros(3), rng=np.random.default_rng(0), params={})
+    c = ch_mod.Accumulators()
     seq = np.arange(1000.0)[:, None] * np.ones(3)
     for lo in range(0, 1000, 37):                 # uneven blocks, as the driver feeds them
         c.collect(seq[lo:lo + 37])
@@ -192,9 +215,9 @@ def test_burn_in_collection_is_bounded_and_keeps_every_stride_th_sample(monkeypa
 
 
 def test_burn_in_collection_below_the_cap_keeps_everything():
-    from polytope.sampling.chains import Chain
+    from polytope.sampling.chains import Accumulators
 
-    c = Chain(x=np.zeros(2), rng=np.random.default_rng(0), params={})
+    c = Accumulators()
     X = np.random.default_rng(1).random((500, 2))
     c.collect(X[:200])
     c.collect(X[200:])

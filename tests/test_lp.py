@@ -66,7 +66,7 @@ def test_ambiguous_status_is_resolved(monkeypatch):
     # Fake a backend that can only say "infeasible or unbounded" on the
     # first call, then answer the feasibility LP honestly.
     calls = []
-    real = lpmod._solve_highs
+    real = lpmod.solve_highs
 
     def fake(c, *args):
         calls.append(np.array(c))
@@ -74,14 +74,14 @@ def test_ambiguous_status_is_resolved(monkeypatch):
             return lpmod._Raw("AMBIGUOUS", None, np.nan, "unbounded or infeasible")
         return real(c, *args)
 
-    monkeypatch.setattr(lpmod, "_solve_highs", fake)
+    monkeypatch.setattr(lpmod, "solve_highs", fake)
     r = solve_lp([1.0, 0.0], A_eq=[[1.0, -1.0]], b_eq=[1.0], maximize=True)
     assert r.status is LPStatus.UNBOUNDED and "unbounded" in r.message
     assert len(calls) == 2 and np.all(calls[1] == 0)
 
 
 def test_numerical_status_warns_and_keeps_message(monkeypatch):
-    monkeypatch.setattr(lpmod, "_solve_highs",
+    monkeypatch.setattr(lpmod, "solve_highs",
                         lambda *a: lpmod._Raw("NUMERICAL", np.array([1.0, 0.0]), 1.0,
                                               "Solve error: numerical difficulties"))
     with pytest.warns(NumericalWarning, match="numerical difficulties"):
@@ -165,12 +165,12 @@ def test_scipy_unknown_method_is_a_status_with_the_message():
 
 
 @pytest.mark.parametrize("kwargs,match", [
-    (dict(c=[1.0, np.nan]), r"c must be finite, got c\[1\]=nan"),
+    (dict(c=[1.0, np.nan]), r"c must be finite; entry 1 is nan"),
     (dict(c=[1.0, 1.0], A_eq=[[1.0]], b_eq=[1.0]), r"A_eq must have shape \(k, 2\)"),
     (dict(c=[1.0, 1.0], A_eq=[[1.0, 1.0]]), "A_eq and b_eq must be given together"),
     (dict(c=[1.0, 1.0], A_eq=[[1.0, 1.0]], b_eq=[1.0, 2.0]), r"b_eq must have shape \(1,\)"),
     (dict(c=[1.0, 1.0], A_ub=[[1.0, np.inf]], b_ub=[1.0]), "A_ub must be finite"),
-    (dict(c=[1.0, 1.0], lb=[0.0, np.nan]), r"lb must be finite"),
+    (dict(c=[1.0, 1.0], lb=[0.0, np.nan]), r"lb must be free of nan; entry 1 is nan"),
     (dict(c=[1.0, 1.0], lb=np.inf), "lb must be < inf"),
     (dict(c=[1.0, 1.0], backend="glpk"), "backend must be one of"),
 ])

@@ -18,9 +18,8 @@ import scipy.sparse.linalg as spla
 
 from polytope.errors import SamplingError
 from polytope.sampling.kernels import billiard as bmod
-from polytope.sampling.kernels import sparse as spmod
 from polytope.sampling.kernels.billiard import BilliardKernel
-from polytope.sampling.kernels.sparse import SparseProjector
+from polytope.sparse_factor import SparseProjector
 
 from test_billiard import assert_within, cube, geom_from_standard_form, random_polytope
 
@@ -108,7 +107,7 @@ def test_projector_from_factor_matches_basis():
     """Without a basis the dense P is built from the factor: equal to Q Q^T."""
     A, b = sparse_polytope()
     geom = geom_from_standard_form(A, b)
-    _, P, pdiag, _ = bmod._dense_arrays(xspace(geom), "float64")
+    _, P, pdiag, _ = bmod.dense_route_arrays(xspace(geom), "float64")
     Q = np.asarray(geom.Q)
     assert np.abs(P - Q @ Q.T).max() < 1e-12
     assert np.array_equal(pdiag, np.diagonal(P))
@@ -117,11 +116,11 @@ def test_projector_from_factor_matches_basis():
 def test_projector_blocks_invariant(monkeypatch):
     """Blocks of a few columns (several solve_many calls) give the same P."""
     geom = xspace(geom_from_standard_form(*sparse_polytope()))
-    _, P1, _, _ = bmod._dense_arrays(geom, "float64")
+    _, P1, _, _ = bmod.dense_route_arrays(geom, "float64")
     monkeypatch.setattr(bmod, "P_BLOCK_DOUBLES", 7 * 2 * (geom.n_free + geom.A_red.shape[0]))
-    assert bmod._p_block(geom.n_free, geom.A_red.shape[0]) == 7
+    assert bmod.p_block(geom.n_free, geom.A_red.shape[0]) == 7
     g2 = xspace(geom_from_standard_form(*sparse_polytope()))
-    _, P2, _, _ = bmod._dense_arrays(g2, "float64")
+    _, P2, _, _ = bmod.dense_route_arrays(g2, "float64")
     assert np.abs(P1 - P2).max() < 1e-14
 
 
@@ -149,9 +148,9 @@ def test_auto_route_by_size(monkeypatch):
     geom = geom_from_standard_form(A, b)
     assert BilliardKernel(geom, tune=False).route == "dense"
     n = A.shape[1]
-    monkeypatch.setattr(spmod, "DENSE_MAX_BYTES", 8.0 * n * n - 1)
+    monkeypatch.setattr(bmod, "DENSE_MAX_BYTES", 8.0 * n * n - 1)
     assert BilliardKernel(geom, tune=False).route == "sparse"
-    monkeypatch.setattr(spmod, "DENSE_MAX_BYTES", 8.0 * n * n)
+    monkeypatch.setattr(bmod, "DENSE_MAX_BYTES", 8.0 * n * n)
     assert BilliardKernel(geom, tune=False).route == "dense"
 
 
@@ -164,7 +163,7 @@ def test_rank_deficient_named():
 
 def test_bad_b_named():
     A, b = sparse_polytope()
-    with pytest.raises(SamplingError, match="b: expected shape"):
+    with pytest.raises(SamplingError, match=r"b must have shape \(\d+,\); got"):
         SparseProjector(sp.csr_array(A), b[:-1])
 
 

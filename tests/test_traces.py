@@ -23,7 +23,7 @@ from polytope.polytope import Polytope
 from polytope.sampling import LabelHistogram, LabelMean, Threshold, decode_result, encode_result, sample
 from polytope.sampling import chains as ch_mod
 from polytope.sampling import diagnostics as dg
-from polytope.sampling import driver
+from polytope.sampling import driver, main_rounds, options
 from polytope.sampling.chains import Halving
 
 
@@ -147,7 +147,7 @@ def test_max_keep_memory_checked_before_burn_in(limit, monkeypatch):
 
     monkeypatch.setattr(driver, "run_burn_in", no_burn_in)
     P = Polytope(np.ones((1, 6)), np.ones(1))
-    limit(driver.kept_bytes(4, 1000, 5, 6) * 0.99)
+    limit(main_rounds.kept_bytes(4, 1000, 5, 6) * 0.99)
     # a time budget leaves the run length open; max_keep bounds it: checked up front
     with pytest.raises(MemoryLimitError, match=r"kept samples \(max_keep=1000: 4 chains x 1000 samples"):
         sample(P, "chr", time_budget=60.0, max_keep=1000, rng=0)
@@ -163,21 +163,22 @@ def test_max_keep_must_be_a_positive_int(bad):
 
 
 def test_keep_cost_reserves_the_copy_of_the_rows_held():
-    chs = [ch_mod.Chain(x=np.zeros(2), rng=np.random.default_rng(0), params={}) for _ in range(3)]
+    chs = [ch_mod.Chain(ch_mod.WalkerState(x=np.zeros(2), rng=np.random.default_rng(0), params={}),
+                        ch_mod.Accumulators()) for _ in range(3)]
     for c in chs:
-        c.keeper = Halving(8, 2)
-        c.keeper.add(np.zeros((6, 2)))
-        c.keeper.seconds = 0.6                  # 0.1 s per row written
-    reserve, per_sample = driver._keep_cost(chs)
+        c.acc.keeper = Halving(8, 2)
+        c.acc.keeper.add(np.zeros((6, 2)))
+        c.acc.keeper.seconds = 0.6              # 0.1 s per row written
+    reserve, per_sample = main_rounds.keep_cost(chs)
     assert reserve == pytest.approx(3 * 6 * 0.1) and per_sample == pytest.approx(3 * 0.1)
     for c in chs:
-        c.keeper.add(np.zeros((10, 2)))        # 16 fed > 8: stride 2, 3 + 5 rows held: full
-        c.keeper.seconds = 1.1                 # 11 rows written
-    reserve, per_sample = driver._keep_cost(chs)
-    assert chs[0].keeper.k == 8 and reserve == pytest.approx(3 * 8 * 0.1) and per_sample == 0.0
+        c.acc.keeper.add(np.zeros((10, 2)))    # 16 fed > 8: stride 2, 3 + 5 rows held: full
+        c.acc.keeper.seconds = 1.1             # 11 rows written
+    reserve, per_sample = main_rounds.keep_cost(chs)
+    assert chs[0].acc.keeper.k == 8 and reserve == pytest.approx(3 * 8 * 0.1) and per_sample == 0.0
     for c in chs:
-        c.keeper = None
-    assert driver._keep_cost(chs) == (0.0, 0.0)
+        c.acc.keeper = None
+    assert main_rounds.keep_cost(chs) == (0.0, 0.0)
 
 
 # ------------------------------------------------------------ traces
@@ -356,7 +357,7 @@ def test_bad_rng_is_refused(bad):
 
 @pytest.mark.parametrize("ok", [None, 3, np.random.SeedSequence(3), np.random.default_rng(3)])
 def test_good_rngs_pass(ok):
-    driver.check_rng(ok)
+    options.check_rng(ok)
 
 
 def _script(tmp_path, body):
@@ -371,14 +372,14 @@ def test_unguarded_main_script_is_recognised(tmp_path, monkeypatch):
     main = types.ModuleType("__main__")
     monkeypatch.setitem(sys.modules, "__main__", main)
     main.__file__ = str(_script(tmp_path, "import polytope\nres = polytope.sample(P, jobs=2)\n"))
-    assert ch_mod._main_unguarded() == main.__file__
+    assert ch_mod.main_unguarded() == main.__file__
     with pytest.raises(SamplingError, match=r'jobs=2.*if __name__ == "__main__":'):
-        ch_mod._explain_broken_start(RuntimeError("broken"), 2)
+        ch_mod.explain_broken_start(RuntimeError("broken"), 2)
     main.__file__ = str(_script(tmp_path, "def f():\n    pass\n\nif __name__ == '__main__':\n    f()\n"))
-    assert ch_mod._main_unguarded() is None
-    assert ch_mod._explain_broken_start(RuntimeError("broken"), 2) is None   # the caller re-raises
+    assert ch_mod.main_unguarded() is None
+    assert ch_mod.explain_broken_start(RuntimeError("broken"), 2) is None   # the caller re-raises
     del main.__file__                                                       # interactive
-    assert ch_mod._main_unguarded() is None
+    assert ch_mod.main_unguarded() is None
 
 
 @pytest.mark.slow

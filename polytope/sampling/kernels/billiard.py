@@ -30,7 +30,7 @@ Implementation
   the dense route stores ``P`` (``8 n^2`` bytes); the sparse route
   (``route="sparse"``, or ``"auto"`` when a dense ``P`` exceeds
   ``DENSE_MAX_BYTES`` = 2 GB or the memory limit of :mod:`polytope.memory`)
-  applies it by sparse solves (:mod:`polytope.sampling.kernels.sparse`): one
+  applies it by sparse solves (:mod:`polytope.sparse_factor`): one
   per direction and one per bounce, no dense array at all.  Without a hull
   basis (``geom.Q is None``, large polytopes) the dense ``P`` is built in
   blocks of columns from the sparse factor, ``P e_j = e_j - M^T (M M^T)^{-1}
@@ -107,11 +107,19 @@ from polytope.errors import SamplingError
 
 from ..geometry import solve_many
 from .base import Kernel, register_kernel
-from . import sparse as _sparse_route
-from .sparse import normal_sparse, project_sparse, resync_sparse
+from polytope.sparse_factor import normal_sparse, project_sparse, resync_sparse
 
 __all__ = ["BilliardKernel", "billiard_trajectories", "resolve_route", "dense_bytes", "N_STATS",
-           "TUNE_GRID", "BOUNCE_COST", "DIR_BASIS", "DIR_PROJECTOR", "DIR_SPARSE"]
+           "TUNE_GRID", "BOUNCE_COST", "DIR_BASIS", "DIR_PROJECTOR", "DIR_SPARSE", "DENSE_MAX_BYTES",
+           "DENSE_MAX_N", "dense_route_arrays", "p_block"]
+
+#: Memory allowed for the dense projector of the billiard kernel (bytes).
+DENSE_MAX_BYTES = 2.0e9
+#: Largest number of free coordinates for which ``route="auto"`` stores the
+#: dense ``n x n`` projector (``8 n^2 <= DENSE_MAX_BYTES``).  The limit is
+#: memory, not speed: a sparse-route bounce costs a sparse solve, far more
+#: than the O(n) dense one, and the factor's fill grows faster than n.
+DENSE_MAX_N = int((DENSE_MAX_BYTES / 8.0) ** 0.5)
 
 N_STATS = 7
 _TWO_PI = 2.0 * math.pi
@@ -325,45 +333,23 @@ def billiard_trajectories(x, z, thin, out, stats, c, gtrace, ell, cap, resync_ev
         Number of iterates written to ``out``.
     """
     B, P, pdiag, Q, x0 = dense_arrays
-    Mp, Mi, Mx, bvec, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c = sparse_arrays
+    m = sparse_arrays[3].shape[0]
     n = x.shape[0]
     ncol = z.shape[1] - 2
     d = np.empty(n)
     xstart = np.empty(n)
     prow = np.empty(n)
-    r, work, w = np.empty(bvec.shape[0]), np.empty(bvec.shape[0]), np.empty(bvec.shape[0])
+    r, work, w = np.empty(m), np.empty(m), np.empty(m)
     window = _TWO_PI / resync_every if resync_every > 0 else -1.0
     k_out = 0
     for it in range(z.shape[0]):
         zr = z[it]
-        if dir_mode == DIR_SPARSE:
-            project_sparse(Mp, Mi, Mx, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, zr[:ncol], d, r, work, w)
-            _normalize(d)
-        elif dir_mode == DIR_PROJECTOR:
-            _direction_projector(P, zr[:ncol], d)
-        else:
-            _direction_basis(B, zr[:ncol], d)
+        _draw_direction(zr[:ncol], dir_mode, B, P, sparse_arrays, d, r, work, w)
         a = zr[ncol]
         b = zr[ncol + 1]
-        length = ell * 0.5 * (a * a + b * b)
         xstart[:] = x
-        tmin, imin = _first_hit(x, d)
-        nb = 0
-        capped = False
-        while not length <= tmin:
-            if nb >= cap:
-                capped = True
-                break
-            if sparse_reflect:
-                normal_sparse(imin, Mp, Mi, Mx, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, r, work, w, prow)
-                coef = 2.0 * d[imin] / prow[imin]
-                length -= tmin
-                tmin, imin = _reflect(x, d, prow, coef, tmin, imin, stats, True)
-            else:
-                coef = 2.0 * d[imin] / pdiag[imin]
-                length -= tmin
-                tmin, imin = _reflect(x, d, P[imin], coef, tmin, imin, stats, False)
-            nb += 1
+        length, nb, capped = _bounce(x, d, ell * 0.5 * (a * a + b * b), cap, sparse_reflect, P, pdiag,
+                                     sparse_arrays, prow, r, work, w, stats)
         if capped:
             x[:] = xstart
             stats[2] += 1.0
@@ -374,14 +360,7 @@ def billiard_trajectories(x, z, thin, out, stats, c, gtrace, ell, cap, resync_ev
         stats[0] += 1.0
         stats[1] += nb
         if window > 0.0 and math.atan2(b, a) + math.pi < window:
-            if sparse_resync:
-                corr = resync_sparse(x, Mp, Mi, Mx, bvec, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, r, work, w)
-            else:
-                corr = _project_dense(x, x0, Q)
-            _clip_negatives(x, stats)
-            stats[5] += 1.0
-            if corr > stats[6]:
-                stats[6] = corr
+            _resync(x, sparse_resync, Q, x0, sparse_arrays, r, work, w, stats)
         if gtrace.shape[0] > 0:
             g = 0.0
             for j in range(n):
@@ -391,6 +370,60 @@ def billiard_trajectories(x, z, thin, out, stats, c, gtrace, ell, cap, resync_ev
             out[k_out] = x
             k_out += 1
     return k_out
+
+
+@njit(cache=True)
+def _draw_direction(u, dir_mode, B, P, sparse_arrays, d, r, work, w):
+    """d <- the unit direction of the normals ``u`` (``dir_mode``, see :func:`billiard_trajectories`)."""
+    if dir_mode == DIR_SPARSE:
+        Mp, Mi, Mx, _, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c = sparse_arrays
+        project_sparse(Mp, Mi, Mx, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, u, d, r, work, w)
+        _normalize(d)
+    elif dir_mode == DIR_PROJECTOR:
+        _direction_projector(P, u, d)
+    else:
+        _direction_basis(B, u, d)
+
+
+@njit(cache=True)
+def _bounce(x, d, length, cap, sparse_reflect, P, pdiag, sparse_arrays, prow, r, work, w, stats):
+    """Follow ``d`` from ``x`` for ``length``, reflecting off the facets met (in place).
+
+    Stops before the last straight piece; returns ``(length left, bounces,
+    capped)``, ``capped`` when ``cap`` bounces did not suffice (``x`` is then
+    wherever the last bounce left it).
+    """
+    Mp, Mi, Mx, _, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c = sparse_arrays
+    tmin, imin = _first_hit(x, d)
+    nb = 0
+    while not length <= tmin:
+        if nb >= cap:
+            return length, nb, True
+        if sparse_reflect:
+            normal_sparse(imin, Mp, Mi, Mx, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, r, work, w, prow)
+            coef = 2.0 * d[imin] / prow[imin]
+            length -= tmin
+            tmin, imin = _reflect(x, d, prow, coef, tmin, imin, stats, True)
+        else:
+            coef = 2.0 * d[imin] / pdiag[imin]
+            length -= tmin
+            tmin, imin = _reflect(x, d, P[imin], coef, tmin, imin, stats, False)
+        nb += 1
+    return length, nb, False
+
+
+@njit(cache=True)
+def _resync(x, sparse_resync, Q, x0, sparse_arrays, r, work, w, stats):
+    """Re-project ``x`` onto the hull (one sparse solve, or the basis ``Q``) and clip; counted."""
+    if sparse_resync:
+        Mp, Mi, Mx, bvec, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c = sparse_arrays
+        corr = resync_sparse(x, Mp, Mi, Mx, bvec, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, r, work, w)
+    else:
+        corr = _project_dense(x, x0, Q)
+    _clip_negatives(x, stats)
+    stats[5] += 1.0
+    if corr > stats[6]:
+        stats[6] = corr
 
 
 # The driver rebuilds a kernel per chain and phase: the O(n^2 D) products are
@@ -412,15 +445,15 @@ def dense_bytes(geom, p_dtype: str = "float64") -> tuple[float, float]:
     if geom.Q is not None:
         return p, 8.0 * n * n + (p if p_dtype == "float32" else 0.0) + 8.0 * n * geom.D
     m = geom.A_red.shape[0]
-    return p, p + 8.0 * 2 * _p_block(n, m) * (n + m)
+    return p, p + 8.0 * 2 * p_block(n, m) * (n + m)
 
 
-def _p_block(n: int, m: int) -> int:
+def p_block(n: int, m: int) -> int:
     """Columns of ``P`` per block when it is built from the sparse factor."""
     return int(max(1, min(n, P_BLOCK_DOUBLES // max(1, 2 * (n + m)))))
 
 
-def _dense_arrays(geom, p_dtype):
+def dense_route_arrays(geom, p_dtype):
     """(W, P = W W^T, diag P, build seconds) of a geometry, cached per geometry and dtype.
 
     Without a basis ``W`` is empty and ``P`` comes from the sparse factor
@@ -468,7 +501,7 @@ def _projector_from_factor(geom, p_dtype):
     M = sp.csc_array(geom.A_red, dtype=np.float64)
     MT = sp.csr_array(M.T)
     m, n = M.shape
-    k = _p_block(n, m)
+    k = p_block(n, m)
     P = np.empty((n, n), dtype=np.float32 if p_dtype == "float32" else np.float64)
     pdiag = np.empty(n)
     for j0 in range(0, n, k):
@@ -507,7 +540,7 @@ def _rounded_radius(geom, pdiag):
     the trajectories (length ``m r sqrt(D)``) would be that much too short.
     Falls back to the distance of the original centre if the LP fails.
     """
-    from polytope.hull import _chebyshev_lp
+    from polytope.hull import chebyshev_lp
     from polytope.lp import LPStatus
 
     entry = _CACHE.setdefault(geom, {})
@@ -515,7 +548,7 @@ def _rounded_radius(geom, pdiag):
         r0 = _radius_in_metric(np.asarray(geom.center), pdiag)
         w = np.sqrt(np.where(pdiag > 1e-24 * max(1.0, float(np.max(pdiag))), pdiag, 0.0))
         s = float(geom.scale)
-        lp = _chebyshev_lp(geom.A_red, np.asarray(geom.b_red) / s, w, None, "highs")
+        lp = chebyshev_lp(geom.A_red, np.asarray(geom.b_red) / s, w, None, "highs")
         r = r0
         if lp.status is LPStatus.OPTIMAL and lp.x is not None:
             r = max(r0, float(lp.x[-1]) * s)
@@ -568,7 +601,7 @@ def resolve_route(geom, route: str = "auto", direction: str = "auto",
     copies = max(1, int(copies))
     need = need + (copies - 1) * p_bytes
     if route == "auto":
-        route = "dense" if p_bytes <= _sparse_route.DENSE_MAX_BYTES and memory.fits(need) else "sparse"
+        route = "dense" if p_bytes <= DENSE_MAX_BYTES and memory.fits(need) else "sparse"
     elif route == "dense":
         each = f", one per process x {copies}" if copies > 1 else ""
         memory.check_fits(f"billiard route 'dense': the projector P ({n} x {n}, {p_dtype}{each}) and its build",
@@ -683,7 +716,7 @@ class BilliardKernel(Kernel):
     def _setup_dense(self, p_dtype):
         geom = self.geom
         built = ("dense", p_dtype) not in _CACHE.get(geom, {})
-        W, P, pdiag, seconds = _dense_arrays(geom, p_dtype)
+        W, P, pdiag, seconds = dense_route_arrays(geom, p_dtype)
         self.p_build_time = seconds if built else 0.0
         if geom.Q is None:
             self._dense = (W, P, pdiag, _NO_ROWS, _NO_VALUES)
