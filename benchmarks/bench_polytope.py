@@ -43,7 +43,7 @@ from polytope.lp import BACKENDS, solve_lp
 from polytope.hull import solve_chebyshev
 from yielding import force_space, force_space_free_shear, yield_stress
 from yielding.errors import EmptyForceSpaceError
-from yielding.yield_stress import _polish_vertex, _solve
+from yielding.interval_lp import polish_vertex, solve_end
 
 from ._common import OUT, argument_parser, packing_path
 from ._common import packing as get_packing
@@ -209,8 +209,8 @@ def timed(rec, key, fn, *a, **kw):
 
 def tau_max_lp(F, obj, backend):
     """The tau_m part of yield_stress: the max LP (same options) + vertex polish."""
-    r = _solve(F, obj * obj.size, +1, backend)     # as in yield_stress (objective scaling)
-    return r, (_polish_vertex(F, r.x) if r.x is not None else None)
+    r = solve_end(F, obj * obj.size, +1, backend)     # as in yield_stress (objective scaling)
+    return r, (polish_vertex(F, r.x) if r.x is not None else None)
 
 
 def bench_one(N, z, seed, facet_backends, facet_timeout):

@@ -20,7 +20,7 @@ import numpy as np
 
 from benchmarks import _common
 from yielding import contact_network, force_space, force_space_free_shear, load_packing, yield_stress
-from yielding.yield_stress import _polish_vertex, _solve
+from yielding.interval_lp import polish_vertex, solve_end
 
 DATA = Path(__file__).resolve().parent.parent / "tests" / "data"
 STORED = ("force_packing_N128_z4.50_seed2", "force_packing_N256_z4.25_seed1",
@@ -55,8 +55,8 @@ def polish_residuals(net) -> dict:
     """max |A f - b| of the LP vertex at tau_max before and after the polish."""
     F, c_xy = force_space_free_shear(net)
     obj = 2.0 * np.asarray(c_xy)
-    r = _solve(F, obj * obj.size, +1, "highs")     # the LP of yield_stress, before the polish
-    x = _polish_vertex(F, r.x)
+    r = solve_end(F, obj * obj.size, +1, "highs")     # the LP of yield_stress, before the polish
+    x = polish_vertex(F, r.x)
     return {"residual_lp": float(np.abs(F.b - F.A @ r.x).max()),
             "residual_polished": float(np.abs(F.b - F.A @ x).max())}
 

@@ -66,14 +66,14 @@ def isostatic_networks(net, tau=0.0, *, rng=0):
     (iso_point_net, iso_empty_net, v_restricted)
         The two networks and the vertex restricted to the first one's contacts.
     """
-    from yielding.yield_stress import _polish_vertex
+    from yielding.interval_lp import polish_vertex
 
     rng = np.random.default_rng(rng)
     F0 = yielding.force_space(net, tau)
     r = F0.maximize(rng.standard_normal(F0.n)).strict()
     # re-solve the equalities on the support: the raw vertex satisfies them
     # only to the LP's primal feasibility tolerance
-    v = np.array(_polish_vertex(F0, np.array(r.x)))
+    v = np.array(polish_vertex(F0, np.array(r.x)))
     keep = v > 1e-9 * v.max()
     iso = sub_network(net, keep)
     # the contact to drop: the one carrying the smallest force (the least

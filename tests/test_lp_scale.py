@@ -198,10 +198,10 @@ def test_implicit_argument_checked():
 def test_yield_stress_clarabel_crossover_matches_ipx(fname, monkeypatch):
     # The interval LPs of large networks (CLARABEL + HiGHS crossover) on small
     # ones: the same end points as IPX + crossover, at vertices (isostatic).
-    ys_mod = __import__("importlib").import_module("yielding.yield_stress")
+    lp_mod = __import__("importlib").import_module("yielding.interval_lp")
     net = yielding.contact_network(yielding.load_packing(DATA / fname))
     ref = yielding.yield_stress(net)
-    monkeypatch.setattr(ys_mod, "_CLARABEL_MIN_COLS", 0)
+    monkeypatch.setattr(lp_mod, "CLARABEL_MIN_COLS", 0)
     new = yielding.yield_stress(net)
     assert new.backend == "clarabel+highs" and ref.backend == "highs"
     assert abs(new.tau_max - ref.tau_max) <= 1e-9 * ref.width

@@ -7,6 +7,7 @@ contacts      ContactNetwork: contacts, rattlers, the packing's own forces;
               networks from contacts you bring (walls: boundary grains)
 generate      jammed bidisperse packings by FIRE minimisation
 balance       force-balance matrix, stress rows, the force space F
+interval_lp   the two LPs of a feasible stress interval: solve, re-solve, polish, classify
 yield_stress  the exact feasible interval [tau_min, tau_max] (two LPs over F)
 force_space   the force spaces F_tau at a given shear stress
 io            packings from LAMMPS dumps, extxyz, CSV, x y r text; force networks to files

@@ -44,14 +44,15 @@ from ._checks import readonly
 from .contacts import check_forces
 from .errors import EmptyNetworkError, InvalidNetworkError
 
-__all__ = ["force_balance_matrix", "stress_rows", "stress_tensor", "force_space_free_shear"]
+__all__ = ["force_balance_matrix", "stress_rows", "stress_rows_dense", "stress_tensor",
+           "force_space_free_shear", "constrained_space", "checked_geometry", "balance_blocks"]
 
 # |n| = 1 is checked to this tolerance: normals are computed as branch/length
 # in float64, so they are unit vectors to a few ulps.
 _NORMAL_TOL = 1e-9
 
 
-def _checked_geometry(network):
+def checked_geometry(network):
     """Validate the fields of a contact network that the force space needs.
 
     Returns
@@ -146,8 +147,8 @@ def force_balance_matrix(network) -> sp.csr_array:
     identity (a contact to a boundary grain appears in one row block only):
     generically ``rank B = 2 n_balanced``.
     """
-    local, _, _, normal = _checked_geometry(network)
-    block, n_b = _balance_blocks(network)
+    local, _, _, normal = checked_geometry(network)
+    block, n_b = balance_blocks(network)
     local = block[local]
     n_c = local.shape[0]
     cols = np.tile(np.arange(n_c), 4)
@@ -158,7 +159,7 @@ def force_balance_matrix(network) -> sp.csr_array:
     return sp.csr_array((vals[on], (rows[on], cols[on])), shape=(2 * n_b, n_c))
 
 
-def _balance_blocks(network) -> tuple[np.ndarray, int]:
+def balance_blocks(network) -> tuple[np.ndarray, int]:
     """Row block of each particle (position in ``network.particles``): its place
     among the balanced particles, -1 for a boundary grain; and their number."""
     particles = np.asarray(network.particles)
@@ -176,7 +177,7 @@ def _balance_blocks(network) -> tuple[np.ndarray, int]:
 
 def stress_rows_dense(network) -> np.ndarray:
     """The rows of :func:`stress_rows` as a dense ``(3, n_contacts)`` array."""
-    _, branch, length, normal = _checked_geometry(network)
+    _, branch, length, normal = checked_geometry(network)
     V = float(length.sum())
     rows = np.empty((3, branch.shape[0]))
     rows[0] = normal[:, 0] * branch[:, 0] / V

@@ -73,7 +73,7 @@ def force_space_stress(network, sigma) -> Polytope:
                              np.array([s[0, 0], s[1, 1], 0.5 * (s[0, 1] + s[1, 0])]))
 
 
-def _interval_of(interval, network) -> tuple[float, float]:
+def checked_interval(interval, network) -> tuple[float, float]:
     if hasattr(interval, "tau_min") and hasattr(interval, "tau_max"):
         n_c = getattr(interval, "n_contacts", None)
         if n_c is not None and n_c != int(np.asarray(network.pairs).shape[0]):
@@ -190,7 +190,7 @@ def force_space(network, tau, *, interval=None, backend: str = "highs") -> Polyt
                    error=InvalidStressError)
     if interval is None:
         interval = yield_stress(network, backend=backend)
-    lo, hi = _interval_of(interval, network)
+    lo, hi = checked_interval(interval, network)
     if t < lo or t > hi:
         raise InfeasibleStressError(t, lo, hi)
     if t == hi or t == lo:

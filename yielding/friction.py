@@ -63,8 +63,8 @@ with unknown forces and torques) have neither force nor torque rows.
 
 from __future__ import annotations
 
+import dataclasses
 import math
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -74,10 +74,11 @@ from polytope import Polytope
 from polytope.lp import LPStatus, solve_lp
 
 from ._checks import check_real, readonly
-from .balance import _balance_blocks, _checked_geometry, force_balance_matrix, stress_rows_dense
+from .balance import balance_blocks, checked_geometry, force_balance_matrix, stress_rows_dense
 from .errors import (EmptyForceSpaceError, InfeasibleStressError, InvalidNetworkError,
                      InvalidOptionError, InvalidStressError)
-from .yield_stress import ZERO_TOL, _polish_vertex, _solve
+from .interval_lp import resolve_by_simplex, solve_interval
+from .yield_stress import ZERO_TOL
 
 __all__ = ["MOBILISED_EPS", "FrictionalForceSpace", "FrictionalYieldStress", "FrictionDimension",
            "contact_levers", "tangential_balance_matrix", "torque_balance_matrix",
@@ -134,7 +135,7 @@ def contact_levers(network) -> tuple[np.ndarray, np.ndarray]:
     >>> [a.round(12).tolist() for a in contact_levers(net)]
     [[0.45], [0.65]]
     """
-    _, _, length, _ = _checked_geometry(network)
+    _, _, length, _ = checked_geometry(network)
     radii = getattr(network, "radii", None)
     if radii is None:
         raise InvalidNetworkError(
@@ -167,8 +168,8 @@ def _tangents(normal: np.ndarray) -> np.ndarray:
 def _rows_on_grains(network, values_i, values_j, width: int) -> sp.csr_array:
     """Sparse ``(width * n_balanced, n_contacts)``: contact ``c`` adds ``values_i[c]`` to the rows
     of grain ``pairs[c, 0]`` and ``values_j[c]`` to those of ``pairs[c, 1]`` (balanced grains only)."""
-    local, _, _, _ = _checked_geometry(network)
-    block, n_b = _balance_blocks(network)
+    local, _, _, _ = checked_geometry(network)
+    block, n_b = balance_blocks(network)
     local = block[local]
     n_c = local.shape[0]
     rows, cols, vals = [], [], []
@@ -193,7 +194,7 @@ def tangential_balance_matrix(network) -> sp.csr_array:
         ``pairs[c, 0]`` and ``-t_c`` in those of ``pairs[c, 1]``. The net
         force on the balanced grains is ``B_n f_n + B_t f_t``.
     """
-    _, _, _, normal = _checked_geometry(network)
+    _, _, _, normal = checked_geometry(network)
     t = _tangents(normal)
     return _rows_on_grains(network, t, -t, 2)
 
@@ -224,7 +225,7 @@ def frictional_stress_rows(network) -> tuple[np.ndarray, np.ndarray]:
         ``pairs[c, 0]``: ``sigma = S_n @ f_n + S_t @ f_t``. ``S_n`` is
         :func:`yielding.stress_rows` (with ``sigma_yx = sigma_xy``).
     """
-    _, branch, length, normal = _checked_geometry(network)
+    _, branch, length, normal = checked_geometry(network)
     V = float(length.sum())
     t = _tangents(normal)
     base = stress_rows_dense(network)
@@ -553,47 +554,44 @@ def _frictionless_feasible(network, backend) -> bool:
     return r.status is LPStatus.OPTIMAL
 
 
-def _end(space_of, F, obj, r, sense, strict, zero_tol):
-    """``(tau, f_n, f_t, n_mobilised, n_carrying)`` of one interval LP."""
-    if r.status is LPStatus.UNBOUNDED:
-        return sense * math.inf, None, None, 0, 0
-    if r.status is not LPStatus.OPTIMAL or r.x is None:
+def _end(space_of, end, strict, zero_tol):
+    """``(tau, f_n, f_t, n_mobilised, n_carrying)`` of one classified interval end."""
+    if end.status is LPStatus.UNBOUNDED:
+        return end.value, None, None, 0, 0
+    if end.x is None:
         if strict:
-            r.strict()
+            end.lp.strict()
         return math.nan, None, None, 0, 0
-    x = _polish_vertex(F, r.x)
-    f_n, f_t = space_of.forces(x)
+    f_n, f_t = space_of.forces(end.x)
     carrying = f_n > zero_tol
     mob = carrying & (np.abs(f_t) >= (1 - MOBILISED_EPS) * space_of.mu * f_n) if space_of.representation == "coulomb" \
         else np.zeros_like(carrying)
-    return float(obj @ x), readonly(f_n), readonly(f_t), int(mob.sum()), int(carrying.sum())
+    return end.value, readonly(f_n), readonly(f_t), int(mob.sum()), int(carrying.sum())
 
 
-def _solve_checked(F, c, sense, backend, mu):
-    """One interval LP; an INFEASIBLE or NUMERICAL interior-point answer is re-solved by the
-    dual simplex, which tells an unbounded LP from an infeasible one; at ``mu = inf`` the
-    re-solve poses ``f_t`` as free variables instead of the split ``f_+ - f_-`` (whose
-    unbounded directions ``f_+ = f_-`` can make a solver end "infeasible").
-    A FrictionalYieldStress built from the free form carries the split vertex
-    ``(f_n, max(f_t, 0), max(-f_t, 0))``."""
-    r = _solve(F, c, sense, backend)
-    if r.status not in (LPStatus.INFEASIBLE, LPStatus.NUMERICAL) or backend != "highs":
-        return r
-    opts = {"solver": "simplex", "presolve": "off"}
-    if not math.isinf(mu):
-        r2 = solve_lp(c, A_eq=F.A, b_eq=F.b, lb=0.0, maximize=sense > 0, backend="highs", options=opts)
-        return r2 if r2.status is not LPStatus.NUMERICAL else r
-    n_c = F.n // 3
-    lb = np.r_[np.zeros(n_c), np.full(n_c, -np.inf)]
-    r2 = solve_lp(c[:2 * n_c], A_eq=F.A[:, :2 * n_c], b_eq=F.b, lb=lb, maximize=sense > 0,
-                  backend="highs", options=opts)
-    if r2.status is LPStatus.NUMERICAL:
-        return r
-    if r2.x is not None:
-        x = np.r_[r2.x[:n_c], np.maximum(r2.x[n_c:], 0.0), np.maximum(-r2.x[n_c:], 0.0)]
-        import dataclasses
-        r2 = dataclasses.replace(r2, x=x)
-    return r2
+def _resolver(F, mu):
+    """The re-solve of an INFEASIBLE or NUMERICAL interior-point answer (HiGHS only).
+
+    The dual simplex tells an unbounded LP from an infeasible one; at ``mu =
+    inf`` the re-solve poses ``f_t`` as free variables instead of the split
+    ``f_+ - f_-`` (whose unbounded directions ``f_+ = f_-`` can make a solver
+    end "infeasible"), and its vertex is carried back as the split vertex
+    ``(f_n, max(f_t, 0), max(-f_t, 0))``. A NUMERICAL re-solve keeps the first answer.
+    """
+    def resolve(c, sense, r):
+        if not math.isinf(mu):
+            r2 = resolve_by_simplex(c, F.A, F.b, sense)
+            return r2 if r2.status is not LPStatus.NUMERICAL else r
+        n_c = F.n // 3
+        lb = np.r_[np.zeros(n_c), np.full(n_c, -np.inf)]
+        r2 = resolve_by_simplex(c[:2 * n_c], F.A[:, :2 * n_c], F.b, sense, lb=lb)
+        if r2.status is LPStatus.NUMERICAL:
+            return r
+        if r2.x is not None:
+            x = np.r_[r2.x[:n_c], np.maximum(r2.x[n_c:], 0.0), np.maximum(-r2.x[n_c:], 0.0)]
+            r2 = dataclasses.replace(r2, x=x)
+        return r2
+    return resolve
 
 
 def frictional_yield_stress(network, mu, *, backend: str = "highs", strict: bool = True,
@@ -650,21 +648,18 @@ def frictional_yield_stress(network, mu, *, backend: str = "highs", strict: bool
     F = Polytope(A, b)
     n_c = int(np.asarray(network.pairs).shape[0])
     space_of = _space(F, mu, 0.0, n_c)
-    obj = 2.0 * c_xy
-    lp_obj = obj * n_c
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")   # statuses carry the solvers' complaints
-        r_min, r_max = (_solve_checked(F, lp_obj, s, backend, mu) for s in (-1, +1))
+    # objective scaled to entries O(1), the ends polished (yielding.interval_lp)
+    iv = solve_interval(F, 2.0 * c_xy, scale=n_c, backend=backend, quiet=True,
+                     resolve=_resolver(F, mu) if backend == "highs" else None)
+    r_min, r_max = iv.lower, iv.upper
     for r in (r_min, r_max):
         if r.status is LPStatus.INFEASIBLE and (mu == 0 or not _frictionless_feasible(network, backend)):
             raise EmptyForceSpaceError(
                 f"no balanced force network with |f_t| <= mu f_n (mu = {mu:g}) carries "
                 f"sigma_xx = sigma_yy = 1/2 ({r.backend}: {r.message})")
-    lo = _end(space_of, F, obj, r_min, -1, strict, zero_tol)
-    hi = _end(space_of, F, obj, r_max, +1, strict, zero_tol)
-    tau_min, tau_max = lo[0], hi[0]
-    if tau_min > tau_max and tau_min - tau_max <= 1e-12 * max(1.0, abs(tau_max)):
-        tau_min = tau_max      # F is a single point; the polished vertices differ by rounding
+    lo = _end(space_of, r_min, strict, zero_tol)
+    hi = _end(space_of, r_max, strict, zero_tol)
+    tau_min, tau_max = iv.bounds     # F a single point: the polished vertices differ by rounding
     n_p = int(np.asarray(network.particles).size)
     return FrictionalYieldStress(
         mu=mu, tau_min=tau_min, tau_max=tau_max, status_min=r_min.status, status_max=r_max.status,
@@ -765,7 +760,7 @@ def friction_dimension(network, mu, *, tau=None, interval=None) -> FrictionDimen
         tau = 0.5 * (lo + hi)
     S = frictional_force_space(network, tau, mu, interval=(lo, hi))
     n_c, n_p = S.n_contacts, int(np.asarray(network.particles).size)
-    _, n_b = _balance_blocks(network)
+    _, n_b = balance_blocks(network)
     measured = S.P.dim - (n_c if S.representation == "split" else 0)
     periodic = getattr(network, "box", None) is not None and n_b == n_p
     n_dep = 2 if periodic else 0

@@ -49,7 +49,9 @@ import time
 
 import numpy as np
 
-from . import _fire
+from ._fire import ALPHA0, REBUILD, fire_block, stiffness_bound
+from ._fire import MAX_STEPS as FIRE_MAX_STEPS
+from ._fire import UNJAMMED as FIRE_UNJAMMED
 from ._checks import check_real
 from ._neighbours import candidate_pairs
 from ._potentials import POTENTIALS
@@ -120,7 +122,7 @@ class _Minimiser:
                 f"neighbour range {cut_max + SKIN:.4g} reaches half the box; use more disks")
         u = np.zeros_like(x)
         v = np.zeros_like(x)
-        state = np.array([np.nan, _fire.ALPHA0, 0.0])
+        state = np.array([np.nan, ALPHA0, 0.0])
         remaining = max_steps
         while True:
             x = np.mod(x, box)
@@ -132,12 +134,12 @@ class _Minimiser:
             rc2 = (self.lam * sig_pair) ** 2
             sig_k = sig_pair * range_scale
             self.rebuilds += 1
-            kmax = _fire.stiffness_bound(u, i, j, dref, sig_k, rc2, code, self.eps, n)
+            kmax = stiffness_bound(u, i, j, dref, sig_k, rc2, code, self.eps, n)
             dt_max = DT_FACTOR / math.sqrt(kmax) if kmax > 0 else DT_FACTOR
             if not np.isfinite(state[0]):
                 state[0] = 0.1 * dt_max
             state[0] = min(state[0], dt_max)
-            res = _fire.fire_block(u, v, i, j, dref, sig_k, rc2, code, self.eps, state,
+            res = fire_block(u, v, i, j, dref, sig_k, rc2, code, self.eps, state,
                                    dt_max, remaining, 0.5 * SKIN, ftol, 0.1 * SMALL_RADIUS,
                                    FORCE_FLOOR * self.eps)
             status, steps, energy, fmean, fmax, nc, floor = res
@@ -145,7 +147,7 @@ class _Minimiser:
             self.steps += steps
             x = x + u
             u[:] = 0.0
-            if status == _fire.REBUILD and remaining > 0:
+            if status == REBUILD and remaining > 0:
                 continue
             break
         x = np.mod(x, box)
@@ -209,13 +211,13 @@ class _Trials:
         """Minimise from `x` in the box `L`; returns ``(x, L, packing, network, info, z)``."""
         lam, radii = self.lam, self.radii
         x, info = self.mini.run(x, L)
-        if info["status"] == _fire.MAX_STEPS:
+        if info["status"] == FIRE_MAX_STEPS:
             raise PackingGenerationError(
                 f"FIRE did not converge in {MAX_STEPS} steps at phi_eff = "
                 f"{lam ** 2 * np.pi * np.sum(radii ** 2) / L ** 2:.6g} "
                 f"(max force / mean force = {info['max_force'] / max(info['mean_force'], 1e-300):.3g})")
         pk = Packing(x, radii, np.array([L, L]), {"potential": self.potential, "epsilon": 1.0})
-        if info["status"] == _fire.UNJAMMED:
+        if info["status"] == FIRE_UNJAMMED:
             zz = 0.0
             net = None
         else:

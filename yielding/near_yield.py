@@ -30,7 +30,7 @@ from polytope.sampling.face_rounding import (face_directions, face_rounding, fac
 from ._checks import check_real
 from .balance import force_space_free_shear
 from .errors import InfeasibleStressError, InvalidOptionError, InvalidStressError
-from .force_space import _interval_of, force_space
+from .force_space import checked_interval, force_space
 
 __all__ = ["near_yield_setup", "face_at_yield"]
 
@@ -57,7 +57,7 @@ def face_at_yield(network, *, interval=None):
         that carry force on G's relative interior).
     """
     if interval is not None:
-        _interval_of(interval, network)
+        checked_interval(interval, network)
     F, c_xy = force_space_free_shear(network)
     return F.optimal_face(c_xy, sense="max")
 
@@ -148,7 +148,7 @@ def near_yield_setup(network, tau, *, interval, chains: int = 4, face=None, rng=
                         kind="int", lo=1, error=InvalidOptionError)
     t = check_real("tau", tau, "tau must be a finite real number; got {value!r} ({type})",
                    error=InvalidStressError)
-    lo, hi = _interval_of(interval, network)
+    lo, hi = checked_interval(interval, network)
     if t == hi or t == lo:
         raise InfeasibleStressError(t, lo, hi, "near_yield_setup needs tau inside the interval: at an "
                                     "end point F_tau is the optimal face, sample it directly")

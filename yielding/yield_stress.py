@@ -35,15 +35,14 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as sla
 
-from polytope.lp import LPStatus, check_backend, solve_lp, solve_lp_clarabel
+from polytope.lp import LPStatus
 
 from ._checks import check_real, readonly
 from .balance import constrained_space, force_space_free_shear, stress_rows_dense
 from .contacts import check_forces
 from .errors import EmptyForceSpaceError, InvalidOptionError, YieldingWarning
+from .interval_lp import solve_interval
 
 __all__ = ["YieldStress", "yield_stress", "effective_coordination"]
 
@@ -216,77 +215,6 @@ def _normal_stress_difference_range(network, backend) -> str:
             f"[{lo.fun:.6g}, {hi.fun:.6g}], which excludes 0")
 
 
-def _polish_vertex(F, x: np.ndarray) -> np.ndarray:
-    """Re-solve the equalities on the support of a vertex (basic solution).
-
-    An LP vertex satisfies ``A x = b`` only to the solver's primal tolerance.
-    At the end points of the tau interval F_tau is a single point (or a thin
-    face), so a residual at that tolerance can decide whether
-    ``force_space(network, tau_max)`` is empty. With ``S = {x > 0}``
-    (non-zero basic variables: linearly independent columns) the
-    least-squares correction ``d`` of ``A_S d = b - A x`` is computed from the
-    sparse augmented system ``[[I, A_S], [A_S^T, 0]] [r; d] = [b - A x; 0]``
-    (one sparse LU; the two dense stress rows make ``A_S^T A_S`` dense, the
-    augmented system avoids that), with one step of iterative refinement:
-    the residual drops to rounding level. Interior-point answers (no exact
-    zeros, more support columns than rows) and failures are returned
-    unchanged.
-    """
-    S = np.flatnonzero(x > 0)
-    if S.size == 0 or S.size > F.m:
-        return x
-    A = F.A.tocsc()[:, S]
-    m, k = A.shape
-    g = np.array(x, dtype=np.float64)
-    r0 = float(np.abs(F.b - F.A @ g).max())
-    K = sp.block_array([[sp.eye_array(m), A], [A.T, None]], format="csc")
-    try:
-        with warnings.catch_warnings():
-            # a singular system (dependent support) is detected below
-            warnings.simplefilter("ignore", sla.MatrixRankWarning)
-            lu = sla.splu(K)
-            for _ in range(2):
-                sol = lu.solve(np.concatenate([F.b - F.A @ g, np.zeros(k)]))
-                if not np.all(np.isfinite(sol)):
-                    return x
-                g[S] += sol[m:]
-    except RuntimeError:        # "Factor is exactly singular"
-        return x
-    r1 = float(np.abs(F.b - F.A @ g).max())
-    if not (r1 <= r0 and np.all(g[S] >= 0)):
-        return x
-    return g
-
-
-#: HiGHS options of the two interval LPs: interior point + crossover ends at a
-#: vertex like the simplex, with the same optimum, and is faster than the
-#: default dual simplex on large networks.
-_HIGHS_LP_OPTIONS = {"solver": "ipm", "run_crossover": "on"}
-#: The same for the scipy backend (linprog's "highs-ipm" runs crossover).
-_SCIPY_LP_OPTIONS = {"method": "highs-ipm"}
-_LP_OPTIONS = {"highs": _HIGHS_LP_OPTIONS, "scipy": _SCIPY_LP_OPTIONS}
-
-
-#: Above this many contacts the "highs" backend first solves an interval LP
-#: by CLARABEL's interior point method (a direct LDL^T of the KKT system,
-#: which the dense stress rows do not fill) and moves its primal-dual
-#: solution to an optimal vertex by HiGHS' crossover and simplex; IPX (below)
-#: if that does not end optimal.
-_CLARABEL_MIN_COLS = 5000
-
-
-def _solve(F, c, sense, backend):
-    # lp.solve_lp is the front end behind Polytope.maximize; called directly
-    # only to pass the HiGHS options above (Polytope.maximize takes none).
-    check_backend(backend)
-    if backend == "highs" and c.size > _CLARABEL_MIN_COLS:
-        r = solve_lp_clarabel(c, A_eq=F.A, b_eq=F.b, maximize=sense > 0, crossover=True)
-        if r.status is LPStatus.OPTIMAL:
-            return r
-    return solve_lp(c, A_eq=F.A, b_eq=F.b, lb=0.0, maximize=sense > 0, backend=backend,
-                    options=_LP_OPTIONS.get(backend))
-
-
 def _check_options(zero_tol, cross_check_rtol, cross_check) -> tuple[float, float]:
     """Validated ``zero_tol`` and ``cross_check_rtol`` (the backends are checked by the LPs)."""
     message = "{name} must be a finite non-negative number; got {value!r}"
@@ -298,41 +226,24 @@ def _check_options(zero_tol, cross_check_rtol, cross_check) -> tuple[float, floa
     return zero_tol, cross_check_rtol
 
 
-def _interval_lps(network, F, lp_obj, backend, strict):
-    """The LP results ``(min, max)`` of ``lp_obj . f`` over F on one backend."""
-    out = []
-    for sense in (-1, +1):
-        r = _solve(F, lp_obj, sense, backend)
-        if r.status is LPStatus.INFEASIBLE:
+def _interval(network, F, obj, backend, strict):
+    """The interval LPs of ``obj . f`` over F on one backend (:func:`yielding.interval_lp.solve_interval`).
+
+    Raises EmptyForceSpaceError when an end is infeasible and, with `strict`,
+    LPError when one did not end OPTIMAL.
+    """
+    # c_xy has entries O(1 / n_contacts): the LP is posed with the objective
+    # scaled to entries O(1) (see yielding.interval_lp)
+    iv = solve_interval(F, obj, scale=obj.size, backend=backend)
+    for end in (iv.lower, iv.upper):
+        if end.status is LPStatus.INFEASIBLE:
             raise EmptyForceSpaceError(
                 f"no repulsive force network balances every grain with "
-                f"sigma_xx = sigma_yy = 1/2 ({backend}: {r.message}); "
+                f"sigma_xx = sigma_yy = 1/2 ({backend}: {end.message}); "
                 f"{_normal_stress_difference_range(network, backend)}")
         if strict:
-            r.strict()
-        out.append(r)
-    return out
-
-
-def _end_point(F, obj, r) -> tuple[float, np.ndarray | None]:
-    """``(tau, f)`` of one LP result: the polished vertex and its tau (nan, None if failed)."""
-    if r.status is LPStatus.OPTIMAL and r.x is not None:
-        x = _polish_vertex(F, r.x)
-        return float(obj @ x), x
-    return float("nan"), None
-
-
-def _end_points(F, obj, r_min, r_max):
-    """``tau_min, f_min, tau_max, f_max`` of the two interval LPs."""
-    tau_min, f_min = _end_point(F, obj, r_min)
-    tau_max, f_max = _end_point(F, obj, r_max)
-    if tau_min > tau_max and tau_min - tau_max <= 1e-12 * max(1.0, abs(tau_max)):
-        # F is a single point (e.g. n_contacts = 2 n_particles): the two polished
-        # vertices coincide and their tau differ by rounding only, in either
-        # order; an interval with tau_min > tau_max would be refused by
-        # force_space as malformed instead of deciding feasibility.
-        tau_min = tau_max
-    return tau_min, f_min, tau_max, f_max
+            end.lp.strict()
+    return iv
 
 
 def _coordination(network, f, zero_tol) -> tuple[float, int, int]:
@@ -341,14 +252,13 @@ def _coordination(network, f, zero_tol) -> tuple[float, int, int]:
     return effective_coordination(network, f, zero_tol)
 
 
-def _cross_checks(network, F, obj, lp_obj, backends, strict, primary, tau_min, tau_max, rtol):
+def _cross_checks(network, F, obj, backends, strict, primary, tau_min, tau_max, rtol):
     """Re-solve both LPs on each of `backends`; warn where one differs by more than `rtol`."""
     checks = []
     width = tau_max - tau_min
     for be in backends:
-        s_min, s_max = _interval_lps(network, F, lp_obj, be, strict)
-        a, _ = _end_point(F, obj, s_min)
-        b, _ = _end_point(F, obj, s_max)
+        iv = _interval(network, F, obj, be, strict)
+        a, b = iv.lower.value, iv.upper.value
         scale = width if width > 0 else max(abs(tau_max), np.finfo(float).tiny)
         rel = max(abs(a - tau_min), abs(b - tau_max)) / scale
         checks.append((str(be), a, b, float(rel)))
@@ -372,7 +282,7 @@ def yield_stress(network, *, backend: str = "highs", cross_check=(), strict: boo
         :meth:`polytope.Polytope.maximize`) for the primary solve. ``"highs"``
         runs HiGHS's interior point method with crossover (a vertex, as the
         simplex gives, and faster on large networks; above
-        ``_CLARABEL_MIN_COLS`` contacts CLARABEL's interior point method
+        :data:`yielding.interval_lp.CLARABEL_MIN_COLS` contacts CLARABEL's interior point method
         with HiGHS' crossover, backend ``"clarabel+highs"``), ``"scipy"`` the same
         through ``linprog(method="highs-ipm")``; ``"cvxpy"`` (CLARABEL,
         interior point) ends near, not at, a vertex.
@@ -408,7 +318,7 @@ def yield_stress(network, *, backend: str = "highs", cross_check=(), strict: boo
     ``c_xy`` from :func:`yielding.force_space_free_shear`. F is bounded
     (``f >= 0`` and ``sum_c f_c |r_c| = sum_c |r_c|``), so both LPs are either
     optimal or infeasible. The equalities are re-solved on the support of each
-    optimal vertex (see ``_polish_vertex``), and tau recomputed from it. The
+    optimal vertex (see :func:`yielding.interval_lp.polish_vertex`), and tau recomputed from it. The
     interval is not symmetric about 0 at finite N, and need not contain 0
     near z = 4 (see :attr:`YieldStress.contains_zero`).
 
@@ -427,17 +337,13 @@ def yield_stress(network, *, backend: str = "highs", cross_check=(), strict: boo
     zero_tol, cross_check_rtol = _check_options(zero_tol, cross_check_rtol, cross_check)
     F, c_xy = force_space_free_shear(network)
     obj = 2.0 * np.asarray(c_xy)
-    # c_xy has entries O(1 / n_contacts): solvers' absolute dual / gap
-    # tolerances are then loose relative to the objective. The LP is posed
-    # with the objective scaled to entries O(1) (the optimum is the same; tau
-    # is recomputed from the vertex), which tightens the agreement between
-    # backends.
-    lp_obj = obj * obj.size
-    r_min, r_max = _interval_lps(network, F, lp_obj, backend, strict)
-    tau_min, f_min, tau_max, f_max = _end_points(F, obj, r_min, r_max)
+    iv = _interval(network, F, obj, backend, strict)
+    r_min, r_max = iv.lower, iv.upper
+    tau_min, tau_max = iv.bounds
+    f_min, f_max = r_min.x, r_max.x
     zmin, nemin, namin = _coordination(network, f_min, zero_tol)
     zmax, nemax, namax = _coordination(network, f_max, zero_tol)
-    checks = _cross_checks(network, F, obj, lp_obj, cross_check, strict, backend,
+    checks = _cross_checks(network, F, obj, cross_check, strict, backend,
                            tau_min, tau_max, cross_check_rtol)
     n_contacts = int(np.asarray(network.pairs).shape[0])
     n_particles = int(np.asarray(network.particles).size)
