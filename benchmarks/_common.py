@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 import yielding
-from yielding.packing import atomic_write
+from yielding.io import atomic_write
 
 OUT = Path(__file__).resolve().parent / "out"
 CACHE = OUT / "cache"
@@ -64,7 +64,7 @@ def packing(N: int, z: float, seed: int, *, z_tol: float | None = None):
     t = time.perf_counter()
     pk = yielding.generate_packing(N, z=z, rng=seed, **kw)
     seconds = time.perf_counter() - t
-    pk.save(path)
+    yielding.write_packing(path, pk)
     text = f"{seconds!r}\n"
     atomic_write(generation_time_path(path), lambda fh: fh.write(text.encode()))
     return pk, seconds

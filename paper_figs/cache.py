@@ -320,7 +320,7 @@ class Cache:
         if not self.enabled:
             return None
         blob = encode(payload, inputs)
-        from yielding.packing import atomic_write
+        from yielding.io import atomic_write
 
         final = self.path(key, self.tag_of(observables))
         atomic_write(final, lambda fh: fh.write(blob))

@@ -25,7 +25,7 @@ from polytope.errors import (InfeasiblePolytopeError, InvalidPolytopeError, Samp
                              StartPointError, UnboundedPolytopeError)
 from yielding import (Packing, contact_network, force_balance_matrix, force_space,
                       force_space_free_shear, force_space_stress, generate_packing,
-                      load_packing, stress_tensor, yield_stress)
+                      load_packing, stress_tensor, write_packing, yield_stress)
 from yielding.errors import (DegenerateGeometryError, EmptyForceSpaceError, EmptyNetworkError,
                              InfeasibleStressError, InvalidNetworkError, InvalidOptionError,
                              InvalidPackingError, InvalidStressError, InvalidTypeError,
@@ -505,7 +505,7 @@ def _leftovers(d: Path, keep):
 @pytest.mark.parametrize("suffix", [".npz", ".txt"])
 def test_failed_packing_save_keeps_the_old_file(tmp_path, monkeypatch, packing, suffix):
     path = tmp_path / f"p{suffix}"
-    packing.save(path)
+    write_packing(path, packing)
     before = path.read_bytes()
     other = Packing(np.array(packing.positions) * 0.5, packing.radii, packing.box)
 
@@ -515,7 +515,7 @@ def test_failed_packing_save_keeps_the_old_file(tmp_path, monkeypatch, packing, 
     # the failure comes after the new content was written to the temporary file
     monkeypatch.setattr(os, "fsync", boom)
     with pytest.raises(OSError, match="injected"):
-        other.save(path)
+        write_packing(path, other)
     monkeypatch.undo()
     assert path.read_bytes() == before
     assert load_packing(path) == packing
@@ -524,7 +524,7 @@ def test_failed_packing_save_keeps_the_old_file(tmp_path, monkeypatch, packing, 
 
 def test_failed_packing_save_midway_keeps_the_old_file(tmp_path, monkeypatch, packing):
     path = tmp_path / "p.npz"
-    packing.save(path)
+    write_packing(path, packing)
     before = path.read_bytes()
 
     def half_write(fh, **arrays):     # writes some bytes, then fails
@@ -533,7 +533,7 @@ def test_failed_packing_save_midway_keeps_the_old_file(tmp_path, monkeypatch, pa
 
     monkeypatch.setattr(np, "savez", half_write)
     with pytest.raises(KeyboardInterrupt):
-        packing.save(path)
+        write_packing(path, packing)
     monkeypatch.undo()
     assert path.read_bytes() == before
     assert _leftovers(tmp_path, {path.name}) == []

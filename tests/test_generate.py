@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from yielding import contact_network, generate_packing, load_packing
+from yielding import contact_network, generate_packing, load_packing, write_packing
 from yielding.errors import PackingGenerationError
 
 
@@ -75,7 +75,7 @@ def test_same_rng_same_packing_different_rng_different():
 def test_round_trip_of_a_generated_packing(tmp_path):
     p = generate_packing(64, z=5.0, rng=3)
     for name in ("g.npz", "g.txt"):
-        r = load_packing(p.save(tmp_path / name))
+        r = load_packing(write_packing(tmp_path / name, p))
         assert r == p
         assert contact_network(r).z == p.meta["z"]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from yielding import Packing, load_packing
+from yielding import Packing, load_packing, write_packing
 from yielding.errors import InvalidPackingError
 
 
@@ -68,7 +68,7 @@ def test_bad_input_named_errors(kwargs, match):
 def test_round_trip_is_exact(tmp_path, suffix):
     p = _random_packing(meta={"potential": "harmonic", "phi": 1 / 3, "trials": [[0.1, 4.0]],
                               "seed": None, "nested": {"a": np.float64(0.1)}, "n": np.int64(3)})
-    path = p.save(tmp_path / f"pk{suffix}")
+    path = write_packing(tmp_path / f"pk{suffix}", p)
     q = load_packing(path)
     assert q == p
     # bitwise, not approximately

@@ -2,7 +2,7 @@
 
 Modules, each importing only those above it:
 
-packing       the Packing value and its file formats
+packing       the Packing value (no files)
 contacts      ContactNetwork: contacts, rattlers, the packing's own forces;
               networks from contacts you bring (walls: boundary grains)
 generate      jammed bidisperse packings by FIRE minimisation
@@ -10,16 +10,16 @@ balance       force-balance matrix, stress rows, the force space F
 interval_lp   the two LPs of a feasible stress interval: solve, re-solve, polish, classify
 yield_stress  the exact feasible interval [tau_min, tau_max] (two LPs over F)
 force_space   the force spaces F_tau at a given shear stress
-io            packings from LAMMPS dumps, extxyz, CSV, x y r text; force networks to files
+io            every file format: packings (npz, text, LAMMPS dumps, extxyz, CSV, x y r) and force networks
 """
 
-from .packing import Packing, load_packing
+from .packing import Packing
 from .generate import generate_packing
 from .contacts import ContactNetwork, contact_network, contact_pairs
 from .balance import force_balance_matrix, force_space_free_shear, stress_rows, stress_tensor
 from .yield_stress import YieldStress, yield_stress
 from .force_space import force_space, force_space_stress
-from .io import ForceNetworks, read_networks, read_packing, write_networks, write_packing
+from .io import ForceNetworks, load_packing, read_networks, read_packing, write_networks, write_packing
 from .friction import (FrictionalForceSpace, FrictionalYieldStress, FrictionDimension, friction_dimension,
                        frictional_force_space, frictional_stress_tensor, frictional_yield_stress,
                        tangential_balance_matrix, torque_balance_matrix)

@@ -1,13 +1,18 @@
-"""Packings from other programs' files, and force networks to files.
+"""Every file format of :mod:`yielding`: packings in and out, and force networks to files.
 
 Packings
 --------
-:func:`read_packing` reads a 2D disk packing into a :class:`~yielding.Packing`
-(ready for :func:`yielding.contact_network`) from, chosen by ``format`` or the
-file name:
+:func:`read_packing` is the one entry point for reading a 2D disk packing
+into a :class:`~yielding.Packing` (ready for :func:`yielding.contact_network`),
+:func:`write_packing` for writing one; the format is chosen by ``format`` or
+the file name:
 
-``"npz"``, ``"text"``   the package's own formats (:meth:`Packing.save`):
-                        ``*.npz``; text ``x y r`` with a ``# box Lx Ly`` line
+``"npz"``               NumPy's archive (``*.npz``): arrays ``positions``
+                        (N, 2) float64, ``radii`` (N,) float64, ``box`` (2,)
+                        float64 and ``meta`` (0-d unicode string holding the
+                        meta dict as JSON); loaded with ``allow_pickle=False``
+``"text"``              the package's text format (any other suffix, with a
+                        ``# box`` line): see below
 ``"lammps"``            a LAMMPS dump (``*.dump``, ``*.lammpstrj``): the
                         ``ITEM: BOX BOUNDS`` (orthogonal box; x and y bounds,
                         z ignored) and ``ITEM: ATOMS`` with columns ``x y``
@@ -26,6 +31,22 @@ file name:
 ``"xyr"``               header-less text, one disk per line ``x y r``
                         (``#`` comment lines ignored); the box from ``box=``
 
+The text format: UTF-8, one disk per line as three numbers ``x y r``
+separated by white space. Lines starting with ``#`` are comments, except two
+header lines: ``# box Lx Ly`` (required, exactly once) and ``# meta {...}``
+(optional, the meta dict as one line of JSON). Blank lines are ignored.
+Example::
+
+    # yielding packing (x y r per line)
+    # box 10 10
+    # meta {"potential": "harmonic"}
+    1.25 3.5 0.5
+    2.25 3.5 0.5
+
+:func:`load_packing` reads the package's own two formats (and hands the
+suffixes of the others to :func:`read_packing`); a text file read by it must
+have its ``# box`` line.
+
 Positions are taken relative to the box's lower corner (``xlo, ylo`` of a
 LAMMPS dump; recorded in ``meta["origin"]`` when non-zero). Whether the file
 declares the box periodic is recorded in ``meta["periodic"]`` (LAMMPS
@@ -33,12 +54,15 @@ boundary flags ``p``, extxyz ``pbc``): :func:`yielding.contact_network` uses
 periodic minimum images, so for a box with walls build the network with
 :meth:`yielding.ContactNetwork.from_contacts` (``box=None``, contacts from
 :func:`yielding.contact_pairs`, the grains at the walls as ``boundary``).
-:func:`write_packing` writes every format but ``"text"``/``"npz"`` (use
-:meth:`Packing.save`) with 17 significant digits, so a write/read round trip
-reproduces every float64 of positions, radii and box exactly.
+Every writer uses 17 significant digits, so a write/read round trip
+reproduces every float64 of positions, radii and box exactly, and writes
+atomically (:func:`atomic_write`): a failed write leaves an existing file
+intact.
 
-A malformed file raises :class:`~yielding.errors.InvalidFileError` (a
-``ValueError``) naming the file, the line and the problem.
+A malformed file raises :class:`~yielding.errors.InvalidPackingError` (a
+``ValueError``; :class:`~yielding.errors.InvalidFileError` with ``.path``,
+``.line`` and ``.problem`` for the formats of other programs) naming the
+file, the line and the problem.
 
 Force networks
 --------------
@@ -56,7 +80,9 @@ from __future__ import annotations
 import io as _stdio
 import json
 import math
+import os
 import shlex
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -64,9 +90,10 @@ import numpy as np
 
 from ._checks import readonly
 from .errors import InvalidFileError, InvalidNetworkError, InvalidOptionError, InvalidPackingError
-from .packing import Packing, atomic_write, load_packing
+from .packing import Packing
 
-__all__ = ["read_packing", "write_packing", "read_lammps_dump", "write_lammps_dump",
+__all__ = ["read_packing", "write_packing", "load_packing", "read_npz", "write_npz", "read_text",
+           "write_text", "atomic_write", "read_lammps_dump", "write_lammps_dump",
            "read_extxyz", "write_extxyz", "read_csv", "write_csv", "read_xyr", "write_xyr",
            "ForceNetworks", "write_networks", "read_networks", "FORMATS", "format_of"]
 
@@ -102,6 +129,190 @@ def _has_box_line(path: Path) -> bool:
         raise
     except OSError:
         return False
+
+
+# ------------------------------------------------------------------ the package's own formats
+
+_TEXT_HEADER = "# yielding packing (x y r per line)"
+
+
+def atomic_write(path, write) -> None:
+    """Write a file through ``write(fh)`` atomically.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Target file (its directory must exist).
+    write : callable
+        ``write(fh)`` writes the content to the binary file object ``fh``.
+
+    Notes
+    -----
+    The data go to a temporary file in the target's directory, are flushed and
+    fsync'ed, and the temporary file is moved onto ``path`` with
+    :func:`os.replace` (atomic on POSIX and Windows): a failure at any point
+    leaves an existing file at ``path`` untouched and no partial file behind.
+    """
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".",
+                               prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def write_npz(path, packing: Packing) -> Path:
+    """Write a packing as a NumPy archive (format in the module docstring); atomic."""
+    path = Path(path)
+    meta_json = json.dumps(dict(packing.meta), allow_nan=True)
+    atomic_write(path, lambda fh: np.savez(fh, positions=packing.positions, radii=packing.radii,
+                                           box=packing.box, meta=np.array(meta_json)))
+    return path
+
+
+def write_text(path, packing: Packing) -> Path:
+    """Write a packing in the package's text format (``# box``, ``# meta``, ``x y r`` lines, 17 digits)."""
+    meta_json = json.dumps(dict(packing.meta), allow_nan=True)
+    lines = [_TEXT_HEADER, f"# box {packing.box[0]:.17g} {packing.box[1]:.17g}", f"# meta {meta_json}"]
+    data = np.column_stack([packing.positions, packing.radii])
+    lines.extend(f"{x:.17g} {y:.17g} {r:.17g}" for x, y, r in data)
+    return _write_file(path, "\n".join(lines) + "\n")
+
+
+def load_packing(path) -> Packing:
+    """Read a packing in the package's own formats: ``*.npz``, or text with a ``# box`` line.
+
+    The reader of :func:`write_npz` and :func:`write_text` (what
+    :func:`write_packing` writes for those suffixes). A LAMMPS dump
+    (``*.dump``, ``*.lammpstrj``), extxyz (``*.xyz``, ``*.extxyz``) or CSV
+    (``*.csv``) file is handed to :func:`read_packing`; every other suffix is
+    read as the text format, whose ``# box`` line is then required (for
+    header-less ``x y r`` text use ``read_packing(path, box=...)``).
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    Packing
+
+    Raises
+    ------
+    InvalidPackingError
+        (a ``ValueError``) for a malformed file; the message names the file,
+        the line (text format) or the array (npz) and the problem.
+    FileNotFoundError
+        If the file does not exist.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix in FORMATS["npz"]:
+        return read_npz(path)
+    if any(suffix in FORMATS[k] for k in ("lammps", "extxyz", "csv")):
+        return read_packing(path)
+    return read_text(path)
+
+
+def read_npz(path) -> Packing:
+    """Read a packing written by :func:`write_npz`."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            missing = [k for k in ("positions", "radii", "box") if k not in z.files]
+            if missing:
+                raise InvalidPackingError(f"{path}: npz archive lacks the array(s) {missing}")
+            arrays = {k: z[k] for k in ("positions", "radii", "box")}
+            meta_json = str(z["meta"][()]) if "meta" in z.files else "{}"
+    except InvalidPackingError:
+        raise
+    except (OSError, ValueError) as e:
+        raise InvalidPackingError(f"{path}: not a readable npz archive ({e})") from e
+    try:
+        meta = json.loads(meta_json)
+    except json.JSONDecodeError as e:
+        raise InvalidPackingError(f"{path}: array 'meta' is not valid JSON ({e})") from e
+    try:
+        return Packing(arrays["positions"], arrays["radii"], arrays["box"], meta)
+    except InvalidPackingError as e:
+        raise InvalidPackingError(f"{path}: {e}") from e
+
+
+def read_text(path) -> Packing:
+    """Read a packing in the package's text format (module docstring); the ``# box`` line is required."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise InvalidPackingError(f"{path}: not a UTF-8 text file ({e})") from e
+    box = None
+    box_line = 0
+    meta: dict = {}
+    rows: list[tuple[float, float, float]] = []
+    for k, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if not line:
+            continue
+        where = f"{path}: line {k}"
+        if line.startswith("#"):
+            body = line[1:].strip()
+            word, _, rest = body.partition(" ")
+            if word == "box":
+                if box is not None:
+                    raise InvalidPackingError(f"{where}: second '# box' line (first on line {box_line})")
+                fields = rest.split()
+                if len(fields) != 2:
+                    raise InvalidPackingError(
+                        f"{where}: '# box' needs two numbers 'Lx Ly', got {raw.strip()!r}")
+                box = [_parse_float(s, where, "box") for s in fields]
+                if not all(math.isfinite(v) and v > 0 for v in box):
+                    raise InvalidPackingError(f"{where}: box must be finite and > 0, got {box}")
+                box_line = k
+            elif word == "meta":
+                try:
+                    meta = json.loads(rest)
+                except json.JSONDecodeError as e:
+                    raise InvalidPackingError(f"{where}: '# meta' is not valid JSON ({e})") from e
+                if not isinstance(meta, dict):
+                    raise InvalidPackingError(f"{where}: '# meta' must be a JSON object, got {rest!r:.60}")
+            continue
+        fields = line.split()
+        if len(fields) != 3:
+            raise InvalidPackingError(
+                f"{where}: expected 3 numbers 'x y r', got {len(fields)} field(s): {line!r:.80}")
+        x, y, r = (_parse_float(s, where, name) for s, name in zip(fields, "xyr"))
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise InvalidPackingError(f"{where}: position must be finite, got x={x!r}, y={y!r}")
+        if not (math.isfinite(r) and r > 0):
+            raise InvalidPackingError(f"{where}: radius must be finite and > 0, got r={r!r}")
+        rows.append((x, y, r))
+    if box is None:
+        raise InvalidPackingError(
+            f"{path}: no '# box Lx Ly' header line (for header-less 'x y r' text use "
+            "yielding.read_packing(path, box=(Lx, Ly)))")
+    if len(rows) < 2:
+        raise InvalidPackingError(f"{path}: a packing needs N >= 2 disks, found {len(rows)} data line(s)")
+    data = np.array(rows, dtype=np.float64)
+    try:
+        return Packing(data[:, :2], data[:, 2], np.array(box), meta)
+    except InvalidPackingError as e:
+        raise InvalidPackingError(f"{path}: {e}") from e
+
+
+def _parse_float(s: str, where: str, name: str) -> float:
+    try:
+        return float(s)
+    except ValueError as e:
+        raise InvalidPackingError(f"{where}: {name} = {s!r} is not a number") from e
 
 
 def read_packing(path, *, format: str | None = None, box=None, frame: int = -1) -> Packing:
@@ -146,8 +357,10 @@ def read_packing(path, *, format: str | None = None, box=None, frame: int = -1) 
     if box is not None and fmt not in ("csv", "xyr"):
         raise InvalidOptionError(f"box= is only for the csv and xyr formats; {path} is {fmt!r} "
                                  "and holds its own box")
-    if fmt in ("npz", "text"):
-        return load_packing(path)
+    if fmt == "npz":
+        return read_npz(path)
+    if fmt == "text":
+        return read_text(path)
     if fmt == "lammps":
         return read_lammps_dump(path, frame=frame)
     if fmt == "extxyz":
@@ -158,14 +371,37 @@ def read_packing(path, *, format: str | None = None, box=None, frame: int = -1) 
 
 
 def write_packing(path, packing: Packing, *, format: str | None = None) -> Path:
-    """Write a packing as LAMMPS dump, extxyz, csv or header-less xyr (by ``format`` or suffix).
+    """Write a packing in any supported format (by ``format`` or the suffix).
 
-    ``"npz"`` and ``"text"`` (and a suffix that names no format) go to
-    :meth:`Packing.save`; ``"xyr"`` needs ``format="xyr"`` or the suffix
-    ``.xyr``. Numbers are written
-    with 17 significant digits: :func:`read_packing` gives back positions,
-    radii and box bit for bit (the xyr format holds no box: pass it back as
-    ``box=``).
+    Parameters
+    ----------
+    path : str or path-like
+        Target file; parent directories must exist. A suffix that names no
+        format means the package's text format; ``"xyr"`` needs
+        ``format="xyr"`` or the suffix ``.xyr``.
+    packing : Packing
+    format : {"npz", "text", "lammps", "extxyz", "csv", "xyr"}, optional
+
+    Returns
+    -------
+    Path
+        The path written.
+
+    Notes
+    -----
+    Numbers are written with 17 significant digits: :func:`read_packing`
+    gives back positions, radii and box bit for bit (the xyr format holds no
+    box: pass it back as ``box=``). The write is atomic (:func:`atomic_write`).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from yielding import Packing
+    >>> pk = Packing([[0.5, 0.5], [1.5, 0.5]], [0.5, 0.5], (4.0, 3.0), {"seed": 1})
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     back = read_packing(write_packing(pathlib.Path(d) / "pk.txt", pk))
+    >>> back == pk
+    True
     """
     path = Path(path)
     if format is not None:
@@ -174,14 +410,12 @@ def write_packing(path, packing: Packing, *, format: str | None = None) -> Path:
         fmt = next((k for k, v in FORMATS.items() if path.suffix.lower() in v), "text")
     if not isinstance(packing, Packing):
         raise InvalidPackingError(f"packing must be a yielding.Packing, got {type(packing).__name__}")
-    writer = {"lammps": write_lammps_dump, "extxyz": write_extxyz, "csv": write_csv,
-              "xyr": write_xyr}.get(fmt)
-    if writer is None:
-        return packing.save(path)
+    writer = {"npz": write_npz, "text": write_text, "lammps": write_lammps_dump,
+              "extxyz": write_extxyz, "csv": write_csv, "xyr": write_xyr}[fmt]
     return writer(path, packing)
 
 
-def _write_text(path, text: str) -> Path:
+def _write_file(path, text: str) -> Path:
     path = Path(path)
     data = text.encode("utf-8")
     atomic_write(path, lambda fh: fh.write(data))
@@ -375,7 +609,7 @@ def write_lammps_dump(path, packing: Packing, *, timestep: int = 0) -> Path:
            f"{-z_hi:.17g} {z_hi:.17g}", "ITEM: ATOMS id type x y z radius"]
     out += [f"{k + 1} 1 {x:.17g} {y:.17g} 0 {r:.17g}"
             for k, ((x, y), r) in enumerate(zip(packing.positions, packing.radii))]
-    return _write_text(path, "\n".join(out) + "\n")
+    return _write_file(path, "\n".join(out) + "\n")
 
 
 # ------------------------------------------------------------------ extended XYZ
@@ -502,7 +736,7 @@ def write_extxyz(path, packing: Packing) -> Path:
             'Properties=species:S:1:pos:R:3:radius:R:1 pbc="T T F"')
     out = [str(packing.n), head]
     out += [f"X {x:.17g} {y:.17g} 0 {r:.17g}" for (x, y), r in zip(packing.positions, packing.radii)]
-    return _write_text(path, "\n".join(out) + "\n")
+    return _write_file(path, "\n".join(out) + "\n")
 
 
 # ------------------------------------------------------------------ CSV and xyr
@@ -562,7 +796,7 @@ def write_csv(path, packing: Packing) -> Path:
     out = [f"# box {L[0]:.17g} {L[1]:.17g}", f"# meta {json.dumps(dict(packing.meta))}", "id,x,y,radius"]
     out += [f"{k},{x:.17g},{y:.17g},{r:.17g}"
             for k, ((x, y), r) in enumerate(zip(packing.positions, packing.radii))]
-    return _write_text(path, "\n".join(out) + "\n")
+    return _write_file(path, "\n".join(out) + "\n")
 
 
 def read_xyr(path, *, box) -> Packing:
@@ -578,7 +812,7 @@ def read_xyr(path, *, box) -> Packing:
 def write_xyr(path, packing: Packing) -> Path:
     """Write header-less ``x y r`` lines (17 digits); the box is not stored."""
     out = [f"{x:.17g} {y:.17g} {r:.17g}" for (x, y), r in zip(packing.positions, packing.radii)]
-    return _write_text(path, "\n".join(out) + "\n")
+    return _write_file(path, "\n".join(out) + "\n")
 
 
 # ------------------------------------------------------------------ force networks

@@ -1,4 +1,4 @@
-"""Periodic packings of disks: the :class:`Packing` value and its file formats.
+"""Periodic packings of disks: the :class:`Packing` value.
 
 A packing is ``N >= 2`` disks with centres ``positions (N, 2)`` and radii
 ``radii (N,)`` in a periodic rectangle ``[0, Lx) x [0, Ly)`` (``box = (Lx, Ly)``).
@@ -9,39 +9,17 @@ values: for generated packings the potential (``"wca"`` or ``"harmonic"``),
 ``phi_eff``, ``z_target``, ``z``, ``seed``, ``energy``, ``max_force_ratio`` ...
 (see :func:`yielding.generate_packing`).
 
-File formats
-------------
-``Packing.save(path)`` writes, and ``load_packing(path)`` reads, two formats,
-chosen by the file name: ``*.npz`` is NumPy's archive, anything else is text.
-
-* ``.npz``: arrays ``positions`` (N, 2) float64, ``radii`` (N,) float64,
-  ``box`` (2,) float64 and ``meta`` (0-d unicode string holding the meta dict
-  as JSON). Loaded with ``allow_pickle=False``.
-* text: UTF-8, one disk per line as three numbers ``x y r`` separated by
-  white space. Lines starting with ``#`` are comments, except two header
-  lines: ``# box Lx Ly`` (required, exactly once) and ``# meta {...}``
-  (optional, the meta dict as one line of JSON). Blank lines are ignored.
-  Numbers are written with 17 significant digits (``%.17g``), so a save/load
-  round trip reproduces every float64 exactly. Example::
-
-      # yielding packing (x y r per line)
-      # box 10 10
-      # meta {"potential": "harmonic"}
-      1.25 3.5 0.5
-      2.25 3.5 0.5
-
-A malformed file raises :class:`~yielding.errors.InvalidPackingError` (a
-``ValueError``) naming the file, the line number and the problem.
+The value knows nothing of files: :mod:`yielding.io` reads and writes it
+(:func:`yielding.read_packing`, :func:`yielding.write_packing`), in the
+package's own formats (``*.npz``, ``x y r`` text with a ``# box`` line) and
+in other programs' (LAMMPS dumps, extended XYZ, CSV).
 """
 
 from __future__ import annotations
 
 import json
-import math
-import os
 import types
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
@@ -49,9 +27,7 @@ import numpy as np
 from ._checks import readonly
 from .errors import InvalidPackingError
 
-__all__ = ["Packing", "load_packing"]
-
-_TEXT_HEADER = "# yielding packing (x y r per line)"
+__all__ = ["Packing"]
 
 
 def _json_value(v: Any, key: str) -> Any:
@@ -168,42 +144,6 @@ class Packing:
         return (Packing, (np.array(self.positions), np.array(self.radii),
                           np.array(self.box), dict(self.meta)))
 
-    # -- files ------------------------------------------------------------
-    def save(self, path: str | os.PathLike) -> Path:
-        """Write the packing to ``path`` (``*.npz``: NumPy archive; else text).
-
-        Parameters
-        ----------
-        path : str or path-like
-            Target file; its suffix chooses the format (see the module
-            docstring). Parent directories must exist. The write is atomic
-            (temporary file in the same directory, then ``os.replace``): if it
-            fails, an existing file at ``path`` is left intact.
-
-        Returns
-        -------
-        Path
-            The path written.
-        """
-        path = Path(path)
-        meta_json = json.dumps(dict(self.meta), allow_nan=True)
-        if path.suffix.lower() == ".npz":
-            def write(fh):
-                np.savez(fh, positions=self.positions, radii=self.radii, box=self.box,
-                         meta=np.array(meta_json))
-        else:
-            lines = [_TEXT_HEADER,
-                     f"# box {self.box[0]:.17g} {self.box[1]:.17g}",
-                     f"# meta {meta_json}"]
-            data = np.column_stack([self.positions, self.radii])
-            lines.extend(f"{x:.17g} {y:.17g} {r:.17g}" for x, y, r in data)
-            text = ("\n".join(lines) + "\n").encode("utf-8")
-
-            def write(fh):
-                fh.write(text)
-        atomic_write(path, write)
-        return path
-
 
 def _normalised_fields(positions, radii, box, meta) -> dict[str, Any]:
     """The fields of a :class:`Packing` from its constructor's arguments.
@@ -246,32 +186,6 @@ def _normalised_fields(positions, radii, box, meta) -> dict[str, Any]:
             "box": readonly(box.copy()), "meta": _normalise_meta(meta)}
 
 
-def atomic_write(path: Path, write) -> None:
-    """Write a file through ``write(fh)`` atomically.
-
-    The data go to a temporary file in the target's directory, are flushed and
-    fsync'ed, and the temporary file is moved onto ``path`` with
-    :func:`os.replace` (atomic on POSIX and Windows): a failure at any point
-    leaves an existing file at ``path`` untouched and no partial file behind.
-    """
-    import tempfile
-
-    fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".",
-                               prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
 def _as_float_array(a, name: str) -> np.ndarray:
     # complex input would be cast with only a ComplexWarning: a silent wrong number
     if np.iscomplexobj(a):
@@ -280,126 +194,3 @@ def _as_float_array(a, name: str) -> np.ndarray:
         return np.array(a, dtype=np.float64)
     except (TypeError, ValueError) as e:
         raise InvalidPackingError(f"{name} must be an array of numbers, got {a!r:.80}") from e
-
-
-def load_packing(path: str | os.PathLike) -> Packing:
-    """Read a packing written by :meth:`Packing.save` (or by hand, text format).
-
-    Parameters
-    ----------
-    path : str or path-like
-        ``*.npz`` or a text file (format in the module docstring). A LAMMPS
-        dump (``*.dump``, ``*.lammpstrj``), extxyz (``*.xyz``, ``*.extxyz``)
-        or CSV (``*.csv``, with a ``# box`` line) file is read by
-        :func:`yielding.read_packing`.
-
-    Returns
-    -------
-    Packing
-
-    Raises
-    ------
-    InvalidPackingError
-        (a ``ValueError``) for a malformed file; the message names the file,
-        the line (text format) or the array (npz) and the problem.
-    FileNotFoundError
-        If the file does not exist.
-    """
-    path = Path(path)
-    if path.suffix.lower() == ".npz":
-        return _load_npz(path)
-    from .io import FORMATS
-
-    if any(path.suffix.lower() in FORMATS[k] for k in ("lammps", "extxyz", "csv")):
-        from .io import read_packing
-
-        return read_packing(path)
-    return _load_text(path)
-
-
-def _load_npz(path: Path) -> Packing:
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            missing = [k for k in ("positions", "radii", "box") if k not in z.files]
-            if missing:
-                raise InvalidPackingError(f"{path}: npz archive lacks the array(s) {missing}")
-            arrays = {k: z[k] for k in ("positions", "radii", "box")}
-            meta_json = str(z["meta"][()]) if "meta" in z.files else "{}"
-    except InvalidPackingError:
-        raise
-    except (OSError, ValueError) as e:
-        raise InvalidPackingError(f"{path}: not a readable npz archive ({e})") from e
-    try:
-        meta = json.loads(meta_json)
-    except json.JSONDecodeError as e:
-        raise InvalidPackingError(f"{path}: array 'meta' is not valid JSON ({e})") from e
-    try:
-        return Packing(arrays["positions"], arrays["radii"], arrays["box"], meta)
-    except InvalidPackingError as e:
-        raise InvalidPackingError(f"{path}: {e}") from e
-
-
-def _load_text(path: Path) -> Packing:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as e:
-        raise InvalidPackingError(f"{path}: not a UTF-8 text file ({e})") from e
-    box = None
-    box_line = 0
-    meta: dict = {}
-    rows: list[tuple[float, float, float]] = []
-    for k, raw in enumerate(text.splitlines(), start=1):
-        line = raw.strip()
-        if not line:
-            continue
-        where = f"{path}: line {k}"
-        if line.startswith("#"):
-            body = line[1:].strip()
-            word, _, rest = body.partition(" ")
-            if word == "box":
-                if box is not None:
-                    raise InvalidPackingError(f"{where}: second '# box' line (first on line {box_line})")
-                fields = rest.split()
-                if len(fields) != 2:
-                    raise InvalidPackingError(
-                        f"{where}: '# box' needs two numbers 'Lx Ly', got {raw.strip()!r}")
-                box = [_parse_float(s, where, "box") for s in fields]
-                if not all(math.isfinite(v) and v > 0 for v in box):
-                    raise InvalidPackingError(f"{where}: box must be finite and > 0, got {box}")
-                box_line = k
-            elif word == "meta":
-                try:
-                    meta = json.loads(rest)
-                except json.JSONDecodeError as e:
-                    raise InvalidPackingError(f"{where}: '# meta' is not valid JSON ({e})") from e
-                if not isinstance(meta, dict):
-                    raise InvalidPackingError(f"{where}: '# meta' must be a JSON object, got {rest!r:.60}")
-            continue
-        fields = line.split()
-        if len(fields) != 3:
-            raise InvalidPackingError(
-                f"{where}: expected 3 numbers 'x y r', got {len(fields)} field(s): {line!r:.80}")
-        x, y, r = (_parse_float(s, where, name) for s, name in zip(fields, "xyr"))
-        if not (math.isfinite(x) and math.isfinite(y)):
-            raise InvalidPackingError(f"{where}: position must be finite, got x={x!r}, y={y!r}")
-        if not (math.isfinite(r) and r > 0):
-            raise InvalidPackingError(f"{where}: radius must be finite and > 0, got r={r!r}")
-        rows.append((x, y, r))
-    if box is None:
-        raise InvalidPackingError(
-            f"{path}: no '# box Lx Ly' header line (for header-less 'x y r' text use "
-            "yielding.read_packing(path, box=(Lx, Ly)))")
-    if len(rows) < 2:
-        raise InvalidPackingError(f"{path}: a packing needs N >= 2 disks, found {len(rows)} data line(s)")
-    data = np.array(rows, dtype=np.float64)
-    try:
-        return Packing(data[:, :2], data[:, 2], np.array(box), meta)
-    except InvalidPackingError as e:
-        raise InvalidPackingError(f"{path}: {e}") from e
-
-
-def _parse_float(s: str, where: str, name: str) -> float:
-    try:
-        return float(s)
-    except ValueError as e:
-        raise InvalidPackingError(f"{where}: {name} = {s!r} is not a number") from e

@@ -35,17 +35,17 @@ CASES = [(256, 4.25, 1), (256, 6.0, 1), (128, 4.5, 2)]
 def main():
     for N, z, seed in CASES:
         p = yielding.generate_packing(N, z=z, rng=seed)
-        p.save(HERE / f"force_packing_N{N}_z{z:.2f}_seed{seed}.npz")
+        yielding.write_packing(HERE / f"force_packing_N{N}_z{z:.2f}_seed{seed}.npz", p)
     for seed in range(100, 200):
         p = yielding.generate_packing(256, z=4.15, rng=seed)
         try:
             yielding.yield_stress(yielding.contact_network(p))
         except EmptyForceSpaceError as e:
-            p.save(HERE / "force_empty_N256.npz")
+            yielding.write_packing(HERE / "force_empty_N256.npz", p)
             print("empty F at seed", seed, ":", e)
             break
     p = yielding.generate_packing(128, z=4.5, rng=7)
-    p.save(HERE / "tau_m_N128_z4.50.npz")
+    yielding.write_packing(HERE / "tau_m_N128_z4.50.npz", p)
     net = yielding.contact_network(yielding.load_packing(HERE / "tau_m_N128_z4.50.npz"))
     ys = yielding.yield_stress(net, cross_check=("scipy", "cvxpy"))
     ref = dict(packing="tau_m_N128_z4.50.npz", generated_with="yielding.generate_packing(128, z=4.5, rng=7)",
