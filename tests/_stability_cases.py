@@ -11,7 +11,7 @@ import dataclasses
 import numpy as np
 
 import yielding
-from yielding._checks import readonly as _ro
+from polytope.validation import readonly as _ro
 
 
 def sub_network(net, keep):

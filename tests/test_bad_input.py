@@ -59,17 +59,17 @@ def _pos_radii(packing):
 
 # ------------------------------------------------------------------ Packing
 @pytest.mark.parametrize("field, value, match", [
-    ("positions", "nan", r"positions must be finite: positions\[3\] = \[nan, nan\]"),
-    ("positions", "inf", r"positions must be finite: positions\[3\] = \[inf, inf\]"),
-    ("positions", "complex", r"positions must be real numbers, got complex"),
-    ("positions", "text", r"positions must be an array of numbers, got 'abc'"),
-    ("radii", "nan", r"radii must be finite and > 0: radii\[3\] = nan"),
-    ("radii", "inf", r"radii must be finite and > 0: radii\[3\] = inf"),
-    ("radii", "negative", r"radii must be finite and > 0: radii\[3\] = -0.5"),
-    ("radii", "zero", r"radii must be finite and > 0: radii\[3\] = 0.0"),
-    ("box", "nan", r"box must be finite and > 0, got box = \[nan, "),
-    ("box", "zero", r"box must be finite and > 0, got box = \[0.0, "),
-    ("box", "negative", r"box must be finite and > 0, got box = \[-"),
+    ("positions", "nan", r"positions must be finite; entry \(3, 0\) is nan"),
+    ("positions", "inf", r"positions must be finite; entry \(3, 0\) is inf"),
+    ("positions", "complex", r"positions must hold real numbers; got complex values"),
+    ("positions", "text", r"positions must be an array of float64 numbers; got str .*'abc'"),
+    ("radii", "nan", r"radii must be finite; entry 3 is nan"),
+    ("radii", "inf", r"radii must be finite; entry 3 is inf"),
+    ("radii", "negative", r"radii must be > 0.0 everywhere; entry 3 is -0.5"),
+    ("radii", "zero", r"radii must be > 0.0 everywhere; entry 3 is 0.0"),
+    ("box", "nan", r"box must be finite; entry 0 is nan"),
+    ("box", "zero", r"box must be > 0.0 everywhere; entry 0 is 0.0"),
+    ("box", "negative", r"box must be > 0.0 everywhere; entry 0 is -"),
 ])
 def test_packing_bad_arrays(packing, field, value, match):
     pos, radii, box = _pos_radii(packing)
@@ -122,7 +122,7 @@ def test_load_packing_npz_with_nan(tmp_path, packing):
     pos[5, 1] = NAN
     p = tmp_path / "bad.npz"
     np.savez(p, positions=pos, radii=radii, box=box)
-    with pytest.raises(InvalidPackingError, match=r"bad.npz: positions must be finite: positions\[5\]"):
+    with pytest.raises(InvalidPackingError, match=r"bad.npz: positions must be finite; entry \(5, 1\) is nan"):
         load_packing(p)
 
 
@@ -191,11 +191,11 @@ def test_empty_contact_list(empty_net, fn):
 def test_net_forces_bad_input(net):
     f = np.ones(net.n_contacts)
     f[7] = NAN
-    with pytest.raises(InvalidNetworkError, match=r"f must be finite, got f\[7\] = nan"):
+    with pytest.raises(InvalidNetworkError, match=r"f must be finite; entry 7 is nan"):
         net.net_forces(f)
-    with pytest.raises(InvalidNetworkError, match=rf"f must have shape \({net.n_contacts},\), got \(3,\)"):
+    with pytest.raises(InvalidNetworkError, match=rf"f must have shape \({net.n_contacts},\); got \(3,\)"):
         net.net_forces(np.ones(3))
-    with pytest.raises(InvalidNetworkError, match="complex"):
+    with pytest.raises(InvalidNetworkError, match="f must hold real numbers; got complex values"):
         net.net_forces(np.ones(net.n_contacts) * 1j)
 
 
@@ -228,10 +228,10 @@ def test_force_space_bad_interval(net, interval, match):
 
 
 @pytest.mark.parametrize("sigma, match", [
-    ([[NAN, 0.0], [0.0, 0.5]], r"sigma must be finite; got \[\[nan, 0.0\], \[0.0, 0.5\]\]"),
-    ([[INF, 0.0], [0.0, 0.5]], r"sigma must be finite; got \[\[inf"),
-    (np.eye(2) * (0.5 + 1j), r"sigma must be real; got complex"),
-    ("x", r"sigma must be a \(2, 2\) array of floats; got 'x'"),
+    ([[NAN, 0.0], [0.0, 0.5]], r"sigma must be finite; entry \(0, 0\) is nan"),
+    ([[INF, 0.0], [0.0, 0.5]], r"sigma must be finite; entry \(0, 0\) is inf"),
+    (np.eye(2) * (0.5 + 1j), r"sigma must hold real numbers; got complex values"),
+    ("x", r"sigma must be an array of float64 numbers; got str .*'x'"),
     ([1.0, 2.0, 3.0], r"sigma must have shape \(2, 2\); got \(3,\)"),
     ([[0.5, 0.2], [0.0, 0.5]], r"sigma must be symmetric .*sigma_xy = .*0.2.*sigma_yx = .*0.0"),
 ])
@@ -256,7 +256,7 @@ def test_network_with_nan_field_is_refused(net):
     bad = np.array(net.normal)
     bad[4] = NAN
     broken = dataclasses.replace(net, normal=bad)
-    with pytest.raises(InvalidNetworkError, match="network.normal contains non-finite values"):
+    with pytest.raises(InvalidNetworkError, match=r"network.normal must be finite; entry \(4, 0\) is nan"):
         force_space_free_shear(broken)
     with pytest.raises(InvalidNetworkError, match="network must be a ContactNetwork"):
         force_space(None, 0.0, interval=(0.0, 0.0))
@@ -265,7 +265,7 @@ def test_network_with_nan_field_is_refused(net):
 def test_stress_tensor_nan_forces(net):
     f = np.ones(net.n_contacts)
     f[2] = INF
-    with pytest.raises(InvalidNetworkError, match=r"f must be finite, got f\[2\] = inf"):
+    with pytest.raises(InvalidNetworkError, match=r"f must be finite; entry 2 is inf"):
         stress_tensor(net, f)
 
 

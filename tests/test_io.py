@@ -173,7 +173,7 @@ def test_rattlers_and_boundary_grains():
     (dict(pairs=[(0, 1), (0, 1)]), DuplicateContactError, "same contact"),
     (dict(pairs=[(0, 1, 2)]), InvalidContactsError, r"pairs must have shape \(P, 2\)"),
     (dict(pairs=[(0.5, 1)]), InvalidContactsError, "integer grain indices"),
-    (dict(positions=np.zeros((7, 3))), InvalidContactsError, r"positions must have shape \(N, 2\)"),
+    (dict(positions=np.zeros((7, 3))), InvalidContactsError, r"positions must have shape \(any, 2\); got \(7, 3\)"),
     (dict(positions=np.full((7, 2), np.nan)), InvalidContactsError, r"positions must be finite"),
     (dict(radii=np.ones(6)), InvalidContactsError, r"radii must have shape \(7,\)"),
     (dict(radii=np.r_[np.ones(6), np.inf]), InvalidContactsError, "radii must be finite"),

@@ -42,18 +42,18 @@ def test_scalar_box_is_square():
 @pytest.mark.parametrize("kwargs, match", [
     (dict(positions=[[np.nan, 0], [1, 1]]), "positions must be finite"),
     (dict(positions=[[np.inf, 0], [1, 1]]), "positions must be finite"),
-    (dict(radii=[0.5, np.nan]), "radii must be finite and > 0"),
-    (dict(radii=[0.5, np.inf]), "radii must be finite and > 0"),
-    (dict(radii=[0.5, 0.0]), r"radii\[1\] = 0.0"),
-    (dict(radii=[-0.1, 0.5]), r"radii\[0\] = -0.1"),
+    (dict(radii=[0.5, np.nan]), "radii must be finite; entry 1 is nan"),
+    (dict(radii=[0.5, np.inf]), "radii must be finite; entry 1 is inf"),
+    (dict(radii=[0.5, 0.0]), r"radii must be > 0.0 everywhere; entry 1 is 0.0"),
+    (dict(radii=[-0.1, 0.5]), r"radii must be > 0.0 everywhere; entry 0 is -0.1"),
     (dict(positions=[[0, 0]], radii=[0.5]), "N >= 2"),
-    (dict(box=[0.0, 3.0]), "box must be finite and > 0"),
-    (dict(box=[-1.0, 3.0]), "box must be finite and > 0"),
-    (dict(box=[np.nan, 3.0]), "box must be finite and > 0"),
+    (dict(box=[0.0, 3.0]), "box must be > 0.0 everywhere; entry 0 is 0.0"),
+    (dict(box=[-1.0, 3.0]), "box must be > 0.0 everywhere; entry 0 is -1.0"),
+    (dict(box=[np.nan, 3.0]), "box must be finite; entry 0 is nan"),
     (dict(box=[1.0, 2.0, 3.0]), r"box must have shape \(2,\)"),
-    (dict(positions=[[0, 0, 0], [1, 1, 1]]), r"positions must have shape \(N, 2\)"),
+    (dict(positions=[[0, 0, 0], [1, 1, 1]]), r"positions must have shape \(any, 2\); got \(2, 3\)"),
     (dict(radii=[0.5, 0.5, 0.5]), r"radii must have shape"),
-    (dict(positions="abc"), "positions must be an array of numbers"),
+    (dict(positions="abc"), "positions must be an array of float64 numbers; got str .*'abc'"),
     (dict(meta={"f": object()}), "is not a JSON value"),
 ])
 def test_bad_input_named_errors(kwargs, match):
@@ -135,7 +135,7 @@ def test_malformed_npz(tmp_path):
     assert str(f) in str(info.value)
     g = tmp_path / "bad2.npz"
     np.savez(g, positions=np.zeros((3, 2)), radii=-np.ones(3), box=np.ones(2) * 5)
-    with pytest.raises(InvalidPackingError, match="radii must be finite and > 0"):
+    with pytest.raises(InvalidPackingError, match="bad2.npz: radii must be > 0.0 everywhere; entry 0 is -1.0"):
         load_packing(g)
     h = tmp_path / "notzip.npz"
     h.write_text("hello")

@@ -39,8 +39,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from polytope import Polytope
+from polytope.validation import check_array, readonly
 
-from ._checks import readonly
 from .contacts import check_forces
 from .errors import EmptyNetworkError, InvalidNetworkError
 
@@ -88,10 +88,7 @@ def checked_geometry(network):
                                 f"{particles.size} non-rattler particles: no force space")
     for name, arr, shape in (("branch", branch, (n_c, 2)), ("length", length, (n_c,)),
                              ("normal", normal, (n_c, 2))):
-        if arr.shape != shape:
-            raise InvalidNetworkError(f"network.{name} must have shape {shape}; got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise InvalidNetworkError(f"network.{name} contains non-finite values")
+        check_array(f"network.{name}", arr, shape=shape, error=InvalidNetworkError)
     if np.any(length <= 0):
         c = int(np.flatnonzero(length <= 0)[0])
         raise InvalidNetworkError(f"network.length[{c}] = {length[c]!r} is not positive")

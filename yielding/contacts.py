@@ -51,11 +51,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ._checks import check_real, readonly
+from polytope.validation import check_array, check_scalar, readonly
+
 from ._neighbours import candidate_pairs
 from ._potentials import POTENTIALS, pair_force
 from .errors import (ContactIndexError, DegenerateGeometryError, DuplicateContactError,
-                     InvalidContactsError, InvalidNetworkError, InvalidPackingError,
+                     InvalidContactsError, InvalidNetworkError, InvalidOptionError, InvalidPackingError,
                      InvalidTypeError, SelfContactError)
 from .packing import Packing
 
@@ -369,8 +370,8 @@ def _contact_range(packing: Packing, tol) -> tuple[float, str | None, float]:
     """Validated ``tol``, the packing's potential (or None) and its range factor ``lambda``."""
     if not isinstance(packing, Packing):
         raise InvalidTypeError(f"packing must be a yielding.Packing, got {type(packing).__name__}")
-    tol = check_real("tol", tol, "tol must be a relative tolerance in [0, 0.1), got tol={value!r}",
-                     lo=0.0, hi=0.1, hi_open=True)
+    tol = check_scalar("tol", tol, lo=0.0, hi=0.1, hi_open=True, error=InvalidOptionError,
+                       message="tol must be a relative tolerance in [0, 0.1), got tol={value!r}")
     potential = packing.meta.get("potential")
     if potential is not None and potential not in POTENTIALS:
         raise InvalidPackingError(
@@ -503,43 +504,14 @@ def contact_network(packing: Packing, *, remove_rattlers: bool = True,
 def check_forces(f, n_contacts: int) -> np.ndarray:
     """Validate contact-force magnitudes: real, finite, shape ``(n_contacts,)``.
 
-    Returns them as a float64 array; raises :class:`InvalidNetworkError`
-    naming the argument ``f`` and the offending value otherwise.
+    Returns them as a float64 array (not copied when already one); raises
+    :class:`InvalidNetworkError` naming the argument ``f`` and the offending
+    value otherwise (:func:`polytope.validation.check_array`).
     """
-    if np.iscomplexobj(f):
-        raise InvalidNetworkError(f"f must be real force magnitudes, got complex values {f!r:.80}")
-    try:
-        f = np.asarray(f, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise InvalidNetworkError(f"f must be an array of numbers, got {f!r:.80}") from e
-    if f.shape != (n_contacts,):
-        raise InvalidNetworkError(f"f must have shape ({n_contacts},), got {f.shape}")
-    if not np.all(np.isfinite(f)):
-        k = int(np.flatnonzero(~np.isfinite(f))[0])
-        raise InvalidNetworkError(f"f must be finite, got f[{k}] = {float(f[k])!r}")
-    return f
+    return check_array("f", f, shape=(n_contacts,), error=InvalidNetworkError)
 
 
 # ---------------------------------------------------------------- contacts you bring
-
-def _float_array(a, name: str, shape: tuple) -> np.ndarray:
-    """A private float64 copy of ``a`` with ``shape`` (-1: any length), finite."""
-    if np.iscomplexobj(a):
-        raise InvalidContactsError(f"{name} must be real numbers, got complex values {a!r:.80}")
-    try:
-        out = np.array(a, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise InvalidContactsError(f"{name} must be an array of numbers, got {a!r:.80}") from e
-    if out.ndim != len(shape) or any(s not in (-1, t) for s, t in zip(shape, out.shape)):
-        want = "(" + ", ".join("N" if s == -1 else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
-        raise InvalidContactsError(f"{name} must have shape {want}, got shape {out.shape}")
-    bad = ~np.isfinite(out)
-    if bad.any():
-        k = np.argwhere(bad)[0]
-        idx = int(k[0]) if out.ndim else ()
-        raise InvalidContactsError(f"{name} must be finite: {name}[{idx}] = {out[idx]!r}")
-    return out
-
 
 def _index_array(a, name: str, n: int, ndim: int) -> np.ndarray:
     """Integer indices (int64) with ``ndim`` dims; integral floats accepted."""
@@ -583,12 +555,9 @@ def _canonical_pairs(pairs: np.ndarray) -> np.ndarray:
 def _checked_box(box) -> np.ndarray | None:
     if box is None:
         return None
-    b = _float_array(box, "box", (2,) if np.ndim(box) else ())
-    if b.ndim == 0:
-        b = np.array([b, b])
-    if np.any(b <= 0):
-        raise InvalidContactsError(f"box must be > 0, got box = {b.tolist()}")
-    return b
+    b = check_array("box", box, shape=(2,) if np.ndim(box) else (), lo=0.0, lo_open=True, copy=True,
+                    error=InvalidContactsError)
+    return np.array([b, b]) if b.ndim == 0 else b
 
 
 def _branch_vectors(pos, pairs, radii, box):
@@ -623,13 +592,11 @@ def _boundary_indices(boundary, n: int) -> np.ndarray:
 
 def _network_from_contacts(positions, pairs, radii, box, boundary, remove_rattlers) -> ContactNetwork:
     """Validate the inputs of :meth:`ContactNetwork.from_contacts` and build the network."""
-    pos = _float_array(positions, "positions", (-1, 2))
+    pos = check_array("positions", positions, shape=(None, 2), copy=True, error=InvalidContactsError)
     n = pos.shape[0]
     if radii is not None:
-        radii = _float_array(radii, "radii", (n,))
-        if np.any(radii <= 0):
-            k = int(np.flatnonzero(radii <= 0)[0])
-            raise InvalidContactsError(f"radii must be > 0: radii[{k}] = {radii[k]!r}")
+        radii = check_array("radii", radii, shape=(n,), lo=0.0, lo_open=True, copy=True,
+                            error=InvalidContactsError)
     box = _checked_box(box)
     pairs = _canonical_pairs(_index_array(pairs, "pairs", n, 2))
     bnd = _boundary_indices(boundary, n)
@@ -679,13 +646,11 @@ def contact_pairs(positions, radii, *, box=None, tol: float = DEFAULT_TOL) -> np
     >>> contact_pairs([[0.0, 0.0], [1.0, 0.0], [3.0, 0.0]], [0.5, 0.5, 0.5]).tolist()
     [[0, 1]]
     """
-    tol = check_real("tol", tol, "tol must be a relative tolerance in [0, 0.1), got tol={value!r}",
-                     lo=0.0, hi=0.1, hi_open=True)
-    pos = _float_array(positions, "positions", (-1, 2))
-    r = _float_array(radii, "radii", (pos.shape[0],))
-    if np.any(r <= 0):
-        raise InvalidContactsError(f"radii must be > 0: radii[{int(np.flatnonzero(r <= 0)[0])}] "
-                                   f"= {r[r <= 0][0]!r}")
+    tol = check_scalar("tol", tol, lo=0.0, hi=0.1, hi_open=True, error=InvalidOptionError,
+                       message="tol must be a relative tolerance in [0, 0.1), got tol={value!r}")
+    pos = check_array("positions", positions, shape=(None, 2), copy=True, error=InvalidContactsError)
+    r = check_array("radii", radii, shape=(pos.shape[0],), lo=0.0, lo_open=True, copy=True,
+                    error=InvalidContactsError)
     box = _checked_box(box)
     reach = 2.0 * r.max() * (1.0 + tol) if r.size else 0.0
     if box is not None:

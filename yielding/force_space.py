@@ -21,8 +21,8 @@ from __future__ import annotations
 import numpy as np
 
 from polytope import Polytope
+from polytope.validation import check_array, check_scalar
 
-from ._checks import check_real
 from .balance import constrained_space, force_space_free_shear, stress_rows_dense
 from .errors import InfeasibleStressError, InvalidStressError
 from .yield_stress import yield_stress
@@ -55,16 +55,7 @@ def force_space_stress(network, sigma) -> Polytope:
     InvalidStressError
         ``sigma`` is not a finite symmetric (2, 2) array.
     """
-    if np.iscomplexobj(sigma):   # the cast would drop the imaginary part silently
-        raise InvalidStressError(f"sigma must be real; got complex values {sigma!r}")
-    try:
-        s = np.array(sigma, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise InvalidStressError(f"sigma must be a (2, 2) array of floats; got {sigma!r}") from e
-    if s.shape != (2, 2):
-        raise InvalidStressError(f"sigma must have shape (2, 2); got {s.shape}")
-    if not np.all(np.isfinite(s)):
-        raise InvalidStressError(f"sigma must be finite; got {s.tolist()}")
+    s = check_array("sigma", sigma, shape=(2, 2), copy=True, error=InvalidStressError)
     if abs(s[0, 1] - s[1, 0]) > 1e-12 * max(np.abs(s).max(), np.finfo(float).tiny):
         raise InvalidStressError(f"sigma must be symmetric (frictionless grains carry no "
                                  f"torque); got sigma_xy = {s[0, 1]!r}, sigma_yx = {s[1, 0]!r}")
@@ -186,8 +177,8 @@ def force_space(network, tau, *, interval=None, backend: str = "highs") -> Polyt
     ...
     yielding.errors.InfeasibleStressError: tau = 0.9 is outside the feasible interval ...
     """
-    t = check_real("tau", tau, "tau must be a finite real number; got {value!r} ({type})",
-                   error=InvalidStressError)
+    t = check_scalar("tau", tau, error=InvalidStressError,
+                     message="tau must be a finite real number; got {value!r} ({type})")
     if interval is None:
         interval = yield_stress(network, backend=backend)
     lo, hi = checked_interval(interval, network)

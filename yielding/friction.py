@@ -65,6 +65,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -72,8 +73,8 @@ import scipy.sparse as sp
 
 from polytope import Polytope
 from polytope.lp import LPStatus, solve_lp
+from polytope.validation import check_array, check_scalar, readonly
 
-from ._checks import check_real, readonly
 from .balance import balance_blocks, checked_geometry, force_balance_matrix, stress_rows_dense
 from .errors import (EmptyForceSpaceError, InfeasibleStressError, InvalidNetworkError,
                      InvalidOptionError, InvalidStressError)
@@ -94,15 +95,10 @@ MOBILISED_EPS = 1e-3
 
 def _checked_mu(mu) -> float:
     """``mu`` as a float in ``[0, inf]`` (inf allowed; NaN, negative, non-real refused)."""
-    if isinstance(mu, (bool, np.bool_)) or isinstance(mu, (str, bytes)) or np.iscomplexobj(mu):
-        raise InvalidOptionError(f"mu must be a real friction coefficient in [0, inf]; got {mu!r}")
-    try:
-        m = float(mu)
-    except (TypeError, ValueError) as e:
-        raise InvalidOptionError(f"mu must be a real friction coefficient in [0, inf]; got {mu!r}") from e
-    if math.isnan(m) or m < 0:
-        raise InvalidOptionError(f"mu must be a friction coefficient in [0, inf]; got mu = {mu!r}")
-    return m
+    if isinstance(mu, numbers.Real) and not isinstance(mu, (bool, np.bool_)) and mu == math.inf:
+        return math.inf     # no sliding at all; check_scalar takes finite numbers only
+    return check_scalar("mu", mu, lo=0.0, error=InvalidOptionError,
+                        message="mu must be a real friction coefficient in [0, inf]; got mu = {value!r}")
 
 
 def contact_levers(network) -> tuple[np.ndarray, np.ndarray]:
@@ -142,10 +138,8 @@ def contact_levers(network) -> tuple[np.ndarray, np.ndarray]:
             "network.radii is None: torques need the grains' radii (the lever arm of each "
             "tangential force); build the network from a packing or pass radii= to "
             "ContactNetwork.from_contacts")
-    r = np.asarray(radii, dtype=np.float64)
-    n_total = int(network.n_total)
-    if r.shape != (n_total,) or not np.all(np.isfinite(r)) or np.any(r <= 0):
-        raise InvalidNetworkError(f"network.radii must be ({n_total},) finite and > 0; got shape {r.shape}")
+    r = check_array("network.radii", radii, shape=(int(network.n_total),), lo=0.0, lo_open=True,
+                    error=InvalidNetworkError)
     pairs = np.asarray(network.pairs)
     ri, rj = r[pairs[:, 0]], r[pairs[:, 1]]
     a_i, a_j = 0.5 * (length + ri - rj), 0.5 * (length + rj - ri)
@@ -454,8 +448,8 @@ def frictional_force_space(network, tau, mu, *, interval=None, backend: str = "h
     True
     """
     mu = _checked_mu(mu)
-    t = check_real("tau", tau, "tau must be a finite real number; got {value!r} ({type})",
-                   error=InvalidStressError)
+    t = check_scalar("tau", tau, error=InvalidStressError,
+                     message="tau must be a finite real number; got {value!r} ({type})")
     if interval is None:
         interval = frictional_yield_stress(network, mu, backend=backend)
     lo, hi = _interval_of(interval, network, mu)
@@ -643,7 +637,8 @@ def frictional_yield_stress(network, mu, *, backend: str = "highs", strict: bool
     [0.4617, 0.8707]
     """
     mu = _checked_mu(mu)
-    zero_tol = check_real("zero_tol", zero_tol, "{name} must be a finite number >= 0; got {value!r}", lo=0.0)
+    zero_tol = check_scalar("zero_tol", zero_tol, lo=0.0, error=InvalidOptionError,
+                            message="{name} must be a finite number >= 0; got {value!r}")
     A, b, c_xy = _system(network, mu)
     F = Polytope(A, b)
     n_c = int(np.asarray(network.pairs).shape[0])

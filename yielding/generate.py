@@ -49,10 +49,11 @@ import time
 
 import numpy as np
 
+from polytope.validation import check_scalar
+
 from ._fire import ALPHA0, REBUILD, fire_block, stiffness_bound
 from ._fire import MAX_STEPS as FIRE_MAX_STEPS
 from ._fire import UNJAMMED as FIRE_UNJAMMED
-from ._checks import check_real
 from ._neighbours import candidate_pairs
 from ._potentials import POTENTIALS
 from .contacts import contact_network
@@ -162,20 +163,21 @@ _REAL = "{name} must be a real number, got {name}={value!r} ({type})"
 
 def _check_arguments(N, z, phi, potential, z_tol):
     """Validated ``(N, z, phi, z_tol)``; the message names the argument and its value."""
-    N = check_real("N", N, f"N must be an integer >= {MIN_N}, got N={{value!r}}",
-                   kind="int", lo=MIN_N)
+    N = check_scalar("N", N, kind="int", lo=MIN_N, error=InvalidOptionError,
+                     message=f"N must be an integer >= {MIN_N}, got N={{value!r}}")
     if not isinstance(potential, str) or potential not in POTENTIALS:
         raise InvalidOptionError(f"potential must be one of {sorted(POTENTIALS)}, got potential={potential!r}")
     if (z is None) == (phi is None):
         raise InvalidOptionError(f"give exactly one of z and phi, got z={z!r}, phi={phi!r}")
     if z is not None:
-        z = check_real("z", z, "z must be a finite coordination number in (0, 12), got z={value!r}",
-                       type_message=_REAL, lo=0.0, hi=12.0, lo_open=True, hi_open=True)
+        z = check_scalar("z", z, lo=0.0, hi=12.0, lo_open=True, hi_open=True, error=InvalidOptionError,
+                         message="z must be a finite coordination number in (0, 12), got z={value!r}",
+                         type_message=_REAL)
     if phi is not None:
-        phi = check_real("phi", phi, "phi must be finite and > 0, got phi={value!r}",
-                         type_message=_REAL, lo=0.0, lo_open=True)
-    z_tol = check_real("z_tol", z_tol, "z_tol must be > 0, got z_tol={value!r}",
-                       type_message=_REAL, lo=0.0, lo_open=True)
+        phi = check_scalar("phi", phi, lo=0.0, lo_open=True, error=InvalidOptionError,
+                           message="phi must be finite and > 0, got phi={value!r}", type_message=_REAL)
+    z_tol = check_scalar("z_tol", z_tol, lo=0.0, lo_open=True, error=InvalidOptionError,
+                         message="z_tol must be > 0, got z_tol={value!r}", type_message=_REAL)
     return N, z, phi, z_tol
 
 

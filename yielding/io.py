@@ -88,7 +88,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._checks import readonly
+from polytope.validation import check_array, readonly
+
 from .errors import InvalidFileError, InvalidNetworkError, InvalidOptionError, InvalidPackingError
 from .packing import Packing
 
@@ -458,11 +459,9 @@ def _box_of(path, box) -> np.ndarray:
     if box is None:
         raise InvalidFileError(path, None, "the file holds no box: pass box=(Lx, Ly) "
                                            "(or add a '# box Lx Ly' line)")
-    b = np.array(box, dtype=np.float64)
+    b = check_array("box", box, lo=0.0, lo_open=True, copy=True, error=InvalidOptionError)
     b = np.array([b, b]) if b.ndim == 0 else b
-    if b.shape != (2,) or not np.all(np.isfinite(b)) or np.any(b <= 0):
-        raise InvalidOptionError(f"box must be (Lx, Ly), finite and > 0; got box={box!r}")
-    return b
+    return check_array("box", b, shape=(2,), error=InvalidOptionError)
 
 
 def _sorted_by_id(path, line, ids, *arrays):
@@ -869,17 +868,11 @@ def _network_forces(network, forces) -> tuple[np.ndarray, tuple]:
         np.asarray(network.phi)
     except (AttributeError, IndexError) as e:
         raise InvalidNetworkError(f"network must be a ContactNetwork, got {type(network).__name__}") from e
-    if np.iscomplexobj(forces):
-        raise InvalidNetworkError("forces must be real force magnitudes, got complex values")
-    try:
-        f = np.asarray(forces, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise InvalidNetworkError(f"forces must be an array of numbers, got {forces!r:.80}") from e
+    f = check_array("forces", forces, finite=False, error=InvalidNetworkError)
     if f.ndim not in (1, 2, 3) or f.shape[-1] != n:
         raise InvalidNetworkError(f"forces must have shape (chains, k, {n}), (k, {n}) or ({n},) for "
                                   f"a network of {n} contacts; got shape {f.shape}")
-    if not np.all(np.isfinite(f)):
-        raise InvalidNetworkError("forces must be finite")
+    f = check_array("forces", f, error=InvalidNetworkError)
     return f.reshape(-1, n), f.shape[:-1]
 
 

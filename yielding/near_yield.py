@@ -26,8 +26,8 @@ from polytope.errors import ConvergenceWarning
 from polytope.sampling import KERNELS, build_geometry
 from polytope.sampling.face_rounding import (face_directions, face_rounding, face_starts,
                                              transversal_scale)
+from polytope.validation import check_scalar
 
-from ._checks import check_real
 from .balance import force_space_free_shear
 from .errors import InfeasibleStressError, InvalidOptionError, InvalidStressError
 from .force_space import checked_interval, force_space
@@ -144,10 +144,10 @@ def near_yield_setup(network, tau, *, interval, chains: int = 4, face=None, rng=
     ['P', 'method']
     """
     rng = np.random.default_rng(rng)
-    chains = check_real("chains", chains, "chains must be a positive integer; got {value!r}",
-                        kind="int", lo=1, error=InvalidOptionError)
-    t = check_real("tau", tau, "tau must be a finite real number; got {value!r} ({type})",
-                   error=InvalidStressError)
+    chains = check_scalar("chains", chains, kind="int", lo=1, error=InvalidOptionError,
+                          message="chains must be a positive integer; got {value!r}")
+    t = check_scalar("tau", tau, error=InvalidStressError,
+                     message="tau must be a finite real number; got {value!r} ({type})")
     lo, hi = checked_interval(interval, network)
     if t == hi or t == lo:
         raise InfeasibleStressError(t, lo, hi, "near_yield_setup needs tau inside the interval: at an "

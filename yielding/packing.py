@@ -24,7 +24,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ._checks import readonly
+from polytope.validation import check_array, readonly
+
 from .errors import InvalidPackingError
 
 __all__ = ["Packing"]
@@ -152,45 +153,25 @@ def _normalised_fields(positions, radii, box, meta) -> dict[str, Any]:
     bad value), positions wrapped into the box, every array read-only, and
     meta as a read-only mapping of JSON values.
     """
-    pos = _as_float_array(positions, "positions")
-    radii = _as_float_array(radii, "radii")
-    box = _as_float_array(box, "box")
+    def arr(name, value, **kw):
+        return check_array(name, value, error=InvalidPackingError, **kw)
+
+    # every argument converted first (a non-number anywhere is named before any shape)
+    pos = arr("positions", positions, finite=False, copy=True)
+    radii = arr("radii", radii, finite=False, copy=True)
+    box = arr("box", box, finite=False, copy=True)
     if box.ndim == 0:
         box = np.array([box, box], dtype=np.float64)
-    if box.shape != (2,):
-        raise InvalidPackingError(f"box must have shape (2,) (Lx, Ly), got shape {box.shape}")
-    if not np.all(np.isfinite(box)) or np.any(box <= 0):
-        raise InvalidPackingError(f"box must be finite and > 0, got box = {box.tolist()}")
-    if pos.ndim != 2 or pos.shape[1] != 2:
-        raise InvalidPackingError(f"positions must have shape (N, 2), got shape {pos.shape}")
+    box = arr("box", box, shape=(2,), lo=0.0, lo_open=True)
+    pos = arr("positions", pos, shape=(None, 2), finite=False)
     n = pos.shape[0]
     if n < 2:
         raise InvalidPackingError(f"a packing needs N >= 2 disks, got N = {n}")
-    if radii.shape != (n,):
-        raise InvalidPackingError(
-            f"radii must have shape (N,) = ({n},) to match positions, got shape {radii.shape}")
-    bad = np.flatnonzero(~np.all(np.isfinite(pos), axis=1))
-    if bad.size:
-        raise InvalidPackingError(
-            f"positions must be finite: positions[{bad[0]}] = {pos[bad[0]].tolist()} "
-            f"({bad.size} non-finite rows)")
-    bad = np.flatnonzero(~np.isfinite(radii) | ~(radii > 0))
-    if bad.size:
-        raise InvalidPackingError(
-            f"radii must be finite and > 0: radii[{bad[0]}] = {float(radii[bad[0]])!r} "
-            f"({bad.size} bad values)")
+    radii = arr("radii", radii, shape=(n,), finite=False)
+    pos = arr("positions", pos)
+    radii = arr("radii", radii, lo=0.0, lo_open=True)
     wrapped = np.mod(pos, box)
     # np.mod of a tiny negative number can round to exactly L.
     wrapped[wrapped >= box] = 0.0
     return {"positions": readonly(wrapped), "radii": readonly(radii.copy()),
             "box": readonly(box.copy()), "meta": _normalise_meta(meta)}
-
-
-def _as_float_array(a, name: str) -> np.ndarray:
-    # complex input would be cast with only a ComplexWarning: a silent wrong number
-    if np.iscomplexobj(a):
-        raise InvalidPackingError(f"{name} must be real numbers, got complex values {a!r:.80}")
-    try:
-        return np.array(a, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise InvalidPackingError(f"{name} must be an array of numbers, got {a!r:.80}") from e

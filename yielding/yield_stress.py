@@ -37,8 +37,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from polytope.lp import LPStatus
+from polytope.validation import check_scalar, readonly
 
-from ._checks import check_real, readonly
 from .balance import constrained_space, force_space_free_shear, stress_rows_dense
 from .contacts import check_forces
 from .errors import EmptyForceSpaceError, InvalidOptionError, YieldingWarning
@@ -218,8 +218,9 @@ def _normal_stress_difference_range(network, backend) -> str:
 def _check_options(zero_tol, cross_check_rtol, cross_check) -> tuple[float, float]:
     """Validated ``zero_tol`` and ``cross_check_rtol`` (the backends are checked by the LPs)."""
     message = "{name} must be a finite non-negative number; got {value!r}"
-    zero_tol = check_real("zero_tol", zero_tol, message, lo=0.0)
-    cross_check_rtol = check_real("cross_check_rtol", cross_check_rtol, message, lo=0.0)
+    zero_tol = check_scalar("zero_tol", zero_tol, lo=0.0, error=InvalidOptionError, message=message)
+    cross_check_rtol = check_scalar("cross_check_rtol", cross_check_rtol, lo=0.0,
+                                    error=InvalidOptionError, message=message)
     if isinstance(cross_check, str):
         raise InvalidOptionError(f"cross_check must be a sequence of backend names, e.g. "
                                  f"('scipy',); got the string {cross_check!r}")
