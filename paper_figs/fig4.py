@@ -5,7 +5,7 @@ r"""Fig. 4: size of the force space and yielding.
 slice of F (balanced repulsive networks with sigma_xx = sigma_yy = 1/2, tau
 free) of one packing, through an interior point of F_0 and the LP vertex
 that carries tau_m, cut by constant-tau planes into the polygons F_tau of
-that slice (:class:`SliceTask`, :func:`force_space_slice`); (c) L_m against
+that slice (:class:`SliceTask`, :func:`yielding.force_space_slice`); (c) L_m against
 ``sqrt(N (z - 4))``; (d) tau_m (ellipse fit, and the exact LP value) against
 ``2 (z - 4)/z``; (e) z_eff(tau).  Points of an ensemble that did not
 converge are drawn hollow without error bars; the legends give the reached
@@ -118,61 +118,19 @@ class SliceTask(PackingBoundTask):
         import time
 
         t0, c0 = time.perf_counter(), time.process_time()
-        out = force_space_slice(payload, self.n_cuts, rng=self.seed)
+        out = slice_payload(payload, self.n_cuts, rng=self.seed)
         out.update(cpu_time=time.process_time() - c0, wall_time=time.perf_counter() - t0)
         return out
 
 
-def _fixed_stress_directions(net, free, rng, k=2):
-    """``k`` orthonormal directions (n_contacts, k) on the free coordinates along which force
-    balance and all three stress components stay fixed (projections of random vectors onto
-    the null space of those rows, by sparse least squares)."""
-    import numpy as np
-    import scipy.sparse as sp
-    from scipy.sparse.linalg import lsqr
-    from yielding import force_balance_matrix, stress_rows
-
-    M = sp.vstack([force_balance_matrix(net), stress_rows(net)], format="csr")[:, free]
-    D = []
-    for _ in range(k):
-        r = rng.standard_normal(int(free.sum()))
-        for _ in range(2):      # twice: the second pass removes what lsqr left
-            y = lsqr(M.T, r, atol=1e-14, btol=1e-14, iter_lim=20 * M.shape[0])[0]
-            r = r - M.T @ y
-            for d in D:
-                r = r - (d @ r) * d
-        D.append(r / np.linalg.norm(r))
-    out = np.zeros((free.size, k))
-    out[free] = np.stack(D, axis=1)
-    return out, float(np.abs(M @ out[free]).max())
-
-
-def _polygon(a, c):
-    """Vertices (k, 2) in counter-clockwise order of ``{y : a y + c >= 0}`` (empty if none)."""
-    import numpy as np
-    from scipy.optimize import linprog
-    from scipy.spatial import ConvexHull, HalfspaceIntersection
-
-    norm = np.linalg.norm(a, axis=1)
-    keep = norm > 1e-12
-    a, c, norm = a[keep], c[keep], norm[keep]
-    # Chebyshev centre: max r s.t. a y + c >= r |a|
-    res = linprog([0, 0, -1], A_ub=np.c_[-a, norm], b_ub=c, bounds=[(None, None)] * 2 + [(0, None)],
-                  method="highs")
-    if res.status != 0 or res.x[2] <= 1e-9 * max(1.0, float(np.abs(c).max())):
-        return np.zeros((0, 2))
-    hs = HalfspaceIntersection(np.c_[-a, -c], res.x[:2])
-    v = hs.intersections
-    return v[ConvexHull(v).vertices]
-
-
-def force_space_slice(payload, n_cuts: int = SLICE_CUTS, *, rng=None) -> dict:
-    """Polygons of a 3D slice of F at ``n_cuts`` tau from tau_0 to tau_m (see :class:`SliceTask`).
+def slice_payload(payload, n_cuts: int = SLICE_CUTS, *, rng=None) -> dict:
+    """Panel (b)'s slice of a packing payload (:func:`yielding.force_space_slice`), flat.
 
     Parameters
     ----------
     payload : dict
-        A packing payload (:func:`paper_figs.workers.run_packing_task`).
+        A packing payload (:func:`paper_figs.workers.run_packing_task`): its
+        network, yield interval and the LP vertex at tau_m.
     n_cuts : int
     rng : seed or Generator
         Picks the two in-plane directions.
@@ -191,7 +149,6 @@ def force_space_slice(payload, n_cuts: int = SLICE_CUTS, *, rng=None) -> dict:
 
     from .codecs import network_from_payload
 
-    rng = np.random.default_rng(rng)
     v_m = payload.get("f_at_tau_max")
     tau_min, tau_m = float(payload["tau_min"]), float(payload["tau_max"])
     base = dict(tau_m=tau_m, z=float(payload["z_reached"]), n_contacts=int(payload["n_contacts"]))
@@ -199,42 +156,12 @@ def force_space_slice(payload, n_cuts: int = SLICE_CUTS, *, rng=None) -> dict:
         return dict(base, available=0, tau=np.zeros(0), t=np.zeros(0), offsets=np.zeros(1, int),
                     u=np.zeros(0), w=np.zeros(0), rms_radius=np.zeros(0), tau_0=float("nan"),
                     residual=float("nan"))
-    net = network_from_payload(payload)
-    tau0 = 0.0 if tau_min < 0.0 < tau_m else 0.5 * (tau_min + tau_m)
-    hull = yielding.force_space(net, tau0, interval=(tau_min, tau_m)).hull
-    x0, v_m = np.asarray(hull.x0, float), np.asarray(v_m, float)
-    D, resid = _fixed_stress_directions(net, np.asarray(hull.free, bool), rng)
-    ts = np.linspace(0.0, 1.0, int(n_cuts))
-    polys = [_polygon(D, x0 + t * (v_m - x0)) if t < 1 else np.zeros((1, 2)) for t in ts]
-    polys = [p if len(p) else np.zeros((1, 2)) for p in polys]   # a cut too thin to resolve: a point
-    offsets = np.r_[0, np.cumsum([len(p) for p in polys])]
-    V = np.concatenate(polys)
-    return dict(base, available=1, tau=tau0 + ts * (tau_m - tau0), t=ts, offsets=offsets, u=V[:, 0],
-                w=V[:, 1], rms_radius=np.array([_rms_radius(p) for p in polys]), tau_0=tau0,
-                residual=resid)
-
-
-def _rms_radius(p) -> float:
-    """RMS distance from the centroid over the area of a convex polygon (0 for a point)."""
-    import numpy as np
-
-    if len(p) < 3:
-        return 0.0
-    c0 = p.mean(axis=0)
-    tot_a = tot_m = 0.0
-    cen = np.zeros(2)
-    tris = [(c0, p[i], p[(i + 1) % len(p)]) for i in range(len(p))]
-    for a, b, c in tris:
-        ar = 0.5 * abs((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
-        tot_a += ar
-        cen += ar * (a + b + c) / 3
-    cen /= tot_a
-    for a, b, c in tris:
-        ar = 0.5 * abs((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
-        q = [a - cen, b - cen, c - cen]
-        # second moment of a triangle about the origin: A/6 (sum |q_i|^2 + sum_i<j q_i.q_j)
-        tot_m += ar / 6 * (sum(x @ x for x in q) + q[0] @ q[1] + q[1] @ q[2] + q[0] @ q[2])
-    return float(np.sqrt(tot_m / tot_a))
+    sl = yielding.force_space_slice(network_from_payload(payload), (tau_min, tau_m), int(n_cuts),
+                                    vertex=np.asarray(v_m, float), rng=rng)
+    V = sl.vertices
+    return dict(base, available=1, tau=np.array(sl.tau), t=np.array(sl.t), offsets=sl.offsets,
+                u=V[:, 0], w=V[:, 1], rms_radius=np.array(sl.rms_radius), tau_0=sl.tau_0,
+                residual=sl.residual)
 
 
 def slice_table(p) -> "object":

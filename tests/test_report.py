@@ -1,8 +1,6 @@
 """Tests of the report (tidy CSVs, the claims table, the environment block), the figure
 helpers (P(f) shape, the force-space slice of Fig. 4b, hollow unconverged points)."""
 
-import math
-
 import numpy as np
 import pandas as pd
 import pytest
@@ -82,34 +80,30 @@ def packing64():
     return run_packing_task(PackingTask(64, 5.0, 0))
 
 
-def test_force_space_slice_polygons_are_networks_of_f_tau_shrinking_to_the_vertex(packing64):
-    """Every polygon vertex is a repulsive balanced network carrying tau of its cut (checked
-    against the stress tensor), and the cuts shrink to the LP vertex at tau_m."""
+def test_slice_payload_is_the_yielding_slice_of_the_packing_flattened(packing64):
+    """The task's payload holds yielding.force_space_slice of the payload's network, interval and
+    vertex, bit for bit, and its table one row per cut (the physics: tests/test_slice.py)."""
     import yielding
     from paper_figs.codecs import network_from_payload
 
-    p = fig4.force_space_slice(packing64, 7, rng=3)
+    p = fig4.slice_payload(packing64, 7, rng=3)
     assert p["available"] == 1 and p["residual"] < 1e-9
-    net = network_from_payload(packing64)
-    B = yielding.force_balance_matrix(net)
-    # rebuild the networks of the vertices from the same construction
-    hull = yielding.force_space(net, p["tau_0"], interval=(packing64["tau_min"], packing64["tau_max"])).hull
-    D, _ = fig4._fixed_stress_directions(net, np.asarray(hull.free, bool), np.random.default_rng(3))
-    x0, vm = np.asarray(hull.x0), np.asarray(packing64["f_at_tau_max"])
-    off = p["offsets"]
-    for k, t in enumerate(p["t"]):
-        for u, w in zip(p["u"][off[k]:off[k + 1]], p["w"][off[k]:off[k + 1]]):
-            x = x0 + t * (vm - x0) + u * D[:, 0] + w * D[:, 1]
-            assert x.min() >= -1e-7
-            assert np.abs(B @ x).max() < 1e-8
-            s = yielding.stress_tensor(net, x)
-            assert s[0, 0] == pytest.approx(0.5, abs=1e-8) and s[1, 1] == pytest.approx(0.5, abs=1e-8)
-            assert 2 * s[0, 1] == pytest.approx(p["tau"][k], abs=1e-8)
-    r = p["rms_radius"]
-    assert r[0] > 0 and r[-1] == 0.0 and r[-2] < r[0]
+    sl = yielding.force_space_slice(network_from_payload(packing64),
+                                    (packing64["tau_min"], packing64["tau_max"]), 7,
+                                    vertex=packing64["f_at_tau_max"], rng=3)
+    np.testing.assert_array_equal(p["offsets"], sl.offsets)
+    np.testing.assert_array_equal(np.c_[p["u"], p["w"]], sl.vertices)
+    np.testing.assert_array_equal(p["tau"], sl.tau)
+    np.testing.assert_array_equal(p["rms_radius"], sl.rms_radius)
+    assert (p["tau_0"], p["tau_m"], p["n_contacts"]) == (sl.tau_0, packing64["tau_max"], packing64["n_contacts"])
     assert p["tau"][-1] == pytest.approx(packing64["tau_max"])
     tab = fig4.slice_table(p)
-    assert list(tab["n_vertices"]) == list(np.diff(off)) and tab["tau_over_tau_m"].iloc[-1] == pytest.approx(1)
+    assert list(tab["n_vertices"]) == list(np.diff(p["offsets"])) and tab["tau_over_tau_m"].iloc[-1] == pytest.approx(1)
+
+
+def test_slice_payload_without_a_vertex_is_unavailable(packing64):
+    p = fig4.slice_payload(dict(packing64, f_at_tau_max=None), 7, rng=3)
+    assert p["available"] == 0 and p["offsets"].tolist() == [0] and fig4.slice_table(p).empty
 
 
 def test_slice_task_is_keyed_on_its_packing_and_cuts():
@@ -121,13 +115,6 @@ def test_slice_task_is_keyed_on_its_packing_and_cuts():
     assert t.packing == PackingTask.of(cfg, fig4.slice_z(cfg)) and t.packing_key == t.packing.key
     assert t.inputs()["kind"] == "force_space_slice"
     assert fig4.SliceTask(t.packing, t.n_cuts + 1, t.seed).key != t.key
-
-
-def test_rms_radius_of_a_square_and_a_point():
-    sq = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
-    # square of side 2: the second moment about the centre is (a^2 + a^2)/12 with a = 2
-    assert fig4._rms_radius(sq) == pytest.approx(math.sqrt(8 / 12))
-    assert fig4._rms_radius(np.zeros((1, 2))) == 0.0
 
 
 # --------------------------------------------------------------------- hollow points

@@ -10,6 +10,7 @@ balance       force-balance matrix, stress rows, the force space F
 interval_lp   the two LPs of a feasible stress interval: solve, re-solve, polish, classify
 yield_stress  the exact feasible interval [tau_min, tau_max] (two LPs over F)
 force_space   the force spaces F_tau at a given shear stress
+slice         a 3D slice of F cut into the polygons F_tau, from tau_0 to tau_m
 io            every file format: packings (npz, text, LAMMPS dumps, extxyz, CSV, x y r) and force networks
 """
 
@@ -19,6 +20,7 @@ from .contacts import ContactNetwork, contact_network, contact_pairs
 from .balance import force_balance_matrix, force_space_free_shear, stress_rows, stress_tensor
 from .yield_stress import YieldStress, yield_stress
 from .force_space import force_space, force_space_stress
+from .slice import ForceSpaceSlice, force_space_slice
 from .io import ForceNetworks, load_packing, read_networks, read_packing, write_networks, write_packing
 from .friction import (FrictionalForceSpace, FrictionalYieldStress, FrictionDimension, friction_dimension,
                        frictional_force_space, frictional_stress_tensor, frictional_yield_stress,
@@ -37,6 +39,8 @@ __all__ = [
     "force_space",
     "force_space_free_shear",
     "force_space_stress",
+    "force_space_slice",
+    "ForceSpaceSlice",
     "yield_stress",
     "YieldStress",
     "read_packing",
