@@ -27,7 +27,7 @@ from .balance import constrained_space, force_space_free_shear, stress_rows_dens
 from .errors import InfeasibleStressError, InvalidStressError
 from .yield_stress import yield_stress
 
-__all__ = ["force_space", "force_space_stress"]
+__all__ = ["force_space", "force_space_stress", "checked_interval"]
 
 
 def force_space_stress(network, sigma) -> Polytope:
@@ -65,6 +65,31 @@ def force_space_stress(network, sigma) -> Polytope:
 
 
 def checked_interval(interval, network) -> tuple[float, float]:
+    """``(tau_min, tau_max)`` of a feasible interval given for `network`, validated.
+
+    Parameters
+    ----------
+    interval : YieldStress or (float, float)
+        A result of :func:`yielding.yield_stress` (refused when it has another
+        number of contacts than `network`) or a pair, trusted as given.
+    network : ContactNetwork
+
+    Returns
+    -------
+    (float, float)
+        Finite, ``tau_min <= tau_max``.
+
+    Raises
+    ------
+    InvalidStressError
+        Not a YieldStress or a pair of finite numbers in order, or the
+        interval of another network.
+
+    Examples
+    --------
+    >>> checked_interval((-0.25, 0.5), None)
+    (-0.25, 0.5)
+    """
     if hasattr(interval, "tau_min") and hasattr(interval, "tau_max"):
         n_c = getattr(interval, "n_contacts", None)
         if n_c is not None and n_c != int(np.asarray(network.pairs).shape[0]):
@@ -177,6 +202,15 @@ def force_space(network, tau, *, interval=None, backend: str = "highs") -> Polyt
     ...
     yielding.errors.InfeasibleStressError: tau = 0.9 is outside the feasible interval ...
     """
+    t, lo, hi = _feasible_tau(network, tau, interval, backend)
+    if t == hi or t == lo:
+        return _end_point_face(network, "max" if t == hi else "min")
+    rows = stress_rows_dense(network)
+    return constrained_space(network, rows, np.array([0.5, 0.5, 0.5 * t]))
+
+
+def _feasible_tau(network, tau, interval, backend) -> tuple[float, float, float]:
+    """``(tau, tau_min, tau_max)``: tau validated and inside the interval (solved if not given)."""
     t = check_scalar("tau", tau, error=InvalidStressError,
                      message="tau must be a finite real number; got {value!r} ({type})")
     if interval is None:
@@ -184,12 +218,15 @@ def force_space(network, tau, *, interval=None, backend: str = "highs") -> Polyt
     lo, hi = checked_interval(interval, network)
     if t < lo or t > hi:
         raise InfeasibleStressError(t, lo, hi)
-    if t == hi or t == lo:
-        # At an end point F_tau is the optimal face of max / min sigma_xy over
-        # F. Posing sigma_xy = t/2 instead leaves a sliver as thick as the
-        # rounding error of t, through which coordinates that vanish on the
-        # face stay far from zero: no tolerance decides that face (see Notes).
-        F, c_xy = force_space_free_shear(network)
-        return F.optimal_face(c_xy, sense="max" if t == hi else "min").face
-    rows = stress_rows_dense(network)
-    return constrained_space(network, rows, np.array([0.5, 0.5, 0.5 * t]))
+    return t, lo, hi
+
+
+def _end_point_face(network, sense: str) -> Polytope:
+    """F_tau at an end of the interval: the optimal face of max / min sigma_xy over F.
+
+    Posing sigma_xy = tau/2 instead leaves a sliver as thick as the rounding
+    error of tau, through which coordinates that vanish on the face stay far
+    from zero: no tolerance decides that face (see :func:`force_space`, Notes).
+    """
+    F, c_xy = force_space_free_shear(network)
+    return F.optimal_face(c_xy, sense=sense).face
