@@ -37,7 +37,7 @@ import scipy.sparse.linalg as sla
 from polytope.lp import LPResult, LPStatus, check_backend, solve_lp, solve_lp_clarabel
 
 __all__ = ["IntervalEnd", "IntervalLP", "solve_interval", "solve_end", "resolve_by_simplex",
-           "polish_vertex", "LP_OPTIONS", "CLARABEL_MIN_COLS"]
+           "polish_vertex", "LP_OPTIONS", "CLARABEL_MIN_COLS", "SIMPLEX_OPTIONS"]
 
 #: Solver options of the interval LPs per backend. HiGHS: interior point +
 #: crossover ends at a vertex like the simplex, with the same optimum, and is
