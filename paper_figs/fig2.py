@@ -3,12 +3,13 @@ r"""Fig. 2: the geometry, angle-resolved force distributions P_phi(f) and the to
 (a) The geometry: the shear stress on a square element, the principal axes
 (major ``phi = pi/4``, minor ``3 pi/4``; compression along the major axis for
 ``tau > 0``) and the contact angle ``phi`` of a contact between two disks.
-(b) P_phi(f) as density maps over (phi, f) at z = ``config.fig2_z`` for four
-tau; the weight of the near-zero peak (forces below ``zero_threshold``, the
-paper's black area) is the strip under each map, with its own colour scale.
-(c) P_phi(f) for the angle bins nearest ``config.fig2c_phis`` at tau =
-``config.fig2c_tau``.  (d, e) The total P(f) over all contacts at every tau,
-on linear and logarithmic axes: peaked at tau = 0, monotonic near tau_m.
+(b) P_phi(f) as density maps over (phi, f) at z = ``Settings.z`` for up to
+four tau (``Settings.b_taus``); the weight of the near-zero peak (forces below
+``zero_threshold``, the paper's black area) is the strip under each map, with
+its own colour scale.  (c) P_phi(f) for the angle bins nearest
+``Settings.c_phis`` at tau = ``Settings.c_tau``.  (d, e) The total P(f) over
+all contacts at every tau, on linear and logarithmic axes: peaked at tau = 0,
+monotonic near tau_m.
 
 The angle bins are centred on the principal axes
 (:func:`analysis.angular.angle_bin_offset`).  An ensemble that did not
@@ -19,18 +20,59 @@ Snoeijer et al., PRL 96, 098001 (2006), doi:10.1103/PhysRevLett.96.098001.
 
 from __future__ import annotations
 
-from .report import FigureResult, max_rel, save_figure
+from dataclasses import dataclass
+from typing import ClassVar
+
+from .report import max_rel
+from .run.figure import FigureResult, FigureSettings
 from .run.plan import Need, Tau
 
 NAME = "fig2"
 TITLE = "Geometry; angle-resolved force distributions P_phi(f) and the total P(f)"
 OBSERVABLES = frozenset({"hist"})
+#: the most maps panel (b) draws, one column each
+N_MAPS = 4
+FIGSIZE = (3.1 * N_MAPS, 8.4)
 
 
-def needs(config) -> list:
-    """Histograms at the four tau of panel (b) and the tau of panel (c) (z = fig2_z)."""
-    taus = list(dict.fromkeys([*config.fig2_taus, config.fig2c_tau]))
-    return [Need(float(config.fig2_z), Tau.abs(t), OBSERVABLES) for t in taus]
+@dataclass(frozen=True)
+class Settings(FigureSettings):
+    """What Fig. 2 draws.
+
+    Attributes
+    ----------
+    z : float
+        Target z of the packing of every panel.
+    b_taus : tuple of float
+        Absolute tau of the maps of panel (b) (the first ``N_MAPS`` are drawn;
+        capped below tau_m by the build).
+    c_tau : float
+        Absolute tau of panel (c).
+    c_phis : tuple of float
+        Contact angles (radians) whose nearest angle bins panel (c) draws.
+    n_sigma : float
+        Differences within ``n_sigma`` standard errors count as equal in the
+        shape of P(f) (peaked or monotonic, :func:`p_f_shape`).
+    visible_fraction : float
+        The largest relative error is taken over the bins whose density is at
+        least this fraction of the largest density of their angle bin (the
+        visible part of the maps).
+    """
+
+    PRESETS: ClassVar[dict] = {"quick": {},
+                               "tiny": {"b_taus": (0.0, 0.2), "c_phis": (0.785398, 2.356194)}}
+    z: float = 5.0
+    b_taus: tuple[float, ...] = (0.0, 0.1, 0.2, 0.3)
+    c_tau: float = 0.2
+    c_phis: tuple[float, ...] = (0.785398, 1.570796, 2.356194, 0.0)
+    n_sigma: float = 2.0
+    visible_fraction: float = 0.1
+
+
+def tasks(config, settings) -> list:
+    """Histograms at the tau of panel (b) and the tau of panel (c), at z = ``settings.z``."""
+    taus = list(dict.fromkeys([*settings.b_taus, settings.c_tau]))
+    return [Need(float(settings.z), Tau.abs(t), OBSERVABLES) for t in taus]
 
 
 def converged_view(v) -> bool:
@@ -76,19 +118,19 @@ def p_f_shape(density, *, n_sigma: float = 2.0) -> dict:
     return out
 
 
-def _profiles(config, density):
-    """Rows of panel (c): the angle bins whose centres are nearest to ``config.fig2c_phis``."""
+def _profiles(settings, n_bins: int, density):
+    """Rows of panel (c): the angle bins whose centres are nearest to ``settings.c_phis``."""
     import numpy as np
     from analysis.angular import angle_bin_centres
 
-    c = density[np.isclose(density["tau_requested"], config.fig2c_tau)]
-    centres = angle_bin_centres(int(config.n_phi_bins))
+    c = density[np.isclose(density["tau_requested"], settings.c_tau)]
+    centres = angle_bin_centres(int(n_bins))
     # the bin whose centre is nearest to each requested phi (mod pi)
-    want = sorted({int(np.argmin(np.abs(np.angle(np.exp(2j * (centres - p)))))) for p in config.fig2c_phis})
+    want = sorted({int(np.argmin(np.abs(np.angle(np.exp(2j * (centres - p)))))) for p in settings.c_phis})
     return c[c["label"].isin(want)].reset_index(drop=True)
 
 
-def _axis_shapes(prof, n_bins: int):
+def _axis_shapes(prof, n_sigma: float):
     """Shape (:func:`p_f_shape`) of P_phi(f) in the angle bins centred on the major (pi/4) and
     minor (3 pi/4) axes, when panel (c) draws them: one row per axis."""
     import numpy as np
@@ -99,17 +141,19 @@ def _axis_shapes(prof, n_bins: int):
         d = prof[np.isclose(prof["phi"], phi, atol=1e-9)]
         if len(d):
             rows.append(dict(axis=name, tau=float(d["tau"].iloc[0]), phi=phi,
-                             converged=bool(d["converged"].iloc[0]), **p_f_shape(d)))
+                             converged=bool(d["converged"].iloc[0]), **p_f_shape(d, n_sigma=n_sigma)))
     return pd.DataFrame(rows)
 
 
-def compute(config, data) -> FigureResult:
+def compute(config, settings, data) -> FigureResult:
+    """The tables of panels (b)-(e) from the histograms of :func:`tasks`."""
     import pandas as pd
     from analysis.angular import p_f, p_phi_f
 
-    z = float(config.fig2_z)
+    s = settings
+    z = float(s.z)
     dens, zero, totals, tzero, shapes, maps, uncertain = [], [], [], [], [], [], []
-    for n in needs(config):
+    for n in tasks(config, s):
         v = data.get(n)
         ok = converged_view(v)
         p = dict(z=z, tau=v.tau, tau_requested=n.tau.value, converged=ok)
@@ -119,18 +163,18 @@ def compute(config, data) -> FigureResult:
         zero.append(zw)
         totals.append(pf)
         tzero.append(pz)
-        shapes.append(dict(z=z, tau=v.tau, tau_over_tau_m=v.tau_frac, converged=ok, **p_f_shape(pf)))
+        shapes.append(dict(z=z, tau=v.tau, tau_over_tau_m=v.tau_frac, converged=ok, **p_f_shape(pf, n_sigma=s.n_sigma)))
         maps.append((n.tau.value, v.tau, d, zw, ok))
         if v.uncertain:
             uncertain.append(f"{v.describe()}: {v.uncertain}")
     density = pd.concat(dens, ignore_index=True)
     zeros = pd.concat(zero, ignore_index=True)
-    prof = _profiles(config, density)
-    cshape = _axis_shapes(prof, int(config.n_phi_bins))
+    prof = _profiles(s, int(config.n_phi_bins), density)
+    cshape = _axis_shapes(prof, s.n_sigma)
     # the largest relative error over the visible part of the maps: bins whose
-    # density is at least 10 % of the largest density of their angle bin
+    # density is at least visible_fraction of the largest density of their angle bin
     vis = density.groupby(["tau", "label"])["density"].transform("max")
-    shown = density[density["density"] >= 0.1 * vis]
+    shown = density[density["density"] >= s.visible_fraction * vis]
     what = [f"P_phi(f) at tau = {r.tau:.3g}, phi = {r.phi:.3f}, f = {r.f:.2f}" for r in shown.itertuples()]
     mre, mwhat = max_rel(shown["density"], shown["density_stderr"], what)
     notes = [f"The near-zero peak is the weight of forces below {config.zero_threshold:g} (mean force 1), "
@@ -139,18 +183,18 @@ def compute(config, data) -> FigureResult:
              f"{int(config.n_phi_bins)} angle bins of width pi/{int(config.n_phi_bins)}, centred on the "
              "major axis pi/4 (and the minor axis 3pi/4 for an even number of bins).",
              "P(f) shape (table d_p_f_shape): peaked when the highest bin exceeds the first one by more "
-             "than 2 standard errors, monotonic when no bin rises above its left neighbour by more "
-             "than 2 standard errors.",
-             "Largest relative error: over bins with at least 10 % of the largest density of their "
-             "angle bin (the visible part of the maps)."]
+             f"than {s.n_sigma:g} standard errors, monotonic when no bin rises above its left neighbour by "
+             f"more than {s.n_sigma:g} standard errors.",
+             f"Largest relative error: over bins with at least {100 * s.visible_fraction:g} % of the largest "
+             "density of their angle bin (the visible part of the maps)."]
     return FigureResult(
         tables={"b_density": density, "b_zero_weight": zeros, "c_profiles": prof,
                 "d_p_f": pd.concat(totals, ignore_index=True),
                 "d_p_f_zero_weight": pd.concat(tzero, ignore_index=True),
                 "d_p_f_shape": pd.DataFrame(shapes), "c_shape": cshape},
         max_rel_error=mre, max_rel_error_what=mwhat, notes=notes, uncertain=uncertain,
-        extra={"maps": maps[:len(config.fig2_taus)][:4], "z": z, "N": int(config.N),
-               "tau_c": config.fig2c_tau, "zero_threshold": float(config.zero_threshold)})
+        extra={"maps": maps[:len(s.b_taus)][:N_MAPS], "z": z, "N": int(config.N),
+               "tau_c": s.c_tau, "zero_threshold": float(config.zero_threshold)})
 
 
 # ------------------------------------------------------------------ drawing
@@ -203,7 +247,10 @@ def _periodic_mesh(ax, values, f_edges, n_bins, **kw):
     return m
 
 
-def _draw_maps(fig, gs, res, n_bins):
+def _draw_maps(axes, res, n_bins):
+    """Panel (b): one map per tau over its strip of the near-zero weight, and the two colour bars.
+
+    Map panels beyond the result's maps are hidden."""
     import numpy as np
     from analysis.plotting import mark_principal_axes, pi_ticks
 
@@ -212,7 +259,7 @@ def _draw_maps(fig, gs, res, n_bins):
     zmax = max(0.02, max(float(zw["zero_weight"].max()) for _, _, _, zw, _ in maps))
     im = imz = None
     for k, (_, tau, d, zw, ok) in enumerate(maps):
-        ax = fig.add_subplot(gs[0, k])
+        ax = axes[f"b{k + 1}"]
         fs = np.sort(d["f"].unique())
         M = (d.pivot_table(index="f", columns="label", values="density")
              .reindex(index=fs, columns=range(n_bins)).to_numpy())
@@ -223,7 +270,7 @@ def _draw_maps(fig, gs, res, n_bins):
         pi_ticks(ax)
         if k == 0:
             ax.set_ylabel("$f$")
-        axz = fig.add_subplot(gs[1, k])
+        axz = axes[f"b{k + 1}_zero"]
         Z = zw.set_index("label")["zero_weight"].reindex(range(n_bins)).to_numpy()[None, :]
         imz = _periodic_mesh(axz, Z, [0, 1], n_bins, cmap="Greys", vmin=0, vmax=zmax)
         axz.set_yticks([])
@@ -231,8 +278,12 @@ def _draw_maps(fig, gs, res, n_bins):
         if k == 0:
             axz.set_ylabel(rf"$f<10^{{{np.log10(res.extra['zero_threshold']):.0f}}}$", rotation=0,
                            ha="right", va="center", fontsize=8)
-    fig.colorbar(im, cax=fig.add_subplot(gs[0, len(maps)]), label=r"$P_\phi(f)$")
-    cb = fig.colorbar(imz, cax=fig.add_subplot(gs[1, len(maps)]), orientation="vertical")
+    for k in range(len(maps), N_MAPS):
+        axes[f"b{k + 1}"].set_visible(False)
+        axes[f"b{k + 1}_zero"].set_visible(False)
+    cax, zax = axes["b_colorbar"], axes["b_zero_colorbar"]
+    cax.figure.colorbar(im, cax=cax, label=r"$P_\phi(f)$")
+    cb = zax.figure.colorbar(imz, cax=zax, orientation="vertical")
     cb.set_label("weight", fontsize=7)
     cb.ax.tick_params(labelsize=6)
 
@@ -282,23 +333,29 @@ def _draw_total(ax_lin, ax_log, res):
     ax_log.set_title("(e) total $P(f)$, log scale", fontsize=9)
 
 
-def draw(res: FigureResult, out_dir) -> list:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    n_bins = int(res.tables["b_density"]["label"].max()) + 1
-    nmap = len(res.extra["maps"])
-    ncol = max(nmap, 4)
-    fig = plt.figure(figsize=(3.1 * ncol, 8.4))
-    gs = fig.add_gridspec(3, ncol + 1, height_ratios=[4, 0.35, 3.6], width_ratios=[1] * ncol + [0.07],
+def layout(fig) -> dict:
+    """The panels on ``fig``: ``b1``..``b4`` (maps) over ``b1_zero``..``b4_zero`` (their near-zero
+    strips) with ``b_colorbar`` and ``b_zero_colorbar`` at the right, then ``a``, ``c``, ``d``, ``e``."""
+    gs = fig.add_gridspec(3, N_MAPS + 1, height_ratios=[4, 0.35, 3.6], width_ratios=[1] * N_MAPS + [0.07],
                           hspace=0.42, wspace=0.3)
-    _draw_maps(fig, gs, res, n_bins)
-    ax = fig.add_subplot(gs[2, 0])
-    draw_geometry(ax)
-    ax.set_title("(a) geometry", fontsize=9)
-    _draw_profiles(fig.add_subplot(gs[2, 1]), res)
-    _draw_total(fig.add_subplot(gs[2, 2]), fig.add_subplot(gs[2, 3]), res)
-    fig.suptitle(rf"Angle-resolved force distributions $P_\phi(f)$: $z = {res.extra['z']:g}$, "
-                 rf"$N = {res.extra['N']}$", fontsize=11)
-    return save_figure(fig, out_dir, NAME)
+    axes = {}
+    for k in range(N_MAPS):
+        axes[f"b{k + 1}"] = fig.add_subplot(gs[0, k])
+        axes[f"b{k + 1}_zero"] = fig.add_subplot(gs[1, k])
+    axes["b_colorbar"] = fig.add_subplot(gs[0, N_MAPS])
+    axes["b_zero_colorbar"] = fig.add_subplot(gs[1, N_MAPS])
+    for k, name in enumerate("acde"):
+        axes[name] = fig.add_subplot(gs[2, k])
+    return axes
+
+
+def draw(result: FigureResult, axes: dict) -> None:
+    """Draw Fig. 2 into the panels of :func:`layout`."""
+    n_bins = int(result.tables["b_density"]["label"].max()) + 1
+    _draw_maps(axes, result, n_bins)
+    draw_geometry(axes["a"])
+    axes["a"].set_title("(a) geometry", fontsize=9)
+    _draw_profiles(axes["c"], result)
+    _draw_total(axes["d"], axes["e"], result)
+    axes["a"].figure.suptitle(rf"Angle-resolved force distributions $P_\phi(f)$: $z = {result.extra['z']:g}$, "
+                              rf"$N = {result.extra['N']}$", fontsize=11)

@@ -27,8 +27,15 @@ def fake_tau_m(config, factor=0.9):
     return {float(z): factor * 2 * (z - 4) / z for z in config.z_values}
 
 
+def figure_needs(mod, config):
+    """The ensembles figure module ``mod`` asks for with ``config`` (and its preset settings)."""
+    if hasattr(mod, "layout"):
+        return list(mod.tasks(config, mod.Settings.preset(config.name)))
+    return list(mod.needs(config))
+
+
 def plan(names, config, factor=0.9):
-    needs = [n for name in names for n in MODULES[name].needs(config)]
+    needs = [n for name in names for n in figure_needs(MODULES[name], config)]
     return plan_samples(config, needs, fake_tau_m(config, factor))
 
 
@@ -156,7 +163,7 @@ def dummy_sample(task, packing):
 def dummy_module(real):
     """A figure module with the real module's needs but a trivial compute/draw."""
     def compute(config, data):
-        vals = [data.get(n).L for n in real.needs(config)]
+        vals = [data.get(n).L for n in figure_needs(real, config)]
         return FigureResult(tables={"t": pd.DataFrame({"L": vals})}, max_rel_error=0.01,
                             max_rel_error_what="dummy")
 
@@ -164,7 +171,7 @@ def dummy_module(real):
         p = Path(out_dir) / f"{real.NAME}.png"
         p.write_bytes(b"png")
         return [p]
-    return types.SimpleNamespace(TITLE=real.TITLE, needs=real.needs,
+    return types.SimpleNamespace(TITLE=real.TITLE, needs=lambda config: figure_needs(real, config),
                                  needs_packings=getattr(real, "needs_packings", None),
                                  compute=compute, draw=draw)
 
@@ -197,7 +204,7 @@ def test_second_build_comes_from_the_cache_and_a_superset_is_reused(tmp_path):
     s = run_dummy(["fig4"], tmp_path)       # fig4's points were computed with zeff+snapshot
     assert SAMPLED == [] and s.n_computed == 0
     s = run_dummy(["fig4", "fig2"], tmp_path)    # only fig2's points are new (they carry hist)
-    assert len(SAMPLED) == len(fig2.needs(tiny_config())) == 2
+    assert len(SAMPLED) == len(fig2.tasks(tiny_config(), fig2.Settings.preset("tiny"))) == 2
     # both fig2 points (tau = 0, 0.2 = 0.5 tau_m here) are fig4 points: one run serves both
     assert all(o == {"hist", "zeff"} for _, _, o in SAMPLED)
     assert s.n_sample_tasks == len(plan(["fig4"], tiny_config())[0])
@@ -567,7 +574,7 @@ def test_spread_packing_tasks_are_ordinary_packings_with_their_own_seeds_and_key
 def test_extra_packings_are_scheduled_only_when_fig4_is_built(tmp_path):
     cfg = tiny_config()            # 2 extra packings per z
     s = run_dummy(["fig2"], tmp_path, cfg)
-    assert [(t.z, t.seed) for t in PACKED] == [(cfg.fig2_z, cfg.seed)]
+    assert [(t.z, t.seed) for t in PACKED] == [(fig2.Settings.preset("tiny").z, cfg.seed)]
     assert s.n_packing_tasks == 1 and s.n_extra_packing_tasks == 0
     s = run_dummy(["fig3"], tmp_path / "b", cfg)
     assert all(t.seed == cfg.seed for t in PACKED) and s.n_extra_packing_tasks == 0
