@@ -21,22 +21,48 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import ClassVar
 
+from .report import max_rel
+from .run.figure import FigureResult, FigureSettings
 from .run.plan import PackingBoundTask, PackingTask
-from .report import FigureResult, max_rel, save_figure
 
 NAME = "friction"
 TITLE = "Friction: the yield stress tau_m(mu, z), L(tau) and the mobilisation of the contacts"
+FIGSIZE = (10, 8)
 
 
 @dataclass(frozen=True)
-class FrictionSettings:
-    """Run-size settings of the figure (they enter the tasks' inputs)."""
+class Settings(FigureSettings):
+    """What the friction figure computes (the sampling fields enter the tasks' inputs).
 
-    mus: tuple = (0.0, 0.1, 0.3, 1.0, math.inf)
-    sample_z: float = 5.0
-    sample_mus: tuple = (0.0, 1.0)
-    tau_fractions: tuple = (0.0, 0.3, 0.6, 0.9)
+    Attributes
+    ----------
+    mus : tuple of float
+        Friction coefficients of the yield stress LPs, panels (a, b); ``inf``: f_t free.
+    sample_z : float or None
+        Target z of the packing whose frictional force space is sampled, panels
+        (c, d); None: 5 if the build has it, else its first z (:func:`sample_z`).
+    sample_mus : tuple of float
+        Friction coefficients sampled; panel (d) draws the largest.
+    tau_fractions : tuple of float
+        tau / tau_m(mu) of the sampled ensembles.
+    time_budget, target_rel_error, max_keep
+        The sampler's time budget (s), target relative error of L^2 and kept
+        networks per chain.
+    n_phi_bins, n_f_bins, f_max
+        Contact-angle bins over [0, pi) of fbar(phi); bins of P(f_n) over [0, f_max].
+    """
+
+    PRESETS: ClassVar[dict] = {
+        "quick": {"tau_fractions": (0.0, 0.45, 0.9), "time_budget": 30.0, "max_keep": 64, "n_phi_bins": 10},
+        "tiny": {"tau_fractions": (0.0, 0.5), "time_budget": 1.0, "target_rel_error": 0.05, "max_keep": 32,
+                 "n_phi_bins": 6, "n_f_bins": 10},
+    }
+    mus: tuple[float, ...] = (0.0, 0.1, 0.3, 1.0, math.inf)
+    sample_z: float | None = None
+    sample_mus: tuple[float, ...] = (0.0, 1.0)
+    tau_fractions: tuple[float, ...] = (0.0, 0.3, 0.6, 0.9)
     time_budget: float = 150.0
     target_rel_error: float = 0.01
     max_keep: int = 128
@@ -44,17 +70,16 @@ class FrictionSettings:
     n_f_bins: int = 30
     f_max: float = 4.0
 
+    def __post_init__(self):
+        if self.sample_z is not None:     # command-line text of an optional field
+            object.__setattr__(self, "sample_z", float(self.sample_z))
 
-def settings_for(config) -> FrictionSettings:
-    """The settings of ``config.name`` (``"paper"``, ``"quick"``, ``"tiny"``)."""
-    z = 5.0 if 5.0 in tuple(config.z_values) else float(config.z_values[0])
-    if config.name == "tiny":
-        return FrictionSettings(sample_z=z, tau_fractions=(0.0, 0.5), time_budget=1.0, target_rel_error=0.05,
-                                max_keep=32, n_phi_bins=6, n_f_bins=10)
-    if config.name == "quick":
-        return FrictionSettings(sample_z=z, tau_fractions=(0.0, 0.45, 0.9), time_budget=30.0, max_keep=64,
-                                n_phi_bins=10)
-    return FrictionSettings(sample_z=z)
+
+def sample_z(config, settings) -> float:
+    """z of the sampled packing: ``settings.sample_z``, else 5 if the build has it, else its first z."""
+    if settings.sample_z is not None:
+        return float(settings.sample_z)
+    return 5.0 if 5.0 in tuple(config.z_values) else float(config.z_values[0])
 
 
 def _mu_json(mu: float):
@@ -112,7 +137,7 @@ class FrictionSampleTask(PackingBoundTask):
     packing: PackingTask
     mu: float
     tau_fraction: float
-    settings: FrictionSettings
+    settings: Settings
     chains: int
     seed: int
 
@@ -166,12 +191,12 @@ class FrictionSampleTask(PackingBoundTask):
         return out
 
 
-def needs(config) -> list:
+def tasks(config, settings) -> list:
     """No ensembles of the frictionless build: every friction result is an own task."""
     return []
 
 
-def needs_packings(config) -> list:
+def packings(config, settings) -> list:
     """The build's packing at every z (the same networks as the paper's figures)."""
     return [PackingTask.of(config, z) for z in config.z_values]
 
@@ -181,14 +206,14 @@ def _yield_tasks(config, s):
 
 
 def _sample_tasks(config, s):
-    pk = PackingTask.of(config, s.sample_z)
+    pk = PackingTask.of(config, sample_z(config, s))
     return [FrictionSampleTask(pk, float(mu), float(f), s, int(config.chains), int(config.seed))
             for mu in s.sample_mus for f in s.tau_fractions]
 
 
-def own_tasks(config, data) -> list:
-    s = settings_for(config)
-    return _yield_tasks(config, s) + _sample_tasks(config, s)
+def own_tasks(config, settings, data) -> list:
+    """The yield-stress LPs of every packing and the sampled frictional ensembles."""
+    return _yield_tasks(config, settings) + _sample_tasks(config, settings)
 
 
 def _yield_table(config, data, s):
@@ -239,8 +264,9 @@ def _sample_tables(config, data, s):
     return pd.DataFrame(rows), pd.concat(fbars, ignore_index=True), pd.concat(pfns, ignore_index=True), uncertain
 
 
-def compute(config, data) -> FigureResult:
-    s = settings_for(config)
+def compute(config, settings, data) -> FigureResult:
+    """The tables of the four panels from the own tasks' payloads."""
+    s = settings
     ytab = _yield_table(config, data, s)
     samp, fbar, pfn, uncertain = _sample_tables(config, data, s)
     bad = ytab[ytab["status_max"] != "OPTIMAL"]
@@ -260,7 +286,7 @@ def compute(config, data) -> FigureResult:
         "tau_m(mu): exact (LP) on the build's packings; mu = 0 is the frictionless tau_m; at infinite mu f_t "
         "is free. tau_m is non-decreasing in mu (the Coulomb cones nest).",
         f"L: over all 2 N_c components (f_n, f_t), L^2 = <sum (f - f')^2> over pairs of networks; sampled "
-        f"at z = {s.sample_z:g}, tau = fractions {list(s.tau_fractions)} of tau_m(mu).",
+        f"at z = {sample_z(config, s):g}, tau = fractions {list(s.tau_fractions)} of tau_m(mu).",
         f"Fully mobilised: |f_t| >= (1 - 1e-3) mu f_n. Mobilisation |f_t|/(mu f_n): per network, the mean "
         f"over contacts with f_n > 0, then the ensemble mean (from {s.max_keep} kept networks per chain).",
     ]
@@ -312,7 +338,9 @@ def _draw_yield_line(ax, ytab):
     import numpy as np
 
     mus = sorted(ytab["mu"].unique())
-    cmap = __import__("matplotlib.pyplot", fromlist=["get_cmap"]).get_cmap("plasma")
+    from matplotlib import colormaps
+
+    cmap = colormaps["plasma"]
     for i, mu in enumerate(mus):
         d = ytab[(ytab["mu"] == mu) & np.isfinite(ytab["tau_m"])].sort_values("z")
         lab = r"$\mu = \infty$" if math.isinf(mu) else rf"$\mu = {mu:g}$"
@@ -366,21 +394,24 @@ def _draw_mobilisation(ax, mob):
     ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="upper left")
 
 
-def draw(res: FigureResult, out_dir) -> list:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def layout(fig) -> dict:
+    """The panels ``a``, ``b`` (top), ``c``, ``d`` (bottom) on ``fig``, laid out tight."""
+    fig.set_layout_engine("tight")
+    axs = fig.subplots(2, 2)
+    return dict(zip("abcd", axs.flat))
 
-    ytab = res.tables["a_tau_m_of_mu"]
+
+def draw(result: FigureResult, axes: dict) -> None:
+    """Draw the figure into the panels of :func:`layout`."""
+    from matplotlib import colormaps
+
+    ytab = result.tables["a_tau_m_of_mu"]
     zs = sorted(ytab["z_target"].unique())
-    cmap = plt.get_cmap("viridis")
+    cmap = colormaps["viridis"]
     col = {z: cmap(i / max(1, len(zs) - 1)) for i, z in enumerate(zs)}
-    fig, axs = plt.subplots(2, 2, figsize=(10, 8))
-    _draw_tau_of_mu(axs[0, 0], ytab, col)
-    _draw_yield_line(axs[0, 1], ytab)
-    _draw_size(axs[1, 0], res.tables["c_L_of_tau"])
-    _draw_mobilisation(axs[1, 1], res.tables["d_mobilisation"])
-    fig.suptitle(r"Coulomb friction $|f_t| \leq \mu f_n$ in the force network ensemble "
-                 rf"($N = {int(ytab['N'].iloc[0])}$)", fontsize=10)
-    fig.tight_layout()
-    return save_figure(fig, out_dir, NAME)
+    _draw_tau_of_mu(axes["a"], ytab, col)
+    _draw_yield_line(axes["b"], ytab)
+    _draw_size(axes["c"], result.tables["c_L_of_tau"])
+    _draw_mobilisation(axes["d"], result.tables["d_mobilisation"])
+    axes["a"].figure.suptitle(r"Coulomb friction $|f_t| \leq \mu f_n$ in the force network ensemble "
+                              rf"($N = {int(ytab['N'].iloc[0])}$)", fontsize=10)
