@@ -3,7 +3,7 @@
     OMP_NUM_THREADS=1 python -m benchmarks.bench_tails --N 1024 --floor 1e-30
 
 Runs the tail figure's procedure for one case (tau = 0, all contacts) with
-the paper settings of :class:`paper_figs.fig_tails.TailSettings`: the census
+the paper settings of :class:`paper_figs.fig_tails.Settings`: the census
 sample, the depth-graded design (:func:`analysis.tails.design_tail`), the
 direct sample shared as window 0, and
 :func:`polytope.sampling.windowed.windowed_marginal` for each distinct
@@ -25,9 +25,9 @@ from ._common import packing
 
 
 def main(argv=None) -> int:
-    from paper_figs.fig_tails import TailSettings
+    from paper_figs.fig_tails import Settings
 
-    d0 = TailSettings()
+    d0 = Settings()
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--N", type=int, default=1024)
     ap.add_argument("--z", type=float, default=5.0)

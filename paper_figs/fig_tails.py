@@ -28,60 +28,99 @@ drawn contacts.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, fields
+from typing import ClassVar
 
+from .run.figure import FigureResult, FigureSettings
 from .run.plan import PackingBoundTask, PackingTask
-from .report import FigureResult, save_figure
 
 NAME = "tails"
 TITLE = "Tail of the force distribution P(f) by windowed sampling"
+FIGSIZE = (11, 4.4)
 
-#: half-width of the angle bins of the major and minor axes
+#: half-width of the angle bins of the major and minor axes (part of what the axes are: a task's
+#: key does not carry it)
 AXIS_HALF_WIDTH = math.pi / 16
 AXES = {"all": None, "major": math.pi / 4, "minor": 3 * math.pi / 4}
 
 
 @dataclass(frozen=True)
-class TailSettings:
-    """What the tail figure computes at a run size (enters every task's key).
+class Settings(FigureSettings):
+    """What the tail figure computes: "paper" (N = 256 and 1024 to 1e-30), "quick" (N = 256 to
+    1e-10), "tiny" (N = 64 to 1e-5, few windows).
 
-    ``levels``: per depth level of the design, the lowest P it covers (None: the
-    floor) and its number of draws (:func:`analysis.tails.design_tail`).
+    Every field but those of ``COMPUTE_ONLY`` enters every task's key
+    (:meth:`inputs`); ``z`` enters it through the packing.
+
+    Attributes
+    ----------
+    Ns : tuple of int
+        Sizes of panel (a), at tau = 0.
+    shear_N : int
+        Size of panel (b), at ``tau = shear_fraction * tau_m``.
+    floor : float
+        Lowest P(f) followed.
+    levels : tuple of (float or None, int)
+        Per depth level of the design, the lowest P it covers (None: the
+        floor) and its number of draws (:func:`analysis.tails.design_tail`).
+    defensive, eta
+        The design's uniform share and the neglected share of P per contact.
+    n_samples, window_burn_in, census_samples, direct_samples, chains
+        Billiard samples per window and chain, burn-in of a window started
+        from the previous window's draws, the census sample and the direct
+        sample (window 0, all kept) per chain, and the chains.
+    overlap, df, max_windows
+        Overlap of neighbouring windows, bin width of f (units of the mean
+        force) and the most windows per contact.
+    parts : int
+        Tasks per case (N, tau, axis).
+    z : float
+        Target z of the packings.
+    census_rel : float
+        The census stands for P(f) where its relative error is at most this.
+    check_census_rel : float
+        The overlap check compares where the census error is at most this.
+    f_fit : float
+        The fit of ``ln P = k - c f^a`` starts at ``f = f_fit``.
+    max_abs_z : float
+        A windowed P(f) departing from the census by more sigma is reported.
     """
 
-    Ns: tuple = (256, 1024)
+    PRESETS: ClassVar[dict] = {
+        "quick": {"Ns": (256,), "shear_N": 256, "floor": 1e-10, "levels": ((1e-5, 8), (None, 6))},
+        "tiny": {"Ns": (64,), "shear_N": 64, "floor": 1e-5, "levels": ((1e-3, 4), (None, 2)), "n_samples": 150,
+                 "window_burn_in": 20, "census_samples": 600, "direct_samples": 300, "chains": 2, "df": 0.25,
+                 "max_windows": 8},
+    }
+    #: fields that only the figure's compute reads (not the tasks)
+    COMPUTE_ONLY: ClassVar[tuple] = ("z", "census_rel", "check_census_rel", "f_fit", "max_abs_z")
+    Ns: tuple[int, ...] = (256, 1024)
     shear_N: int = 256
     floor: float = 1e-30
     levels: tuple = ((1e-5, 8), (1e-14, 4), (None, 3))
     defensive: float = 0.2
     eta: float = 0.01
-    n_samples: int = 300         # per window and chain (billiard trajectories)
-    window_burn_in: int = 40     # per window started from the previous window's draws
-    census_samples: int = 1500   # the census sample of F_tau, per chain
-    direct_samples: int = 600    # the direct sample (window 0), per chain, all kept
+    n_samples: int = 300
+    window_burn_in: int = 40
+    census_samples: int = 1500
+    direct_samples: int = 600
     chains: int = 4
     overlap: float = 0.1
-    df: float = 0.1              # bins of f (units of the mean force)
+    df: float = 0.1
     max_windows: int = 60
     shear_fraction: float = 0.5
     parts: int = 2
+    z: float = 5.0
+    census_rel: float = 0.1
+    check_census_rel: float = 0.3
+    f_fit: float = 2.0
+    max_abs_z: float = 5.0
 
     def inputs(self) -> dict:
+        """The fields the tasks read, as JSON-like values (lists, None), in field order."""
         def plain(v):
             return [plain(x) for x in v] if isinstance(v, tuple) else v
-        return {k: plain(v) for k, v in asdict(self).items()}
-
-
-def settings_for(config) -> TailSettings:
-    """The settings of ``config.name``: "paper" (N = 256 and 1024 to 1e-30), "quick"
-    (N = 256 to 1e-10), "tiny" (N = 64, 1e-5, few windows)."""
-    if config.name == "tiny":
-        return TailSettings(Ns=(int(config.N),), shear_N=int(config.N), floor=1e-5, levels=((1e-3, 4), (None, 2)),
-                            n_samples=150, window_burn_in=20, census_samples=600, direct_samples=300, chains=2,
-                            df=0.25, max_windows=8)
-    if config.name == "quick":
-        return TailSettings(Ns=(256,), shear_N=256, floor=1e-10, levels=((1e-5, 8), (None, 6)))
-    return TailSettings()
+        return {f.name: plain(getattr(self, f.name)) for f in fields(self) if f.name not in self.COMPUTE_ONLY}
 
 
 @dataclass(frozen=True)
@@ -92,7 +131,7 @@ class TailTask(PackingBoundTask):
     tau_fraction: float
     axis: str
     part: int
-    settings: TailSettings
+    settings: Settings
 
     def inputs(self) -> dict:
         return {"kind": "tail_part", "packing": self.packing.inputs(), "tau_fraction": float(self.tau_fraction),
@@ -262,27 +301,30 @@ def _payload(edges, cres, live, design, direct, rows, samples_cpu) -> dict:
 # --------------------------------------------------------------------------
 # the build's hooks
 # --------------------------------------------------------------------------
-def needs(config) -> list:
+def tasks(config, settings) -> list:
+    """No ensembles of the build's own: every tail is an own task."""
     return []
 
 
-def needs_packings(config) -> list:
-    s = settings_for(config)
-    return [PackingTask(int(N), 5.0, int(config.seed), config.potential) for N in sorted(set(s.Ns) | {s.shear_N})]
+def packings(config, settings) -> list:
+    """One packing per size of the settings, at z = ``settings.z`` (LP only)."""
+    s = settings
+    return [PackingTask(int(N), float(s.z), int(config.seed), config.potential)
+            for N in sorted(set(s.Ns) | {s.shear_N})]
 
 
-def _cases(config) -> list:
-    s = settings_for(config)
+def _cases(s) -> list:
     cases = [(int(N), 0.0, "all") for N in s.Ns]
     cases += [(int(s.shear_N), s.shear_fraction, ax) for ax in ("major", "minor")]
     return cases
 
 
-def own_tasks(config, data) -> list:
-    s = settings_for(config)
+def own_tasks(config, settings, data) -> list:
+    """``parts`` tasks per case (N, tau, axis); raises KeyError if a case's packing failed."""
+    s = settings
     out = []
-    for N, tf, ax in _cases(config):
-        pk = PackingTask(N, 5.0, int(config.seed), config.potential)
+    for N, tf, ax in _cases(s):
+        pk = PackingTask(N, float(s.z), int(config.seed), config.potential)
         data.packing_of(pk)      # KeyError if that packing failed: the figure fails, the build goes on
         out += [TailTask(pk, tf, ax, k, s) for k in range(s.parts)]
     return out
@@ -322,7 +364,7 @@ def _merge_parts(pays) -> tuple:
     return design, measured, rows
 
 
-def _case_tables(config, data, case, tasks):
+def _case_tables(s, data, case, tasks):
     """(P(f) table, direct table, fit row, per-contact rows, check row, problems) of one case."""
     import numpy as np
     import pandas as pd
@@ -330,14 +372,14 @@ def _case_tables(config, data, case, tasks):
     from analysis.tails import ensemble_tail, fit_tail, overlap_check
 
     N, tf, ax = case
-    s = settings_for(config)
     pays = [data.own_result(t) for t in tasks]
     p0 = pays[0]
     edges = np.asarray(p0["edges"])
-    params = dict(N=N, z_target=5.0, tau_fraction=tf, axis=ax)
+    params = dict(N=N, z_target=float(s.z), tau_fraction=tf, axis=ax)
     design, measured, rows = _merge_parts(pays)
     dd, ds = np.asarray(p0["census_density"]), np.asarray(p0["census_stderr"])
-    table, lnC = ensemble_tail(edges, design, measured, floor=s.floor, census=(dd, ds), params=params)
+    table, lnC = ensemble_tail(edges, design, measured, floor=s.floor, census=(dd, ds),
+                                census_rel=s.census_rel, params=params)
     fc = 0.5 * (edges[1:] + edges[:-1])
     ok = dd > 0
     direct = pd.DataFrame({"f": fc[ok], "P": dd[ok], "P_stderr": ds[ok]})
@@ -345,17 +387,17 @@ def _case_tables(config, data, case, tasks):
         direct.insert(0, k, v)
     problems, fits = [], []
     win = (table["source"] == "windowed").to_numpy()
-    for name, rows_ in (("f >= 2", np.ones(len(table), bool)), ("beyond the census", win)):
+    for name, rows_ in ((f"f >= {s.f_fit:g}", np.ones(len(table), bool)), ("beyond the census", win)):
         idx = np.flatnonzero(rows_)
         try:
             fits.append(fit_tail(table["f"].to_numpy()[idx], table["lnP"].to_numpy()[idx], lnC[np.ix_(idx, idx)],
-                                 floor=s.floor, params=dict(params, range=name)))
+                                 f_fit=s.f_fit, floor=s.floor, params=dict(params, range=name)))
         except FitError as e:
             problems.append(f"N = {N}, tau = {tf:g} tau_m, {ax}: no fit over {name} ({e})")
             fits.append(pd.DataFrame([dict(params, range=name)]))
     fit = pd.concat(fits, ignore_index=True)
     contacts = pd.DataFrame([dict(params, **r) for r in rows])
-    chk = overlap_check(table, f_from=float(np.asarray(p0["depth"])[0, 0]))
+    chk = overlap_check(table, census_rel=s.check_census_rel, f_from=float(np.asarray(p0["depth"])[0, 0]))
     junction = table[(table["source"] == "windowed") & np.isfinite(table["carried"])]
     check = dict(params, **{f"check_{k}": v for k, v in chk.items()}, n_candidates=design["n"],
                  draws=int(sum(design["m"])), distinct=len(measured),
@@ -363,11 +405,11 @@ def _case_tables(config, data, case, tasks):
                  carried_at_junction=float(junction["carried"].iloc[0]) if len(junction) else np.nan,
                  f_junction=float(junction["f"].iloc[0]) if len(junction) else np.nan,
                  cpu_time=float(sum(p["cpu_time"] for p in pays)), samples_cpu=float(p0["samples_cpu"]))
-    problems += _case_problems(case, contacts, chk, pays)
+    problems += _case_problems(case, contacts, chk, pays, s.max_abs_z)
     return table, direct, fit, contacts, check, problems
 
 
-def _case_problems(case, contacts, chk, pays) -> list:
+def _case_problems(case, contacts, chk, pays, max_abs_z: float) -> list:
     N, tf, ax = case
     out = []
     bad = contacts[~contacts["converged"]]
@@ -378,21 +420,22 @@ def _case_problems(case, contacts, chk, pays) -> list:
                    f"{bad['min_ess_t'].min():.0f})")
     if not all(bool(p["census_converged"]) and bool(p["direct_converged"]) for p in pays):
         out.append(f"N = {N}, {ax}: the census or direct sample did not converge")
-    if chk["bins"] and chk["max_abs_z"] > 5.0:
+    if chk["bins"] and chk["max_abs_z"] > max_abs_z:
         out.append(f"N = {N}, tau = {tf:g} tau_m, {ax}: the windowed P(f) departs from the census by up to "
                    f"{chk['max_abs_z']:.1f} sigma over {chk['bins']} bins (chi2 {chk['chi2']:.1f})")
     return out
 
 
-def compute(config, data) -> FigureResult:
+def compute(config, settings, data) -> FigureResult:
+    """The tables of every case from its parts' payloads."""
     import pandas as pd
 
-    tasks = own_tasks(config, data)
-    s = settings_for(config)
+    s = settings
+    tasks = own_tasks(config, s, data)
     out = {k: [] for k in ("a_p_f", "b_direct", "c_fits", "d_contacts", "e_overlap_check")}
     uncertain = []
-    for i, case in enumerate(_cases(config)):
-        *tabs, check, probs = _case_tables(config, data, case, tasks[i * s.parts:(i + 1) * s.parts])
+    for i, case in enumerate(_cases(s)):
+        *tabs, check, probs = _case_tables(s, data, case, tasks[i * s.parts:(i + 1) * s.parts])
         for k, t in zip(("a_p_f", "b_direct", "c_fits", "d_contacts"), tabs):
             out[k].append(t)
         out["e_overlap_check"].append(pd.DataFrame([check]))
@@ -408,12 +451,14 @@ def compute(config, data) -> FigureResult:
         f"within each level. Bias: downward, at most {s.eta:g} of P (a contact's terms below that are "
         "not followed).",
         "P is the census (direct histogram of all contacts, an independent sample) where its relative error "
-        "is <= 10 % (column source), the windowed estimate beyond. e_overlap_check compares the windowed "
-        "estimate with the census where the census error is <= 30 % and f is beyond the start of the first "
-        "depth level (check_chi2 over check_bins); "
+        f"is <= {100 * s.census_rel:g} % (column source), the windowed estimate beyond. e_overlap_check "
+        f"compares the windowed estimate with the census where the census error is <= "
+        f"{100 * s.check_census_rel:g} % and f is beyond the start of the first depth level (check_chi2 over "
+        "check_bins); "
         "carried_at_junction is the share of the census carried by the distinct measured contacts where "
         "the windowed estimate takes over.",
-        "Fit: ln P = k - c f^a by generalised least squares over f >= 2 and P >= the floor (solid lines), and "
+        f"Fit: ln P = k - c f^a by generalised least squares over f >= {s.f_fit:g} and P >= the floor (solid "
+        "lines), and "
         "over the rows beyond the census only (column range; dashed), with the full covariance of ln P; "
         "a_stderr_scaled = a_stderr sqrt(max(1, chi2/dof)).",
         f"Major/minor axes: contacts with |phi - pi/4| or |phi - 3 pi/4| <= pi/16 at tau = "
@@ -429,7 +474,7 @@ def _label(fit, base):
     parts = []
     for r in fit.itertuples():
         if np.isfinite(getattr(r, "a", np.nan)):
-            where = r"$f \geq 2$" if r.range == "f >= 2" else r.range
+            where = rf"$f \geq {r.range[5:]}$" if r.range.startswith("f >= ") else r.range
             parts.append(rf"$a = {r.a:.2f} \pm {r.a_stderr_scaled:.2f}$ ({where})")
     return f"{base}: " + ", ".join(parts) if parts else base
 
@@ -466,22 +511,29 @@ def _panel(ax, res, sel, title):
     ax.legend(fontsize=6.5)
 
 
-def draw(res: FigureResult, out_dir) -> list:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def _tau_text(fraction: float) -> str:
+    return r"\tau_m/2" if fraction == 0.5 else rf"{fraction:g}\,\tau_m"
 
-    t = res.tables["a_p_f"]
+
+def layout(fig) -> dict:
+    """The panels ``a`` (tau = 0) and ``b`` (under shear) side by side on ``fig``, laid out tight."""
+    fig.set_layout_engine("tight")
+    axs = fig.subplots(1, 2)
+    return dict(zip("ab", axs))
+
+
+def draw(result: FigureResult, axes: dict) -> None:
+    """Draw the figure into the panels of :func:`layout`."""
+    t = result.tables["a_p_f"]
     zero = sorted(int(N) for N in t[t["axis"] == "all"]["N"].unique())
     shear = t[t["axis"] != "all"]
-    fig, axs = plt.subplots(1, 2, figsize=(11, 4.4))
-    _panel(axs[0], res, [(dict(N=N, axis="all"), rf"$N = {N}$") for N in zero],
-           r"(a) $\tau = 0$, $z = 5$: all contacts")
+    z = float(t["z_target"].iloc[0])
+    _panel(axes["a"], result, [(dict(N=N, axis="all"), rf"$N = {N}$") for N in zero],
+           rf"(a) $\tau = 0$, $z = {z:g}$: all contacts")
     if len(shear):
         Ns = int(shear["N"].iloc[0])
-        _panel(axs[1], res, [(dict(N=Ns, axis="major"), r"major axis $\phi = \pi/4$"),
-                             (dict(N=Ns, axis="minor"), r"minor axis $\phi = 3\pi/4$")],
-               rf"(b) $\tau = \tau_m/2$, $N = {Ns}$: $P_\phi(f)$")
-    fig.suptitle(r"Tail of the force distribution: $\ln P = k - c f^a$", fontsize=10)
-    fig.tight_layout()
-    return save_figure(fig, out_dir, NAME)
+        tf = float(shear["tau_fraction"].iloc[0])
+        _panel(axes["b"], result, [(dict(N=Ns, axis="major"), r"major axis $\phi = \pi/4$"),
+                                   (dict(N=Ns, axis="minor"), r"minor axis $\phi = 3\pi/4$")],
+               rf"(b) $\tau = {_tau_text(tf)}$, $N = {Ns}$: $P_\phi(f)$")
+    axes["a"].figure.suptitle(r"Tail of the force distribution: $\ln P = k - c f^a$", fontsize=10)

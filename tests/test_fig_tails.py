@@ -2,26 +2,47 @@
 
 from __future__ import annotations
 
+import dataclasses
+import types
+
 import numpy as np
 import pytest
 from _tiny_build import tiny_figure
 
 from paper_figs import fig_tails
-from paper_figs.run.config import quick_config, tiny_config
+from paper_figs.run.config import tiny_config
 
 
 def test_settings_enter_the_task_keys():
     cfg = tiny_config()
-    s = fig_tails.settings_for(cfg)
-    assert fig_tails.settings_for(quick_config()).floor == 1e-10
-    pk = fig_tails.needs_packings(cfg)[0]
+    s = fig_tails.Settings.preset("tiny")
+    assert fig_tails.Settings.preset("quick").floor == 1e-10
+    pk = fig_tails.packings(cfg, s)[0]
+    assert fig_tails.tasks(cfg, s) == [] and (pk.N, pk.z) == (cfg.N, s.z)
     a = fig_tails.TailTask(pk, 0.0, "all", 0, s)
-    b = fig_tails.TailTask(pk, 0.0, "all", 0, fig_tails.TailSettings(floor=1e-5))
+    b = fig_tails.TailTask(pk, 0.0, "all", 0, fig_tails.Settings(floor=1e-5))
     c = fig_tails.TailTask(pk, 0.0, "all", 1, s)
-    d = fig_tails.TailTask(pk, 0.0, "all", 0, fig_tails.TailSettings(levels=((1e-5, 9), (None, 3))))
+    d = fig_tails.TailTask(pk, 0.0, "all", 0, fig_tails.Settings(levels=((1e-5, 9), (None, 3))))
     assert len({a.key, b.key, c.key, d.key}) == 4
     assert a.inputs()["kind"] == "tail_part" and a.packing_key == pk.key
     assert a.inputs()["settings"]["levels"][-1][0] is None        # JSON-like: lists, None for the floor
+    # what only compute reads is not in the key; z enters it through the packing
+    for change in (dict(max_abs_z=3.0), dict(f_fit=1.5), dict(census_rel=0.2), dict(check_census_rel=0.5)):
+        assert fig_tails.TailTask(pk, 0.0, "all", 0, s.replace(**change)).key == a.key
+    assert set(s.inputs()) == {f.name for f in dataclasses.fields(s)} - set(s.COMPUTE_ONLY)
+    assert fig_tails.packings(cfg, s.replace(z=6.0))[0].key != pk.key
+
+
+def test_own_tasks_are_parts_of_every_case():
+    cfg = tiny_config()
+    s = fig_tails.Settings.preset("tiny")
+    seen = []
+    data = types.SimpleNamespace(packing_of=seen.append)
+    own = fig_tails.own_tasks(cfg, s, data)
+    assert len(own) == s.parts * (len(s.Ns) + 2) and len({t.key for t in own}) == len(own)
+    assert {(t.axis, t.tau_fraction) for t in own} == {("all", 0.0), ("major", s.shear_fraction),
+                                                      ("minor", s.shear_fraction)}
+    assert {p.key for p in seen} == {p.key for p in fig_tails.packings(cfg, s)}
 
 
 def test_parts_share_out_the_design():
