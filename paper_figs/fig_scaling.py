@@ -14,7 +14,7 @@ Only means whose error includes the packing spread (K >= 2) enter the fits: a
 single packing's sampling error says nothing of the spread between packings
 and would weigh its point far beyond its worth.
 
-The figure: (a) ``tau_m / (2(z-4)/z)`` and (b) ``L_m / sqrt(N(z-4))`` against
+The figure (:func:`layout`, :func:`draw`): (a) ``tau_m / (2(z-4)/z)`` and (b) ``L_m / sqrt(N(z-4))`` against
 ``N^-p`` (p of the chosen form) with the extrapolations, (c) ``sd(tau_m)``
 against N on log axes with the power laws, (d) ``tau_m`` against z per N with
 the law ``2(z-4)/z`` and the z_c-free fit at the largest N.
@@ -24,7 +24,10 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["laws", "draw", "report_markdown", "closing_table"]
+__all__ = ["laws", "layout", "draw", "report_markdown", "closing_table", "FIGSIZE"]
+
+#: (width, height) in inches of the study's figure
+FIGSIZE = (10, 8)
 
 #: Quantities extrapolated to N -> infinity (means over packings).
 EXTRAPOLATED = ("tau_m_ratio", "L_m_ratio", "tau_m_fit_ratio")
@@ -115,9 +118,9 @@ def laws(by) -> dict:
 # --------------------------------------------------------------------------- figure
 
 def _colours(zs):
-    import matplotlib.pyplot as plt
+    from matplotlib import colormaps
 
-    cmap = plt.get_cmap("viridis")
+    cmap = colormaps["viridis"]
     return {z: cmap(i / max(1, len(zs) - 1)) for i, z in enumerate(zs)}
 
 
@@ -194,10 +197,10 @@ def _draw_sd(ax, by, sd, col):
 
 def _draw_tau_z(ax, by, zc):
     import numpy as np
-    import matplotlib.pyplot as plt
+    from matplotlib import colormaps
 
     Ns = sorted(by["N"].unique())
-    cmap = plt.get_cmap("plasma")
+    cmap = colormaps["plasma"]
     for i, N in enumerate(Ns):
         g = by[by["N"] == N]
         ax.errorbar(g["z_mean"], g["tau_m_exact_mean"], yerr=g["tau_m_exact_error"], fmt="o", ms=3.5,
@@ -216,29 +219,27 @@ def _draw_tau_z(ax, by, zc):
     ax.legend(fontsize=7)
 
 
-def draw(study, out_dir) -> list:
-    """``scaling.png`` and ``scaling.pdf`` of a :class:`~paper_figs.finite_size.ScalingStudy`."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def layout(fig) -> dict:
+    """The panels ``a``, ``b`` (top), ``c``, ``d`` (bottom) on ``fig``, laid out tight."""
+    fig.set_layout_engine("tight")
+    axs = fig.subplots(2, 2)
+    return dict(zip("abcd", axs.flat))
 
-    from .report import save_figure
 
+def draw(study, axes: dict) -> None:
+    """Draw the figure of a :class:`~paper_figs.finite_size.ScalingStudy` into the panels of :func:`layout`."""
     t = study.tables
     by = t["by_N_z"]
     col = _colours(sorted(by["z_target"].unique()))
-    fig, axs = plt.subplots(2, 2, figsize=(10, 8))
-    _draw_ratio(axs[0, 0], by, t["extrapolation"], "tau_m_ratio", col)
-    axs[0, 0].legend(fontsize=7)
-    _draw_ratio(axs[0, 1], by, t["extrapolation"], "L_m_ratio", col)
-    _draw_sd(axs[1, 0], by, t["sd_tau_m_law"], col)
-    _draw_tau_z(axs[1, 1], by, t["z_c"])
-    for ax, tag in zip(axs.flat, "abcd"):
-        ax.set_title(f"({tag})", loc="left", fontsize=9)
-    fig.suptitle("Finite-size scaling over packing ensembles: means over packings with their sem "
-                 "(hollow: one packing, no spread; squares: N -> infinity)", fontsize=9)
-    fig.tight_layout()
-    return save_figure(fig, out_dir, "scaling")
+    _draw_ratio(axes["a"], by, t["extrapolation"], "tau_m_ratio", col)
+    axes["a"].legend(fontsize=7)
+    _draw_ratio(axes["b"], by, t["extrapolation"], "L_m_ratio", col)
+    _draw_sd(axes["c"], by, t["sd_tau_m_law"], col)
+    _draw_tau_z(axes["d"], by, t["z_c"])
+    for tag in "abcd":
+        axes[tag].set_title(f"({tag})", loc="left", fontsize=9)
+    axes["a"].figure.suptitle("Finite-size scaling over packing ensembles: means over packings with their sem "
+                              "(hollow: one packing, no spread; squares: N -> infinity)", fontsize=9)
 
 
 # --------------------------------------------------------------------------- report

@@ -494,7 +494,9 @@ def write_outputs(study: ScalingStudy, out_dir, command: str) -> list:
     """The CSV tables, ``scaling_report.md`` and the figure in ``out_dir``; returns the paths."""
     from pathlib import Path
 
-    from .fig_scaling import draw, report_markdown
+    from matplotlib.figure import Figure
+
+    from .fig_scaling import FIGSIZE, draw, layout, report_markdown
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -505,7 +507,13 @@ def write_outputs(study: ScalingStudy, out_dir, command: str) -> list:
     (out / "scaling_report.md").write_text(report_markdown(study, command))
     meta = dict(settings=asdict(study.settings), cost=study.cost, notes=list(study.notes), command=command)
     (out / "study.json").write_text(json.dumps(meta, indent=1, default=_plain))
-    return paths + [out / "scaling_report.md", out / "study.json"] + list(draw(study, out))
+    fig = Figure(figsize=FIGSIZE)
+    draw(study, layout(fig))
+    figures = []
+    for ext, kw in (("png", {"dpi": 150}), ("pdf", {})):
+        figures.append(out / f"scaling.{ext}")
+        fig.savefig(figures[-1], bbox_inches="tight", **kw)
+    return paths + [out / "scaling_report.md", out / "study.json"] + figures
 
 
 def _plain(v):

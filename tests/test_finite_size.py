@@ -165,6 +165,22 @@ def test_the_study_writes_its_report_figure_and_tables(tiny_study, tmp_path):
         fs.replot(tmp_path / "nothing")
 
 
+def test_the_scaling_figure_draws_into_the_axes_it_is_given(tiny_study, tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    from paper_figs import fig_scaling
+
+    st, _ = tiny_study
+    monkeypatch.chdir(tmp_path)
+    fig = Figure(figsize=fig_scaling.FIGSIZE)
+    axes = fig_scaling.layout(fig)
+    assert set(axes) == set("abcd") and all(ax.figure is fig for ax in axes.values())
+    fig_scaling.draw(st, axes)
+    assert [axes[t].get_title(loc="left") for t in "abcd"] == ["(a)", "(b)", "(c)", "(d)"]
+    assert axes["a"].has_data() and axes["d"].has_data() and fig.get_suptitle()
+    assert list(tmp_path.iterdir()) == []              # drawing writes no file
+
+
 def test_the_study_on_a_dask_cluster_of_two_worker_processes(tmp_path):
     distributed = pytest.importorskip("distributed")
     s = fs.ScalingSettings(Ns=(32,), z_values=(5.0,), packings=(2,), sampled=(1,), tau_fractions=(0.0,),
