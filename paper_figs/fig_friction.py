@@ -354,8 +354,6 @@ def _draw_yield_line(ax, ytab):
 
 
 def _draw_size(ax, samp):
-    import numpy as np
-
     for i, mu in enumerate(sorted(samp["mu"].unique())):
         d = samp[samp["mu"] == mu].sort_values("tau")
         ok = d["converged"].to_numpy(bool)
