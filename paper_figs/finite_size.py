@@ -30,7 +30,6 @@ import json
 import math
 from dataclasses import asdict, dataclass, field
 
-from .run._checks import check_value
 from .run.codecs import exact_row
 from .run.config import default_config
 from .errors import ConfigError
@@ -96,11 +95,16 @@ class ScalingSettings:
     potential: str = "wca"
 
     def __post_init__(self):
+        from polytope.validation import check_scalar
+
+        def count(name, value, lo):
+            check_scalar(name, value, kind="int", integral_float=True, lo=lo, error=ConfigError)
+
         for what, vals in (("Ns", self.Ns), ("z_values", self.z_values)):
             if not vals or len(set(vals)) != len(vals):
                 raise ConfigError(f"{what} must be distinct and not empty; got {vals}")
         for N in self.Ns:
-            check_value("N", N, integer=True, lo=8)
+            count("N", N, 8)
         for z in self.z_values:
             if not (4.0 < float(z) < 7.0):
                 raise ConfigError(f"z must lie in (4, 7) (above isostaticity, below a packing's reach); got {z}")
@@ -108,8 +112,8 @@ class ScalingSettings:
             if vals is not None and len(vals) != len(self.Ns):
                 raise ConfigError(f"{what} must give one count per N ({len(self.Ns)}); got {vals}")
         for N, K, Ks in zip(self.Ns, self.K_list(), self.Ks_list()):
-            check_value("packings", K, integer=True, lo=1)
-            check_value("sampled", Ks, integer=True, lo=0)
+            count("packings", K, 1)
+            count("sampled", Ks, 0)
             if Ks > K:
                 raise ConfigError(f"N = {N}: sampled packings ({Ks}) cannot exceed packings ({K})")
         fr = tuple(float(f) for f in self.tau_fractions)

@@ -36,7 +36,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import fig4
-from .run._checks import check_value
 from .cli import SampleView
 from .run.codecs import exact_row, network_from_payload
 from .run.config import default_config
@@ -95,7 +94,9 @@ def study_config(N: int, z_values, *, seed: int = 1, potential: str = "wca", n_t
     >>> cfg.tau_fractions, cfg.n_steps
     ((0.0, 0.25, 0.5, 0.75, 1.0), 500)
     """
-    n_tau = check_value("n_tau", n_tau, integer=True, lo=2)
+    from polytope.validation import check_scalar
+
+    n_tau = check_scalar("n_tau", n_tau, kind="int", integral_float=True, lo=2, error=ConfigError)
     base = default_config()
     budget = base.time_per_task if time_budget is None else float(time_budget)
     return base.replace(

@@ -204,14 +204,21 @@ class RunConfig:
     single_packing: bool = False
 
     def __post_init__(self):
-        from ._checks import check_value
+        from polytope.validation import check_scalar
+
         from ..errors import ConfigError
 
-        check_value("N", self.N, integer=True, lo=8)
-        check_value("chains", self.chains, integer=True, lo=1)
-        check_value("seed", self.seed, integer=True, lo=0)
-        check_value("spread_packings", self.spread_packings, integer=True, lo=0)
-        check_value("sample_packings", self.sample_packings, integer=True, lo=1)
+        def integer(name, value, lo):
+            check_scalar(name, value, kind="int", integral_float=True, lo=lo, error=ConfigError)
+
+        def real(name, value, **bounds):
+            check_scalar(name, value, error=ConfigError, **bounds)
+
+        integer("N", self.N, 8)
+        integer("chains", self.chains, 1)
+        integer("seed", self.seed, 0)
+        integer("spread_packings", self.spread_packings, 0)
+        integer("sample_packings", self.sample_packings, 1)
         if self.sample_packings > 1 + self.spread_packings:
             raise ConfigError(f"sample_packings = {self.sample_packings} needs as many packings per z, "
                               f"but there are only 1 + spread_packings = {1 + self.spread_packings}: "
@@ -219,35 +226,38 @@ class RunConfig:
         if not self.z_values:
             raise ConfigError("z_values must not be empty")
         for z in self.z_values:
-            check_value("z_values entries", z, lo=4.0, hi=7.0, lo_open=True)
+            real("z_values entries", z, lo=4.0, hi=7.0, lo_open=True)
         for t in self.tau_fractions:
-            check_value("tau_fractions entries", t, lo=0.0, hi=1.0)
+            real("tau_fractions entries", t, lo=0.0, hi=1.0)
         for e in self.yield_eps:
-            check_value("yield_eps entries", e, lo=0.0, hi=1.0, lo_open=True)
+            real("yield_eps entries", e, lo=0.0, hi=1.0, lo_open=True)
         if not isinstance(self.single_packing, bool):
             raise ConfigError(f"single_packing must be True or False, got single_packing={self.single_packing!r}")
         for z in self.yield_z or ():
             if float(z) not in {float(v) for v in self.z_values}:
                 raise ConfigError(f"yield_z entry {z!r} is not one of z_values = {self.z_values}")
-        check_value("time_per_task", self.time_per_task, lo=0.0, lo_open=True, suffix=" seconds")
-        check_value("max_time_per_task", self.max_time_per_task, lo=self.time_per_task,
-                    suffix=" seconds (time_per_task)")
+        real("time_per_task", self.time_per_task, lo=0.0, lo_open=True,
+             message="{name} must be > 0 seconds; got {value!r}")
+        real("max_time_per_task", self.max_time_per_task, lo=self.time_per_task,
+             message=f"{{name}} must be >= time_per_task = {self.time_per_task:g} seconds; got {{value!r}}")
         if self.rounding is not None and not isinstance(self.rounding, str):
             raise ConfigError(f"rounding must be None or a string naming a sampler rounding "
                               f"(e.g. 'pilot'), got rounding={self.rounding!r}")
         if self.near_yield_rounding is not None and not isinstance(self.near_yield_rounding, str):
             raise ConfigError(f"near_yield_rounding must be None or a string naming a sampler rounding "
                               f"(e.g. 'dikin'), got near_yield_rounding={self.near_yield_rounding!r}")
-        check_value("near_yield_from", self.near_yield_from, lo=0.0, hi=1.0)
+        real("near_yield_from", self.near_yield_from, lo=0.0, hi=1.0)
         for b in self.convergence_budgets:
-            check_value("convergence_budgets entries", b, lo=0.0, lo_open=True)
-        check_value("target_rel_error", self.target_rel_error, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
-        check_value("tau_cap", self.tau_cap, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
-        check_value("n_phi_bins", self.n_phi_bins, integer=True, lo=1)
-        check_value("n_f_bins", self.n_f_bins, integer=True, lo=1)
-        check_value("f_hist_max", self.f_hist_max, lo=0.0, lo_open=True)
-        check_value("zero_threshold", self.zero_threshold, lo=0.0, hi=self.f_hist_max / self.n_f_bins,
-                    lo_open=True, hi_open=True, suffix=" (f_hist_max / n_f_bins)")
+            real("convergence_budgets entries", b, lo=0.0, lo_open=True)
+        real("target_rel_error", self.target_rel_error, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+        real("tau_cap", self.tau_cap, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+        integer("n_phi_bins", self.n_phi_bins, 1)
+        integer("n_f_bins", self.n_f_bins, 1)
+        real("f_hist_max", self.f_hist_max, lo=0.0, lo_open=True)
+        real("zero_threshold", self.zero_threshold, lo=0.0, hi=self.f_hist_max / self.n_f_bins,
+             lo_open=True, hi_open=True,
+             message=f"{{name}} must be > 0 and < f_hist_max / n_f_bins = {self.f_hist_max / self.n_f_bins:g}; "
+                     f"got {{value!r}}")
 
     def replace(self, **changes) -> "RunConfig":
         """Return a copy with some fields changed (validated again)."""

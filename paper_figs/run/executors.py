@@ -26,7 +26,6 @@ import multiprocessing
 import os
 import sys
 
-from ._checks import check_value
 from ..errors import ConfigError
 
 __all__ = ["make_executor", "SerialExecutor", "ManagedExecutor", "pin_threads", "worker_info",
@@ -165,7 +164,9 @@ def make_executor(jobs: int = 1, scheduler: str | None = None, *, timeout: float
         return ManagedExecutor(client.get_executor(pure=False), "dask", n,
                                f"dask scheduler {client.scheduler.address} ({n} worker threads)",
                                client=client if own else None)
-    jobs = check_value("jobs", jobs, integer=True, lo=1)
+    from polytope.validation import check_scalar
+
+    jobs = check_scalar("jobs", jobs, kind="int", integral_float=True, lo=1, error=ConfigError)
     if jobs == 1:
         return ManagedExecutor(SerialExecutor(), "serial", 1, "in-process (jobs = 1)")
     ctx = multiprocessing.get_context("spawn")

@@ -91,7 +91,7 @@ def _per_label(labels):
 
 def _zeros_like_ro(a):
     import numpy as np
-    from polytope._checks import readonly
+    from polytope.validation import readonly
 
     return readonly(np.zeros_like(np.asarray(a, dtype=float)))
 
@@ -111,7 +111,7 @@ def _hist_specs(task, labels) -> tuple:
 def _hist_point(task, x, labels) -> dict:
     """The histogram of one network, binned as :class:`polytope.sampling.LabelHistogram` bins."""
     import numpy as np
-    from polytope._checks import readonly
+    from polytope.validation import readonly
     from polytope.sampling import HistogramResult
 
     e = _edges(task)
@@ -137,7 +137,7 @@ def _fbar_specs(task, labels) -> tuple:
 
 def _fbar_point(task, x, labels) -> dict:
     import numpy as np
-    from polytope._checks import readonly
+    from polytope.validation import readonly
     from polytope.sampling import LabelMeanResult
 
     n_labels, n_per = _per_label(labels)
