@@ -1,8 +1,9 @@
 """``python -m paper_figs``: build the paper's figures, or run a study.
 
 ``python -m paper_figs [FIGURE ...] [options]`` builds figures (``--help``);
-``python -m paper_figs spread|sweep|scaling ...`` runs a study of
-:mod:`paper_figs.studies` on the same tasks, cache and executors
+``python -m paper_figs spread|sweep|scaling ...`` runs a study
+(:data:`paper_figs.cli.STUDY_COMMANDS`: :mod:`paper_figs.studies`,
+:mod:`paper_figs.finite_size`) on the same tasks, cache and executors
 (``python -m paper_figs spread --help``).
 """
 
@@ -21,15 +22,12 @@ def main(argv=None) -> int:
     """Dispatch: a study command first (``spread``, ``sweep``, ``scaling``), else the figure build."""
     import sys
 
-    from paper_figs.studies import COMMANDS
-
-    args = sys.argv[1:] if argv is None else list(argv)
-    if args and args[0] in COMMANDS:
-        from paper_figs.studies import main as run_study
-
-        return run_study(args)
+    from paper_figs.cli import STUDY_COMMANDS, run_study
     from paper_figs.cli import main as build
 
+    args = sys.argv[1:] if argv is None else list(argv)
+    if args and args[0] in STUDY_COMMANDS:
+        return run_study(args)
     return build(args)
 
 

@@ -19,18 +19,17 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import math
 import sys
 import time
 import warnings
 from dataclasses import dataclass, field
-from functools import cached_property
 from pathlib import Path
 
 from .errors import PaperFigsError
+from .run.views import SampleView
 
-__all__ = ["main", "build", "parse_args", "FIGURE_NAMES", "DEFAULT_FIGURES", "figure_modules", "BuildData",
-           "BuildSummary", "SampleView"]
+__all__ = ["main", "build", "parse_args", "run_study", "FIGURE_NAMES", "DEFAULT_FIGURES", "STUDY_COMMANDS",
+           "figure_modules", "figure_settings", "BuildData", "BuildSummary", "SampleView"]
 
 FIGURE_NAMES = ("fig1", "fig2", "fig3", "fig4", "yield", "convergence", "friction", "tails")
 #: What ``python -m paper_figs`` builds without figure names: the paper's figures, the
@@ -40,6 +39,25 @@ DEFAULT_FIGURES = ("fig1", "fig2", "fig3", "fig4", "yield", "convergence")
 _MODULES = {"fig1": "fig1", "fig2": "fig2", "fig3": "fig3", "fig4": "fig4",
             "yield": "fig_yield", "convergence": "fig_convergence", "friction": "fig_friction",
             "tails": "fig_tails"}
+
+
+#: The studies ``python -m paper_figs COMMAND ...`` runs instead of a figure build:
+#: command -> (module whose ``main`` runs it, what it does).
+STUDY_COMMANDS = {
+    "spread": ("paper_figs.studies", "the exact interval (and L at one tau) over many packings at one (N, z)"),
+    "sweep": ("paper_figs.studies", "one packing per z: exact interval, L(tau), ellipse fit, b2, z_eff; "
+                                    "then the scalings of L_m and tau_m over z"),
+    "scaling": ("paper_figs.finite_size", "finite-size scaling over packing ensembles: K packings per (N, z), "
+                                          "the packing means, sd(tau_m) against N, the laws at N -> infinity"),
+}
+
+
+def run_study(argv) -> int:
+    """Run the study ``argv[0]`` (a key of :data:`STUDY_COMMANDS`) with the options ``argv[1:]``."""
+    cmd, *rest = list(argv)
+    mod = importlib.import_module(STUDY_COMMANDS[cmd][0])
+    # spread and sweep share one parser with a sub-command each; scaling has its own
+    return mod.main([cmd, *rest] if cmd in ("spread", "sweep") else rest)
 
 
 def figure_settings(mod, config, overrides=None):
@@ -90,83 +108,6 @@ def _draw_new(mod, res, out_dir) -> list:
 def figure_modules(names=FIGURE_NAMES) -> dict:
     """Import the figure modules by name (``"fig1"`` ... ``"convergence"``)."""
     return {n: importlib.import_module(f"paper_figs.{_MODULES[n]}") for n in names}
-
-
-class SampleView:
-    """A finished ensemble as the figures see it: its task, its payload, the sampler's result."""
-
-    def __init__(self, task, payload: dict, cached: bool):
-        self.task = task
-        self.p = payload
-        self.cached = cached
-
-    z = property(lambda s: float(s.task.packing.z))
-    tau = property(lambda s: float(s.task.tau))
-    tau_m = property(lambda s: float(s.task.tau_m))
-    endpoint = property(lambda s: bool(s.task.endpoint))
-
-    @cached_property
-    def result(self):
-        """The :class:`polytope.sampling.SampleResult` of the ensemble (:func:`paper_figs.run.codecs.decode_sample`)."""
-        from .run.codecs import decode_sample
-
-        return decode_sample(self.p)
-
-    @property
-    def exact(self) -> bool:
-        """True when the force space is a single network (L = 0 exactly, no sampling error)."""
-        return self.result.dim == 0
-
-    def observable(self, name: str):
-        """What the figures read of observable ``name`` (:data:`paper_figs.run.observables.REGISTRY`)."""
-        from .run.observables import REGISTRY
-
-        return REGISTRY[name].decode(self.p, self.result)
-
-    @property
-    def tau_frac(self) -> float:
-        return self.tau / self.tau_m if self.tau_m > 0 else float("nan")
-
-    @property
-    def L(self) -> float:
-        return self.result.L
-
-    @property
-    def L_stderr(self) -> float:
-        return self.result.L_stderr
-
-    @property
-    def rel_err_L(self):
-        """Relative standard error of L (None for a single network)."""
-        if self.exact:
-            return None
-        return self.L_stderr / self.L if self.L > 0 else float("inf")
-
-    @property
-    def uncertain(self) -> str:
-        """Why this ensemble must not be read as certain ('' if it may)."""
-        if self.exact:
-            return ""
-        r = self.result
-        why = []
-        if not math.isfinite(float(r.mean_sq_distance_stderr)):
-            why.append("no finite error estimate (the sampler's verdict: not converged)")
-        if not (r.rhat <= 1.01):
-            why.append(f"R-hat = {r.rhat:.4g} > 1.01")
-        if not r.converged:
-            why.append("converged = False (R-hat >= 1.01 or ESS < 400)")
-        elif self.p["warnings"]:
-            # a converged run that still raised warnings (e.g. a NumericalWarning
-            # from an LP inside the task) is reported, not silently plotted
-            why.append(f"warnings: {str(self.p['warnings'])[:300]}")
-        return "; ".join(why)
-
-    def describe(self, main_seed: int | None = None) -> str:
-        """``z, tau (tau / tau_m)``; with ``main_seed`` also the packing's seed when it is another."""
-        s = f"z = {self.z:g}, tau = {self.tau:.4g} ({self.tau_frac:.3g} tau_m)"
-        if main_seed is not None and int(self.task.packing.seed) != int(main_seed):
-            s += f", packing seed {self.task.packing.seed}"
-        return s
 
 
 @dataclass

@@ -257,20 +257,20 @@ def run_scaling(settings: ScalingSettings, *, cache=None, executor=None, on_done
     """
     import time
 
-    from .cli import SampleView
-    from .studies import _machinery, _run
+    from .run.study import default_machinery, run_tasks
+    from .run.views import SampleView
     from .run.workers import run_packing_task, run_sample_task
 
-    cache, executor = _machinery(cache, executor)
+    cache, executor = default_machinery(cache, executor)
     t0 = time.perf_counter()
     plan = plan_scaling(settings)
     pk_tasks = sorted(plan.packings.values(), key=lambda t: -t.N)
-    pk_out = _run(pk_tasks, run_packing_task, executor, cache, on_done=on_done, what="packings")
+    pk_out = run_tasks(pk_tasks, run_packing_task, executor, cache, on_done=on_done, what="packings")
     payloads = {k: oc.payload for k, oc in pk_out.items()}
     lp_notes = _drop_failed_lps(plan, payloads)
     tasks, where, notes = _sample_tasks(plan, payloads)
     notes = lp_notes + notes
-    s_out = _run(sorted(tasks, key=lambda t: -t.cost_hint()), run_sample_task, executor, cache,
+    s_out = run_tasks(sorted(tasks, key=lambda t: -t.cost_hint()), run_sample_task, executor, cache,
                  args_for=lambda t: (payloads[t.packing.key],), on_done=on_done, what="ensembles")
     views = {k: SampleView(s_out[t.key].task, s_out[t.key].payload, s_out[t.key].cached)
              for k, t in where.items()}
@@ -427,7 +427,7 @@ def parse_args(argv=None):
     from pathlib import Path
 
     from .run.cache import package_version
-    from .studies import add_machinery_options
+    from .run.study import add_machinery_options
 
     d = ScalingSettings()
     ap = argparse.ArgumentParser(
@@ -549,16 +549,12 @@ def replot(out_dir, command: str = "") -> ScalingStudy:
 
 def main(argv=None) -> int:
     """Entry point of ``python -m paper_figs scaling ...``; returns the exit status."""
-    import os
     import sys
     import time
-    from pathlib import Path
 
-    from .run.cache import Cache
     from .errors import PaperFigsError, TaskError
-    from .run.executors import make_executor
     from .fig_scaling import closing_table
-    from .studies import _progress
+    from .run.study import machinery_from_args, progress_printer
 
     argv = list(sys.argv[1:] if argv is None else argv)
     a = parse_args(argv)
@@ -573,9 +569,7 @@ def main(argv=None) -> int:
         return 0
     try:
         settings = settings_from_args(a)
-        root = a.cache_dir or (a.out / ".cache" if a.out is not None else Path("figures") / ".cache")
-        cache = Cache(root, enabled=not a.no_cache)
-        executor = make_executor(a.jobs or os.cpu_count() or 1, a.scheduler)
+        cache, executor = machinery_from_args(a)
     except PaperFigsError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -583,7 +577,7 @@ def main(argv=None) -> int:
     try:
         with executor:
             study = run_scaling(settings, cache=cache, executor=executor,
-                                on_done=None if a.no_progress else _progress(t0))
+                                on_done=None if a.no_progress else progress_printer(t0))
     except TaskError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1

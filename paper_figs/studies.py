@@ -36,19 +36,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import fig4
-from .cli import SampleView
+from .errors import ConfigError, PaperFigsError, TaskError
 from .run.codecs import exact_row, network_from_payload
 from .run.config import default_config
-from .errors import ConfigError, PaperFigsError, TaskError
-from .run.execute import execute
 from .run.plan import Need, PackingTask, Tau, plan_packings, plan_samples
+from .run.study import add_machinery_options, default_machinery, machinery_from_args, progress_printer, run_tasks
+from .run.views import SampleView
 from .run.workers import run_packing_task, run_sample_task
 
-__all__ = ["COMMANDS", "SWEEP_OBSERVABLES", "Study", "study_config", "spread_study", "scaling_study",
+__all__ = ["SWEEP_OBSERVABLES", "Study", "study_config", "spread_study", "scaling_study",
            "sweep_tables", "main"]
 
-#: Sub-commands of ``python -m paper_figs`` that run a study instead of building figures.
-COMMANDS = ("spread", "sweep", "scaling")
 #: Observables of a tau sweep: Fig. 4's, z_eff (L and the per-contact means behind
 #: fbar's Fourier coefficients come from the always-on moments), so that a figure
 #: build's ensembles serve a sweep with the same settings.
@@ -109,31 +107,6 @@ def study_config(N: int, z_values, *, seed: int = 1, potential: str = "wca", n_t
 
 # --------------------------------------------------------------------------- running tasks
 
-def _run(tasks, fn, executor, cache, *, args_for=None, on_done=None, what="tasks") -> dict:
-    """``key -> TaskOutcome`` of ``tasks`` run by :func:`~paper_figs.run.execute.execute`.
-
-    Raises
-    ------
-    TaskError
-        After every task has ended, naming each one that failed (the others
-        are in the cache, so a second run computes only the failed ones).
-    """
-    out = execute(list(tasks), fn, executor, cache, args_for=args_for, desc=what, on_done=on_done)
-    bad = [f"{oc.task.label()}: {oc.error}" for oc in out.values() if not oc.ok]
-    if bad:
-        raise TaskError(f"{len(bad)} of {len(out)} {what} failed: " + " | ".join(bad))
-    return out
-
-
-def _machinery(cache, executor):
-    """The cache and executor to use: none given means no cache and in-process tasks
-    (the serial executor holds no resources, so it needs no shutdown)."""
-    from .run.cache import Cache
-    from .run.executors import make_executor
-
-    return (Cache(None) if cache is None else cache), (make_executor(1) if executor is None else executor)
-
-
 def _sample(config, needs_by_seed, packings, executor, cache, on_done):
     """Plan the needs of each packing seed into sample tasks and run them.
 
@@ -154,7 +127,7 @@ def _sample(config, needs_by_seed, packings, executor, cache, on_done):
         by_point = {t.point: t for t in tasks}
         planned.extend((seed, n, by_point[index[n]]) for n in needs)
     tasks = list({t.key: t for _, _, t in planned}.values())
-    out = _run(sorted(tasks, key=lambda t: -t.cost_hint()), run_sample_task, executor, cache,
+    out = run_tasks(sorted(tasks, key=lambda t: -t.cost_hint()), run_sample_task, executor, cache,
                args_for=lambda t: (packings[t.packing.key],), on_done=on_done, what="ensembles")
     views = {k: SampleView(oc.task, oc.payload, oc.cached) for k, oc in out.items()}
     notes.extend(f"{v.describe()}: {v.uncertain}" for v in views.values() if v.uncertain)
@@ -163,7 +136,7 @@ def _sample(config, needs_by_seed, packings, executor, cache, on_done):
 
 def _packings(tasks, executor, cache, on_done) -> dict:
     """``key -> payload`` of the packing tasks."""
-    out = _run(tasks, run_packing_task, executor, cache, on_done=on_done, what="packings")
+    out = run_tasks(tasks, run_packing_task, executor, cache, on_done=on_done, what="packings")
     return {k: oc.payload for k, oc in out.items()}
 
 
@@ -249,7 +222,7 @@ def spread_study(config, seeds, *, tau: float = 0.0, sample_L: bool = True, cach
     seeds = [int(s) for s in seeds]
     if not seeds or len(set(seeds)) != len(seeds):
         raise ConfigError(f"seeds must be distinct and not empty, got {seeds}")
-    cache, executor = _machinery(cache, executor)
+    cache, executor = default_machinery(cache, executor)
     pk_tasks = [PackingTask.of(config, z, seed=s) for z in config.z_values for s in seeds]
     packings = _packings(pk_tasks, executor, cache, on_done)
     rows = {(t.seed, float(t.z)): _packing_row(t, packings[t.key]) for t in pk_tasks}
@@ -336,7 +309,7 @@ def scaling_study(config, *, cache=None, executor=None, on_done=None) -> Study:
     import pandas as pd
     from analysis.scaling import fit_scalings, scaling_table
 
-    cache, executor = _machinery(cache, executor)
+    cache, executor = default_machinery(cache, executor)
     needs = [Need(float(z), Tau.frac(f), SWEEP_OBSERVABLES)
              for z in config.z_values for f in config.tau_fractions]
     pk_tasks = plan_packings(config, needs)
@@ -386,18 +359,6 @@ def _add_common(s) -> None:
     add_machinery_options(s)
 
 
-def add_machinery_options(s) -> None:
-    """``--jobs``, ``--scheduler``, ``--cache-dir``, ``--no-cache`` of every study's parser."""
-    s.add_argument("--jobs", type=int, default=None, metavar="J",
-                   help="local worker processes (default: number of CPUs); 1 runs in-process")
-    s.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run the tasks on a Dask cluster (e.g. tcp://host:8786)")
-    s.add_argument("--cache-dir", type=Path, default=None, metavar="DIR",
-                   help="cache of packings and ensembles, shared with the figure builds "
-                        "(default: DIR/.cache under --out, else figures/.cache)")
-    s.add_argument("--no-cache", action="store_true", help="neither read nor write the cache")
-
-
 def parse_args(argv=None) -> argparse.Namespace:
     """Parse ``python -m paper_figs spread|sweep ...`` (``scaling``: :func:`paper_figs.finite_size.parse_args`)."""
     ap = argparse.ArgumentParser(
@@ -435,29 +396,11 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 def _setup(a):
     """Configuration, cache and executor of the parsed options (raises PaperFigsError)."""
-    import os
-
-    from .run.cache import Cache
-    from .run.executors import make_executor
-
     z = a.z if a.cmd == "sweep" else [a.z]
     config = study_config(a.N, z, seed=getattr(a, "seed", 0), n_tau=getattr(a, "n_tau", 8),
                           method=a.method, chains=a.chains, n_steps=a.n_steps,
                           time_budget=a.time_budget, target_rel_error=a.target_rel_error)
-    root = a.cache_dir or (a.out / ".cache" if a.out is not None else Path("figures") / ".cache")
-    cache = Cache(root, enabled=not a.no_cache)
-    return config, cache, make_executor(a.jobs or os.cpu_count() or 1, a.scheduler)
-
-
-def _progress(t0: float):
-    """A progress line on stderr per finished task, with the wall time since ``t0``."""
-    def show(oc):
-        how = ("from cache" if oc.cached else "computed") if oc.ok else f"FAILED: {oc.error}"
-        pk = getattr(oc.task, "packing", None)
-        of = "" if pk is None else f" (packing seed={pk.seed})"
-        print(f"# {oc.task.label()}{of}: {how} ({time.perf_counter() - t0:.0f} s)",
-              file=sys.stderr, flush=True)
-    return show
+    return (config, *machinery_from_args(a))
 
 
 def _show(df, cols=None) -> None:
@@ -491,14 +434,10 @@ def _print_study(cmd: str, study: Study) -> None:
 
 
 def main(argv=None) -> int:
-    """Entry point of ``python -m paper_figs spread|sweep|scaling ...``; returns the exit status."""
+    """Entry point of ``python -m paper_figs spread|sweep ...``; returns the exit status."""
     import pandas as pd
 
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] == "scaling":
-        from .finite_size import main as scaling_main
-
-        return scaling_main(argv[1:])
     a = parse_args(argv)
     try:
         config, cache, executor = _setup(a)
@@ -509,10 +448,10 @@ def main(argv=None) -> int:
     try:
         with executor:
             if a.cmd == "sweep":
-                study = scaling_study(config, cache=cache, executor=executor, on_done=_progress(t0))
+                study = scaling_study(config, cache=cache, executor=executor, on_done=progress_printer(t0))
             else:
                 study = spread_study(config, a.seeds, tau=a.tau, sample_L=not a.no_L, cache=cache,
-                                     executor=executor, on_done=_progress(t0))
+                                     executor=executor, on_done=progress_printer(t0))
     except TaskError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
