@@ -25,11 +25,11 @@ import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import PaperFigsError
+from .errors import ConfigError, PaperFigsError
 from .run.views import SampleView
 
 __all__ = ["main", "build", "parse_args", "run_study", "FIGURE_NAMES", "DEFAULT_FIGURES", "STUDY_COMMANDS",
-           "figure_modules", "figure_settings", "BuildData", "BuildSummary", "SampleView"]
+           "figure_modules", "figure_settings", "settings_overrides", "BuildData", "BuildSummary", "SampleView"]
 
 FIGURE_NAMES = ("fig1", "fig2", "fig3", "fig4", "yield", "convergence", "friction", "tails")
 #: What ``python -m paper_figs`` builds without figure names: the paper's figures, the
@@ -61,9 +61,125 @@ def run_study(argv) -> int:
 
 
 def figure_settings(mod, config, overrides=None):
-    """The settings of figure module ``mod`` for ``config`` (its preset), with overrides."""
+    """The settings of figure module ``mod`` for ``config`` (its preset), with overrides.
+
+    Parameters
+    ----------
+    mod : module
+        A figure module; one without ``Settings`` has none (None is returned).
+    config : RunConfig
+        Its ``name`` picks the preset (``"paper"``, ``"quick"``, ``"tiny"``).
+    overrides : mapping str -> value or str, optional
+        Fields to change; text is parsed by the field's type
+        (:func:`paper_figs.run.figure.parse_setting`).
+
+    Raises
+    ------
+    ConfigError
+        A field the settings do not have, or a value that does not parse.
+    """
     cls = getattr(mod, "Settings", None)
     return None if cls is None else cls.preset(config.name, **dict(overrides or {}))
+
+
+def _setting_fields(figures: dict) -> dict:
+    """Figure name -> its settings' field names, for the figures with ``Settings``."""
+    import dataclasses
+
+    return {n: [f.name for f in dataclasses.fields(m.Settings)]
+            for n, m in figures.items() if getattr(m, "Settings", None) is not None}
+
+
+def _fields_listing(fields: dict) -> str:
+    if not fields:
+        return "none of the requested figures has settings"
+    return "settings of the requested figures: " + "; ".join(f"{n}: {', '.join(fs)}" for n, fs in fields.items())
+
+
+def settings_overrides(items, figures: dict) -> dict:
+    """The overrides of ``--set [FIGURE.]FIELD=VALUE`` items, as :func:`build` takes them.
+
+    Parameters
+    ----------
+    items : sequence of str
+        ``FIGURE.FIELD=VALUE`` sets the field of that figure; ``FIELD=VALUE``
+        sets it in every requested figure that has it.  A later item wins.
+    figures : dict name -> module
+        The requested figures.
+
+    Returns
+    -------
+    dict
+        Figure name -> {field: text}; the text is parsed by the field's type
+        when the settings are made (:func:`figure_settings`).
+
+    Raises
+    ------
+    ConfigError
+        An item without ``=``, a figure not requested or without settings, a
+        field no (named) figure has; the message lists the settings of the
+        requested figures.
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass
+    >>> from types import SimpleNamespace
+    >>> from paper_figs.run.figure import FigureSettings
+    >>> @dataclass(frozen=True)
+    ... class S(FigureSettings):
+    ...     n_bins: int = 16
+    >>> settings_overrides(["n_bins=8"], {"demo": SimpleNamespace(Settings=S)})
+    {'demo': {'n_bins': '8'}}
+    """
+    fields = _setting_fields(figures)
+    out: dict = {}
+    for item in items:
+        key, eq, value = str(item).partition("=")
+        fig, dot, name = key.strip().rpartition(".")
+        if not eq or not name:
+            raise ConfigError(f"--set {item!r}: expected [FIGURE.]FIELD=VALUE")
+        if dot and fig not in figures:
+            raise ConfigError(f"--set {item}: {fig!r} is not a requested figure "
+                              f"(requested: {', '.join(figures)}); {_fields_listing(fields)}")
+        if dot and name not in fields.get(fig, ()):
+            what = f"has no setting {name!r}" if fig in fields else "has no settings"
+            raise ConfigError(f"--set {item}: figure {fig} {what}; {_fields_listing(fields)}")
+        targets = [fig] if dot else [n for n, fs in fields.items() if name in fs]
+        if not targets:
+            raise ConfigError(f"--set {item}: no requested figure has a setting {name!r}; "
+                              f"{_fields_listing(fields)}")
+        for n in targets:
+            out.setdefault(n, {})[name] = value
+    return out
+
+
+def _figure_settings_checked(figures: dict, config, overrides: dict) -> dict:
+    """Name -> settings of every figure; a value that does not parse or validate names its figure."""
+    out = {}
+    for n, mod in figures.items():
+        try:
+            out[n] = figure_settings(mod, config, overrides.get(n))
+        except (ConfigError, TypeError, ValueError) as e:
+            given = ", ".join(f"{k}={v}" for k, v in (overrides.get(n) or {}).items())
+            raise ConfigError(f"settings of {n} ({given or 'preset ' + config.name}): {e}") from e
+    return out
+
+
+def settings_changed(settings, config) -> dict:
+    """The fields of ``settings`` whose values differ from the preset of ``config``: field -> (value, preset's)."""
+    if settings is None:
+        return {}
+    preset = type(settings).preset(config.name).as_dict()
+    return {k: (v, preset[k]) for k, v in settings.as_dict().items() if v != preset[k]}
+
+
+def settings_text(settings: dict, config) -> str:
+    """What the report header says of the figures' settings: the preset, and each change from it."""
+    changed = {n: settings_changed(s, config) for n, s in settings.items() if s is not None}
+    parts = [f"{n}: " + ", ".join(f"{k} = {v!r} (preset {p!r})" for k, (v, p) in ch.items())
+             for n, ch in changed.items() if ch]
+    base = f"preset {config.name!r}"
+    return base + ("; changed by --set: " + "; ".join(parts) if parts else ", unchanged")
 
 
 def _new_protocol(mod) -> bool:
@@ -402,7 +518,7 @@ def _draw_figures(statuses: dict, figures: dict, needs_of: dict, data, failed: d
         _draw_figure(st, figures[n], config, settings[n], data, out_dir)
 
 
-def _header(config, executor, names, command, main, extra, pk_out, s_tasks, s_out) -> dict:
+def _header(config, executor, names, command, main, extra, pk_out, s_tasks, s_out, settings=None) -> dict:
     from .run.cache import package_version
 
     rounding = config.rounding if config.rounding is not None else (
@@ -422,7 +538,9 @@ def _header(config, executor, names, command, main, extra, pk_out, s_tasks, s_ou
                        f"{config.max_time_per_task:g} s, target relative error of L^2 "
                        f"{config.target_rel_error:g}, rounding {rounding}",
             "executor": executor.description, "package version": package_version(),
-            "figures requested": ", ".join(names), "tasks": tasks}
+            "figures requested": ", ".join(names), "tasks": tasks,
+            **({"figure settings": settings_text(settings, config)}
+               if any(v is not None for v in (settings or {}).values()) else {})}
 
 
 def packings_sampled_text(config) -> str:
@@ -474,7 +592,7 @@ def build(names, config, *, out_dir, cache, executor, progress: bool = False, fi
     figures = figures if figures is not None else figure_modules(names)
     statuses = {n: FigureStatus(n, figures[n].TITLE) for n in names}
     notes: list = []
-    settings = {n: figure_settings(figures[n], config, (settings or {}).get(n)) for n in names}
+    settings = _figure_settings_checked({n: figures[n] for n in names}, config, settings or {})
     needs_of = {n: _figure_needs(figures[n], config, settings[n]) for n in names}
     # extra packings (LP only) a figure draws on besides the one packing per z
     extra_of = {n: v for n in names if (v := _figure_packings(figures[n], config, settings[n])) is not None}
@@ -489,7 +607,7 @@ def build(names, config, *, out_dir, cache, executor, progress: bool = False, fi
     wall = time.perf_counter() - t_start
     report = write_report(
         out_dir / "report.md", statuses=list(statuses.values()),
-        header=_header(config, executor, names, command, main, extra, pk_out, s_tasks, s_out),
+        header=_header(config, executor, names, command, main, extra, pk_out, s_tasks, s_out, settings),
         packings=_packings_table({(float(t.z), int(t.seed)): data.by_key[t.key] for t in main
                                   if t.key in data.by_key}, pk_cached) if data.packings else None,
         tasks_table=_tasks_table(data.samples) if data.samples else None,
@@ -499,19 +617,56 @@ def build(names, config, *, out_dir, cache, executor, progress: bool = False, fi
                         wall, s_tasks, main + extra, len(extra))
 
 
+class _HelpParser(argparse.ArgumentParser):
+    """A parser whose epilog is made when help is printed (it imports every figure module)."""
+
+    def __init__(self, *args, epilog_fn=None, **kw):
+        super().__init__(*args, **kw)
+        self._epilog_fn = epilog_fn
+
+    def format_help(self) -> str:
+        if self._epilog_fn is not None:
+            self.epilog = self._epilog_fn()
+        return super().format_help()
+
+
+def help_epilog() -> str:
+    """The epilog of ``python -m paper_figs --help``: every figure's settings, the studies, the exit status.
+
+    The settings are listed from the figures' ``Settings`` dataclasses
+    (:func:`paper_figs.run.figure.settings_help`), for the figures that define one.
+    """
+    import textwrap
+
+    from .run.figure import settings_help
+
+    mods = figure_modules(FIGURE_NAMES)
+    blocks = [settings_help(n, m.Settings) for n, m in mods.items() if getattr(m, "Settings", None) is not None]
+    L = ["figure settings (--set [FIGURE.]FIELD=VALUE; the paper's value, then the",
+         "presets' where they differ):"]
+    L += blocks or ["  (no figure defines settings)"]
+    L += ["", "studies (python -m paper_figs COMMAND --help):"]
+    L += [textwrap.fill(what, 78, initial_indent=f"  {cmd:<9}", subsequent_indent=" " * 11)
+          for cmd, (_, what) in STUDY_COMMANDS.items()]
+    L += ["", "Exit status: 0 all requested figures built; 1 a figure or task failed; 2 bad options."]
+    return "\n".join(L)
+
+
 def parse_args(argv=None) -> argparse.Namespace:
     """Parse the command line (see ``python -m paper_figs --help``)."""
+    import textwrap
+
     from .run.config import default_config, quick_config
 
     paper, quick = default_config(), quick_config()
-    ap = argparse.ArgumentParser(
-        prog="python -m paper_figs",
-        description=("Build the figures of Snoeijer, Ellenbroek, Vlugt and van Hecke, "
-                     "'Sheared force-networks: anisotropies, yielding and geometry', PRL 96, "
-                     "098001 (2006), doi:10.1103/PhysRevLett.96.098001, end to end: packings, "
-                     "force spaces, exact yield stresses, uniform sampling, analysis, PNG/PDF "
-                     "figures and a report with the numbers behind them."),
-        epilog="Exit status: 0 all requested figures built; 1 a figure or task failed; 2 bad options.",
+    ap = _HelpParser(
+        prog="python -m paper_figs", formatter_class=argparse.RawDescriptionHelpFormatter, epilog_fn=help_epilog,
+        description=textwrap.fill(
+            "Build the figures of Snoeijer, Ellenbroek, Vlugt and van Hecke, 'Sheared force-networks: "
+            "anisotropies, yielding and geometry', PRL 96, 098001 (2006), doi:10.1103/PhysRevLett.96.098001, "
+            "end to end: packings, force spaces, exact yield stresses, uniform sampling, analysis, PNG/PDF "
+            "figures and a report with the numbers behind them. `python -m paper_figs spread|sweep|scaling "
+            "...` runs a study instead (listed below).", 78),
     )
     zs = lambda c: ", ".join(f"{z:g}" for z in c.z_values)  # noqa: E731
     ap.add_argument("figures", nargs="*", metavar="FIGURE",
@@ -561,6 +716,11 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--single-packing", action="store_true",
                     help="with --packings K > 1: draw the curves of the first packing only in "
                          "Figs. 1(a), 3 and 4(a) (the per-packing and mean tables are written either way)")
+    ap.add_argument("--set", action="append", default=None, metavar="[FIGURE.]FIELD=VALUE",
+                    help="change one setting of the figures (repeatable): with FIGURE. of that figure, "
+                         "without of every requested figure that has the field; VALUE is parsed by the "
+                         "field's type (tuples comma-separated, floats accept inf: --set "
+                         "friction.mus=0,0.5,inf). The settings are listed below.")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
     from .run.cache import package_version
 
@@ -626,6 +786,9 @@ def main(argv=None) -> int:
             # a longer first pass raises the cap with it (never below the first pass)
             changes["max_time_per_task"] = max(make().max_time_per_task, args.time_per_task)
         config = make(**changes)
+        figures = figure_modules(names)
+        overrides = settings_overrides(args.set or [], figures)
+        _figure_settings_checked(figures, config, overrides)     # a bad value stops here, before any task
         out = Path(args.out)
         cache = Cache(Path(args.cache_dir) if args.cache_dir else out / ".cache", enabled=not args.no_cache)
         jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
@@ -636,7 +799,8 @@ def main(argv=None) -> int:
     cmd = "python -m paper_figs " + " ".join(argv if argv is not None else sys.argv[1:])
     with executor:
         summary = build(names, config, out_dir=out, cache=cache, executor=executor,
-                        progress=not args.no_progress, command=cmd.strip())
+                        progress=not args.no_progress, figures=figures, command=cmd.strip(),
+                        settings=overrides)
     print(f"report: {summary.report}  ({summary.wall_seconds:.1f} s)")
     for st in summary.statuses:
         print(summary_line(st))

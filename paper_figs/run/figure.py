@@ -146,7 +146,8 @@ def _scalar(text: str, kind, name: str):
         if kind is float:
             return math.inf if t.lower() in ("inf", "infinity") else float(t)
     except ValueError as e:
-        raise ConfigError(f"setting {name}: {text!r} is not a {kind.__name__}") from e
+        want = {bool: "true or false", int: "an integer", float: "a number"}[kind]
+        raise ConfigError(f"setting {name}: {text!r} is not {want}") from e
     return t
 
 
@@ -166,9 +167,34 @@ def parse_setting(cls, name: str, text: str):
     """Parse command-line ``text`` for field ``name`` of settings class ``cls``.
 
     Tuples are comma-separated (``0,0.5,inf``); floats accept ``inf``; bools
-    accept true/false, yes/no, 1/0.
+    accept true/false, yes/no, 1/0; an optional field (``int | None``)
+    accepts ``none``.
+
+    Raises
+    ------
+    ConfigError
+        Text that is not a value of the field's type; the message names the
+        field and the text.
+
+    Examples
+    --------
+    >>> @dataclass(frozen=True)
+    ... class S(FigureSettings):
+    ...     mus: tuple[float, ...] = (0.0, 1.0)
+    ...     cap: int | None = None
+    >>> parse_setting(S, "mus", "0, 0.5, inf"), parse_setting(S, "cap", "12"), parse_setting(S, "cap", "none")
+    ((0.0, 0.5, inf), 12, None)
+    >>> parse_setting(S, "cap", "twelve")
+    Traceback (most recent call last):
+    ...
+    paper_figs.errors.ConfigError: setting cap: 'twelve' is not an integer
     """
     hint = _field_type(cls, name)
+    args = [a for a in typing.get_args(hint) if a is not type(None)]
+    if len(args) < len(typing.get_args(hint)):       # an optional field: "none" is None
+        if text.strip().lower() == "none":
+            return None
+        hint = args[0] if len(args) == 1 else str
     origin = typing.get_origin(hint) or hint
     if origin is tuple:
         kind = _element_kind(cls, name)
