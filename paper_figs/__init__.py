@@ -3,15 +3,19 @@
 doi:10.1103/PhysRevLett.96.098001
 
 One module per figure (:mod:`~paper_figs.fig1` ... :mod:`~paper_figs.fig4`,
-:mod:`~paper_figs.fig_convergence`), each declaring ``needs(config)`` (the
-(z, tau, observables) ensembles it draws), optionally ``needs_packings(config)``
-(extra packings, LP only: Fig. 4's spread of tau_m), ``compute(config, data)``
-and ``draw(result, out_dir)``.  :mod:`~paper_figs.run.plan` merges the needs into
-de-duplicated tasks, :mod:`~paper_figs.run.execute` runs them with the content-keyed,
-verified cache of :mod:`~paper_figs.run.cache` in front, :mod:`~paper_figs.run.workers`
-is what one task does (payloads laid out by :mod:`~paper_figs.run.codecs`, the
-observables of :mod:`~paper_figs.run.observables`), :mod:`~paper_figs.run.executors`
-runs them locally or on Dask, and :mod:`~paper_figs.report` writes ``report.md``.
+:mod:`~paper_figs.fig_yield`, :mod:`~paper_figs.fig_convergence`, ...), each
+following the figure protocol of :mod:`~paper_figs.run.figure`: frozen
+``Settings`` with the paper's values and presets (``--set FIELD=VALUE``), the
+ensembles it draws, ``compute`` to tidy tables and ``draw`` into axes it is
+given.  :mod:`paper_figs.cli` is the command line and the build: it merges
+the figures' needs into de-duplicated tasks (:mod:`~paper_figs.run.plan`), runs
+them with the content-keyed, verified cache of :mod:`~paper_figs.run.cache`
+in front (:mod:`~paper_figs.run.execute`, locally or on Dask through
+:mod:`~paper_figs.run.executors`; one task is :mod:`~paper_figs.run.workers`),
+lays out, draws and saves every figure, and writes ``report.md``
+(:mod:`~paper_figs.report`).  The studies (:mod:`~paper_figs.studies`,
+:mod:`~paper_figs.finite_size`) run on the same tasks through
+:mod:`~paper_figs.run.study`.
 
 This package imports nothing heavy at import time (no numpy): spawned worker
 processes pin their BLAS threads before numpy loads.

@@ -2,17 +2,23 @@
 
 A build:
 
-1. collects the needs of the requested figures, generates (or loads from the
-   cache) one packing per z with its exact yield interval, plus the extra
-   packings a figure asks for with ``needs_packings(config)`` (Fig. 4: the
+1. makes each requested figure's settings (its preset for the run, changed by
+   ``--set [FIGURE.]FIELD=VALUE``), collects the ensembles the figures draw,
+   generates (or loads from the cache) their packings with their exact yield
+   intervals, plus the extra packings a figure asks for (Fig. 4: the
    packing-to-packing spread of tau_m; LP only, never sampled);
 2. resolves tau (fractions of tau_m), merges the needs into de-duplicated
    sampling tasks carrying the union of observables (:mod:`paper_figs.run.plan`),
    and runs the ones not in the cache through the executor
-   (:mod:`paper_figs.run.execute`);
-3. lets each figure compute its tables and draw its PNG and PDF;
-4. writes ``report.md`` and a CSV per figure, and prints one summary line per
+   (:mod:`paper_figs.run.execute`), then the figures' own tasks;
+3. lets each figure compute its tables, lays out a
+   :class:`matplotlib.figure.Figure` (no pyplot, no backend), lets the figure
+   draw into its axes and saves its PNG and PDF (:func:`save_figure`);
+4. writes ``report.md`` and a CSV per table, and prints one summary line per
    figure.
+
+``python -m paper_figs spread|sweep|scaling ...`` runs a study instead
+(:data:`STUDY_COMMANDS`, :func:`run_study`).
 """
 
 from __future__ import annotations
