@@ -264,6 +264,7 @@ class BuildData:
         return self.by_key.get(task.key)
 
     def tau_m(self, z: float, seed: int | None = None) -> float:
+        """The exact (LP) tau_m of the packing at ``z`` (of ``seed``, default the build's own)."""
         return float(self.packing(z, seed)["tau_max"])
 
     def network(self, z: float, seed: int | None = None):
@@ -304,6 +305,7 @@ class BuildSummary:
 
     @property
     def exit_code(self) -> int:
+        """1 if any figure failed, else 0."""
         return 1 if any(s.state == "failed" for s in self.statuses) else 0
 
 

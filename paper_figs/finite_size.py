@@ -121,9 +121,11 @@ class ScalingSettings:
             raise ConfigError(f"tau_fractions must start at 0 and lie in [0, 1), distinct; got {fr}")
 
     def K_list(self) -> tuple:
+        """K per N: the packings whose exact interval is computed."""
         return tuple(self.packings) if self.packings is not None else tuple(default_packings(N) for N in self.Ns)
 
     def Ks_list(self) -> tuple:
+        """K_s per N: the packings of them that are sampled."""
         return tuple(self.sampled) if self.sampled is not None else tuple(default_sampled(N) for N in self.Ns)
 
     def fractions_at(self, N: int) -> tuple:
@@ -131,9 +133,11 @@ class ScalingSettings:
         return tuple(self.tau_fractions) if N <= self.ellipse_max_N else (0.0,)
 
     def seeds(self, K: int) -> list:
+        """The packing seeds ``seed0, ..., seed0 + K - 1``."""
         return [int(self.seed0) + k for k in range(int(K))]
 
     def replace(self, **kw) -> "ScalingSettings":
+        """A copy with ``kw`` changed (validated again)."""
         return ScalingSettings(**{**asdict(self), **kw})
 
 

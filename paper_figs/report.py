@@ -57,6 +57,7 @@ class FigureStatus:
     draw_seconds: float = 0.0
 
     def reason(self) -> str:
+        """``built``, ``pending`` or ``failed: <error>``."""
         if self.state == "failed":
             return "failed: " + self.error
         return self.state

@@ -48,14 +48,17 @@ class SampleView:
 
     @property
     def tau_frac(self) -> float:
+        """tau / tau_m (nan when tau_m is not positive)."""
         return self.tau / self.tau_m if self.tau_m > 0 else float("nan")
 
     @property
     def L(self) -> float:
+        """L = sqrt(mean_sq_distance), the size of the force space (the sampler's estimate)."""
         return self.result.L
 
     @property
     def L_stderr(self) -> float:
+        """The sampler's standard error of L."""
         return self.result.L_stderr
 
     @property
