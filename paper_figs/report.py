@@ -31,7 +31,7 @@ from pathlib import Path
 from .run.figure import FigureResult
 
 __all__ = ["FigureResult", "FigureStatus", "fmt", "markdown_table", "write_report", "write_tables",
-           "summary_line", "save_figure", "max_rel", "claims_table", "environment", "RHAT_MAX",
+           "summary_line", "max_rel", "claims_table", "environment", "RHAT_MAX",
            "MAX_REPORT_ROWS"]
 
 #: R-hat above which an ensemble is reported as not converged (Vehtari et al. 2021).
@@ -329,19 +329,6 @@ def write_report(path, *, statuses: list, header: dict, packings, tasks_table, n
         L += ["## Notes", ""] + [f"- {n}" for n in dict.fromkeys(notes)] + [""]
     path.write_text("\n".join(L))
     return path
-
-
-def save_figure(fig, out_dir, name: str) -> list:
-    """Save a matplotlib figure as ``<name>.png`` (150 dpi) and ``<name>.pdf``; close it."""
-    import matplotlib.pyplot as plt
-
-    out = []
-    for ext, kw in (("png", {"dpi": 150}), ("pdf", {})):
-        p = Path(out_dir) / f"{name}.{ext}"
-        fig.savefig(p, bbox_inches="tight", **kw)
-        out.append(p)
-    plt.close(fig)
-    return out
 
 
 def max_rel(values, errors, what):
