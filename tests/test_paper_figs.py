@@ -49,7 +49,7 @@ def test_union_of_needs_is_deduplicated_and_carries_the_union_of_observables():
     t14, idx, _ = plan(["fig1", "fig4"], cfg)
     assert len(t14) == len(t4)               # fig1's sweep and snapshot points are fig4's points
     snap = [t for t in t14 if "snapshot" in t.observables]
-    assert len(snap) == len(cfg.fig1_points)
+    assert len(snap) == 3                    # Figs. 1(b-d): three (z, tau) networks
     assert all(t.observables == {"zeff", "snapshot"} for t in snap)
     assert all("zeff" in t.observables for t in t14)
     # every need maps to a planned point
@@ -183,7 +183,7 @@ def test_subset_build_computes_only_the_needed_tasks(tmp_path):
     cfg = tiny_config()
     s = run_dummy(["fig3"], tmp_path, cfg)
     assert s.exit_code == 0 and s.statuses[0].state == "built"
-    want = {(z, t) for z in cfg.fig3_z for t in cfg.fig3_taus_for(z)}
+    want = {(5.0, 0.0), (5.0, 0.2), (6.0, 0.0), (6.0, 0.3)}     # Fig. 3's tiny preset
     assert {(z, round(t, 9)) for z, t, _ in SAMPLED} == want
     assert all(o == {"fbar"} for _, _, o in SAMPLED)
     assert s.n_packing_tasks == 2 and s.n_sample_tasks == len(want)
@@ -567,7 +567,7 @@ def test_spread_packing_tasks_are_ordinary_packings_with_their_own_seeds_and_key
 def test_extra_packings_are_scheduled_only_when_fig4_is_built(tmp_path):
     cfg = tiny_config()            # 2 extra packings per z
     s = run_dummy(["fig2"], tmp_path, cfg)
-    assert [(t.z, t.seed) for t in PACKED] == [(cfg.fig2_z, cfg.seed)]
+    assert [(t.z, t.seed) for t in PACKED] == [(5.0, cfg.seed)]      # Fig. 2 at z = 5
     assert s.n_packing_tasks == 1 and s.n_extra_packing_tasks == 0
     s = run_dummy(["fig3"], tmp_path / "b", cfg)
     assert all(t.seed == cfg.seed for t in PACKED) and s.n_extra_packing_tasks == 0

@@ -55,20 +55,6 @@ class RunConfig:
         Pair potential of the packings (``"wca"`` as in the paper).
     tau_fractions : tuple of float
         tau grid of Figs. 1a, 4a and 4e as fractions of the exact tau_m.
-    fig2_z : float
-        z of Fig. 2.
-    fig2_taus : tuple of float
-        The four absolute tau of Fig. 2b (capped below tau_m, see ``tau_cap``).
-    fig2c_tau : float
-        tau of Fig. 2c.
-    fig2c_phis : tuple of float
-        Contact angles (radians) whose P_phi(f) Fig. 2c draws.
-    fig3_z : tuple of float
-        z values of Figs. 3a,c and 3b,d.
-    fig3_taus : dict-like tuple of (z, taus)
-        Absolute tau values of Fig. 3 per z.
-    fig1_points : tuple of (z, tau fraction)
-        The three (z, tau/tau_m) points of Figs. 1b-d.
     tau_cap : float
         An absolute tau at or above ``tau_cap * tau_m`` is replaced by
         ``tau_cap * tau_m`` (and the report says so): F_tau is empty beyond
@@ -141,9 +127,6 @@ class RunConfig:
         If set, every ensemble runs exactly this many kernel steps per chain
         (times its budget fraction) instead of a wall-time budget: a
         deterministic build, independent of the machine's load (tests).
-    yield_z : tuple of float or None
-        z values of the approach-to-yield figure (each in ``z_values``); None:
-        the z values from 4.5 up (:meth:`yield_z_values`).
     yield_eps : tuple of float
         ``1 - tau/tau_m`` of its ensembles, in (0, 1] (1: tau = 0); the face at
         tau_m is always added.
@@ -172,13 +155,6 @@ class RunConfig:
     seed: int = 0
     potential: str = "wca"
     tau_fractions: tuple = TAU_FRACTIONS
-    fig2_z: float = 5.0
-    fig2_taus: tuple = (0.0, 0.1, 0.2, 0.3)
-    fig2c_tau: float = 0.2
-    fig2c_phis: tuple = (0.785398, 1.570796, 2.356194, 0.0)
-    fig3_z: tuple = (5.0, 6.0)
-    fig3_taus: tuple = ((5.0, (0.0, 0.1, 0.2, 0.3)), (6.0, (0.0, 0.2, 0.4, 0.5, 0.6)))
-    fig1_points: tuple = ((4.5, 0.0), (5.0, 0.6), (6.0, 0.9))
     tau_cap: float = 0.97
     time_per_task: float = 90.0
     max_time_per_task: float = 300.0
@@ -198,7 +174,6 @@ class RunConfig:
     draw_window: float = 0.5
     n_steps: int | None = None
     spread_packings: int = 8
-    yield_z: tuple | None = None
     yield_eps: tuple = (1.0, 0.4, 0.2, 0.1, 0.05, 0.01, 0.003, 0.001)
     sample_packings: int = 1
     single_packing: bool = False
@@ -233,9 +208,6 @@ class RunConfig:
             real("yield_eps entries", e, lo=0.0, hi=1.0, lo_open=True)
         if not isinstance(self.single_packing, bool):
             raise ConfigError(f"single_packing must be True or False, got single_packing={self.single_packing!r}")
-        for z in self.yield_z or ():
-            if float(z) not in {float(v) for v in self.z_values}:
-                raise ConfigError(f"yield_z entry {z!r} is not one of z_values = {self.z_values}")
         real("time_per_task", self.time_per_task, lo=0.0, lo_open=True,
              message="{name} must be > 0 seconds; got {value!r}")
         real("max_time_per_task", self.max_time_per_task, lo=self.time_per_task,
@@ -262,21 +234,6 @@ class RunConfig:
     def replace(self, **changes) -> "RunConfig":
         """Return a copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
-
-    def yield_z_values(self) -> tuple:
-        """z values of the approach-to-yield figure: ``yield_z``, or those of ``z_values`` from 4.5 up
-        (all of them if none is)."""
-        if self.yield_z is not None:
-            return tuple(float(z) for z in self.yield_z)
-        zs = tuple(float(z) for z in self.z_values if float(z) >= 4.5)
-        return zs or tuple(float(z) for z in self.z_values)
-
-    def fig3_taus_for(self, z: float) -> tuple:
-        """Absolute tau values of Fig. 3 at ``z`` (empty if z is not in Fig. 3)."""
-        for zz, taus in self.fig3_taus:
-            if float(zz) == float(z):
-                return tuple(taus)
-        return ()
 
     def spread_seeds(self) -> tuple:
         """Seeds of the ``spread_packings`` extra packings per z (Fig. 4d spread).
@@ -343,9 +300,6 @@ def quick_config(**changes) -> RunConfig:
     base = dict(
         name="quick", N=256, z_values=(4.5, 5.0, 5.5, 6.0),
         tau_fractions=(0.0, 0.5, 0.8, 0.95, 1.0),
-        fig2_taus=(0.0, 0.1, 0.2, 0.3),
-        fig3_taus=((5.0, (0.0, 0.2, 0.3)), (6.0, (0.0, 0.3, 0.6))),
-        fig1_points=((4.5, 0.0), (5.0, 0.5), (6.0, 0.8)),
         time_per_task=4.0, max_time_per_task=12.0, chains=4, n_phi_bins=10, n_f_bins=30,
         convergence_points=((5.0, 0.0),), convergence_budgets=(0.25, 0.5, 1.0),
         draw_window=1.0, spread_packings=3,
@@ -360,9 +314,6 @@ def tiny_config(**changes) -> RunConfig:
     base = dict(
         name="tiny", N=64, z_values=(5.0, 6.0),
         tau_fractions=(0.0, 0.5, 1.0),
-        fig2_taus=(0.0, 0.2), fig2c_tau=0.2, fig2c_phis=(0.785398, 2.356194),
-        fig3_taus=((5.0, (0.0, 0.2)), (6.0, (0.0, 0.3))),
-        fig1_points=((5.0, 0.0), (5.0, 0.5), (6.0, 0.5)),
         time_per_task=0.6, max_time_per_task=1.2, n_steps=6000, method="billiard", target_rel_error=0.05, chains=2, n_phi_bins=6, n_f_bins=10,
         convergence_points=((5.0, 0.0),), convergence_budgets=(0.5, 1.0),
         draw_window=1.0, spread_packings=2,
