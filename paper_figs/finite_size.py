@@ -30,7 +30,6 @@ import json
 import math
 from dataclasses import asdict, dataclass, field
 
-from .run._checks import check_value
 from .run.codecs import exact_row
 from .run.config import default_config
 from .errors import ConfigError
@@ -96,11 +95,16 @@ class ScalingSettings:
     potential: str = "wca"
 
     def __post_init__(self):
+        from polytope.validation import check_scalar
+
+        def count(name, value, lo):
+            check_scalar(name, value, kind="int", integral_float=True, lo=lo, error=ConfigError)
+
         for what, vals in (("Ns", self.Ns), ("z_values", self.z_values)):
             if not vals or len(set(vals)) != len(vals):
                 raise ConfigError(f"{what} must be distinct and not empty; got {vals}")
         for N in self.Ns:
-            check_value("N", N, integer=True, lo=8)
+            count("N", N, 8)
         for z in self.z_values:
             if not (4.0 < float(z) < 7.0):
                 raise ConfigError(f"z must lie in (4, 7) (above isostaticity, below a packing's reach); got {z}")
@@ -108,8 +112,8 @@ class ScalingSettings:
             if vals is not None and len(vals) != len(self.Ns):
                 raise ConfigError(f"{what} must give one count per N ({len(self.Ns)}); got {vals}")
         for N, K, Ks in zip(self.Ns, self.K_list(), self.Ks_list()):
-            check_value("packings", K, integer=True, lo=1)
-            check_value("sampled", Ks, integer=True, lo=0)
+            count("packings", K, 1)
+            count("sampled", Ks, 0)
             if Ks > K:
                 raise ConfigError(f"N = {N}: sampled packings ({Ks}) cannot exceed packings ({K})")
         fr = tuple(float(f) for f in self.tau_fractions)
@@ -117,9 +121,11 @@ class ScalingSettings:
             raise ConfigError(f"tau_fractions must start at 0 and lie in [0, 1), distinct; got {fr}")
 
     def K_list(self) -> tuple:
+        """K per N: the packings whose exact interval is computed."""
         return tuple(self.packings) if self.packings is not None else tuple(default_packings(N) for N in self.Ns)
 
     def Ks_list(self) -> tuple:
+        """K_s per N: the packings of them that are sampled."""
         return tuple(self.sampled) if self.sampled is not None else tuple(default_sampled(N) for N in self.Ns)
 
     def fractions_at(self, N: int) -> tuple:
@@ -127,9 +133,11 @@ class ScalingSettings:
         return tuple(self.tau_fractions) if N <= self.ellipse_max_N else (0.0,)
 
     def seeds(self, K: int) -> list:
+        """The packing seeds ``seed0, ..., seed0 + K - 1``."""
         return [int(self.seed0) + k for k in range(int(K))]
 
     def replace(self, **kw) -> "ScalingSettings":
+        """A copy with ``kw`` changed (validated again)."""
         return ScalingSettings(**{**asdict(self), **kw})
 
 
@@ -253,20 +261,20 @@ def run_scaling(settings: ScalingSettings, *, cache=None, executor=None, on_done
     """
     import time
 
-    from .cli import SampleView
-    from .studies import _machinery, _run
+    from .run.study import default_machinery, run_tasks
+    from .run.views import SampleView
     from .run.workers import run_packing_task, run_sample_task
 
-    cache, executor = _machinery(cache, executor)
+    cache, executor = default_machinery(cache, executor)
     t0 = time.perf_counter()
     plan = plan_scaling(settings)
     pk_tasks = sorted(plan.packings.values(), key=lambda t: -t.N)
-    pk_out = _run(pk_tasks, run_packing_task, executor, cache, on_done=on_done, what="packings")
+    pk_out = run_tasks(pk_tasks, run_packing_task, executor, cache, on_done=on_done, what="packings")
     payloads = {k: oc.payload for k, oc in pk_out.items()}
     lp_notes = _drop_failed_lps(plan, payloads)
     tasks, where, notes = _sample_tasks(plan, payloads)
     notes = lp_notes + notes
-    s_out = _run(sorted(tasks, key=lambda t: -t.cost_hint()), run_sample_task, executor, cache,
+    s_out = run_tasks(sorted(tasks, key=lambda t: -t.cost_hint()), run_sample_task, executor, cache,
                  args_for=lambda t: (payloads[t.packing.key],), on_done=on_done, what="ensembles")
     views = {k: SampleView(s_out[t.key].task, s_out[t.key].payload, s_out[t.key].cached)
              for k, t in where.items()}
@@ -423,7 +431,7 @@ def parse_args(argv=None):
     from pathlib import Path
 
     from .run.cache import package_version
-    from .studies import add_machinery_options
+    from .run.study import add_machinery_options
 
     d = ScalingSettings()
     ap = argparse.ArgumentParser(
@@ -553,16 +561,12 @@ def replot(out_dir, command: str = "") -> ScalingStudy:
 
 def main(argv=None) -> int:
     """Entry point of ``python -m paper_figs scaling ...``; returns the exit status."""
-    import os
     import sys
     import time
-    from pathlib import Path
 
-    from .run.cache import Cache
     from .errors import PaperFigsError, TaskError
-    from .run.executors import make_executor
     from .fig_scaling import closing_table
-    from .studies import _progress
+    from .run.study import machinery_from_args, progress_printer
 
     argv = list(sys.argv[1:] if argv is None else argv)
     a = parse_args(argv)
@@ -577,9 +581,7 @@ def main(argv=None) -> int:
         return 0
     try:
         settings = settings_from_args(a)
-        root = a.cache_dir or (a.out / ".cache" if a.out is not None else Path("figures") / ".cache")
-        cache = Cache(root, enabled=not a.no_cache)
-        executor = make_executor(a.jobs or os.cpu_count() or 1, a.scheduler)
+        cache, executor = machinery_from_args(a)
     except PaperFigsError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -587,7 +589,7 @@ def main(argv=None) -> int:
     try:
         with executor:
             study = run_scaling(settings, cache=cache, executor=executor,
-                                on_done=None if a.no_progress else _progress(t0))
+                                on_done=None if a.no_progress else progress_printer(t0))
     except TaskError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1

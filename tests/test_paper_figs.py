@@ -56,7 +56,7 @@ def test_union_of_needs_is_deduplicated_and_carries_the_union_of_observables():
     t14, idx, _ = plan(["fig1", "fig4"], cfg)
     assert len(t14) == len(t4)               # fig1's sweep and snapshot points are fig4's points
     snap = [t for t in t14 if "snapshot" in t.observables]
-    assert len(snap) == len(cfg.fig1_points)
+    assert len(snap) == 3                    # Figs. 1(b-d): three (z, tau) networks
     assert all(t.observables == {"zeff", "snapshot"} for t in snap)
     assert all("zeff" in t.observables for t in t14)
     # every need maps to a planned point
@@ -190,7 +190,7 @@ def test_subset_build_computes_only_the_needed_tasks(tmp_path):
     cfg = tiny_config()
     s = run_dummy(["fig3"], tmp_path, cfg)
     assert s.exit_code == 0 and s.statuses[0].state == "built"
-    want = {(z, t) for z in cfg.fig3_z for t in cfg.fig3_taus_for(z)}
+    want = {(5.0, 0.0), (5.0, 0.2), (6.0, 0.0), (6.0, 0.3)}     # Fig. 3's tiny preset
     assert {(z, round(t, 9)) for z, t, _ in SAMPLED} == want
     assert all(o == {"fbar"} for _, _, o in SAMPLED)
     assert s.n_packing_tasks == 2 and s.n_sample_tasks == len(want)
