@@ -8,13 +8,13 @@ parameters N, z, tau, seed when known).
 Modules
 -------
 angular       P_phi(f), P(f), fbar(phi), Fourier series, b2 fit, the 2/3 bound
-size          L(tau) from the sampler's mean squared distance over a tau sweep
+force_space_size  L(tau) from the sampler's mean squared distance over a tau sweep
 ellipse       the ellipse law (L/L_m)^2 + (tau/tau_m)^2 = 1
-scaling       L_m ~ sqrt(N(z-4)), tau_m ~ 2(z-4)/z across z
+tau_sweep     the tables of one packing's tau sweep (L with the ellipse fit, z_eff, b_2)
+paper_scalings  L_m ~ sqrt(N(z-4)), tau_m ~ 2(z-4)/z across z; the spread of tau_m over packings
 coordination  z_eff(tau) from the Threshold observable
-ensemble      packing-to-packing spread vs sampling error
-packing_average  the mean over packings with the error bar a figure draws
-finite_size   means over packings, sd(tau_m) against N, N -> infinity, z_c
+packing_average  the mean over packings (spread and sampling error apart), the error bar a figure draws
+finite_size   sd(tau_m) against N, N -> infinity, z_c
 convergence   error against run time, the 1/sqrt(t) law
 plotting      plot_x(df, ax=None) -> Axes helpers (matplotlib imported lazily)
 """
@@ -28,13 +28,13 @@ from .coordination import (DEFAULT_THRESHOLD, DEFAULT_THRESHOLDS, threshold_name
                            threshold_observables, z_eff, z_eff_from_counts, z_eff_from_forces,
                            z_eff_sensitivity, z_eff_sweep)
 from .ellipse import EllipseFit, ellipse_L, fit_ellipse
-from .ensemble import combine_estimates, combine_packings
-from .packing_average import mean_rows, packing_mean
-from .finite_size import EXTRAPOLATIONS, extrapolate, fit_z_c, packing_means, power_law
+from .packing_average import combine_estimates, mean_rows, packing_mean, packing_mean_wide
+from .finite_size import EXTRAPOLATIONS, extrapolate, fit_z_c, power_law
 from .errors import AnalysisError, AnalysisWarning, FitError, InvalidInputError
-from .scaling import (Z_C, L_m_prediction, fit_proportional, fit_scalings, scaling_table,
-                      tau_m_prediction)
-from .size import approach_exponent, default_taus, size_from_l2, size_row, size_sweep
+from .paper_scalings import (SPREAD_VALUES, Z_C, L_m_prediction, fit_proportional, fit_scalings,
+                             scaling_table, tau_m_prediction, tau_m_spread, tau_m_spread_fit)
+from .tau_sweep import size_and_fit, sweep_tables, z_eff_table
+from .force_space_size import approach_exponent, default_taus, size_from_l2, size_row, size_sweep
 from .friction import fbar_table, friction_observables, friction_summary, p_fn_table
 from .tails import (TailDesign, design_tail, ensemble_tail, fit_tail, overlap_check, pps_probabilities,
                     proxy_log_size, tail_depth)
@@ -48,12 +48,12 @@ __all__ = [
     "DEFAULT_THRESHOLD", "DEFAULT_THRESHOLDS", "threshold_name", "threshold_observables",
     "z_eff", "z_eff_from_counts", "z_eff_from_forces", "z_eff_sensitivity", "z_eff_sweep",
     "EllipseFit", "ellipse_L", "fit_ellipse",
-    "combine_estimates", "combine_packings",
-    "mean_rows", "packing_mean",
-    "EXTRAPOLATIONS", "extrapolate", "fit_z_c", "packing_means", "power_law",
+    "combine_estimates", "mean_rows", "packing_mean", "packing_mean_wide",
+    "EXTRAPOLATIONS", "extrapolate", "fit_z_c", "power_law",
     "AnalysisError", "AnalysisWarning", "FitError", "InvalidInputError",
     "Z_C", "L_m_prediction", "fit_proportional", "fit_scalings", "scaling_table",
-    "tau_m_prediction",
+    "tau_m_prediction", "SPREAD_VALUES", "tau_m_spread", "tau_m_spread_fit",
+    "size_and_fit", "sweep_tables", "z_eff_table",
     "approach_exponent", "default_taus", "size_from_l2", "size_row", "size_sweep",
     "fbar_table", "friction_observables", "friction_summary", "p_fn_table",
     "TailDesign", "design_tail", "ensemble_tail", "fit_tail", "overlap_check", "pps_probabilities",

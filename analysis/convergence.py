@@ -16,7 +16,7 @@ import pandas as pd
 
 from ._common import add_params, get_attr, linear_fit
 from .errors import FitError, InvalidInputError
-from .size import size_from_l2
+from .force_space_size import size_from_l2
 
 __all__ = ["pool_chunks", "convergence_table", "fit_sqrt_law"]
 

@@ -1,4 +1,4 @@
-r"""Finite-size scaling over packing ensembles: means over packings, N -> infinity, z_c.
+r"""Finite-size scaling over packing ensembles: N -> infinity and z_c.
 
 The paper's laws (Snoeijer et al., PRL 96, 098001 (2006),
 doi:10.1103/PhysRevLett.96.098001, Eqs. 8-9),
@@ -6,13 +6,11 @@ doi:10.1103/PhysRevLett.96.098001, Eqs. 8-9),
     tau_m ~ 2 (z - z_c) / z,        L_m ~ sqrt(N (z - z_c)),   z_c = 4,
 
 are stated for the thermodynamic limit and measured here on ensembles of
-packings at several N.  Every per-packing value carries its *sampling* error
-(zero for the exact LP tau_m); the functions below keep it apart from the
-packing-to-packing spread (:mod:`analysis.ensemble`) and fit across N and z:
+packings at several N.  The means over packings, with the sampling error
+kept apart from the packing-to-packing spread, are
+:func:`analysis.packing_average.packing_mean_wide`; the functions below fit
+them across N and z:
 
-:func:`packing_means`
-    per (N, z): K, mean, sd, sem = sd / sqrt(K) and the sampling error of the
-    mean, ``sqrt(sum se_i^2) / K``, of each quantity.
 :func:`power_law`
     ``y = A x^b`` by weighted least squares in ``ln y`` (e.g. ``sd(tau_m) ~ N^b``).
 :func:`extrapolate`
@@ -37,8 +35,7 @@ contains the sampling noise, the error used in fits is the larger of the two.
 
 *The error of a standard deviation.*  For K values drawn from a normal
 population the sample sd has relative standard error ``1/sqrt(2 (K - 1))``
-(e.g. Ahn & Fessler 2003, "Standard errors of mean, variance, and standard
-deviation estimators"); :func:`packing_means` reports it as ``sd_stderr`` and
+(the ``sd_stderr`` of :func:`~analysis.packing_average.packing_mean_wide`);
 :func:`power_law` fits ``ln sd`` with it.
 
 *Which extrapolation.*  Corrections in 1/N (bulk) and in 1/sqrt(N) (a
@@ -59,79 +56,10 @@ import pandas as pd
 from ._common import add_params, as_float_array, linear_fit
 from .errors import FitError, InvalidInputError
 
-__all__ = ["EXTRAPOLATIONS", "packing_means", "power_law", "extrapolate", "fit_z_c"]
+__all__ = ["EXTRAPOLATIONS", "power_law", "extrapolate", "fit_z_c"]
 
 #: Forms of the finite-size correction: name -> exponent p of ``y_inf + c N^-p``.
 EXTRAPOLATIONS = {"1/N": 1.0, "1/sqrt(N)": 0.5}
-
-
-def packing_means(per: pd.DataFrame, values: Sequence[str], *, by: Sequence[str] = ("N", "z_target"),
-                  seed: str = "seed") -> pd.DataFrame:
-    r"""Per group, the mean of each quantity over packings with both of its errors (wide form).
-
-    :func:`analysis.packing_average.packing_mean` per value, on the rows
-    where the value was measured, one column set per value.
-
-    Parameters
-    ----------
-    per : DataFrame
-        One row per packing (and parameters), e.g. the per-packing table of
-        the scaling study, with a ``seed`` column naming the packing.  Rows
-        where a value is nan (not measured for that packing, e.g. L on a
-        packing that was not sampled) are left out of that value's mean; an
-        infinite error (a run that did not converge) makes its mean's error
-        infinite.
-    values : sequence of str
-        Columns to average; ``v + "_stderr"`` is the sampling error of ``v``
-        when present (else the values are exact).
-    by : sequence of str
-        Grouping columns.
-    seed : str
-        Column naming the packing.
-
-    Returns
-    -------
-    DataFrame
-        One row per group: the keys and, per value ``v``: ``v_K`` (packings),
-        ``v_mean``, ``v_sd`` (packing spread, ddof = 1), ``v_sd_stderr``
-        (``sd / sqrt(2 (K - 1))``), ``v_sem`` (``sd / sqrt(K)``), ``v_sampling_stderr``
-        (``sqrt(sum se^2) / K``), ``v_error`` (the error to fit with: the
-        larger of the sem and the sampling error, or the sampling error when
-        K = 1) and ``v_error_kind`` (``"packings"``, ``"sampling only"`` or
-        ``"not measured"``).
-
-    Examples
-    --------
-    >>> import pandas as pd
-    >>> per = pd.DataFrame(dict(N=64, z_target=5.0, seed=[1, 2, 3], x=[1.0, 2.0, 3.0],
-    ...                         x_stderr=[0.1, 0.1, 0.1]))
-    >>> r = packing_means(per, ["x"]).iloc[0]
-    >>> float(r.x_mean), float(r.x_sd), round(float(r.x_sem), 6), round(float(r.x_sampling_stderr), 6)
-    (2.0, 1.0, 0.57735, 0.057735)
-    """
-    from .packing_average import packing_mean
-
-    by = list(by)
-    for col in by + [seed] + list(values):
-        if col not in per.columns:
-            raise InvalidInputError(f"packing_means: no column {col!r}; has {list(per.columns)}")
-    out = per[by].drop_duplicates().sort_values(by, ignore_index=True)
-    for v in values:
-        sub = per[np.isfinite(per[v].to_numpy(float))]
-        stderr = {v: v + "_stderr" if v + "_stderr" in per.columns else None}
-        m = packing_mean(sub, v, by=by, stderr=stderr, seed=seed)   # no rows: an empty table of its columns
-        m = m.rename(columns={"K": f"{v}_K", "mean": f"{v}_mean", "sd": f"{v}_sd", "sem": f"{v}_sem",
-                              "sampling_stderr": f"{v}_sampling_stderr", "mean_error": f"{v}_error"})
-        m[f"{v}_sd_stderr"] = m[f"{v}_sd"] / np.sqrt(2.0 * (m[f"{v}_K"].astype(float) - 1.0).clip(lower=1.0))
-        m[f"{v}_error_kind"] = np.where(m[f"{v}_K"].astype(float) >= 2, "packings", "sampling only")
-        keep = by + [f"{v}_{k}" for k in ("K", "mean", "sd", "sd_stderr", "sem", "sampling_stderr", "error",
-                                          "error_kind")]
-        out = out.merge(m[keep], on=by, how="left")
-        for k in ("mean", "sd", "sd_stderr", "sem", "sampling_stderr", "error"):   # float even when empty
-            out[f"{v}_{k}"] = pd.to_numeric(out[f"{v}_{k}"]).astype(float)
-        out[f"{v}_K"] = pd.to_numeric(out[f"{v}_K"]).fillna(0).astype(int)
-        out[f"{v}_error_kind"] = out[f"{v}_error_kind"].fillna("not measured")
-    return out
 
 
 def _finite_points(x, y, s, what: str, minimum: int):

@@ -1,8 +1,9 @@
 r"""Means over packings of per-packing estimates, with the error bar a figure draws.
 
-A figure sampled on K packings per state point has one estimate ``x_i`` per
-packing with its sampling error ``se_i``.  The mean over packings ``xbar``
-has two errors, kept apart (:func:`analysis.ensemble.combine_estimates`):
+The paper shows one packing per z.  Here a state point sampled on K packings
+has one estimate ``x_i`` per packing with its sampling error ``se_i`` (zero
+for an exact value such as the LP tau_m), and the mean over packings
+``xbar`` has two errors, kept apart:
 
 * ``sd``: the packing-to-packing standard deviation of the ``x_i``
   (ddof = 1), and ``sem = sd / sqrt(K)``, the error of ``xbar`` as an
@@ -12,9 +13,27 @@ has two errors, kept apart (:func:`analysis.ensemble.combine_estimates`):
 
 Each ``x_i`` carries its own sampling noise, so its variance across packings
 is the packing variance plus ``se_i^2``: ``sem`` already includes the
-sampling noise and is the error bar of a packing mean.  With K = 1 there is
-no spread to measure; the bar is then the sampling error alone, and the
-packing-to-packing spread is unknown (``sd``, ``sem`` NaN).
+sampling noise and is the error bar of a packing mean.  With few packings
+the sem can come out below ``sampling_stderr`` by chance (two packings of
+nearly equal value); since the scatter contains the sampling noise, the
+error of the mean is the larger of the two.  With K = 1 there is no spread
+to measure; the bar is then the sampling error alone, and the
+packing-to-packing spread is unknown (``sd``, ``sem`` NaN).  When ``sem``
+exceeds ``sampling_stderr`` the error of the mean is dominated by the
+disorder of the packings: longer runs do not help, more packings do.
+
+:func:`combine_estimates`
+    the reduction of one group's values (every field it has).
+:func:`packing_mean`
+    the mean over packings of a tidy table, one row per (group, quantity):
+    the one reduction every figure and study uses.
+:func:`packing_mean_wide`
+    the same, one column set per quantity (closing tables).
+
+*The error of a standard deviation.*  For K values drawn from a normal
+population the sample sd has relative standard error ``1/sqrt(2 (K - 1))``
+(e.g. Ahn & Fessler 2003, "Standard errors of mean, variance, and standard
+deviation estimators"); :func:`packing_mean_wide` reports it as ``sd_stderr``.
 """
 
 from __future__ import annotations
@@ -24,15 +43,74 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from .ensemble import combine_estimates
 from .errors import InvalidInputError
 
-__all__ = ["packing_mean", "mean_rows", "BAR_SEM", "BAR_SAMPLING"]
+__all__ = ["combine_estimates", "packing_mean", "packing_mean_wide", "mean_rows", "BAR_SEM",
+           "BAR_SAMPLING"]
 
 #: What the error of a packing mean is, K >= 2.
 BAR_SEM = "sem over packings"
 #: What the error of the "mean" of one packing is.
 BAR_SAMPLING = "sampling error (1 packing)"
+
+
+def combine_estimates(values, stderrs=None) -> dict[str, float]:
+    """Combine per-packing estimates of one quantity.
+
+    Parameters
+    ----------
+    values : (n,) float
+        One estimate per packing.
+    stderrs : (n,) float, optional
+        Their sampling errors (0 for exact values such as the LP tau_m;
+        omitted = 0).
+
+    Returns
+    -------
+    dict
+        ``n_packings``;
+        ``mean`` (plain mean over packings) and ``mean_sampling_stderr =
+        sqrt(sum se_i^2) / n`` (its error from sampling alone);
+        ``weighted_mean = sum w_i x_i / sum w_i``, ``w_i = 1/se_i^2``, and
+        ``weighted_mean_stderr = 1/sqrt(sum w_i)`` (nan if any se_i = 0);
+        ``packing_std`` (sample std, ddof=1), ``packing_sem = packing_std /
+        sqrt(n)``; ``sampling_rms = sqrt(mean se_i^2)`` (typical per-packing
+        sampling error, to compare with ``packing_std``); ``excess_std =
+        sqrt(max(0, packing_std^2 - sampling_rms^2))`` (spread not explained
+        by sampling noise); ``dominant`` in ``{"packings", "sampling",
+        "neither"}`` comparing ``packing_sem`` with ``mean_sampling_stderr``
+        (``"neither"`` when they are equal, e.g. both 0; ``"n/a"`` for n = 1).
+    """
+    x = np.asarray(values, dtype=np.float64)
+    if x.ndim != 1 or x.size < 1 or not np.all(np.isfinite(x)):
+        raise InvalidInputError(f"values must be a non-empty finite 1-d array; got {values!r:.80}")
+    s = np.zeros_like(x) if stderrs is None else np.asarray(stderrs, dtype=np.float64)
+    if s.shape != x.shape or np.any(~(s >= 0)):
+        raise InvalidInputError(f"stderrs must be >= 0 with shape {x.shape}; got {stderrs!r:.80}")
+    n = x.size
+    out: dict[str, float] = dict(n_packings=n, mean=float(x.mean()),
+                                 mean_sampling_stderr=float(np.sqrt(np.sum(s**2)) / n))
+    if np.all(s > 0):
+        w = 1.0 / s**2                     # inf errors (unconverged runs) get weight 0
+        if np.sum(w) > 0:
+            out["weighted_mean"] = float(np.sum(w * x) / np.sum(w))
+            out["weighted_mean_stderr"] = float(1.0 / np.sqrt(np.sum(w)))
+        else:
+            out["weighted_mean"], out["weighted_mean_stderr"] = np.nan, np.inf
+    else:
+        out["weighted_mean"] = out["mean"] if np.all(s == 0) else np.nan
+        out["weighted_mean_stderr"] = 0.0 if np.all(s == 0) else np.nan
+    std = float(x.std(ddof=1)) if n > 1 else np.nan
+    rms = float(np.sqrt(np.mean(s**2)))
+    out.update(packing_std=std, packing_sem=std / np.sqrt(n) if n > 1 else np.nan,
+               sampling_rms=rms,
+               excess_std=float(np.sqrt(max(0.0, std**2 - rms**2))) if n > 1 else np.nan)
+    if n > 1:
+        a, b = out["packing_sem"], out["mean_sampling_stderr"]
+        out["dominant"] = "packings" if a > b else ("sampling" if b > a else "neither")
+    else:
+        out["dominant"] = "n/a"
+    return out
 
 
 def _stderr_column(df, value: str, stderr: Mapping[str, str | None] | None) -> str | None:
@@ -143,6 +221,72 @@ def packing_mean(df: pd.DataFrame, values: str | Sequence[str], *, by: Sequence[
     cols = by + ["quantity", "mean", "sd", "sem", "sampling_stderr", "K", "seeds", "converged",
                  "mean_error", "mean_error_is"]
     return out[cols] if len(out) else pd.DataFrame(columns=cols)
+
+
+def packing_mean_wide(per: pd.DataFrame, values: Sequence[str], *, by: Sequence[str] = ("N", "z_target"),
+                  seed: str = "seed") -> pd.DataFrame:
+    r"""Per group, the mean of each quantity over packings with both of its errors (wide form).
+
+    :func:`packing_mean` per value, on the rows where the value was
+    measured, one column set per value (the form of a closing table).
+
+    Parameters
+    ----------
+    per : DataFrame
+        One row per packing (and parameters), e.g. the per-packing table of
+        the scaling study, with a ``seed`` column naming the packing.  Rows
+        where a value is nan (not measured for that packing, e.g. L on a
+        packing that was not sampled) are left out of that value's mean; an
+        infinite error (a run that did not converge) makes its mean's error
+        infinite.
+    values : sequence of str
+        Columns to average; ``v + "_stderr"`` is the sampling error of ``v``
+        when present (else the values are exact).
+    by : sequence of str
+        Grouping columns.
+    seed : str
+        Column naming the packing.
+
+    Returns
+    -------
+    DataFrame
+        One row per group: the keys and, per value ``v``: ``v_K`` (packings),
+        ``v_mean``, ``v_sd`` (packing spread, ddof = 1), ``v_sd_stderr``
+        (``sd / sqrt(2 (K - 1))``), ``v_sem`` (``sd / sqrt(K)``), ``v_sampling_stderr``
+        (``sqrt(sum se^2) / K``), ``v_error`` (the error to fit with: the
+        larger of the sem and the sampling error, or the sampling error when
+        K = 1) and ``v_error_kind`` (``"packings"``, ``"sampling only"`` or
+        ``"not measured"``).
+
+    Examples
+    --------
+    >>> per = pd.DataFrame(dict(N=64, z_target=5.0, seed=[1, 2, 3], x=[1.0, 2.0, 3.0],
+    ...                         x_stderr=[0.1, 0.1, 0.1]))
+    >>> r = packing_mean_wide(per, ["x"]).iloc[0]
+    >>> float(r.x_mean), float(r.x_sd), round(float(r.x_sem), 6), round(float(r.x_sampling_stderr), 6)
+    (2.0, 1.0, 0.57735, 0.057735)
+    """
+    by = list(by)
+    for col in by + [seed] + list(values):
+        if col not in per.columns:
+            raise InvalidInputError(f"packing_mean_wide: no column {col!r}; has {list(per.columns)}")
+    out = per[by].drop_duplicates().sort_values(by, ignore_index=True)
+    for v in values:
+        sub = per[np.isfinite(per[v].to_numpy(float))]
+        stderr = {v: v + "_stderr" if v + "_stderr" in per.columns else None}
+        m = packing_mean(sub, v, by=by, stderr=stderr, seed=seed)   # no rows: an empty table of its columns
+        m = m.rename(columns={"K": f"{v}_K", "mean": f"{v}_mean", "sd": f"{v}_sd", "sem": f"{v}_sem",
+                              "sampling_stderr": f"{v}_sampling_stderr", "mean_error": f"{v}_error"})
+        m[f"{v}_sd_stderr"] = m[f"{v}_sd"] / np.sqrt(2.0 * (m[f"{v}_K"].astype(float) - 1.0).clip(lower=1.0))
+        m[f"{v}_error_kind"] = np.where(m[f"{v}_K"].astype(float) >= 2, "packings", "sampling only")
+        keep = by + [f"{v}_{k}" for k in ("K", "mean", "sd", "sd_stderr", "sem", "sampling_stderr", "error",
+                                          "error_kind")]
+        out = out.merge(m[keep], on=by, how="left")
+        for k in ("mean", "sd", "sd_stderr", "sem", "sampling_stderr", "error"):   # float even when empty
+            out[f"{v}_{k}"] = pd.to_numeric(out[f"{v}_{k}"]).astype(float)
+        out[f"{v}_K"] = pd.to_numeric(out[f"{v}_K"]).fillna(0).astype(int)
+        out[f"{v}_error_kind"] = out[f"{v}_error_kind"].fillna("not measured")
+    return out
 
 
 def mean_rows(table: pd.DataFrame, quantity: str) -> pd.DataFrame:

@@ -194,7 +194,7 @@ def own_tasks(config, data) -> list:
 def _yield_table(config, data, s):
     import numpy as np
     import pandas as pd
-    from analysis.scaling import tau_m_prediction
+    from analysis.paper_scalings import tau_m_prediction
 
     rows = []
     for t in _yield_tasks(config, s):

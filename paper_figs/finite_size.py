@@ -12,7 +12,7 @@ one packing per z at one N.  This study measures them as laws: at every
   tau_m the ellipse ``(L/L_m)^2 + (tau/tau_m)^2 = 1`` is fitted per packing);
 
 then per (N, z) the packing means with both errors
-(:func:`analysis.finite_size.packing_means`), the power law of
+(:func:`analysis.packing_average.packing_mean_wide`), the power law of
 ``sd(tau_m)`` against N, the prefactors extrapolated to N -> infinity in
 1/N and in 1/sqrt(N), and z_c fitted free and fixed at 4
 (:mod:`analysis.finite_size`).  Every law uses the *reached* z and the
@@ -303,7 +303,7 @@ def per_packing_table(plan: ScalingPlan, payloads: dict, views: dict):
 def _sampled_fields(plan, views, N, z, s, row) -> dict:
     """``sampled, L_m, L_m_stderr, L_m_ratio(_stderr), L_m_converged`` and the ellipse fit's fields."""
     from analysis.errors import FitError
-    from . import fig4
+    from analysis.tau_sweep import size_and_fit
 
     nan = math.nan
     empty = dict(sampled=False, L_m=nan, L_m_stderr=nan, L_m_ratio=nan, L_m_ratio_stderr=nan,
@@ -321,7 +321,7 @@ def _sampled_fields(plan, views, N, z, s, row) -> dict:
     out["L_m_ratio_stderr"] = out["L_m_stderr"] / row["L_m_pred"]
     if len(fr) >= 2:
         try:
-            _, fit = fig4.size_and_fit([(v.tau, v.result) for v in vs.values()], row["tau_m_exact"])
+            _, fit = size_and_fit([(v.tau, v.result) for v in vs.values()], row["tau_m_exact"])
             t = fit.table().iloc[0]
             out.update(tau_m_fit=float(t.tau_m_fit), tau_m_fit_stderr=float(t.tau_m_fit_stderr),
                        tau_m_fit_ratio=float(t.tau_m_fit) / row["tau_m_pred"],
@@ -388,9 +388,9 @@ def summarise(per):
     """Per (N, z_target): K, K_s, the packing means of :data:`MEAN_VALUES` and the pooled ellipse chi2/dof."""
     import numpy as np
 
-    from analysis.finite_size import packing_means
+    from analysis.packing_average import packing_mean_wide
 
-    by = packing_means(per, MEAN_VALUES)
+    by = packing_mean_wide(per, MEAN_VALUES)
     K = per.groupby(["N", "z_target"]).size().rename("K").reset_index()
     Ks = per[per["sampled"]].groupby(["N", "z_target"]).size().rename("K_s").reset_index()
     ell = per[per["ellipse_dof"] > 0].groupby(["N", "z_target"])[["ellipse_chi2", "ellipse_dof"]].sum()

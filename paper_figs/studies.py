@@ -12,7 +12,7 @@ functions of :mod:`analysis` to tidy DataFrames:
     The packing-to-packing spread at fixed (N, z): the exact interval
     ``[tau_min, tau_m]`` of every packing (``tau_m / (2(z-4)/z)`` with the
     packing's own z, z_backbone and z_vertex at tau_m) and, optionally, L at
-    one tau per packing; :func:`analysis.combine_packings` then separates the
+    one tau per packing; :func:`analysis.packing_mean` then separates the
     sampling error from the spread over packings.
 :func:`scaling_study`
     Per z: one packing and its exact interval, L(tau) at ``tau = k tau_m /
@@ -46,7 +46,7 @@ from .run.plan import Need, PackingTask, Tau, plan_packings, plan_samples
 from .run.workers import run_packing_task, run_sample_task
 
 __all__ = ["COMMANDS", "SWEEP_OBSERVABLES", "Study", "study_config", "spread_study", "scaling_study",
-           "sweep_tables", "main"]
+           "main"]
 
 #: Sub-commands of ``python -m paper_figs`` that run a study instead of building figures.
 COMMANDS = ("spread", "sweep", "scaling")
@@ -227,8 +227,8 @@ def spread_study(config, seeds, *, tau: float = 0.0, sample_L: bool = True, cach
         ``z_backbone_at_tau_m, z_vertex_at_tau_m, zero_in_interval,
         LP_status``), with ``sample_L`` also the columns of
         :func:`analysis.size_row`; ``tables["combined"]``:
-        :func:`analysis.combine_packings` of the exact quantities (and L) by
-        ``(N, z_target, tau)``.
+        :func:`analysis.packing_mean` of the exact quantities (and L) by
+        ``(N, z_target, tau)`` (``tau`` with ``sample_L`` only).
 
     Examples
     --------
@@ -242,8 +242,8 @@ def spread_study(config, seeds, *, tau: float = 0.0, sample_L: bool = True, cach
     ['tau_m_exact', 'tau_m_ratio', 'tau_min_exact', 'z_vertex_at_tau_m', 'z']
     """
     import pandas as pd
-    from analysis.ensemble import combine_packings
-    from analysis.size import size_row
+    from analysis.force_space_size import size_row
+    from analysis.packing_average import packing_mean
 
     seeds = [int(s) for s in seeds]
     if not seeds or len(set(seeds)) != len(seeds):
@@ -261,50 +261,12 @@ def spread_study(config, seeds, *, tau: float = 0.0, sample_L: bool = True, cach
         per = [pd.DataFrame([r]) for r in rows.values()]
     per = pd.concat(per, ignore_index=True).sort_values(["z_target"], kind="stable", ignore_index=True)
     values = ["tau_m_exact", "tau_m_ratio", "tau_min_exact", "z_vertex_at_tau_m", "z"]
-    comb = combine_packings(per, values + (["L"] if sample_L else []), by=("N", "z_target", "tau"))
+    by = [k for k in ("N", "z_target", "tau") if k in per.columns]
+    comb = packing_mean(per, values + (["L"] if sample_L else []), by=by)
     return Study({"packings": per, "combined": comb}, tuple(notes))
 
 
 # --------------------------------------------------------------------------- the tau sweep
-
-def sweep_tables(network, items, *, tau_m: float, params=None) -> tuple[dict, object]:
-    r"""The tables of one packing's tau sweep.
-
-    Parameters
-    ----------
-    network : ContactNetwork
-    items : sequence of (tau, SampleResult)
-        Every ensemble of the sweep, tau_m included (there F_tau is the
-        optimal face of the yield LP); a result of dimension 0 is a single
-        force network: ``L = 0`` exactly, and its forces give the exact z_eff.
-    tau_m : float
-        The exact (LP) tau_m.
-    params : mapping, optional
-        Added to every table; ``z`` (reached) and ``N_particles`` are added.
-
-    Returns
-    -------
-    tables : dict
-        ``"size"`` and the ellipse fit of :func:`paper_figs.fig4.size_and_fit`
-        (as in Fig. 4: ``endpoint`` at tau = tau_m, fitted below it),
-        ``"ellipse"`` (one row of :meth:`EllipseFit.table`), ``"fourier"``
-        and ``"b2"`` (one row per ensemble that is not a single network),
-        ``"z_eff"`` (:func:`paper_figs.fig4.z_eff_table`, every threshold).
-    fit : EllipseFit
-    """
-    import pandas as pd
-    from analysis.angular import b2_sweep, fourier_coefficients
-
-    p = dict(params or {})
-    p.setdefault("z", float(network.z))
-    p.setdefault("N_particles", int(network.n_particles))
-    size, fit = fig4.size_and_fit(items, tau_m, p)
-    sampled = sorted(((t, r) for t, r in items if r.dim > 0), key=lambda it: it[0])
-    fourier = pd.concat([fourier_coefficients(r, network, tau=t, params=p) for t, r in sampled],
-                        ignore_index=True)
-    return dict(size=size, ellipse=fit.table(params=p), fourier=fourier,
-                b2=b2_sweep(sampled, network, params=p), z_eff=fig4.z_eff_table(items, network, p)), fit
-
 
 def scaling_study(config, *, cache=None, executor=None, on_done=None) -> Study:
     r"""The closing table across z: one packing per z, a tau sweep on each.
@@ -312,7 +274,7 @@ def scaling_study(config, *, cache=None, executor=None, on_done=None) -> Study:
     For each z of ``config.z_values``: the packing ``PackingTask(N, z,
     seed, potential)`` and its exact interval, one ensemble at every
     ``config.tau_fractions`` of tau_m (:func:`study_config`: ``k / n_tau``
-    and 1) with the z_eff observable, then :func:`sweep_tables`; over z,
+    and 1) with the z_eff observable, then :func:`analysis.sweep_tables`; over z,
     :func:`analysis.scaling_table` and :func:`analysis.fit_scalings` of the
     ellipse fits.
 
@@ -329,11 +291,12 @@ def scaling_study(config, *, cache=None, executor=None, on_done=None) -> Study:
         (reached), ``N, N_particles, tau_m_exact, tau_m_fit(_stderr),
         tau_m_pred, L_m(_stderr), L_m_pred``, fit quality and ratios),
         ``"scaling_laws"`` (the one-parameter fits) and per z
-        ``"<table>_z<z>"`` for each table of :func:`sweep_tables`;
+        ``"<table>_z<z>"`` for each table of :func:`analysis.sweep_tables`;
         ``fits``: the ellipse fit per z.
     """
     import pandas as pd
-    from analysis.scaling import fit_scalings, scaling_table
+    from analysis.paper_scalings import fit_scalings, scaling_table
+    from analysis.tau_sweep import sweep_tables
 
     cache, executor = _machinery(cache, executor)
     needs = [Need(float(z), Tau.frac(f), SWEEP_OBSERVABLES)

@@ -1,4 +1,4 @@
-"""Known-answer tests of analysis.scaling."""
+"""Known-answer tests of analysis.paper_scalings."""
 
 from __future__ import annotations
 

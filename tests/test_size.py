@@ -1,4 +1,4 @@
-"""Known-answer tests of analysis.size, analysis.ellipse and analysis.convergence."""
+"""Known-answer tests of analysis.force_space_size, analysis.ellipse and analysis.convergence."""
 
 from __future__ import annotations
 

@@ -75,7 +75,7 @@ def test_study_config_sweep_grid_and_budget():
 
 
 def test_spread_exact_only_through_the_cache(cache_dir, lp_calls):
-    from analysis.scaling import tau_m_prediction
+    from analysis.paper_scalings import tau_m_prediction
 
     cfg = studies.study_config(N, [5.0], **SAMPLER)
     st, oc = run(studies.spread_study, cfg, [1, 2, 3], sample_L=False, cache_dir=cache_dir)

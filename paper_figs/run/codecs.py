@@ -79,7 +79,7 @@ def exact_row(pk: dict) -> dict:
     with the packing's own reached z, ``z_backbone_at_tau_m, z_vertex_at_tau_m``
     (see :class:`yielding.YieldStress`), ``zero_in_interval, LP_status``.
     """
-    from analysis.scaling import tau_m_prediction
+    from analysis.paper_scalings import tau_m_prediction
 
     z = float(pk["z_reached"])
     pred = float(tau_m_prediction(z))

@@ -15,7 +15,7 @@ from ._common import add_params, as_float_array, as_stderr_array, fit_with_known
 from .errors import FitError, InvalidInputError
 
 __all__ = ["Z_C", "L_m_prediction", "tau_m_prediction", "scaling_table", "fit_proportional",
-           "fit_scalings"]
+           "fit_scalings", "SPREAD_VALUES", "tau_m_spread", "tau_m_spread_fit"]
 
 #: isostatic coordination number of frictionless disks in 2D
 Z_C = 4.0
@@ -182,3 +182,95 @@ def fit_scalings(table: pd.DataFrame, *, params: Mapping[str, Any] | None = None
     if not out:
         raise InvalidInputError("fit_scalings: table has none of L_m, tau_m_fit, tau_m_exact")
     return add_params(pd.DataFrame(out), params)
+
+
+#: Per-packing quantities of the tau_m spread combined over the packings of one z
+#: (the exact yield interval of each packing and what follows from it).
+SPREAD_VALUES = ("z", "tau_m_exact", "tau_m_pred", "tau_m_ratio", "tau_min_exact",
+                 "z_vertex_at_tau_m", "zero_in_interval")
+
+
+def tau_m_spread(per: pd.DataFrame) -> pd.DataFrame:
+    """Per z, the packing-to-packing spread of the exact yield interval (Fig. 4d).
+
+    Parameters
+    ----------
+    per : DataFrame
+        One row per packing: ``z_target, role`` (``"main"`` for the build's
+        own packing), ``seed`` and the columns of :data:`SPREAD_VALUES`
+        (``z`` reached, ``tau_m_exact``, ``tau_m_pred = 2(z-4)/z``,
+        ``tau_m_ratio``, ``tau_min_exact``, ``z_vertex_at_tau_m``,
+        ``zero_in_interval``), all exact.
+
+    Returns
+    -------
+    DataFrame
+        One row per z (:func:`analysis.packing_mean` of each value):
+        ``z_target, n_packings, z_mean, tau_m_main`` (the main packing's
+        exact tau_m), ``tau_m_mean, tau_m_sd`` (packing standard deviation,
+        ddof = 1), ``tau_m_sem = sd / sqrt(n)``, ``tau_m_ratio_mean,
+        tau_m_ratio_sem`` (tau_m / (2(z-4)/z), own z), ``tau_min_mean,
+        tau_min_sd, z_vertex_mean, z_vertex_sd, frac_zero_in_interval`` and
+        ``tau_m_pred_mean, tau_m_pred_sd`` (2(z-4)/z over the packings).
+
+    Examples
+    --------
+    >>> per = pd.DataFrame(dict(z_target=5.0, role=["main", "extra"], seed=[0, 9], z=[5.0, 5.2],
+    ...                         tau_m_exact=[0.40, 0.44], tau_m_pred=[0.4, 2 * 1.2 / 5.2],
+    ...                         tau_m_ratio=[1.0, 0.44 / (2 * 1.2 / 5.2)], tau_min_exact=[-0.3, -0.2],
+    ...                         z_vertex_at_tau_m=[3.9, 3.8], zero_in_interval=[True, True]))
+    >>> r = tau_m_spread(per).iloc[0]
+    >>> int(r.n_packings), round(float(r.tau_m_mean), 6), round(float(r.tau_m_sd), 6), float(r.tau_m_main)
+    (2, 0.42, 0.028284, 0.4)
+    """
+    from .packing_average import packing_mean
+
+    d = per.assign(zero_in_interval=per["zero_in_interval"].astype(float))
+    comb = packing_mean(d, list(SPREAD_VALUES), by=("z_target",), stderr={v: None for v in SPREAD_VALUES})
+    rows = []
+    for z, g in comb.groupby("z_target", sort=True):
+        q = g.set_index("quantity")
+        main = per[(per["z_target"] == z) & (per["role"] == "main")]
+        rows.append(dict(
+            z_target=float(z), n_packings=int(q.loc["tau_m_exact", "K"]),
+            z_mean=q.loc["z", "mean"], tau_m_main=float(main["tau_m_exact"].iloc[0]),
+            tau_m_mean=q.loc["tau_m_exact", "mean"], tau_m_sd=q.loc["tau_m_exact", "sd"],
+            tau_m_sem=q.loc["tau_m_exact", "sem"],
+            tau_m_ratio_mean=q.loc["tau_m_ratio", "mean"], tau_m_ratio_sem=q.loc["tau_m_ratio", "sem"],
+            tau_min_mean=q.loc["tau_min_exact", "mean"], tau_min_sd=q.loc["tau_min_exact", "sd"],
+            z_vertex_mean=q.loc["z_vertex_at_tau_m", "mean"],
+            z_vertex_sd=q.loc["z_vertex_at_tau_m", "sd"],
+            frac_zero_in_interval=q.loc["zero_in_interval", "mean"],
+            tau_m_pred_mean=q.loc["tau_m_pred", "mean"], tau_m_pred_sd=q.loc["tau_m_pred", "sd"]))
+    return pd.DataFrame(rows)
+
+
+def tau_m_spread_fit(per: pd.DataFrame, spread: pd.DataFrame) -> pd.DataFrame:
+    """``tau_m = a 2(z-4)/z`` over every packing, each with its z's packing sd as error.
+
+    Weighted least squares through the origin (:func:`fit_proportional`) of
+    the per-packing exact tau_m against each packing's own 2(z-4)/z; a z
+    with fewer than two packings (no sd) is left out.
+
+    Parameters
+    ----------
+    per : DataFrame
+        One row per packing (as for :func:`tau_m_spread`).
+    spread : DataFrame
+        :func:`tau_m_spread` of `per`.
+
+    Returns
+    -------
+    DataFrame
+        One row: ``law, error`` (what the point errors are) and the columns of
+        :func:`fit_proportional` (``A, A_stderr, A_stderr_scaled, chi2, dof,
+        chi2_dof, rms_rel_dev, n_points``), ``n_z``.
+    """
+    sd = spread.set_index("z_target")["tau_m_sd"]
+    err = per["z_target"].map(sd).to_numpy(float)
+    ok = np.isfinite(err) & (err > 0)
+    r = fit_proportional(per.loc[ok, "tau_m_pred"].to_numpy(float), per.loc[ok, "tau_m_exact"].to_numpy(float),
+                         err[ok], what="tau_m (LP, every packing) scaling")
+    return pd.DataFrame([dict(law="tau_m_exact (every packing) = A 2(z-4)/z",
+                              error="packing sd of its z (ddof = 1)", **r,
+                              n_z=int(per.loc[ok, "z_target"].nunique()))])
