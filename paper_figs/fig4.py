@@ -21,18 +21,19 @@ when the face has dim > 0 and exactly 0 when it is a single network.  The
 ellipse fits use the points below tau_m only.
 
 Beyond the paper (one packing per z there): ``config.spread_packings`` extra
-packings per z (:func:`needs_packings`; their exact yield interval only, no
+packings per z (:func:`packings`; their exact yield interval only, no
 sampling) give the packing-to-packing spread of the exact tau_m.  Panel (d)
 then also draws the mean over the main and the extra packings with the
 packing standard deviation as error bar, the table ``tau_m_spread`` gives it
-per z, ``tau_m_spread_packings`` lists every packing, and
-``tau_m_spread_fit`` fits ``tau_m = a 2(z-4)/z`` over the per-packing values
-with the packing spread of each z as their error.
+per z (:func:`analysis.tau_m_spread`), ``tau_m_spread_packings`` lists every
+packing, and ``tau_m_spread_fit`` fits ``tau_m = a 2(z-4)/z`` over the
+per-packing values with the packing spread of each z as their error
+(:func:`analysis.tau_m_spread_fit`).
 
 With ``config.sample_packings`` = K_s > 1 the sweep of panel (a) is sampled on
 K_s packings per z (:meth:`~paper_figs.run.config.RunConfig.sample_seeds`: the
 build's own and the first extra ones) and drawn as the packing mean at each
-tau / tau_m (:func:`packing_means`, :mod:`analysis.packing_average`), with
+tau / tau_m (:func:`analysis.packing_mean`), with
 the sem over packings as error bar; ``a_L_of_tau`` and ``a_ellipse_fits``
 hold every packing (column ``seed``), ``a_L_of_tau_mean`` and
 ``a_ellipse_fits_mean`` the means.  Panels (c, d, e) use the build's own
@@ -43,26 +44,55 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
-from .report import FigureResult, max_rel, save_figure
+from .errors import ConfigError
+from .report import max_rel
+from .run.figure import FigureResult, FigureSettings
 from .run.plan import Need, PackingBoundTask, PackingTask, Tau, on_packings, plan_spread_packings
 
 NAME = "fig4"
 TITLE = "L(tau) with ellipse fits, the shrinking force space, L_m and tau_m scalings, z_eff(tau)"
 OBSERVABLES = frozenset({"zeff"})
+FIGSIZE = (13, 8.2)
 
 #: Constant-tau cuts of the slice of panel (b), from tau_0 to tau_m.
 SLICE_CUTS = 9
 
 
-def needs(config) -> list:
+@dataclass(frozen=True)
+class Settings(FigureSettings):
+    """What Fig. 4 chooses beyond the build's sweep.
+
+    Attributes
+    ----------
+    slice_z : float
+        Target z of the packing whose force space panel (b) slices (the
+        z of Fig. 2); the middle z of the build when it is not built.
+    slice_cuts : int
+        Constant-tau cuts of the slice, from tau_0 to tau_m.
+    chi2_dof_uncertain : float
+        An ellipse fit with a larger chi2/dof is reported as uncertain.
+    """
+
+    PRESETS: ClassVar[dict] = {"quick": {}, "tiny": {}}
+    slice_z: float = 5.0
+    slice_cuts: int = SLICE_CUTS
+    chi2_dof_uncertain: float = 3.0
+
+    def __post_init__(self):
+        if int(self.slice_cuts) < 2:
+            raise ConfigError(f"fig4: slice_cuts must be >= 2, got {self.slice_cuts}")
+
+
+def tasks(config, settings) -> list:
     """One ensemble per (z, tau fraction) on each of the ``config.sample_packings`` packings per
     z (:func:`paper_figs.run.plan.on_packings`), measuring z_eff (no histograms, no fbar)."""
     return on_packings(config, [Need(float(z), Tau.frac(f), OBSERVABLES) for z in config.z_values
                                 for f in config.tau_fractions])
 
 
-def needs_packings(config) -> list:
+def packings(config, settings) -> list:
     """The extra packings of the tau_m spread: ``config.spread_packings`` per z (LP only).
 
     Returns
@@ -73,15 +103,17 @@ def needs_packings(config) -> list:
     return plan_spread_packings(config)
 
 
-def slice_z(config) -> float:
-    """z of the packing whose force space panel (b) slices: ``fig2_z`` if built, else the middle z."""
+def slice_z(config, settings) -> float:
+    """z of the packing whose force space panel (b) slices: ``settings.slice_z`` if built, else
+    the middle z."""
     zs = [float(z) for z in config.z_values]
-    return float(config.fig2_z) if float(config.fig2_z) in zs else zs[len(zs) // 2]
+    return float(settings.slice_z) if float(settings.slice_z) in zs else zs[len(zs) // 2]
 
 
-def own_tasks(config, data) -> list:
+def own_tasks(config, settings, data) -> list:
     """One :class:`SliceTask` on the main packing at :func:`slice_z` (panel b)."""
-    return [SliceTask(PackingTask.of(config, slice_z(config)), SLICE_CUTS, int(config.seed))]
+    return [SliceTask(PackingTask.of(config, slice_z(config, settings)), int(settings.slice_cuts),
+                      int(config.seed))]
 
 
 @dataclass(frozen=True)
@@ -250,12 +282,6 @@ def slice_table(p) -> "object":
                              n_vertices=np.diff(off), rms_radius=np.asarray(p["rms_radius"], float)))
 
 
-#: Per-packing quantities combined over the packings of one z (names as in
-#: :func:`paper_figs.run.codecs.exact_row`).
-SPREAD_VALUES = ("z", "tau_m_exact", "tau_m_pred", "tau_m_ratio", "tau_min_exact",
-                 "z_vertex_at_tau_m", "zero_in_interval")
-
-
 def spread_packings_table(config, data):
     """One row per packing (the main one, then the extra ones) of every z, and what is missing.
 
@@ -274,7 +300,7 @@ def spread_packings_table(config, data):
     from .run.codecs import exact_row
 
     extra = {}
-    for t in needs_packings(config):
+    for t in plan_spread_packings(config):
         extra.setdefault(float(t.z), []).append(t)
     rows, problems = [], []
     for z in config.z_values:
@@ -301,124 +327,12 @@ def spread_packings_table(config, data):
     return pd.DataFrame(rows), problems
 
 
-def spread_summary(per):
-    """Per-z spread of the per-packing values (:func:`analysis.ensemble.combine_packings`).
-
-    Parameters
-    ----------
-    per : pandas.DataFrame
-        :func:`spread_packings_table`.
-
-    Returns
-    -------
-    pandas.DataFrame
-        One row per z: ``z_target, n_packings, z_mean, tau_m_main`` (the main
-        packing's exact tau_m), ``tau_m_mean, tau_m_sd`` (packing
-        standard deviation, ddof = 1), ``tau_m_sem = sd / sqrt(n)``,
-        ``tau_m_ratio_mean, tau_m_ratio_sem`` (tau_m / (2(z-4)/z), own z),
-        ``tau_min_mean, tau_min_sd, z_vertex_mean, z_vertex_sd,
-        frac_zero_in_interval`` and the abscissa of panel (d)
-        ``tau_m_pred_mean, tau_m_pred_sd`` (2(z-4)/z over the packings).
-    """
-    import pandas as pd
-    from analysis.ensemble import combine_packings
-
-    d = per.assign(zero_in_interval=per["zero_in_interval"].astype(float))
-    comb = combine_packings(d, list(SPREAD_VALUES), by=("z_target",))
-    rows = []
-    for z, g in comb.groupby("z_target", sort=True):
-        q = g.set_index("quantity")
-        main = per[(per["z_target"] == z) & (per["role"] == "main")]
-        rows.append(dict(
-            z_target=float(z), n_packings=int(q.loc["tau_m_exact", "n_packings"]),
-            z_mean=q.loc["z", "mean"], tau_m_main=float(main["tau_m_exact"].iloc[0]),
-            tau_m_mean=q.loc["tau_m_exact", "mean"], tau_m_sd=q.loc["tau_m_exact", "packing_std"],
-            tau_m_sem=q.loc["tau_m_exact", "packing_sem"],
-            tau_m_ratio_mean=q.loc["tau_m_ratio", "mean"], tau_m_ratio_sem=q.loc["tau_m_ratio", "packing_sem"],
-            tau_min_mean=q.loc["tau_min_exact", "mean"], tau_min_sd=q.loc["tau_min_exact", "packing_std"],
-            z_vertex_mean=q.loc["z_vertex_at_tau_m", "mean"],
-            z_vertex_sd=q.loc["z_vertex_at_tau_m", "packing_std"],
-            frac_zero_in_interval=q.loc["zero_in_interval", "mean"],
-            tau_m_pred_mean=q.loc["tau_m_pred", "mean"], tau_m_pred_sd=q.loc["tau_m_pred", "packing_std"]))
-    return pd.DataFrame(rows)
-
-
-def spread_fit(per, summary):
-    """``tau_m = a 2(z-4)/z`` over every packing, each with its z's packing sd as error.
-
-    Weighted least squares through the origin
-    (:func:`analysis.scaling.fit_proportional`) of the per-packing exact tau_m
-    against each packing's own 2(z-4)/z; a z with fewer than two packings
-    (no sd) is left out.
-
-    Returns
-    -------
-    pandas.DataFrame
-        One row: ``law, error`` (what the point errors are) and the columns of
-        :func:`~analysis.scaling.fit_proportional` (``A, A_stderr, A_stderr_scaled,
-        chi2, dof, chi2_dof, rms_rel_dev, n_points``), ``n_z``.
-    """
-    import numpy as np
-    import pandas as pd
-    from analysis.scaling import fit_proportional
-
-    sd = summary.set_index("z_target")["tau_m_sd"]
-    err = per["z_target"].map(sd).to_numpy(float)
-    ok = np.isfinite(err) & (err > 0)
-    r = fit_proportional(per.loc[ok, "tau_m_pred"].to_numpy(float), per.loc[ok, "tau_m_exact"].to_numpy(float),
-                         err[ok], what="tau_m (LP, every packing) scaling")
-    return pd.DataFrame([dict(law="tau_m_exact (every packing) = A 2(z-4)/z",
-                              error="packing sd of its z (ddof = 1)", **r,
-                              n_z=int(per.loc[ok, "z_target"].nunique()))])
-
-
-def size_and_fit(items, tau_m: float, params=None):
-    """``(size table, ellipse fit)`` of one packing's tau sweep (Fig. 4a, and the scaling study).
-
-    Parameters
-    ----------
-    items : sequence of (tau, SampleResult)
-        Every ensemble of the sweep, tau_m included; a result of dimension 0
-        is a single force network (L = 0 exactly).
-    tau_m : float
-        The exact (LP) tau_m.
-    params : mapping, optional
-        Added to every row.
-
-    Returns
-    -------
-    table : pandas.DataFrame
-        :func:`analysis.size_sweep` in tau order (``exact``: a single
-        network) with ``tau_over_tau_m`` and ``endpoint`` (tau = tau_m, the
-        optimal face of the yield LP).
-    fit : EllipseFit
-        Fitted to the rows below tau_m.
-    """
-    from analysis.ellipse import fit_ellipse
-    from analysis.size import size_sweep
-
-    items = sorted(items, key=lambda it: it[0])
-    table = size_sweep([(t, r if r.dim > 0 else None) for t, r in items], params=params)
-    table["tau_over_tau_m"] = table["tau"] / tau_m
-    table["endpoint"] = table["tau"] == tau_m
-    return table, fit_ellipse(table[~table["endpoint"]], tau_m_exact=tau_m)
-
-
-def z_eff_table(items, network, params=None):
-    """:func:`analysis.z_eff_sweep` of ``(tau, SampleResult)`` items in tau order; a result of
-    dimension 0 (a single network) enters as its forces (exact z_eff)."""
-    import numpy as np
-    from analysis.coordination import z_eff_sweep
-
-    items = sorted(items, key=lambda it: it[0])
-    return z_eff_sweep([(t, r if r.dim > 0 else np.asarray(r.mean)) for t, r in items], network,
-                       params=params)
-
-
 def sweep(config, data, z, need_list, seed=None):
     """``(size table, ellipse fit, views)`` of one z from the ensembles of ``need_list``
-    on the packing of ``seed`` (default: the build's own) (:func:`size_and_fit`; views in tau
+    on the packing of ``seed`` (default: the build's own) (:func:`analysis.size_and_fit`; views in tau
     order; the table carries ``seed``)."""
+    from analysis.tau_sweep import size_and_fit
+
     seed = int(config.seed) if seed is None else int(seed)
     views = [data.get(n) for n in need_list if float(n.z) == float(z) and n.packing_seed(config) == seed]
     views = sorted({v.task.key: v for v in views}.values(), key=lambda v: v.tau)
@@ -454,31 +368,6 @@ def _packing_sweeps(config, data, nds) -> tuple:
     return sizes, rows, fits, uncertain
 
 
-def packing_means(size, ell):
-    """The packing means of Fig. 4(a) (:func:`analysis.packing_average.packing_mean`).
-
-    Returns
-    -------
-    L_mean : pandas.DataFrame
-        ``L`` and ``tau`` per ``(z, tau_frac)`` over the sampled packings (at
-        a fixed tau / tau_m of each packing; tau exact, so its ``sd`` is the
-        packing spread of the x position).
-    fit_mean : pandas.DataFrame
-        ``L_m`` and ``tau_m_fit`` per ``z_target``, the per-packing fits with
-        their Birge-scaled errors as sampling errors (the unscaled ones for a
-        fit without degrees of freedom, where the Birge factor is undefined).
-    """
-    from analysis.packing_average import packing_mean
-
-    L_mean = packing_mean(size, ["L", "tau"], by=("z", "tau_frac"), ok="ok", stderr={"tau": None})
-    # the Birge-scaled error where the fit has degrees of freedom, else the propagated one
-    fits = ell.assign(**{f"{q}_stderr_used": ell[f"{q}_stderr_scaled"].fillna(ell[f"{q}_stderr"])
-                         for q in ("L_m", "tau_m_fit")})
-    fit_mean = packing_mean(fits, ["L_m", "tau_m_fit"], by=("z_target",),
-                            stderr={"L_m": "L_m_stderr_used", "tau_m_fit": "tau_m_fit_stderr_used"})
-    return L_mean, fit_mean
-
-
 def bar_note(K: int, what: str) -> str:
     """The report's sentence on the error bar of a packing mean over ``K`` packings."""
     if K > 1:
@@ -490,15 +379,11 @@ def bar_note(K: int, what: str) -> str:
             "error alone; the packing-to-packing spread is not measured.")
 
 
-def compute(config, data) -> FigureResult:
-    import numpy as np
+def _zeff_tables(config, data, nds):
+    """z_eff(tau) of the build's own packing of every z, each row marked ``converged``."""
     import pandas as pd
-    from analysis.coordination import DEFAULT_THRESHOLD
-    from analysis.scaling import fit_scalings, scaling_table
+    from analysis.tau_sweep import z_eff_table
 
-    nds = needs(config)
-    sizes, rows, fits_all, uncertain = _packing_sweeps(config, data, nds)
-    fits = {z: f for (z, seed), f in fits_all.items() if seed == int(config.seed)}
     zeffs = []
     for z in config.z_values:
         pk = data.packing(z)
@@ -508,21 +393,53 @@ def compute(config, data) -> FigureResult:
         ok = {round(v.tau, 12): _view_ok(v) for v in views}
         ze["converged"] = [ok.get(round(t, 12), True) for t in ze["tau"]]
         zeffs.append(ze)
+    return pd.concat(zeffs, ignore_index=True)
+
+
+def _mean_tables(size, ell) -> tuple:
+    """The packing means of panel (a) (:func:`analysis.packing_mean`).
+
+    ``L`` and ``tau`` per ``(z, tau_frac)`` over the sampled packings (at a
+    fixed tau / tau_m of each packing; tau exact, so its ``sd`` is the packing
+    spread of the x position); ``L_m`` and ``tau_m_fit`` per ``z_target``, the
+    per-packing fits with their Birge-scaled errors as sampling errors (the
+    unscaled ones for a fit without degrees of freedom, where the Birge factor
+    is undefined).
+    """
+    from analysis.packing_average import packing_mean
+
+    L_mean = packing_mean(size, ["L", "tau"], by=("z", "tau_frac"), ok="ok", stderr={"tau": None})
+    fits = ell.assign(**{f"{q}_stderr_used": ell[f"{q}_stderr_scaled"].fillna(ell[f"{q}_stderr"])
+                         for q in ("L_m", "tau_m_fit")})
+    fit_mean = packing_mean(fits, ["L_m", "tau_m_fit"], by=("z_target",),
+                            stderr={"L_m": "L_m_stderr_used", "tau_m_fit": "tau_m_fit_stderr_used"})
+    return L_mean, fit_mean
+
+
+def compute(config, settings, data) -> FigureResult:
+    import numpy as np
+    import pandas as pd
+    from analysis.coordination import DEFAULT_THRESHOLD
+    from analysis.paper_scalings import fit_scalings, scaling_table, tau_m_spread, tau_m_spread_fit
+
+    nds = tasks(config, settings)
+    sizes, rows, fits_all, uncertain = _packing_sweeps(config, data, nds)
+    fits = {z: f for (z, seed), f in fits_all.items() if seed == int(config.seed)}
+    zeff = _zeff_tables(config, data, nds)
     size = pd.concat(sizes, ignore_index=True)
     size["ok"] = size["exact"].astype(bool) | (size["converged"].fillna(False).astype(bool)
                                                & np.isfinite(size["L_stderr"].astype(float)))
     ell = pd.concat(rows, ignore_index=True)
-    L_mean, fit_mean = packing_means(size, ell)
+    L_mean, fit_mean = _mean_tables(size, ell)
     size["K_s"] = ell["K_s"] = int(config.sample_packings)
     scal = scaling_table(ell[ell["main"]].drop(columns=["seed", "main", "K_s"]).reset_index(drop=True))
     laws = fit_scalings(scal)
-    zeff = pd.concat(zeffs, ignore_index=True)
     zref = zeff[np.isclose(zeff["threshold"], DEFAULT_THRESHOLD)].reset_index(drop=True)
     sampled = size[~size["exact"].astype(bool)]
     what = [f"L at z = {r.z:g}, tau = {r.tau:.3g}, packing seed {r.seed}" for r in sampled.itertuples()]
     mre, mwhat = max_rel(sampled["L"], sampled["L_stderr"], what)
     for r in ell.itertuples():
-        if r.chi2_dof > 3:
+        if r.chi2_dof > settings.chi2_dof_uncertain:
             who = "" if r.main else f", packing seed {r.seed}"
             uncertain.append(f"ellipse fit at z = {r.z_target:g}{who}: chi2/dof = {r.chi2_dof:.3g} "
                              "(the ellipse law is only approximate here; use the scaled errors)")
@@ -530,15 +447,30 @@ def compute(config, data) -> FigureResult:
     if int(config.spread_packings) > 0:
         per, problems = spread_packings_table(config, data)
         uncertain.extend(problems)
-        summ = spread_summary(per)
-        tables_spread = {"tau_m_spread": summ, "tau_m_spread_fit": spread_fit(per, summ),
+        summ = tau_m_spread(per)
+        tables_spread = {"tau_m_spread": summ, "tau_m_spread_fit": tau_m_spread_fit(per, summ),
                          "tau_m_spread_packings": per}
-    slice_p = data.own_result(own_tasks(config, data)[0])
+    slice_p = data.own_result(own_tasks(config, settings, data)[0])
     tables_slice = {"b_slice": slice_table(slice_p)} if int(slice_p["available"]) else {}
     if not tables_slice:
-        uncertain.append(f"panel (b): no LP vertex at tau_m for z = {slice_z(config):g}: no slice drawn")
+        uncertain.append(f"panel (b): no LP vertex at tau_m for z = {slice_z(config, settings):g}: "
+                         "no slice drawn")
+    notes = _notes(config, settings, bool(tables_spread))
+    return FigureResult(
+        tables={"a_L_of_tau": size, "a_L_of_tau_mean": L_mean, "a_ellipse_fits": ell,
+                "a_ellipse_fits_mean": fit_mean, **tables_slice, "cd_scaling": scal,
+                "cd_scaling_fits": laws, "e_z_eff": zref, "e_z_eff_all_thresholds": zeff, **tables_spread},
+        max_rel_error=mre, max_rel_error_what=mwhat, notes=notes, uncertain=uncertain,
+        extra={"fits": fits, "slice": slice_p, "N": int(config.N), "K": int(config.sample_packings),
+               "single_packing": bool(config.single_packing) or int(config.sample_packings) == 1})
+
+
+def _notes(config, settings, spread: bool) -> list:
+    """The report's remarks under Fig. 4."""
+    from analysis.coordination import DEFAULT_THRESHOLD
+
     notes = ["Panel (b): a real three-dimensional slice of the force space F of the packing at "
-             f"z = {slice_z(config):g} (through an interior point of F at tau = 0 and the LP vertex "
+             f"z = {slice_z(config, settings):g} (through an interior point of F at tau = 0 and the LP vertex "
              "that carries tau_m, and two random directions along which balance and stress stay "
              "fixed), cut at constant tau; b_slice gives the RMS radius of each cut, which falls to "
              "0 at tau_m as L does.",
@@ -555,7 +487,7 @@ def compute(config, data) -> FigureResult:
              "the build's own packing of each z (cd_scaling); a_ellipse_fits holds the fit of every "
              "sampled packing and a_ellipse_fits_mean their packing mean.",
              _panel_a_note(config)]
-    if tables_spread:
+    if spread:
         notes.append(
             f"Beyond the paper: tau_m_spread combines the exact (LP) tau_m of the main packing and "
             f"{int(config.spread_packings)} extra packing(s) per z (same N, z, potential; other seeds; "
@@ -567,13 +499,7 @@ def compute(config, data) -> FigureResult:
             "as error bar, and the fit with its Birge-scaled error A_stderr_scaled. tau_m_spread_fit "
             "fits every packing's tau_m with its z's sd as error; cd_scaling_fits fits the main "
             "packing of each z only.")
-    return FigureResult(
-        tables={"a_L_of_tau": size, "a_L_of_tau_mean": L_mean, "a_ellipse_fits": ell,
-                "a_ellipse_fits_mean": fit_mean, **tables_slice, "cd_scaling": scal,
-                "cd_scaling_fits": laws, "e_z_eff": zref, "e_z_eff_all_thresholds": zeff, **tables_spread},
-        max_rel_error=mre, max_rel_error_what=mwhat, notes=notes, uncertain=uncertain,
-        extra={"fits": fits, "slice": slice_p, "N": int(config.N), "K": int(config.sample_packings),
-               "single_packing": bool(config.single_packing) or int(config.sample_packings) == 1})
+    return notes
 
 
 def _panel_a_note(config) -> str:
@@ -664,8 +590,8 @@ def _draw_L_mean(ax, res, col):
 
 def draw_slice(ax, p) -> None:
     """Panel (b): the cuts of the slice as stacked polygons, tau upwards (a 3D axes)."""
+    import matplotlib
     import numpy as np
-    from matplotlib import cm
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     off = np.asarray(p["offsets"], int)
@@ -673,7 +599,7 @@ def draw_slice(ax, p) -> None:
     tm = float(p["tau_m"])
     for k in range(len(tau)):
         uu, ww = u[off[k]:off[k + 1]], w[off[k]:off[k + 1]]
-        c = cm.viridis(tau[k] / tm if tm > 0 else 0.0)
+        c = matplotlib.colormaps["viridis"](tau[k] / tm if tm > 0 else 0.0)
         if len(uu) >= 3:
             verts = [list(zip(uu, ww, np.full(len(uu), tau[k])))]
             ax.add_collection3d(Poly3DCollection(verts, facecolor=c, edgecolor="k", lw=0.4, alpha=0.55))
@@ -756,30 +682,34 @@ def _draw_zeff(ax, zeff, col_of):
     ax.legend(fontsize=6, loc="upper center", ncol=3)
 
 
-def draw(res: FigureResult, out_dir) -> list:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    size = res.tables["a_L_of_tau"]
-    size = size[size["main"].astype(bool)] if "main" in size else size
-    fig = plt.figure(figsize=(13, 8.2))
+def layout(fig) -> dict:
+    """The panels on ``fig``: ``"a"`` (L(tau), two columns wide), ``"b"`` (the slice, 3D),
+    ``"c"`` (L_m), ``"d"`` (tau_m), ``"e"`` (z_eff)."""
     gs = fig.add_gridspec(2, 3, hspace=0.32, wspace=0.28)
-    cmap = plt.get_cmap("viridis")
+    return {"a": fig.add_subplot(gs[0, 0:2]), "b": fig.add_subplot(gs[0, 2], projection="3d"),
+            "c": fig.add_subplot(gs[1, 0]), "d": fig.add_subplot(gs[1, 1]), "e": fig.add_subplot(gs[1, 2])}
+
+
+def draw(result: FigureResult, axes: dict) -> None:
+    """Draw Fig. 4 into the panels of :func:`layout`."""
+    import matplotlib
+
+    size = result.tables["a_L_of_tau"]
+    size = size[size["main"].astype(bool)] if "main" in size else size
+    cmap = matplotlib.colormaps["viridis"]
     zs = sorted(size["z"].unique())
     col = {z: cmap(i / max(1, len(zs) - 1)) for i, z in enumerate(zs)}
-    _draw_L(fig.add_subplot(gs[0, 0:2]), res, col)
-    ax = fig.add_subplot(gs[0, 2], projection="3d")
-    p = res.extra.get("slice")
+    _draw_L(axes["a"], result, col)
+    ax = axes["b"]
+    p = result.extra.get("slice")
     if p is not None and int(p["available"]):
         draw_slice(ax, p)
         ax.set_title(rf"(b) slices of $\mathbf{{F}}_\tau$ shrinking as $\tau \to \tau_m$"
                      "\n" rf"($z = {float(p['z']):.2f}$, 3D slice of $\mathbf{{F}}$)", fontsize=9)
     else:
         ax.set_title("(b) no LP vertex at the yield stress: no slice", fontsize=9)
-    scal = res.tables["cd_scaling"]
-    _draw_Lm(fig.add_subplot(gs[1, 0]), scal)
-    _draw_taum(fig.add_subplot(gs[1, 1]), res, scal)
-    _draw_zeff(fig.add_subplot(gs[1, 2]), res.tables["e_z_eff"], lambda z: col.get(z, "k"))
-    fig.suptitle(rf"Size of the force space and yielding, $N = {res.extra['N']}$", fontsize=11)
-    return save_figure(fig, out_dir, NAME)
+    scal = result.tables["cd_scaling"]
+    _draw_Lm(axes["c"], scal)
+    _draw_taum(axes["d"], result, scal)
+    _draw_zeff(axes["e"], result.tables["e_z_eff"], lambda z: col.get(z, "k"))
+    ax.figure.suptitle(rf"Size of the force space and yielding, $N = {result.extra['N']}$", fontsize=11)

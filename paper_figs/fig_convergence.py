@@ -1,10 +1,10 @@
 r"""Extra figure and table: error against run time for the estimates the figures rest on.
 
-For each point of ``config.convergence_points`` (z, tau/tau_m) one task first
+For each point (z, tau/tau_m) of ``Settings.z`` and ``Settings.tau_fractions`` one task first
 samples the ensemble as usual (first pass, continued until converged within
 ``max_time_per_task``): that is the warm-up.  It then continues the *same*
 chains (the sampler's exact continuation, no new burn-in) once per rung of
-``config.convergence_budgets`` (fractions of ``time_per_task``), each rung
+``Settings.budgets`` (fractions of ``time_per_task``), each rung
 running its whole length without the target-error stop and estimated from its
 own samples only.  Starting from mixed chains, every rung long enough for the
 sampler's convergence test (R-hat < 1.01, ESS >= 400) gives a finite error, so
@@ -19,17 +19,56 @@ of the build is shown too (grey).
 
 from __future__ import annotations
 
-from .report import FigureResult, max_rel, save_figure
+from dataclasses import dataclass
+from typing import ClassVar
+
+from .errors import ConfigError
+from .report import max_rel
+from .run.figure import FigureResult, FigureSettings
 from .run.plan import Need, Tau
 
 NAME = "convergence"
 TITLE = "Error against run time of the L estimates"
+FIGSIZE = (6.4, 4.8)
 
 
-def needs(config) -> list:
-    """One ladder task per convergence point (no observables beyond the moments)."""
-    return [Need.of(z, Tau.frac(f), replicate=1, ladder=config.convergence_budgets)
-            for z, f in config.convergence_points]
+@dataclass(frozen=True)
+class Settings(FigureSettings):
+    """What the convergence figure measures.
+
+    Attributes
+    ----------
+    z, tau_fractions : tuple of float
+        The points whose error against run time is shown: entry k is the
+        ensemble at ``z[k]`` and ``tau = tau_fractions[k] tau_m``.
+    budgets : tuple of float
+        Rung lengths of the ladder as fractions of ``time_per_task``: after a
+        warm-up (a normal task, continued until converged within
+        ``max_time_per_task``), each rung continues the same chains for its
+        length without the target-error stop and is estimated from its own
+        samples only.
+    """
+
+    PRESETS: ClassVar[dict] = {"quick": {"z": (5.0,), "tau_fractions": (0.0,), "budgets": (0.25, 0.5, 1.0)},
+                               "tiny": {"z": (5.0,), "tau_fractions": (0.0,), "budgets": (0.5, 1.0)}}
+    z: tuple[float, ...] = (5.0, 5.0)
+    tau_fractions: tuple[float, ...] = (0.0, 0.8)
+    budgets: tuple[float, ...] = (0.0625, 0.125, 0.25, 0.5)
+
+    def __post_init__(self):
+        if len(self.z) != len(self.tau_fractions):
+            raise ConfigError(f"convergence: z and tau_fractions pair up, got {len(self.z)} z and "
+                              f"{len(self.tau_fractions)} tau fractions")
+        if not all(0.0 <= float(f) <= 1.0 for f in self.tau_fractions):
+            raise ConfigError(f"convergence: tau_fractions must lie in [0, 1], got {self.tau_fractions}")
+        if not all(float(b) > 0.0 for b in self.budgets):
+            raise ConfigError(f"convergence: budgets must be > 0, got {self.budgets}")
+
+
+def tasks(config, settings) -> list:
+    """One ladder task per point of ``settings`` (no observables beyond the moments)."""
+    return [Need.of(float(z), Tau.frac(float(f)), replicate=1, ladder=tuple(settings.budgets))
+            for z, f in zip(settings.z, settings.tau_fractions)]
 
 
 def ladder_table(view, params: dict):
@@ -58,13 +97,13 @@ def ladder_table(view, params: dict):
     return d
 
 
-def compute(config, data) -> FigureResult:
+def compute(config, settings, data) -> FigureResult:
     import numpy as np
     import pandas as pd
 
     rows, uncertain, notes = [], [], []
     budget_unit = "steps" if config.n_steps is not None else "s"
-    for n in needs(config):
+    for n in tasks(config, settings):
         v = data.get(n)
         if v.uncertain:
             uncertain.append(f"warm-up of the ladder at {v.describe()}: {v.uncertain}")
@@ -134,16 +173,20 @@ def compute(config, data) -> FigureResult:
                         max_rel_error=mre, max_rel_error_what=mwhat, notes=notes, uncertain=uncertain)
 
 
-def draw(res: FigureResult, out_dir) -> list:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def layout(fig) -> dict:
+    """One panel, ``"error"``."""
+    fig.set_layout_engine("tight")
+    return {"error": fig.add_subplot()}
+
+
+def draw(result: FigureResult, axes: dict) -> None:
+    """Relative error of L against CPU time, the rungs of each point and every other ensemble."""
     import numpy as np
 
-    lad = res.tables["ladder"]
-    slopes = res.tables["slopes"]
-    every = res.tables["all_ensembles"]
-    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    ax = axes["error"]
+    lad = result.tables["ladder"]
+    slopes = result.tables["slopes"]
+    every = result.tables["all_ensembles"]
     ev = every[every["converged"].astype(bool)]
     ax.loglog(ev["cpu_s"], ev["rel_err_L"], ".", color="0.65", ms=4,
               label="every converged ensemble of the build")
@@ -170,5 +213,3 @@ def draw(res: FigureResult, out_dir) -> list:
     ax.set_ylabel(r"relative standard error of $L$ (sampler's own)")
     ax.set_title(r"Error of $L$ against run time: the $1/\sqrt{t}$ law (dashed)", fontsize=10)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    return save_figure(fig, out_dir, NAME)
