@@ -21,7 +21,7 @@ contact-to-contact scatter) gives b_2 in (c, d) too and every coefficient of
 bars, and its errors in the tables are infinite.
 
 With ``config.sample_packings`` = K_s > 1, (a-d) are the means over K_s
-packings per z at each requested tau (:func:`packing_means`), with the sem
+packings per z at each requested tau (:func:`analysis.packing_mean`), with the sem
 over packings as error bar (``ab_fbar_mean``, ``cd_b2_mean``; the
 per-packing tables carry ``seed``); (e, f) are the build's own packing, and
 ``config.single_packing`` draws (a-d) from it too.
@@ -31,19 +31,65 @@ Snoeijer et al., PRL 96, 098001 (2006), doi:10.1103/PhysRevLett.96.098001.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import ClassVar
+
+from .errors import ConfigError
 from .fig2 import converged_view
-from .report import FigureResult, max_rel, save_figure
+from .report import max_rel
+from .run.figure import FigureResult, FigureSettings
 from .run.plan import Need, Tau, on_packings
 
 NAME = "fig3"
 TITLE = "fbar(phi) at z = 5 and 6 with the b_2 fits; Fourier coefficients and b_2 against tau"
 OBSERVABLES = frozenset({"fbar"})
+#: columns of panels, one per z (the paper's z = 5 and 6)
+N_COLUMNS = 2
+FIGSIZE = (4.8 * N_COLUMNS, 10.5)
+#: panel letters, along the rows
+LETTERS = "abcdef"
 
 
-def needs(config) -> list:
+@dataclass(frozen=True)
+class Settings(FigureSettings):
+    """What Fig. 3 samples.
+
+    Attributes
+    ----------
+    z, tau : tuple of float
+        The state points, paired: entry k is the ensemble at ``z[k]`` and the
+        absolute ``tau[k]`` (capped below each packing's tau_m by the build).
+        The columns of the figure are the distinct z in their order, at most
+        ``N_COLUMNS``.
+    chi2_dof_uncertain : float
+        A b_2 fit with a larger chi2/dof is reported as uncertain.
+    """
+
+    PRESETS: ClassVar[dict] = {
+        "quick": {"z": (5.0, 5.0, 5.0, 6.0, 6.0, 6.0), "tau": (0.0, 0.2, 0.3, 0.0, 0.3, 0.6)},
+        "tiny": {"z": (5.0, 5.0, 6.0, 6.0), "tau": (0.0, 0.2, 0.0, 0.3)}}
+    z: tuple[float, ...] = (5.0, 5.0, 5.0, 5.0, 6.0, 6.0, 6.0, 6.0, 6.0)
+    tau: tuple[float, ...] = (0.0, 0.1, 0.2, 0.3, 0.0, 0.2, 0.4, 0.5, 0.6)
+    chi2_dof_uncertain: float = 3.0
+
+    def __post_init__(self):
+        if len(self.z) != len(self.tau) or not self.z:
+            raise ConfigError(f"fig3: z and tau pair up and must not be empty, got {len(self.z)} z and "
+                              f"{len(self.tau)} tau")
+        if len(self.columns()) > N_COLUMNS:
+            raise ConfigError(f"fig3: at most {N_COLUMNS} distinct z (one column of panels each), got "
+                              f"{list(self.columns())}")
+
+    def columns(self) -> tuple:
+        """The distinct z, in their order: one column of panels each."""
+        return tuple(dict.fromkeys(float(z) for z in self.z))
+
+
+def tasks(config, settings) -> list:
     """fbar at the absolute tau of each z, on each of the ``config.sample_packings`` packings per z."""
-    return on_packings(config, [Need(float(z), Tau.abs(t), OBSERVABLES) for z in config.fig3_z
-                                for t in config.fig3_taus_for(z)])
+    return on_packings(config, [Need(float(z), Tau.abs(float(t)), OBSERVABLES)
+                                for zc in settings.columns()
+                                for z, t in zip(settings.z, settings.tau) if float(z) == zc])
 
 
 def _no_errors_unless(df, ok: bool):
@@ -77,7 +123,7 @@ def fourier_row(result, net, tau: float, params: dict):
     return pd.DataFrame([row])
 
 
-def _per_packing(config, data) -> tuple:
+def _per_packing(config, settings, data) -> tuple:
     """``(fbar rows, b_2 rows, Fourier rows, uncertain)`` of every sampled packing.
 
     Each row carries ``z_target, seed, tau_target`` (the requested tau, which a
@@ -88,7 +134,7 @@ def _per_packing(config, data) -> tuple:
 
     fb, b2, four, uncertain = [], [], [], []
     seen = set()
-    for n in needs(config):
+    for n in tasks(config, settings):
         v = data.get(n)
         if v.task.key in seen:  # two requested tau capped to the same value
             continue
@@ -112,17 +158,10 @@ def _per_packing(config, data) -> tuple:
     return cat(fb), cat(b2), cat(four), uncertain
 
 
-def packing_means(fbar, b2t):
-    """The packing means of Fig. 3 (:func:`analysis.packing_average.packing_mean`).
-
-    Returns
-    -------
-    fbar_mean : pandas.DataFrame
-        ``fbar`` per ``(z_target, tau_target, phi)`` (phi: the bin centre).
-    b2_mean : pandas.DataFrame
-        ``b2`` (the fit to the bins, its Birge-scaled error as sampling
-        error), ``b2_contacts`` and ``tau`` per ``(z_target, tau_target)``.
-    """
+def _mean_tables(fbar, b2t) -> tuple:
+    """The packing means of panels (a-d) (:func:`analysis.packing_mean`): ``fbar`` per
+    ``(z_target, tau_target, phi)`` (phi: the bin centre); ``b2`` (the fit to the bins, its
+    Birge-scaled error as sampling error), ``b2_contacts`` and ``tau`` per ``(z_target, tau_target)``."""
     from analysis.packing_average import packing_mean
 
     fbar_mean = packing_mean(fbar, "fbar", by=("z_target", "tau_target", "phi"), ok="converged")
@@ -132,13 +171,13 @@ def packing_means(fbar, b2t):
     return fbar_mean, b2_mean
 
 
-def compute(config, data) -> FigureResult:
-    fbar, b2t, four, uncertain = _per_packing(config, data)
-    fbar_mean, b2_mean = packing_means(fbar, b2t)
+def compute(config, settings, data) -> FigureResult:
+    fbar, b2t, four, uncertain = _per_packing(config, settings, data)
+    fbar_mean, b2_mean = _mean_tables(fbar, b2t)
     K = int(config.sample_packings)
     fbar["K_s"] = b2t["K_s"] = four["K_s"] = K
     for r in b2t.itertuples():
-        if r.converged and r.dof > 0 and r.chi2 / r.dof > 3:
+        if r.converged and r.dof > 0 and r.chi2 / r.dof > settings.chi2_dof_uncertain:
             who = "" if r.seed == config.seed else f", packing seed {r.seed}"
             uncertain.append(f"b_2 fit at z = {r.z_target:g}, tau = {r.tau:.3g}{who}: chi2/dof = "
                              f"{r.chi2 / r.dof:.3g} (one harmonic does not describe fbar; errors scaled)")
@@ -175,7 +214,7 @@ def compute(config, data) -> FigureResult:
     return FigureResult(tables={"ab_fbar": fbar, "ab_fbar_mean": fbar_mean, "cd_b2": b2t,
                                 "cd_b2_mean": b2_mean, "ef_fourier": four},
                         max_rel_error=mre, max_rel_error_what=mwhat, notes=notes, uncertain=uncertain,
-                        extra={"zs": [float(z) for z in config.fig3_z], "N": int(config.N), "K": K,
+                        extra={"zs": list(settings.columns()), "N": int(config.N), "K": K,
                                "single_packing": single, "seed": int(config.seed)})
 
 
@@ -273,24 +312,33 @@ def _draw_coefficients(ax, res, z):
     ax.legend(fontsize=6, ncol=2)
 
 
-def draw(res: FigureResult, out_dir) -> list:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def layout(fig) -> dict:
+    """Three rows of panels, one column per z (``N_COLUMNS``): ``"a"``, ``"b"`` (fbar(phi)),
+    ``"c"``, ``"d"`` (b_2(tau)), ``"e"``, ``"f"`` (the free fit's coefficients), lettered along
+    the rows as in the paper."""
+    fig.set_layout_engine("tight")
+    axs = fig.subplots(3, N_COLUMNS, squeeze=False)
+    return {LETTERS[row * N_COLUMNS + k]: axs[row, k] for row in range(3) for k in range(N_COLUMNS)}
 
-    zs = res.extra["zs"]
-    fig, axs = plt.subplots(3, len(zs), figsize=(4.8 * len(zs), 10.5), squeeze=False)
-    nz = len(zs)
+
+def draw(result: FigureResult, axes: dict) -> None:
+    """Draw Fig. 3 into the panels of :func:`layout`, one column per z of the result (a column
+    without a z is left blank)."""
+    zs = result.extra["zs"]
+    nz, ncol = len(zs), len(axes) // 3
+    ax = {(row, k): axes[LETTERS[row * ncol + k]] for row in range(3) for k in range(ncol)}
     for k, z in enumerate(zs):
-        _draw_fbar(axs[0, k], res, z, draw_limit=k == nz - 1)
-        axs[0, k].set_title(rf"({'abcdefgh'[k]}) $\bar f(\phi)$, $z = {z:g}$", fontsize=10)
-        _draw_b2(axs[1, k], res, z)
-        axs[1, k].set_title(rf"({'abcdefgh'[nz + k]}) $b_2(\tau)$, $z = {z:g}$", fontsize=10)
-        _draw_coefficients(axs[2, k], res, z)
-        axs[2, k].set_title(rf"({'abcdefgh'[2 * nz + k]}) free fit, $z = {z:g}$: "
-                            r"$a_0 = 1$, $a_1 = 2\tau$, $b_1 = 0$?", fontsize=10)
-    K = int(res.extra.get("K", 1))
-    how = "" if res.extra.get("single_packing", True) else f"; (a-d): mean of {K} packings per z $\\pm$ sem"
-    fig.suptitle(rf"Mean force per contact direction $\bar f(\phi)$, $N = {res.extra['N']}$" + how, fontsize=11)
-    fig.tight_layout()
-    return save_figure(fig, out_dir, NAME)
+        _draw_fbar(ax[0, k], result, z, draw_limit=k == nz - 1)
+        ax[0, k].set_title(rf"({LETTERS[k]}) $\bar f(\phi)$, $z = {z:g}$", fontsize=10)
+        _draw_b2(ax[1, k], result, z)
+        ax[1, k].set_title(rf"({LETTERS[nz + k]}) $b_2(\tau)$, $z = {z:g}$", fontsize=10)
+        _draw_coefficients(ax[2, k], result, z)
+        ax[2, k].set_title(rf"({LETTERS[2 * nz + k]}) free fit, $z = {z:g}$: "
+                           r"$a_0 = 1$, $a_1 = 2\tau$, $b_1 = 0$?", fontsize=10)
+    for row in range(3):
+        for k in range(nz, ncol):
+            ax[row, k].set_visible(False)
+    K = int(result.extra.get("K", 1))
+    how = "" if result.extra.get("single_packing", True) else f"; (a-d): mean of {K} packings per z $\\pm$ sem"
+    ax[0, 0].figure.suptitle(rf"Mean force per contact direction $\bar f(\phi)$, $N = {result.extra['N']}$" + how,
+                             fontsize=11)
