@@ -6,9 +6,10 @@ below it: force networks exist), the value from the ellipse fit of L(tau)
 (z, tau) of panels (b-d).  (b-d) part of a *sampled* force network (the final
 state of chain 0 of the ensemble, not the mean) at three (z, tau): segments
 between the centres of contacting grains, line width proportional to the
-force, in the periodic box.  The networks drawn in (b-d) are written to
-``<out>/networks/`` (``fig1_<panel>_z<z>.npz`` and ``.csv``, by
-:func:`yielding.write_networks`; read back with :func:`yielding.read_networks`).
+force, in the periodic box.  The networks drawn in (b-d) are data files of
+the figure (``FigureResult.files["networks"]``): ``fig1_<panel>_z<z>.npz``
+and ``.csv`` in ``<out>/networks/``, by :func:`yielding.write_networks`; read
+back with :func:`yielding.read_networks`.
 
 Beyond the paper: with extra packings (``config.spread_packings``) the exact
 tau_m of (a) is the mean over the build's own and the extra packings, drawn
@@ -22,22 +23,61 @@ Snoeijer et al., PRL 96, 098001 (2006), doi:10.1103/PhysRevLett.96.098001.
 
 from __future__ import annotations
 
-from .report import FigureResult, max_rel, save_figure
+from dataclasses import dataclass
+from functools import partial
+from typing import ClassVar
+
+from .errors import ConfigError
+from .report import max_rel
+from .run.figure import FigureResult, FigureSettings
 from .run.plan import Need, Tau, on_packings, plan_spread_packings
+from .sweeps import spread_packings_table, sweep
 
 NAME = "fig1"
 TITLE = "The z-tau plane with the yield stress tau_m(z); force networks at three (z, tau)"
+FIGSIZE = (10, 7)
 
 
-def needs(config) -> list:
+@dataclass(frozen=True)
+class Settings(FigureSettings):
+    """What Fig. 1 draws besides the build's L(tau) sweeps.
+
+    Attributes
+    ----------
+    network_z, network_tau_fractions : tuple of float
+        The (z, tau/tau_m) of the three networks of panels (b-d), paired:
+        network k is sampled at ``network_z[k]`` and ``network_tau_fractions[k] tau_m``.
+    draw_window : float
+        Fraction of the box side drawn in (b-d) ("parts of the networks").
+    """
+
+    PRESETS: ClassVar[dict] = {
+        "quick": {"network_tau_fractions": (0.0, 0.5, 0.8), "draw_window": 1.0},
+        "tiny": {"network_z": (5.0, 5.0, 6.0), "network_tau_fractions": (0.0, 0.5, 0.5), "draw_window": 1.0}}
+    network_z: tuple[float, ...] = (4.5, 5.0, 6.0)
+    network_tau_fractions: tuple[float, ...] = (0.0, 0.6, 0.9)
+    draw_window: float = 0.5
+
+    def __post_init__(self):
+        if len(self.network_z) != len(self.network_tau_fractions):
+            raise ConfigError(f"fig1: network_z and network_tau_fractions pair up, got {len(self.network_z)} "
+                              f"z and {len(self.network_tau_fractions)} tau fractions")
+        if not all(0.0 <= float(f) <= 1.0 for f in self.network_tau_fractions):
+            raise ConfigError(f"fig1: network_tau_fractions must lie in [0, 1], got {self.network_tau_fractions}")
+        if not 0.0 < float(self.draw_window) <= 1.0:
+            raise ConfigError(f"fig1: draw_window must lie in (0, 1], got {self.draw_window}")
+
+
+def tasks(config, settings) -> list:
     """The L(tau) sweep of every z (moments only) for the ellipse-fit tau_m, on each of the
-    ``config.sample_packings`` packings per z, and three snapshots (the build's own packing)."""
+    ``config.sample_packings`` packings per z, and the networks of (b-d) (the build's own packing)."""
     out = on_packings(config, [Need(float(z), Tau.frac(f)) for z in config.z_values for f in config.tau_fractions])
-    out += [Need(float(z), Tau.frac(f), frozenset({"snapshot"})) for z, f in config.fig1_points]
+    out += [Need(float(z), Tau.frac(float(f)), frozenset({"snapshot"}))
+            for z, f in zip(settings.network_z, settings.network_tau_fractions)]
     return out
 
 
-def needs_packings(config) -> list:
+def packings(config, settings) -> list:
     """The packings of the tau_m spread (LP only): panel (a) draws the packing mean of tau_m."""
     return plan_spread_packings(config)
 
@@ -49,7 +89,7 @@ def tau_m_tables(config, data, sweep_needs) -> tuple:
     -------
     per : pandas.DataFrame
         One row per packing of each z (the build's own, then the extra ones
-        of the tau_m spread; :func:`paper_figs.fig4.spread_packings_table`):
+        of the tau_m spread; :func:`paper_figs.sweeps.spread_packings_table`):
         ``z_target, role, seed, z, tau_m_LP, tau_min_LP, sampled`` (an
         ensemble sweep on it) and, for the sampled ones, ``tau_m_fit,
         tau_m_fit_stderr, chi2_dof`` of the ellipse fit.
@@ -63,16 +103,14 @@ def tau_m_tables(config, data, sweep_needs) -> tuple:
     import pandas as pd
     from analysis.packing_average import packing_mean
 
-    from . import fig4
-
-    per, problems = fig4.spread_packings_table(config, data)
+    per, problems = spread_packings_table(config, data)
     per = per.rename(columns={"tau_m_exact": "tau_m_LP", "tau_min_exact": "tau_min_LP"})
     sampled = set(config.sample_seeds())
     per["sampled"] = per["seed"].isin(sampled)
     fits = {}
     for seed in config.sample_seeds():
         for z in config.z_values:
-            fit = fig4.sweep(config, data, z, sweep_needs, seed)[1]
+            fit = sweep(config, data, z, sweep_needs, seed)[1]
             fits[(float(z), seed)] = (fit.tau_m, fit.tau_m_stderr, fit.chi2_dof)
     nan = (float("nan"),) * 3
     vals = [fits.get((z, s), nan) for z, s in zip(per["z_target"], per["seed"])]
@@ -86,24 +124,20 @@ def tau_m_tables(config, data, sweep_needs) -> tuple:
     return per, mean, problems
 
 
-def compute(config, data) -> FigureResult:
-    import numpy as np
+def _plane(config, data, sweep_needs, uncertain):
+    """Panel (a) of the build's own packing: one row per z (exact and ellipse-fit tau_m)."""
     import pandas as pd
 
-    from . import fig4
     from .run.codecs import exact_row
 
-    nds = needs(config)
-    sweep_needs = [n for n in nds if "snapshot" not in n.observables]
-    per, mean, uncertain = tau_m_tables(config, data, sweep_needs)
     rows = []
     for z in config.z_values:
         pk = data.packing(z)
         ex = exact_row(pk)
         for seed in config.sample_seeds()[1:]:
-            views = fig4.sweep(config, data, z, sweep_needs, seed)[2]
+            views = sweep(config, data, z, sweep_needs, seed)[2]
             uncertain += [f"{v.describe(config.seed)}: {v.uncertain}" for v in views if v.uncertain]
-        table, fit, views = fig4.sweep(config, data, z, sweep_needs)
+        table, fit, views = sweep(config, data, z, sweep_needs)
         rows.append(dict(z_target=float(z), seed=int(config.seed), z=ex["z"], tau_m_LP=ex["tau_m_exact"],
                          tau_min_LP=ex["tau_min_exact"], LP_status=ex["LP_status"],
                          tau_m_fit=fit.tau_m, tau_m_fit_stderr=fit.tau_m_stderr,
@@ -113,7 +147,14 @@ def compute(config, data) -> FigureResult:
                 uncertain.append(f"{v.describe()}: {v.uncertain}")
         if pk["yield_status"] != "OPTIMAL":
             uncertain.append(f"z = {z:g}: tau_m LP status {pk['yield_status']}")
-    plane = pd.DataFrame(rows)
+    return pd.DataFrame(rows)
+
+
+def _networks(data, nds, uncertain) -> tuple:
+    """The sampled networks of (b-d), to draw and write, and one table row each."""
+    import numpy as np
+    import pandas as pd
+
     nets, nrows = [], []
     for n in nds:
         if "snapshot" not in n.observables:
@@ -131,6 +172,15 @@ def compute(config, data) -> FigureResult:
                           else "the single network of F_tau (a point)"))
         if v.uncertain:
             uncertain.append(f"network {v.describe()}: {v.uncertain}")
+    return nets, pd.DataFrame(nrows)
+
+
+def compute(config, settings, data) -> FigureResult:
+    nds = tasks(config, settings)
+    sweep_needs = [n for n in nds if "snapshot" not in n.observables]
+    per, mean, uncertain = tau_m_tables(config, data, sweep_needs)
+    plane = _plane(config, data, sweep_needs, uncertain)
+    nets, networks = _networks(data, nds, uncertain)
     mre, what = max_rel(plane["tau_m_fit"], plane["tau_m_fit_stderr"],
                         [f"ellipse-fit tau_m at z = {z:g}" for z in plane["z_target"]])
     plane["K_s"] = int(config.sample_packings)
@@ -138,12 +188,13 @@ def compute(config, data) -> FigureResult:
     notes = [_panel_a_note(config, per, single),
              "Networks (b-d) are single sampled force networks (not ensemble means) of the build's own "
              "packing; line width proportional to the force; a window of "
-             f"{config.draw_window:g} of the box side is drawn."]
+             f"{settings.draw_window:g} of the box side is drawn."]
     return FigureResult(tables={"a_tau_m": plane, "a_tau_m_packings": per, "a_tau_m_mean": mean,
-                                "bcd_networks": pd.DataFrame(nrows)},
+                                "bcd_networks": networks},
                         max_rel_error=mre, max_rel_error_what=what, notes=notes,
-                        uncertain=uncertain, extra={"nets": nets, "window": config.draw_window,
-                                                    "single_packing": single})
+                        uncertain=uncertain, extra={"nets": nets, "window": settings.draw_window,
+                                                    "single_packing": single},
+                        files={"networks": partial(write_drawn_networks, nets, notes=notes)})
 
 
 def _panel_a_note(config, per, single: bool) -> str:
@@ -167,7 +218,10 @@ def _panel_a_note(config, per, single: bool) -> str:
             "(column seed), a_tau_m_mean the means (sd, sem = sd / sqrt(K), sampling_stderr, K).")
 
 
-def _draw_network(ax, d, window):
+def draw_network(ax, d, window: float) -> None:
+    """One sampled force network (a dict of :func:`compute`'s ``extra["nets"]``) on ``ax``: the
+    segments between the centres of contacting grains, line width proportional to the force, in
+    the central ``window`` of the periodic box."""
     import numpy as np
     from matplotlib.collections import LineCollection
 
@@ -192,29 +246,41 @@ def _draw_network(ax, d, window):
     ax.set_yticks([])
 
 
-def write_drawn_networks(res: FigureResult, out_dir) -> list:
-    """Write the force networks of panels (b-d) to ``<out_dir>/networks/`` (npz + csv each).
+def write_drawn_networks(nets, directory, *, notes=None) -> list:
+    """Write the force networks of panels (b-d) to ``directory`` (npz + csv each).
 
     Each file holds one network (chain 0, sample 0: the final state of chain
     0 of its ensemble, or the single network of a point F_tau) on the
-    packing's contact network; a note naming the files is added to ``res``.
+    packing's contact network; a note naming the files is added to `notes`
+    (the figure's notes, for the report) when given.
+
+    Parameters
+    ----------
+    nets : list of dict
+        ``extra["nets"]`` of :func:`compute` (the first three are written).
+    directory : path
+        Created if missing (``<out>/networks`` in a build).
+
+    Returns
+    -------
+    list of Path
     """
     from pathlib import Path
 
     from yielding import write_networks
 
-    out = Path(out_dir) / "networks"
+    out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     files = []
-    for label, d in zip("bcd", res.extra["nets"][:3]):
+    for label, d in zip("bcd", nets[:3]):
         stem = f"{NAME}_{label}_z{d['z']:g}"
         for suffix in (".npz", ".csv"):
             files.append(write_networks(out / (stem + suffix), d["net"], d["f"][None, :]))
-    if files:
-        res.notes.append("The force networks drawn in (b-d) are in networks/: "
-                         + ", ".join(f"`{f.name}`" for f in files)
-                         + " (npz: pairs, phi, forces, positions, radii, box; csv: one row per "
-                           "contact, columns i, j, phi, force, sample, chain).")
+    if files and notes is not None:
+        notes.append(f"The force networks drawn in (b-d) are in {out.name}/: "
+                     + ", ".join(f"`{f.name}`" for f in files)
+                     + " (npz: pairs, phi, forces, positions, radii, box; csv: one row per "
+                       "contact, columns i, j, phi, force, sample, chain).")
     return files
 
 
@@ -247,19 +313,26 @@ def _draw_plane(ax, res):
     return z
 
 
-def draw(res: FigureResult, out_dir) -> list:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def layout(fig) -> dict:
+    """Panel ``"a"`` (the z-tau plane) across the top row, ``"b"``, ``"c"``, ``"d"`` (the networks)
+    below it."""
+    fig.set_layout_engine("tight")
+    axes = {"a": fig.add_subplot(2, 3, (1, 3))}
+    for k, name in enumerate("bcd"):
+        axes[name] = fig.add_subplot(2, 3, 4 + k)
+    return axes
+
+
+def draw(result: FigureResult, axes: dict) -> None:
+    """Draw Fig. 1 into the panels of :func:`layout` (a network panel without a network is hidden)."""
     import numpy as np
 
-    fig = plt.figure(figsize=(10, 7))
-    ax = fig.add_subplot(2, 3, (1, 3))
-    z = _draw_plane(ax, res)
+    ax = axes["a"]
+    z = _draw_plane(ax, result)
     zz = np.linspace(4.0, max(6.2, float(z.max()) + 0.2), 50)
     ax.plot(zz, 2 * (zz - 4) / zz, "-", color="C3", lw=1, label=r"$2(z-4)/z$")
     labels = "bcd"
-    for k, d in enumerate(res.extra["nets"]):
+    for k, d in enumerate(result.extra["nets"]):
         ax.plot(d["z_reached"], d["tau"], "o", color="C1", ms=7)
         ax.annotate(f"({labels[k]})", (d["z_reached"], d["tau"]), textcoords="offset points",
                     xytext=(5, 5), fontsize=9)
@@ -270,9 +343,11 @@ def draw(res: FigureResult, out_dir) -> list:
     ax.set_title(r"(a) the $z$-$\tau$ plane: force networks exist below the yield stress $\tau_m(z)$",
                  fontsize=10)
     ax.legend(fontsize=8, loc="upper left")
-    for k, d in enumerate(res.extra["nets"][:3]):
-        a2 = fig.add_subplot(2, 3, 4 + k)
-        _draw_network(a2, d, res.extra["window"])
-        a2.set_title(rf"({labels[k]}) $z = {d['z_reached']:.2f}$, $\tau = {d['tau']:.3g}$", fontsize=9)
-    fig.tight_layout()
-    return save_figure(fig, out_dir, NAME) + write_drawn_networks(res, out_dir)
+    nets = result.extra["nets"][:3]
+    for k, name in enumerate(labels):
+        if k >= len(nets):
+            axes[name].set_visible(False)
+            continue
+        d = nets[k]
+        draw_network(axes[name], d, result.extra["window"])
+        axes[name].set_title(rf"({labels[k]}) $z = {d['z_reached']:.2f}$, $\tau = {d['tau']:.3g}$", fontsize=9)

@@ -190,7 +190,7 @@ def compute(config, settings, data) -> FigureResult:
         what = [f"mean fbar at z = {r.z_target:g}, tau = {r.tau_target:.3g}, phi = {r.phi:.3f}"
                 for r in fbar_mean.itertuples()]
         mre, mwhat = max_rel(fbar_mean["mean"], fbar_mean["mean_error"], what)
-    from .fig4 import bar_note
+    from .sweeps import bar_note
 
     drawn = ("Panels (a-d) draw the build's own packing of each z (--single-packing); its error bars are "
              f"its sampling errors; the means over the K_s = {K} packings are in ab_fbar_mean and cd_b2_mean."
