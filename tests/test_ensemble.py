@@ -1,4 +1,4 @@
-"""Known-answer tests of analysis.ensemble (packing spread vs sampling error)."""
+"""Known-answer tests of the packing-mean reduction (packing spread vs sampling error)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis import InvalidInputError, combine_estimates, combine_packings
+from analysis import InvalidInputError, combine_estimates, packing_mean
 
 
 def test_combine_estimates_known_values():
@@ -42,19 +42,22 @@ def test_spread_decomposition_monte_carlo():
     assert r["excess_std"] == pytest.approx(s_pack, abs=0.01)
 
 
-def test_combine_packings_groups():
+def test_packing_mean_groups_and_which_error_dominates():
     df = pd.DataFrame(dict(N=[64] * 4 + [256] * 4, z=5.0, tau=0.0, seed=list(range(8)),
                            L=[1.0, 1.1, 0.9, 1.0, 2.0, 2.02, 1.98, 2.0], L_stderr=0.05,
                            tau_m=[0.4, 0.41, 0.39, 0.40, 0.4, 0.4, 0.4, 0.4]))
-    out = combine_packings(df, ["L", "tau_m"])
+    out = packing_mean(df, ["L", "tau_m"], by=("N", "z", "tau"))
     assert len(out) == 4
     lm = out[(out.N == 64) & (out.quantity == "L")].iloc[0]
-    assert lm["mean"] == pytest.approx(1.0) and lm["n_packings"] == 4
-    assert lm["dominant"] == "packings"
+    assert lm["mean"] == pytest.approx(1.0) and lm["K"] == 4
+    assert lm["sem"] > lm["sampling_stderr"] and lm["mean_error"] == lm["sem"]      # the packings dominate
     l2 = out[(out.N == 256) & (out.quantity == "L")].iloc[0]
-    assert l2["dominant"] == "sampling"        # spread 0.016/2 < 0.05/2
+    # spread 0.016/2 < 0.05/2: sampling dominates, and the error of the mean is never below it
+    assert l2["sem"] < l2["sampling_stderr"] == pytest.approx(0.025) and l2["mean_error"] == l2["sampling_stderr"]
+    tm = out[(out.N == 256) & (out.quantity == "tau_m")].iloc[0]
+    assert tm["sampling_stderr"] == 0.0 and tm["sd"] == 0.0                # exact values: no error column
     with pytest.raises(InvalidInputError, match="no column"):
-        combine_packings(df, "nope")
+        packing_mean(df, "nope", by=("N",))
     with pytest.raises(InvalidInputError, match="stderrs"):
         combine_estimates([1.0, 2.0], [0.1, -0.1])
 

@@ -8,16 +8,17 @@ import pandas as pd
 import pytest
 
 from analysis.errors import FitError, InvalidInputError
-from analysis.finite_size import extrapolate, fit_z_c, packing_means, power_law
+from analysis.finite_size import extrapolate, fit_z_c, power_law
+from analysis.packing_average import packing_mean_wide
 from paper_figs.errors import ConfigError
 
 
 # --------------------------------------------------------------------------- analysis
 
-def test_packing_means_by_hand_and_the_single_packing_case():
+def test_packing_mean_wide_by_hand_and_the_single_packing_case():
     per = pd.DataFrame(dict(N=[64, 64, 64, 128], z_target=5.0, seed=[1, 2, 3, 1], x=[1.0, 2.0, 4.0, 3.0],
                             x_stderr=[0.3, 0.4, 0.0, 0.2], y=[1.0, np.nan, 3.0, np.nan]))
-    t = packing_means(per, ["x", "y"]).set_index("N")
+    t = packing_mean_wide(per, ["x", "y"]).set_index("N")
     r = t.loc[64]
     assert r.x_K == 3 and r.x_mean == pytest.approx(7 / 3)
     sd = np.std([1.0, 2.0, 4.0], ddof=1)
@@ -25,15 +26,15 @@ def test_packing_means_by_hand_and_the_single_packing_case():
     assert r.x_sd_stderr == pytest.approx(sd / 2.0)
     assert r.x_sampling_stderr == pytest.approx(0.5 / 3)
     assert r.x_error == pytest.approx(r.x_sem) and r.x_error_kind == "packings"
-    close = packing_means(pd.DataFrame(dict(N=64, z_target=5.0, seed=[1, 2], x=[1.0, 1.0 + 1e-6], x_stderr=0.1)),
-                          ["x"])
+    close = packing_mean_wide(pd.DataFrame(dict(N=64, z_target=5.0, seed=[1, 2], x=[1.0, 1.0 + 1e-6],
+                                                x_stderr=0.1)), ["x"])
     assert close.x_error.item() == pytest.approx(0.1 / np.sqrt(2))    # never below the sampling error
     assert r.y_K == 2 and r.y_mean == 2.0                     # the nan row is not measured: left out
     one = t.loc[128]
     assert one.x_K == 1 and one.x_error == pytest.approx(0.2) and one.x_error_kind == "sampling only"
     assert one.y_K == 0 and one.y_error_kind == "not measured"
     with pytest.raises(InvalidInputError, match="no column 'w'"):
-        packing_means(per, ["w"])
+        packing_mean_wide(per, ["w"])
 
 
 def test_power_law_is_exact_on_a_law_and_its_error_covers_the_scatter():

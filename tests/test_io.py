@@ -477,20 +477,16 @@ def test_cache_key_changes_when_a_source_file_is_edited(tmp_path, monkeypatch, f
 # ---------------------------------------------------------------- Fig. 1 writes what it draws
 
 def test_fig1_writes_the_drawn_networks(tmp_path, packing, network):
-    import pandas as pd
-
     from paper_figs import fig1
-    from paper_figs.report import FigureResult
 
     rng = np.random.default_rng(4)
     nets = [dict(z=z, z_reached=float(network.z), tau=t, tau_frac=0.5, f=rng.random(network.n_contacts),
                  net=network, positions=np.asarray(packing.positions), box=np.asarray(packing.box))
             for z, t in ((4.5, 0.1), (5.0, 0.2), (6.0, 0.3))]
-    plane = pd.DataFrame(dict(z_target=[5.0], z=[network.z], tau_m_LP=[0.3], tau_m_fit=[0.3],
-                              tau_m_fit_stderr=[0.01]))
-    res = FigureResult(tables={"a_tau_m": plane}, extra={"nets": nets, "window": 1.0})
-    files = fig1.write_drawn_networks(res, tmp_path)      # what fig1.draw adds to its files
+    notes = []
+    files = fig1.write_drawn_networks(nets, tmp_path / "networks", notes=notes)   # FigureResult.files["networks"]
     names = sorted(f.name for f in files if f.parent.name == "networks")
+    assert len(notes) == 1 and all(n in notes[0] for n in names)
     assert names == sorted(f"fig1_{p}_z{z:g}.{e}" for p, z in zip("bcd", (4.5, 5, 6))
                            for e in ("npz", "csv"))
     for d, p in zip(nets, "bcd"):
@@ -498,4 +494,4 @@ def test_fig1_writes_the_drawn_networks(tmp_path, packing, network):
             back = read_networks(tmp_path / "networks" / f"fig1_{p}_z{d['z']:g}.{e}")
             np.testing.assert_array_equal(back.forces, d["f"][None, :])
             np.testing.assert_array_equal(back.pairs, network.pairs)
-    assert any("networks/" in n and "fig1_b_z4.5.npz" in n for n in res.notes)
+    assert "networks/" in notes[0] and "fig1_b_z4.5.npz" in notes[0]

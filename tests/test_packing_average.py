@@ -10,6 +10,7 @@ import pytest
 from analysis.errors import InvalidInputError
 from analysis.packing_average import BAR_SAMPLING, BAR_SEM, mean_rows, packing_mean
 from paper_figs import cli, fig1, fig3, fig4
+from paper_figs.sweeps import bar_note
 from paper_figs.run.cache import Cache
 from paper_figs.run.config import default_config, quick_config, tiny_config
 from paper_figs.errors import ConfigError
@@ -79,23 +80,24 @@ def test_one_packing_plans_the_tasks_of_a_build_without_packing_averages():
     """K_s = 1: the needs are the one-packing needs, and their tasks' inputs (hence cache keys)
     are those planned from them; K_s = 2 adds tasks on the first spread packing only."""
     cfg = default_config()
+    s1, s3, s4 = (m.Settings.preset(cfg.name) for m in (fig1, fig3, fig4))
     old = {"fig4": [Need(float(z), Tau.frac(f), fig4.OBSERVABLES) for z in cfg.z_values for f in cfg.tau_fractions],
-           "fig3": [Need(float(z), Tau.abs(t), fig3.OBSERVABLES) for z in cfg.fig3_z for t in cfg.fig3_taus_for(z)]}
-    assert fig4.needs(cfg) == old["fig4"] and fig3.needs(cfg) == old["fig3"]
+           "fig3": [Need(float(z), Tau.abs(t), fig3.OBSERVABLES) for z, t in zip(s3.z, s3.tau)]}
+    assert fig4.tasks(cfg, s4) == old["fig4"] and fig3.tasks(cfg, s3) == old["fig3"]
     tm = {float(z): v for (z, s), v in _fake_tau_m(cfg, [cfg.seed]).items()}
-    one = plan_samples(cfg, fig4.needs(cfg) + fig3.needs(cfg) + fig1.needs(cfg), tm)[0]
-    base = plan_samples(cfg, old["fig4"] + old["fig3"] + fig1.needs(cfg), tm)[0]
+    one = plan_samples(cfg, fig4.tasks(cfg, s4) + fig3.tasks(cfg, s3) + fig1.tasks(cfg, s1), tm)[0]
+    base = plan_samples(cfg, old["fig4"] + old["fig3"] + fig1.tasks(cfg, s1), tm)[0]
     assert [t.inputs() for t in one] == [t.inputs() for t in base]
     assert [t.key for t in one] == [t.key for t in base]
     assert {t.packing for t in one} == {PackingTask(cfg.N, float(z), cfg.seed, cfg.potential) for z in cfg.z_values}
     two = cfg.replace(sample_packings=2)
-    needs2 = fig4.needs(two) + fig3.needs(two) + fig1.needs(two)
+    needs2 = fig4.tasks(two, s4) + fig3.tasks(two, s3) + fig1.tasks(two, s1)
     tasks2 = plan_samples(two, needs2, _fake_tau_m(two, two.sample_seeds()))[0]
     first = [t for t in tasks2 if t.packing.seed == cfg.seed]
     assert sorted(t.key for t in first) == sorted(t.key for t in one)
     other = {t.packing for t in tasks2} - {t.packing for t in one}
     assert other == {PackingTask.of(cfg, z, seed=cfg.spread_seeds()[0]) for z in cfg.z_values}
-    assert other <= set(fig4.needs_packings(cfg))             # already built for the spread
+    assert other <= set(fig4.packings(cfg, s4))               # already built for the spread
     # every point again on the second packing (the snapshots of Fig. 1b-d are points of the
     # sweep), which draws no snapshot
     assert len(tasks2) == 2 * len(one)
@@ -144,9 +146,12 @@ def test_help_documents_the_packings_options(capsys):
 
 def _tiny():
     """One z, the two tau of Fig. 3 and three fractions of tau_m, on two packings of N = 64."""
-    return tiny_config(z_values=(5.0,), fig3_z=(5.0,), fig3_taus=((5.0, (0.0, 0.2)),),
-                       fig1_points=((5.0, 0.0), (5.0, 0.5), (5.0, 0.5)), n_steps=3000,
-                       sample_packings=2, spread_packings=2)
+    return tiny_config(z_values=(5.0,), n_steps=3000, sample_packings=2, spread_packings=2)
+
+
+#: The settings of :func:`_tiny`'s figures: every point at its one z.
+TINY_SETTINGS = {"fig1": {"network_z": (5.0, 5.0, 5.0), "network_tau_fractions": (0.0, 0.5, 0.5)},
+                 "fig3": {"z": (5.0, 5.0), "tau": (0.0, 0.2)}}
 
 
 @pytest.fixture(scope="module")
@@ -155,7 +160,7 @@ def build_two(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("pavg")
     with make_executor(1) as ex:
         s = cli.build(["fig1", "fig3", "fig4"], cfg, out_dir=tmp / "out", cache=Cache(tmp / "cache"),
-                      executor=ex)
+                      executor=ex, settings=TINY_SETTINGS)
     return cfg, s, tmp
 
 
@@ -227,7 +232,7 @@ def test_single_packing_draws_the_own_packing_from_the_same_ensembles(build_two)
     cfg, s, tmp = build_two
     with make_executor(1) as ex:
         s1 = cli.build(["fig3", "fig4"], cfg.replace(single_packing=True), out_dir=tmp / "single",
-                       cache=Cache(tmp / "cache"), executor=ex)
+                       cache=Cache(tmp / "cache"), executor=ex, settings=TINY_SETTINGS)
     assert s1.n_computed == 0 and all(x.state == "built" for x in s1.statuses)
     r3, r4 = (x.result for x in s1.statuses)
     assert r3.extra["single_packing"] and r4.extra["single_packing"]
@@ -248,7 +253,7 @@ def test_one_packing_states_that_the_spread_is_not_measured(build_two):
     assert s.n_computed == 0 and s.statuses[0].state == "built"
     r = s.statuses[0].result
     assert any("the packing-to-packing spread is not measured" in n for n in r.notes)
-    assert "spread is not measured" in fig4.bar_note(1, "fbar")
+    assert "spread is not measured" in bar_note(1, "fbar")
     m, L = r.tables["a_L_of_tau_mean"], r.tables["a_L_of_tau"]
     Lm = mean_rows(m, "L")
     assert (Lm["K"] == 1).all() and Lm["sd"].isna().all()

@@ -17,7 +17,9 @@ from paper_figs.errors import ConfigError
 from paper_figs.run.executors import make_executor
 from paper_figs.report import FigureResult, fmt
 from paper_figs.run.codecs import decode_sample, encode_sample, packing_from_payload
-from paper_figs.run.plan import Need, Tau, plan_packings, plan_samples, resolve
+from analysis import tau_m_spread, tau_m_spread_fit
+from paper_figs.run.plan import Need, Tau, plan_packings, plan_samples, plan_spread_packings, resolve
+from paper_figs.sweeps import spread_packings_table
 
 MODULES = {"fig1": fig1, "fig2": fig2, "fig3": fig3, "fig4": fig4, "convergence": fig_convergence}
 
@@ -27,8 +29,13 @@ def fake_tau_m(config, factor=0.9):
     return {float(z): factor * 2 * (z - 4) / z for z in config.z_values}
 
 
+def needs_of(mod, config, **overrides) -> list:
+    """The sampled ensembles figure module ``mod`` asks for, with its settings for ``config``."""
+    return cli._figure_needs(mod, config, cli.figure_settings(mod, config, overrides))
+
+
 def plan(names, config, factor=0.9):
-    needs = [n for name in names for n in MODULES[name].needs(config)]
+    needs = [n for name in names for n in needs_of(MODULES[name], config)]
     return plan_samples(config, needs, fake_tau_m(config, factor))
 
 
@@ -49,7 +56,7 @@ def test_union_of_needs_is_deduplicated_and_carries_the_union_of_observables():
     t14, idx, _ = plan(["fig1", "fig4"], cfg)
     assert len(t14) == len(t4)               # fig1's sweep and snapshot points are fig4's points
     snap = [t for t in t14 if "snapshot" in t.observables]
-    assert len(snap) == len(cfg.fig1_points)
+    assert len(snap) == len(fig1.Settings().network_z)
     assert all(t.observables == {"zeff", "snapshot"} for t in snap)
     assert all("zeff" in t.observables for t in t14)
     # every need maps to a planned point
@@ -66,7 +73,7 @@ def test_each_figure_requests_only_what_it_draws():
     assert {t.packing.z for t in t2} == {5.0} and len(t2) == 4   # fig2c's tau = 0.2 is in fig2b
     t3 = plan(["fig3"], cfg)[0]
     assert {t.packing.z for t in t3} == {5.0, 6.0}
-    assert [p.z for p in plan_packings(cfg, fig3.needs(cfg))] == [5.0, 6.0]
+    assert [p.z for p in plan_packings(cfg, needs_of(fig3, cfg))] == [5.0, 6.0]
 
 
 def test_all_figures_count_and_quick_is_smaller():
@@ -78,7 +85,8 @@ def test_all_figures_count_and_quick_is_smaller():
     assert len(tasks) == 40 + 3 + 4 + 2
     ladder = [t for t in tasks if t.ladder]
     assert len(ladder) == 2 and all(t.replicate == 1 for t in ladder)
-    assert all(t.ladder == tuple(b * cfg.time_per_task for b in cfg.convergence_budgets) for t in ladder)
+    assert all(t.ladder == tuple(b * cfg.time_per_task for b in fig_convergence.Settings().budgets)
+               for t in ladder)
     assert all(t.target_rel_error == cfg.target_rel_error for t in tasks)
     # every task carries the continuation cap (the optimal face at tau_m is sampled
     # too, when it is not a point); the first pass is time_per_task
@@ -155,8 +163,14 @@ def dummy_sample(task, packing):
 
 def dummy_module(real):
     """A figure module with the real module's needs but a trivial compute/draw."""
+    def needs(config):
+        return needs_of(real, config)
+
+    def needs_packings(config):
+        return cli._figure_packings(real, config, cli.figure_settings(real, config))
+
     def compute(config, data):
-        vals = [data.get(n).L for n in real.needs(config)]
+        vals = [data.get(n).L for n in needs(config)]
         return FigureResult(tables={"t": pd.DataFrame({"L": vals})}, max_rel_error=0.01,
                             max_rel_error_what="dummy")
 
@@ -164,8 +178,9 @@ def dummy_module(real):
         p = Path(out_dir) / f"{real.NAME}.png"
         p.write_bytes(b"png")
         return [p]
-    return types.SimpleNamespace(TITLE=real.TITLE, needs=real.needs,
-                                 needs_packings=getattr(real, "needs_packings", None),
+    has_packings = hasattr(real, "packings") or hasattr(real, "needs_packings")
+    return types.SimpleNamespace(TITLE=real.TITLE, needs=needs,
+                                 needs_packings=needs_packings if has_packings else None,
                                  compute=compute, draw=draw)
 
 
@@ -183,7 +198,8 @@ def test_subset_build_computes_only_the_needed_tasks(tmp_path):
     cfg = tiny_config()
     s = run_dummy(["fig3"], tmp_path, cfg)
     assert s.exit_code == 0 and s.statuses[0].state == "built"
-    want = {(z, t) for z in cfg.fig3_z for t in cfg.fig3_taus_for(z)}
+    s3 = fig3.Settings.preset("tiny")
+    want = set(zip(s3.z, s3.tau))
     assert {(z, round(t, 9)) for z, t, _ in SAMPLED} == want
     assert all(o == {"fbar"} for _, _, o in SAMPLED)
     assert s.n_packing_tasks == 2 and s.n_sample_tasks == len(want)
@@ -197,7 +213,7 @@ def test_second_build_comes_from_the_cache_and_a_superset_is_reused(tmp_path):
     s = run_dummy(["fig4"], tmp_path)       # fig4's points were computed with zeff+snapshot
     assert SAMPLED == [] and s.n_computed == 0
     s = run_dummy(["fig4", "fig2"], tmp_path)    # only fig2's points are new (they carry hist)
-    assert len(SAMPLED) == len(fig2.needs(tiny_config())) == 2
+    assert len(SAMPLED) == len(needs_of(fig2, tiny_config())) == 2
     # both fig2 points (tau = 0, 0.2 = 0.5 tau_m here) are fig4 points: one run serves both
     assert all(o == {"hist", "zeff"} for _, _, o in SAMPLED)
     assert s.n_sample_tasks == len(plan(["fig4"], tiny_config())[0])
@@ -351,7 +367,7 @@ def test_cap_and_rounding_are_validated_keyed_and_set_from_the_command_line(monk
         default_config(rounding=3)
     cfg = default_config()
     assert cfg.max_time_per_task >= cfg.time_per_task and cfg.rounding is None
-    needs = fig4.needs(cfg)
+    needs = needs_of(fig4, cfg)
     base = plan_samples(cfg, needs, fake_tau_m(cfg))[0]
     for change in (dict(max_time_per_task=400.0), dict(rounding="pilot")):
         other = plan_samples(cfg.replace(**change), needs, fake_tau_m(cfg))[0]
@@ -492,8 +508,9 @@ def test_a_larger_cap_continues_the_stored_first_pass_and_reuses_converged_ones(
 def test_ladder_rungs_continue_the_chains_and_their_errors_fall_like_one_over_sqrt_t(tiny_packing):
     from paper_figs.run.workers import run_sample_task
 
-    cfg = tiny_config(convergence_budgets=(0.25, 1.0))
-    tasks, _, _ = plan_samples(cfg, fig_convergence.needs(cfg), {5.0: float(tiny_packing["tau_max"])})
+    cfg = tiny_config()
+    tasks, _, _ = plan_samples(cfg, needs_of(fig_convergence, cfg, budgets=(0.25, 1.0)),
+                               {5.0: float(tiny_packing["tau_max"])})
     (t,) = tasks
     assert t.ladder_steps == (1500, 6000) and t.replicate == 1
     pay = run_sample_task(t, tiny_packing)
@@ -511,14 +528,14 @@ def test_which_first_passes_are_continued_and_with_what_budget():
     from paper_figs.run.workers import _burn_in_cut_short, _continuation_budget
 
     cfg = default_config()
-    t = plan_samples(cfg, fig4.needs(cfg), fake_tau_m(cfg))[0][1]
+    t = plan_samples(cfg, needs_of(fig4, cfg), fake_tau_m(cfg))[0][1]
     st = object()
     assert _continuation_budget(t, True, st, 100, 50.0) is None            # converged: done
     assert _continuation_budget(t, False, None, 100, 50.0) is None         # nothing to continue
     assert _continuation_budget(t, False, st, 100, 90.5) == dict(time_budget=300.0 - 90.5,
                                                                  target_rel_error=cfg.target_rel_error)
     assert _continuation_budget(t, False, st, 100, 295.0) is None          # < 0.1 x 90 s left
-    ts = plan_samples(tiny_config(), fig4.needs(tiny_config()), fake_tau_m(tiny_config()))[0][1]
+    ts = plan_samples(tiny_config(), needs_of(fig4, tiny_config()), fake_tau_m(tiny_config()))[0][1]
     assert _continuation_budget(ts, False, st, 6000, 0.0) == dict(n_steps=6000)   # cap 2 x 6000 steps
     res = lambda c, s=st: types.SimpleNamespace(state=s, counters=c)  # noqa: E731
     assert _burn_in_cut_short(res({"burn_in_stopped_by": "time_budget"}))
@@ -545,8 +562,9 @@ def test_spread_seeds_are_distinct_from_the_master_seed_and_each_other_and_prefi
 
 def test_spread_packing_tasks_are_ordinary_packings_with_their_own_seeds_and_keys():
     cfg = default_config()
-    extra = fig4.needs_packings(cfg)
-    main = plan_packings(cfg, fig4.needs(cfg))
+    s4 = fig4.Settings()
+    extra = fig4.packings(cfg, s4)
+    main = plan_packings(cfg, fig4.tasks(cfg, s4))
     assert len(extra) == len(cfg.z_values) * cfg.spread_packings == 40
     assert all((t.N, t.potential) == (cfg.N, cfg.potential) for t in extra)
     for m in main:
@@ -557,7 +575,7 @@ def test_spread_packing_tasks_are_ordinary_packings_with_their_own_seeds_and_key
         # distinct content keys (cache entries) and distinct random streams
         assert len({t.key for t in at_z} | {m.key}) == len(at_z) + 1
         assert len({tuple(t.rng_seed()) for t in at_z} | {tuple(m.rng_seed())}) == len(at_z) + 1
-    assert fig4.needs_packings(cfg.replace(spread_packings=0)) == []
+    assert fig4.packings(cfg.replace(spread_packings=0), s4) == []
     with pytest.raises(ConfigError, match="spread_packings"):
         default_config(spread_packings=-1)
     with pytest.raises(ConfigError, match="spread_packings"):
@@ -618,9 +636,9 @@ def _spread_payload(task):
 
 def _spread_data(cfg, drop=()):
     data = cli.BuildData(cfg)
-    for t in plan_packings(cfg, fig4.needs(cfg)):
+    for t in plan_packings(cfg, fig4.tasks(cfg, fig4.Settings())):
         data.packings[float(t.z)] = _spread_payload(t)
-    for i, t in enumerate(fig4.needs_packings(cfg)):
+    for i, t in enumerate(plan_spread_packings(cfg)):
         if i in drop:
             data.packing_errors[t.key] = "PackingError: did not jam"
         else:
@@ -631,11 +649,11 @@ def _spread_data(cfg, drop=()):
 def test_spread_table_columns_and_arithmetic_against_numpy():
     cfg = default_config(spread_packings=5)
     data = _spread_data(cfg)
-    per, problems = fig4.spread_packings_table(cfg, data)
+    per, problems = spread_packings_table(cfg, data)
     assert problems == []
     assert len(per) == len(cfg.z_values) * 6
     assert (per.groupby("z_target")["role"].apply(list) == [["main"] + ["extra"] * 5] * 5).all()
-    summ = fig4.spread_summary(per)
+    summ = tau_m_spread(per)
     cols = ["z_target", "n_packings", "z_mean", "tau_m_main", "tau_m_mean", "tau_m_sd", "tau_m_sem",
             "tau_m_ratio_mean", "tau_m_ratio_sem", "tau_min_mean", "tau_min_sd", "z_vertex_mean",
             "z_vertex_sd", "frac_zero_in_interval", "tau_m_pred_mean", "tau_m_pred_sd"]
@@ -644,7 +662,7 @@ def test_spread_table_columns_and_arithmetic_against_numpy():
     fits = []
     for row in summ.itertuples():
         main = [plan_packings(cfg, [Need(row.z_target, Tau.frac(0))])[0]]
-        tasks = main + [t for t in fig4.needs_packings(cfg) if t.z == row.z_target]
+        tasks = main + [t for t in plan_spread_packings(cfg) if t.z == row.z_target]
         pays = [_spread_payload(t) for t in tasks]
         z = np.array([p["z_reached"] for p in pays])
         tm = np.array([p["tau_max"] for p in pays])
@@ -673,7 +691,7 @@ def test_spread_table_columns_and_arithmetic_against_numpy():
     x, y, e = (np.concatenate(a) for a in zip(*fits))
     w = 1 / e**2
     A = np.sum(w * x * y) / np.sum(w * x * x)
-    fit = fig4.spread_fit(per, summ).iloc[0]
+    fit = tau_m_spread_fit(per, summ).iloc[0]
     assert fit["A"] == pytest.approx(A, rel=1e-10)
     assert fit["A_stderr"] == pytest.approx(1 / np.sqrt(np.sum(w * x * x)), rel=1e-10)
     assert fit["chi2"] == pytest.approx(np.sum(w * (y - A * x) ** 2), rel=1e-8)
@@ -684,8 +702,8 @@ def test_spread_table_columns_and_arithmetic_against_numpy():
 def test_a_failed_extra_packing_is_left_out_and_reported():
     cfg = default_config(spread_packings=3)
     data = _spread_data(cfg, drop=(0,))          # the first extra packing at the first z
-    per, problems = fig4.spread_packings_table(cfg, data)
-    summ = fig4.spread_summary(per)
+    per, problems = spread_packings_table(cfg, data)
+    summ = tau_m_spread(per)
     assert list(summ["n_packings"]) == [3, 4, 4, 4, 4]
     assert len(problems) == 1 and "did not jam" in problems[0] and f"z={cfg.z_values[0]:g}" in problems[0]
 
@@ -703,9 +721,9 @@ def test_a_packing_without_a_finite_yield_interval_is_left_out_of_the_spread(tin
     cfg = tiny_config(z_values=(5.0,), spread_packings=1)
     data = cli.BuildData(cfg)
     data.packings[5.0] = tiny_packing
-    (t,) = fig4.needs_packings(cfg)
+    (t,) = plan_spread_packings(cfg)
     data.by_key[t.key] = dict(tiny_packing, tau_max=float("nan"), yield_status="ERROR")
-    per, problems = fig4.spread_packings_table(cfg, data)
+    per, problems = spread_packings_table(cfg, data)
     assert len(per) == 1 and per["role"].tolist() == ["main"]
     assert per["z_vertex_at_tau_m"].iloc[0] == ys.z_vertex_max
     assert per["zero_in_interval"].iloc[0] == ys.contains_zero

@@ -117,8 +117,12 @@ def test_slice_task_is_keyed_on_its_packing_and_cuts():
     from paper_figs.run.plan import PackingTask
 
     cfg = tiny_config()
-    (t,) = fig4.own_tasks(cfg, None)
-    assert t.packing == PackingTask.of(cfg, fig4.slice_z(cfg)) and t.packing_key == t.packing.key
+    s = fig4.Settings.preset("tiny")
+    (t,) = fig4.own_tasks(cfg, s, None)
+    assert t.packing == PackingTask.of(cfg, fig4.slice_z(cfg, s)) and t.packing_key == t.packing.key
+    assert t.n_cuts == s.slice_cuts == fig4.SLICE_CUTS
+    (t7,) = fig4.own_tasks(cfg, s.replace(slice_cuts="7"), None)
+    assert t7.n_cuts == 7 and t7.key != t.key
     assert t.inputs()["kind"] == "force_space_slice"
     assert fig4.SliceTask(t.packing, t.n_cuts + 1, t.seed).key != t.key
 

@@ -89,7 +89,7 @@ def test_spread_exact_only_through_the_cache(cache_dir, lp_calls):
     assert np.all((per["z_vertex_at_tau_m"] > 3.0) & (per["z_vertex_at_tau_m"] <= 4.0))
     assert np.all(per["z_backbone_at_tau_m"] >= per["z_vertex_at_tau_m"])
     row = st.tables["combined"].set_index("quantity").loc["tau_m_ratio"]
-    assert row["n_packings"] == 3 and row["mean_sampling_stderr"] == 0.0
+    assert row["K"] == 3 and row["sampling_stderr"] == 0.0 and row["seeds"] == "1 2 3"
     assert row["mean"] == pytest.approx(per["tau_m_ratio"].mean(), rel=1e-12)
     st2, oc2 = run(studies.spread_study, cfg, [1, 2, 3], sample_L=False, cache_dir=cache_dir)
     assert len(lp_calls) == 3 and len(oc2) == 3 and all(o.cached for o in oc2)
@@ -105,7 +105,7 @@ def test_spread_with_L_through_the_cache(cache_dir, lp_calls):
     # packings 1 and 2 come from the previous test's cache when it ran first; one LP each otherwise
     assert len(lp_calls) == sum(not o.cached for o in oc if o.task.kind == "packing") <= 2
     comb = st.tables["combined"].set_index("quantity")
-    assert comb.loc["L", "n_packings"] == 2 and comb.loc["L", "mean_sampling_stderr"] > 0
+    assert comb.loc["L", "K"] == 2 and comb.loc["L", "sampling_stderr"] > 0
     st2, oc2 = run(studies.spread_study, cfg, [1, 2], tau=0.0, cache_dir=cache_dir)
     assert all(o.cached for o in oc2) and len(oc2) == 4
     assert_same_tables(st, st2)
@@ -173,7 +173,7 @@ def test_cli_spread_exact_only(cache_dir, tmp_path, capsys):
     per = pd.read_csv(tmp_path / "packings.csv")
     assert len(per) == 3 and "L" not in per.columns
     comb = pd.read_csv(tmp_path / "combined.csv")
-    assert comb.loc[comb.quantity == "tau_m_exact", "n_packings"].item() == 3
+    assert comb.loc[comb.quantity == "tau_m_exact", "K"].item() == 3
     assert main(args) == 0
     assert capsys.readouterr().err.count("from cache") == 3
     pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "packings.csv"), per)
