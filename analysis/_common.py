@@ -3,7 +3,6 @@ parameters, and the weighted linear least-squares core used by every fit."""
 
 from __future__ import annotations
 
-import numbers
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -12,7 +11,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from polytope._checks import check_scalar
+from polytope.validation import check_array, check_scalar, plain
 
 from .errors import AnalysisWarning, FitError, InvalidInputError
 
@@ -22,46 +21,39 @@ PARAM_COLUMNS = ("N", "z", "tau", "seed")
 
 def as_float_array(x, name: str, *, ndim: int | None = 1, finite: bool = True,
                    nonneg: bool = False) -> np.ndarray:
-    """Return a float64 private copy of `x`, validated; the error names `name`."""
-    try:
-        a = np.array(x, dtype=np.float64, copy=True)
-    except (TypeError, ValueError) as e:
-        raise InvalidInputError(f"{name} must be convertible to a float array; got {x!r:.80}") from e
-    if ndim is not None and a.ndim != ndim:
-        raise InvalidInputError(f"{name} must be {ndim}-dimensional; got shape {a.shape}")
-    if finite and not np.all(np.isfinite(a)):
-        bad = np.flatnonzero(~np.isfinite(a.ravel()))[:5]
-        raise InvalidInputError(f"{name} must be finite; non-finite entries at flat indices {bad.tolist()}")
-    if nonneg and np.any(a < 0):
-        raise InvalidInputError(f"{name} must be >= 0; minimum is {a.min()!r}")
-    return a
+    """A float64 private copy of `x`, validated by :func:`polytope.validation.check_array`.
+
+    ``finite`` refuses nan and inf, ``nonneg`` negative entries; the error
+    (:class:`InvalidInputError`) names `name` and the first bad entry.
+    """
+    lo = 0.0 if nonneg else None
+    a = check_array(name, x, ndim=ndim, finite=False, copy=True, error=InvalidInputError)
+    if a.ndim == 0:
+        # a scalar: the message shows its value (an array's names its first bad entry)
+        v = float(a)
+        if (finite and not np.isfinite(v)) or (nonneg and v < 0):
+            raise InvalidInputError(f"{name} must be {'finite' if finite else 'a number'}"
+                                    f"{' and >= 0' if nonneg else ''}; got {v!r}")
+        return a
+    return check_array(name, a, finite=finite, lo=lo, error=InvalidInputError)
 
 
 def as_stderr_array(x, name: str, *, ndim: int | None = 1) -> np.ndarray:
     """Standard errors: >= 0, ``inf`` allowed (the sampler's "unknown" for an
-    unconverged run), ``nan`` refused."""
-    a = as_float_array(x, name, ndim=ndim, finite=False)
-    if np.any(np.isnan(a)) or np.any(a < 0):
-        bad = np.flatnonzero(np.isnan(a.ravel()) | (a.ravel() < 0))[:5]
-        raise InvalidInputError(f"{name} must be >= 0 (inf allowed, nan not); bad entries at flat "
-                                f"indices {bad.tolist()}")
-    return a
+    unconverged run), ``nan`` refused (:func:`polytope.validation.check_array`)."""
+    return check_array(name, x, ndim=ndim, allow_inf=True, lo=0.0, copy=True, error=InvalidInputError)
 
 
 def as_finite_real(x, name: str, *, lo=None, hi=None, lo_open: bool = False,
                    hi_open: bool = False, must: str = "finite, a real number") -> float:
-    """A finite real scalar as float, within optional bounds; the error names `name`.
+    """A finite real scalar as float, within optional bounds (:func:`polytope.validation.check_scalar`).
 
-    Strings, complex numbers, bools, nan and inf are refused (the rules of
-    :func:`polytope._checks.check_scalar`); the message reads
-    ``"{name} must be {must}; got {x!r}"`` (plus the type for a non-number).
+    Strings, complex numbers, bools, nan and inf are refused; the message reads
+    ``"{name} must be {must}; got {x}"`` (plus the type for a non-number).
     """
-    try:
-        return check_scalar(name, x, kind="float", lo=lo, hi=hi, lo_open=lo_open,
-                            hi_open=hi_open, error=InvalidInputError)
-    except InvalidInputError as e:
-        kind = "" if isinstance(x, numbers.Real) and not isinstance(x, bool) else f" ({type(x).__name__})"
-        raise InvalidInputError(f"{name} must be {must}; got {x!r}{kind}") from e
+    text = f"{{name}} must be {must}; got {{value!r}}"
+    return check_scalar(name, x, kind="float", lo=lo, hi=hi, lo_open=lo_open, hi_open=hi_open,
+                        error=InvalidInputError, message=text, type_message=text + " ({type})")
 
 
 def as_positive_int(n, name: str, *, minimum: int = 1) -> int:
@@ -205,7 +197,7 @@ def linear_fit(X, y, sigma=None, *, fit_weights=None, what: str = "fit") -> Line
     if sigma is not None:
         sigma = np.asarray(sigma, dtype=np.float64)
         if np.any(~(sigma > 0)) or not np.all(np.isfinite(sigma)):
-            raise FitError(f"{what}: standard errors must be finite and > 0; got min {np.min(sigma)!r}")
+            raise FitError(f"{what}: standard errors must be finite and > 0; got min {plain(np.min(sigma))!r}")
     if fit_weights is None:
         w = 1.0 / sigma**2 if sigma is not None else np.ones(n)
     else:

@@ -39,6 +39,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from polytope.validation import plain
+
 from ._common import (add_params, as_finite_real, as_float_array, as_stderr_array, get_attr,
                       get_observable)
 from .errors import InvalidInputError
@@ -216,7 +218,7 @@ def z_eff_sensitivity(table: pd.DataFrame, *, reference: float = DEFAULT_THRESHO
             raise InvalidInputError(f"z_eff_sensitivity: table lacks column {col!r}")
     is_ref = np.isclose(table["threshold"].to_numpy(float), reference, rtol=1e-9, atol=0)
     if not is_ref.any():
-        raise InvalidInputError(f"reference threshold {reference!r} is not in the table; has "
+        raise InvalidInputError(f"reference threshold {plain(reference)!r} is not in the table; has "
                                 f"{sorted(table['threshold'].unique().tolist())}")
     ref = table.loc[is_ref, ["tau", "z_eff", "z_eff_stderr"]].rename(
         columns={"z_eff": "_zr", "z_eff_stderr": "_zr_se"})

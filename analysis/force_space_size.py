@@ -14,6 +14,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from polytope.validation import plain
+
 from ._common import add_params, as_finite_real, as_float_array, as_positive_int, get_attr
 from .errors import InvalidInputError
 
@@ -106,7 +108,7 @@ def size_sweep(items: Sequence[tuple[float, Any]], *, tau_m: float | None = None
     rows = []
     for tau, res in items:
         if tau_m is not None and tau > tau_m + tau_tol:
-            raise InvalidInputError(f"tau = {tau!r} exceeds tau_m = {tau_m!r}: F_tau is empty there")
+            raise InvalidInputError(f"tau = {plain(tau)!r} exceeds tau_m = {tau_m!r}: F_tau is empty there")
         if res is None:
             rows.append(pd.DataFrame([dict(tau=float(tau), L2=0.0, L2_stderr=0.0, L=0.0,
                                            L_stderr=0.0, L_rel_error=np.nan, exact=True)]))

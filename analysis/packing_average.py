@@ -43,6 +43,8 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from polytope.validation import check_array
+
 from .errors import InvalidInputError
 
 __all__ = ["combine_estimates", "packing_mean", "packing_mean_wide", "mean_rows", "BAR_SEM",
@@ -81,12 +83,11 @@ def combine_estimates(values, stderrs=None) -> dict[str, float]:
         "neither"}`` comparing ``packing_sem`` with ``mean_sampling_stderr``
         (``"neither"`` when they are equal, e.g. both 0; ``"n/a"`` for n = 1).
     """
-    x = np.asarray(values, dtype=np.float64)
-    if x.ndim != 1 or x.size < 1 or not np.all(np.isfinite(x)):
-        raise InvalidInputError(f"values must be a non-empty finite 1-d array; got {values!r:.80}")
-    s = np.zeros_like(x) if stderrs is None else np.asarray(stderrs, dtype=np.float64)
-    if s.shape != x.shape or np.any(~(s >= 0)):
-        raise InvalidInputError(f"stderrs must be >= 0 with shape {x.shape}; got {stderrs!r:.80}")
+    x = check_array("values", values, ndim=1, error=InvalidInputError)
+    if x.size < 1:
+        raise InvalidInputError("values must hold at least one estimate; got none")
+    s = (np.zeros_like(x) if stderrs is None else
+         check_array("stderrs", stderrs, shape=x.shape, allow_inf=True, lo=0.0, error=InvalidInputError))
     n = x.size
     out: dict[str, float] = dict(n_packings=n, mean=float(x.mean()),
                                  mean_sampling_stderr=float(np.sqrt(np.sum(s**2)) / n))

@@ -26,7 +26,7 @@ def L_m_prediction(N, z, z_c: float = Z_C) -> np.ndarray:
     N = as_float_array(N, "N", ndim=None)
     z = as_float_array(z, "z", ndim=None)
     if np.any(N <= 0):
-        raise InvalidInputError(f"N must be > 0; got {N!r}")
+        raise InvalidInputError(f"N must be > 0; got {N.tolist()}")
     with np.errstate(invalid="ignore"):
         return np.sqrt(N * (z - z_c))
 
@@ -35,7 +35,7 @@ def tau_m_prediction(z, z_c: float = Z_C) -> np.ndarray:
     """``2 (z - z_c) / z``."""
     z = as_float_array(z, "z", ndim=None)
     if np.any(z <= 0):
-        raise InvalidInputError(f"z must be > 0; got {z!r}")
+        raise InvalidInputError(f"z must be > 0; got {z.tolist()}")
     return 2.0 * (z - z_c) / z
 
 

@@ -412,7 +412,7 @@ def test_analysis_tau_not_a_finite_number(fake_result, call, tau, shown):
     (lambda: an.ellipse_L(np.array([0.1, NAN]), 1.0, 0.5), r"tau must be finite"),
     (lambda: an.ellipse_L(0.1, 1.0, -0.5), r"ellipse_L needs L_m >= 0 and tau_m > 0; got L_m=1.0, tau_m=-0.5"),
     (lambda: an.fit_ellipse(np.array([0, 0.1, 0.2]), np.array([1, NAN, 0.5]), np.full(3, 0.01)),
-     r"L2 must be finite; non-finite entries at flat indices \[1\]"),
+     r"L2 must be finite; entry 1 is nan$"),
     (lambda: an.fit_ellipse(np.array([0, 0.1, 0.2]), np.array([1, 0.9, 0.5]), np.full(3, 0.01), tau_m_exact=NAN),
      r"tau_m_exact must be finite, a real number; got nan"),
     (lambda: an.tau_m_prediction(NAN), r"z must be finite"),
@@ -422,17 +422,17 @@ def test_analysis_tau_not_a_finite_number(fake_result, call, tau, shown):
     (lambda: an.threshold_name(NAN), r"threshold must be finite"),
     (lambda: an.z_eff_from_counts(NAN, 0.1, 10, 5), r"n_broken must be finite"),
     (lambda: an.pool_chunks([]), r"pool_chunks needs at least one result"),
-    (lambda: an.angle_labels(np.array([0.1, NAN]), 8), r"phi must be finite; non-finite entries at flat indices \[1\]"),
+    (lambda: an.angle_labels(np.array([0.1, NAN]), 8), r"phi must be finite; entry 1 is nan$"),
     (lambda: an.angle_labels(PHI, "8"), r"n_bins must be an integer >= 1; got '8'"),
     (lambda: an.force_edges(NAN), r"f_max must be finite and > zero_threshold=0.001; got nan"),
     (lambda: an.force_edges(zero_threshold=INF), r"zero_threshold must be finite and > 0; got inf"),
     (lambda: an.fbar_binned(NS(mean=np.full(8, NAN), stderr=np.ones(8)), PHI[:8]), r"fbar.mean is not finite"),
     (lambda: an.limit_curve(np.array([NAN])), r"phi must be finite"),
-    (lambda: an.fit_proportional([1, 2, NAN], [1, 2, 3]), r"x must be finite; non-finite entries at flat indices \[2\]"),
-    (lambda: an.combine_estimates([1.0, NAN], [0.1, 0.1]), r"values must be a non-empty finite 1-d array; got \[1.0, nan\]"),
-    (lambda: an.combine_estimates([], []), r"values must be a non-empty finite 1-d array; got \[\]"),
+    (lambda: an.fit_proportional([1, 2, NAN], [1, 2, 3]), r"x must be finite; entry 2 is nan$"),
+    (lambda: an.combine_estimates([1.0, NAN], [0.1, 0.1]), r"values must be finite; entry 1 is nan$"),
+    (lambda: an.combine_estimates([], []), r"values must hold at least one estimate; got none"),
     (lambda: an.threshold_observables((NAN,)), r"thresholds must be finite"),
-    (lambda: an.size_from_l2(-1.0, 0.1), r"L2 must be >= 0; minimum is .*-1.0"),
+    (lambda: an.size_from_l2(-1.0, 0.1), r"L2 must be >= 0.0 everywhere; entry 0 is -1.0$"),
     (lambda: an.size_sweep([]), r"size_sweep needs at least one"),
     (lambda: an.convergence_table([]), r"convergence_table needs at least one result"),
 ])
@@ -447,7 +447,7 @@ def test_analysis_nan_in_a_sample_result(fake_result):
         an.size_row(bad, 0.1)
     with pytest.raises(InvalidInputError, match=r"result has no attribute 'mean_sq_distance' .*NoneType"):
         an.size_row(None, 0.1)
-    with pytest.raises(InvalidInputError, match=r"forces must be finite; non-finite entries at flat indices \[0\]"):
+    with pytest.raises(InvalidInputError, match=r"forces must be finite; entry 0 is nan$"):
         an.z_eff_from_forces(np.array([NAN, 1.0]),
                              NS(n_contacts=2, n_particles=1, pairs=np.array([[0, 1], [0, 1]])))
 
