@@ -18,6 +18,30 @@ The general Fourier series is
 ``fbar(phi) = a_0 + sum_k [a_k sin(2 k phi) + b_k cos(2 k phi)]``;
 the paper's one-parameter form is ``1 + 2 tau sin(2 phi) - b2 cos(4 phi)``,
 so the paper's (fit) ``b2`` is *minus* the Fourier coefficient ``b_2``.
+
+What the Fourier coefficients of fbar measure
+---------------------------------------------
+The stress constraints of the force space read (:func:`yielding.stress_rows`)
+``V^{-1} sum_c f_c |r_c| (1, cos 2phi_c, sin 2phi_c) = (1, 0, tau)`` with
+``V = sum_c |r_c|``. If contact angles were uniform and branch lengths
+equal, the continuum form ``sigma_ab = pi^{-1} int dphi fbar(phi) n_a n_b``
+(Snoeijer et al. 2006, Eq. 2) gives exactly ``a_0 = 1, a_1 = 2 tau, b_1 = 0``.
+The *moment* estimator ``a_1 = 2 <f sin 2phi>`` therefore just reproduces the
+constraint and carries no information. The regression on the contacts' own
+angles (:func:`fourier_coefficients`) instead estimates the conditional mean
+``E[f | phi]``, which is what ``fbar(phi)`` means; its deviation from
+``(1, 2 tau, 0)`` measures the anisotropy of the fabric (angle density and
+branch lengths, :func:`fabric_moments`), plus the finite-size scatter that the
+error describes.
+
+Which error to use: ``*_stderr`` (sandwich) is the error of ``a_k`` as an
+estimate of the fbar of packings like this one, treating the
+contact-to-contact scatter as independent. It is conservative for ``a_0,
+a_1, b_1``: the stress constraints tie the scatter, so over independent
+packings their pulls ``(a0 - 1, a1 - 2 tau, b1) / stderr`` scatter by less
+than 1. The deviation of *this* packing's fbar from ``(1, 2 tau, 0)`` is a
+fixed number, known to ``*_stderr_sampling`` (approximate: contacts' sampling
+errors are treated as independent).
 """
 
 from __future__ import annotations
@@ -30,7 +54,7 @@ import numpy as np
 import pandas as pd
 from scipy import optimize
 
-from ._common import (add_params, as_finite_real, as_float_array, as_positive_int,
+from ._common import (LinearFit, add_params, as_finite_real, as_float_array, as_positive_int,
                       as_stderr_array, check_same_length, fit_with_known_errors, get_attr,
                       get_observable, linear_fit)
 from .errors import FitError, InvalidInputError
@@ -271,32 +295,15 @@ def p_phi_f(hist, *, name: str = "p_phi_f", zero_threshold: float | None = None,
     counts, under, over, edges, se, under_se = _hist_arrays(hist, name)
     n_labels, n_bins = counts.shape
     kz = _zero_bins(edges, zero_threshold)
-    total = counts.sum(axis=1) + under + over
-    if phi_centres is None:
-        phi_c = angle_bin_centres(n_labels)
-    else:
-        phi_c = as_float_array(phi_centres, "phi_centres")
-        if phi_c.shape != (n_labels,):
-            raise InvalidInputError(f"phi_centres must have shape ({n_labels},); got {phi_c.shape}")
+    phi_c = _phi_centres(phi_centres, n_labels)
     n_per = getattr(get_observable(hist, name, _HIST_FIELDS), "n_per_label", None)
     n_per = (np.full(n_labels, -1) if n_per is None else np.asarray(n_per, dtype=np.int64))
+    total = counts.sum(axis=1) + under + over
     keep = total > 0
-    width = np.diff(edges)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        dens = counts / (total[:, None] * width[None, :])
-        zero_w = (under + counts[:, :kz].sum(axis=1)) / total
-        over_w = over / total
-    # zero-weight error: bins carry batch-means density errors (times width)
-    zero_se = (se[:, :kz] * width[None, :kz]).sum(axis=1)
-    if np.any(under[keep] > 0):
-        if under_se is None:
-            zero_se = np.where(under > 0, np.nan, zero_se)
-        else:
-            zero_se = zero_se + under_se
+    dens, zero_w, over_w, zero_se = _normalised(counts, under, over, edges, se, under_se, kz, total)
     lab = np.arange(n_labels)
     fc = 0.5 * (edges[1:] + edges[:-1])
-    sel = np.arange(kz, n_bins)
-    L, B = np.meshgrid(lab[keep], sel, indexing="ij")
+    L, B = np.meshgrid(lab[keep], np.arange(kz, n_bins), indexing="ij")
     density = pd.DataFrame({
         "label": L.ravel(), "phi": phi_c[L.ravel()], "f": fc[B.ravel()],
         "f_lo": edges[B.ravel()], "f_hi": edges[B.ravel() + 1],
@@ -309,6 +316,34 @@ def p_phi_f(hist, *, name: str = "p_phi_f", zero_threshold: float | None = None,
         "n_contacts": n_per[keep],
     })
     return add_params(density, params), add_params(zero, params)
+
+
+def _phi_centres(phi_centres, n_labels: int) -> np.ndarray:
+    """The angle of each label: given, or the centres of ``n_labels`` equal bins."""
+    if phi_centres is None:
+        return angle_bin_centres(n_labels)
+    phi_c = as_float_array(phi_centres, "phi_centres")
+    if phi_c.shape != (n_labels,):
+        raise InvalidInputError(f"phi_centres must have shape ({n_labels},); got {phi_c.shape}")
+    return phi_c
+
+
+def _normalised(counts, under, over, edges, se, under_se, kz: int, total) -> tuple:
+    """``(density, zero weight, overflow weight, zero-weight error)`` of each angle bin, every
+    count of the bin (underflow and overflow included) in the normalisation."""
+    width = np.diff(edges)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dens = counts / (total[:, None] * width[None, :])
+        zero_w = (under + counts[:, :kz].sum(axis=1)) / total
+        over_w = over / total
+    # zero-weight error: bins carry batch-means density errors (times width)
+    zero_se = (se[:, :kz] * width[None, :kz]).sum(axis=1)
+    if np.any(under[total > 0] > 0):
+        if under_se is None:
+            zero_se = np.where(under > 0, np.nan, zero_se)
+        else:
+            zero_se = zero_se + under_se
+    return dens, zero_w, over_w, zero_se
 
 
 def p_f(hist, *, name: str = "p_phi_f", zero_threshold: float | None = None,
@@ -500,75 +535,71 @@ def fourier_coefficients(result, phi, *, kmax: int = 2, tau: float | None = None
 
     Notes
     -----
-    The stress constraints of the force space read (:func:`yielding.stress_rows`)
-    ``V^{-1} sum_c f_c |r_c| (1, cos 2phi_c, sin 2phi_c) = (1, 0, tau)`` with
-    ``V = sum_c |r_c|``. If contact angles were uniform and branch lengths
-    equal, the continuum form
-    ``sigma_ab = pi^{-1} int dphi fbar(phi) n_a n_b`` (Snoeijer et al. 2006,
-    Eq. 2) gives exactly ``a_0 = 1, a_1 = 2 tau, b_1 = 0``. The *moment*
-    estimator ``a_1 = 2 <f sin 2phi>`` therefore just reproduces the
-    constraint and carries no information. The regression on the contacts'
-    own angles instead estimates the conditional mean ``E[f | phi]``, which is
-    what ``fbar(phi)`` means; its deviation from ``(1, 2 tau, 0)`` measures the
-    anisotropy of the fabric (angle density and branch lengths,
-    :func:`fabric_moments`), plus the finite-size scatter that the error
-    describes.
-
-    Which error to use: ``*_stderr`` (sandwich) is the error of ``a_k`` as
-    an estimate of the fbar of packings like this one, treating the
-    contact-to-contact scatter as independent. It is conservative for
-    ``a_0, a_1, b_1``: the stress constraints tie the scatter, so over
-    independent packings their pulls ``(a0 - 1, a1 - 2 tau, b1) / stderr``
-    scatter by less than 1. The deviation of *this*
-    packing's fbar from ``(1, 2 tau, 0)`` is a fixed number, known to
-    ``*_stderr_sampling`` (approximate: contacts' sampling errors are
-    treated as independent).
+    The regression estimates the conditional mean ``E[f | phi]``; why it, and
+    not the moments the stress constraints fix, and which error to use: see
+    the module docstring (:mod:`analysis.angular`).
     """
     kmax = as_positive_int(kmax, "kmax")
     p = _phi_array(phi)
-    n_c = p.size
-    names = fourier_names(kmax)
-    row: dict[str, Any] = {}
     if method == "contacts":
-        y, y_se = _contact_means(result, n_c)
-        X = fourier_basis(p, kmax)
-        fit = linear_fit(X, y, what="Fourier fit over contacts")
-        A = np.linalg.solve(X.T @ X, X.T)         # coef = A y (OLS)
-        se_s = (np.sqrt(np.einsum("ij,j,ij->i", A, y_se**2, A)) if y_se is not None
-                else np.full(len(names), np.nan))
-        for i, c in enumerate(names):
-            row[c] = fit.coef[i]
-            row[f"{c}_stderr"] = fit.stderr_robust[i]
-            row[f"{c}_stderr_sampling"] = se_s[i]
-        chi2, dof = np.nan, fit.dof
-        resid = fit.residuals
+        row, fit = _fourier_over_contacts(result, p, kmax)
+        chi2 = np.nan
     elif method == "bins":
-        mean, se, n_bins, lab, cnt, keep = _binned_label_mean(result, name, p)
-        Xc = fourier_basis(p, kmax)
-        Xb = np.stack([np.bincount(lab, weights=Xc[:, j], minlength=n_bins)
-                       for j in range(Xc.shape[1])], axis=1)[keep] / cnt[keep, None]
-        fit, _ = fit_with_known_errors(Xb, mean[keep], se[keep], what="Fourier fit over angle bins")
-        for i, c in enumerate(names):
-            row[c] = fit.coef[i]
-            row[f"{c}_stderr"] = fit.stderr[i]
-            row[f"{c}_stderr_sampling"] = fit.stderr[i]
-            row[f"{c}_stderr_scaled"] = fit.stderr_scaled[i]
-        chi2, dof = fit.chi2, fit.dof
-        resid = fit.residuals
+        row, fit = _fourier_over_bins(result, p, kmax, name)
+        chi2 = fit.chi2
     else:
         raise InvalidInputError(f"method must be 'contacts' or 'bins'; got {method!r}")
-    row.update(chi2=chi2, dof=dof, rms_residual=float(np.sqrt(np.mean(resid**2))),
-               n_contacts=n_c, kmax=kmax, method=method)
+    row.update(chi2=chi2, dof=fit.dof, rms_residual=float(np.sqrt(np.mean(fit.residuals**2))),
+               n_contacts=p.size, kmax=kmax, method=method)
     if tau is not None:
-        tau = as_finite_real(tau, "tau")
-        row["tau"] = float(tau)
-        for c, v in _expected(float(tau)).items():
-            d = row[c] - v
-            row[f"d{c}"] = d
-            row[f"d{c}_stderr"] = row[f"{c}_stderr"]
-            se_c = row[f"{c}_stderr"]
-            row[f"d{c}_pull"] = d / se_c if (np.isfinite(se_c) and se_c > 0) else np.nan
+        _add_deviations(row, as_finite_real(tau, "tau"))
     return add_params(pd.DataFrame([row]), params)
+
+
+def _fourier_over_contacts(result, p, kmax: int) -> tuple[dict, LinearFit]:
+    """Ordinary least squares on the per-contact means: sandwich errors, and the errors
+    propagated from the contacts' sampling errors."""
+    names = fourier_names(kmax)
+    y, y_se = _contact_means(result, p.size)
+    X = fourier_basis(p, kmax)
+    fit = linear_fit(X, y, what="Fourier fit over contacts")
+    A = np.linalg.solve(X.T @ X, X.T)         # coef = A y (OLS)
+    se_s = (np.sqrt(np.einsum("ij,j,ij->i", A, y_se**2, A)) if y_se is not None
+            else np.full(len(names), np.nan))
+    row: dict[str, Any] = {}
+    for i, c in enumerate(names):
+        row[c] = fit.coef[i]
+        row[f"{c}_stderr"] = fit.stderr_robust[i]
+        row[f"{c}_stderr_sampling"] = se_s[i]
+    return row, fit
+
+
+def _fourier_over_bins(result, p, kmax: int, name: str) -> tuple[dict, LinearFit]:
+    """Weighted least squares on the angle-bin means, the basis averaged over each bin's contacts."""
+    mean, se, n_bins, lab, cnt, keep = _binned_label_mean(result, name, p)
+    Xc = fourier_basis(p, kmax)
+    Xb = np.stack([np.bincount(lab, weights=Xc[:, j], minlength=n_bins)
+                   for j in range(Xc.shape[1])], axis=1)[keep] / cnt[keep, None]
+    fit, _ = fit_with_known_errors(Xb, mean[keep], se[keep], what="Fourier fit over angle bins",
+                                   stacklevel=4)
+    row: dict[str, Any] = {}
+    for i, c in enumerate(fourier_names(kmax)):
+        row[c] = fit.coef[i]
+        row[f"{c}_stderr"] = fit.stderr[i]
+        row[f"{c}_stderr_sampling"] = fit.stderr[i]
+        row[f"{c}_stderr_scaled"] = fit.stderr_scaled[i]
+    return row, fit
+
+
+def _add_deviations(row: dict, tau: float) -> None:
+    """``tau`` and the deviations ``da0 = a0 - 1, da1 = a1 - 2 tau, db1 = b1`` with their pulls."""
+    row["tau"] = float(tau)
+    for c, v in _expected(float(tau)).items():
+        d = row[c] - v
+        row[f"d{c}"] = d
+        row[f"d{c}_stderr"] = row[f"{c}_stderr"]
+        se_c = row[f"{c}_stderr"]
+        row[f"d{c}_pull"] = d / se_c if (np.isfinite(se_c) and se_c > 0) else np.nan
 
 
 def fit_b2(result, phi, tau: float, *, method: str = "contacts", name: str = "fbar",

@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ._common import LinearFit, add_params, as_finite_real, as_float_array, fit_with_known_errors
+from ._common import (LinearFit, add_params, as_finite_real, as_float_array, as_stderr_array,
+                      fit_with_known_errors)
 from .errors import FitError, InvalidInputError
 
 __all__ = ["EllipseFit", "fit_ellipse", "ellipse_L"]
@@ -144,6 +145,36 @@ def fit_ellipse(tau, L2=None, L2_stderr=None, *, tau_m_exact: float | None = Non
     >>> round(fit.L_m_stderr, 4), round(fit.tau_m_stderr, 5)
     (0.0354, 0.00371)
     """
+    t, y, s, tau_m_exact = _ellipse_inputs(tau, L2, L2_stderr, tau_m_exact)
+    # zero-error points are exact (L(tau_m) = 0 of a single network): not fitted
+    cand = s > 0
+    if np.unique(t[cand] ** 2).size < 2:
+        raise FitError(f"fit_ellipse needs >= 2 distinct |tau| with L2_stderr > 0; got {t[cand].tolist()}")
+    X = np.stack([np.ones(cand.sum()), t[cand] ** 2], axis=1)
+    fit, used_c = fit_with_known_errors(X, y[cand], s[cand], what="fit_ellipse")
+    used = np.zeros(t.size, bool)
+    used[np.flatnonzero(cand)[used_c]] = True
+    c0, c1 = fit.coef
+    if not (c0 > 0 and c1 < 0):
+        raise FitError(f"ellipse fit gives L^2 = {c0:.6g} + ({c1:.6g}) tau^2: no ellipse "
+                       "(needs L_m^2 > 0 and a negative tau^2 coefficient)")
+    L_m, tau_m, var_L, var_t, cov_lt = _axes_with_errors(c0, c1, fit.cov)
+    y_fit = c0 + c1 * t**2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pull = np.where(s > 0, (y - y_fit) / s, np.nan)
+    resid = pd.DataFrame({"tau": t, "L2": y, "L2_stderr": s, "L2_fit": y_fit,
+                          "residual": y - y_fit, "pull": pull, "used": used})
+    return EllipseFit(L_m=float(L_m), L_m_stderr=float(np.sqrt(var_L)),
+                      tau_m=float(tau_m), tau_m_stderr=float(np.sqrt(var_t)),
+                      cov_Lm_taum=float(cov_lt), c=fit.coef.copy(), c_cov=fit.cov.copy(),
+                      chi2=fit.chi2, dof=fit.dof,
+                      tau_m_exact=None if tau_m_exact is None else float(tau_m_exact),
+                      residuals=resid, fit=fit)
+
+
+def _ellipse_inputs(tau, L2, L2_stderr, tau_m_exact) -> tuple:
+    """``(tau, L2, L2_stderr, tau_m_exact)`` of :func:`fit_ellipse` from arrays or a
+    :func:`analysis.size_sweep` table, validated."""
     if isinstance(tau, pd.DataFrame):
         df = tau
         for col in ("tau", "L2", "L2_stderr"):
@@ -159,26 +190,18 @@ def fit_ellipse(tau, L2=None, L2_stderr=None, *, tau_m_exact: float | None = Non
     t = as_float_array(t, "tau")
     y = as_float_array(y, "L2")
     # an infinite error is allowed (a run that did not converge); nan and < 0 are not
-    s = as_float_array(s, "L2_stderr", finite=False)
-    if np.any(np.isnan(s)) or np.any(s < 0):
-        raise InvalidInputError(f"L2_stderr must be >= 0 (or inf); got {s.tolist()}")
+    s = as_stderr_array(s, "L2_stderr")
     if tau_m_exact is not None:
         tau_m_exact = as_finite_real(tau_m_exact, "tau_m_exact")
     if not (t.shape == y.shape == s.shape):
         raise InvalidInputError(f"tau, L2, L2_stderr must have one shape; got {t.shape}, {y.shape}, {s.shape}")
-    # zero-error points are exact (L(tau_m) = 0 of a single network): not fitted
-    cand = s > 0
-    if np.unique(t[cand] ** 2).size < 2:
-        raise FitError(f"fit_ellipse needs >= 2 distinct |tau| with L2_stderr > 0; got {t[cand].tolist()}")
-    X = np.stack([np.ones(cand.sum()), t[cand] ** 2], axis=1)
-    fit, used_c = fit_with_known_errors(X, y[cand], s[cand], what="fit_ellipse")
-    used = np.zeros(t.size, bool)
-    used[np.flatnonzero(cand)[used_c]] = True
-    c0, c1 = fit.coef
-    if not (c0 > 0 and c1 < 0):
-        raise FitError(f"ellipse fit gives L^2 = {c0:.6g} + ({c1:.6g}) tau^2: no ellipse "
-                       "(needs L_m^2 > 0 and a negative tau^2 coefficient)")
-    C = fit.cov
+    return t, y, s, tau_m_exact
+
+
+def _axes_with_errors(c0: float, c1: float, C) -> tuple:
+    """``L_m = sqrt(c0)``, ``tau_m = sqrt(-c0/c1)`` and, by the delta method, ``var L_m,
+    var tau_m, cov(L_m, tau_m)`` from the covariance ``C`` of ``(c0, c1)`` (infinite when
+    ``C`` is: an unweighted fallback fit)."""
     L_m = np.sqrt(c0)
     tau_m = np.sqrt(-c0 / c1)
     g_L = np.array([1.0 / (2.0 * L_m), 0.0])
@@ -189,14 +212,4 @@ def fit_ellipse(tau, L2=None, L2_stderr=None, *, tau_m_exact: float | None = Non
         cov_lt = np.nan
     else:
         var_L, var_t, cov_lt = g_L @ C @ g_L, g_t @ C @ g_t, g_L @ C @ g_t
-    y_fit = c0 + c1 * t**2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        pull = np.where(s > 0, (y - y_fit) / s, np.nan)
-    resid = pd.DataFrame({"tau": t, "L2": y, "L2_stderr": s, "L2_fit": y_fit,
-                          "residual": y - y_fit, "pull": pull, "used": used})
-    return EllipseFit(L_m=float(L_m), L_m_stderr=float(np.sqrt(var_L)),
-                      tau_m=float(tau_m), tau_m_stderr=float(np.sqrt(var_t)),
-                      cov_Lm_taum=float(cov_lt), c=fit.coef.copy(), c_cov=C.copy(),
-                      chi2=fit.chi2, dof=fit.dof,
-                      tau_m_exact=None if tau_m_exact is None else float(tau_m_exact),
-                      residuals=resid, fit=fit)
+    return L_m, tau_m, var_L, var_t, cov_lt

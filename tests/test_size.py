@@ -211,8 +211,10 @@ def test_ellipse_leaves_out_unconverged_points_with_a_warning():
         fit = fit_ellipse(tau, L2_bad, s)
     assert fit.L_m == pytest.approx(10.0, rel=1e-12) and fit.tau_m == pytest.approx(0.4, rel=1e-12)
     assert not fit.residuals["used"].iloc[2]
-    with pytest.raises(InvalidInputError, match="L2_stderr must be >= 0"):
+    with pytest.raises(InvalidInputError, match=r"L2_stderr must be free of nan; entry 1 is nan$"):
         fit_ellipse(tau, L2, np.where(np.arange(6) == 1, np.nan, 0.5))
+    with pytest.raises(InvalidInputError, match=r"L2_stderr must be >= 0.0 everywhere; entry 2 is -0.5$"):
+        fit_ellipse(tau, L2, np.where(np.arange(6) == 2, -0.5, 0.5))
 
 
 def test_ellipse_without_any_known_error_is_unweighted_with_inf_errors():
