@@ -89,7 +89,7 @@ import pandas as pd
 from ._common import add_params
 from .errors import FitError, InvalidInputError
 
-__all__ = ["tail_depth", "proxy_log_size", "pps_probabilities", "design_tail", "TailDesign", "ensemble_tail",
+__all__ = ["check_levels", "tail_depth", "proxy_log_size", "pps_probabilities", "design_tail", "TailDesign", "ensemble_tail",
            "overlap_check", "fit_tail"]
 
 
@@ -231,7 +231,7 @@ def design_tail(mean, sd, *, floor: float, levels=((1e-8, 16), (None, 6)), p_sta
     """
     m, s = _moments(mean, sd)
     n = m.size
-    lv = _check_levels(levels, floor, p_start, defensive, eta)
+    lv = check_levels(levels, floor, p_start=p_start, defensive=defensive, eta=eta)
     p_lev = np.array([floor if p is None else p for p, _ in lv])
     cuts = np.array([tail_depth(m, s, p) for p in p_lev])
     if np.any(np.diff(cuts) <= 0):
@@ -253,7 +253,22 @@ def design_tail(mean, sd, *, floor: float, levels=((1e-8, 16), (None, 6)), p_sta
                       pi_mix=mix[0])
 
 
-def _check_levels(levels, floor, p_start, defensive, eta) -> list:
+def check_levels(levels, floor: float, *, p_start: float = 1e-2, defensive: float = 0.2,
+                 eta: float = 0.01) -> list:
+    """The depth levels of :func:`design_tail`, checked: ``[(P_level or None, m), ...]``.
+
+    Raises
+    ------
+    InvalidInputError
+        Levels that are not pairs, a None that is not last (or no None), P
+        levels that do not decrease from ``p_start`` to ``floor``, a level
+        with fewer than 2 draws, or ``defensive`` / ``eta`` out of range.
+
+    Examples
+    --------
+    >>> check_levels(((1e-5, 8), (None, 3)), 1e-10)
+    [(1e-05, 8), (None, 3)]
+    """
     try:
         lv = [(None if p is None else float(p), int(k)) for p, k in levels]
     except (TypeError, ValueError) as e:

@@ -31,6 +31,10 @@ import math
 from dataclasses import dataclass, fields
 from typing import ClassVar
 
+from analysis.errors import InvalidInputError
+from analysis.tails import check_levels
+
+from .errors import ConfigError
 from .run.figure import FigureResult, FigureSettings
 from .run.plan import PackingBoundTask, PackingTask
 
@@ -115,6 +119,12 @@ class Settings(FigureSettings):
     check_census_rel: float = 0.3
     f_fit: float = 2.0
     max_abs_z: float = 5.0
+
+    def __post_init__(self):
+        try:
+            check_levels(self.levels, self.floor, defensive=self.defensive, eta=self.eta)
+        except InvalidInputError as e:
+            raise ConfigError(f"tails: {e}") from None
 
     def inputs(self) -> dict:
         """The fields the tasks read, as JSON-like values (lists, None), in field order."""

@@ -150,10 +150,10 @@ def _real_with_settings():
     return {n: m for n, m in mods.items() if getattr(m, "Settings", None) is not None}
 
 
-def _text(v) -> str:
-    """Command-line text of a settings value."""
+def _text(v, sep=",") -> str:
+    """Command-line text of a settings value (a tuple of records: records joined by ',', entries by ':')."""
     if isinstance(v, tuple):
-        return ",".join(_text(x) for x in v)
+        return sep.join(_text(x, ":") for x in v)
     return ("true" if v else "false") if isinstance(v, bool) else ("none" if v is None else str(v))
 
 
@@ -166,8 +166,7 @@ def test_set_reaches_the_settings_of_every_real_figure_that_has_them(monkeypatch
         s0 = mod.Settings.preset(cfg.name)
         for f in dataclasses.fields(mod.Settings):
             v = getattr(s0, f.name)
-            if isinstance(v, (tuple, bool, int, float, str)) and not (isinstance(v, tuple) and
-                                                                      any(isinstance(x, tuple) for x in v)):
+            if isinstance(v, (tuple, bool, int, float, str)):
                 over = cli.settings_overrides([f"{name}.{f.name}={_text(v)}"], {name: mod})
                 assert getattr(cli.figure_settings(mod, cfg, over[name]), f.name) == v, (name, f.name)
     seen = {}
@@ -178,3 +177,16 @@ def test_set_reaches_the_settings_of_every_real_figure_that_has_them(monkeypatch
     text = _text(getattr(mod.Settings.preset("paper"), field))
     assert cli.main([name, "--no-cache", "--jobs", "1", "--set", f"{name}.{field}={text}"]) == 0
     assert seen["settings"] == {name: {field: text}}
+
+
+def test_a_tuple_of_records_is_set_with_colons_and_checked_at_once():
+    from paper_figs import fig_tails
+    mods = {"tails": fig_tails}
+    over = cli.settings_overrides(["tails.levels=1e-4:3, none:2"], mods)
+    assert cli.figure_settings(fig_tails, tiny_config(), over["tails"]).levels == ((1e-4, 3), (None, 2))
+    with pytest.raises(ConfigError, match=r"setting levels: '1e-4' is not 2 values joined by ':'"):
+        fig_tails.Settings.preset("tiny", levels="1e-4")
+    with pytest.raises(ConfigError, match=r"tails: levels: only the last level \(and it must\) reaches the floor"):
+        fig_tails.Settings.preset("tiny", levels="1e-4:3")
+    with pytest.raises(ConfigError, match=r"levels: every level needs m >= 2 draws"):
+        fig_tails.Settings.preset("tiny", levels="1e-4:1,none:2")

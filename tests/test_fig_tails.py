@@ -20,7 +20,7 @@ def test_settings_enter_the_task_keys():
     pk = fig_tails.packings(cfg, s)[0]
     assert fig_tails.tasks(cfg, s) == [] and (pk.N, pk.z) == (cfg.N, s.z)
     a = fig_tails.TailTask(pk, 0.0, "all", 0, s)
-    b = fig_tails.TailTask(pk, 0.0, "all", 0, fig_tails.Settings(floor=1e-5))
+    b = fig_tails.TailTask(pk, 0.0, "all", 0, s.replace(floor=1e-6))
     c = fig_tails.TailTask(pk, 0.0, "all", 1, s)
     d = fig_tails.TailTask(pk, 0.0, "all", 0, fig_tails.Settings(levels=((1e-5, 9), (None, 3))))
     assert len({a.key, b.key, c.key, d.key}) == 4

@@ -151,6 +151,27 @@ def _scalar(text: str, kind, name: str):
     return t
 
 
+def _record_kinds(cls, name: str):
+    """Entry types of a tuple-of-records field (from its default's records; None entries read as float)."""
+    default = {f.name: f.default for f in dataclasses.fields(cls)}.get(name)
+    if not (isinstance(default, tuple) and default and all(isinstance(r, tuple) for r in default)):
+        return None
+    width = len(default[0])
+    kinds = []
+    for i in range(width):
+        seen = [type(r[i]) for r in default if len(r) == width and r[i] is not None]
+        kinds.append(seen[0] if seen else float)
+    return tuple(kinds)
+
+
+def _record(text: str, kinds: tuple, name: str) -> tuple:
+    values = text.split(":")
+    if len(values) != len(kinds):
+        raise ConfigError(f"setting {name}: {text.strip()!r} is not {len(kinds)} values joined by ':' "
+                          f"(e.g. {':'.join('1' for _ in kinds)})")
+    return tuple(None if v.strip().lower() == "none" else _scalar(v, k, name) for v, k in zip(values, kinds))
+
+
 def _element_kind(cls, name: str):
     """Element type of a tuple field: from its annotation, else from its default's first entry."""
     hint = _field_type(cls, name)
@@ -166,9 +187,11 @@ def _element_kind(cls, name: str):
 def parse_setting(cls, name: str, text: str):
     """Parse command-line ``text`` for field ``name`` of settings class ``cls``.
 
-    Tuples are comma-separated (``0,0.5,inf``); floats accept ``inf``; bools
-    accept true/false, yes/no, 1/0; an optional field (``int | None``)
-    accepts ``none``.
+    Tuples are comma-separated (``0,0.5,inf``); a tuple of records (a field
+    whose default holds tuples, such as ``((1e-5, 8), (None, 3))``) takes
+    each record's values joined by ``:`` (``1e-5:8,none:3``); floats accept
+    ``inf``; bools accept true/false, yes/no, 1/0; an optional field (``int |
+    None``) and a record's entry accept ``none``.
 
     Raises
     ------
@@ -182,8 +205,11 @@ def parse_setting(cls, name: str, text: str):
     ... class S(FigureSettings):
     ...     mus: tuple[float, ...] = (0.0, 1.0)
     ...     cap: int | None = None
+    ...     levels: tuple = ((1e-5, 8), (None, 3))
     >>> parse_setting(S, "mus", "0, 0.5, inf"), parse_setting(S, "cap", "12"), parse_setting(S, "cap", "none")
     ((0.0, 0.5, inf), 12, None)
+    >>> parse_setting(S, "levels", "1e-3:4, none:2")
+    ((0.001, 4), (None, 2))
     >>> parse_setting(S, "cap", "twelve")
     Traceback (most recent call last):
     ...
@@ -197,8 +223,11 @@ def parse_setting(cls, name: str, text: str):
         hint = args[0] if len(args) == 1 else str
     origin = typing.get_origin(hint) or hint
     if origin is tuple:
-        kind = _element_kind(cls, name)
         parts = [p for p in text.split(",") if p.strip()]
+        kinds = _record_kinds(cls, name)
+        if kinds is not None:
+            return tuple(_record(p, kinds, name) for p in parts)
+        kind = _element_kind(cls, name)
         return tuple(_scalar(p, kind, name) for p in parts)
     if hint in (int, float, bool, str):
         return _scalar(text, hint, name)
@@ -212,5 +241,9 @@ def settings_help(name: str, cls) -> str:
     paper = cls()
     for f in dataclasses.fields(cls):
         presets = ", ".join(f"{p} {v[f.name]!r}" for p, v in cls.PRESETS.items() if f.name in v)
-        lines.append(f"  {f.name} = {getattr(paper, f.name)!r}" + (f"  ({presets})" if presets else ""))
+        typed = ""
+        if _record_kinds(cls, f.name) is not None:
+            typed = "  [typed " + ",".join(":".join("none" if v is None else f"{v:g}" if isinstance(v, float) else str(v)
+                                                    for v in r) for r in getattr(paper, f.name)) + "]"
+        lines.append(f"  {f.name} = {getattr(paper, f.name)!r}" + (f"  ({presets})" if presets else "") + typed)
     return "\n".join(lines)
