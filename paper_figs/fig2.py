@@ -194,7 +194,7 @@ def compute(config, settings, data) -> FigureResult:
                 "d_p_f_shape": pd.DataFrame(shapes), "c_shape": cshape},
         max_rel_error=mre, max_rel_error_what=mwhat, notes=notes, uncertain=uncertain,
         extra={"maps": maps[:len(s.b_taus)][:N_MAPS], "z": z, "N": int(config.N),
-               "tau_c": s.c_tau, "zero_threshold": float(config.zero_threshold)})
+               "tau_c": s.c_tau, "zero_threshold": float(config.zero_threshold), "n_sigma": float(s.n_sigma)})
 
 
 # ------------------------------------------------------------------ drawing

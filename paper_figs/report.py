@@ -519,7 +519,7 @@ def _shape_word(flag, word: str) -> str:
     return word if bool(flag) else f"not {word}"
 
 
-def _claims_distributions(t2, N) -> list:
+def _claims_distributions(t2, N, n_sigma: float) -> list:
     rows = []
     sh = t2["d_p_f_shape"].sort_values("tau")
     lo, hi = sh.iloc[0], sh.iloc[-1]
@@ -529,7 +529,7 @@ def _claims_distributions(t2, N) -> list:
                      f"tau = {fmt(lo['tau'], 3)}: {_shape_word(lo['peaked'], 'peaked')} (mode f = "
                      f"{fmt(lo['f_mode'], 3)}); tau = {fmt(hi['tau'], 3)}: "
                      f"{_shape_word(hi['monotonic'], 'monotonic')}", N, agree,
-                     "d_p_f_shape: differences beyond 2 standard errors"))
+                     f"d_p_f_shape: differences beyond {n_sigma:g} standard errors"))
     if "c_shape" in t2 and len(t2["c_shape"]):
         cs = t2["c_shape"].set_index("axis")
         if {"major", "minor"} <= set(cs.index):
@@ -561,14 +561,16 @@ def claims_table(statuses: list, *, N=None):
     """
     import pandas as pd
 
-    res = {st.name: st.result.tables for st in statuses if st.state == "built" and st.result is not None}
+    built = {st.name: st.result for st in statuses if st.state == "built" and st.result is not None}
+    res = {name: r.tables for name, r in built.items()}
     rows = []
     for fig, fn in (("fig4", _claims_scaling), ("fig4", _claims_yield_point), ("fig3", _claims_fourier),
                     ("fig2", _claims_distributions)):
         if fig not in res:
             continue
         try:
-            rows += fn(res[fig], N)
+            kw = {"n_sigma": built[fig].extra["n_sigma"]} if fn is _claims_distributions else {}
+            rows += fn(res[fig], N, **kw)
         except (KeyError, IndexError, ValueError) as e:     # a table the figure did not produce
             rows.append(_row(fn.__name__.removeprefix("_claims_"), "\u2014", f"not available ({e})", N,
                              "no value", fig))

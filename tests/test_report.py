@@ -54,6 +54,17 @@ def test_claims_table_says_which_figures_were_not_built_and_states_the_bound_bot
     assert set(c.loc[c["claim"] != "second-order bound", "agree"]) == {"no value"}
 
 
+def test_the_p_f_shape_claim_states_the_figures_own_n_sigma():
+    shape = pd.DataFrame([dict(tau=0.0, peaked=True, monotonic=False, f_mode=0.9),
+                          dict(tau=0.3, peaked=False, monotonic=True, f_mode=0.1)])
+    for n_sigma in (2.0, 3.5):
+        st = FigureStatus("fig2", "t", state="built",
+                          result=FigureResult(tables={"d_p_f_shape": shape}, extra={"n_sigma": n_sigma}))
+        row = claims_table([st], N=64).set_index("claim").loc["total P(f)"]
+        assert row["basis"] == f"d_p_f_shape: differences beyond {n_sigma:g} standard errors"
+        assert row["agree"] == "yes"
+
+
 # --------------------------------------------------------------------- P(f) shape
 
 def _density(y, se):
