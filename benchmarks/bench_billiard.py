@@ -46,7 +46,7 @@ import time
 
 import numpy as np
 
-from ._common import (OUT, SAMPLER_CASES, argument_parser, case_label, command_line, force_space_case,
+from .common import (OUT, SAMPLER_CASES, argument_parser, case_label, command_line, force_space_case,
                       parse_cases, write_csv)
 
 

@@ -1,7 +1,7 @@
 """The hull reduction and the yield-stress LPs of force spaces at scale, phase by phase.
 
 For each N in {1024, 4096, 16384} and z in {5, 6} (the cached packings of
-:func:`benchmarks._common.packing`): ``F = force_space(net, 0)``, its hull by
+:func:`benchmarks.common.packing`): ``F = force_space(net, 0)``, its hull by
 ``compute_hull(F.A, F.b, F.tol, route="sparse")`` (CPU seconds of the phases
 ``implicit`` (the LP(s) that decide the free coordinates), ``rank`` and
 ``x0`` (the Chebyshev LP when it is not the same LP), LPs, free
@@ -26,7 +26,7 @@ from pathlib import Path
 import yielding
 from polytope.hull import compute_hull
 
-from ._common import case_seed, packing
+from .common import case_seed, packing
 
 OUT = Path(__file__).with_name("hull.md")
 

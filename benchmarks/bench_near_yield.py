@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import OUT, argument_parser, case_seed, command_line, force_space_case, packing, write_csv
+from .common import OUT, argument_parser, case_seed, command_line, force_space_case, packing, write_csv
 
 FRACS = (0.0, 0.5, 0.9, 0.99, 0.999)
 ZS = (5.0, 6.0)

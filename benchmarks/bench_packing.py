@@ -25,7 +25,7 @@ import numpy as np
 
 from yielding import contact_network, generate_packing
 
-from ._common import OUT, SIX_Z, argument_parser, write_csv
+from .common import OUT, SIX_Z, argument_parser, write_csv
 
 
 def run_one(N: int, z: float, potential: str, seed: int) -> dict:

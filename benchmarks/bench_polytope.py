@@ -45,8 +45,8 @@ from yielding import force_space, force_space_free_shear, yield_stress
 from yielding.errors import EmptyForceSpaceError
 from yielding.interval_lp import polish_vertex, solve_end
 
-from ._common import OUT, argument_parser, packing_path
-from ._common import packing as get_packing
+from .common import OUT, argument_parser, packing_path
+from .common import packing as get_packing
 
 TARGETS = {"reduction": 5.0, "tau_m": 0.5, "chebyshev": 2.0, "facets": 30.0, "agree": 1e-7}
 Z_VALUES = (4.25, 4.5, 5.0, 5.5, 6.0)

@@ -16,7 +16,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from ._common import argument_parser
+from .common import argument_parser
 
 
 def random_polytope_data(m: int, n: int, *, nnz_per_col: int = 4, rng=None):

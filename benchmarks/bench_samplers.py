@@ -52,7 +52,7 @@ import pandas as pd
 
 from polytope.sampling import KERNELS, build_geometry, sample
 
-from ._common import (OUT, SAMPLER_CASES, argument_parser, case_label, command_line, force_space_case,
+from .common import (OUT, SAMPLER_CASES, argument_parser, case_label, command_line, force_space_case,
                       packing, parse_cases, split_method)
 
 METHODS = ["chr", "har", "ball", "billiard"]

@@ -39,7 +39,7 @@ import time
 
 import numpy as np
 
-from ._common import (OUT, argument_parser, case_seed, command_line, generation_seconds, packing,
+from .common import (OUT, argument_parser, case_seed, command_line, generation_seconds, packing,
                       write_csv)
 
 

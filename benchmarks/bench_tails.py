@@ -21,7 +21,7 @@ import warnings
 
 import numpy as np
 
-from ._common import packing
+from .common import packing
 
 
 def main(argv=None) -> int:

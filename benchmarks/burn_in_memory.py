@@ -25,12 +25,12 @@ import warnings
 import numpy as np
 
 import yielding
-from benchmarks import _common
+from benchmarks import common
 from polytope import sample
 
 
 def main(argv=None) -> None:
-    ap = _common.argument_parser("burn_in_memory", __doc__)
+    ap = common.argument_parser("burn_in_memory", __doc__)
     ap.add_argument("--N", type=int, default=256)
     ap.add_argument("--z", type=float, default=6.0)
     ap.add_argument("--seed", type=int, nargs="+", default=[0, 256, 6000],

@@ -55,7 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import OUT, argument_parser, force_space_case, parse_cases, split_method, write_csv
+from .common import OUT, argument_parser, force_space_case, parse_cases, split_method, write_csv
 
 
 def _moments_L(S, n):  # pooled reference
@@ -267,17 +267,15 @@ def run_case_api(z, tf, a, methods):
 
 
 def plot(rows, path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import matplotlib.ticker
+    from matplotlib.figure import Figure
 
     cases = list(dict.fromkeys(r["case"] for r in rows))
     nc = len(cases)
     ncol = min(3, nc)
     nrow = (nc + ncol - 1) // ncol
-    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.4 * nrow), squeeze=False)
+    fig = Figure(figsize=(4.2 * ncol, 3.4 * nrow))
+    axes = fig.subplots(nrow, ncol, squeeze=False)
     for ax, case in zip(axes.flat, cases):
         rr = [r for r in rows if r["case"] == case]
         for j, m in enumerate(dict.fromkeys(r["method"] for r in rr)):
@@ -301,7 +299,6 @@ def plot(rows, path):
                  fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def main(argv=None):

@@ -68,7 +68,7 @@ import warnings  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from ._common import OUT, argument_parser, command_line, force_space_case  # noqa: E402
+from .common import OUT, argument_parser, command_line, force_space_case  # noqa: E402
 
 
 def pool_halves(r1, r2):

@@ -32,7 +32,7 @@ import pandas as pd
 
 import polytope
 
-from ._common import OUT, argument_parser, force_space_case, parse_cases
+from .common import OUT, argument_parser, force_space_case, parse_cases
 
 
 def force_space(case: str):

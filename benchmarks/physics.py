@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks import _common
+from benchmarks import common
 from yielding import contact_network, force_space, force_space_free_shear, load_packing, yield_stress
 from yielding.interval_lp import polish_vertex, solve_end
 
@@ -32,7 +32,7 @@ def cases():
     for name in STORED:
         yield name.replace("force_packing_", ""), contact_network(load_packing(DATA / f"{name}.npz"))
     for z, seed in ((5.0, 1), (6.0, 1)):
-        yield f"N64_z{z:.2f}_seed{seed} (generated)", contact_network(_common.packing(64, z, seed)[0])
+        yield f"N64_z{z:.2f}_seed{seed} (generated)", contact_network(common.packing(64, z, seed)[0])
 
 
 def stress_normalisation(net) -> dict:
@@ -62,7 +62,7 @@ def polish_residuals(net) -> dict:
 
 
 def main(argv=None) -> None:
-    _common.argument_parser("physics", __doc__).parse_args(argv)
+    common.argument_parser("physics", __doc__).parse_args(argv)
     rows = []
     for label, net in cases():
         t0 = time.process_time()

@@ -55,11 +55,11 @@ from polytope.lp import BACKENDS, LPStatus
 from tests._stability_cases import edited_network, isostatic_networks, rattler_packing
 from yielding.errors import YieldingError
 
-from . import _common
-from ._common import argument_parser, packing
+from . import common
+from .common import argument_parser, packing
 
 HERE = Path(__file__).parent
-OUT = _common.OUT / "stability"
+OUT = common.OUT / "stability"
 SEED = 1
 
 #: Relative agreement required of the unit-change cases.

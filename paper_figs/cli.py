@@ -188,21 +188,15 @@ def settings_text(settings: dict, config) -> str:
     return base + ("; changed by --set: " + "; ".join(parts) if parts else ", unchanged")
 
 
-def _new_protocol(mod) -> bool:
-    # transitional: figures move one by one to tasks/compute/layout/draw (paper_figs.run.figure)
-    return hasattr(mod, "layout")
+def figure_tasks(mod, config, settings) -> list:
+    """The sampled ensembles figure module ``mod`` asks for (:func:`paper_figs.run.figure`'s ``tasks``)."""
+    return list(mod.tasks(config, settings))
 
 
-def _figure_needs(mod, config, s) -> list:
-    return list(mod.tasks(config, s) if _new_protocol(mod) else mod.needs(config))
-
-
-def _figure_packings(mod, config, s):
-    if _new_protocol(mod):
-        fn = getattr(mod, "packings", None)
-        return None if fn is None else list(fn(config, s))
-    fn = getattr(mod, "needs_packings", None)
-    return None if fn is None else list(fn(config))
+def figure_packings(mod, config, settings):
+    """The extra (LP-only) packings ``mod`` asks for, or None when it asks for none."""
+    fn = getattr(mod, "packings", None)
+    return None if fn is None else list(fn(config, settings))
 
 
 def save_figure(fig, out_dir, name: str) -> list:
@@ -215,8 +209,13 @@ def save_figure(fig, out_dir, name: str) -> list:
     return out
 
 
-def _draw_new(mod, res, out_dir) -> list:
-    """Lay out, draw and save one figure of the protocol; write its data files."""
+def draw_and_save(mod, res, out_dir) -> list:
+    """Lay out, draw and save one figure of the protocol; write its data files.
+
+    The figure is a bare ``matplotlib.figure.Figure``: no backend is chosen
+    and no pyplot state is touched, so a build leaves the caller's matplotlib
+    as it found it.
+    """
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=mod.FIGSIZE)
@@ -259,7 +258,7 @@ class BuildData:
         return self.by_key[t.key]
 
     def packing_of(self, task) -> dict | None:
-        """Payload of any packing task of the build (main or from ``needs_packings``);
+        """Payload of any packing task of the build (main or from ``packings``);
         None if it failed (its error is ``packing_errors[task.key]``)."""
         return self.by_key.get(task.key)
 
@@ -301,7 +300,7 @@ class BuildSummary:
     wall_seconds: float = 0.0
     sample_tasks: list = field(default_factory=list)
     packing_tasks: list = field(default_factory=list)   # main packings first, then the extra ones
-    n_extra_packing_tasks: int = 0                      # of n_packing_tasks (``needs_packings``)
+    n_extra_packing_tasks: int = 0                      # of n_packing_tasks (``packings``)
 
     @property
     def exit_code(self) -> int:
@@ -354,7 +353,7 @@ def _run_packings(config, needs_of: dict, extra_of: dict, fn, executor, cache, p
 
     The main tasks are the packings the needs sample (the build's own packing
     of each z first, then those of the further sampled seeds); the extra ones
-    are the LP-only packings of ``needs_packings`` that no need samples.
+    are the LP-only packings of ``packings`` that no need samples.
     """
     from .run.execute import execute
     from .run.plan import plan_packings
@@ -460,7 +459,7 @@ def _run_own(figures: dict, names, config, settings, data, executor, cache, prog
         if fn is None:
             continue
         try:
-            own_of[n] = list(fn(config, settings[n], data) if _new_protocol(figures[n]) else fn(config, data))
+            own_of[n] = list(fn(config, settings[n], data))
         except KeyError as e:   # a packing it needs failed: the figure fails, the build goes on
             own_of[n] = []
             notes.append(f"{n}: its own tasks could not be planned: {e}")
@@ -485,14 +484,9 @@ def _draw_figure(st, mod, config, s, data, out_dir) -> None:
         # errors) are uncertainties of this figure: recorded, not raised
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            if _new_protocol(mod):
-                res = mod.compute(config, s, data)
-                st.result = res
-                st.files = _draw_new(mod, res, out_dir)
-            else:
-                res = mod.compute(config, data)
-                st.result = res
-                st.files = [Path(f) for f in mod.draw(res, out_dir)]
+            res = mod.compute(config, s, data)
+            st.result = res
+            st.files = draw_and_save(mod, res, out_dir)
         for w in caught:
             msg = f"{w.category.__name__}: {w.message}"
             if msg not in res.uncertain:
@@ -601,9 +595,9 @@ def build(names, config, *, out_dir, cache, executor, progress: bool = False, fi
     statuses = {n: FigureStatus(n, figures[n].TITLE) for n in names}
     notes: list = []
     settings = _figure_settings_checked({n: figures[n] for n in names}, config, settings or {})
-    needs_of = {n: _figure_needs(figures[n], config, settings[n]) for n in names}
+    needs_of = {n: figure_tasks(figures[n], config, settings[n]) for n in names}
     # extra packings (LP only) a figure draws on besides the one packing per z
-    extra_of = {n: v for n in names if (v := _figure_packings(figures[n], config, settings[n])) is not None}
+    extra_of = {n: v for n in names if (v := figure_packings(figures[n], config, settings[n])) is not None}
     data, main, extra, pk_out, pk_cached = _run_packings(
         config, needs_of, extra_of, packing_fn or run_packing_task, executor, cache, progress, notes)
     _drop_figures_without_packings(statuses, needs_of, data, main, pk_out)

@@ -475,14 +475,14 @@ def test_paper_figs_cli_bad_options(capsys, argv, match):
 
 
 @pytest.mark.parametrize("kw, match", [
-    (dict(N=NAN), r"N must be an integer, got N=nan"),
-    (dict(N=4), r"N must be an integer >= 8, got 4"),
-    (dict(chains=NAN), r"chains must be an integer, got chains=nan"),
-    (dict(seed=-1), r"seed must be an integer >= 0, got -1"),
-    (dict(z_values=(NAN,)), r"z_values entries must lie in \(4, 7\], got nan"),
-    (dict(tau_fractions=(0.0, NAN)), r"tau_fractions entries must lie in \[0, 1\], got nan"),
-    (dict(time_per_task=INF), r"time_per_task must be > 0 seconds, got inf"),
-    (dict(target_rel_error=NAN), r"target_rel_error must lie in \(0, 1\), got nan"),
+    (dict(N=NAN), r"N must be an integer >= 8; got nan \(float\)"),
+    (dict(N=4), r"N must be an integer >= 8; got 4$"),
+    (dict(chains=NAN), r"chains must be an integer >= 1; got nan \(float\)"),
+    (dict(seed=-1), r"seed must be an integer >= 0; got -1$"),
+    (dict(z_values=(NAN,)), r"z_values entries must be a finite real number > 4.0 and <= 7.0; got nan"),
+    (dict(tau_fractions=(0.0, NAN)), r"tau_fractions entries must be a finite real number >= 0.0 and <= 1.0; got nan"),
+    (dict(time_per_task=INF), r"time_per_task must be > 0 seconds; got inf"),
+    (dict(target_rel_error=NAN), r"target_rel_error must be a finite real number > 0.0 and < 1.0; got nan"),
 ])
 def test_paper_figs_config_bad_values(kw, match):
     from paper_figs.run.config import default_config

@@ -3,7 +3,6 @@ executor and cache, read back on a second build, a failure failing that figure o
 
 import types
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -43,21 +42,22 @@ def own_module(fail_at=None):
     def pk(config, z):
         return PackingTask.of(config, z)
 
-    def own_tasks(config, data):
+    def own_tasks(config, settings, data):
         return [_OwnTask(float(z), pk(config, z).key, fail=(z == fail_at)) for z in config.z_values]
 
-    def compute(config, data):
+    def compute(config, settings, data):
         rows = [{"z": t.z, "twice": data.own_result(t)["twice_tau_m"],
-                 "tau_m": data.packing_of(pk(config, t.z))["tau_max"]} for t in own_tasks(config, data)]
+                 "tau_m": data.packing_of(pk(config, t.z))["tau_max"]} for t in own_tasks(config, settings, data)]
         return FigureResult(tables={"own": pd.DataFrame(rows)})
 
-    def draw(res, out_dir):
-        p = Path(out_dir) / "own.png"
-        p.write_bytes(b"png")
-        return [p]
-    return types.SimpleNamespace(TITLE="own tasks", needs=lambda config: [],
-                                 needs_packings=lambda config: [pk(config, z) for z in config.z_values],
-                                 own_tasks=own_tasks, compute=compute, draw=draw)
+    def layout(fig):
+        return {"a": fig.add_subplot(1, 1, 1)}
+
+    def draw(res, axes):
+        axes["a"].plot(res.tables["own"]["twice"])
+    return types.SimpleNamespace(NAME="own", TITLE="own tasks", FIGSIZE=(2, 2), tasks=lambda config, s: [],
+                                 packings=lambda config, s: [pk(config, z) for z in config.z_values],
+                                 own_tasks=own_tasks, compute=compute, layout=layout, draw=draw)
 
 
 def test_a_figure_runs_its_own_tasks_through_the_cache(tmp_path):

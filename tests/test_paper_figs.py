@@ -31,7 +31,7 @@ def fake_tau_m(config, factor=0.9):
 
 def needs_of(mod, config, **overrides) -> list:
     """The sampled ensembles figure module ``mod`` asks for, with its settings for ``config``."""
-    return cli._figure_needs(mod, config, cli.figure_settings(mod, config, overrides))
+    return cli.figure_tasks(mod, config, cli.figure_settings(mod, config, overrides))
 
 
 def plan(names, config, factor=0.9):
@@ -162,26 +162,23 @@ def dummy_sample(task, packing):
 
 
 def dummy_module(real):
-    """A figure module with the real module's needs but a trivial compute/draw."""
-    def needs(config):
-        return needs_of(real, config)
-
-    def needs_packings(config):
-        return cli._figure_packings(real, config, cli.figure_settings(real, config))
-
-    def compute(config, data):
-        vals = [data.get(n).L for n in needs(config)]
+    """A figure module with the real module's tasks and settings but a trivial compute and draw."""
+    def compute(config, settings, data):
+        vals = [data.get(n).L for n in real.tasks(config, settings)]
         return FigureResult(tables={"t": pd.DataFrame({"L": vals})}, max_rel_error=0.01,
                             max_rel_error_what="dummy")
 
-    def draw(res, out_dir):
-        p = Path(out_dir) / f"{real.NAME}.png"
-        p.write_bytes(b"png")
-        return [p]
-    has_packings = hasattr(real, "packings") or hasattr(real, "needs_packings")
-    return types.SimpleNamespace(TITLE=real.TITLE, needs=needs,
-                                 needs_packings=needs_packings if has_packings else None,
-                                 compute=compute, draw=draw)
+    def layout(fig):
+        return {"a": fig.add_subplot(1, 1, 1)}
+
+    def draw(res, axes):
+        axes["a"].plot(res.tables["t"]["L"])
+
+    mod = types.SimpleNamespace(NAME=real.NAME, TITLE=real.TITLE, FIGSIZE=(2, 2), Settings=real.Settings,
+                                tasks=real.tasks, compute=compute, layout=layout, draw=draw)
+    if hasattr(real, "packings"):
+        mod.packings = real.packings
+    return mod
 
 
 def run_dummy(names, tmp_path, cfg=None, modules=None):

@@ -10,3 +10,6 @@ streamed observables of :mod:`~paper_figs.run.observables`.
 
 Nothing here draws or knows a figure; nothing heavy is imported at import time.
 """
+
+#: the modules are imported by name (``from paper_figs.run.plan import Need``); none is re-exported
+__all__: list = []

@@ -113,23 +113,10 @@ class RunConfig:
         near-zero bin (units of the mean force, which is 1 by the stress
         normalisation).  z_eff has its own thresholds,
         :data:`analysis.coordination.DEFAULT_THRESHOLDS`.
-    convergence_points : tuple of (z, tau fraction)
-        Estimates whose error against run time the convergence figure shows.
-    convergence_budgets : tuple of float
-        Rung lengths of the convergence ladder as fractions of
-        ``time_per_task``: after a warm-up (a normal task, continued until
-        converged within ``max_time_per_task``), each rung continues the same
-        chains for its length without the target-error stop and is estimated
-        from its own samples only.
-    draw_window : float
-        Fraction of the box side drawn in Figs. 1b-d ("parts of the networks").
     n_steps : int or None
         If set, every ensemble runs exactly this many kernel steps per chain
         (times its budget fraction) instead of a wall-time budget: a
         deterministic build, independent of the machine's load (tests).
-    yield_eps : tuple of float
-        ``1 - tau/tau_m`` of its ensembles, in (0, 1] (1: tau = 0); the face at
-        tau_m is always added.
     spread_packings : int
         Extra packings per z (same N, z, potential; seeds from
         :meth:`spread_seeds`) whose exact yield interval (LP only, no
@@ -169,12 +156,8 @@ class RunConfig:
     n_f_bins: int = 40
     f_hist_max: float = 4.0
     zero_threshold: float = 1e-3
-    convergence_points: tuple = ((5.0, 0.0), (5.0, 0.8))
-    convergence_budgets: tuple = (0.0625, 0.125, 0.25, 0.5)
-    draw_window: float = 0.5
     n_steps: int | None = None
     spread_packings: int = 8
-    yield_eps: tuple = (1.0, 0.4, 0.2, 0.1, 0.05, 0.01, 0.003, 0.001)
     sample_packings: int = 1
     single_packing: bool = False
 
@@ -204,8 +187,6 @@ class RunConfig:
             real("z_values entries", z, lo=4.0, hi=7.0, lo_open=True)
         for t in self.tau_fractions:
             real("tau_fractions entries", t, lo=0.0, hi=1.0)
-        for e in self.yield_eps:
-            real("yield_eps entries", e, lo=0.0, hi=1.0, lo_open=True)
         if not isinstance(self.single_packing, bool):
             raise ConfigError(f"single_packing must be True or False, got single_packing={self.single_packing!r}")
         real("time_per_task", self.time_per_task, lo=0.0, lo_open=True,
@@ -219,8 +200,6 @@ class RunConfig:
             raise ConfigError(f"near_yield_rounding must be None or a string naming a sampler rounding "
                               f"(e.g. 'dikin'), got near_yield_rounding={self.near_yield_rounding!r}")
         real("near_yield_from", self.near_yield_from, lo=0.0, hi=1.0)
-        for b in self.convergence_budgets:
-            real("convergence_budgets entries", b, lo=0.0, lo_open=True)
         real("target_rel_error", self.target_rel_error, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
         real("tau_cap", self.tau_cap, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
         integer("n_phi_bins", self.n_phi_bins, 1)
@@ -301,9 +280,7 @@ def quick_config(**changes) -> RunConfig:
         name="quick", N=256, z_values=(4.5, 5.0, 5.5, 6.0),
         tau_fractions=(0.0, 0.5, 0.8, 0.95, 1.0),
         time_per_task=4.0, max_time_per_task=12.0, chains=4, n_phi_bins=10, n_f_bins=30,
-        convergence_points=((5.0, 0.0),), convergence_budgets=(0.25, 0.5, 1.0),
-        draw_window=1.0, spread_packings=3,
-        yield_eps=(1.0, 0.05, 0.01, 0.001),
+        spread_packings=3,
     )
     base.update(changes)
     return RunConfig(**base)
@@ -315,9 +292,7 @@ def tiny_config(**changes) -> RunConfig:
         name="tiny", N=64, z_values=(5.0, 6.0),
         tau_fractions=(0.0, 0.5, 1.0),
         time_per_task=0.6, max_time_per_task=1.2, n_steps=6000, method="billiard", target_rel_error=0.05, chains=2, n_phi_bins=6, n_f_bins=10,
-        convergence_points=((5.0, 0.0),), convergence_budgets=(0.5, 1.0),
-        draw_window=1.0, spread_packings=2,
-        yield_eps=(1.0, 0.5, 0.01),
+        spread_packings=2,
     )
     base.update(changes)
     return RunConfig(**base)
