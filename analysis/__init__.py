@@ -13,7 +13,8 @@ ellipse       the ellipse law (L/L_m)^2 + (tau/tau_m)^2 = 1
 tau_sweep     the tables of one packing's tau sweep (L with the ellipse fit, z_eff, b_2)
 paper_scalings  L_m ~ sqrt(N(z-4)), tau_m ~ 2(z-4)/z across z; the spread of tau_m over packings
 coordination  z_eff(tau) from the Threshold observable
-packing_average  the mean over packings (spread and sampling error apart), the error bar a figure draws
+packing_average  the mean over packings with its two-level error, the error bar a figure draws
+two_level        the two-level (between-packing and sampling) estimator: REML, Q-profile, HKSJ
 finite_size   sd(tau_m) against N, N -> infinity, z_c
 convergence   error against run time, the 1/sqrt(t) law
 plotting      plot_x(df, ax=None) -> Axes helpers (matplotlib imported lazily)
@@ -29,6 +30,7 @@ from .coordination import (DEFAULT_THRESHOLD, DEFAULT_THRESHOLDS, threshold_name
                            z_eff_sensitivity, z_eff_sweep)
 from .ellipse import EllipseFit, ellipse_L, fit_ellipse
 from .packing_average import combine_estimates, mean_rows, packing_mean, packing_mean_wide
+from .two_level import TwoLevel, two_level
 from .finite_size import EXTRAPOLATIONS, extrapolate, fit_z_c, power_law
 from .errors import AnalysisError, AnalysisWarning, FitError, InvalidInputError
 from .paper_scalings import (SPREAD_VALUES, Z_C, L_m_prediction, fit_proportional, fit_scalings,
@@ -49,6 +51,7 @@ __all__ = [
     "z_eff", "z_eff_from_counts", "z_eff_from_forces", "z_eff_sensitivity", "z_eff_sweep",
     "EllipseFit", "ellipse_L", "fit_ellipse",
     "combine_estimates", "mean_rows", "packing_mean", "packing_mean_wide",
+    "TwoLevel", "two_level",
     "EXTRAPOLATIONS", "extrapolate", "fit_z_c", "power_law",
     "AnalysisError", "AnalysisWarning", "FitError", "InvalidInputError",
     "Z_C", "L_m_prediction", "fit_proportional", "fit_scalings", "scaling_table",

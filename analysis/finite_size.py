@@ -21,28 +21,33 @@ them across N and z:
 
 Notes
 -----
-*Which error.*  The sem over packings is computed from the scatter of the
-per-packing values, which contains their sampling noise: it is the error of
-the population mean and is the one to fit with.  The sampling error of the
-mean says how much of it longer runs could remove; when it is much smaller
-than the sem, the spread is the packings' own (their fabric), not noise.
-With K = 1 no spread is measured; the sampling error is then the only error
-and the tables say so (``error_kind``).
-
-With few packings the sem can come out below the sampling error of the
-mean by chance (two packings of nearly equal value); since the scatter
-contains the sampling noise, the error used in fits is the larger of the two.
+*Which error.*  The points are packing means with their two-level error
+(:mod:`analysis.two_level`): the error of the mean over all packings of a
+state point, from the between-packing variance and each packing's sampling
+error.  A mean over one packing carries an error only when the packing
+spread could be predicted from other sizes (``error_kind``); otherwise it
+has none and is left out of the fits.
 
 *The error of a standard deviation.*  For K values drawn from a normal
 population the sample sd has relative standard error ``1/sqrt(2 (K - 1))``
 (the ``sd_stderr`` of :func:`~analysis.packing_average.packing_mean_wide`);
 :func:`power_law` fits ``ln sd`` with it.
 
+*When a model fails.*  A fit describes its data when its chi^2 is not
+improbable, ``p >= P_MIN`` (:data:`P_MIN` = 0.01); every table says so in
+``describes_data``.  The Birge factor ``sqrt(chi2/dof)`` is applied to the
+errors (``*_stderr_scaled``) only up to chi2/dof = :data:`BIRGE_MAX` = 3,
+where scatter beyond the errors is plausibly an underestimate of them;
+above it the scaled error is NaN: the model does not describe the data and
+no rescaling makes its parameters a measurement.
+
 *Which extrapolation.*  Corrections in 1/N (bulk) and in 1/sqrt(N) (a
-boundary or fluctuation term) are both plausible for a periodic packing; with
-the same number of parameters the fit of lower chi2 is preferred, and both
-are returned so that a reader sees how much the limit depends on the choice.
-The errors of ``y_inf`` are also given scaled by ``sqrt(max(1, chi2/dof))``.
+boundary or fluctuation term) are both plausible for a periodic packing
+and have the same number of parameters.  Both are returned; the difference
+of their limits, ``forms_spread``, is the systematic error of the
+extrapolation, and one form is ``chosen`` only when the data tell them
+apart: its chi2 is lower by at least :data:`DELTA_CHI2` = 4 (a likelihood
+ratio of e^2) and it describes the data.
 """
 
 from __future__ import annotations
@@ -56,7 +61,14 @@ import pandas as pd
 from ._common import add_params, as_float_array, linear_fit
 from .errors import FitError, InvalidInputError
 
-__all__ = ["EXTRAPOLATIONS", "power_law", "extrapolate", "fit_z_c"]
+__all__ = ["EXTRAPOLATIONS", "P_MIN", "BIRGE_MAX", "DELTA_CHI2", "power_law", "extrapolate", "fit_z_c"]
+
+#: A fit describes its data when the chi2 probability is at least this.
+P_MIN = 0.01
+#: Largest chi2/dof at which errors are scaled by the Birge factor; above it the scaled error is NaN.
+BIRGE_MAX = 3.0
+#: chi2 difference by which one extrapolation form must beat the other to be chosen.
+DELTA_CHI2 = 4.0
 
 #: Forms of the finite-size correction: name -> exponent p of ``y_inf + c N^-p``.
 EXTRAPOLATIONS = {"1/N": 1.0, "1/sqrt(N)": 0.5}
@@ -79,7 +91,15 @@ def _chi2_fields(fit) -> dict:
     from scipy.stats import chi2 as chi2_dist
 
     p = float(chi2_dist.sf(fit.chi2, fit.dof)) if fit.dof > 0 else np.nan
-    return dict(chi2=float(fit.chi2), dof=int(fit.dof), chi2_dof=float(fit.chi2_dof), p_value=p)
+    return dict(chi2=float(fit.chi2), dof=int(fit.dof), chi2_dof=float(fit.chi2_dof), p_value=p,
+                describes_data=bool(p >= P_MIN) if fit.dof > 0 else True)
+
+
+def _scaled(fit, i: int) -> float:
+    """Error of coefficient i times the Birge factor, NaN when chi2/dof > BIRGE_MAX (or no dof)."""
+    if fit.dof <= 0 or not fit.chi2_dof <= BIRGE_MAX:
+        return float("nan")
+    return float(fit.stderr[i] * np.sqrt(max(1.0, fit.chi2_dof)))
 
 
 def power_law(x, y, y_stderr, *, what: str = "power law") -> dict[str, float]:
@@ -95,7 +115,8 @@ def power_law(x, y, y_stderr, *, what: str = "power law") -> dict[str, float]:
     -------
     dict
         ``A, A_stderr, b, b_stderr, b_stderr_scaled`` (by ``sqrt(max(1,
-        chi2/dof))``), ``chi2, dof, chi2_dof, p_value, n_points``.
+        chi2/dof))``, NaN above chi2/dof = :data:`BIRGE_MAX`), ``chi2, dof,
+        chi2_dof, p_value, describes_data, n_points``.
 
     Examples
     --------
@@ -113,12 +134,12 @@ def power_law(x, y, y_stderr, *, what: str = "power law") -> dict[str, float]:
     lnA, b = fit.coef
     se = fit.stderr
     return dict(A=float(np.exp(lnA)), A_stderr=float(np.exp(lnA) * se[0]), b=float(b), b_stderr=float(se[1]),
-                b_stderr_scaled=float(fit.stderr_scaled[1]), **_chi2_fields(fit), n_points=int(x.size))
+                b_stderr_scaled=_scaled(fit, 1), **_chi2_fields(fit), n_points=int(x.size))
 
 
 def extrapolate(N, y, y_stderr, *, forms: Sequence[str] = tuple(EXTRAPOLATIONS),
                 params: Mapping[str, Any] | None = None) -> pd.DataFrame:
-    r"""``y(N) = y_inf + c N^-p`` for each correction form, the better one marked.
+    r"""``y(N) = y_inf + c N^-p`` for each correction form, with the spread of the forms as a systematic.
 
     Parameters
     ----------
@@ -134,10 +155,14 @@ def extrapolate(N, y, y_stderr, *, forms: Sequence[str] = tuple(EXTRAPOLATIONS),
     Returns
     -------
     DataFrame
-        One row per form: ``form, y_inf, y_inf_stderr, y_inf_stderr_scaled, c,
-        c_stderr, chi2, dof, chi2_dof, p_value, n_points, chosen`` (True for
-        the form of lowest chi2 when every form has dof >= 1; no row is chosen
-        otherwise).
+        One row per form: ``form, y_inf, y_inf_stderr, y_inf_stderr_scaled``
+        (Birge-scaled, NaN above chi2/dof = :data:`BIRGE_MAX`), ``c,
+        c_stderr, chi2, dof, chi2_dof, p_value, describes_data, n_points``,
+        ``forms_spread`` (max - min of ``y_inf`` over the forms: the
+        systematic error of the extrapolation) and ``chosen`` (True for the
+        form whose chi2 is lower than every other's by :data:`DELTA_CHI2`
+        and which describes the data; no row is chosen when the data do not
+        tell the forms apart, or when a form has dof < 1).
 
     Raises
     ------
@@ -149,8 +174,8 @@ def extrapolate(N, y, y_stderr, *, forms: Sequence[str] = tuple(EXTRAPOLATIONS),
     >>> import numpy as np
     >>> N = np.array([256.0, 512.0, 1024.0, 2048.0])
     >>> t = extrapolate(N, 0.9 + 2.0 / N, np.full(4, 1e-4))
-    >>> t[["form", "chosen"]].values.tolist()
-    [['1/N', True], ['1/sqrt(N)', False]]
+    >>> t[["form", "chosen", "describes_data"]].values.tolist()
+    [['1/N', True, True], ['1/sqrt(N)', False, False]]
     >>> round(float(t["y_inf"].iloc[0]), 8)
     0.9
     """
@@ -165,13 +190,17 @@ def extrapolate(N, y, y_stderr, *, forms: Sequence[str] = tuple(EXTRAPOLATIONS),
         X = np.column_stack([np.ones_like(x), x ** -EXTRAPOLATIONS[form]])
         fit = linear_fit(X, yv, s, what=f"extrapolation in {form}")
         rows.append(dict(form=form, y_inf=float(fit.coef[0]), y_inf_stderr=float(fit.stderr[0]),
-                         y_inf_stderr_scaled=float(fit.stderr_scaled[0]) if fit.dof > 0 else np.nan,
+                         y_inf_stderr_scaled=_scaled(fit, 0),
                          c=float(fit.coef[1]), c_stderr=float(fit.stderr[1]), **_chi2_fields(fit),
                          n_points=int(x.size)))
     t = pd.DataFrame(rows)
+    t["forms_spread"] = float(t["y_inf"].max() - t["y_inf"].min())
     t["chosen"] = False
     if (t["dof"] >= 1).all():
-        t.loc[int(t["chi2"].idxmin()), "chosen"] = True
+        best = int(t["chi2"].idxmin())
+        others = t["chi2"].drop(index=best)
+        if t.loc[best, "describes_data"] and (others.empty or (others - t.loc[best, "chi2"] >= DELTA_CHI2).all()):
+            t.loc[best, "chosen"] = True
     return add_params(t, params)
 
 
@@ -198,7 +227,8 @@ def fit_z_c(z, y, y_stderr, *, law: str, N=None, params: Mapping[str, Any] | Non
     -------
     DataFrame
         Two rows, ``z_c_free`` False (z_c = 4 fixed) and True: ``law, A,
-        A_stderr, z_c, z_c_stderr, chi2, dof, chi2_dof, p_value, n_points``.
+        A_stderr, z_c, z_c_stderr, chi2, dof, chi2_dof, p_value,
+        describes_data, n_points``.
 
     Examples
     --------

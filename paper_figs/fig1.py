@@ -14,7 +14,7 @@ back with :func:`yielding.read_networks`.
 Beyond the paper: with extra packings (``config.spread_packings``) the exact
 tau_m of (a) is the mean over the build's own and the extra packings, drawn
 with the packing sd; with ``config.sample_packings`` = K_s > 1 the ellipse-fit
-tau_m is the mean over the K_s sampled packings, with the sem over packings
+tau_m is the mean over the K_s sampled packings, with its two-level error
 (:func:`tau_m_tables`).  ``config.single_packing`` draws the build's own
 packing only.
 
@@ -207,8 +207,8 @@ def _panel_a_note(config, per, single: bool) -> str:
         return (f"Panel (a) draws the build's own packing of each z ({why}): its exact tau_m (LP) and "
                 "the ellipse-fit tau_m with the fit's sampling error; a_tau_m_packings and a_tau_m_mean "
                 "hold every packing and the packing means.")
-    fit = ("the ellipse-fit tau_m (circles): the mean over the K_s = {K} sampled packings with the sem "
-           "over packings as error bar (spread and sampling noise)" if K > 1 else
+    fit = ("the ellipse-fit tau_m (circles): the mean over the K_s = {K} sampled packings with the "
+           "two-level error of the mean as error bar (packing spread and sampling noise)" if K > 1 else
            "the ellipse-fit tau_m (circles): one sampled packing per z (K_s = 1; --packings K for more), "
            "error bar its sampling error alone, the packing spread not measured").format(K=K)
     return (f"Panel (a): the boundary (dashed line, grey region) is the packing mean of the exact tau_m "
@@ -305,7 +305,7 @@ def _draw_plane(ax, res):
         zf = dict(zip(zm["z_target"], zm["mean"]))
         fz, f, fe = np.array([zf[q] for q in fit["z_target"]]), fit["mean"], fit["mean_error"]
         K = int(fit["K"].max())
-        lab = f", mean of {K} packings $\\pm$ sem" if K > 1 else ""
+        lab = f", mean of {K} packings (two-level error)" if K > 1 else ""
     ax.fill_between(np.r_[4.0, z], 0, np.r_[0.0, t], color="0.85", label="force networks exist")
     ax.plot(np.r_[4.0, z], np.r_[0.0, t], "k--", label=r"$\tau_m$ exact (LP)")
     ax.errorbar(fz, f, yerr=fe, fmt="o", mfc="none", color="C0", capsize=2,

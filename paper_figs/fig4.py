@@ -34,7 +34,7 @@ With ``config.sample_packings`` = K_s > 1 the sweep of panel (a) is sampled on
 K_s packings per z (:meth:`~paper_figs.run.config.RunConfig.sample_seeds`: the
 build's own and the first extra ones) and drawn as the packing mean at each
 tau / tau_m (:func:`analysis.packing_mean`), with
-the sem over packings as error bar; ``a_L_of_tau`` and ``a_ellipse_fits``
+the two-level error of the mean as error bar; ``a_L_of_tau`` and ``a_ellipse_fits``
 hold every packing (column ``seed``), ``a_L_of_tau_mean`` and
 ``a_ellipse_fits_mean`` the means.  Panels (c, d, e) use the build's own
 packing; ``config.single_packing`` draws (a) from it too.

@@ -10,9 +10,15 @@ From the per-(N, z) packing means of :func:`paper_figs.finite_size.summarise`:
 * ``z_c``: ``tau_m = A 2(z - z_c)/z`` and ``L_m = A sqrt(N (z - z_c))`` per N,
   z_c free and fixed at 4 (:func:`analysis.finite_size.fit_z_c`).
 
-Only means whose error includes the packing spread (K >= 2) enter the fits: a
-single packing's sampling error says nothing of the spread between packings
-and would weigh its point far beyond its worth.
+Every point of a fit is a packing mean with its two-level error (between
+packings and sampling, :mod:`analysis.two_level`).  A mean over one packing
+enters only when its packing spread is predicted from the other sizes
+(``sd ~ N^b``, ``error_kind``): a single packing's sampling error says
+nothing of the spread between packings and would weigh its point far beyond
+its worth.  A fit that does not describe its data (chi2 probability below
+0.01) says so (``describes_data``); no error is Birge-scaled above
+chi2/dof = 3; both extrapolation forms are kept, with their difference as
+the systematic error of the limit.
 
 The figure (:func:`layout`, :func:`draw`): (a) ``tau_m / (2(z-4)/z)`` and (b) ``L_m / sqrt(N(z-4))`` against
 ``N^-p`` (p of the chosen form) with the extrapolations, (c) ``sd(tau_m)``
@@ -35,11 +41,15 @@ LABELS = {"tau_m_ratio": r"$\tau_m / (2(z-4)/z)$", "L_m_ratio": r"$L_m / \sqrt{N
           "tau_m_fit_ratio": r"ellipse $\tau_m / (2(z-4)/z)$"}
 
 
+#: ``error_kind`` of a mean whose error includes the packing spread (measured or predicted from other N).
+WITH_SPREAD = ("packings", "1 packing, spread from other N")
+
+
 def _usable(by, q):
-    """Rows of ``by`` where the mean of q has an error that includes the packing spread."""
+    """Rows of ``by`` where the mean of q has a two-level error (the packing spread measured or predicted)."""
     import numpy as np
 
-    m = (by[f"{q}_K"] >= 2) & np.isfinite(by[f"{q}_error"]) & (by[f"{q}_error"] > 0)
+    m = by[f"{q}_error_kind"].isin(WITH_SPREAD) & np.isfinite(by[f"{q}_error"]) & (by[f"{q}_error"] > 0)
     return by[m]
 
 
@@ -58,14 +68,20 @@ def _sd_law(by, notes):
         except FitError as e:
             notes.append(f"sd(tau_m) against N at z = {z:g}: no fit ({e})")
     t = pd.DataFrame(rows)
-    if len(t) >= 1 and np.all(np.isfinite(t["b_stderr"])):
-        w = 1.0 / t["b_stderr_scaled"].to_numpy() ** 2
-        b = float(np.sum(w * t["b"]) / np.sum(w))
-        chi2 = float(np.sum(w * (t["b"] - b) ** 2))
+    use = t[np.isfinite(t["b_stderr_scaled"])] if len(t) else t
+    if len(t) > len(use):
+        notes.append("sd(tau_m) ~ N^b does not describe the packing spread at z = "
+                     + ", ".join(f"{z:g}" for z in t.loc[~np.isfinite(t["b_stderr_scaled"]), "z_target"])
+                     + " (chi2/dof > 3): left out of the mean of b")
+    if len(use) >= 1:
+        w = 1.0 / use["b_stderr_scaled"].to_numpy() ** 2
+        b = float(np.sum(w * use["b"]) / np.sum(w))
+        chi2 = float(np.sum(w * (use["b"] - b) ** 2))
         t = pd.concat([t, pd.DataFrame([dict(z_target=np.nan, b=b, b_stderr=float(1 / np.sqrt(np.sum(w))),
-                                             chi2=chi2, dof=len(t) - 1, n_points=int(t["n_points"].sum()),
+                                             chi2=chi2, dof=len(use) - 1, n_points=int(use["n_points"].sum()),
                                              combined=True)])], ignore_index=True)
-        t["combined"] = t["combined"].fillna(False).astype(bool)
+    if len(t):
+        t["combined"] = t.get("combined", pd.Series(False, index=t.index)).fillna(False).astype(bool)
     return t
 
 
@@ -143,18 +159,20 @@ def _draw_ratio(ax, by, ex, q, col):
         if g.empty:
             continue
         x = g["N"].to_numpy(float) ** -p
-        err = np.where(g[f"{q}_K"] >= 2, g[f"{q}_error"], np.nan)
+        err = np.where(g[f"{q}_error_kind"].isin(WITH_SPREAD), g[f"{q}_error"], np.nan)
         lab = rf"$z \approx {g['z_mean'].mean():.2f}$"
         ax.errorbar(x, g[f"{q}_mean"], yerr=err, fmt="o", ms=4, color=col[z], capsize=2, label=lab)
-        one = g[f"{q}_K"] < 2
+        one = (g[f"{q}_K"] < 2).to_numpy()
         ax.plot(x[one], g[f"{q}_mean"][one], "o", ms=6, mfc="white", color=col[z])
         e = ex[(ex["quantity"] == q) & (ex["z_target"] == z) & (ex["form"] == _form_of(p))] if len(ex) else ex
         if len(e):
             r = e.iloc[0]
             xs = np.linspace(0.0, x.max() * 1.05, 50)
             ax.plot(xs, r.y_inf + r.c * xs, "-", lw=0.8, color=col[z])
-            ax.errorbar([0.0], [r.y_inf], yerr=[r.y_inf_stderr_scaled if np.isfinite(r.y_inf_stderr_scaled)
-                                                 else r.y_inf_stderr], fmt="s", ms=5, color=col[z], capsize=2)
+            # the limit with its statistical error (Birge-scaled) and the spread of the two forms
+            stat = r.y_inf_stderr_scaled if np.isfinite(r.y_inf_stderr_scaled) else np.nan
+            ax.errorbar([0.0], [r.y_inf], yerr=[np.hypot(stat, r.forms_spread)], fmt="s", ms=5,
+                        mfc=col[z] if r.describes_data else "white", color=col[z], capsize=2)
     from matplotlib.ticker import MaxNLocator
 
     ax.xaxis.set_major_locator(MaxNLocator(5))
@@ -238,8 +256,9 @@ def draw(study, axes: dict) -> None:
     _draw_tau_z(axes["d"], by, t["z_c"])
     for tag in "abcd":
         axes[tag].set_title(f"({tag})", loc="left", fontsize=9)
-    axes["a"].figure.suptitle("Finite-size scaling over packing ensembles: means over packings with their sem "
-                              "(hollow: one packing, no spread; squares: N -> infinity)", fontsize=9)
+    axes["a"].figure.suptitle("Finite-size scaling over packing ensembles: packing means with their two-level "
+                              "error (hollow: one packing; squares: N -> infinity with the spread of the two "
+                              "forms, hollow where the form does not describe the data)", fontsize=9)
 
 
 # --------------------------------------------------------------------------- report
@@ -249,13 +268,18 @@ def closing_table(by):
     rows = []
     for r in by.sort_values(["z_target", "N"]).itertuples():
         L = "—" if r.L_m_ratio_K == 0 else _pm(r.L_m_ratio_mean, r.L_m_ratio_error,
-                                              "" if r.L_m_ratio_K >= 2 else " (sampling only)")
+                                              _KIND_MARK.get(r.L_m_ratio_error_kind, ""))
         ell = "—" if not (r.ellipse_dof > 0) else f"{r.ellipse_chi2_dof:.2f} ({int(r.ellipse_dof)} dof)"
         rows.append(f"| {r.N} | {r.z_mean:.3f} | {r.K} | {r.K_s} | {_pm(r.tau_m_ratio_mean, r.tau_m_ratio_error)} "
                     f"| {L} | {r.tau_m_exact_sd:.4f} | {ell} |")
-    head = ("| N | z (reached) | K | K_s | tau_m/(2(z-4)/z) mean ± sem | L_m/sqrt(N(z-4)) mean ± sem "
+    head = ("| N | z (reached) | K | K_s | tau_m/(2(z-4)/z) mean ± error | L_m/sqrt(N(z-4)) mean ± error "
             "| sd(tau_m) | ellipse chi2/dof |\n|---|---|---|---|---|---|---|---|")
     return head + "\n" + "\n".join(rows)
+
+
+#: Marks of the closing table for a mean over one packing.
+_KIND_MARK = {"1 packing, spread from other N": " (1 packing, spread from N^b)",
+              "1 packing, error unknown": " (1 packing, error unknown)"}
 
 
 def _pm(v, e, tail="") -> str:
@@ -270,21 +294,25 @@ def _pm(v, e, tail="") -> str:
 def _extrapolation_md(ex) -> str:
     if ex.empty:
         return "No extrapolation could be made (fewer than two sizes with K >= 2)."
-    lines = ["| quantity | z | form | N -> inf | chi2/dof | p | chosen |", "|---|---|---|---|---|---|---|"]
+    lines = ["| quantity | z | form | N -> inf ± stat | spread of forms | chi2/dof | p | describes the data "
+             "| chosen |", "|---|---|---|---|---|---|---|---|---|"]
     for r in ex.itertuples():
-        e = r.y_inf_stderr_scaled if math.isfinite(r.y_inf_stderr_scaled) else r.y_inf_stderr
-        lines.append(f"| {r.quantity} | {r.z_target:g} | {r.form} | {_pm(r.y_inf, e)} | {r.chi2_dof:.2f} "
-                     f"| {r.p_value:.3g} | {'yes' if r.chosen else ''} |")
+        stat = (_pm(r.y_inf, r.y_inf_stderr_scaled) if math.isfinite(r.y_inf_stderr_scaled)
+                else f"{r.y_inf:.4f} (no error: the model fails)")
+        lines.append(f"| {r.quantity} | {r.z_target:g} | {r.form} | {stat} | {r.forms_spread:.4f} "
+                     f"| {r.chi2_dof:.2f} | {r.p_value:.3g} | {'yes' if r.describes_data else '**no**'} "
+                     f"| {'yes' if r.chosen else ''} |")
     return "\n".join(lines)
 
 
 def _zc_md(zc) -> str:
     if zc.empty:
         return "No z_c fit could be made."
-    lines = ["| law | N | z_c | A | chi2/dof |", "|---|---|---|---|---|"]
+    lines = ["| law | N | z_c | A | chi2/dof | describes the data |", "|---|---|---|---|---|---|"]
     for r in zc.itertuples():
         z = _pm(r.z_c, r.z_c_stderr) if r.z_c_free else "4 (fixed)"
-        lines.append(f"| {r.law} | {r.N} | {z} | {_pm(r.A, r.A_stderr)} | {r.chi2_dof:.2f} |")
+        lines.append(f"| {r.law} | {r.N} | {z} | {_pm(r.A, r.A_stderr)} | {r.chi2_dof:.2f} "
+                     f"| {'yes' if r.describes_data else '**no**'} |")
     return "\n".join(lines)
 
 
@@ -310,16 +338,20 @@ def report_markdown(study, command: str = "") -> str:
         f"K = {', '.join(map(str, s.K_list()))} packings per (N, z) (exact interval by LP), "
         f"K_s = {', '.join(map(str, s.Ks_list()))} of them sampled at tau/tau_m = "
         f"{', '.join(f'{f:g}' for f in s.tau_fractions)} (N <= {s.ellipse_max_N}; tau = 0 only above).", "",
-        "Errors: `mean ± sem` is the mean over packings and its standard error from the packings' "
-        "scatter, which includes each packing's sampling noise; `(sampling only)` marks a mean over "
-        "one packing, whose error is its sampling error and says nothing of the packing spread. "
-        "`by_N_z.csv` gives both errors apart (`*_sem`, `*_sampling_stderr`). z is the reached "
-        "coordination of the non-rattler network and N the number of its grains.", "",
+        "Errors: `mean ± error` is the two-level mean over packings and the error of the mean over all "
+        "packings of that (N, z), from the between-packing variance (REML) and each packing's sampling "
+        "error (Hartung-Knapp). A mean over one packing is marked: its error is its sampling error "
+        "with a packing spread predicted by sd ~ N^b from the other sizes, or unknown. `by_N_z.csv` "
+        "gives the parts apart (`*_between_sd` with its interval, `*_sem`, `*_sampling_stderr`). z is "
+        "the reached coordination of the non-rattler network and N the number of its grains.", "",
         "## Per (N, z)", "", closing_table(by), "",
         "## Packing-to-packing spread of tau_m against N", "", _sd_md(study.tables["sd_tau_m_law"]), "",
         "## Prefactors extrapolated to N -> infinity", "",
-        "y(N) = y_inf + c N^-p with p = 1 and p = 1/2; errors scaled by sqrt(max(1, chi2/dof)); "
-        "the form of lower chi2 is marked.", "", _extrapolation_md(study.tables["extrapolation"]), "",
+        "y(N) = y_inf + c N^-p with p = 1 and p = 1/2. The statistical error is scaled by "
+        "sqrt(max(1, chi2/dof)) up to chi2/dof = 3 and withheld above (the model fails); a form "
+        "describes the data when p >= 0.01; the spread of the two forms' limits is the systematic error "
+        "of the extrapolation; a form is chosen only when its chi2 is lower by 4 or more and it "
+        "describes the data.", "", _extrapolation_md(study.tables["extrapolation"]), "",
         "## z_c free and fixed at 4", "", _zc_md(study.tables["z_c"]), "",
         "## Cost", "",
         f"{c['packings']} packings, {c['ensembles']} ensembles ({c['computed']} tasks computed, the rest "

@@ -475,7 +475,7 @@ def _claims_fourier(t3, N) -> list:
 
 def _b2_claim_rows(t3):
     """``(b_2 rows with tau, b2, b2_stderr, converged; what they are)``: the packing means of
-    ``cd_b2_mean`` (error: sem over packings) when Fig. 3 was sampled on several packings, else
+    ``cd_b2_mean`` (two-level error) when Fig. 3 was sampled on several packings, else
     the one packing's rows of ``cd_b2``."""
     import pandas as pd
 
@@ -487,7 +487,7 @@ def _b2_claim_rows(t3):
     rows = pd.DataFrame(dict(z_target=b["z_target"].to_numpy(), b2=b["mean"].to_numpy(),
                              b2_stderr=b["mean_error"].to_numpy(), converged=b["converged"].to_numpy(),
                              tau=[tau[(z, t)] for z, t in zip(b["z_target"], b["tau_target"])]))
-    return rows, f", mean of {int(m['K'].max())} packings per z (error: sem over packings)"
+    return rows, f", mean of {int(m['K'].max())} packings per z (two-level error)"
 
 
 def _claims_bound(t4, N) -> list:

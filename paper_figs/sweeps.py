@@ -78,9 +78,11 @@ def spread_packings_table(config, data):
 def bar_note(K: int, what: str) -> str:
     """The report's sentence on the error bar of a packing mean over ``K`` packings."""
     if K > 1:
-        return (f"{what}: the mean over K_s = {K} packings per z; error bar: the sem over packings "
-                "(packing sd / sqrt(K_s)), which holds the packing-to-packing spread and the sampling "
-                "noise of each packing; sampling_stderr (sqrt(sum se_i^2) / K_s) is the sampling error "
-                "alone.")
-    return (f"{what}: one packing per z (K_s = 1; --packings K for more): the error bar is the sampling "
-            "error alone; the packing-to-packing spread is not measured.")
+        return (f"{what}: the mean over K_s = {K} packings per z; error bar: the two-level error of the "
+                "mean (between-packing variance by REML and each packing's sampling error, "
+                "Hartung-Knapp), which is the error of the mean over all packings at that z; "
+                "between_sd is the packings' own spread, sampling_stderr (sqrt(sum se_i^2) / K_s) the "
+                "sampling error alone.")
+    return (f"{what}: one packing per z (K_s = 1; --packings K for more): the packing-to-packing spread "
+            "is not measured, so the error of the mean is unknown and no error bar is drawn; the "
+            "packing's own sampling error is in the per-packing table.")

@@ -8,8 +8,9 @@ import pandas as pd
 import pytest
 
 from analysis.errors import FitError, InvalidInputError
-from analysis.finite_size import extrapolate, fit_z_c, power_law
+from analysis.finite_size import BIRGE_MAX, DELTA_CHI2, extrapolate, fit_z_c, power_law
 from analysis.packing_average import packing_mean_wide
+from analysis.two_level import two_level
 from paper_figs.errors import ConfigError
 
 
@@ -20,18 +21,23 @@ def test_packing_mean_wide_by_hand_and_the_single_packing_case():
                             x_stderr=[0.3, 0.4, 0.0, 0.2], y=[1.0, np.nan, 3.0, np.nan]))
     t = packing_mean_wide(per, ["x", "y"]).set_index("N")
     r = t.loc[64]
-    assert r.x_K == 3 and r.x_mean == pytest.approx(7 / 3)
+    assert r.x_K == 3
     sd = np.std([1.0, 2.0, 4.0], ddof=1)
     assert r.x_sd == pytest.approx(sd) and r.x_sem == pytest.approx(sd / np.sqrt(3))
     assert r.x_sd_stderr == pytest.approx(sd / 2.0)
     assert r.x_sampling_stderr == pytest.approx(0.5 / 3)
-    assert r.x_error == pytest.approx(r.x_sem) and r.x_error_kind == "packings"
+    two = two_level([1.0, 2.0, 4.0], [0.3, 0.4, 0.0])
+    assert r.x_mean == pytest.approx(two.mean) and r.x_error == pytest.approx(two.mean_stderr)
+    assert r.x_between_sd == pytest.approx(two.between_sd) and r.x_error_kind == "packings"
     close = packing_mean_wide(pd.DataFrame(dict(N=64, z_target=5.0, seed=[1, 2], x=[1.0, 1.0 + 1e-6],
                                                 x_stderr=0.1)), ["x"])
-    assert close.x_error.item() == pytest.approx(0.1 / np.sqrt(2))    # never below the sampling error
+    assert close.x_error.item() == pytest.approx(0.5e-6)       # HKSJ: the scatter, sd / sqrt(K)
     assert r.y_K == 2 and r.y_mean == 2.0                     # the nan row is not measured: left out
     one = t.loc[128]
-    assert one.x_K == 1 and one.x_error == pytest.approx(0.2) and one.x_error_kind == "sampling only"
+    # one packing at N = 128: the spread of N = 64 scaled by b = -1/2 (one other size), with its error
+    assert one.x_K == 1 and one.x_error_kind == "1 packing, spread from other N"
+    assert one.x_between_sd == pytest.approx(two.between_sd * 2 ** -0.5)
+    assert one.x_error == pytest.approx(np.hypot(0.2, two.between_sd * 2 ** -0.5))
     assert one.y_K == 0 and one.y_error_kind == "not measured"
     with pytest.raises(InvalidInputError, match="no column 'w'"):
         packing_mean_wide(per, ["w"])
@@ -72,6 +78,32 @@ def test_extrapolation_recovers_the_limit_and_prefers_the_true_form():
         extrapolate(N, N, N, forms=("1/N^2",))
     with pytest.raises(FitError, match="1 point"):
         extrapolate(N[:2], [1.0, np.nan], [0.01, 0.01])
+
+
+def test_a_wrong_model_is_reported_not_rescaled_and_forms_not_told_apart_are_not_chosen():
+    N = np.array([256.0, 512.0, 1024.0, 2048.0, 4096.0])
+    # a limit with a bump no correction form describes: chi2/dof >> 3 in both forms
+    y = 0.9 + 2.0 / N + np.array([0.0, 0.01, -0.01, 0.01, 0.0])
+    t = extrapolate(N, y, np.full(5, 1e-3)).set_index("form")
+    assert (t["chi2_dof"] > BIRGE_MAX).all() and not t["describes_data"].any()
+    assert t["y_inf_stderr_scaled"].isna().all() and np.isfinite(t["y_inf_stderr"]).all()
+    assert not t["chosen"].any()
+    assert t["forms_spread"].iloc[0] == pytest.approx(abs(t.loc["1/N", "y_inf"] - t.loc["1/sqrt(N)", "y_inf"]))
+    # errors so large that both forms fit: chi2 differ by < 4, no form is chosen, the spread is kept
+    loose = extrapolate(N, 0.9 + 2.0 / N, np.full(5, 0.05)).set_index("form")
+    assert loose["describes_data"].all() and not loose["chosen"].any()
+    assert abs(loose.loc["1/N", "chi2"] - loose.loc["1/sqrt(N)", "chi2"]) < DELTA_CHI2
+    assert loose["forms_spread"].iloc[0] > 0
+    # a moderate excess (1 < chi2/dof <= 3) is Birge-scaled
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        yy = 1.0 + 3.0 * N ** -0.5 + 1.6e-3 * rng.standard_normal(5)
+        fit = extrapolate(N, yy, np.full(5, 1e-3), forms=("1/sqrt(N)",)).iloc[0]
+        if 1.0 < fit["chi2_dof"] <= BIRGE_MAX:
+            assert fit["y_inf_stderr_scaled"] == pytest.approx(fit["y_inf_stderr"] * np.sqrt(fit["chi2_dof"]))
+            break
+    else:
+        pytest.fail("no draw with 1 < chi2/dof <= 3")
 
 
 def test_z_c_of_both_laws_from_exact_and_noisy_points():
@@ -125,7 +157,8 @@ def test_the_study_tables_are_the_means_of_their_packings(tiny_study):
         assert r.tau_m_ratio_mean == pytest.approx(g["tau_m_ratio"].mean())
         assert r.tau_m_exact_sem == pytest.approx(g["tau_m_exact"].std(ddof=1) / np.sqrt(3))
         s = g[g["sampled"]]
-        assert r.L_m_ratio_mean == pytest.approx(s["L_m_ratio"].mean())
+        two = two_level(s["L_m_ratio"], s["L_m_ratio_stderr"])
+        assert r.L_m_ratio_mean == pytest.approx(two.mean) and r.L_m_ratio_error == pytest.approx(two.mean_stderr)
         assert r.L_m_ratio_sampling_stderr == pytest.approx(np.sqrt((s["L_m_ratio_stderr"] ** 2).sum()) / 2)
     # each ratio uses the packing's own reached z and non-rattler count
     p = per.iloc[0]
@@ -155,7 +188,7 @@ def test_the_study_writes_its_report_figure_and_tables(tiny_study, tmp_path):
     assert {"scaling.png", "scaling_report.md", "by_N_z.csv", "packings.csv", "extrapolation.csv",
             "sd_tau_m_law.csv", "z_c.csv"} <= names
     md = (tmp_path / "scaling_report.md").read_text()
-    assert "| N | z (reached) | K | K_s |" in md and "mean ± sem" in md
+    assert "| N | z (reached) | K | K_s |" in md and "mean ± error" in md and "describes the data" in md
     assert len(pd.read_csv(tmp_path / "by_N_z.csv")) == 2
     # the per-packing table is the primary data: the rest follows from it alone
     again = fs.replot(tmp_path)

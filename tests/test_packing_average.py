@@ -8,7 +8,9 @@ import pandas as pd
 import pytest
 
 from analysis.errors import InvalidInputError
-from analysis.packing_average import BAR_SAMPLING, BAR_SEM, mean_rows, packing_mean
+from analysis.packing_average import (BAR_FROM_SIZES, BAR_POOLED, BAR_TWO_LEVEL, BAR_UNCONVERGED, BAR_UNKNOWN,
+                                      mean_rows, packing_mean)
+from analysis.two_level import two_level
 from paper_figs import cli, fig1, fig3, fig4
 from paper_figs.sweeps import bar_note
 from paper_figs.run.cache import Cache
@@ -25,17 +27,48 @@ def test_packing_mean_against_hand_worked_values():
                           x_stderr=[0.1, 0.2, 0.2, 0.5], ok=[True, True, True, True]))
     m = packing_mean(d, "x", by=("z",), ok="ok")
     a, b = m.iloc[0], m.iloc[1]
-    # z = 5: mean 7/3, sample variance ((4/3)^2 + (1/3)^2 + (5/3)^2) / 2 = 7/3
-    assert a["mean"] == pytest.approx(7 / 3, rel=1e-14) and a["K"] == 3
-    assert a["sd"] == pytest.approx(np.sqrt(7 / 3), rel=1e-14)
+    # z = 5: sample variance ((4/3)^2 + (1/3)^2 + (5/3)^2) / 2 = 7/3 (descriptive columns)
+    assert a["K"] == 3 and a["sd"] == pytest.approx(np.sqrt(7 / 3), rel=1e-14)
     assert a["sem"] == pytest.approx(np.sqrt(7 / 3) / np.sqrt(3), rel=1e-14)
     assert a["sampling_stderr"] == pytest.approx(np.sqrt(0.01 + 0.04 + 0.04) / 3, rel=1e-14)
-    assert a["mean_error"] == a["sem"] and a["mean_error_is"] == BAR_SEM and a["converged"]
-    assert a["seeds"] == "0 3 9"
-    # one packing: no spread, the error of the mean is its sampling error
-    assert b["K"] == 1 and np.isnan(b["sd"]) and np.isnan(b["sem"])
-    assert b["mean"] == 7.0 and b["sampling_stderr"] == 0.5 and b["mean_error"] == 0.5
-    assert b["mean_error_is"] == BAR_SAMPLING
+    # the mean and its error are the two-level estimate's
+    r = two_level([1.0, 2.0, 4.0], [0.1, 0.2, 0.2])
+    v = 1.0 / (np.array([0.01, 0.04, 0.04]) + r.tau2)
+    assert a["mean"] == pytest.approx(np.sum(v * [1.0, 2.0, 4.0]) / np.sum(v), rel=1e-12)
+    assert a["mean_error"] == pytest.approx(r.mean_stderr, rel=1e-14)
+    assert a["between_sd"] == pytest.approx(r.between_sd) and a["between_sd_lo"] < a["between_sd"] < \
+        a["between_sd_hi"]
+    assert a["mean_lo"] < a["mean"] < a["mean_hi"]
+    assert a["mean_error_is"] == BAR_TWO_LEVEL and a["converged"] and a["seeds"] == "0 3 9"
+    # one packing and nothing to predict its spread from: the error is unknown, not the sampling error
+    assert b["K"] == 1 and np.isnan(b["sd"]) and np.isnan(b["sem"]) and np.isnan(b["mean_error"])
+    assert b["mean"] == 7.0 and b["sampling_stderr"] == 0.5 and b["mean_error_is"] == BAR_UNKNOWN
+
+
+def test_one_packing_takes_its_spread_from_other_sizes_or_a_pooled_key():
+    rng = np.random.default_rng(5)
+    rows = []
+    for N, K in ((64, 6), (256, 6), (1024, 1)):
+        for k in range(K):
+            rows.append(dict(N=N, z=5.0, seed=k, x=1.0 + 0.8 * N ** -0.5 * rng.standard_normal(),
+                             x_stderr=1e-4))
+    d = pd.DataFrame(rows)
+    m = packing_mean(d, "x", by=("N", "z"), size="N").set_index("N")
+    f = np.polyfit(np.log([64, 256]), np.log(m.loc[[64, 256], "between_sd"]), 1)   # two points: exact
+    pred = np.exp(np.polyval(f, np.log(1024)))
+    one = m.loc[1024]
+    assert one["mean_error_is"].startswith(BAR_FROM_SIZES) and "N = 64 256" in one["mean_error_is"]
+    assert one["between_sd"] == pytest.approx(pred, rel=1e-9)
+    assert one["mean_error"] == pytest.approx(np.hypot(1e-4, pred), rel=1e-9)
+    # pooled over tau at one z: variance weighted by K - 1
+    p = pd.DataFrame(dict(z=5.0, t=[0.1, 0.1, 0.1, 0.5, 0.5, 0.9], seed=[0, 1, 2, 0, 1, 0],
+                          x=[1.0, 1.2, 0.9, 2.0, 2.3, 3.0], x_stderr=0.0))
+    q = packing_mean(p, "x", by=("z", "t"), borrow="t").set_index("t")
+    tau2 = (2 * np.var([1.0, 1.2, 0.9], ddof=1) + 1 * np.var([2.0, 2.3], ddof=1)) / 3
+    assert q.loc[0.9, "mean_error_is"] == BAR_POOLED + " t = 0.1 0.5"
+    assert q.loc[0.9, "mean_error"] == pytest.approx(np.sqrt(tau2), rel=1e-12)
+    with pytest.raises(InvalidInputError, match="borrow='w'"):
+        packing_mean(p, "x", by=("z", "t"), borrow="w")
 
 
 def test_packing_mean_of_an_unconverged_packing_has_no_error_and_exact_values_none_from_sampling():
@@ -44,6 +77,7 @@ def test_packing_mean_of_an_unconverged_packing_has_no_error_and_exact_values_no
     m = packing_mean(d, ["x", "t"], by=("z",), ok="ok", stderr={"t": None})
     x, t = mean_rows(m, "x").iloc[0], mean_rows(m, "t").iloc[0]
     assert not x["converged"] and x["mean_error"] == np.inf and x["sampling_stderr"] == np.inf
+    assert x["mean_error_is"] == BAR_UNCONVERGED
     assert x["sem"] == pytest.approx(1.0, rel=1e-14)        # the spread is still measured
     assert t["sampling_stderr"] == 0.0 and t["sd"] == pytest.approx(np.std([0.2, 0.3], ddof=1))
     assert not t["converged"]                                # a packing's run did not converge
@@ -173,16 +207,18 @@ def _check_mean(mean, per, by, value, se=None, ok="converged"):
             g = g[np.isclose(g[c], r[c])] if g[c].dtype.kind == "f" else g[g[c] == r[c]]
         x = g[value].to_numpy(float)
         assert len(x) == r["K"] == 2 and sorted(g["seed"]) == sorted(int(s) for s in r["seeds"].split())
-        assert r["mean"] == pytest.approx(x.mean(), rel=1e-13, abs=1e-15)
         assert r["sd"] == pytest.approx(np.std(x, ddof=1), rel=1e-12, abs=1e-15)
         assert r["sem"] == pytest.approx(np.std(x, ddof=1) / np.sqrt(2), rel=1e-12, abs=1e-15)
         s = np.zeros(2) if se is None else g[se].to_numpy(float)
         s = np.where(np.isnan(s), np.inf, s)        # an unknown error is no error
         assert r["sampling_stderr"] == pytest.approx(np.sqrt(np.sum(s**2)) / 2, rel=1e-12, abs=1e-15)
         conv = bool(np.all(g[ok])) if ok else True
-        # the error of the mean: the sem, never below the sampling error of the mean
-        assert r["mean_error"] == (max(r["sem"], r["sampling_stderr"]) if conv and np.all(np.isfinite(s))
-                                   else np.inf)
+        if conv and np.all(np.isfinite(s)):
+            r2 = two_level(x, s)
+            assert r["mean"] == pytest.approx(r2.mean, rel=1e-12, abs=1e-15)
+            assert r["mean_error"] == pytest.approx(r2.mean_stderr, rel=1e-12, abs=1e-15)
+        else:
+            assert r["mean_error"] == np.inf
         n += 1
     assert n > 0
     return n
@@ -221,8 +257,8 @@ def test_a_build_on_two_packings_reuses_the_spread_packing_and_averages_over_bot
     text = (tmp / "out" / "report.md").read_text()
     assert "ensembles sampled on 2 packing(s) per z" in text and "--packings K for more" in text
     for name in ("fig3", "fig4"):
-        assert any("K_s = 2 packings per z; error bar: the sem over packings" in n for n in res[name].notes), name
-    assert any("sem over packings as error bar" in n for n in res["fig1"].notes)
+        assert any("K_s = 2 packings per z; error bar: the two-level error of the mean" in n for n in res[name].notes), name
+    assert any("two-level error of the mean as error bar" in n for n in res["fig1"].notes)
     for name in ("fig1", "fig3", "fig4"):
         png = tmp / "out" / f"{name}.png"
         assert png.exists() and png.stat().st_size > 10_000
@@ -253,10 +289,9 @@ def test_one_packing_states_that_the_spread_is_not_measured(build_two):
     assert s.n_computed == 0 and s.statuses[0].state == "built"
     r = s.statuses[0].result
     assert any("the packing-to-packing spread is not measured" in n for n in r.notes)
-    assert "spread is not measured" in bar_note(1, "fbar")
+    assert "spread is not measured, so the error of the mean is unknown" in bar_note(1, "fbar")
     m, L = r.tables["a_L_of_tau_mean"], r.tables["a_L_of_tau"]
     Lm = mean_rows(m, "L")
     assert (Lm["K"] == 1).all() and Lm["sd"].isna().all()
+    assert Lm["mean_error"].isna().all() and (Lm["mean_error_is"] == BAR_UNKNOWN).all()
     np.testing.assert_array_equal(Lm["mean"], L.sort_values("tau")["L"])
-    ok = Lm["converged"].to_numpy(bool)
-    np.testing.assert_array_equal(Lm["mean_error"][ok], L.sort_values("tau")["L_stderr"][ok])
