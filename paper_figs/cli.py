@@ -53,6 +53,8 @@ STUDY_COMMANDS = {
     "spread": ("paper_figs.studies", "the exact interval (and L at one tau) over many packings at one (N, z)"),
     "sweep": ("paper_figs.studies", "one packing per z: exact interval, L(tau), ellipse fit, b2, z_eff; "
                                     "then the scalings of L_m and tau_m over z"),
+    "claims": ("paper_figs.compare", "the paper's claims of two or more builds (e.g. --quick and the full "
+                                     "build) side by side: does each verdict hold at every N?"),
     "scaling": ("paper_figs.finite_size", "finite-size scaling over packing ensembles: K packings per (N, z), "
                                           "the packing means, sd(tau_m) against N, the laws at N -> infinity"),
 }
@@ -714,7 +716,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                          "sampled (K_s): the --seed packing first, then the first K - 1 packings of "
                          "the tau_m spread; those figures draw the packing mean with its error "
                          f"(default: {paper.sample_packings}; at most 1 + the spread packings, "
-                         f"{1 + paper.spread_packings}, --quick: {1 + quick.spread_packings})")
+                         f"{1 + paper.spread_packings}; --quick: {quick.sample_packings}, at most "
+                         f"{1 + quick.spread_packings})")
     ap.add_argument("--single-packing", action="store_true",
                     help="with --packings K > 1: draw the curves of the first packing only in "
                          "Figs. 1(a), 3 and 4(a) (the per-packing and mean tables are written either way)")
@@ -784,6 +787,9 @@ def main(argv=None) -> int:
         changes["single_packing"] = True
     try:
         make = quick_config if args.quick else default_config
+        if args.packings is None and args.spread_packings is not None:
+            # fewer spread packings than the default K_s: sample on all there are
+            changes["sample_packings"] = min(make().sample_packings, 1 + args.spread_packings)
         if args.time_per_task is not None and args.max_time_per_task is None:
             # a longer first pass raises the cap with it (never below the first pass)
             changes["max_time_per_task"] = max(make().max_time_per_task, args.time_per_task)

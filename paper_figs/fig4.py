@@ -291,6 +291,7 @@ def compute(config, settings, data) -> FigureResult:
     size["K_s"] = ell["K_s"] = int(config.sample_packings)
     scal = scaling_table(ell[ell["main"]].drop(columns=["seed", "main", "K_s"]).reset_index(drop=True))
     laws = fit_scalings(scal)
+    tables_over = _scaling_over_packings(ell) if int(config.sample_packings) > 1 else {}
     zref = zeff[np.isclose(zeff["threshold"], DEFAULT_THRESHOLD)].reset_index(drop=True)
     sampled = size[~size["exact"].astype(bool)]
     what = [f"L at z = {r.z:g}, tau = {r.tau:.3g}, packing seed {r.seed}" for r in sampled.itertuples()]
@@ -313,13 +314,43 @@ def compute(config, settings, data) -> FigureResult:
         uncertain.append(f"panel (b): no LP vertex at tau_m for z = {slice_z(config, settings):g}: "
                          "no slice drawn")
     notes = _notes(config, settings, bool(tables_spread))
+    if tables_over:
+        notes.append(f"cd_scaling_mean: per z the mean over the K_s = {int(config.sample_packings)} sampled "
+                     "packings of L_m / sqrt(N'(z-4)) (each packing's own non-rattler N' and z) with its "
+                     "two-level error; cd_scaling_mean_fit: one A over z from those means, the claim of the "
+                     "report's table.")
     return FigureResult(
         tables={"a_L_of_tau": size, "a_L_of_tau_mean": L_mean, "a_ellipse_fits": ell,
                 "a_ellipse_fits_mean": fit_mean, **tables_slice, "cd_scaling": scal,
-                "cd_scaling_fits": laws, "e_z_eff": zref, "e_z_eff_all_thresholds": zeff, **tables_spread},
+                "cd_scaling_fits": laws, **tables_over, "e_z_eff": zref, "e_z_eff_all_thresholds": zeff, **tables_spread},
         max_rel_error=mre, max_rel_error_what=mwhat, notes=notes, uncertain=uncertain,
         extra={"fits": fits, "slice": slice_p, "N": int(config.N), "K": int(config.sample_packings),
                "single_packing": bool(config.single_packing) or int(config.sample_packings) == 1})
+
+
+def _scaling_over_packings(ell) -> dict:
+    """``cd_scaling_mean``: per z the packing mean of ``L_m / sqrt(N'(z-4))`` (each packing's own
+    N' and z, its Birge-scaled fit error as sampling error) with its two-level error, and
+    ``cd_scaling_mean_fit``: one A over z from those means (:func:`analysis.fit_proportional`),
+    with the chi2 that says whether one A describes every z."""
+    import numpy as np
+    import pandas as pd
+    from analysis.errors import FitError
+    from analysis.packing_average import packing_mean
+    from analysis.paper_scalings import fit_proportional, scaling_table
+
+    per = scaling_table(ell.drop(columns=["main", "K_s"], errors="ignore"))
+    se = per["L_m_stderr_scaled"].fillna(per["L_m_stderr"]) / per["L_m_pred"]
+    per = per.assign(L_m_ratio_stderr=se)
+    m = packing_mean(per, "L_m_ratio", by=("z_target",))
+    use = m[np.isfinite(m["mean_error"]) & (m["mean_error"] > 0)]
+    try:
+        f = fit_proportional(np.ones(len(use)), use["mean"], use["mean_error"],
+                             what="L_m / sqrt(N(z-4)) over packing means")
+        fit = pd.DataFrame([dict(law="L_m = A sqrt(N(z-4))", K_min=int(use["K"].min()), **f)])
+    except FitError:
+        fit = pd.DataFrame()
+    return {"cd_scaling_mean": m, "cd_scaling_mean_fit": fit}
 
 
 def _notes(config, settings, spread: bool) -> list:

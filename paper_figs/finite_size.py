@@ -170,7 +170,7 @@ def scaling_config(settings: ScalingSettings, N: int):
         name=f"scaling-{settings.name}", N=int(N), z_values=tuple(float(z) for z in settings.z_values),
         seed=int(settings.seed0), potential=settings.potential, tau_fractions=settings.fractions_at(N),
         time_per_task=base.time_per_task * grow, max_time_per_task=base.max_time_per_task * grow,
-        n_steps=settings.n_steps, spread_packings=0, chains=4, method=settings.method)
+        n_steps=settings.n_steps, spread_packings=0, sample_packings=1, chains=4, method=settings.method)
 
 
 @dataclass

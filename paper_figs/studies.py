@@ -101,7 +101,7 @@ def study_config(N: int, z_values, *, seed: int = 1, potential: str = "wca", n_t
         name="study", N=int(N), z_values=tuple(float(z) for z in z_values), seed=int(seed),
         potential=potential, tau_fractions=tuple(k / n_tau for k in range(n_tau)) + (1.0,),
         method=method, chains=int(chains), n_steps=None if n_steps is None else int(n_steps),
-        time_per_task=budget, max_time_per_task=budget, spread_packings=0,
+        time_per_task=budget, max_time_per_task=budget, spread_packings=0, sample_packings=1,
         target_rel_error=base.target_rel_error if target_rel_error is None else float(target_rel_error))
 
 

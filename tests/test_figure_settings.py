@@ -27,7 +27,7 @@ CONFIGS = {"paper": default_config, "quick": quick_config, "tiny": tiny_config}
 
 @pytest.mark.parametrize("run", sorted(CONFIGS))
 def test_presets_ask_for_the_ensembles_of_each_run(run):
-    cfg = CONFIGS[run]()
+    cfg = CONFIGS[run](sample_packings=1)       # the needs of one packing; K_s > 1 repeats them per packing
     snaps = [n for n in fig1.tasks(cfg, fig1.Settings.preset(run)) if "snapshot" in n.observables]
     assert snaps == [Need(z, Tau.frac(f), frozenset({"snapshot"})) for z, f in FIG1_POINTS[run]]
     assert fig1.Settings.preset(run).draw_window == (0.5 if run == "paper" else 1.0)

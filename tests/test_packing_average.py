@@ -92,9 +92,12 @@ def test_packing_mean_of_an_unconverged_packing_has_no_error_and_exact_values_no
 # --------------------------------------------------------------------- configuration
 
 def test_sample_seeds_are_the_own_seed_then_the_spread_seeds():
-    for make in (default_config, quick_config, tiny_config):
+    for make in (default_config, quick_config):
         c = make()
-        assert c.sample_packings == 1 and c.sample_seeds() == (c.seed,) and not c.single_packing
+        assert c.sample_packings == 4 and c.sample_seeds() == (c.seed,) + c.spread_seeds()[:3]
+        assert not c.single_packing
+    c = tiny_config()
+    assert c.sample_packings == 1 and c.sample_seeds() == (c.seed,)
     c = quick_config(seed=4, sample_packings=3)
     assert c.sample_seeds() == (4,) + c.spread_seeds()[:2]
     with pytest.raises(ConfigError, match="sample_packings"):
@@ -113,7 +116,7 @@ def _fake_tau_m(config, seeds):
 def test_one_packing_plans_the_tasks_of_a_build_without_packing_averages():
     """K_s = 1: the needs are the one-packing needs, and their tasks' inputs (hence cache keys)
     are those planned from them; K_s = 2 adds tasks on the first spread packing only."""
-    cfg = default_config()
+    cfg = default_config(sample_packings=1)
     s1, s3, s4 = (m.Settings.preset(cfg.name) for m in (fig1, fig3, fig4))
     old = {"fig4": [Need(float(z), Tau.frac(f), fig4.OBSERVABLES) for z in cfg.z_values for f in cfg.tau_fractions],
            "fig3": [Need(float(z), Tau.abs(t), fig3.OBSERVABLES) for z, t in zip(s3.z, s3.tau)]}
@@ -156,7 +159,7 @@ def test_packings_options_reach_the_config(monkeypatch):
     cli.main(["--no-cache", "--jobs", "1", "--quick", "--spread-packings", "5", "--packings", "6"])
     assert seen.pop("c").sample_packings == 6
     cli.main(["--no-cache", "--jobs", "1"])
-    assert seen.pop("c").sample_packings == 1
+    assert seen.pop("c").sample_packings == 4
 
 
 @pytest.mark.parametrize("argv", [["--packings", "0"], ["--packings", "-1"], ["--packings", "10"],

@@ -12,7 +12,15 @@ import pytest
 
 from paper_figs import cli, fig1, fig2, fig3, fig4, fig_convergence
 from paper_figs.run.cache import Cache
-from paper_figs.run.config import default_config, quick_config, tiny_config
+from functools import partial
+
+from paper_figs.run import config as _config
+from paper_figs.run.config import tiny_config
+
+# The planning tests below are about the tasks of one packing per z: the presets with K_s = 1.
+# Sampling on K_s > 1 packings (the presets' default) is tested in tests/test_packing_average.py.
+default_config = partial(_config.default_config, sample_packings=1)
+quick_config = partial(_config.quick_config, sample_packings=1)
 from paper_figs.errors import ConfigError
 from paper_figs.run.executors import make_executor
 from paper_figs.report import FigureResult, fmt

@@ -47,7 +47,7 @@ def test_environment_names_versions_commit_and_cpus():
 def test_claims_table_says_which_figures_were_not_built_and_states_the_bound_both_ways():
     st = [FigureStatus("fig2", "t", state="failed", error="boom"), FigureStatus("fig4", "t", state="failed")]
     c = claims_table(st, N=64)
-    assert set(c.columns) == {"claim", "paper", "package", "N", "agree", "basis"}
+    assert set(c.columns) == {"claim", "paper", "package", "N", "K", "agree", "basis"}
     bound = c[c["claim"] == "second-order bound"].iloc[0]
     # 2/3 needs fbar smallest on the minor axis; without that condition the optimum is 1/sqrt 2
     assert "0.666667" in bound["package"] and "0.707107" in bound["package"]
@@ -149,3 +149,28 @@ def test_unconverged_points_are_hollow_without_error_bars():
     ax2 = Figure().add_subplot()
     errorbar_converged(ax2, [0], [1], [np.inf], [False], label="only")
     assert ax2.containers == [] and "only (not converged)" in [t.get_text() for t in ax2.legend().get_texts()]
+
+
+def test_claims_of_two_builds_side_by_side(tmp_path, capsys):
+    import pandas as pd
+
+    from paper_figs.__main__ import main as entry
+    from paper_figs.report import compare_claims
+
+    a = pd.DataFrame(dict(claim=["fbar: a_1", "ellipse law", "only here"], N=256, K=[4, "4", 4],
+                          agree=["yes", "yes", "no"], paper="", package="", basis=""))
+    b = pd.DataFrame(dict(claim=["fbar: a_1", "ellipse law"], N=1024, K=[4, "2-4"], agree=["no", "yes"],
+                          paper="", package="", basis=""))
+    t = compare_claims([a, b]).set_index("claim")
+    assert list(t.columns) == ["N=256", "N=1024", "same verdict"]
+    assert t.loc["fbar: a_1", "N=256"] == "yes (K = 4)" and t.loc["fbar: a_1", "same verdict"] == "no"
+    assert t.loc["ellipse law", "N=1024"] == "yes (K = 2-4)" and t.loc["ellipse law", "same verdict"] == "yes"
+    assert t.loc["only here", "same verdict"] == "not in every build"
+    for name, d in (("q", a), ("f", b)):
+        (tmp_path / name).mkdir()
+        d.to_csv(tmp_path / name / "claims.csv", index=False)
+    assert entry(["claims", str(tmp_path / "q"), str(tmp_path / "f"), "--out", str(tmp_path / "c.md")]) == 0
+    out = capsys.readouterr().out
+    assert "same verdict" in out and (tmp_path / "c.md").read_text().strip() == out.strip()
+    with pytest.raises(SystemExit, match="does not exist"):
+        entry(["claims", str(tmp_path / "q"), str(tmp_path / "nowhere")])

@@ -128,8 +128,10 @@ class RunConfig:
         4(a) are sampled: the build's own packing (``seed``) first, then the
         first ``K_s - 1`` extra packings of :meth:`spread_seeds` (the same
         packings as the tau_m spread, so none is generated twice).  Between 1
-        and ``1 + spread_packings``.  Those figures draw the packing mean;
-        with 1 they draw the one packing, with its sampling errors.
+        and ``1 + spread_packings``; 4 by default and in ``--quick`` (1 in the
+        test preset).  Those figures draw the packing mean with its
+        two-level error; with 1 they draw the one packing, with its sampling
+        errors, and its packing spread is not measured.
     single_packing : bool
         Draw the curves of the build's own packing in Figs. 1(a), 3 and 4(a)
         even when ``sample_packings > 1`` (the per-packing and mean tables are
@@ -158,7 +160,7 @@ class RunConfig:
     zero_threshold: float = 1e-3
     n_steps: int | None = None
     spread_packings: int = 8
-    sample_packings: int = 1
+    sample_packings: int = 4
     single_packing: bool = False
 
     def __post_init__(self):
@@ -292,7 +294,7 @@ def tiny_config(**changes) -> RunConfig:
         name="tiny", N=64, z_values=(5.0, 6.0),
         tau_fractions=(0.0, 0.5, 1.0),
         time_per_task=0.6, max_time_per_task=1.2, n_steps=6000, method="billiard", target_rel_error=0.05, chains=2, n_phi_bins=6, n_f_bins=10,
-        spread_packings=2,
+        spread_packings=2, sample_packings=1,
     )
     base.update(changes)
     return RunConfig(**base)
