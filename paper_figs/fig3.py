@@ -339,6 +339,6 @@ def draw(result: FigureResult, axes: dict) -> None:
         for k in range(nz, ncol):
             ax[row, k].set_visible(False)
     K = int(result.extra.get("K", 1))
-    how = "" if result.extra.get("single_packing", True) else f"; (a-d): mean of {K} packings per z $\\pm$ sem"
+    how = "" if result.extra.get("single_packing", True) else f"; (a-d): mean of {K} packings per z (two-level error)"
     ax[0, 0].figure.suptitle(rf"Mean force per contact direction $\bar f(\phi)$, $N = {result.extra['N']}$" + how,
                              fontsize=11)

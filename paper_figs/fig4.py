@@ -425,7 +425,7 @@ def _draw_L(ax, res, col):
     ax.set_xlabel(r"$\tau$")
     ax.set_ylabel(r"$L$")
     K = int(res.extra.get("K", 1))
-    what = "" if res.extra.get("single_packing", True) else rf"; mean of {K} packings $\pm$ sem"
+    what = "" if res.extra.get("single_packing", True) else rf"; mean of {K} packings (two-level error)"
     ax.set_title(r"(a) size of $\mathbf{F}_\tau$; curves: $(L/L_m)^2 + (\tau/\tau_m)^2 = 1$" + what,
                  fontsize=9)
     ax.legend(fontsize=7)

@@ -49,6 +49,10 @@ class YieldingWarning(UserWarning):
     """Base warning class of :mod:`yielding`."""
 
 
+class PackingWarning(YieldingWarning):
+    """A doubtful packing or network: a box that may be wrong, most grains rattlers, no contacts."""
+
+
 class InvalidStressError(YieldingError, ValueError):
     """A requested stress (tau, or a 2x2 stress tensor) is not a finite real
     number / a finite symmetric 2x2 array: the message names the argument and value."""

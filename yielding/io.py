@@ -93,7 +93,7 @@ from polytope.validation import check_array, readonly
 from .errors import InvalidFileError, InvalidNetworkError, InvalidOptionError, InvalidPackingError
 from .packing import Packing
 
-__all__ = ["read_packing", "write_packing", "load_packing", "read_npz", "write_npz", "read_text",
+__all__ = ["read_packing", "write_packing", "check_box", "COMPRESSION", "PHI_IMPOSSIBLE", "PHI_DOUBTFUL", "load_packing", "read_npz", "write_npz", "read_text",
            "write_text", "atomic_write", "read_lammps_dump", "write_lammps_dump",
            "read_extxyz", "write_extxyz", "read_csv", "write_csv", "read_xyr", "write_xyr",
            "ForceNetworks", "write_networks", "read_networks", "FORMATS", "format_of"]
@@ -104,17 +104,50 @@ FORMATS = {"npz": (".npz",), "text": (".txt", ".dat"), "lammps": (".dump", ".lam
 _G = "%.17g"
 
 
+#: Compression suffixes read transparently (the format is that of the suffix before them).
+COMPRESSION = {".gz": "gzip", ".bz2": "bz2", ".xz": "lzma"}
+_MAGIC = ((b"\x1f\x8b", "gzip"), (b"BZh", "bz2"), (b"\xfd7zXZ\x00", "lzma"))
+
+
+def _suffix(path) -> str:
+    """The suffix naming the format: ``pk.dump.gz`` -> ``.dump``."""
+    p = Path(path)
+    return Path(p.stem).suffix.lower() if p.suffix.lower() in COMPRESSION else p.suffix.lower()
+
+
+def _read_bytes(path: Path) -> bytes:
+    """The file's bytes, decompressed when it is gzip, bz2 or xz (by its magic number)."""
+    import importlib
+
+    data = path.read_bytes()
+    for magic, module in _MAGIC:
+        if data.startswith(magic):
+            try:
+                return importlib.import_module(module).decompress(data)
+            except (OSError, EOFError, ValueError) as e:
+                raise InvalidFileError(path, None, f"a damaged {module} file ({e})") from e
+    return data
+
+
+def _text(path: Path) -> str:
+    try:
+        return _read_bytes(path).decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise InvalidFileError(path, None, f"not a UTF-8 text file ({e})") from e
+
+
 def format_of(path, format: str | None = None) -> str:
     """The packing format of ``path``: ``format`` if given, else from the suffix.
 
-    A suffix that names no format means text: ``"text"`` if the file has a
-    ``# box`` line, else ``"xyr"``.
+    A compression suffix (``.gz``, ``.bz2``, ``.xz``) is looked through:
+    ``pk.dump.gz`` is a LAMMPS dump. A suffix that names no format means
+    text: ``"text"`` if the file has a ``# box`` line, else ``"xyr"``.
     """
     if format is not None:
         if format not in FORMATS:
             raise InvalidOptionError(f"format must be one of {sorted(FORMATS)}, got {format!r}")
         return format
-    suffix = Path(path).suffix.lower()
+    suffix = _suffix(path)
     for name, suffixes in FORMATS.items():
         if suffix in suffixes and name != "text":
             return name
@@ -123,13 +156,13 @@ def format_of(path, format: str | None = None) -> str:
 
 def _has_box_line(path: Path) -> bool:
     try:
-        with open(path, encoding="utf-8", errors="replace") as fh:
-            return any(line.strip().startswith("#") and line.strip()[1:].split()[:1] == ["box"]
-                       for line in fh)
+        text = _read_bytes(path).decode("utf-8", errors="replace")
     except FileNotFoundError:
         raise
-    except OSError:
+    except (OSError, InvalidFileError):
         return False
+    return any(line.strip().startswith("#") and line.strip()[1:].split()[:1] == ["box"]
+               for line in text.splitlines())
 
 
 # ------------------------------------------------------------------ the package's own formats
@@ -216,7 +249,7 @@ def load_packing(path) -> Packing:
         If the file does not exist.
     """
     path = Path(path)
-    suffix = path.suffix.lower()
+    suffix = _suffix(path)
     if suffix in FORMATS["npz"]:
         return read_npz(path)
     if any(suffix in FORMATS[k] for k in ("lammps", "extxyz", "csv")):
@@ -251,10 +284,7 @@ def read_npz(path) -> Packing:
 def read_text(path) -> Packing:
     """Read a packing in the package's text format (module docstring); the ``# box`` line is required."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as e:
-        raise InvalidPackingError(f"{path}: not a UTF-8 text file ({e})") from e
+    text = _text(path)
     box = None
     box_line = 0
     meta: dict = {}
@@ -303,6 +333,7 @@ def read_text(path) -> Packing:
     if len(rows) < 2:
         raise InvalidPackingError(f"{path}: a packing needs N >= 2 disks, found {len(rows)} data line(s)")
     data = np.array(rows, dtype=np.float64)
+    check_box(data[:, :2], data[:, 2], np.array(box), where=f"{path}: line {box_line}")
     try:
         return Packing(data[:, :2], data[:, 2], np.array(box), meta)
     except InvalidPackingError as e:
@@ -409,6 +440,9 @@ def write_packing(path, packing: Packing, *, format: str | None = None) -> Path:
         fmt = format_of(path, format)
     else:
         fmt = next((k for k, v in FORMATS.items() if path.suffix.lower() in v), "text")
+    if path.suffix.lower() in COMPRESSION:
+        raise InvalidOptionError(f"{path}: writing compressed files is not supported; write "
+                                 f"{path.with_suffix('')} and compress it")
     if not isinstance(packing, Packing):
         raise InvalidPackingError(f"packing must be a yielding.Packing, got {type(packing).__name__}")
     writer = {"npz": write_npz, "text": write_text, "lammps": write_lammps_dump,
@@ -424,10 +458,7 @@ def _write_file(path, text: str) -> Path:
 
 
 def _lines(path: Path) -> list[str]:
-    try:
-        return path.read_text(encoding="utf-8").splitlines()
-    except UnicodeDecodeError as e:
-        raise InvalidFileError(path, None, f"not a UTF-8 text file ({e})") from e
+    return _text(path).splitlines()
 
 
 def _number(path, line: int, s: str, what: str) -> float:
@@ -437,22 +468,95 @@ def _number(path, line: int, s: str, what: str) -> float:
         raise InvalidFileError(path, line, f"{what} = {s!r} is not a number") from e
 
 
-def _packing(path, line, positions, radii, box, meta) -> Packing:
-    """The Packing of parsed arrays; a bad value becomes an InvalidFileError of the file."""
+def _packing(path, line, positions, radii, box, meta, *, data_lines=None, wrapped: bool = True) -> Packing:
+    """The Packing of parsed arrays; a bad value becomes an InvalidFileError of the file.
+
+    ``data_lines[k]`` is the file line of disk k (errors name it; else ``line``); ``wrapped``:
+    the positions are wrapped into the box (unwrapped LAMMPS columns are not), so their extent
+    is checked against it.
+    """
+    def at(k):
+        return int(data_lines[k]) if data_lines is not None else line
+
     if positions.shape[0] < 2:
         raise InvalidFileError(path, line, f"a packing needs N >= 2 disks, found {positions.shape[0]}")
     bad = np.flatnonzero(~(np.isfinite(radii) & (radii > 0)))
     if bad.size:
-        raise InvalidFileError(path, line, f"radius of disk {bad[0]} must be finite and > 0, "
-                                           f"got {radii[bad[0]]!r}")
+        raise InvalidFileError(path, at(bad[0]), f"radius of disk {bad[0]} must be finite and > 0, "
+                                                 f"got {float(radii[bad[0]])!r}")
     bad = np.flatnonzero(~np.all(np.isfinite(positions), axis=1))
     if bad.size:
-        raise InvalidFileError(path, line, f"position of disk {bad[0]} must be finite, "
-                                           f"got {positions[bad[0]].tolist()}")
+        raise InvalidFileError(path, at(bad[0]), f"position of disk {bad[0]} must be finite, "
+                                                 f"got {[float(v) for v in positions[bad[0]]]}")
     try:
+        check_box(positions, radii, box, where=str(path), wrapped=wrapped)
         return Packing(positions, radii, box, meta)
     except InvalidPackingError as e:
         raise InvalidFileError(path, line, str(e)) from e
+
+
+#: Packing fraction above which a box cannot be right (the disks would cover it twice over).
+PHI_IMPOSSIBLE = 2.0
+#: Packing fractions outside which a box is doubtful for a jammed 2D packing (a warning).
+PHI_DOUBTFUL = (0.5, 1.0)
+
+
+def check_box(positions, radii, box, *, where: str = "packing", wrapped: bool = True) -> None:
+    r"""Check a box against the disks it holds: an error where it cannot be right, a warning where
+    it is doubtful.
+
+    Parameters
+    ----------
+    positions : (N, 2) float
+        Centres relative to the box's lower corner.
+    radii : (N,) float
+    box : (2,) float
+    where : str
+        Names the source in messages (a file and line).
+    wrapped : bool
+        The positions should lie in the box (not unwrapped coordinates).
+
+    Raises
+    ------
+    InvalidPackingError
+        Positions more than one box length outside the box (a box too small; for unwrapped
+        coordinates pass ``wrapped=False``), or a packing fraction above
+        :data:`PHI_IMPOSSIBLE`.
+
+    Warns
+    -----
+    PackingWarning
+        A packing fraction outside :data:`PHI_DOUBTFUL`, positions outside the box by more than
+        a diameter, or disks spanning less than 3/4 of a box side (a box too big).
+    """
+    import warnings
+
+    from .errors import PackingWarning
+
+    pos = np.asarray(positions, dtype=np.float64)
+    r = np.asarray(radii, dtype=np.float64)
+    b = np.broadcast_to(np.asarray(box, dtype=np.float64), (2,))
+    lo, hi = pos.min(axis=0), pos.max(axis=0)
+    size = f"{b[0]:.6g} x {b[1]:.6g}"
+    span = f"{lo[0]:.6g}..{hi[0]:.6g} x {lo[1]:.6g}..{hi[1]:.6g}"
+    if wrapped and np.any((lo < -b) | (hi >= 2 * b)):
+        raise InvalidPackingError(f"{where}: the disks lie at {span}, more than one box length outside "
+                                  f"the box {size}: the box is too small (or the coordinates are unwrapped)")
+    phi = float(np.pi * np.sum(r ** 2) / (b[0] * b[1]))
+    if phi > PHI_IMPOSSIBLE:
+        raise InvalidPackingError(f"{where}: packing fraction {phi:.3g} in the box {size}: the disks would "
+                                  f"cover it {phi:.2g} times; the box is too small")
+    doubts = []
+    if not PHI_DOUBTFUL[0] <= phi <= PHI_DOUBTFUL[1]:
+        doubts.append(f"packing fraction {phi:.3g} (a jammed 2D packing has about 0.84)")
+    d = 2.0 * float(r.max())
+    if wrapped and np.any((lo < -d) | (hi > b + d)):
+        doubts.append(f"disks at {span}, outside the box {size} by more than a diameter")
+    if np.any(hi - lo + d < 0.75 * b):
+        doubts.append(f"the disks span only {span} of the box {size} (a box too big leaves every grain "
+                      "a rattler)")
+    if doubts:
+        warnings.warn(f"{where}: the box may be wrong: " + "; ".join(doubts), PackingWarning, stacklevel=3)
 
 
 def _box_of(path, box) -> np.ndarray:
