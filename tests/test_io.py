@@ -145,9 +145,10 @@ def test_from_contacts_matches_contact_network_in_a_periodic_box():
         np.testing.assert_array_equal(getattr(net, name), getattr(ref, name), err_msg=name)
     a, b = yield_stress(net), yield_stress(ref)
     assert a.tau_max == b.tau_max and a.tau_min == b.tau_min
-    np.testing.assert_array_equal(contact_pairs(pk.positions, pk.radii, box=pk.box),
-                                  contact_network(yielding.Packing(pk.positions, pk.radii, pk.box),
-                                                  remove_rattlers=False).pairs)
+    # without its potential a WCA packing has no touching disks: an empty network, and a warning
+    with pytest.warns(yielding.errors.PackingWarning, match="empty"):
+        bare = contact_network(yielding.Packing(pk.positions, pk.radii, pk.box), remove_rattlers=False)
+    np.testing.assert_array_equal(contact_pairs(pk.positions, pk.radii, box=pk.box), bare.pairs)
 
 
 def test_rattlers_and_boundary_grains():
@@ -299,13 +300,18 @@ def test_csv_variants(tmp_path):
 
 
 def test_header_less_text(tmp_path, packing):
-    p = write_packing(tmp_path / "p.dat", packing, format="xyr")
+    # write_xyr keeps the box and meta as comment lines: read back whole, with or without box=
+    p = write_packing(tmp_path / "p.xyr", packing)
+    assert read_packing(p) == packing and read_xyr(p, box=packing.box) == packing
+    # a plain x y r file of another program: the box must be given
+    bare = tmp_path / "bare.dat"
+    bare.write_text("\n".join(l for l in p.read_text().splitlines() if not l.startswith("#")) + "\n")
     with pytest.raises(InvalidFileError, match="pass box="):
-        read_packing(p)
-    assert _same(read_xyr(p, box=packing.box), packing)
-    assert _same(read_packing(p, box=packing.box), packing)
+        read_packing(bare, format="xyr")
+    assert _same(read_xyr(bare, box=packing.box), packing)
+    assert _same(read_packing(bare, format="xyr", box=packing.box), packing)
     with pytest.raises(InvalidPackingError, match="read_packing"):
-        yielding.load_packing(p)
+        yielding.load_packing(bare)
 
 
 @pytest.mark.parametrize("name, text, line, problem", [
@@ -319,7 +325,7 @@ def test_header_less_text(tmp_path, packing):
     ("a.dump", "ITEM: BOX BOUNDS xy xz yz pp pp pp\n0 1 0\n0 1 0\n0 1 0\n", 1, "triclinic"),
     ("a.dump", "hello\n", 1, "expected an 'ITEM:' line"),
     ("a.dump", DUMP.format(t=0, flags="pp pp pp", cols="x y radius", rows="1 1 0.5\n2 2 -1\n3 3 .5"),
-     9, "radius of disk 1 must be finite and > 0"),
+     11, "radius of disk 1 must be finite and > 0, got -1.0"),
     ("a.xyz", "2\nProperties=species:S:1:pos:R:3:radius:R:1\nX 0 0 0 .5\nX 1 1 0 .5\n", 2, "Lattice"),
     ("a.xyz", '2\nLattice="3 0 0 0 3 0 0 0 1" Properties=species:S:1:pos:R:3:radius:R:1\n'
               "X 0 0 0 .5\nX 1 y 0 .5\n", 4, "'y' is not a number"),
@@ -328,7 +334,7 @@ def test_header_less_text(tmp_path, packing):
     ("a.xyz", '3\nLattice="3 0 0 0 3 0 0 0 1" Properties=species:S:1:pos:R:3:radius:R:1\n'
               "X 0 0 0 .5\n", 3, "ends inside a frame"),
     ("a.csv", "# box 4 4\nx,y\n1,1\n", 2, "r, radius or diameter column"),
-    ("a.csv", "# box 4 4\nx,y,r\n1,1,0.5\n2,2,big\n", 4, "field 3 = 'big' is not a number"),
+    ("a.csv", "# box 4 4\nx,y,r\n1,1,0.5\n2,2,big\n", 4, "r = 'big' is not a number"),
     ("a.csv", "# box 4\nx,y,r\n1,1,0.5\n2,2,0.5\n", 1, "'# box' needs two numbers"),
     ("a.csv", "# box 4 4\nid,x,y,r\n1,1,1,0.5\n1,2,2,0.5\n", 2, "repeated id"),
     ("a.xyr", "1 1 0.5\n2 2 0.5 7\n", 2, "expected 3 fields, got 4"),

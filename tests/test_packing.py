@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import yielding
+
 from yielding import Packing, load_packing, write_packing
 from yielding.errors import InvalidPackingError
 
@@ -69,7 +71,11 @@ def test_round_trip_is_exact(tmp_path, suffix):
     p = _random_packing(meta={"potential": "harmonic", "phi": 1 / 3, "trials": [[0.1, 4.0]],
                               "seed": None, "nested": {"a": np.float64(0.1)}, "n": np.int64(3)})
     path = write_packing(tmp_path / f"pk{suffix}", p)
-    q = load_packing(path)
+    if suffix == ".npz":
+        q = load_packing(path)
+    else:       # a dilute random packing: the text reader says its box is doubtful
+        with pytest.warns(yielding.errors.PackingWarning, match="packing fraction 0.261"):
+            q = load_packing(path)
     assert q == p
     # bitwise, not approximately
     assert q.positions.tobytes() == p.positions.tobytes()

@@ -366,19 +366,70 @@ def find_rattlers(n: int, i: np.ndarray, j: np.ndarray, branch: np.ndarray,
         rattler |= new
 
 
-def _contact_range(packing: Packing, tol) -> tuple[float, str | None, float]:
-    """Validated ``tol``, the packing's potential (or None) and its range factor ``lambda``."""
+def _contact_range(packing: Packing, tol, potential=None, range_factor=None) -> tuple[float, str | None, float]:
+    """Validated ``tol``, the potential (argument, else the packing's, or None) and its range ``lambda``."""
+    import warnings
+
+    from .errors import PackingWarning
+
     if not isinstance(packing, Packing):
         raise InvalidTypeError(f"packing must be a yielding.Packing, got {type(packing).__name__}")
     tol = check_scalar("tol", tol, lo=0.0, hi=0.1, hi_open=True, error=InvalidOptionError,
                        message="tol must be a relative tolerance in [0, 0.1), got tol={value!r}")
-    potential = packing.meta.get("potential")
-    if potential is not None and potential not in POTENTIALS:
-        raise InvalidPackingError(
-            f"packing.meta['potential'] = {potential!r} is not a known potential "
-            f"{sorted(POTENTIALS)}; remove it to use plain disk contacts")
+    known = sorted(POTENTIALS) + ["disks"]
+    if potential is not None:
+        if potential not in known:
+            raise InvalidOptionError(f"potential must be one of {known}, got potential={potential!r}")
+        had = packing.meta.get("potential")
+        if had is not None and had != potential:
+            warnings.warn(f"contact_network(potential={potential!r}) overrides the packing's own "
+                          f"meta['potential'] = {had!r}", PackingWarning, stacklevel=3)
+        potential = None if potential == "disks" else potential
+    else:
+        potential = packing.meta.get("potential")
+        if potential is not None and potential not in POTENTIALS:
+            raise InvalidPackingError(
+                f"packing.meta['potential'] = {potential!r} is not a known potential "
+                f"{sorted(POTENTIALS)}; remove it to use plain disk contacts")
     lam = POTENTIALS[potential][1] if potential is not None else 1.0
+    if range_factor is not None:
+        if potential is not None:
+            raise InvalidOptionError(f"range_factor is for plain disks; the potential {potential!r} has its "
+                                     f"own range {lam:.6g} (pass potential='disks' to set a range)")
+        lam = check_scalar("range_factor", range_factor, lo=1.0, hi=3.0, error=InvalidOptionError,
+                           message="range_factor must be in [1, 3] (units of R_i + R_j), got {value!r}")
     return tol, potential, lam
+
+
+def _check_periodic(packing: Packing) -> None:
+    per = packing.meta.get("periodic")
+    if per is not None and not all(bool(p) for p in per):
+        raise InvalidPackingError(
+            f"the packing's file declares walls (meta['periodic'] = {list(per)}): contact_network builds "
+            "periodic networks only. Build this one with ContactNetwork.from_contacts(..., box=None, "
+            "boundary=...) from yielding.contact_pairs, or, if the box is in fact periodic, drop the flag "
+            "(Packing(p.positions, p.radii, p.box, {**p.meta, 'periodic': [True, True]})).")
+
+
+def _warn_if_loose(n: int, n_rattlers: int, n_contacts: int, potential, lam, source=None) -> None:
+    import warnings
+
+    from .errors import PackingWarning
+
+    from .io import DOUBT_MIN_N
+
+    if n < DOUBT_MIN_N:              # a few disks (an example, a test) are no jammed packing to judge
+        return
+    if source is not None:
+        what, ask = source, "are the walls (boundary grains) and the contacts right?"
+    else:
+        what = f"potential {potential!r}" if potential else f"plain disks, contact range {lam:g} (R_i + R_j)"
+        ask = "is the box right, and does the packing carry its interaction (contact_network(..., potential=))?"
+    if n_contacts == 0:
+        warnings.warn(f"the contact network is empty: all {n} grains are rattlers ({what}); {ask}",
+                      PackingWarning, stacklevel=4)
+    elif n_rattlers > n / 2:
+        warnings.warn(f"{n_rattlers} of {n} grains are rattlers ({what}); {ask}", PackingWarning, stacklevel=4)
 
 
 def _pairs_in_range(packing: Packing, lam: float, tol: float):
@@ -395,15 +446,16 @@ def _pairs_in_range(packing: Packing, lam: float, tol: float):
     if degenerate.any():
         k = np.flatnonzero(degenerate)[0]
         raise DegenerateGeometryError(
-            f"disks {i[k]} and {j[k]} have (nearly) coincident centres: distance {dist[k]!r} "
-            f"< {DEGENERATE_REL:g} * (R_i + R_j) = {DEGENERATE_REL * sig[k]!r}; "
+            f"disks {i[k]} and {j[k]} have (nearly) coincident centres: distance {float(dist[k])!r} "
+            f"< {DEGENERATE_REL:g} * (R_i + R_j) = {float(DEGENERATE_REL * sig[k])!r}; "
             "the contact normal is undefined")
     contact = dist < lam * sig * (1.0 + tol)
     return i[contact], j[contact], branch[contact], dist[contact], sig[contact]
 
 
 def contact_network(packing: Packing, *, remove_rattlers: bool = True,
-                    tol: float = DEFAULT_TOL) -> ContactNetwork:
+                    tol: float = DEFAULT_TOL, potential: str | None = None,
+                    range_factor: float | None = None) -> ContactNetwork:
     """Contact network of a packing.
 
     Parameters
@@ -419,10 +471,27 @@ def contact_network(packing: Packing, *, remove_rattlers: bool = True,
     tol : float
         Relative contact tolerance, ``0 <= tol < 0.1``: pairs with
         ``d < lambda (R_i + R_j) (1 + tol)`` are contacts.
+    potential : str, optional
+        The interaction, for a packing whose file does not carry it
+        (``"wca"``, ``"harmonic"``, or ``"disks"`` for touching hard disks
+        without forces); overrides ``packing.meta["potential"]`` (with a
+        warning when the two differ).
+    range_factor : float, optional
+        The contact range ``lambda`` in units of ``R_i + R_j`` for plain disks
+        (no potential): e.g. 1.0 for touching disks, more for a soft
+        interaction of longer range. Refused with a potential (whose range is
+        its own).
 
     Returns
     -------
     ContactNetwork
+
+    Warns
+    -----
+    PackingWarning
+        The network has no contact, or more than half of the grains are
+        rattlers (for N >= 16 grains): usually a wrong box, or an interaction
+        the file did not carry.
 
     Raises
     ------
@@ -431,7 +500,9 @@ def contact_network(packing: Packing, *, remove_rattlers: bool = True,
         zero-length contact: the normal is undefined).
     InvalidPackingError
         The box is too small for minimum-image contacts (a contact range
-        reaching half a box side), or an unknown ``meta["potential"]``.
+        reaching half a box side), an unknown potential, or a packing whose
+        file declares walls (``meta["periodic"]`` False in some direction):
+        its network is built with :meth:`ContactNetwork.from_contacts`.
     InvalidTypeError
         (a ``TypeError``) ``packing`` is not a :class:`~yielding.Packing`.
     InvalidOptionError
@@ -466,13 +537,20 @@ def contact_network(packing: Packing, *, remove_rattlers: bool = True,
     >>> bool(np.abs(fn).max() < 1e-10 * net.md_forces.mean())
     True
     """
-    tol, potential, lam = _contact_range(packing, tol)
+    tol, potential, lam = _contact_range(packing, tol, potential, range_factor)
+    _check_periodic(packing)
+    return _network_in_range(packing, tol, potential, lam, remove_rattlers)
+
+
+def _network_in_range(packing: Packing, tol: float, potential, lam: float, remove_rattlers: bool) -> ContactNetwork:
+    """The network of the pairs within ``lam (R_i + R_j)(1 + tol)``, rattlers removed or not."""
     n = packing.n
     i, j, branch, dist, sig = _pairs_in_range(packing, lam, tol)
     if remove_rattlers:
         rattler = find_rattlers(n, i, j, branch)
     else:
         rattler = np.zeros(n, dtype=bool)
+    _warn_if_loose(n, int(rattler.sum()), int(np.sum(~rattler[i] & ~rattler[j])), potential, lam)
     keep = ~rattler[i] & ~rattler[j]
     i, j, branch, dist, sig = i[keep], j[keep], branch[keep], dist[keep], sig[keep]
     normal = branch / dist[:, None]
@@ -574,7 +652,7 @@ def _branch_vectors(pos, pairs, radii, box):
             k = int(np.flatnonzero(bad)[0])
             raise DegenerateGeometryError(
                 f"contact ({pairs[k, 0]}, {pairs[k, 1]}) has a (nearly) zero branch vector: "
-                f"length {dist[k]!r} < {DEGENERATE_REL:g} * {scale[k]!r}; the contact normal is undefined")
+                f"length {float(dist[k])!r} < {DEGENERATE_REL:g} * {float(scale[k])!r}; the contact normal is undefined")
     return branch, dist
 
 
@@ -609,6 +687,7 @@ def _network_from_contacts(positions, pairs, radii, box, boundary, remove_rattle
     rattler = (find_rattlers(n, i, j, branch, exempt=is_bnd) if remove_rattlers
                else np.zeros(n, dtype=bool))
     keep = ~rattler[i] & ~rattler[j]
+    _warn_if_loose(n, int(rattler.sum()), int(keep.sum()), None, None, source="the given contacts")
     pairs, branch, dist = pairs[keep], branch[keep], dist[keep]
     normal = branch / dist[:, None]
     phi = np.mod(np.arctan2(normal[:, 1], normal[:, 0]), np.pi)

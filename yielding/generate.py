@@ -223,7 +223,7 @@ class _Trials:
             zz = 0.0
             net = None
         else:
-            net = contact_network(pk)
+            net = _network(pk)
             zz = net.z
         phi_eff = lam ** 2 * pk.phi
         self.log.append([phi_eff, zz])
@@ -406,13 +406,25 @@ def _slope_guess(zz: float, potential: str) -> float:
     return (zs[k + 1] - zs[k]) / (ps[k + 1] - ps[k])
 
 
+def _network(pk, **kw):
+    """contact_network of a trial packing, without its warnings on loose networks: the search
+    passes through unjammed states on purpose, and ``meta`` reports the z it reached."""
+    import warnings
+
+    from .errors import PackingWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PackingWarning)
+        return contact_network(pk, **kw)
+
+
 def _finish(pk, net, info, run: _Trials, z_target, seed, t0):
     """The packing with its ``meta``: the reached state and how it was reached."""
     potential, lam = run.potential, run.lam
     if net is None:
-        net = contact_network(pk)
+        net = _network(pk)
     # force balance on the stored float64 positions (all disks, rattlers too)
-    full = contact_network(pk, remove_rattlers=False)
+    full = _network(pk, remove_rattlers=False)
     fnet = full.net_forces(full.md_forces)
     pos_f = full.md_forces[full.md_forces > 0]
     mean_f = float(pos_f.mean()) if pos_f.size else 0.0

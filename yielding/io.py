@@ -57,7 +57,17 @@ periodic minimum images, so for a box with walls build the network with
 Every writer uses 17 significant digits, so a write/read round trip
 reproduces every float64 of positions, radii and box exactly, and writes
 atomically (:func:`atomic_write`): a failed write leaves an existing file
-intact.
+intact. The meta travels with the packing in every format (a LAMMPS dump's
+first line ``# yielding meta {...}``, extxyz ``yielding_<key>=`` entries for
+the scalar ones, ``# meta`` lines of text, CSV and xyr), so its potential,
+and with it the contact network, survives a round trip. Text formats may be
+gzip, bz2 or xz compressed (by magic number; the format is that of the
+suffix before ``.gz``, ``.bz2``, ``.xz``).
+
+Every reader checks the box against the disks (:func:`check_box`): an error
+where it cannot be right (disks more than a box length outside it, a
+packing fraction above :data:`PHI_IMPOSSIBLE`), a
+:class:`~yielding.errors.PackingWarning` where it is doubtful.
 
 A malformed file raises :class:`~yielding.errors.InvalidPackingError` (a
 ``ValueError``; :class:`~yielding.errors.InvalidFileError` with ``.path``,
@@ -492,13 +502,15 @@ def _packing(path, line, positions, radii, box, meta, *, data_lines=None, wrappe
         check_box(positions, radii, box, where=str(path), wrapped=wrapped)
         return Packing(positions, radii, box, meta)
     except InvalidPackingError as e:
-        raise InvalidFileError(path, line, str(e)) from e
+        raise InvalidFileError(path, line, str(e).removeprefix(f"{path}: ")) from e
 
 
 #: Packing fraction above which a box cannot be right (the disks would cover it twice over).
 PHI_IMPOSSIBLE = 2.0
 #: Packing fractions outside which a box is doubtful for a jammed 2D packing (a warning).
 PHI_DOUBTFUL = (0.5, 1.0)
+#: Fewest disks for which the doubtful cases are warned of.
+DOUBT_MIN_N = 16
 
 
 def check_box(positions, radii, box, *, where: str = "packing", wrapped: bool = True) -> None:
@@ -526,8 +538,9 @@ def check_box(positions, radii, box, *, where: str = "packing", wrapped: bool = 
     Warns
     -----
     PackingWarning
-        A packing fraction outside :data:`PHI_DOUBTFUL`, positions outside the box by more than
-        a diameter, or disks spanning less than 3/4 of a box side (a box too big).
+        For N >= :data:`DOUBT_MIN_N` disks: a packing fraction outside :data:`PHI_DOUBTFUL`,
+        positions outside the box by more than a diameter, or disks spanning less than 3/4 of a
+        box side (a box too big).
     """
     import warnings
 
@@ -547,6 +560,8 @@ def check_box(positions, radii, box, *, where: str = "packing", wrapped: bool = 
         raise InvalidPackingError(f"{where}: packing fraction {phi:.3g} in the box {size}: the disks would "
                                   f"cover it {phi:.2g} times; the box is too small")
     doubts = []
+    if r.size < DOUBT_MIN_N:         # a few disks (an example, a test) are no jammed packing to judge
+        return
     if not PHI_DOUBTFUL[0] <= phi <= PHI_DOUBTFUL[1]:
         doubts.append(f"packing fraction {phi:.3g} (a jammed 2D packing has about 0.84)")
     d = 2.0 * float(r.max())
@@ -607,7 +622,7 @@ def _lammps_frames(path: Path, lines: list[str]) -> list[dict]:
     cur: dict = {}
     while k < len(lines):
         line = lines[k].strip()
-        if not line:
+        if not line or line.startswith("#"):      # comments: this package's '# yielding meta {...}'
             k += 1
             continue
         if not line.startswith("ITEM:"):
@@ -697,17 +712,46 @@ def read_lammps_dump(path, *, frame: int = -1) -> Packing:
     r = data[:, cols.index(size)] * (0.5 if size == "diameter" else 1.0)
     if "id" in cols:
         pos, r = _sorted_by_id(path, head, data[:, cols.index("id")], pos, r)
-    meta = {"timestep": fr["timestep"] if "timestep" in fr else None, "periodic": fr["periodic"]}
+    meta = {**_comment_meta(path, lines), "timestep": fr["timestep"] if "timestep" in fr else None,
+            "periodic": fr["periodic"]}
     if np.any(lo != 0):
         meta["origin"] = lo.tolist()
-    return _packing(path, head, pos, r, box, meta)
+    elif "origin" in meta:
+        del meta["origin"]
+    lines_of = np.arange(head + 1, head + 1 + fr["n"])
+    if "id" in cols:
+        lines_of = lines_of[np.argsort(data[:, cols.index("id")], kind="stable")]
+    return _packing(path, head, pos, r, box, meta, data_lines=lines_of, wrapped=not names[0].endswith("u"))
 
 
-def write_lammps_dump(path, packing: Packing, *, timestep: int = 0) -> Path:
-    """Write a packing as a one-frame LAMMPS dump: ``id type x y z radius``, box ``[0, L)``, periodic."""
+_META_COMMENT = "# yielding meta "
+
+
+def _comment_meta(path, lines) -> dict:
+    """The meta dict of a ``# yielding meta {...}`` comment line (written by this package), or {}."""
+    for k, line in enumerate(lines):
+        if line.startswith(_META_COMMENT):
+            try:
+                meta = json.loads(line[len(_META_COMMENT):])
+            except json.JSONDecodeError as e:
+                raise InvalidFileError(path, k + 1, f"'# yielding meta' is not valid JSON ({e})") from e
+            if not isinstance(meta, dict):
+                raise InvalidFileError(path, k + 1, "'# yielding meta' must be a JSON object")
+            return meta
+    return {}
+
+
+def write_lammps_dump(path, packing: Packing, *, timestep: int = 0, meta: bool = True) -> Path:
+    """Write a packing as a one-frame LAMMPS dump: ``id type x y z radius``, box ``[0, L)``, periodic.
+
+    With ``meta`` (default) a first line ``# yielding meta {...}`` keeps the packing's meta (its
+    potential above all) for :func:`read_lammps_dump`; LAMMPS' own ``read_dump`` and most
+    readers skip to ``ITEM: TIMESTEP``, but ``meta=False`` writes a dump without it.
+    """
     L = packing.box
     z_hi = 2.0 * float(packing.radii.max())
-    out = ["ITEM: TIMESTEP", str(int(timestep)), "ITEM: NUMBER OF ATOMS", str(packing.n),
+    head = [_META_COMMENT + json.dumps(dict(packing.meta), allow_nan=True)] if meta else []
+    out = head + ["ITEM: TIMESTEP", str(int(timestep)), "ITEM: NUMBER OF ATOMS", str(packing.n),
            "ITEM: BOX BOUNDS pp pp pp", f"0 {L[0]:.17g}", f"0 {L[1]:.17g}",
            f"{-z_hi:.17g} {z_hi:.17g}", "ITEM: ATOMS id type x y z radius"]
     out += [f"{k + 1} 1 {x:.17g} {y:.17g} 0 {r:.17g}"
@@ -718,20 +762,21 @@ def write_lammps_dump(path, packing: Packing, *, timestep: int = 0) -> Path:
 # ------------------------------------------------------------------ extended XYZ
 
 def _ase_read(path: Path, frame: int):
-    """``(positions (N, 2), radii, box, pbc)`` through ase.io, or None if ase is not installed."""
+    """``(positions (N, 3), radii, cell, pbc, info, None)`` through ase.io, or None without ase."""
     try:
         import ase.io
     except ImportError:
         return None
+    text = _text(path)                       # decompressed: ase reads the text, whatever the file
     try:
-        atoms = ase.io.read(str(path), index=frame, format="extxyz")
+        atoms = ase.io.read(_stdio.StringIO(text), index=frame, format="extxyz")
     except Exception as e:  # ase raises many types; the hand parser below names the line
         _extxyz_by_hand(path, frame)
         raise InvalidFileError(path, None, f"ase.io could not read it as extxyz: {e}") from e
     cell = np.asarray(atoms.cell.array, dtype=np.float64)
     arrays = {k.lower(): v for k, v in atoms.arrays.items()}
     radii = _radius_column(path, 2, arrays)
-    return np.asarray(atoms.positions, dtype=np.float64), radii, cell, list(atoms.pbc)
+    return np.asarray(atoms.positions, dtype=np.float64), radii, cell, list(atoms.pbc), dict(atoms.info), None
 
 
 def _radius_column(path, line, arrays: dict) -> np.ndarray:
@@ -755,7 +800,8 @@ def _extxyz_properties(path, line: int, spec: str) -> list[tuple[str, str, int]]
 
 
 def _extxyz_by_hand(path: Path, frame: int):
-    """The subset of extxyz this package writes: ``(positions (N, 3), radii, cell, pbc)``."""
+    """The subset of extxyz this package writes: ``(positions (N, 3), radii, cell, pbc, info, k)``
+    (``k``: the 0-based line of the frame's atom count)."""
     lines = _lines(path)
     starts, k = [], 0
     while k < len(lines):
@@ -779,7 +825,7 @@ def _extxyz_by_hand(path: Path, frame: int):
         info = dict(t.split("=", 1) for t in shlex.split(lines[k + 1]) if "=" in t)
     except ValueError as e:
         raise InvalidFileError(path, k + 2, f"comment line is not key=value pairs ({e})") from e
-    info = {a.lower(): b for a, b in info.items()}
+    info = {a if a.lower().startswith(EXTXYZ_META_PREFIX) else a.lower(): b for a, b in info.items()}
     if "lattice" not in info:
         raise InvalidFileError(path, k + 2, "no Lattice=\"...\" on the comment line: the box is unknown")
     cell = [_number(path, k + 2, s, "Lattice entry") for s in info["lattice"].split()]
@@ -800,7 +846,7 @@ def _extxyz_by_hand(path: Path, frame: int):
     if "pos" not in arrays or arrays["pos"].shape[1] != 3:
         raise InvalidFileError(path, k + 2, "Properties lack pos:R:3")
     pbc = [s.upper() in ("T", "TRUE", "1") for s in info.get("pbc", "T T T").split()]
-    return arrays["pos"], _radius_column(path, k + 2, arrays), np.array(cell).reshape(3, 3), pbc
+    return arrays["pos"], _radius_column(path, k + 2, arrays), np.array(cell).reshape(3, 3), pbc, info, k
 
 
 def read_extxyz(path, *, frame: int = -1, use_ase: bool | None = None) -> Packing:
@@ -818,7 +864,7 @@ def read_extxyz(path, *, frame: int = -1, use_ase: bool | None = None) -> Packin
         if got is None and use_ase:
             raise ImportError("read_extxyz(use_ase=True) needs ase: pip install ase "
                               "(or pip install 'sheared-force-networks[io]')")
-    pos, radii, cell, pbc = got if got is not None else _extxyz_by_hand(path, frame)
+    pos, radii, cell, pbc, info, start = got if got is not None else _extxyz_by_hand(path, frame)
     if np.any(cell[:2, 2] != 0) or cell[0, 1] != 0 or cell[1, 0] != 0:
         raise InvalidFileError(path, 2, f"the lattice must be rectangular in x-y (vectors (Lx, 0, 0), "
                                         f"(0, Ly, 0)), got {cell[:2].tolist()}")
@@ -827,16 +873,64 @@ def read_extxyz(path, *, frame: int = -1, use_ase: bool | None = None) -> Packin
                                         f"{cell[0, 0]!r}, {cell[1, 1]!r}")
     if pos.shape[0] and np.ptp(pos[:, 2]) != 0:
         raise InvalidFileError(path, None, "not a 2D packing: the z coordinates differ")
-    return _packing(path, None, pos[:, :2], radii, np.array([cell[0, 0], cell[1, 1]]),
-                    {"periodic": [bool(p) for p in pbc[:2]]})
+    meta = {**_extxyz_meta(info), "periodic": [bool(p) for p in pbc[:2]]}
+    return _packing(path, None, pos[:, :2], radii, np.array([cell[0, 0], cell[1, 1]]), meta,
+                    data_lines=None if start is None else start + 3 + np.arange(pos.shape[0]))
+
+
+#: Prefix of the comment-line keys that carry the scalar entries of ``meta`` in extxyz.
+EXTXYZ_META_PREFIX = "yielding_"
+
+
+def _extxyz_value(v):
+    """A meta value from an extxyz info entry (ase's typed values or the hand parser's strings)."""
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v)
+    t = str(v)
+    if t in ("T", "True", "true"):
+        return True
+    if t in ("F", "False", "false"):
+        return False
+    for cast in (int, float):
+        try:
+            return cast(t)
+        except ValueError:
+            pass
+    return t
+
+
+def _extxyz_meta(info: dict) -> dict:
+    n = len(EXTXYZ_META_PREFIX)
+    return {k[n:]: _extxyz_value(v) for k, v in info.items() if k.lower().startswith(EXTXYZ_META_PREFIX)}
+
+
+def _extxyz_meta_text(meta) -> str:
+    """`` yielding_<key>=<value>`` for the scalar entries of meta (lists and dicts are not kept)."""
+    out = []
+    for k, v in meta.items():
+        if isinstance(v, bool):
+            out.append(f"{EXTXYZ_META_PREFIX}{k}={'T' if v else 'F'}")
+        elif isinstance(v, (int, float)):
+            out.append(f"{EXTXYZ_META_PREFIX}{k}={v!r}")
+        elif isinstance(v, str) and v and not any(c in v for c in "\"'\\=\n"):
+            out.append(f'{EXTXYZ_META_PREFIX}{k}="{v}"' if " " in v else f"{EXTXYZ_META_PREFIX}{k}={v}")
+    return "".join(" " + t for t in out)
 
 
 def write_extxyz(path, packing: Packing) -> Path:
-    """Write a packing as one extxyz frame (``species pos radius``, pbc T T F), 17 digits."""
+    """Write a packing as one extxyz frame (``species pos radius``, pbc T T F), 17 digits.
+
+    The scalar entries of ``meta`` (the potential, phi, seed...) go on the comment line as
+    ``yielding_<key>=<value>``; lists and dicts are not kept.
+    """
     L = packing.box
     lz = 2.0 * float(packing.radii.max())
     head = (f'Lattice="{L[0]:.17g} 0 0 0 {L[1]:.17g} 0 0 0 {lz:.17g}" '
-            'Properties=species:S:1:pos:R:3:radius:R:1 pbc="T T F"')
+            'Properties=species:S:1:pos:R:3:radius:R:1 pbc="T T F"' + _extxyz_meta_text(packing.meta))
     out = [str(packing.n), head]
     out += [f"X {x:.17g} {y:.17g} 0 {r:.17g}" for (x, y), r in zip(packing.positions, packing.radii)]
     return _write_file(path, "\n".join(out) + "\n")
@@ -871,26 +965,65 @@ def _resolve_box(path, in_file, given):
 
 
 def read_csv(path, *, box=None) -> Packing:
-    """Read a CSV packing: a header naming ``x, y`` and ``r``/``radius``/``diameter`` (``id`` optional)."""
+    """Read a CSV packing: a header naming ``x, y`` and ``r``/``radius``/``diameter`` (``id`` optional).
+
+    Read with pandas: the delimiter is detected (comma, semicolon, tab, ...), quoted fields are
+    taken whole, blank and ``#`` lines below the header are skipped; ``# box`` and ``# meta`` lines
+    above the header give the box and meta (as :func:`write_csv` writes them). A bad value names
+    its line.
+    """
     path = Path(path)
     lines = _lines(path)
     file_box, meta, k = _comment_box(path, lines)
     if k >= len(lines):
         raise InvalidFileError(path, None, "no header line naming the columns")
-    cols = [c.strip().lower() for c in lines[k].split(",")]
+    body = [(a + 1, t) for a, t in enumerate(lines) if a > k and t.strip() and not t.lstrip().startswith("#")]
+    df = _csv_frame(path, k + 1, lines[k], body)
+    cols = [str(c).strip().lower() for c in df.columns]
     for need in ("x", "y"):
         if need not in cols:
             raise InvalidFileError(path, k + 1, f"the header must name an {need!r} column, got {cols}")
     size = next((c for c in ("r", "radius", "diameter") if c in cols), None)
     if size is None:
         raise InvalidFileError(path, k + 1, f"the header must name an r, radius or diameter column, got {cols}")
-    rows = [(a + 1, s) for a, s in enumerate(lines) if a > k and s.strip()]
-    use = [cols.index(c) for c in ("x", "y", size)] + ([cols.index("id")] if "id" in cols else [])
-    data = _table(path, rows, len(cols), split=lambda s: s.split(","), use=use)
-    pos, r = data[:, :2], data[:, 2] * (0.5 if size == "diameter" else 1.0)
+    df.columns = cols
+    line_of = np.array([ln for ln, _ in body], dtype=int)
+    num = {c: _csv_numbers(path, df[c], c, line_of) for c in ("x", "y", size) + (("id",) if "id" in cols else ())}
+    pos, r = np.column_stack([num["x"], num["y"]]), num[size] * (0.5 if size == "diameter" else 1.0)
     if "id" in cols:
-        pos, r = _sorted_by_id(path, k + 1, data[:, 3], pos, r)
-    return _packing(path, None, pos, r, _resolve_box(path, file_box, box), meta)
+        pos, r, line_of = _sorted_by_id(path, k + 1, num["id"], pos, r, line_of)
+    return _packing(path, None, pos, r, _resolve_box(path, file_box, box), meta, data_lines=line_of)
+
+
+def _csv_frame(path, header_line: int, header: str, body):
+    """The table of the header and data lines, every field as text (pandas, delimiter sniffed)."""
+    import csv
+    import re
+
+    import pandas as pd
+
+    text = "\n".join([header] + [t for _, t in body]) + "\n"
+    try:
+        return pd.read_csv(_stdio.StringIO(text), sep=None, engine="python", dtype=str, keep_default_na=False,
+                           skipinitialspace=True)
+    except (pd.errors.ParserError, csv.Error, ValueError) as e:
+        m = re.search(r"line (\d+)", str(e))
+        n = int(m.group(1)) if m else None
+        line = None if n is None else (header_line if n <= 1 else body[min(n - 2, len(body) - 1)][0])
+        msg = re.sub(r"\s*in line \d+", "", str(e)).strip()
+        raise InvalidFileError(path, line, f"not a table pandas can read: {msg}") from e
+
+
+def _csv_numbers(path, column, name: str, line_of) -> np.ndarray:
+    """The column as float64; a field that is not a number names its line."""
+    import pandas as pd
+
+    text = column.astype(str).str.strip()
+    values = pd.to_numeric(text, errors="coerce").to_numpy(dtype=np.float64)
+    bad = np.flatnonzero(np.isnan(values) & ~text.str.lower().isin(["nan"]).to_numpy())
+    if bad.size:
+        raise InvalidFileError(path, int(line_of[bad[0]]), f"{name} = {text.iloc[bad[0]]!r} is not a number")
+    return values
 
 
 def write_csv(path, packing: Packing) -> Path:
@@ -902,19 +1035,25 @@ def write_csv(path, packing: Packing) -> Path:
     return _write_file(path, "\n".join(out) + "\n")
 
 
-def read_xyr(path, *, box) -> Packing:
-    """Read header-less text, one disk per line ``x y r`` (``#`` lines ignored); ``box`` required."""
+def read_xyr(path, *, box=None) -> Packing:
+    """Read text of one disk per line ``x y r``; ``#`` lines are comments, except ``# box Lx Ly``
+    and ``# meta {...}`` above the data (as :func:`write_xyr` writes); ``box`` is required when
+    the file has no ``# box`` line."""
     path = Path(path)
     lines = _lines(path)
     file_box, meta, _ = _comment_box(path, lines)
     rows = [(a + 1, s) for a, s in enumerate(lines) if s.strip() and not s.lstrip().startswith("#")]
     data = _table(path, rows, 3) if rows else np.zeros((0, 3))
-    return _packing(path, None, data[:, :2], data[:, 2], _resolve_box(path, file_box, box), meta)
+    return _packing(path, None, data[:, :2], data[:, 2], _resolve_box(path, file_box, box), meta,
+                    data_lines=np.array([ln for ln, _ in rows], dtype=int))
 
 
 def write_xyr(path, packing: Packing) -> Path:
-    """Write header-less ``x y r`` lines (17 digits); the box is not stored."""
-    out = [f"{x:.17g} {y:.17g} {r:.17g}" for (x, y), r in zip(packing.positions, packing.radii)]
+    """Write ``x y r`` lines (17 digits) after two comment lines, ``# box Lx Ly`` and ``# meta {...}``
+    (a reader of plain ``x y r`` text skips them; :func:`read_xyr` takes both back)."""
+    L = packing.box
+    out = [f"# box {L[0]:.17g} {L[1]:.17g}", f"# meta {json.dumps(dict(packing.meta), allow_nan=True)}"]
+    out += [f"{x:.17g} {y:.17g} {r:.17g}" for (x, y), r in zip(packing.positions, packing.radii)]
     return _write_file(path, "\n".join(out) + "\n")
 
 
