@@ -31,6 +31,8 @@ from .coordination import (DEFAULT_THRESHOLD, DEFAULT_THRESHOLDS, threshold_name
 from .ellipse import EllipseFit, ellipse_L, fit_ellipse
 from .packing_average import combine_estimates, mean_rows, packing_mean, packing_mean_wide
 from .two_level import TwoLevel, two_level
+from .plotting import plot_network
+from .angular import to_arviz
 from .finite_size import EXTRAPOLATIONS, extrapolate, fit_z_c, power_law
 from .errors import AnalysisError, AnalysisWarning, FitError, InvalidInputError
 from .paper_scalings import (SPREAD_VALUES, Z_C, L_m_prediction, fit_proportional, fit_scalings,
@@ -51,7 +53,7 @@ __all__ = [
     "z_eff", "z_eff_from_counts", "z_eff_from_forces", "z_eff_sensitivity", "z_eff_sweep",
     "EllipseFit", "ellipse_L", "fit_ellipse",
     "combine_estimates", "mean_rows", "packing_mean", "packing_mean_wide",
-    "TwoLevel", "two_level",
+    "TwoLevel", "two_level", "plot_network", "to_arviz",
     "EXTRAPOLATIONS", "extrapolate", "fit_z_c", "power_law",
     "AnalysisError", "AnalysisWarning", "FitError", "InvalidInputError",
     "Z_C", "L_m_prediction", "fit_proportional", "fit_scalings", "scaling_table",
@@ -62,3 +64,5 @@ __all__ = [
     "TailDesign", "design_tail", "ensemble_tail", "fit_tail", "overlap_check", "pps_probabilities",
     "proxy_log_size", "tail_depth",
 ]
+
+from yielding import __version__  # noqa: E402  (one version for the distribution's four packages)

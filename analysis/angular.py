@@ -64,7 +64,7 @@ __all__ = [
     "p_phi_f", "p_f", "fbar_binned", "fourier_basis", "fourier_names",
     "fourier_coefficients", "fit_b2", "b2_sweep", "fabric_moments",
     "fbar_truncated", "min_over_phi", "tau_bound_given_b2", "SecondOrderBound",
-    "second_order_bound", "limit_curve",
+    "second_order_bound", "limit_curve", "to_arviz",
 ]
 
 MINOR_AXIS = 3.0 * np.pi / 4.0   # direction of least compression for tau > 0
@@ -884,3 +884,14 @@ def limit_curve(phi, *, require_minor_axis_minimum: bool = True) -> pd.DataFrame
     bound = second_order_bound(require_minor_axis_minimum=require_minor_axis_minimum)
     p = as_float_array(phi, "phi")
     return pd.DataFrame({"phi": p, "fbar": bound.curve(p), "tau_m": bound.tau_m, "b2": bound.b2})
+
+
+def to_arviz(result):
+    """``result.to_arviz()`` with the angle-bin centres (:func:`angle_bin_centres`) as the label
+    coordinates of every ``LabelMean`` trace (whose labels must be :func:`angle_labels` bins);
+    empty bins are left out (their traces are NaN)."""
+    traces = getattr(result, "traces", None)
+    if traces is None:
+        raise InvalidInputError(f"to_arviz needs a SampleResult, got {type(result).__name__}")
+    coords = {k: angle_bin_centres(np.asarray(v).shape[2]) for k, v in traces.items() if np.ndim(v) == 3}
+    return result.to_arviz(label_coords=coords)

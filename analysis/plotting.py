@@ -11,7 +11,7 @@ import numpy as np
 
 __all__ = ["plot_p_phi_f", "plot_p_f", "plot_fbar", "plot_b2", "plot_size", "plot_scaling",
            "plot_z_eff", "plot_convergence", "errorbar_converged", "mark_principal_axes",
-           "pi_ticks", "pi_label", "UNCONVERGED_LABEL"]
+           "pi_ticks", "pi_label", "UNCONVERGED_LABEL", "plot_network"]
 
 #: Legend text of the hollow markers :func:`errorbar_converged` draws.
 UNCONVERGED_LABEL = "hollow: not converged (no error bar)"
@@ -224,4 +224,80 @@ def plot_convergence(table, ax=None, *, fit=None):
         ax.legend(fontsize="small")
     ax.set_xlabel("run time (s)")
     ax.set_ylabel("relative error of $L$")
+    return ax
+
+
+def plot_network(net, forces, ax=None, *, window: float = 1.0, positions=None, max_width: float = 3.0,
+                 color="k", disks: bool = False):
+    """A force network on its grains: a segment between the centres of every contact, its width
+    proportional to the contact force.
+
+    Parameters
+    ----------
+    net : yielding.ContactNetwork
+        The contact network (periodic or walled: ``net.branch`` gives every segment, so a contact
+        across a periodic boundary is drawn where it leaves its grain).
+    forces : (n_contacts,) array_like of float
+        One force per contact (e.g. a sampled network ``result.samples[c, k]`` or
+        ``net.md_forces``); forces <= 0 draw nothing.
+    ax : matplotlib Axes, optional
+        Drawn into (default: a new figure's axes, without pyplot).
+    window : float
+        The central fraction of the periodic box shown, in (0, 1] (1: the whole box).
+    positions : (N, 2) array_like, optional
+        Grain centres (default ``net.positions``).
+    max_width : float
+        Line width (points) of the largest force.
+    color : matplotlib colour
+    disks : bool
+        Also draw the grains' outlines (needs ``net.radii``).
+
+    Returns
+    -------
+    matplotlib Axes
+
+    Raises
+    ------
+    AnalysisError
+        Forces of the wrong shape, non-finite, or a network without positions.
+    """
+    from matplotlib.collections import LineCollection  # noqa: PLC0415
+
+    from polytope.validation import check_array
+
+    from .errors import InvalidInputError
+
+    f = check_array("forces", forces, shape=(net.n_contacts,), error=InvalidInputError)
+    pos = net.positions if positions is None else positions
+    if pos is None:
+        raise InvalidInputError("plot_network: the network has no positions; pass positions=")
+    pos = check_array("positions", pos, shape=(net.n_total, 2), error=InvalidInputError)
+    if not 0.0 < float(window) <= 1.0:
+        raise InvalidInputError(f"window must be in (0, 1]; got {window!r}")
+    ax = _axes(ax)
+    j = np.asarray(net.pairs)[:, 1]
+    a = pos[j]
+    b = a + np.asarray(net.branch)          # branch = r_i - r_j (minimum image)
+    if net.box is not None:
+        box = np.asarray(net.box, dtype=float)
+        lo = 0.5 * (1.0 - window) * box
+    else:
+        lo, box = pos.min(axis=0), np.ptp(pos, axis=0)
+    hi = lo + window * box
+    mid = 0.5 * (a + b)
+    inside = np.all((mid >= lo) & (mid <= hi), axis=1) & (f > 0)
+    lw = max_width * f / max(float(f.max()), 1e-300)
+    ax.add_collection(LineCollection(np.stack([a, b], axis=1)[inside], linewidths=lw[inside], colors=color,
+                                     capstyle="round"))
+    if disks and net.radii is not None:
+        from matplotlib.collections import EllipseCollection  # noqa: PLC0415
+
+        d = 2.0 * np.asarray(net.radii)
+        ax.add_collection(EllipseCollection(d, d, 0.0, units="xy", offsets=pos, offset_transform=ax.transData,
+                                            facecolors="none", edgecolors="0.7", linewidths=0.5))
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
     return ax

@@ -36,3 +36,16 @@ def build(*args, **kwargs):
     from .cli import build as _build
 
     return _build(*args, **kwargs)
+
+
+def __getattr__(name):
+    # __version__ lazily: importing the other packages here would load numpy before the workers
+    # pin their threads
+    if name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            return version("sheared-force-networks")
+        except PackageNotFoundError:
+            return "unknown"
+    raise AttributeError(f"module 'paper_figs' has no attribute {name!r}")

@@ -53,6 +53,8 @@ STUDY_COMMANDS = {
     "spread": ("paper_figs.studies", "the exact interval (and L at one tau) over many packings at one (N, z)"),
     "sweep": ("paper_figs.studies", "one packing per z: exact interval, L(tau), ellipse fit, b2, z_eff; "
                                     "then the scalings of L_m and tau_m over z"),
+    "analyse": ("paper_figs.own_file", "one's own packing file: exact yield stress, L(tau), P(f), fbar(phi) "
+                                       "and a picture of a sampled network"),
     "claims": ("paper_figs.compare", "the paper's claims of two or more builds (e.g. --quick and the full "
                                      "build) side by side: does each verdict hold at every N?"),
     "scaling": ("paper_figs.finite_size", "finite-size scaling over packing ensembles: K packings per (N, z), "

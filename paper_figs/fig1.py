@@ -221,29 +221,10 @@ def _panel_a_note(config, per, single: bool) -> str:
 def draw_network(ax, d, window: float) -> None:
     """One sampled force network (a dict of :func:`compute`'s ``extra["nets"]``) on ``ax``: the
     segments between the centres of contacting grains, line width proportional to the force, in
-    the central ``window`` of the periodic box."""
-    import numpy as np
-    from matplotlib.collections import LineCollection
+    the central ``window`` of the periodic box (:func:`analysis.plotting.plot_network`)."""
+    from analysis.plotting import plot_network
 
-    net, f, pos, box = d["net"], d["f"], d["positions"], d["box"]
-    i, j = net.pairs[:, 0], net.pairs[:, 1]
-    # segment from r_j to r_j + branch (branch = r_i - r_j, minimum image): a
-    # contact across the periodic boundary is drawn where it leaves the box
-    a = pos[j]
-    b = pos[j] + np.asarray(net.branch)
-    lo = 0.5 * (1 - window) * box
-    hi = lo + window * box
-    mid = 0.5 * (a + b)
-    inside = np.all((mid >= lo) & (mid <= hi), axis=1)
-    fmax = max(float(np.max(f)), 1e-12)
-    lw = 3.0 * f / fmax
-    segs = np.stack([a, b], axis=1)[inside]
-    ax.add_collection(LineCollection(segs, linewidths=lw[inside], colors="k", capstyle="round"))
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
-    ax.set_aspect("equal")
-    ax.set_xticks([])
-    ax.set_yticks([])
+    plot_network(d["net"], d["f"], ax, window=window, positions=d["positions"])
 
 
 def write_drawn_networks(nets, directory, *, notes=None) -> list:

@@ -177,7 +177,7 @@ class FrictionSampleTask(PackingBoundTask):
             warnings.simplefilter("always")
             res = polytope.sample(space.P, chains=self.chains, time_budget=s.time_budget,
                                   target_rel_error=s.target_rel_error, max_keep=s.max_keep,
-                                  observables=obs, rng=np.random.default_rng(seed))
+                                  observables=obs, rng=np.random.default_rng(seed), rounding=None)
         row = friction_summary(space, res)
         fb = fbar_table(space, res, net.phi, s.n_phi_bins)
         pf = p_fn_table(space, res, np.linspace(0.0, s.f_max, s.n_f_bins + 1))

@@ -197,7 +197,7 @@ def _census(task: TailTask, P, cand, edges):
         warnings.simplefilter("ignore", ConvergenceWarning)
         res = sample(P, "billiard", chains=s.chains, n_steps=s.census_samples,
                      rng=np.random.SeedSequence(_case_seed(task) + [0]),
-                     observables=(LabelHistogram(labels, edges, name="census", n_labels=2),))
+                     observables=(LabelHistogram(labels, edges, name="census", n_labels=2),), rounding=None)
     sd = np.sqrt(np.asarray(res.var)[cand])
     live = cand[sd > 0]          # contacts that carry no force in any state have no tail
     design = design_tail(np.asarray(res.mean)[live], np.sqrt(np.asarray(res.var)[live]), floor=s.floor,
@@ -263,7 +263,7 @@ def _run_tail_task(task: TailTask, payload) -> dict:
     with warnings.catch_warnings():   # recorded in the payload (direct_converged)
         warnings.simplefilter("ignore", ConvergenceWarning)
         direct = sample(P, "billiard", chains=s.chains, n_steps=s.direct_samples, max_keep=s.direct_samples,
-                        rng=np.random.SeedSequence(_case_seed(task) + [2]))
+                        rng=np.random.SeedSequence(_case_seed(task) + [2]), rounding=None)
     samples_cpu = time.process_time() - c0
     mine = _share(design, task.part, s.parts)
     rows = []

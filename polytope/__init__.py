@@ -17,3 +17,15 @@ __all__ = [
     "sample", "SampleResult", "ChainState", "SamplerGeometry", "LabelHistogram", "LabelMean", "Threshold",
     "encode_result", "decode_result", "encode_state", "decode_state",
 ]
+
+def _installed_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("sheared-force-networks")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+#: Version of the installed distribution ``sheared-force-networks`` (one for its four packages).
+__version__ = _installed_version()

@@ -1,7 +1,7 @@
 """The house rules, read from the sources: layers, no import circles, public seams, short functions.
 
 Imports run one way, ``paper_figs -> analysis -> yielding -> polytope`` (and the
-benchmarks above them all); no
+benchmarks and the packages' ``__main__`` programs above them all); no
 two modules import each other, directly or round a loop; no module imports a
 name with a leading underscore from another module (a package's private
 module may be imported by its public names); only the command line chooses
@@ -80,6 +80,10 @@ def _edges() -> dict:
 
 
 def _layer(name: str) -> int:
+    # a package's __main__ is a program (python -m yielding ...), run and never imported: it stands
+    # above every package, as the benchmarks do
+    if name.split(".")[-1] == "__main__":
+        return len(LAYERS)
     return LAYERS.index(name.split(".")[0])
 
 

@@ -161,8 +161,23 @@ def test_unrounded_walk_fails_on_thin_rhombus():
     P = thin_rhombus(delta)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = sample(P, "billiard", n_steps=4000, burn_in=200, rng=3)
+        res = sample(P, "billiard", n_steps=4000, burn_in=200, rng=3, rounding=None)
     assert not res.converged
+
+
+def test_the_default_rounding_chooses_the_dikin_map_on_a_slab_and_none_on_a_square():
+    # rounding="auto" (the default): the thin rhombus is a slab (Dikin axes spread ~1e4): rounded,
+    # and the same run as rounding="dikin" exactly; a square is round: the run of rounding=None
+    P = thin_rhombus(1e-4)
+    auto = sample(P, "billiard", n_steps=4000, burn_in=200, rng=3)
+    dikin = sample(P, "billiard", n_steps=4000, burn_in=200, rng=3, rounding="dikin")
+    assert auto.counters["rounding"].startswith("auto: dikin") and auto.converged
+    np.testing.assert_array_equal(auto.mean, dikin.mean)
+    sq = Polytope(np.array([[1.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 1.0]]), np.ones(2))   # [0, 1]^2 with slacks
+    a = sample(sq, "billiard", n_steps=2000, rng=4)
+    b = sample(sq, "billiard", n_steps=2000, rng=4, rounding=None)
+    assert a.counters["rounding"].startswith("auto: none (axis spread 1")
+    np.testing.assert_array_equal(a.mean, b.mean)
 
 
 @pytest.mark.slow

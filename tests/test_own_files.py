@@ -144,3 +144,111 @@ def test_a_dump_without_meta_for_strict_readers(tmp_path, own):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert "potential" not in read_packing(p).meta
+
+
+def test_gsd_frames_of_hoomd(tmp_path, own):
+    gsd_hoomd = pytest.importorskip("gsd.hoomd")
+    pk, ref = own
+    p = tmp_path / "run.gsd"
+    with gsd_hoomd.open(str(p), "w") as traj:
+        for step in (0, 1000):
+            f = gsd_hoomd.Frame()
+            f.configuration.step = step
+            f.configuration.dimensions = 2
+            f.configuration.box = [pk.box[0], pk.box[1], 0, 0, 0, 0]
+            f.particles.N = pk.n
+            f.particles.position = np.column_stack([pk.positions - 0.5 * pk.box, np.zeros(pk.n)])
+            f.particles.diameter = 2 * pk.radii
+            traj.append(f)
+    q = read_packing(p)
+    assert q.meta == {"timestep": 1000, "periodic": [True, True]}
+    f32 = np.float32
+    np.testing.assert_allclose(q.positions, pk.positions, atol=4 * np.finfo(f32).eps * pk.box.max())
+    np.testing.assert_array_equal(q.radii, (2 * pk.radii).astype(f32).astype(float) / 2)
+    net = contact_network(q, potential="wca", tol=1e-6)
+    np.testing.assert_array_equal(net.pairs, ref.pairs)
+    assert read_packing(p, frame=0).meta["timestep"] == 0
+    with pytest.raises(yielding.errors.InvalidOptionError, match="has 2 frame"):
+        read_packing(p, frame=5)
+    with pytest.raises(yielding.errors.InvalidOptionError, match="read only"):
+        write_packing(tmp_path / "x.gsd", pk)
+
+
+# --------------------------------------------------------------------- results a user keeps
+
+@pytest.fixture(scope="module")
+def small_run():
+    import analysis
+    from polytope import LabelMean, sample
+
+    pk = yielding.generate_packing(64, z=5.0, rng=1)
+    net = contact_network(pk)
+    lab = analysis.angle_labels(net.phi, 4)
+    lab[lab == 3] = 2                                 # the fourth angle bin left empty
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = sample(yielding.force_space(net, 0.0), n_steps=3000, rng=0, max_keep=5,
+                     observables=(LabelMean(lab, name="fbar", n_labels=4),))
+    return net, res
+
+
+def test_empty_bins_are_nan_in_traces_and_observables_and_left_out_of_arviz(small_run):
+    import analysis
+
+    net, res = small_run
+    assert np.isnan(res.traces["fbar"][:, :, 3]).all() and np.isfinite(res.traces["fbar"][:, :, :3]).all()
+    assert np.isnan(res.observables["fbar"].mean[3])
+    pytest.importorskip("arviz")
+    idata = analysis.to_arviz(res)
+    np.testing.assert_allclose(idata.posterior["fbar"].coords["fbar_label"].values,
+                               analysis.angle_bin_centres(4)[:3])
+    assert idata.posterior["fbar"].shape[2] == 3
+    with pytest.raises(Exception, match="not label traces"):
+        res.to_arviz(label_coords={"g": [0.0]})
+
+
+def test_written_networks_carry_the_sample_index(tmp_path, small_run):
+    net, res = small_run
+    for name in ("n.csv", "n.npz"):
+        back = yielding.read_networks(yielding.write_networks(tmp_path / name, net, res))
+        np.testing.assert_array_equal(back.sample, np.asarray(res.sample_index).reshape(-1))
+        np.testing.assert_array_equal(back.forces, res.samples.reshape(-1, net.n_contacts))
+    assert np.asarray(res.sample_index).max() > res.samples.shape[1]      # not 0..k-1
+
+
+def test_a_result_saved_and_loaded_continues_exactly(tmp_path, small_run):
+    from polytope import SampleResult, sample
+
+    net, res = small_run
+    back = SampleResult.load(res.save(tmp_path / "r.npz"))
+    assert back.counters == res.counters and np.array_equal(back.mean, res.mean)
+    np.testing.assert_array_equal(back.traces["fbar"], res.traces["fbar"])
+    P = yielding.force_space(net, 0.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        a = sample(P, n_steps=500, state=res.state)
+        b = sample(P, n_steps=500, state=back.state)
+    np.testing.assert_array_equal(a.mean, b.mean)
+    with pytest.raises(Exception, match=r"\.npz"):
+        res.save(tmp_path / "r.bin")
+
+
+@pytest.mark.parametrize("argv, msg", [(["f.dump", "--tau-frac", "1.0"], "--tau-frac entries must lie in"),
+                                       (["f.dump", "--budget", "0"], "--budget must be > 0"),
+                                       (["f.dump", "--bins", "3"], "--bins must be an even number"),
+                                       (["f.dump", "--box", "1", "2", "3"], "--box takes Lx or Lx Ly")])
+def test_the_analyse_command_refuses_bad_options(argv, msg, capsys):
+    from paper_figs.own_file import parse_args
+
+    with pytest.raises(SystemExit) as e:
+        parse_args(argv)
+    assert e.value.code == 2 and msg in capsys.readouterr().err
+
+
+def test_python_m_yielding_lists_its_commands_and_names_a_missing_file(tmp_path, capsys):
+    from yielding.__main__ import main
+
+    assert main(["--help"]) == 0 and "analyse" in capsys.readouterr().out
+    assert main(["nonsense"]) == 2
+    with pytest.raises(SystemExit, match="nowhere.dump"):
+        main(["analyse", str(tmp_path / "nowhere.dump")])

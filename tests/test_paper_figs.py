@@ -304,7 +304,9 @@ def test_end_to_end_tiny_build_writes_every_file_with_finite_numbers(tmp_path):
     # infinite value of a parameter (mu = inf, Coulomb friction without bound) is no error
     for line, bad in _infinite_errors(text):
         assert line.rstrip().endswith("| NO |") or "UNCERTAIN" in line or "unbounded" in line, line
-    nums = [float(x) for x in NUMBER.findall(text)]
+    # (the git commit is a hash, which may read as a float: 743e728)
+    numbers_text = "\n".join(ln for ln in text.splitlines() if "**git commit**" not in ln)
+    nums = [float(x) for x in NUMBER.findall(numbers_text)]
     assert len(nums) > 200 and all(math.isfinite(x) for x in nums)
     assert "sketch" not in text and not re.search(r"[Pp]anel \([a-e]\)[^\n]{0,60}left out", text)  # all drawn
     for n in cli.FIGURE_NAMES:
@@ -427,14 +429,14 @@ def test_a_first_pass_that_did_not_converge_is_continued_exactly(tiny_packing, m
         return real(P, *a, **kw)
 
     monkeypatch.setattr(polytope, "sample", spy)
-    # the sampler's own default walk (no near-yield rounding) at 0.5 tau_m
+    # the build's unrounded walk (no near-yield rounding) at 0.5 tau_m
     cfg = tiny_config(n_steps=150, time_per_task=0.6, max_time_per_task=12.0, near_yield_rounding=None)
     t = _sample_task(cfg, tiny_packing)
     assert t.n_steps == 150 and t.max_steps == 3000 and t.rounding is None
     pay = run_sample_task(t, tiny_packing)
     res = decode_sample(pay)
     assert len(calls) == 2 and pay["passes"] == 2 and not pay["pass1_converged"]
-    assert "rounding" not in calls[0]                      # None: the sampler's default applies
+    assert calls[0]["rounding"] is None       # the build's own rule: unrounded, not the library's "auto"
     assert calls[1]["state"] is not None and calls[1]["n_steps"] == 3000 - 150
     assert res.n_steps == 2850 and pay["n_steps_total"] == 3000
     # the same two calls by hand, with the task's seed: bit-identical estimate
@@ -444,7 +446,8 @@ def test_a_first_pass_that_did_not_converge_is_continued_exactly(tiny_packing, m
     import warnings
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        r1 = real(P, t.method, chains=t.chains, n_steps=150, rng=np.random.default_rng(t.sampler_seed))
+        r1 = real(P, t.method, chains=t.chains, n_steps=150, rng=np.random.default_rng(t.sampler_seed),
+                  rounding=None)
         r2 = real(P, state=r1.state, chains=t.chains, n_steps=2850)
     assert not r1.converged
     assert res.mean_sq_distance == r2.mean_sq_distance

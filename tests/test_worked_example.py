@@ -35,7 +35,7 @@ def ran(tmp_path_factory):
 
 
 def test_the_document_has_its_code_blocks():
-    assert len(blocks()) == 6
+    assert len(blocks()) == 7
 
 
 def test_the_example_runs_and_its_results_hold(ran):
@@ -75,3 +75,17 @@ def test_the_arviz_summary(ran):
         pytest.skip("SampleResult.to_arviz is not available in this version of polytope")
     summary = ran["summary"]
     assert len(summary) >= 1 and np.all(np.isfinite(summary["r_hat"].to_numpy()))
+
+
+def test_the_command_line_analyses_the_walled_dump(ran):
+    run = ran["run"]
+    assert run.returncode in (0, 1), run.stderr            # 1: an ensemble did not converge in 5 s
+    out = ran["cwd"] / "walls_out"
+    import pandas as pd
+
+    y = pd.read_csv(out / "yield.csv").iloc[0]
+    assert y["tau_m"] == pytest.approx(ran["ys"].tau_max, rel=1e-9)      # the walled network of section 2
+    size = pd.read_csv(out / "size.csv")
+    assert list(size["tau_frac"]) == [0.0, 0.5]
+    assert (out / "network.png").stat().st_size > 5_000 and len(pd.read_csv(out / "fbar.csv"))
+    assert "walls (" in run.stdout

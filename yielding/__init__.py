@@ -58,3 +58,5 @@ __all__ = [
     "torque_balance_matrix",
     "tangential_balance_matrix",
 ]
+
+from polytope import __version__  # noqa: E402  (one version for the distribution's four packages)

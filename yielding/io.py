@@ -28,8 +28,13 @@ the file name:
                         optional (rows sorted by it), other columns ignored;
                         the box from a ``# box Lx Ly`` line above the header
                         or from ``box=``
-``"xyr"``               header-less text, one disk per line ``x y r``
-                        (``#`` comment lines ignored); the box from ``box=``
+``"xyr"``               text, one disk per line ``x y r`` (``#`` comment
+                        lines ignored but ``# box``, ``# meta``); the box
+                        from such a line or from ``box=``
+``"gsd"``               HOOMD-blue's GSD (``*.gsd``, read only, with the
+                        ``gsd`` package of the ``io`` extra): a 2D frame's
+                        ``configuration.box`` (orthogonal) and
+                        ``particles.position``, ``particles.diameter``
 
 The text format: UTF-8, one disk per line as three numbers ``x y r``
 separated by white space. Lines starting with ``#`` are comments, except two
@@ -105,12 +110,12 @@ from .packing import Packing
 
 __all__ = ["read_packing", "write_packing", "check_box", "COMPRESSION", "PHI_IMPOSSIBLE", "PHI_DOUBTFUL", "load_packing", "read_npz", "write_npz", "read_text",
            "write_text", "atomic_write", "read_lammps_dump", "write_lammps_dump",
-           "read_extxyz", "write_extxyz", "read_csv", "write_csv", "read_xyr", "write_xyr",
+           "read_extxyz", "write_extxyz", "read_csv", "write_csv", "read_xyr", "write_xyr", "read_gsd",
            "ForceNetworks", "write_networks", "read_networks", "FORMATS", "format_of"]
 
 #: Packing file formats and the file-name suffixes that select them.
 FORMATS = {"npz": (".npz",), "text": (".txt", ".dat"), "lammps": (".dump", ".lammpstrj"),
-           "extxyz": (".xyz", ".extxyz"), "csv": (".csv",), "xyr": (".xyr",)}
+           "extxyz": (".xyz", ".extxyz"), "csv": (".csv",), "xyr": (".xyr",), "gsd": (".gsd",)}
 _G = "%.17g"
 
 
@@ -363,7 +368,7 @@ def read_packing(path, *, format: str | None = None, box=None, frame: int = -1) 
     Parameters
     ----------
     path : str or path-like
-    format : {"npz", "text", "lammps", "extxyz", "csv", "xyr"}, optional
+    format : {"npz", "text", "lammps", "extxyz", "csv", "xyr", "gsd"}, optional
         Default: from the suffix (see :func:`format_of`).
     box : (2,) array_like of float, or float, optional
         The box ``(Lx, Ly)`` of formats that may lack one (``"csv"``,
@@ -409,6 +414,8 @@ def read_packing(path, *, format: str | None = None, box=None, frame: int = -1) 
         return read_extxyz(path, frame=frame)
     if fmt == "csv":
         return read_csv(path, box=box)
+    if fmt == "gsd":
+        return read_gsd(path, frame=frame)
     return read_xyr(path, box=box)
 
 
@@ -455,6 +462,9 @@ def write_packing(path, packing: Packing, *, format: str | None = None) -> Path:
                                  f"{path.with_suffix('')} and compress it")
     if not isinstance(packing, Packing):
         raise InvalidPackingError(f"packing must be a yielding.Packing, got {type(packing).__name__}")
+    if fmt == "gsd":
+        raise InvalidOptionError(f"{path}: the gsd format is read only; write npz, a LAMMPS dump or "
+                                 "extxyz (or the gsd package's own gsd.hoomd.open)")
     writer = {"npz": write_npz, "text": write_text, "lammps": write_lammps_dump,
               "extxyz": write_extxyz, "csv": write_csv, "xyr": write_xyr}[fmt]
     return writer(path, packing)
@@ -741,8 +751,15 @@ def _comment_meta(path, lines) -> dict:
     return {}
 
 
+def _dump_flags(meta) -> str:
+    """LAMMPS boundary flags of x, y (from ``meta["periodic"]``: ``pp`` or ``ff``) and z (``pp``)."""
+    per = meta.get("periodic") or [True, True]
+    return " ".join("pp" if bool(p) else "ff" for p in list(per)[:2]) + " pp"
+
+
 def write_lammps_dump(path, packing: Packing, *, timestep: int = 0, meta: bool = True) -> Path:
-    """Write a packing as a one-frame LAMMPS dump: ``id type x y z radius``, box ``[0, L)``, periodic.
+    """Write a packing as a one-frame LAMMPS dump: ``id type x y z radius``, box ``[0, L)``, periodic
+    (``ff`` walls in x or y where ``meta["periodic"]`` says so).
 
     With ``meta`` (default) a first line ``# yielding meta {...}`` keeps the packing's meta (its
     potential above all) for :func:`read_lammps_dump`; LAMMPS' own ``read_dump`` and most
@@ -752,7 +769,7 @@ def write_lammps_dump(path, packing: Packing, *, timestep: int = 0, meta: bool =
     z_hi = 2.0 * float(packing.radii.max())
     head = [_META_COMMENT + json.dumps(dict(packing.meta), allow_nan=True)] if meta else []
     out = head + ["ITEM: TIMESTEP", str(int(timestep)), "ITEM: NUMBER OF ATOMS", str(packing.n),
-           "ITEM: BOX BOUNDS pp pp pp", f"0 {L[0]:.17g}", f"0 {L[1]:.17g}",
+           f"ITEM: BOX BOUNDS {_dump_flags(packing.meta)}", f"0 {L[0]:.17g}", f"0 {L[1]:.17g}",
            f"{-z_hi:.17g} {z_hi:.17g}", "ITEM: ATOMS id type x y z radius"]
     out += [f"{k + 1} 1 {x:.17g} {y:.17g} 0 {r:.17g}"
             for k, ((x, y), r) in enumerate(zip(packing.positions, packing.radii))]
@@ -934,6 +951,43 @@ def write_extxyz(path, packing: Packing) -> Path:
     out = [str(packing.n), head]
     out += [f"X {x:.17g} {y:.17g} 0 {r:.17g}" for (x, y), r in zip(packing.positions, packing.radii)]
     return _write_file(path, "\n".join(out) + "\n")
+
+
+# ------------------------------------------------------------------ GSD (HOOMD-blue)
+
+def read_gsd(path, *, frame: int = -1) -> Packing:
+    """Read one frame of a HOOMD-blue GSD file (needs the ``gsd`` package: the ``io`` extra).
+
+    The frame must be 2D (``configuration.dimensions == 2``, or every z equal) in an orthogonal
+    box (tilts 0); positions are taken relative to the lower corner ``-L/2``, radii are half of
+    ``particles.diameter``. GSD stores float32: the packing holds those values exactly, not the
+    float64 ones of the simulation, so rebuild a contact network with a tolerance that covers
+    float32 round-off (``contact_network(..., tol=1e-6)``). ``meta``: ``{"timestep",
+    "periodic": [True, True]}`` (HOOMD boxes are periodic).
+    """
+    path = Path(path)
+    try:
+        import gsd.hoomd
+    except ImportError as e:
+        raise ImportError("read_gsd needs the gsd package: pip install gsd "
+                          "(or pip install 'sheared-force-networks[io]')") from e
+    try:
+        with gsd.hoomd.open(str(path), "r") as traj:
+            n = len(traj)
+            fr = traj[frame]
+    except IndexError as e:
+        raise InvalidOptionError(f"frame = {frame!r}: {path} has {n} frame(s)") from e
+    except (OSError, RuntimeError, ValueError, KeyError) as e:
+        raise InvalidFileError(path, None, f"not a readable GSD file ({e})") from e
+    box = np.asarray(fr.configuration.box, dtype=np.float64)
+    if np.any(box[3:] != 0):
+        raise InvalidFileError(path, None, f"a tilted box (xy, xz, yz = {box[3:].tolist()}) is not supported")
+    pos = np.asarray(fr.particles.position, dtype=np.float64)
+    if fr.configuration.dimensions != 2 and pos.shape[0] and np.ptp(pos[:, 2]) != 0:
+        raise InvalidFileError(path, None, "not a 2D packing: the z coordinates differ")
+    radii = 0.5 * np.asarray(fr.particles.diameter, dtype=np.float64)
+    meta = {"timestep": int(fr.configuration.step), "periodic": [True, True]}
+    return _packing(path, None, pos[:, :2] + 0.5 * box[:2], radii, box[:2], meta)
 
 
 # ------------------------------------------------------------------ CSV and xyr
@@ -1140,12 +1194,15 @@ def write_networks(path, network, forces, *, chain=None, sample=None) -> Path:
         ``i, j, phi, force, sample, chain``; one row per contact per network,
         network after network). Parent directories must exist.
     network : ContactNetwork
-    forces : (chains, k, n) or (k, n) or (n,) array_like of float
-        Force networks, e.g. ``SampleResult.samples``.
+    forces : SampleResult, or (chains, k, n) or (k, n) or (n,) array_like of float
+        Force networks: a result's kept samples (``keep_samples`` or
+        ``max_keep``), numbered by its ``sample_index`` (the main-phase sample
+        each one is), or an array such as ``SampleResult.samples``.
     chain, sample : array_like of int, optional
         Chain and sample number of each network, shaped like the leading axes
         of ``forces`` (or flat). Default: the chain axis index (0 without
-        one) and the position along the ``k`` axis.
+        one) and, for a SampleResult, its ``sample_index``, else the position
+        along the ``k`` axis.
 
     Returns
     -------
@@ -1164,6 +1221,13 @@ def write_networks(path, network, forces, *, chain=None, sample=None) -> Path:
     (True, [0, 0, 0, 1, 1, 1])
     """
     path = Path(path)
+    if hasattr(forces, "samples") and hasattr(forces, "sample_index"):       # a SampleResult
+        if forces.samples is None:
+            raise InvalidNetworkError("write_networks: the SampleResult kept no samples (sample with "
+                                      "keep_samples=True or max_keep=k)")
+        if sample is None and forces.sample_index is not None:
+            sample = np.asarray(forces.sample_index)
+        forces = forces.samples
     f, lead = _network_forces(network, forces)
     chains, k = (lead if len(lead) == 2 else (1, lead[0] if lead else 1))
     chain = _labels("chain", chain, lead, np.repeat(np.arange(chains), k))

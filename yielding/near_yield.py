@@ -68,7 +68,7 @@ def _face_scale(of, geom_free, Q_face, rng) -> np.ndarray:
     with warnings.catch_warnings():
         # a short run: its covariance is a rounding map, not a reported estimate
         warnings.simplefilter("ignore", ConvergenceWarning)
-        res = sample(G, n_steps=FACE_STEPS, keep_samples=True, rng=rng)
+        res = sample(G, n_steps=FACE_STEPS, keep_samples=True, rng=rng, rounding=None)
     X = res.samples.reshape(-1, G.n)[:, geom_free]
     Y = X @ Q_face
     C = np.atleast_2d(np.cov(Y, rowvar=False))

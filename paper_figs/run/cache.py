@@ -62,8 +62,10 @@ _INPUTS = "__inputs__"
 _NONE = "__none__"
 
 
+@functools.lru_cache(maxsize=1)
 def package_version() -> str:
-    """Installed version of ``sheared-force-networks`` (``"unknown"`` if not installed)."""
+    """Installed version of ``sheared-force-networks`` (``"unknown"`` if not installed), read once
+    per process: a reinstall during a build must not change the keys of its running tasks."""
     from importlib.metadata import PackageNotFoundError, version
 
     try:

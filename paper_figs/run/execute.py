@@ -92,7 +92,7 @@ def _collect(futures: dict, started: dict, cache, resume: dict, on_done, bar, wo
     _show_running(bar, futures, workers)
     for fut in cf.as_completed(futures):
         t = futures[fut]
-        oc = TaskOutcome(t, seconds=time.perf_counter() - started[t.key])
+        oc = TaskOutcome(t, seconds=time.perf_counter() - started[fut])
         try:
             payload = fut.result()
             if not isinstance(payload, dict):
@@ -152,8 +152,10 @@ def execute(tasks: list, fn, executor, cache, *, args_for=None, progress: bool =
         extra = tuple(args_for(t)) if args_for else ()
         if t.key in resume:
             extra = extra + (resume[t.key],)
-        started[t.key] = time.perf_counter()
-        return executor.submit(fn, t, *extra)
+        t0 = time.perf_counter()
+        fut = executor.submit(fn, t, *extra)
+        started[fut] = t0
+        return fut
 
     started = {}
     workers = int(getattr(executor, "n_workers", 1))

@@ -195,8 +195,9 @@ def _first_pass(task, run, labels, resume: dict | None):
               observables=obs.specs_for(task, labels),
               # seeded from the first-pass inputs: the first pass does not depend on the cap
               rng=np.random.default_rng(task.sampler_seed))
-    if task.rounding is not None:   # None: the sampler's own default
-        kw["rounding"] = task.rounding
+    # the build's own rule (RunConfig.rounding, near_yield_rounding): None means no rounding here,
+    # not the library default rounding="auto"
+    kw["rounding"] = task.rounding
     s0 = time.perf_counter()
     res, caught = run(**kw)
     p1 = _Pass.of(res, time.perf_counter() - s0, res.cpu_time, _burn_in_cut_short(res))

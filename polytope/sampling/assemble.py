@@ -44,7 +44,7 @@ def point_result(P, opts: SampleOptions, t0: float, c0: float) -> SampleResult:
 
 
 def _run_counters(chs, burn: BurnIn, opts: SampleOptions, thin: int, msd_raw: float, setup: tuple,
-                  hull_route: str) -> dict:
+                  hull_route: str, rounding: str | None = None) -> dict:
     """Kernel counters summed over chains, and the burn-in and set-up record (``sample`` Notes)."""
     counters = {}
     for c in chs:
@@ -61,7 +61,7 @@ def _run_counters(chs, burn: BurnIn, opts: SampleOptions, thin: int, msd_raw: fl
     counters["burn_in_time"] = burn.wall
     counters["burn_in_cpu_time"] = burn.cpu
     counters["setup_time"] = setup[0]
-    counters["rounding"] = opts.rounding_name
+    counters["rounding"] = rounding or opts.rounding_name
     counters["setup_cpu_time"] = setup[1]
     # the estimate before the O(1/ESS) bias correction (2 sum var, ddof=1)
     counters["mean_sq_distance_uncorrected"] = msd_raw
@@ -145,5 +145,6 @@ def assemble_result(P, chs, start: Start, burn: BurnIn, opts: SampleOptions, *, 
         max_eq_residual=float(max(e for e, _ in res_eq)), min_x=float(min(mn for _, mn in res_eq)),
         observables=obs_res, state=_chain_state(chs, geom, opts, burn.m, thin, start.block_samples),
         samples=samples, sample_index=index, traces=traces, trace_stride=stride, warnings=tuple(msgs),
-        counters=_run_counters(chs, burn, opts, thin, est.msd_raw, setup, getattr(P.hull, "route", "dense")),
+        counters=_run_counters(chs, burn, opts, thin, est.msd_raw, setup, getattr(P.hull, "route", "dense"),
+                               start.rounding_name),
     )

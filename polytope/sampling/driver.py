@@ -77,7 +77,7 @@ def _run(P, opts: SampleOptions, rng, t0: float, c0: float) -> SampleResult:
 def sample(P, method: str = "auto", *, chains: int | None = None, n_steps: int | None = None,
            burn_in: int | None = None, thin: int | None = None,
            time_budget: float | None = None, target_rel_error: float | None = None,
-           target: str = "mean_sq_distance", observables=(), rounding=None, state=None,
+           target: str = "mean_sq_distance", observables=(), rounding="auto", state=None,
            keep_samples: bool = False, max_keep: int | None = None, jobs: int = 1,
            progress: bool = False, rng=None, options: dict | None = None) -> SampleResult:
     """Sample a bounded polytope ``{x : A x = b, x >= 0}`` uniformly (MCMC).
@@ -111,10 +111,11 @@ def sample(P, method: str = "auto", *, chains: int | None = None, n_steps: int |
         ``"mean_sq_distance"``, ``"L"`` (= sqrt of it) or the name of a
         ``LabelMean`` / ``Threshold`` observable (max relative error over labels).
     observables : sequence of LabelHistogram | LabelMean | Threshold
-    rounding : None, "pilot", "ellipsoid", "dikin" or (D, D) array
+    rounding : "auto", None, "pilot", "ellipsoid", "dikin" or (D, D) array
         Affine rounding of the directions (the maps: :mod:`polytope.sampling.rounding`;
         ``"pilot"`` is refitted in burn-in).  Estimates stay in the original
-        coordinates; the map is ``state.T``.
+        coordinates; the map is ``state.T``.  ``"auto"``: the run of ``"dikin"`` when the
+        Dikin axes spread by 4 or more (a slab, e.g. near yield), else of ``None``.
     state : ChainState or array_like, optional
         A ``ChainState`` continues a previous run exactly (generators,
         rounding, kernel parameters and counters, pilot mean); an array

@@ -433,10 +433,14 @@ class _LabelMeanAcc:
         self.trace_width = L
 
     def update(self, X):
-        """Add samples ``X (k, n_free)``; returns the per-sample label means ``(k, n_labels)``."""
+        """Add samples ``X (k, n_free)``; returns the per-sample label means ``(k, n_labels)``,
+        NaN for a label without coordinates (as the result's mean)."""
         Y = X @ self.M
         if X.shape[0]:
             self.stream.update(Y)
+        if np.any(self.n_per_label == 0):
+            Y = Y.copy()
+            Y[:, self.n_per_label == 0] = np.nan
         return Y
 
     @staticmethod

@@ -96,17 +96,17 @@ def _check_observables(observables, target: str) -> tuple:
 
 def _check_rounding(rounding):
     if isinstance(rounding, str):
-        if rounding not in ("pilot", "ellipsoid", "dikin"):
-            raise SamplingError(f"rounding must be None, 'pilot', 'ellipsoid', 'dikin' or a (D, D) array; "
-                                f"got {rounding!r}")
+        if rounding not in ("auto", "pilot", "ellipsoid", "dikin"):
+            raise SamplingError(f"rounding must be 'auto', None, 'pilot', 'ellipsoid', 'dikin' or a (D, D) "
+                                f"array; got {rounding!r}")
         return rounding
     if rounding is None:
         return None
     try:
         return readonly(np.array(rounding, dtype=np.float64))
     except (TypeError, ValueError) as e:
-        raise SamplingError(f"rounding must be None, 'pilot', 'ellipsoid', 'dikin' or a (D, D) array; "
-                            f"got {type(rounding).__name__}") from e
+        raise SamplingError(f"rounding must be 'auto', None, 'pilot', 'ellipsoid', 'dikin' or a (D, D) "
+                            f"array; got {type(rounding).__name__}") from e
 
 
 def _check_state(state: ChainState, P, dim: int, method: str, chains, thin) -> None:
@@ -147,7 +147,8 @@ def no_basis(hull) -> bool:
 def needs_basis(method: str, rounding, state=None) -> bool:
     """Whether the sampler moves along an orthonormal basis of the hull or uses a rounding map."""
     T = getattr(state, "T", None)
-    return bool(KERNELS[method].needs_basis or rounding is not None or T is not None)
+    asks = rounding is not None and not (isinstance(rounding, str) and rounding == "auto")
+    return bool(KERNELS[method].needs_basis or asks or T is not None)
 
 
 def _check_basis_needs(hull, method: str, rounding, state=None) -> None:

@@ -283,12 +283,21 @@ class SampleResult:
         L = self.L
         return float(self.mean_sq_distance_stderr / (2 * L)) if L > 0 else 0.0
 
-    def to_arviz(self):
+    def to_arviz(self, label_coords=None):
         """The traces as an ``arviz.InferenceData`` (its ``posterior`` group).
 
         One variable per entry of ``traces`` (dims ``chain``, ``draw`` and,
         for a ``LabelMean``, ``<name>_label``); the attributes give the
-        method and ``trace_stride``.  ArviZ is an optional dependency.
+        method and ``trace_stride``.  A label without coordinates (an empty
+        angle bin: its trace is NaN) is left out, so that ArviZ's diagnostics
+        see only variables that exist.  ArviZ is an optional dependency.
+
+        Parameters
+        ----------
+        label_coords : mapping name -> (n_labels,) array_like, optional
+            Coordinates of the label dimension of a ``LabelMean`` trace, e.g.
+            the angle-bin centres (:func:`analysis.to_arviz` gives them);
+            default the label numbers ``0 .. n_labels - 1``.
 
         Raises
         ------
@@ -321,11 +330,54 @@ class SampleResult:
         if not self.traces:
             raise SamplingError("to_arviz: this result holds no traces (dim == 0, or decoded from an "
                                 "encoding written before traces were stored)")
-        dims = {k: [f"{k}_label"] for k, v in self.traces.items() if v.ndim == 3}
-        idata = arviz.from_dict(posterior={k: np.asarray(v) for k, v in self.traces.items()}, dims=dims)
+        post, dims, coords = self._arviz_posterior(dict(label_coords or {}))
+        idata = arviz.from_dict(posterior=post, dims=dims, coords=coords)
         idata.posterior.attrs.update(method=self.method, trace_stride=int(self.trace_stride),
                                      n_samples=int(self.n_samples))
         return idata
+
+    def _arviz_posterior(self, label_coords: dict) -> tuple:
+        """``(posterior arrays, dims, coords)`` of :meth:`to_arviz`: empty labels dropped."""
+        unknown = sorted(set(label_coords) - {k for k, v in self.traces.items() if v.ndim == 3})
+        if unknown:
+            raise SamplingError(f"to_arviz: label_coords names {unknown}, which are not label traces "
+                                f"(those are {sorted(k for k, v in self.traces.items() if v.ndim == 3)})")
+        post, dims, coords = {}, {}, {}
+        for k, v in self.traces.items():
+            v = np.asarray(v)
+            if v.ndim != 3:
+                post[k] = v
+                continue
+            c = np.arange(v.shape[2]) if k not in label_coords else np.asarray(label_coords[k])
+            if c.shape != (v.shape[2],):
+                raise SamplingError(f"to_arviz: label_coords[{k!r}] must have {v.shape[2]} entries; got {c.shape}")
+            keep = ~np.all(np.isnan(v), axis=(0, 1))
+            post[k], dims[k], coords[f"{k}_label"] = v[:, :, keep], [f"{k}_label"], c[keep]
+        return post, dims, coords
+
+
+    def save(self, path):
+        """Write the result to ``path`` (``.npz``, compressed): every field, observable, trace and
+        the chain state, exactly (:func:`encode_result`); :meth:`load` reads it back."""
+        from pathlib import Path
+
+        path = Path(path)
+        if path.suffix != ".npz":
+            raise SamplingError(f"SampleResult.save: the file must end in .npz; got {path.name!r}")
+        tmp = path.with_name(path.name + ".part.npz")
+        np.savez_compressed(tmp, **encode_result(self))
+        tmp.replace(path)
+        return path
+
+    @classmethod
+    def load(cls, path) -> "SampleResult":
+        """The result :meth:`save` wrote (a continued run from its ``state`` is exact)."""
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
+        except (OSError, ValueError) as e:
+            raise SamplingError(f"SampleResult.load: {path} is not a readable .npz ({e})") from e
+        return decode_result(arrays)
 
 
 # --------------------------------------------------------------------------

@@ -22,6 +22,16 @@ coordinates (the map only changes how the chain moves).
   interval, extent O(1) along a face and O(tau_m - tau) across it, with
   "soft" directions between) is the slab's own shape.  Cost: a few dozen
   sparse Newton steps and one ``n D^2`` product.
+- ``"auto"`` (the default of :func:`polytope.sample`): the Dikin map when
+  the body is elongated, none when it is round.  The decision is the spread
+  of the Dikin ellipsoid's axes, ``max / min`` of ``lambda^-1/2``
+  (:func:`dikin_spread`): at or above :data:`AUTO_SPREAD` the Dikin map is
+  used.  Measured on force spaces (``benchmarks/near_yield.md``): the spread
+  is 2-3 at tau = 0 for most networks and grows as the force space becomes
+  a slab near yield (5-11 at 0.5 tau_m, 35-50 at 0.9, 10^3 and more at
+  0.999).  It needs the hull's dense basis, built for it when it takes at
+  most 1 GB; above that (large force spaces on the sparse route) no
+  rounding is used.
 - ``"ellipsoid"``: maximum-volume inscribed ellipsoid ``{c + B u : |u| <= 1}``
   of ``{y : -Q_i y <= x0_i}`` (Boyd & Vandenberghe, Convex Optimization,
   sec. 8.4.2), solved with cvxpy; ``T = B / mean(eig B)``.  Only for
@@ -34,10 +44,13 @@ import numpy as np
 
 from polytope.errors import SamplingError
 
-__all__ = ["rounding_matrix", "pilot_rounding", "ellipsoid_rounding", "dikin_rounding", "ROUNDINGS"]
+__all__ = ["rounding_matrix", "pilot_rounding", "ellipsoid_rounding", "dikin_rounding", "dikin_spread",
+           "auto_rounding", "ROUNDINGS", "AUTO_SPREAD"]
 
 #: names of the rounding maps :func:`rounding_matrix` computes
 ROUNDINGS = ("pilot", "ellipsoid", "dikin")
+#: Spread of the Dikin axes (max / min) from which ``rounding="auto"`` uses the Dikin map.
+AUTO_SPREAD = 4.0
 
 MAX_ELLIPSOID_DIM = 50
 
@@ -99,6 +112,24 @@ def dikin_rounding(geom) -> np.ndarray:
     The centre is found by Newton's method from the geometry's Chebyshev
     centre (:func:`polytope.centre.centre_of`).
     """
+    return _dikin(geom)[0]
+
+
+def dikin_spread(geom) -> float:
+    """Spread ``max / min`` of the Dikin ellipsoid's axes at the analytic centre (1: a ball)."""
+    return _dikin(geom)[1]
+
+
+def auto_rounding(geom) -> tuple:
+    """``(T or None, what)``: the Dikin map when its axes spread by :data:`AUTO_SPREAD` or more,
+    else none; ``what`` says which and why (``counters["rounding"]``)."""
+    T, spread = _dikin(geom)
+    if spread >= AUTO_SPREAD:
+        return T, f"auto: dikin (axis spread {spread:.3g} >= {AUTO_SPREAD:g})"
+    return None, f"auto: none (axis spread {spread:.3g} < {AUTO_SPREAD:g})"
+
+
+def _dikin(geom) -> tuple:
     from polytope.centre import centre_of
 
     xc, _, _ = centre_of(geom.A_red, geom.center)
@@ -113,7 +144,7 @@ def dikin_rounding(geom) -> np.ndarray:
         raise SamplingError("rounding='dikin': the barrier's Hessian is singular (a coordinate is "
                             "unbounded along the hull?)")
     s = 1.0 / np.sqrt(lam)
-    return V * (s / np.sqrt(np.mean(s * s)))[None, :]
+    return V * (s / np.sqrt(np.mean(s * s)))[None, :], float(s.max() / s.min())
 
 
 def rounding_matrix(geom, kind: str, samples=None) -> np.ndarray:

@@ -20,7 +20,7 @@ from .geometry import SamplerGeometry, build_geometry
 from .kernels import KERNELS
 from .options import SampleOptions, needs_basis
 from .result import ChainState
-from .rounding import rounding_matrix
+from .rounding import auto_rounding, rounding_matrix
 
 __all__ = ["Start", "start_chains", "dispersed_starts", "check_inside", "BLOCK_WORK", "MAX_BLOCK_STEPS",
            "MAX_BLOCK_DOUBLES", "DEFAULT_BURN_SAMPLES", "START_FRACTION", "START_NUDGE"]
@@ -105,6 +105,7 @@ class Start:
     m: np.ndarray | None        # centre of the trace g (free coordinates); None: set by burn-in
     counter0: int               # the chains' sample counter after burn-in (block alignment)
     burn_steps: int
+    rounding_name: str | None = None   # what rounding="auto" decided (counters["rounding"])
 
 
 def _block_samples(kcls, geom: SamplerGeometry, thin: int) -> int:
@@ -129,6 +130,38 @@ def _processes(opts: SampleOptions) -> int:
     return max(1, min(opts.jobs, opts.chains))
 
 
+#: Largest dense basis (bytes) that ``rounding="auto"`` builds to measure the Dikin spread.
+AUTO_MAX_BASIS_BYTES = 1.0e9
+
+
+def _geometry(P, opts: SampleOptions):
+    """``(geometry, what rounding="auto" decided or None)``.
+
+    With ``rounding="auto"`` on a fresh run whose hull has a dense basis, the Dikin spread is
+    measured on a geometry with the basis; when no rounding is chosen the geometry is the one
+    ``rounding=None`` builds, so the run is then exactly that of ``rounding=None``.
+    """
+    from .options import no_basis
+
+    auto = isinstance(opts.rounding, str) and opts.rounding == "auto" and opts.state is None
+    plain = needs_basis(opts.method, None if auto else opts.rounding, opts.state)
+    if not auto:
+        return build_geometry(P, need_basis=plain), None
+    if no_basis(P.hull) and 8.0 * P.n * P.dim > AUTO_MAX_BASIS_BYTES:
+        return (build_geometry(P, need_basis=plain),
+                f"auto: none (the dense basis would take {8e-9 * P.n * P.dim:.1f} GB)")
+    from polytope.errors import MemoryLimitError
+
+    try:
+        with_basis = build_geometry(P, need_basis=True)
+    except MemoryLimitError:
+        return build_geometry(P, need_basis=plain), "auto: none (the dense basis does not fit the memory limit)"
+    T, what = auto_rounding(with_basis)
+    if T is not None:
+        return with_basis.with_rounding(T), what
+    return (with_basis if plain else build_geometry(P, need_basis=False)), what
+
+
 def start_chains(P, opts: SampleOptions, rng) -> Start:
     """Geometry (with the initial rounding map), start points and one generator per chain.
 
@@ -139,7 +172,7 @@ def start_chains(P, opts: SampleOptions, rng) -> Start:
     resolved against the geometry by ``Kernel.prepare`` (which raises
     ``MemoryLimitError`` for a dense projector that does not fit).
     """
-    geom = build_geometry(P, need_basis=needs_basis(opts.method, opts.rounding, opts.state))
+    geom, rounded = _geometry(P, opts)
     kcls = KERNELS[opts.method]
     rng = np.random.default_rng(rng)
     st = opts.state
@@ -154,7 +187,9 @@ def start_chains(P, opts: SampleOptions, rng) -> Start:
         thin, block_samples, counter0 = st.thin, st.block_samples, st.samples_done
         burn = 0 if opts.burn_in is None else opts.burn_in
     else:
-        if isinstance(opts.rounding, str) and opts.rounding in ("ellipsoid", "dikin"):
+        if rounded is not None:
+            pass                                    # rounding="auto" decided (and applied) in _geometry
+        elif isinstance(opts.rounding, str) and opts.rounding in ("ellipsoid", "dikin"):
             geom = geom.with_rounding(rounding_matrix(geom, opts.rounding))
         elif opts.rounding is not None and not isinstance(opts.rounding, str):
             geom = geom.with_rounding(opts.rounding)
@@ -175,5 +210,5 @@ def start_chains(P, opts: SampleOptions, rng) -> Start:
     chs = [Chain(WalkerState(x=np.ascontiguousarray(X0[i].copy()), rng=rngs[i], params=params[i],
                              kstate=kstates[i]), Accumulators())
            for i in range(opts.chains)]
-    return Start(geom=geom, chains=chs, thin=thin, block_samples=block_samples, m=m,
+    return Start(geom=geom, chains=chs, thin=thin, block_samples=block_samples, m=m, rounding_name=rounded,
                  counter0=counter0, burn_steps=burn)

@@ -173,7 +173,8 @@ def _sample_window(P, c, lo, hi, starts, settings, rng) -> _Window:
         warnings.simplefilter("always", ConvergenceWarning)
         res = sample(W, method, chains=settings["chains"], n_steps=settings["n_samples"] * thin, thin=thin,
                      burn_in=burn, observables=(LabelMean(lab, name=_TRACE, n_labels=2),),
-                     state=starts, max_keep=_KEEP, rng=rng, options=settings["options"])
+                     state=starts, max_keep=_KEEP, rng=rng, options=settings["options"],
+                     rounding=None)   # a window is a slab on purpose: its walk is measured unrounded
     for w in caught:   # anything but the convergence verdict (recorded below) goes on to the caller
         if not issubclass(w.category, ConvergenceWarning):
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
