@@ -19,6 +19,7 @@ from .generate import generate_packing
 from .contacts import ContactNetwork, contact_network, contact_pairs
 from .balance import force_balance_matrix, force_space_free_shear, stress_rows, stress_tensor
 from .yield_stress import YieldStress, yield_stress
+from .yield_surface import YieldSurface, deviator_direction, yield_surface
 from .force_space import force_space, force_space_stress
 from .slice import ForceSpaceSlice, force_space_slice
 from .io import ForceNetworks, load_packing, read_networks, read_packing, write_networks, write_packing
@@ -41,7 +42,7 @@ __all__ = [
     "force_space_stress",
     "force_space_slice",
     "ForceSpaceSlice",
-    "yield_stress",
+    "yield_stress", "yield_surface", "YieldSurface", "deviator_direction",
     "YieldStress",
     "read_packing",
     "write_packing",
