@@ -40,3 +40,16 @@ def test_one_lp_pair_gives_two_opposite_directions_and_the_table(net):
     np.testing.assert_allclose(known.harmonics(2), (1.0, 0.2, 0.3), atol=1e-12)
     with pytest.raises(yielding.errors.InvalidOptionError, match="at least one"):
         yield_surface(net, [])
+
+
+def test_the_frictional_surface_holds_the_frictionless_one_and_is_tau_m_at_45_degrees(net):
+    from yielding.friction import frictional_yield_stress
+
+    th = np.linspace(0, np.pi, 6, endpoint=False)
+    s0, s5 = yield_surface(net, th), yield_surface(net, th, mu=0.5)
+    np.testing.assert_allclose(yield_surface(net, th, mu=0.0).t_max, s0.t_max, rtol=1e-8)
+    assert np.all(s5.t_max >= s0.t_max * (1 - 1e-9))        # the Coulomb cones contain mu = 0
+    ys = frictional_yield_stress(net, 0.5)
+    np.testing.assert_allclose(yield_surface(net, [np.pi / 4], mu=0.5).t_max, [ys.tau_max], rtol=1e-7)
+    with pytest.raises(yielding.errors.InvalidOptionError, match="finite friction"):
+        yield_surface(net, th, mu=np.inf)

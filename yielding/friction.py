@@ -81,7 +81,7 @@ from .errors import (EmptyForceSpaceError, InfeasibleStressError, InvalidNetwork
 from .interval_lp import resolve_by_simplex, solve_interval
 from .yield_stress import ZERO_TOL
 
-__all__ = ["MOBILISED_EPS", "FrictionalForceSpace", "FrictionalYieldStress", "FrictionDimension",
+__all__ = ["frictional_direction_space", "MOBILISED_EPS", "FrictionalForceSpace", "FrictionalYieldStress", "FrictionDimension",
            "contact_levers", "tangential_balance_matrix", "torque_balance_matrix",
            "frictional_stress_rows", "frictional_stress_tensor", "frictional_free_shear",
            "frictional_force_space", "frictional_yield_stress", "friction_dimension",
@@ -300,6 +300,37 @@ def _system(network, mu: float):
     b = np.zeros(A.shape[0])
     b[-2:] = 0.5
     return A, b, np.asarray(c_xy, dtype=np.float64)
+
+
+def frictional_direction_space(network, mu, theta) -> tuple[Polytope, np.ndarray]:
+    """Frictional force space at pressure 1/2 with the deviator along ``D(theta)``, and ``t = q/p``.
+
+    The force and torque balanced Coulomb networks with ``sigma_xx + sigma_yy = 1`` and no
+    deviator along ``D(theta + pi/4)`` (:mod:`yielding.yield_surface`), in the coordinates of
+    ``mu``; ``t = objective @ x`` is the ratio of deviator to pressure along ``D(theta)``. The
+    stress is the symmetric part of ``S_n f_n + S_t f_t`` (torque balance makes it symmetric).
+    At ``theta = pi/4`` it is :func:`frictional_free_shear`'s F with ``t = tau``.
+
+    Returns
+    -------
+    F : polytope.Polytope
+    objective : (n,) float, read-only
+    """
+    mu = _checked_mu(mu)
+    B_n = force_balance_matrix(network)
+    S_n, S_t = frictional_stress_rows(network)
+    M_n, M_t = _coordinate_map(mu, S_n.shape[1])
+    rows = [sp.csr_array(S_n[k][None, :]) @ M_n + sp.csr_array(S_t[k][None, :]) @ M_t for k in range(4)]
+    xx, yy, xy = rows[0], rows[1], 0.5 * (rows[2] + rows[3])
+    c2, s2 = math.cos(2.0 * theta), math.sin(2.0 * theta)
+    dev = 0.5 * (xx - yy)
+    blocks = [B_n @ M_n] if mu == 0 else [B_n @ M_n + tangential_balance_matrix(network) @ M_t,
+                                          torque_balance_matrix(network) @ M_t]
+    A = sp.vstack(blocks + [xx + yy, -s2 * dev + c2 * xy], format="csr")
+    b = np.zeros(A.shape[0])
+    b[-2] = 1.0
+    obj = (2.0 * (c2 * dev + s2 * xy)).toarray().ravel()
+    return Polytope(A, b), readonly(obj)
 
 
 def frictional_free_shear(network, mu) -> tuple[Polytope, np.ndarray]:

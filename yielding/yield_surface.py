@@ -67,7 +67,8 @@ class YieldSurface:
         direction theta (nan where its LP did not end optimal, inf if
         unbounded).
     n_support : (k,) int
-        Contacts carrying force (> 1e-9 of the mean) at the optimal vertex.
+        Positive coordinates (> 1e-9 of the mean) at the optimal vertex: contacts
+        carrying force when frictionless; normal and tangential parts with friction.
     status : tuple of str
         LP status of each direction.
     """
@@ -105,7 +106,20 @@ def _direction_space(network, rows, theta):
     return F, 2.0 * (c * dev_a + s * rows[2])         # t = q / p with p = 1/2
 
 
-def yield_surface(network, thetas=None, *, backend: str = "highs") -> YieldSurface:
+def _space_maker(network, mu):
+    """``theta -> (F_theta, objective)``, frictionless or at friction ``mu``."""
+    if mu is None:
+        rows = stress_rows_dense(network)
+        return lambda theta: _direction_space(network, rows, theta)
+    from .friction import frictional_direction_space
+
+    if not (isinstance(mu, (int, float)) and 0.0 <= float(mu) < np.inf):
+        raise InvalidOptionError(f"mu must be a finite friction coefficient >= 0 for yield_surface; got mu={mu!r} "
+                                 "(at mu = inf the surface may be unbounded: see frictional_yield_stress)")
+    return lambda theta: frictional_direction_space(network, float(mu), theta)
+
+
+def yield_surface(network, thetas=None, *, mu: float | None = None, backend: str = "highs") -> YieldSurface:
     r"""The largest ratio ``t_m(theta) = q_m / p`` of deviator to pressure in every direction theta.
 
     Parameters
@@ -116,6 +130,10 @@ def yield_surface(network, thetas=None, *, backend: str = "highs") -> YieldSurfa
         pi); default :data:`DEFAULT_DIRECTIONS` (36 in [0, pi)).  Each LP pair
         at theta also gives ``t_m(theta + pi/2)`` (the opposite end), used
         when that direction is requested too.
+    mu : float, optional
+        Coulomb friction coefficient (finite, >= 0): the surface of the
+        frictional force space (:func:`yielding.friction.frictional_direction_space`;
+        the network needs radii); None: frictionless.
     backend : {"highs", "scipy", "cvxpy"}
 
     Returns
@@ -148,12 +166,12 @@ def yield_surface(network, thetas=None, *, backend: str = "highs") -> YieldSurfa
     if th.size == 0:
         raise InvalidOptionError("thetas must hold at least one direction")
     th = np.mod(th, np.pi)
-    rows = stress_rows_dense(network)
+    space = _space_maker(network, mu)
     t, support, status, done = np.full(th.size, np.nan), np.zeros(th.size, dtype=np.int64), [""] * th.size, {}
     for k, theta in enumerate(th):
         base = round(float(np.mod(theta, np.pi / 2)), 12)          # theta and theta + pi/2 share the LPs
         if base not in done:
-            F, obj = _direction_space(network, rows, base)
+            F, obj = space(base)
             iv = solve_interval(F, obj, scale=obj.size, backend=backend)
             if LPStatus.INFEASIBLE in (iv.lower.status, iv.upper.status):
                 raise EmptyForceSpaceError("no repulsive force network balances every grain at the "
