@@ -6,7 +6,8 @@ for an exact value such as the LP tau_m).  The mean over packings and its
 error come from the two-level model of :mod:`analysis.two_level`,
 ``x_i = mu + u_i + e_i``: the between-packing variance tau^2 (REML, with a
 Q-profile interval) and the sampling variances ``se_i^2`` weight the mean,
-and its error (Hartung-Knapp-Sidik-Jonkman) is that of the mean over *all*
+and its error (Hartung-Knapp-Sidik-Jonkman, never below the random-effects
+model's own ``1/sqrt(sum w)``) is that of the mean over *all*
 packings of the state point, the number a physical claim is about.  The
 tables also keep the descriptive parts apart:
 
@@ -285,7 +286,7 @@ def packing_mean(df: pd.DataFrame, values: str | Sequence[str], *, by: Sequence[
     >>> r = packing_mean(d, "L", by=("z",)).iloc[0]
     >>> float(r["mean"]), round(float(r["sd"]), 4), round(float(r["sampling_stderr"]), 4), int(r["K"])
     (11.0, 1.4142, 0.2121, 2)
-    >>> float(r["mean_error"]), r["mean_error_is"] == BAR_TWO_LEVEL
+    >>> round(float(r["mean_error"]), 6), r["mean_error_is"] == BAR_TWO_LEVEL
     (1.0, True)
     """
     values = [values] if isinstance(values, str) else list(values)

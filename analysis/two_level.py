@@ -39,18 +39,28 @@ tau^2; the interval solves ``Q(tau^2) = chi2_{K-1}`` at the quantiles
 under normality for any K >= 2; a bound is 0 when Q(0) is already below its
 quantile.  With every s_i = 0 it is the textbook chi^2 interval of a variance.
 
-*Error of the mean (Hartung-Knapp-Sidik-Jonkman).*  With weights
-``w_i = 1/(s_i^2 + tau^2)`` at the REML tau^2,
+*Error of the mean (Hartung-Knapp-Sidik-Jonkman, with the ad hoc
+variance correction).*  With weights ``w_i = 1/(s_i^2 + tau^2)`` at the
+REML tau^2,
 
-    var(mu_w) = sum_i w_i (x_i - mu_w)^2 / ((K - 1) sum_i w_i),
+    var_HK = sum_i w_i (x_i - mu_w)^2 / ((K - 1) sum_i w_i),
+    var    = max(var_HK, 1 / sum_i w_i),
 
 and ``mu_w +- t_{K-1} sqrt(var)`` is the interval (Hartung & Knapp,
-Stat. Med. 20, 3875 (2001); Sidik & Jonkman, Stat. Med. 21, 3153 (2002)).
-For equal s_i it is ``sd / sqrt(K)`` exactly, the sem of the packing values,
-whatever tau^2 is; it stays honest when tau^2 is estimated as 0 from few
-packings, where ``1/sqrt(sum w_i)`` would be the sampling error alone.  The
-coverage of both intervals on a synthetic population is checked in
-``tests/test_two_level.py`` and measured in ``benchmarks/two_level.md``.
+Stat. Med. 20, 3875 (2001); Sidik & Jonkman, Stat. Med. 21, 3153 (2002);
+the correction ``max(., 1/sum w)``: Knapp & Hartung, Stat. Med. 22, 2693
+(2003), Röver, Knapp & Friede, BMC Med. Res. Methodol. 15, 99 (2015)).
+For equal s_i, var_HK is ``sd^2 / K``, the sem of the packing values.  Plain
+HKSJ has the nominal coverage on average, but with few packings that happen
+to lie closer together than their sampling errors it gives an error far
+below what either level allows (two packings 1e-5 apart with sampling
+errors 1e-3: an error 5e-6), and such a point then dominates any fit it
+enters; the correction never lets the error fall below that of the
+random-effects model itself.  Its price is over-coverage where the packing
+spread is not larger than the sampling noise (measured, with plain HKSJ
+and the Wald bar beside it, in ``benchmarks/two_level.md``); where the
+spread dominates both agree.  ``TwoLevel.mean_stderr_hk`` keeps the plain
+value.
 
 *One packing.*  K = 1 gives ``mu = x_1`` and no tau^2: the error of the
 mean is ``sqrt(s_1^2 + tau^2)`` with a tau^2 predicted from other packings
@@ -83,8 +93,10 @@ class TwoLevel:
     K : int
         Packings.
     mean, mean_stderr : float
-        ``mu_w`` and its HKSJ standard error (NaN for K = 1: see
-        :func:`two_level`).
+        ``mu_w`` and its standard error, HKSJ with the variance correction
+        (NaN for K = 1: see :func:`two_level`).
+    mean_stderr_hk : float
+        The plain HKSJ error (without the correction).
     mean_lo, mean_hi : float
         ``mu_w -+ t_{K-1} mean_stderr`` at :attr:`level`.
     tau2, tau2_lo, tau2_hi : float
@@ -97,6 +109,7 @@ class TwoLevel:
     K: int
     mean: float
     mean_stderr: float
+    mean_stderr_hk: float
     mean_lo: float
     mean_hi: float
     tau2: float
@@ -205,12 +218,13 @@ def two_level(values, stderrs=None, *, level: float = LEVEL) -> TwoLevel:
 
     Examples
     --------
-    Equal sampling errors s: the HKSJ error is the sem of the values, and
-    the REML tau^2 is their variance less s^2.
+    Equal sampling errors s: the HKSJ error is the sem of the values, the
+    random-effects floor ``1/sqrt(sum w)`` equals it (to the REML tolerance),
+    and the REML tau^2 is their variance less s^2.
 
     >>> r = two_level([10.0, 12.0, 11.0, 13.0], [0.1, 0.1, 0.1, 0.1])
-    >>> round(r.mean, 12), round(r.mean_stderr, 12)
-    (11.5, 0.645497224368)
+    >>> round(r.mean, 12), round(r.mean_stderr, 6), round(r.mean_stderr_hk, 12)
+    (11.5, 0.645497, 0.645497224368)
     >>> round(r.between_sd, 4), r.tau2_lo < r.tau2 < r.tau2_hi
     (1.2871, True)
     """
@@ -226,7 +240,7 @@ def two_level(values, stderrs=None, *, level: float = LEVEL) -> TwoLevel:
     rms = float(np.sqrt(np.mean(s2)))
     if k == 1:
         nan = float("nan")
-        return TwoLevel(1, float(x[0]), nan, nan, nan, nan, nan, nan, rms, level)
+        return TwoLevel(1, float(x[0]), nan, nan, nan, nan, nan, nan, nan, rms, level)
     return _estimate(x, s2, level, rms)
 
 
@@ -237,12 +251,12 @@ def _estimate(x, s2, level, rms) -> TwoLevel:
     tau2 = _reml_tau2(x, s2)
     if _scale2(x, s2) == 0:                      # equal exact values: no spread at all
         m = float(x[0])
-        return TwoLevel(k, m, 0.0, m, m, 0.0, 0.0, 0.0, rms, level)
+        return TwoLevel(k, m, 0.0, 0.0, m, m, 0.0, 0.0, 0.0, rms, level)
     # tau2 = 0 with an exact value among noisy ones: its weight is infinite; the floor keeps it finite
     floor = 0.0 if np.all(s2 > 0) else 1e-14 * _scale2(x, s2)
     w, mu = _weighted(x, s2, max(tau2, floor))
-    var = float(np.sum(w * (x - mu) ** 2) / ((k - 1) * np.sum(w)))
-    se = float(np.sqrt(var))
+    var_hk = float(np.sum(w * (x - mu) ** 2) / ((k - 1) * np.sum(w)))
+    se = float(np.sqrt(max(var_hk, 1.0 / np.sum(w))))
     half = float(student.ppf(0.5 + level / 2, k - 1)) * se
     lo, hi = _q_profile(x, s2, level)
-    return TwoLevel(k, mu, se, mu - half, mu + half, tau2, lo, hi, rms, level)
+    return TwoLevel(k, mu, se, float(np.sqrt(var_hk)), mu - half, mu + half, tau2, lo, hi, rms, level)

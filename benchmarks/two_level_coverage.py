@@ -5,8 +5,8 @@ u_i ~ N(0, tau^2) and e_i ~ N(0, s_i^2) with unequal known s_i (s_i drawn
 once per replicate from s * U(0.5, 1.5)), and the fraction of replicates
 whose interval holds the true value is counted:
 
-* mean, HKSJ: ``mu_w -+ t_{K-1} se_HKSJ`` (the package's choice);
-* mean, modified HKSJ: the same with ``se = max(se_HKSJ, 1/sqrt(sum w))``;
+* mean, HKSJ: ``mu_w -+ t_{K-1} se_HKSJ``;
+* mean, modified HKSJ: the same with ``se = max(se_HKSJ, 1/sqrt(sum w))`` (the package's choice);
 * mean, Wald: ``mu_w -+ z / sqrt(sum w)`` (the random-effects textbook bar);
 * tau^2, Q-profile.
 
@@ -23,6 +23,7 @@ import argparse
 import numpy as np
 import pandas as pd
 from scipy.stats import norm
+from scipy.stats import t as student
 
 from analysis.two_level import LEVEL, two_level
 
@@ -34,10 +35,9 @@ def replicate(rng, K, ratio, mu=1.0, s=0.1):
     r = two_level(x, si)
     w = 1.0 / (si ** 2 + r.tau2)
     wald = 1.0 / np.sqrt(np.sum(w))
-    half_t = (r.mean_hi - r.mean) / r.mean_stderr if r.mean_stderr > 0 else 0.0
-    mod = max(r.mean_stderr, wald)
-    return dict(hksj=r.mean_lo <= mu <= r.mean_hi,
-                hksj_mod=abs(r.mean - mu) <= half_t * mod,
+    t = student.ppf(0.5 + LEVEL / 2, K - 1)
+    return dict(hksj=abs(r.mean - mu) <= t * r.mean_stderr_hk,
+                hksj_mod=r.mean_lo <= mu <= r.mean_hi,        # the package's: max(HK, 1/sqrt(sum w))
                 wald=abs(r.mean - mu) <= norm.ppf(0.5 + LEVEL / 2) * wald,
                 tau2=r.tau2_lo <= tau ** 2 <= r.tau2_hi)
 

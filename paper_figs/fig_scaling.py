@@ -256,9 +256,9 @@ def draw(study, axes: dict) -> None:
     _draw_tau_z(axes["d"], by, t["z_c"])
     for tag in "abcd":
         axes[tag].set_title(f"({tag})", loc="left", fontsize=9)
-    axes["a"].figure.suptitle("Finite-size scaling over packing ensembles: packing means with their two-level "
-                              "error (hollow: one packing; squares: N -> infinity with the spread of the two "
-                              "forms, hollow where the form does not describe the data)", fontsize=9)
+    axes["a"].figure.suptitle("Packing means with their two-level error (hollow: one packing); squares: "
+                              "N -> infinity, bar with the spread of the two forms\n(hollow square: the form "
+                              "does not describe the data)", fontsize=9)
 
 
 # --------------------------------------------------------------------------- report

@@ -627,7 +627,8 @@ def compare_claims(tables):
     out = pd.DataFrame({"claim": list(dict.fromkeys(c for t in tables for c in t["claim"]))})
     cols = []
     for i, t in enumerate(tables):
-        n = "\u2014" if t["N"].isna().all() else "/".join(sorted({str(v) for v in t["N"].dropna()}))
+        sizes = sorted({str(v) for v in t["N"].dropna() if str(v) not in ("\u2014", "-", "")})
+        n = "/".join(sizes) if sizes else "\u2014"
         col = f"N={n}" if f"N={n}" not in cols else f"N={n} ({i + 1})"
         cols.append(col)
         t = t.drop_duplicates("claim").set_index("claim")

@@ -54,10 +54,11 @@ def test_packing_mean_groups_and_which_error_dominates():
     assert lm["sem"] > lm["sampling_stderr"] and lm["mean_error"] == pytest.approx(lm["sem"], rel=1e-12)
     assert lm["between_sd"] == pytest.approx(np.sqrt(lm["sd"] ** 2 - 0.05 ** 2), rel=1e-6)   # the packings dominate
     l2 = out[(out.N == 256) & (out.quantity == "L")].iloc[0]
-    # spread 0.016 below the noise 0.05: no between-packing variance is seen (tau2 = 0, lower bound 0),
-    # and the HKSJ error is still the scatter's, whose t interval has nominal coverage (tests/test_two_level.py)
+    # spread 0.016 below the noise 0.05: no between-packing variance is seen (tau2 = 0, lower bound 0);
+    # the plain HKSJ error would be the small scatter, the corrected one is the model's 0.05/2
     assert l2["between_sd"] == 0.0 and l2["between_sd_lo"] == 0.0
-    assert l2["sampling_stderr"] == pytest.approx(0.025) and l2["mean_error"] == pytest.approx(l2["sem"], rel=1e-12)
+    assert l2["sem"] < l2["sampling_stderr"] == pytest.approx(0.025)
+    assert l2["mean_error"] == pytest.approx(0.025, rel=1e-12)
     tm = out[(out.N == 256) & (out.quantity == "tau_m")].iloc[0]
     assert tm["sampling_stderr"] == 0.0 and tm["sd"] == 0.0                # exact values: no error column
     with pytest.raises(InvalidInputError, match="no column"):

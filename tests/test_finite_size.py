@@ -31,7 +31,8 @@ def test_packing_mean_wide_by_hand_and_the_single_packing_case():
     assert r.x_between_sd == pytest.approx(two.between_sd) and r.x_error_kind == "packings"
     close = packing_mean_wide(pd.DataFrame(dict(N=64, z_target=5.0, seed=[1, 2], x=[1.0, 1.0 + 1e-6],
                                                 x_stderr=0.1)), ["x"])
-    assert close.x_error.item() == pytest.approx(0.5e-6)       # HKSJ: the scatter, sd / sqrt(K)
+    # plain HKSJ would give the scatter, 5e-7; the corrected error is never below the model's own
+    assert close.x_error.item() == pytest.approx(0.1 / np.sqrt(2), rel=1e-6)
     assert r.y_K == 2 and r.y_mean == 2.0                     # the nan row is not measured: left out
     one = t.loc[128]
     # one packing at N = 128: the spread of N = 64 scaled by b = -1/2 (one other size), with its error

@@ -17,7 +17,8 @@ def test_equal_errors_closed_forms():
     S2, K = x.var(ddof=1), x.size
     assert r.tau2 == pytest.approx(S2 - s ** 2, rel=1e-7)
     assert r.mean == pytest.approx(x.mean(), rel=1e-14)
-    assert r.mean_stderr == pytest.approx(np.sqrt(S2 / K), rel=1e-12)
+    assert r.mean_stderr_hk == pytest.approx(np.sqrt(S2 / K), rel=1e-12)
+    assert r.mean_stderr == pytest.approx(np.sqrt(S2 / K), rel=1e-6)    # the floor is the same here
     q_hi, q_lo = chi2.ppf(0.5 + LEVEL / 2, K - 1), chi2.ppf(0.5 - LEVEL / 2, K - 1)
     assert r.tau2_lo == pytest.approx((K - 1) * S2 / q_hi - s ** 2, rel=1e-7)
     assert r.tau2_hi == pytest.approx((K - 1) * S2 / q_lo - s ** 2, rel=1e-7)
@@ -30,7 +31,7 @@ def test_exact_values_give_the_sample_variance_and_its_chi2_interval():
     assert r.tau2 == pytest.approx(S2, rel=1e-14)
     assert r.tau2_lo == pytest.approx((K - 1) * S2 / chi2.ppf(0.5 + LEVEL / 2, K - 1), rel=1e-7)
     assert r.tau2_hi == pytest.approx((K - 1) * S2 / chi2.ppf(0.5 - LEVEL / 2, K - 1), rel=1e-7)
-    assert r.mean_stderr == pytest.approx(np.sqrt(S2 / K), rel=1e-12)
+    assert r.mean_stderr == pytest.approx(np.sqrt(S2 / K), rel=1e-12)     # exact: no floor above it
 
 
 def test_reml_against_brute_force_likelihood():
@@ -57,8 +58,9 @@ def test_no_spread_beyond_noise_gives_tau2_zero_and_a_lower_bound_zero():
     x = np.array([1.0, 1.01, 0.99, 1.0])
     r = two_level(x, np.full(4, 0.5))
     assert r.tau2 == 0.0 and r.tau2_lo == 0.0
-    # the error of the mean is still the scatter, not the sampling error alone
-    assert r.mean_stderr == pytest.approx(x.std(ddof=1) / 2, rel=1e-12)
+    # plain HKSJ is the (small) scatter; the corrected error never falls below the model's own
+    assert r.mean_stderr_hk == pytest.approx(x.std(ddof=1) / 2, rel=1e-12)
+    assert r.mean_stderr == pytest.approx(0.5 / 2, rel=1e-12)             # 1/sqrt(sum 1/s^2)
 
 
 def test_one_packing_and_bad_input():
@@ -74,19 +76,28 @@ def test_one_packing_and_bad_input():
         two_level([])
 
 
-@pytest.mark.parametrize("K, ratio", [(3, 3.0), (4, 1.0), (8, 0.3)])
+@pytest.mark.parametrize("K, ratio", [(3, 3.0), (4, 10.0), (8, 1.0), (4, 0.3)])
 def test_coverage_on_a_synthetic_population(K, ratio):
-    """Coverage of the mean's and tau2's one-sigma intervals over 1500 populations with known
-    mu, tau2 and unequal s_i, within 3.5 binomial standard errors of the nominal 0.6827."""
+    """Coverage of the one-sigma intervals over 1500 populations with known mu, tau2 and unequal
+    s_i. The mean's (HKSJ with the correction) is conservative: never below the nominal 0.6827
+    by more than 3.5 binomial errors, and at it (within 3.5) where the packing spread dominates
+    (tau >= 3 s); the plain HKSJ interval is at the nominal everywhere; tau2's Q-profile too."""
+    from scipy.stats import t as student
+
     rng = np.random.default_rng(1000 * K + int(10 * ratio))
     R, s, mu = 1500, 0.1, 1.0
-    hit_mean = hit_tau = 0
+    hit = dict(mean=0, hk=0, tau=0)
     for _ in range(R):
         si = s * rng.uniform(0.5, 1.5, K)
         x = mu + rng.normal(0, ratio * s, K) + rng.normal(0, si)
         r = two_level(x, si)
-        hit_mean += r.mean_lo <= mu <= r.mean_hi
-        hit_tau += r.tau2_lo <= (ratio * s) ** 2 <= r.tau2_hi
+        half_hk = student.ppf(0.5 + LEVEL / 2, K - 1) * r.mean_stderr_hk
+        hit["mean"] += r.mean_lo <= mu <= r.mean_hi
+        hit["hk"] += abs(r.mean - mu) <= half_hk
+        hit["tau"] += r.tau2_lo <= (ratio * s) ** 2 <= r.tau2_hi
     tol = 3.5 * np.sqrt(LEVEL * (1 - LEVEL) / R)
-    assert abs(hit_mean / R - LEVEL) < tol
-    assert abs(hit_tau / R - LEVEL) < tol
+    assert hit["mean"] / R > LEVEL - tol
+    if ratio >= 3:
+        assert abs(hit["mean"] / R - LEVEL) < tol
+    assert abs(hit["hk"] / R - LEVEL) < tol
+    assert abs(hit["tau"] / R - LEVEL) < tol
