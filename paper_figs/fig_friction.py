@@ -234,6 +234,8 @@ def _yield_table(config, data, s):
                              n_mobilised_at_tau_m=int(np.asarray(p["n_mobilised"])[k]),
                              n_carrying_at_tau_m=int(np.asarray(p["n_carrying"])[k]),
                              tau_m_pred_frictionless=float(tau_m_prediction(float(p["z_reached"]))),
+                             # tau > 1: the minor principal stress (1 - tau)/2 is tensile (friction allows it)
+                             tensile_at_tau_m=bool(tm > 1.0),
                              lp_seconds=float(np.asarray(p["lp_seconds"])[k])))
     return pd.DataFrame(rows)
 

@@ -336,3 +336,65 @@ def test_mu_inf_beyond_z6_can_be_unbounded():
     assert ys.status_max in (LPStatus.OPTIMAL, LPStatus.UNBOUNDED)
     if ys.status_max is LPStatus.UNBOUNDED:
         assert math.isinf(ys.tau_max)
+
+
+# --------------------------------------------------------------------- mu = inf: certified answers
+
+@pytest.mark.parametrize("z, seed", [(5.5, 1), (5.9, 4), (6.0, 1), (6.0, 2)])
+def test_unbounded_shear_at_infinite_friction_only_with_a_certificate(z, seed):
+    import numpy as np
+
+    import yielding
+    from yielding.friction import frictional_stress_rows, frictional_yield_stress, shear_ray
+    from yielding.friction import tangential_balance_matrix, torque_balance_matrix
+
+    net = yielding.contact_network(yielding.generate_packing(128, z=z, rng=seed))
+    excess = net.n_contacts - 3 * net.n_particles
+    up = shear_ray(net, +1)
+    assert up.unbounded == (excess >= 0), excess            # the counting, on these networks
+    fy = frictional_yield_stress(net, np.inf)
+    if up.unbounded:
+        # the certificate: no normal force, a tangential self-stress that keeps sigma_xx = sigma_yy and shears
+        assert fy.tau_max == np.inf and fy.ray_max.unbounded
+        np.testing.assert_allclose(up.f_n, 0.0, atol=1e-9)
+        B_n = yielding.force_balance_matrix(net)
+        res = B_n @ up.f_n + tangential_balance_matrix(net) @ up.f_t
+        np.testing.assert_allclose(res, 0.0, atol=1e-8)
+        np.testing.assert_allclose(torque_balance_matrix(net) @ up.f_t, 0.0, atol=1e-8)
+        S_n, S_t = frictional_stress_rows(net)
+        sig = S_n @ up.f_n + S_t @ up.f_t
+        np.testing.assert_allclose(sig[:2], 0.0, atol=1e-10)
+        assert (sig[2] + sig[3]) == pytest.approx(1.0, rel=1e-8)      # tau = 2 sigma_xy = 1
+    else:
+        assert np.isfinite(fy.tau_max) and fy.tau_max > frictional_yield_stress(net, 1.0).tau_max
+
+
+def test_an_unbounded_answer_without_a_certificate_is_a_solver_failure():
+    import types
+
+    import numpy as np
+
+    from polytope.errors import LPError
+    from polytope.lp import LPStatus
+    from yielding.friction import ShearRay, _certified
+
+    bounded = ShearRay(False, None, None, 0.0, "OPTIMAL")
+    end = types.SimpleNamespace(status=LPStatus.UNBOUNDED, message="unbounded")
+    with pytest.raises(LPError, match="no tangential self-stress"):
+        _certified(np.inf, bounded, +1, end, strict=True)
+    assert np.isnan(_certified(np.inf, bounded, +1, end, strict=False))
+    infeasible = types.SimpleNamespace(status=LPStatus.INFEASIBLE, message="infeasible")
+    assert np.isnan(_certified(np.nan, bounded, +1, infeasible, strict=False))
+    assert _certified(np.nan, ShearRay(True, None, None, 0.0, "OPTIMAL"), -1, infeasible, strict=True) == -np.inf
+
+
+def test_a_tensile_yield_point_is_flagged():
+    import numpy as np
+
+    import yielding
+    from yielding.friction import frictional_yield_stress
+
+    net = yielding.contact_network(yielding.generate_packing(128, z=5.5, rng=1))
+    assert not frictional_yield_stress(net, 0.0).tensile_at_yield
+    big = frictional_yield_stress(net, np.inf)              # tau_m(inf) = 5.05 here: sigma_2 < 0
+    assert big.tau_max > 1 and big.tensile_at_yield

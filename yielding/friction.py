@@ -81,7 +81,7 @@ from .errors import (EmptyForceSpaceError, InfeasibleStressError, InvalidNetwork
 from .interval_lp import resolve_by_simplex, solve_interval
 from .yield_stress import ZERO_TOL
 
-__all__ = ["frictional_direction_space", "MOBILISED_EPS", "FrictionalForceSpace", "FrictionalYieldStress", "FrictionDimension",
+__all__ = ["frictional_direction_space", "ShearRay", "shear_ray", "MOBILISED_EPS", "FrictionalForceSpace", "FrictionalYieldStress", "FrictionDimension",
            "contact_levers", "tangential_balance_matrix", "torque_balance_matrix",
            "frictional_stress_rows", "frictional_stress_tensor", "frictional_free_shear",
            "frictional_force_space", "frictional_yield_stress", "friction_dimension",
@@ -524,9 +524,11 @@ class FrictionalYieldStress:
     ----------
     mu : float
     tau_min, tau_max : float
-        End points; ``-inf`` / ``inf`` when the LP is unbounded (at ``mu =
-        inf`` a network with a tangential self-stress that shears carries any
-        tau); ``nan`` when it failed with ``strict=False``.
+        End points; ``-inf`` / ``inf`` when unbounded, which at ``mu = inf``
+        is stated only with a certificate (``ray_min``, ``ray_max``: a
+        tangential self-stress that shears, :func:`shear_ray`); ``nan`` when
+        the LP failed with ``strict=False`` (an "unbounded" or "infeasible"
+        answer at ``mu = inf`` without a certificate is such a failure).
     status_min, status_max : polytope.LPStatus
     message_min, message_max : str
     f_n_max, f_t_max, f_n_min, f_t_min : (n_contacts,) float or None
@@ -539,6 +541,8 @@ class FrictionalYieldStress:
     backend : str
     n_particles, n_contacts : int
     z : float
+    ray_min, ray_max : ShearRay or None
+        At ``mu = inf``: the homogeneous LPs that decide boundedness below and above.
     """
 
     mu: float
@@ -560,6 +564,8 @@ class FrictionalYieldStress:
     n_particles: int
     n_contacts: int
     z: float
+    ray_min: object = None
+    ray_max: object = None
 
     @property
     def tau_m(self) -> float:
@@ -569,6 +575,12 @@ class FrictionalYieldStress:
     @property
     def contains_zero(self) -> bool:
         return bool(self.tau_min <= 0.0 <= self.tau_max)
+
+    @property
+    def tensile_at_yield(self) -> bool:
+        """``tau_max > 1``: the minor principal stress ``(1 - tau_m)/2`` is tensile at yield, which
+        Coulomb contacts allow (a frictionless network cannot: its tau_m <= 1)."""
+        return bool(self.tau_max > 1.0)
 
 
 def _frictionless_feasible(network, backend) -> bool:
@@ -619,6 +631,73 @@ def _resolver(F, mu):
     return resolve
 
 
+@dataclass(frozen=True, eq=False)
+class ShearRay:
+    """Whether the shear stress is unbounded on F(mu = inf), with the certificate.
+
+    Attributes
+    ----------
+    unbounded : bool
+        A recession direction of F(inf) raises tau (``sense`` +1) or lowers it (-1).
+    f_n, f_t : (n_contacts,) float or None
+        The certificate: a direction with ``f_n = 0`` (the trace of the stress fixes the normal
+        forces), its tangential forces a self-stress (every grain balanced in force and
+        torque, ``sigma_xx = sigma_yy = 0``) with ``tau = sense`` (scaled to 1), or None.
+    residual : float
+        Largest absolute residual of the homogeneous equalities at the certificate.
+    status : str
+        LP status of the homogeneous LP.
+    """
+
+    unbounded: bool
+    f_n: np.ndarray | None = field(repr=False)
+    f_t: np.ndarray | None = field(repr=False)
+    residual: float
+    status: str
+
+
+def shear_ray(network, sense: int = +1) -> ShearRay:
+    r"""Decide whether tau is unbounded on the force space at ``mu = inf``, with a certificate.
+
+    F(inf) = {f_n >= 0, f_t free : balance, torque, sigma_xx = sigma_yy = 1/2}. tau is
+    unbounded above iff its recession cone holds a direction d with ``2 c_xy . d > 0``: the
+    homogeneous LP ``max 2 c_xy . d`` over ``{A_0 d = 0, d_n >= 0, 2 c_xy . d <= 1}`` (A_0: the
+    rows of F with right-hand side 0) has the value 1 then, 0 otherwise. Its optimum is exact,
+    a vertex of a bounded LP (the dual simplex): unboundedness is stated only with this
+    certificate (``sense = -1``: below).
+
+    Notes
+    -----
+    The trace row has weights ``r_c . n_c / V > 0`` on the normal forces and none on the
+    tangential ones, so every recession direction has ``d_n = 0``: a purely tangential
+    self-stress that keeps ``sigma_xx = sigma_yy`` and shears. Counting such self-stresses
+    (N_c tangential unknowns against the 3 N' force and torque equations and the normal
+    stress difference) makes the shear unbounded generically when ``N_c >= 3 N'`` (z >= 6);
+    this LP decides it for the network at hand, degenerate or not.
+    """
+    if sense not in (+1, -1):
+        raise InvalidOptionError(f"sense must be +1 or -1; got {sense!r}")
+    A, _, c_xy = _system(network, math.inf)
+    n_c = int(np.asarray(network.pairs).shape[0])
+    # split coordinates (f_n, f_+, f_-) -> direct ones (d_n, d_t): d_t = f_+ - f_-
+    A0 = sp.hstack([A[:, :n_c], A[:, n_c:2 * n_c]], format="csr")
+    c = np.r_[c_xy[:n_c], c_xy[n_c:2 * n_c]] * 2.0 * sense
+    scale = float(n_c)
+    A_eq = sp.vstack([sp.hstack([A0, sp.csr_array((A0.shape[0], 1))]),
+                      sp.csr_array(np.r_[c * scale, 1.0][None, :])], format="csr")
+    b_eq = np.r_[np.zeros(A0.shape[0]), scale]
+    lb = np.r_[np.zeros(n_c), np.full(n_c, -np.inf), 0.0]
+    r = resolve_by_simplex(np.r_[c * scale, 0.0], A_eq, b_eq, +1, lb=lb)
+    if r.status is not LPStatus.OPTIMAL or r.x is None:
+        return ShearRay(False, None, None, math.nan, r.status.name)
+    d = np.asarray(r.x[:2 * n_c])
+    value = float(c @ d)
+    res = float(np.abs(A0 @ d).max()) if A0.shape[0] else 0.0
+    if value > 0.5:
+        return ShearRay(True, readonly(d[:n_c].copy()), readonly(d[n_c:].copy()), res, r.status.name)
+    return ShearRay(False, None, None, res, r.status.name)
+
+
 def frictional_yield_stress(network, mu, *, backend: str = "highs", strict: bool = True,
                             zero_tol: float = ZERO_TOL) -> FrictionalYieldStress:
     """Exact feasible interval ``[tau_min, tau_max]`` of the shear stress at friction ``mu``.
@@ -655,8 +734,10 @@ def frictional_yield_stress(network, mu, *, backend: str = "highs", strict: bool
     the equalities re-solved on the support of the vertex). F(mu) grows with
     mu (the Coulomb cones nest), so ``tau_max`` is non-decreasing in mu, from
     the frictionless ``tau_m`` at ``mu = 0``. At ``mu = inf`` F is bounded
-    unless a tangential self-stress exists (``n_contacts > 3 n_particles``
-    generically, z > 6), and then the LP may be unbounded.
+    unless a tangential self-stress shears it (generically ``n_contacts >= 3
+    n_particles``, z >= 6); an infinite end is reported only with the
+    certificate of :func:`shear_ray`, and an "unbounded" or "infeasible"
+    solver answer without one is a solver failure (nan, or LPError).
 
     Examples
     --------
@@ -677,22 +758,60 @@ def frictional_yield_stress(network, mu, *, backend: str = "highs", strict: bool
     # objective scaled to entries O(1), the ends polished (yielding.interval_lp)
     iv = solve_interval(F, 2.0 * c_xy, scale=n_c, backend=backend, quiet=True,
                      resolve=_resolver(F, mu) if backend == "highs" else None)
+    rays = (shear_ray(network, -1), shear_ray(network, +1)) if math.isinf(mu) else (None, None)
+    if math.isinf(mu) and backend == "highs":
+        iv = _second_solver(F, c_xy, n_c, iv, rays)
     r_min, r_max = iv.lower, iv.upper
     for r in (r_min, r_max):
         if r.status is LPStatus.INFEASIBLE and (mu == 0 or not _frictionless_feasible(network, backend)):
             raise EmptyForceSpaceError(
                 f"no balanced force network with |f_t| <= mu f_n (mu = {mu:g}) carries "
                 f"sigma_xx = sigma_yy = 1/2 ({r.backend}: {r.message})")
-    lo = _end(space_of, r_min, strict, zero_tol)
-    hi = _end(space_of, r_max, strict, zero_tol)
+    lo = _end(space_of, r_min, strict and rays[0] is None, zero_tol)
+    hi = _end(space_of, r_max, strict and rays[1] is None, zero_tol)
     tau_min, tau_max = iv.bounds     # F a single point: the polished vertices differ by rounding
+    if math.isinf(mu):
+        tau_min = _certified(tau_min, rays[0], -1, r_min, strict)
+        tau_max = _certified(tau_max, rays[1], +1, r_max, strict)
     n_p = int(np.asarray(network.particles).size)
     return FrictionalYieldStress(
         mu=mu, tau_min=tau_min, tau_max=tau_max, status_min=r_min.status, status_max=r_max.status,
         message_min=r_min.message, message_max=r_max.message, f_n_min=lo[1], f_t_min=lo[2],
         f_n_max=hi[1], f_t_max=hi[2], n_mobilised_min=lo[3], n_mobilised_max=hi[3],
         n_carrying_min=lo[4], n_carrying_max=hi[4], backend=r_max.backend, n_particles=n_p,
-        n_contacts=n_c, z=2.0 * n_c / n_p)
+        n_contacts=n_c, z=2.0 * n_c / n_p, ray_min=rays[0], ray_max=rays[1])
+
+
+def _second_solver(F, c_xy, n_c, iv, rays):
+    """At ``mu = inf``: an end that HiGHS did not solve although no shear ray exists (a nearly
+    unbounded LP: the z = 6, N = 1024 network has N_c - 3 N' = -4 and tau_m near 220) is solved
+    again by CLARABEL's interior point through cvxpy, which reaches it; its vertex is polished."""
+    from .interval_lp import IntervalLP
+
+    need = [end.status is not LPStatus.OPTIMAL and not ray.unbounded for end, ray in zip((iv.lower, iv.upper), rays)]
+    if not any(need):
+        return iv
+    iv2 = solve_interval(F, 2.0 * c_xy, scale=n_c, backend="cvxpy", quiet=True)
+    lower = iv2.lower if need[0] and iv2.lower.status is LPStatus.OPTIMAL else iv.lower
+    upper = iv2.upper if need[1] and iv2.upper.status is LPStatus.OPTIMAL else iv.upper
+    return IntervalLP(lower, upper)
+
+
+def _certified(value: float, ray, sense: int, end, strict: bool) -> float:
+    """An end at ``mu = inf``: infinite only with the ray's certificate; a solver's unbounded or
+    infeasible answer without one is a failure (nan, or LPError with `strict`)."""
+    from polytope.errors import LPError
+
+    if ray.unbounded:
+        return sense * math.inf
+    if end.status is LPStatus.OPTIMAL and math.isfinite(value):
+        return value
+    msg = (f"the {'upper' if sense > 0 else 'lower'} end of tau at mu = inf came back {end.status.name} "
+           f"({end.message}), but no tangential self-stress shears this network (shear_ray: bounded): "
+           "the LP failed on a nearly unbounded problem; tau is finite but unknown")
+    if strict:
+        raise LPError(end.status, msg, getattr(end, "backend", "highs"))
+    return math.nan
 
 
 # ---------------------------------------------------------------- counting
