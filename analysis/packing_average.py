@@ -394,12 +394,11 @@ def packing_mean_wide(per: pd.DataFrame, values: Sequence[str], *, by: Sequence[
         sub = per[np.isfinite(per[v].to_numpy(float))]
         stderr = {v: v + "_stderr" if v + "_stderr" in per.columns else None}
         m = packing_mean(sub, v, by=by, stderr=stderr, seed=seed, size=size, borrow=borrow)
-        m = m.rename(columns={"mean_error": "error", "K": "K_"})
-        m["sd_stderr"] = m["sd"] / np.sqrt(2.0 * (m["K_"].astype(float) - 1.0).clip(lower=1.0))
+        m = m.rename(columns={"mean_error": "error"})
+        m["sd_stderr"] = m["sd"] / np.sqrt(2.0 * (m["K"].astype(float) - 1.0).clip(lower=1.0))
         m["error_kind"] = [_kind(lab) for lab in m["mean_error_is"]]
-        m = m.rename(columns={"K_": "K", **{k: k for k in fields}})
-        m = m[by + ["K", *fields, "error_kind"]].rename(columns={k: f"{v}_{k}" for k in ("K", *fields,
-                                                                                           "error_kind")})
+        own = ("K", *fields, "error_kind")
+        m = m[by + list(own)].rename(columns={k: f"{v}_{k}" for k in own})
         out = out.merge(m, on=by, how="left")
         for k in fields:                                            # float even when empty
             out[f"{v}_{k}"] = pd.to_numeric(out[f"{v}_{k}"]).astype(float)

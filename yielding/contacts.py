@@ -550,8 +550,8 @@ def _network_in_range(packing: Packing, tol: float, potential, lam: float, remov
         rattler = find_rattlers(n, i, j, branch)
     else:
         rattler = np.zeros(n, dtype=bool)
-    _warn_if_loose(n, int(rattler.sum()), int(np.sum(~rattler[i] & ~rattler[j])), potential, lam)
     keep = ~rattler[i] & ~rattler[j]
+    _warn_if_loose(n, int(rattler.sum()), int(keep.sum()), potential, lam)
     i, j, branch, dist, sig = i[keep], j[keep], branch[keep], dist[keep], sig[keep]
     normal = branch / dist[:, None]
     phi = np.mod(np.arctan2(normal[:, 1], normal[:, 0]), np.pi)

@@ -542,7 +542,8 @@ class FrictionalYieldStress:
     n_particles, n_contacts : int
     z : float
     ray_min, ray_max : ShearRay or None
-        At ``mu = inf``: the homogeneous LPs that decide boundedness below and above.
+        At ``mu = inf``, for an end whose LP did not end optimal: the homogeneous LP that
+        decides boundedness (None where the optimum itself is finite, or mu is finite).
     """
 
     mu: float
@@ -758,7 +759,10 @@ def frictional_yield_stress(network, mu, *, backend: str = "highs", strict: bool
     # objective scaled to entries O(1), the ends polished (yielding.interval_lp)
     iv = solve_interval(F, 2.0 * c_xy, scale=n_c, backend=backend, quiet=True,
                      resolve=_resolver(F, mu) if backend == "highs" else None)
-    rays = (shear_ray(network, -1), shear_ray(network, +1)) if math.isinf(mu) else (None, None)
+    # at mu = inf an end that did not come back optimal is decided by the shear-ray certificate; a
+    # finite optimum is its own certificate, so no ray LP is solved for it
+    rays = tuple(shear_ray(network, sense) if math.isinf(mu) and end.status is not LPStatus.OPTIMAL else None
+                 for sense, end in ((-1, iv.lower), (+1, iv.upper)))
     if math.isinf(mu) and backend == "highs":
         iv = _second_solver(F, c_xy, n_c, iv, rays)
     r_min, r_max = iv.lower, iv.upper
@@ -767,8 +771,8 @@ def frictional_yield_stress(network, mu, *, backend: str = "highs", strict: bool
             raise EmptyForceSpaceError(
                 f"no balanced force network with |f_t| <= mu f_n (mu = {mu:g}) carries "
                 f"sigma_xx = sigma_yy = 1/2 ({r.backend}: {r.message})")
-    lo = _end(space_of, r_min, strict and rays[0] is None, zero_tol)
-    hi = _end(space_of, r_max, strict and rays[1] is None, zero_tol)
+    lo = _end(space_of, r_min, strict and not math.isinf(mu), zero_tol)
+    hi = _end(space_of, r_max, strict and not math.isinf(mu), zero_tol)
     tau_min, tau_max = iv.bounds     # F a single point: the polished vertices differ by rounding
     if math.isinf(mu):
         tau_min = _certified(tau_min, rays[0], -1, r_min, strict)
@@ -788,7 +792,7 @@ def _second_solver(F, c_xy, n_c, iv, rays):
     again by CLARABEL's interior point through cvxpy, which reaches it; its vertex is polished."""
     from .interval_lp import IntervalLP
 
-    need = [end.status is not LPStatus.OPTIMAL and not ray.unbounded for end, ray in zip((iv.lower, iv.upper), rays)]
+    need = [ray is not None and not ray.unbounded for ray in rays]
     if not any(need):
         return iv
     iv2 = solve_interval(F, 2.0 * c_xy, scale=n_c, backend="cvxpy", quiet=True)
@@ -802,10 +806,10 @@ def _certified(value: float, ray, sense: int, end, strict: bool) -> float:
     infeasible answer without one is a failure (nan, or LPError with `strict`)."""
     from polytope.errors import LPError
 
-    if ray.unbounded:
-        return sense * math.inf
     if end.status is LPStatus.OPTIMAL and math.isfinite(value):
         return value
+    if ray is not None and ray.unbounded:
+        return sense * math.inf
     msg = (f"the {'upper' if sense > 0 else 'lower'} end of tau at mu = inf came back {end.status.name} "
            f"({end.message}), but no tangential self-stress shears this network (shear_ray: bounded): "
            "the LP failed on a nearly unbounded problem; tau is finite but unknown")

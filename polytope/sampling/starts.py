@@ -187,9 +187,8 @@ def start_chains(P, opts: SampleOptions, rng) -> Start:
         thin, block_samples, counter0 = st.thin, st.block_samples, st.samples_done
         burn = 0 if opts.burn_in is None else opts.burn_in
     else:
-        if rounded is not None:
-            pass                                    # rounding="auto" decided (and applied) in _geometry
-        elif isinstance(opts.rounding, str) and opts.rounding in ("ellipsoid", "dikin"):
+        # rounding="auto" was decided (and applied) by _geometry
+        if isinstance(opts.rounding, str) and opts.rounding in ("ellipsoid", "dikin"):
             geom = geom.with_rounding(rounding_matrix(geom, opts.rounding))
         elif opts.rounding is not None and not isinstance(opts.rounding, str):
             geom = geom.with_rounding(opts.rounding)
