@@ -7,7 +7,8 @@ parameters N, z, tau, seed when known).
 
 Modules
 -------
-angular       P_phi(f), P(f), fbar(phi), Fourier series, b2 fit, the 2/3 bound
+angular       P_phi(f), P(f), fbar(phi), Fourier series, b2 fit, the 2/3 bound, the fabric tensor
+fabric_bound  the truncated-series bound on q/p for an anisotropic fabric and Coulomb friction
 force_space_size  L(tau) from the sampler's mean squared distance over a tau sweep
 ellipse       the ellipse law (L/L_m)^2 + (tau/tau_m)^2 = 1
 tau_sweep     the tables of one packing's tau sweep (L with the ellipse fit, z_eff, b_2)
@@ -21,9 +22,11 @@ plotting      plot_x(df, ax=None) -> Axes helpers (matplotlib imported lazily)
 """
 
 from .angular import (SecondOrderBound, angle_bin_centres, angle_bin_edges, angle_bin_offset, angle_labels,
-                      b2_sweep, fabric_moments, fbar_binned, fbar_truncated, fit_b2, force_edges,
+                      b2_sweep, fabric_moments, fabric_tensor, fbar_binned, fbar_truncated, fit_b2, force_edges,
                       fourier_basis, fourier_coefficients, fourier_names, limit_curve,
                       min_over_phi, p_f, p_phi_f, second_order_bound, tau_bound_given_b2)
+from .fabric_bound import (FabricBound, fabric_bound, fabric_bound_aligned, fabric_bound_surface,
+                           untruncated_bound)
 from .convergence import convergence_table, fit_sqrt_law, pool_chunks
 from .coordination import (DEFAULT_THRESHOLD, DEFAULT_THRESHOLDS, threshold_name,
                            threshold_observables, z_eff, z_eff_from_counts, z_eff_from_forces,
@@ -45,9 +48,10 @@ from .tails import (TailDesign, design_tail, ensemble_tail, fit_tail, overlap_ch
 
 __all__ = [
     "SecondOrderBound", "angle_bin_centres", "angle_bin_edges", "angle_bin_offset", "angle_labels", "b2_sweep",
-    "fabric_moments", "fbar_binned", "fbar_truncated", "fit_b2", "force_edges", "fourier_basis",
+    "fabric_moments", "fabric_tensor", "fbar_binned", "fbar_truncated", "fit_b2", "force_edges", "fourier_basis",
     "fourier_coefficients", "fourier_names", "limit_curve", "min_over_phi", "p_f", "p_phi_f",
     "second_order_bound", "tau_bound_given_b2",
+    "FabricBound", "fabric_bound", "fabric_bound_aligned", "fabric_bound_surface", "untruncated_bound",
     "convergence_table", "fit_sqrt_law", "pool_chunks",
     "DEFAULT_THRESHOLD", "DEFAULT_THRESHOLDS", "threshold_name", "threshold_observables",
     "z_eff", "z_eff_from_counts", "z_eff_from_forces", "z_eff_sensitivity", "z_eff_sweep",

@@ -62,7 +62,7 @@ from .errors import FitError, InvalidInputError
 __all__ = [
     "angle_labels", "angle_bin_offset", "angle_bin_edges", "angle_bin_centres", "force_edges",
     "p_phi_f", "p_f", "fbar_binned", "fourier_basis", "fourier_names",
-    "fourier_coefficients", "fit_b2", "b2_sweep", "fabric_moments",
+    "fourier_coefficients", "fit_b2", "b2_sweep", "fabric_moments", "fabric_tensor",
     "fbar_truncated", "min_over_phi", "tau_bound_given_b2", "SecondOrderBound",
     "second_order_bound", "limit_curve", "to_arviz",
 ]
@@ -681,6 +681,72 @@ def fabric_moments(network, *, params: Mapping[str, Any] | None = None) -> pd.Da
                             cos2=float(np.mean(np.cos(2 * p))), sin2=float(np.mean(np.sin(2 * p))),
                             cos2_w=float(w @ np.cos(2 * p)), sin2_w=float(w @ np.sin(2 * p)),
                             length_cv=float(length.std() / length.mean()))])
+    return add_params(df, params)
+
+
+def fabric_tensor(network, *, weighted: bool = True, params: Mapping[str, Any] | None = None) -> pd.DataFrame:
+    r"""The fabric tensor of the contact normals, its deviatoric amplitude and direction.
+
+    Parameters
+    ----------
+    network : ContactNetwork
+        Its ``phi`` (contact angles) and, with `weighted`, ``length`` (branch lengths).
+    weighted : bool
+        Weight each contact by its branch length ``|r_c|`` (default): the
+        weighting of the stress rows (:func:`yielding.stress_rows`), so that
+        ``anisotropy`` is the ``a`` of the continuum stress
+        (:mod:`analysis.fabric_bound`); False: every contact alike.
+    params : mapping, optional
+        Columns added to the row (N, z, seed, ...).
+
+    Returns
+    -------
+    DataFrame
+        One row: ``n_contacts``, ``R_xx, R_yy, R_xy`` (``R = <n n>``, trace 1),
+        ``anisotropy`` (``a``), ``direction`` (``theta_c`` in ``[0, pi)``, radians)
+        and ``direction_deg``, ``anisotropy_stderr`` (from the contact-to-contact
+        scatter, contacts taken as independent), ``weighted``.
+
+    Notes
+    -----
+    With ``w_c`` the weights (sum 1) the angle density truncated at its second
+    harmonic is ``rho(phi) = pi^-1 [1 + a cos 2(phi - theta_c)]`` (Rothenburg and
+    Bathurst, Geotechnique 39, 49 (1989), doi:10.1680/geot.1989.39.1.49), with
+
+    ``a e^{2 i theta_c} = 2 sum_c w_c e^{2 i phi_c}``,
+
+    so ``R = <n n> = I/2 + (a/4) D(theta_c)``, ``D(t) = [[cos 2t, sin 2t],
+    [sin 2t, -cos 2t]]``, and ``a = 2 (R_1 - R_2)`` with ``R_1 >= R_2`` its
+    eigenvalues; ``theta_c`` is the major eigenvector (more contacts along it).
+    For an isotropic fabric ``a`` is biased upwards by its scatter (it is a
+    modulus): about ``anisotropy_stderr`` at ``a ~ 0``.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> import numpy as np
+    >>> net = SimpleNamespace(phi=np.array([0.0, 0.0, np.pi / 2]), length=np.ones(3))
+    >>> r = fabric_tensor(net).iloc[0]
+    >>> round(float(r["anisotropy"]), 12), round(float(r["direction_deg"]), 12), float(r["R_xx"])
+    (0.666666666667, 0.0, 0.6666666666666666)
+    """
+    p = _phi_array(network)
+    if p.size == 0:
+        raise InvalidInputError("fabric_tensor needs a network with contacts; network.phi is empty")
+    if weighted:
+        length = as_float_array(get_attr(network, "length", "network"), "network.length", nonneg=True)
+        check_same_length(phi=p, length=length)
+        w = length / length.sum()
+    else:
+        w = np.full(p.size, 1.0 / p.size)
+    m = 2.0 * complex(w @ np.exp(2j * p))
+    a, d = abs(m), float(np.mod(np.angle(m) / 2.0, np.pi))
+    proj = np.cos(2.0 * (p - d))                     # the scatter of a's own estimator
+    se = 2.0 * float(np.sqrt(np.sum(w ** 2 * (proj - w @ proj) ** 2)))
+    c, s = np.cos(2 * p), np.sin(2 * p)
+    df = pd.DataFrame([dict(n_contacts=p.size, R_xx=float(w @ (1 + c) / 2), R_yy=float(w @ (1 - c) / 2),
+                            R_xy=float(w @ s / 2), anisotropy=float(a), direction=d,
+                            direction_deg=float(np.degrees(d)), anisotropy_stderr=se, weighted=bool(weighted))])
     return add_params(df, params)
 
 

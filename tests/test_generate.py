@@ -122,3 +122,46 @@ def test_progress_bar_runs(capsys):
     p = generate_packing(64, z=5.0, rng=0, progress=True)
     assert abs(p.meta["z"] - 5.0) <= 0.05
     assert "generate_packing N=64" in capsys.readouterr().err
+
+
+# -- anisotropic preparation: quasi-static pure shear before the network is frozen ---------------
+
+def test_zero_shear_strain_is_the_isotropic_default_bit_for_bit():
+    a = generate_packing(64, z=5.0, rng=1)
+    b = generate_packing(64, z=5.0, rng=1, shear_strain=0.0)
+    assert a.positions.tobytes() == b.positions.tobytes() and a.box.tobytes() == b.box.tobytes()
+    assert _strip_time(a.meta) == _strip_time(b.meta) and "shear_strain" not in a.meta
+
+
+@pytest.mark.parametrize("strain", [0.1, -0.1])
+def test_sheared_packings_hold_the_deviatoric_load_they_were_prepared_under(strain):
+    """Compressing x (strain > 0) leaves sigma_xx > sigma_yy in the frozen packing's own forces, and
+    the reverse for strain < 0; each packing is force-balanced at the target z in the sheared box."""
+    from yielding import stress_rows
+
+    dev = []
+    for seed in (1, 2, 3):
+        p = generate_packing(256, z=4.5, rng=seed, shear_strain=strain)
+        net = contact_network(p)
+        assert p.box[0] / p.box[1] == pytest.approx(np.exp(-2 * strain), rel=1e-14)
+        assert abs(net.z - 4.5) <= 0.05 and p.meta["shear_strain"] == strain and p.meta["shear_steps"] == 10
+        assert p.meta["max_force_ratio_stored"] < 1e-10
+        s = stress_rows(net) @ net.md_forces
+        dev.append((s[0] - s[1]) / (s[0] + s[1]))
+    # every packing keeps the load's sign (an isotropic packing's own sigma_xx - sigma_yy is of either sign)
+    assert np.all(np.sign(dev) == np.sign(strain)), dev
+
+
+def test_shear_in_phi_mode_keeps_the_area():
+    p = generate_packing(64, phi=0.75, potential="harmonic", rng=2, shear_strain=0.05)
+    assert p.phi == pytest.approx(0.75, rel=1e-12)
+    assert p.box[0] < p.box[1] and p.meta["shear_steps"] == 5
+
+
+@pytest.mark.parametrize("value, match", [(np.nan, "shear_strain must be a finite strain"),
+                                          (1.5, "shear_strain must be a finite strain in \\[-1, 1\\], got "
+                                                "shear_strain=1.5"),
+                                          ("0.1", "shear_strain must be a real number")])
+def test_bad_shear_strain(value, match):
+    with pytest.raises(ValueError, match=match):
+        generate_packing(64, z=5.0, shear_strain=value)

@@ -60,7 +60,7 @@ from .contacts import contact_network
 from .errors import InvalidOptionError, PackingGenerationError
 from .packing import Packing
 
-__all__ = ["generate_packing", "SMALL_RADIUS", "DIAMETER_RATIO", "FTOL_REL"]
+__all__ = ["generate_packing", "SMALL_RADIUS", "DIAMETER_RATIO", "FTOL_REL", "SHEAR_STEP"]
 
 SMALL_RADIUS = 0.5
 DIAMETER_RATIO = 1.4
@@ -75,6 +75,8 @@ DT_FACTOR = 0.5
 FORCE_FLOOR = 1e-9
 MAX_STEPS = 1_000_000
 MIN_N = 16
+#: Largest strain increment of one affine step of the quasi-static pure shear (``shear_strain``).
+SHEAR_STEP = 0.01
 MAX_TRIALS = 60
 
 # Starting guesses phi_eff(z) of the search, read off large (N = 1024)
@@ -109,17 +111,17 @@ class _Minimiser:
 
     def run(self, x: np.ndarray, L: float, *, code: int | None = None,
             range_scale: float = 1.0, ftol: float = FTOL_REL,
-            max_steps: int = MAX_STEPS) -> tuple[np.ndarray, dict]:
-        """Minimise from x (N, 2) in the box (L, L); returns (x, info)."""
+            max_steps: int = MAX_STEPS, shape=None) -> tuple[np.ndarray, dict]:
+        """Minimise from x (N, 2) in the box (L, L), or ``L * shape`` (a rectangle); returns (x, info)."""
         code = self.code if code is None else code
-        box = np.array([L, L])
+        box = np.array([L, L]) if shape is None else L * np.asarray(shape, dtype=float)
         # sigma used by the kernel; the pre-relaxation uses harmonic disks
         # whose sigma is the WCA range (range_scale = lambda).
         n = x.shape[0]
         cut_max = self.lam * 2.0 * self.radii.max()
-        if cut_max + SKIN >= 0.5 * L:
+        if cut_max + SKIN >= 0.5 * float(box.min()):
             raise PackingGenerationError(
-                f"box L = {L:.4g} too small for N = {n} at this density: the "
+                f"box L = {float(box.min()):.4g} too small for N = {n} at this density: the "
                 f"neighbour range {cut_max + SKIN:.4g} reaches half the box; use more disks")
         u = np.zeros_like(x)
         v = np.zeros_like(x)
@@ -196,6 +198,8 @@ class _Trials:
         self.mini = _Minimiser(self.radii, potential)
         self.rng = rng
         self.log: list[list[float]] = []     # [phi_eff, z] of every evaluated trial
+        self.shape = None                     # box (L, L); after a pure shear (L e^-e, L e^e)
+        self.shear_steps = 0
         self.bar = None
         if progress:
             from tqdm import tqdm
@@ -212,13 +216,14 @@ class _Trials:
     def evaluate(self, x: np.ndarray, L: float):
         """Minimise from `x` in the box `L`; returns ``(x, L, packing, network, info, z)``."""
         lam, radii = self.lam, self.radii
-        x, info = self.mini.run(x, L)
+        x, info = self.mini.run(x, L, shape=self.shape)
         if info["status"] == FIRE_MAX_STEPS:
             raise PackingGenerationError(
                 f"FIRE did not converge in {MAX_STEPS} steps at phi_eff = "
                 f"{lam ** 2 * np.pi * np.sum(radii ** 2) / L ** 2:.6g} "
                 f"(max force / mean force = {info['max_force'] / max(info['mean_force'], 1e-300):.3g})")
-        pk = Packing(x, radii, np.array([L, L]), {"potential": self.potential, "epsilon": 1.0})
+        box = np.array([L, L]) if self.shape is None else L * self.shape
+        pk = Packing(x, radii, box, {"potential": self.potential, "epsilon": 1.0})
         if info["status"] == FIRE_UNJAMMED:
             zz = 0.0
             net = None
@@ -228,6 +233,24 @@ class _Trials:
         phi_eff = lam ** 2 * pk.phi
         self.log.append([phi_eff, zz])
         return x, L, pk, net, info, zz
+
+    def shear(self, x: np.ndarray, L: float, strain: float) -> np.ndarray:
+        """Athermal quasi-static pure shear at constant area from the minimised ``x`` in the
+        square box of side ``L`` to the box ``(L e^-strain, L e^strain)``: affine steps of at
+        most :data:`SHEAR_STEP` in strain, each followed by a FIRE minimisation."""
+        n = max(1, math.ceil(abs(strain) / SHEAR_STEP))
+        old = np.ones(2)
+        for k in range(1, n + 1):
+            e = strain * k / n
+            new = np.array([math.exp(-e), math.exp(e)])
+            x = x * (new / old)
+            self.shape, old = new, new
+            x, info = self.mini.run(x, L, shape=new)
+            if info["status"] == FIRE_MAX_STEPS:
+                raise PackingGenerationError(f"FIRE did not converge in {MAX_STEPS} steps at shear strain "
+                                             f"{e:.4g} of shear_strain={strain!r}")
+        self.shear_steps = n
+        return x
 
     def tick(self, zz: float, phi_eff: float) -> None:
         if self.bar is not None:
@@ -241,7 +264,7 @@ class _Trials:
 
 def generate_packing(N: int, *, z: float | None = None, phi: float | None = None,
                      potential: str = "wca", rng=None, progress: bool = False,
-                     z_tol: float = 0.05) -> Packing:
+                     z_tol: float = 0.05, shear_strain: float = 0.0) -> Packing:
     """Generate a jammed 50:50 bidisperse packing of disks (periodic square box).
 
     Parameters
@@ -271,6 +294,13 @@ def generate_packing(N: int, *, z: float | None = None, phi: float | None = None
     z_tol : float
         Largest accepted ``|z_reached - z|`` (default 0.05; the search aims at
         half of it).
+    shear_strain : float
+        Pure-shear strain ``e`` (``|e| <= 1``) applied quasi-statically to the jammed
+        packing before the network is frozen (anisotropic fabric): at constant area
+        from the square box to ``(L e^-e, L e^e)`` in affine steps of at most
+        :data:`SHEAR_STEP`, each FIRE-minimised; with ``z`` the packing fraction is
+        then searched again at that shape. ``e > 0`` compresses along x. Default 0:
+        the isotropic packing, bit for bit as without it.
 
     Returns
     -------
@@ -283,7 +313,8 @@ def generate_packing(N: int, *, z: float | None = None, phi: float | None = None
         minimiser), ``max_force_ratio_stored`` (the same recomputed from the
         stored float64 positions), ``fire_steps``, ``trials`` (list of
         ``[phi_eff, z]`` evaluated), ``seconds``, ``seed`` (the int seed, or
-        None), ``generator``.
+        None), ``generator``; with a shear, ``shear_strain`` and
+        ``shear_steps`` too.
 
     Raises
     ------
@@ -316,32 +347,53 @@ def generate_packing(N: int, *, z: float | None = None, phi: float | None = None
     >>> q = generate_packing(32, phi=0.8, potential="harmonic", rng=3)
     >>> round(q.phi, 12), q.meta["z_target"]
     (0.8, None)
+    >>> s = generate_packing(64, z=5.0, rng=1, shear_strain=0.2)    # compressed along x
+    >>> bool(s.box[0] < s.box[1]), abs(s.meta["z"] - 5.0) <= 0.05, s.meta["shear_steps"]
+    (True, True, 20)
     """
     t0 = time.perf_counter()
     N, z, phi, z_tol = _check_arguments(N, z, phi, potential, z_tol)
-    seed = _as_int_seed(rng)
+    shear_strain = check_scalar("shear_strain", shear_strain, lo=-1.0, hi=1.0, error=InvalidOptionError,
+                                message="shear_strain must be a finite strain in [-1, 1], got shear_strain={value!r}",
+                                type_message=_REAL)
     run = _Trials(N, potential, np.random.default_rng(rng), progress)
     try:
-        if phi is not None:
-            x, L = run.random_start(phi)
-            _, _, pk, net, info, zz = run.evaluate(x, L)
-            run.tick(zz, run.lam ** 2 * phi)
-        else:
-            pk, net, info, _ = _search_z(z, z_tol, run)
+        pk, net, info = _prepare(run, z, phi, z_tol, shear_strain)
     finally:
         run.close()
-    return _finish(pk, net, info, run, z, seed, t0)
+    return _finish(pk, net, info, run, z, _as_int_seed(rng), t0, shear_strain)
 
 
-def _search_z(z, z_tol, run: _Trials):
-    """Search phi for the target z: bracket, then safeguarded secant steps."""
+def _prepare(run: _Trials, z, phi, z_tol, shear_strain):
+    """The minimised trial at `phi`, or the one the search for `z` ends on; sheared first if asked."""
+    if phi is not None:
+        x, L = run.random_start(phi)
+        x, L, pk, net, info, zz = run.evaluate(x, L)
+        if shear_strain != 0.0:
+            x, L, pk, net, info, zz = run.evaluate(run.shear(x, L, shear_strain), L)
+        run.tick(zz, run.lam ** 2 * phi)
+        return pk, net, info
+    pk, net, info, _ = _search_z(z, z_tol, run)
+    if shear_strain != 0.0:     # shear the jammed packing, then reach z at the new box shape
+        L = math.sqrt(pk.volume)
+        start = (run.shear(np.array(pk.positions), L, shear_strain), L)
+        pk, net, info, _ = _search_z(z, z_tol, run, start=start)
+    return pk, net, info
+
+
+def _search_z(z, z_tol, run: _Trials, start=None):
+    """Search phi for the target z: bracket, then safeguarded secant steps (from ``start = (x, L)``,
+    else from random positions at the guessed packing fraction)."""
     potential, lam, radii = run.potential, run.lam, run.radii
     random_start, evaluate, tick = run.random_start, run.evaluate, run.tick
     phi_of_L = lambda L: np.pi * np.sum(radii ** 2) / L ** 2  # noqa: E731
     zs, ps = _GUESS[potential]
-    phi_eff = float(np.interp(z, zs, ps))
-    phi_eff = min(max(phi_eff, _PHI_EFF_MIN), _PHI_EFF_MAX[potential])
-    x, L = random_start(phi_eff / lam ** 2)
+    if start is None:
+        phi_eff = float(np.interp(z, zs, ps))
+        phi_eff = min(max(phi_eff, _PHI_EFF_MIN), _PHI_EFF_MAX[potential])
+        x, L = random_start(phi_eff / lam ** 2)
+    else:
+        x, L = start
     lo = hi = None   # (phi_eff, z, x, L) with z below / above the target
     best = None      # the evaluated trial nearest to the target
     for _ in range(MAX_TRIALS):
@@ -418,7 +470,7 @@ def _network(pk, **kw):
         return contact_network(pk, **kw)
 
 
-def _finish(pk, net, info, run: _Trials, z_target, seed, t0):
+def _finish(pk, net, info, run: _Trials, z_target, seed, t0, shear_strain=0.0):
     """The packing with its ``meta``: the reached state and how it was reached."""
     potential, lam = run.potential, run.lam
     if net is None:
@@ -455,4 +507,6 @@ def _finish(pk, net, info, run: _Trials, z_target, seed, t0):
         "seconds": time.perf_counter() - t0,
         "seed": seed,
     }
+    if shear_strain != 0.0:    # the isotropic default's meta stays as it was
+        meta.update(shear_strain=shear_strain, shear_steps=run.shear_steps)
     return Packing(pk.positions, pk.radii, pk.box, meta)
