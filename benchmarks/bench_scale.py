@@ -7,9 +7,11 @@ For each N in ``--N`` and z in ``--z`` (default N in {1024, 4096, 16384}, z in
   generated there), the contact network, the two LPs of the tau interval;
 * ``F_tau`` at tau = 0: the matrix, the hull by phase (implicit equalities,
   rank, interior point) and its route, the Chebyshev centre;
-* the billiard walk's cost per bounce on the route ``"auto"`` picks (and on the
-  other route where it fits), from a short run of a few trajectories;
-* ``L`` at tau = 0 and at 0.9 tau_m (``jobs`` processes, 4 dispersed chains,
+* the billiard walk's cost per bounce on the route ``"auto"`` picks and on the
+  routes of ``--routes`` (dense float64 / float32 projector, sparse), from a
+  short run of a few trajectories of D bounces, against this machine's floor:
+  ``5 n`` doubles streamed at the copy bandwidth measured in the same process;
+* ``L`` at tau = 0 and at 0.9 tau_m (``jobs`` chain threads, 4 dispersed chains,
   stop at 1 % once R-hat < 1.01 and ESS >= 400, or at ``--budget`` seconds);
 * the peak resident memory of the case's process and of its workers.
 
@@ -70,18 +72,27 @@ def _hull_row(P, prefix: str) -> dict:
             f"{prefix}nnz_factor": int(getattr(h, "nnz_factor", 0) or 0)}
 
 
-#: bounces per trajectory of the per-bounce timing
+#: bounces per trajectory of the per-bounce timing on the sparse route (a
+#: sparse solve each); the dense routes run trajectories of D bounces, as the walk does
 BOUNCE_SAMPLE = 400
+#: the per-bounce routes timed beside "auto": (label, billiard options)
+ROUTES = (("dense64", {"route": "dense", "p_dtype": "float64"}),
+          ("dense32", {"route": "dense", "p_dtype": "float32"}),
+          ("sparse", {"route": "sparse"}))
 
 
-def _bounce_cost(P, route: str, n_traj: int, seed: int) -> dict:
-    """Microseconds per bounce of a short billiard run (one core, tuning off)."""
+def _bounce_cost(P, label: str, options: dict, n_traj: int, seed: int) -> dict:
+    """Microseconds per bounce of a short billiard run (one core, tuning off), the
+    projector's build seconds and storage."""
     from polytope.sampling import KERNELS
     from polytope.sampling.geometry import build_geometry
+    from polytope.sampling.kernels import billiard as bk
 
     geom = build_geometry(P)
-    # trajectories capped at BOUNCE_SAMPLE bounces: the cost per bounce, not the walk's mixing
-    k = KERNELS["billiard"](geom, tune=False, route=route, max_bounces=BOUNCE_SAMPLE)
+    cap = BOUNCE_SAMPLE if options.get("route") == "sparse" else max(BOUNCE_SAMPLE, geom.D)
+    t = time.perf_counter()
+    k = KERNELS["billiard"](geom, tune=False, max_bounces=cap, **options)
+    build = time.perf_counter() - t
     x = np.array(geom.center, dtype=np.float64)
     out = np.empty((1, geom.n_free))
     rng = np.random.default_rng(seed)
@@ -89,7 +100,24 @@ def _bounce_cost(P, route: str, n_traj: int, seed: int) -> dict:
     t = time.process_time()
     st = k.run(x, n_traj, 1, rng, np.empty((n_traj, geom.n_free)))
     cpu = time.process_time() - t
-    return dict(route=getattr(k, "route_label", route), us_per_bounce=1e6 * cpu / max(1, st["bounces"]))
+    row = dict(route=k.route_label, p_dtype=k.options["p_dtype"] if k.route == "dense" else "-",
+               us_per_bounce=1e6 * cpu / max(1, st["bounces"]), build_s=build)
+    bk.release_arrays(geom)                   # free this route's projector before the next
+    return row
+
+
+def _bandwidth_floor(n: int) -> dict:
+    """Copy bandwidth of this machine (numpy, 2 x 0.4 GB, best of 3) and the
+    issue's floor: ``5 n`` doubles streamed per bounce."""
+    a = np.ones(50_000_000)
+    b = np.empty_like(a)
+    best = np.inf
+    for _ in range(3):
+        t = time.perf_counter()
+        np.copyto(b, a)
+        best = min(best, time.perf_counter() - t)
+    bw = 2 * a.nbytes / best
+    return dict(bandwidth_gbs=bw / 1e9, floor_us=1e6 * 5 * 8 * n / bw)
 
 
 def _sample_row(P, tag: str, budget: float, jobs: int, seed: int, options: dict) -> dict:
@@ -105,11 +133,13 @@ def _sample_row(P, tag: str, budget: float, jobs: int, seed: int, options: dict)
             f"L_{tag}_rel": float(r.mean_sq_distance_stderr / r.mean_sq_distance / 2),
             f"rhat_{tag}": float(r.rhat), f"ess_{tag}": float(r.ess), f"converged_{tag}": bool(r.converged),
             f"wall_{tag}_s": wall, f"cpu_main_{tag}_s": float(r.cpu_time), f"bounces_{tag}": bounces,
-            f"route_{tag}": str(c.get("billiard_route", "")), f"p_build_{tag}_s": float(c.get("p_build_time", 0.0))}
+            f"route_{tag}": str(c.get("billiard_route", "")), f"p_build_{tag}_s": float(c.get("p_build_time", 0.0)),
+            f"m_{tag}": float(np.mean([float(p.get("m", np.nan)) for p in r.state.kernel_params])),
+            f"max_resync_{tag}": float(c.get("max_resync", np.nan))}
 
 
 def measure(N: int, z: float, *, dense: bool, sample_L: bool, budget: float, jobs: int,
-            n_traj: int, options: dict, L_at=(0.0, 0.9)) -> dict:
+            n_traj: int, options: dict, L_at=(0.0, 0.9), routes=("dense32",)) -> dict:
     """Every measurement of one (N, z) case (run in a fresh process)."""
     import polytope
     import yielding
@@ -124,12 +154,15 @@ def measure(N: int, z: float, *, dense: bool, sample_L: bool, budget: float, job
                tau_min=float(ys.tau_min), tau_m=float(ys.tau_max))
     row.update(_hull_row(F, ""))
     row["rss_geometry_gb"] = _rss_gb()[0]
-    for route in ("auto",) + (("dense", "sparse") if dense else ()) + (("sparse",) if not dense else ()):
+    row["n_free"] = int(np.count_nonzero(F.hull.free))
+    row.update(_bandwidth_floor(row["n_free"]))
+    for label, opts in (("auto", {}),) + tuple(r for r in ROUTES if r[0] in routes):
         try:
-            b = _bounce_cost(F, route, n_traj, seed)
+            b = _bounce_cost(F, label, opts, n_traj, seed)
         except polytope.errors.MemoryLimitError as e:
             b = dict(route=f"refused ({e.needed / 1e9:.1f} GB)", us_per_bounce=np.nan)
-        row.update({f"bounce_{route}_{k}": v for k, v in b.items()})
+        b["per_floor"] = b["us_per_bounce"] / row["floor_us"]
+        row.update({f"bounce_{label}_{k}": v for k, v in b.items()})
     for k, frac in enumerate(L_at if sample_L else ()):
         Ft = F if frac == 0.0 else yielding.force_space(net, frac * ys.tau_max, interval=ys)
         row.update(_sample_row(Ft, f"{frac:g}", budget, jobs, seed + k, options))
@@ -155,11 +188,20 @@ def _markdown(rows: list[dict], cmd: str) -> str:
             ("interval_s", "tau LPs s"), ("route", "hull route"), ("hull_s", "hull s"),
             ("implicit_s", "implicit s"), ("rank_s", "rank s"), ("x0_s", "x0 s"), ("cheb_s", "Chebyshev s"),
             ("dense_hull_s", "dense hull s"), ("routes_agree", "routes agree"),
-            ("bounce_auto_route", "billiard route"), ("bounce_auto_us_per_bounce", "us/bounce"),
-            ("bounce_dense_us_per_bounce", "dense us/bounce"), ("bounce_sparse_us_per_bounce", "sparse us/bounce"),
-            ("L_0", "L(0)"), ("L_0_rel", "rel err"), ("rhat_0", "R-hat"), ("wall_0_s", "wall s"),
-            ("L_0.9", "L(0.9 tau_m)"), ("L_0.9_rel", "rel err"), ("rhat_0.9", "R-hat"), ("wall_0.9_s", "wall s"),
+            ("bounce_auto_route", "billiard route"), ("bounce_auto_p_dtype", "P dtype"),
+            ("bounce_auto_build_s", "P build s"), ("bounce_auto_us_per_bounce", "us/bounce"),
+            ("floor_us", "floor us"), ("bounce_auto_per_floor", "/ floor"),
+            ("bounce_dense64_us_per_bounce", "float64 us/bounce"),
+            ("bounce_dense32_us_per_bounce", "float32 us/bounce"), ("bounce_sparse_us_per_bounce", "sparse us/bounce"),
             ("rss_peak_gb", "peak RSS GB")]
+    tags = sorted({k[2:] for r in rows for k in r if k.startswith("L_") and not k.endswith("_rel")}, key=float)
+    at = len(cols) - 1
+    for tag in tags:
+        name = "L(0)" if tag == "0" else f"L({tag} tau_m)"
+        cols[at:at] = [(f"L_{tag}", name), (f"L_{tag}_rel", "rel err"), (f"rhat_{tag}", "R-hat"),
+                       (f"ess_{tag}", "ESS"), (f"bounces_{tag}", "bounces"), (f"m_{tag}", "m"),
+                       (f"wall_{tag}_s", "wall s")]
+        at += 7
 
     def fmt(v):
         if isinstance(v, (bool, np.bool_)):
@@ -184,6 +226,8 @@ def main(argv=None) -> int:
     ap.add_argument("--dense-max", type=int, default=4096, help="largest N also run on the dense routes")
     ap.add_argument("--bounce-traj", type=int, default=3, help="trajectories of the per-bounce timing")
     ap.add_argument("--no-sample", action="store_true", help="geometry and per-bounce cost only")
+    ap.add_argument("--routes", nargs="*", default=["dense32"], choices=[r[0] for r in ROUTES],
+                    help="routes timed per bounce beside 'auto' (dense64, dense32, sparse)")
     ap.add_argument("--L-at", type=float, nargs="+", default=[0.0, 0.9], help="tau / tau_m of the L runs")
     ap.add_argument("--options", type=json.loads, default={},
                     help='billiard options of the L runs, as JSON (e.g. \'{"route": "dense", "p_dtype": "float32"}\')')
@@ -194,7 +238,7 @@ def main(argv=None) -> int:
     for N in a.N:
         for z in a.z:
             kw = dict(dense=N <= a.dense_max, sample_L=not a.no_sample, budget=a.budget, jobs=a.jobs,
-                      n_traj=a.bounce_traj, options=a.options, L_at=tuple(a.L_at))
+                      n_traj=a.bounce_traj, options=a.options, L_at=tuple(a.L_at), routes=tuple(a.routes))
             # a fresh (non-daemonic) process per case: its peak RSS is its own, and the
             # sampler may start its own worker processes from it
             with ProcessPoolExecutor(1, mp_context=ctx) as pool:

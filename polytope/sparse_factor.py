@@ -483,7 +483,7 @@ def _verify_dropped(Mr, b, kept, dropped, norms, factor):
 
 # ------------------------------------------------------------- compiled helpers
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def lu_solve(Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, r, work, y):
     """Solve ``A y = r`` from SuperLU factors ``Pr A Pc = L U`` (CSC arrays).
 
@@ -518,7 +518,7 @@ def lu_solve(Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, r, work, y):
         y[k] = work[perm_c[k]]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def lu_solve_many(Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, R, work, Y):
     """:func:`lu_solve` for the k columns of ``R (m, k)`` at once (row-major work ``(m, k)``).
 
@@ -554,7 +554,7 @@ def lu_solve_many(Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, R, work, Y):
             Y[q, c] = work[perm_c[q], c]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _diag_of(Up, Ui, Ux, d):
     """d[j] = U[j, j] (CSC)."""
     for j in range(d.shape[0]):
@@ -564,7 +564,7 @@ def _diag_of(Up, Ui, Ux, d):
                 d[j] = Ux[p]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _find(Li, lo, hi, i):
     """Position of row i in the sorted Li[lo:hi], or -1."""
     while lo < hi:
@@ -579,7 +579,7 @@ def _find(Li, lo, hi, i):
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def selected_inverse(Lp, Li, Lx, d, Z):
     """``Z = K^{-1}`` on the pattern of L, ``K = L diag(d) L^T`` (L CSC, sorted, unit diagonal).
 
@@ -635,7 +635,7 @@ def selected_inverse(Lp, Li, Lx, d, Z):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def quad_forms(Mp, Mi, Mx, perm_r, Lp, Li, Z, q):
     """``q[c] = m_c^T K^{-1} m_c`` for every column c of M (CSC), from the selected inverse Z.
 
@@ -661,7 +661,7 @@ def quad_forms(Mp, Mi, Mx, perm_r, Lp, Li, Z, q):
         q[c] = s
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _heap_push(h, size, v):
     h[size] = v
     i = size
@@ -676,7 +676,7 @@ def _heap_push(h, size, v):
     return size + 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _heap_pop(h, size):
     top = h[0]
     size -= 1
@@ -697,7 +697,7 @@ def _heap_pop(h, size):
     return top, size
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def quad_forms_forward(Mp, Mi, Mx, perm_r, Lp, Li, Lx, d, q):
     """``q[c] = m_c^T K^{-1} m_c = |D^{-1/2} L^{-1} P_r m_c|^2`` by sparse forward solves.
 
@@ -734,7 +734,7 @@ def quad_forms_forward(Mp, Mi, Mx, perm_r, Lp, Li, Lx, d, q):
         q[c] = s
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def project_sparse(Mp, Mi, Mx, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c,
                    v, out, r, work, w):
     """out = v - M^T (M M^T)^{-1} M v (M in CSC, columns = coordinates)."""
@@ -753,7 +753,7 @@ def project_sparse(Mp, Mi, Mx, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c,
         out[j] = s
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def normal_sparse(i, Mp, Mi, Mx, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, r, work, w, out):
     """out = P e_i = e_i - M^T w, w = (M M^T)^{-1} M e_i: the normal of facet ``x_i = 0``.
 
@@ -770,7 +770,7 @@ def normal_sparse(i, Mp, Mi, Mx, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, r, work
         out[j] = pj
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def resync_sparse(x, Mp, Mi, Mx, bvec, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, r, work, w):
     """x <- x - M^T (M M^T)^{-1} (M x - b) in place (no clipping); returns max |correction|."""
     n = x.shape[0]

@@ -222,12 +222,15 @@ def test_capped_trajectories_stay_uniform():
 
 
 def test_float32_projector_agrees():
+    """float32 normals: every kept iterate is re-projected in float64 (feasible as with
+    float64), and the moments agree with the cube's within their errors."""
     D = 6
     A, b = cube(D)
-    out, _, _ = run_chain(geom_from_standard_form(A, b), 8000, seed=2, p_dtype="float32")
+    out, cnt, _ = run_chain(geom_from_standard_form(A, b), 8000, seed=2, p_dtype="float32")
     X = out[:, :D]
     assert out.min() >= 0
-    assert np.abs(out @ A.T - b).max() < 1e-6
+    assert cnt["resyncs"] == cnt["steps"]
+    assert np.abs(out @ A.T - b).max() < 1e-12
     assert_within((X - 0.5) ** 2, np.full(D, 1 / 12))
 
 

@@ -184,11 +184,11 @@ def test_auto_route_counts_one_projector_per_process(limit):
     p_bytes, need = dense_bytes(g)
     assert p_bytes == 8.0 * g.n_free ** 2
     limit(need + 0.5 * p_bytes)
-    assert resolve_route(g) == ("dense", "basis")
-    assert resolve_route(g, copies=2) == ("sparse", "sparse")
-    assert BilliardKernel.prepare(g, {}, processes=2)["route"] == "sparse"
+    assert resolve_route(g, p_dtype="float64") == ("dense", "basis", "float64")
+    assert resolve_route(g, p_dtype="float64", copies=2) == ("sparse", "sparse", "float64")
+    assert BilliardKernel.prepare(g, {"p_dtype": "float64"}, processes=2)["route"] == "sparse"
     with pytest.raises(MemoryLimitError, match="one per process x 2"):
-        resolve_route(g, "dense", copies=2)
+        resolve_route(g, "dense", p_dtype="float64", copies=2)
 
 
 # ------------------------------------------------------------ memory known in advance

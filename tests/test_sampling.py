@@ -142,6 +142,24 @@ def test_jobs_2_identical_to_jobs_1():
     assert r1.mean_sq_distance == r2.mean_sq_distance
 
 
+def test_billiard_jobs_run_as_threads_identical_to_jobs_1(monkeypatch):
+    """The billiard's chains run as threads of one process (one projector for all):
+    the same samples as one after the other, and no worker process is started."""
+    import concurrent.futures as cf
+
+    def no_processes(*a, **k):
+        raise AssertionError("a worker process was started")
+
+    P = simplex(4)
+    kw = dict(n_steps=400, keep_samples=True, rng=9, chains=3)
+    r1 = sample(P, "billiard", jobs=1, **kw)
+    monkeypatch.setattr(cf, "ProcessPoolExecutor", no_processes)
+    r2 = sample(P, "billiard", jobs=2, **kw)
+    assert np.array_equal(r1.samples, r2.samples)
+    assert r1.mean_sq_distance == r2.mean_sq_distance
+    assert r1.state.kernel_params == r2.state.kernel_params
+
+
 def test_dim0_single_point():
     P = Polytope(np.array([[1.0, 1.0], [1.0, -1.0]]), np.array([1.0, 0.0]))
     assert P.hull.dim == 0

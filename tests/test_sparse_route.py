@@ -144,14 +144,30 @@ def test_sparse_route_cube_moments():
 
 
 def test_auto_route_by_size(monkeypatch):
+    """float64 up to DENSE_MAX_BYTES, float32 above it, sparse when float32 does not fit."""
+    from polytope import memory
+
     A, b = sparse_polytope()
     geom = geom_from_standard_form(A, b)
-    assert BilliardKernel(geom, tune=False).route == "dense"
+
+    def chosen():
+        k = BilliardKernel(geom, tune=False)
+        return k.route, k.options["p_dtype"]
+
+    assert chosen() == ("dense", "float64")
     n = A.shape[1]
     monkeypatch.setattr(bmod, "DENSE_MAX_BYTES", 8.0 * n * n - 1)
-    assert BilliardKernel(geom, tune=False).route == "sparse"
+    assert chosen() == ("dense", "float32")
+    need32 = bmod.dense_bytes(geom, "float32")[1]
+    try:
+        memory.set_limit(need32 - 1)
+        assert chosen() == ("sparse", "float64")
+        memory.set_limit(need32)
+        assert chosen() == ("dense", "float32")
+    finally:
+        memory.set_limit(None)
     monkeypatch.setattr(bmod, "DENSE_MAX_BYTES", 8.0 * n * n)
-    assert BilliardKernel(geom, tune=False).route == "dense"
+    assert chosen() == ("dense", "float64")
 
 
 def test_rank_deficient_named():

@@ -390,10 +390,14 @@ def advance_group(chs, geom, method, n_samples, thin, block_samples, m, *, burn=
 
 
 class Runner:
-    """Runs all chains for a number of samples, serially or in processes.
+    """Runs all chains for a number of samples: serially, in threads or in processes.
 
-    Results are identical for any ``jobs``: each chain has its own generator
-    and is advanced by the same code whichever process runs it.
+    Results are identical for any ``jobs`` and either kind of worker: each
+    chain has its own generator and is advanced by the same code whichever
+    worker runs it.  ``threads`` (kernels whose compiled loop releases the
+    GIL, :attr:`Kernel.threads`): the workers are threads of this process,
+    sharing the geometry and the kernel's arrays (one dense projector for
+    all chains); otherwise spawned processes with one BLAS thread each.
     """
 
     #: thread-count variables set to 1 in the workers (one BLAS thread each)
@@ -401,37 +405,46 @@ class Runner:
     #: the memory limit passed to the workers (:mod:`polytope.memory`)
     LIMIT_VAR = "POLYTOPE_MEMORY_LIMIT"
 
-    def __init__(self, jobs: int, chains: int):
+    def __init__(self, jobs: int, chains: int, threads: bool = False):
         self.jobs = max(1, min(int(jobs), chains))
         self.pool = None
-        if self.jobs > 1:
+        self.threads = bool(threads)
+        if self.jobs > 1 and self.threads:
             import concurrent.futures as cf
-            import multiprocessing as mp
 
-            # set before the spawned interpreters import numpy (they copy
-            # os.environ at start-up); the memory limit in force here
-            # (memory.set_limit included) becomes the workers' limit
-            names = self.THREAD_VARS + (self.LIMIT_VAR,)
-            old = {k: os.environ.get(k) for k in names}
+            self.pool = cf.ThreadPoolExecutor(self.jobs, thread_name_prefix="polytope-chain")
+        elif self.jobs > 1:
+            self.pool = self._process_pool()
+
+    def _process_pool(self):
+        """Spawned worker processes, started now with one BLAS thread each and this limit."""
+        import concurrent.futures as cf
+        import multiprocessing as mp
+
+        # set before the spawned interpreters import numpy (they copy
+        # os.environ at start-up); the memory limit in force here
+        # (memory.set_limit included) becomes the workers' limit
+        names = self.THREAD_VARS + (self.LIMIT_VAR,)
+        old = {k: os.environ.get(k) for k in names}
+        try:
+            for k in self.THREAD_VARS:
+                os.environ[k] = "1"
+            os.environ[self.LIMIT_VAR] = repr(memory.limit_bytes())
+            pool = cf.ProcessPoolExecutor(self.jobs, mp_context=mp.get_context("spawn"))
+            # start the workers now, while the environment is set
             try:
-                for k in self.THREAD_VARS:
-                    os.environ[k] = "1"
-                os.environ[self.LIMIT_VAR] = repr(memory.limit_bytes())
-                self.pool = cf.ProcessPoolExecutor(self.jobs, mp_context=mp.get_context("spawn"))
-                # start the workers now, while the environment is set
-                try:
-                    list(self.pool.map(_noop, range(self.jobs)))
-                except cf.process.BrokenProcessPool as e:
-                    self.pool.shutdown(wait=False, cancel_futures=True)
-                    self.pool = None
-                    explain_broken_start(e, self.jobs)
-                    raise
-            finally:
-                for k, v in old.items():
-                    if v is None:
-                        os.environ.pop(k, None)
-                    else:
-                        os.environ[k] = v
+                list(pool.map(_noop, range(self.jobs)))
+            except cf.process.BrokenProcessPool as e:
+                pool.shutdown(wait=False, cancel_futures=True)
+                explain_broken_start(e, self.jobs)
+                raise
+            return pool
+        finally:
+            for k, v in old.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
 
     def run(self, chs, *args, **kwargs):
         """``advance_group(chs, *args, **kwargs)``, the chains split over the workers."""

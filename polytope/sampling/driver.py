@@ -50,6 +50,7 @@ from polytope.errors import ConvergenceWarning
 from .assemble import assemble_result, point_result
 from .burn_in import run_burn_in
 from .chains import Runner
+from .kernels import KERNELS
 from .main_rounds import check_memory, run_main_rounds
 from .options import SampleOptions, check_rng, validate_options
 from .result import SampleResult
@@ -62,7 +63,7 @@ def _run(P, opts: SampleOptions, rng, t0: float, c0: float) -> SampleResult:
     """The phases of :func:`sample` after validation (``dim >= 1``)."""
     start = start_chains(P, opts, rng)
     check_memory(start, opts)
-    runner = Runner(opts.jobs, opts.chains)
+    runner = Runner(opts.jobs, opts.chains, threads=KERNELS[opts.method].threads)
     # everything so far (hull, geometry, start points, worker start-up) is
     # set-up that no budget can shorten: measured and reported
     setup = (time.perf_counter() - t0, time.process_time() - c0)

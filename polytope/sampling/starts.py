@@ -126,7 +126,10 @@ def _generators(state: ChainState) -> list:
 
 
 def _processes(opts: SampleOptions) -> int:
-    """Processes that run chains (:class:`Runner`): each holds its own kernel arrays."""
+    """Processes that run chains (:class:`Runner`): each holds its own kernel arrays
+    (one for a kernel whose chains run as threads)."""
+    if KERNELS[opts.method].threads:
+        return 1
     return max(1, min(opts.jobs, opts.chains))
 
 

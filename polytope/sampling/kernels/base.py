@@ -41,6 +41,10 @@ Parameters, state and info are kept apart, as in blackjax:
   route, checked against the memory limit); the resolved options are the
   chains' parameters.  Kernels with ``needs_basis`` (the default) refuse a
   geometry without an orthonormal basis (``geom.Q is None``).
+- ``threads``: ``run`` spends its time in compiled code that releases the
+  GIL, so the driver's ``jobs`` run chains as threads of one process,
+  sharing the kernel's large arrays (the billiard's projector) instead of
+  one copy per worker process.
 
 New kernels register with :func:`register_kernel`.
 """
@@ -77,6 +81,8 @@ class Kernel:
     """
 
     name: str = "base"
+    #: ``run`` releases the GIL: ``jobs > 1`` runs chains as threads sharing one process
+    threads: bool = False
     #: options accepted by ``__init__`` with their defaults
     option_defaults: dict = {}
     #: per-chain counters advanced by ``run`` / ``adapt`` (see :meth:`init_state`)

@@ -23,14 +23,23 @@ Implementation
   in x-space only the facet normals change and the same formulas hold with
   the "metric projector" ``W W^T``: ``d <- d - 2 d_i / P_ii P[:, i]``
   (``d . (P e_i) = d_i`` because ``d`` is in the range of ``W``).
-  A bounce is O(n) instead of the O(n D) of forming ``Q Q_i`` on the fly:
-  a branch-free (SIMD) move-and-reflect pass ``x += t d; d -= c P[i]``, then
-  one fused select-and-arg-min pass (``d_j < 0``, min of ``-x_j / d_j``).
+  A bounce is O(n) instead of the O(n D) of forming ``Q Q_i`` on the fly,
+  and one pass over memory: ``x += t d; d -= c P[i]``, the round-off clip
+  and the approach rates ``max(-d_j, 0) / x_j`` in one branch-free (SIMD)
+  loop over blocks of :data:`HIT_BLOCK` coordinates, whose largest rate is
+  found on its bit pattern (integer max-reductions vectorise, floating ones
+  do not in LLVM); the first hit is then searched exactly, in float64, in
+  the one block that holds it (:func:`_reflect`).  Per bounce the pass
+  streams ``x`` and ``d`` (read and write) and one row of ``P``: at
+  N = 4096 it is below the time of streaming ``5 n`` doubles from memory
+  (``x`` and ``d`` stay in cache; benchmarks/scale.md).
 * Routes, one compiled trajectory loop (:func:`billiard_trajectories`):
-  the dense route stores ``P`` (``8 n^2`` bytes); the sparse route
-  (``route="sparse"``, or ``"auto"`` when a dense ``P`` exceeds
-  ``DENSE_MAX_BYTES`` = 2 GB or the memory limit of :mod:`polytope.memory`)
-  applies it by sparse solves (:mod:`polytope.sparse_factor`): one
+  the dense route stores ``P`` (``8 n^2`` bytes, or ``4 n^2`` in float32:
+  ``p_dtype="auto"`` above ``DENSE_MAX_BYTES`` = 2 GB), one copy per process
+  shared by every chain (the chains of ``jobs > 1`` run as threads: the
+  compiled loop releases the GIL); the sparse route (``route="sparse"``, or
+  ``"auto"`` when the dense ``P`` does not fit the memory limit of
+  :mod:`polytope.memory`) applies it by sparse solves (:mod:`polytope.sparse_factor`): one
   per direction and one per bounce, no dense array at all.  Without a hull
   basis (``geom.Q is None``, large polytopes) the dense ``P`` is built in
   blocks of columns from the sparse factor, ``P e_j = e_j - M^T (M M^T)^{-1}
@@ -74,11 +83,14 @@ Implementation
   phase (the driver's pilot-rounding phases are short: the last, longest
   burn-in phase then does the tuning, in the rounded metric).
 * ``p_dtype="float32"`` stores ``P`` in float32 for the reflections (half
-  the memory); directions, positions and the re-sync stay float64.  The
-  float32 normals move the direction off the hull, so between re-syncs the
-  iterates violate ``A x = b`` at the float32 round-off level (about 1e-6
-  relative) instead of float64's: moments agree within errors, but iterates
-  are not feasible to 1e-9, so it is off by default.
+  the memory; ``"auto"`` above 2 GB); directions, positions and the re-sync
+  stay float64.  The float32 normals move the direction off the hull at
+  their round-off (about 1e-7 relative per bounce), so along a trajectory
+  the iterate leaves ``A x = b`` by that much; with a float32 projector
+  every trajectory's end point is therefore re-projected onto the hull in
+  float64 (``resync_every=None``), and every kept iterate is feasible as
+  with float64.  The largest correction a re-sync made is reported
+  (``"max_resync"``); benchmarks/scale.md gives it at N = 16384.
 
 Random stream (chunk-invariant)
 -------------------------------
@@ -95,8 +107,11 @@ as one block of k + k'.
 from __future__ import annotations
 
 import math
+import os
+import threading
 import time
 import weakref
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import scipy.sparse as sp
@@ -111,14 +126,15 @@ from polytope.sparse_factor import normal_sparse, project_sparse, resync_sparse
 
 __all__ = ["BilliardKernel", "billiard_trajectories", "resolve_route", "dense_bytes", "N_STATS",
            "TUNE_GRID", "BOUNCE_COST", "DIR_BASIS", "DIR_PROJECTOR", "DIR_SPARSE", "DENSE_MAX_BYTES",
-           "DENSE_MAX_N", "dense_route_arrays", "p_block"]
+           "DENSE_MAX_N", "dense_route_arrays", "p_block", "release_arrays", "build_threads", "HIT_BLOCK"]
 
-#: Memory allowed for the dense projector of the billiard kernel (bytes).
+#: Largest dense projector stored in float64 by ``p_dtype="auto"`` (bytes); a
+#: larger one is stored in float32 if it fits the memory limit.
 DENSE_MAX_BYTES = 2.0e9
-#: Largest number of free coordinates for which ``route="auto"`` stores the
-#: dense ``n x n`` projector (``8 n^2 <= DENSE_MAX_BYTES``).  The limit is
-#: memory, not speed: a sparse-route bounce costs a sparse solve, far more
-#: than the O(n) dense one, and the factor's fill grows faster than n.
+#: mean trajectories between float64 re-syncs with a float64 projector
+RESYNC_EVERY = 16
+#: Largest number of free coordinates whose dense ``n x n`` projector
+#: ``p_dtype="auto"`` stores in float64 (``8 n^2 <= DENSE_MAX_BYTES``).
 DENSE_MAX_N = int((DENSE_MAX_BYTES / 8.0) ** 0.5)
 
 N_STATS = 7
@@ -128,6 +144,8 @@ DIR_BASIS, DIR_PROJECTOR, DIR_SPARSE = 0, 1, 2
 _DIR_MODES = {"basis": DIR_BASIS, "projector": DIR_PROJECTOR, "sparse": DIR_SPARSE}
 #: doubles of one block of columns of ``P`` built from the sparse factor
 P_BLOCK_DOUBLES = 1 << 23
+#: most threads that build a dense ``P`` from the sparse factor
+MAX_BUILD_THREADS = 4
 #: candidate trajectory-length multipliers scanned during burn-in
 TUNE_GRID = (1.0, 2.0, 4.0, 8.0, 16.0)
 #: share of burn-in run at the default m before scoring starts
@@ -149,24 +167,14 @@ _NO_SPARSE = (_NO_INDICES, _NO_INDICES, _NO_VALUES, _NO_VALUES, _NO_INDICES, _NO
 # ---------------------------------------------------------------- compiled helpers
 # stats layout (N_STATS): 0 trajectories, 1 bounces, 2 capped, 3 clipped,
 # 4 max clip, 5 resyncs, 6 max resync correction
-@njit(cache=True)
-def _first_hit(x, d):
-    """Smallest positive ``t = -x_j / d_j`` over ``d_j < 0`` and its index."""
-    tmin = np.inf
-    imin = -1
-    for j in range(x.shape[0]):
-        dj = d[j]
-        if dj < 0.0:
-            t = -x[j] / dj
-            if t < tmin:
-                tmin = t
-                imin = j
-    if tmin < 0.0:  # x_j == -0.0 style round-off: a zero-length bounce
-        tmin = 0.0
-    return tmin, imin
+#: coordinates per block of the fused bounce pass (the block's rates stay in L1)
+HIT_BLOCK = 512
+#: the fused pass: fast-math (reassociation and FMA; no division check), so that
+#: LLVM vectorises it; max-reductions are done on the rates' bit patterns below
+_FAST = dict(cache=True, fastmath=True, error_model="numpy", nogil=True)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _clip_negatives(x, stats):
     """Set round-off negatives of ``x`` to 0, counting them in ``stats``."""
     for j in range(x.shape[0]):
@@ -178,52 +186,95 @@ def _clip_negatives(x, stats):
             x[j] = 0.0
 
 
-@njit(cache=True)
-def _move_reflect(x, d, prow, coef, t):
-    # branch-free, SIMD-vectorised pass: x += t d ; d -= coef P[hit]
-    for j in range(x.shape[0]):
-        x[j] += t * d[j]
-        d[j] -= coef * prow[j]
+@njit(**_FAST)
+def _pass_block(x, d, prow, coef, t, rate):
+    """One block of the fused pass; returns (clipped count, clipped magnitude summed).
 
-
-@njit(cache=True)
-def _reflect(x, d, prow, coef, t, hit, stats, clip_all):
-    """Move to the facet ``hit`` and reflect off it; return the next first hit.
-
-    ``x += t d``, ``d -= coef * prow`` (``prow = P e_hit``, ``coef = 2 d_hit /
-    P_hit,hit``), the hit coordinate set to exactly 0 (the step was computed to
-    land on the facet: leaving ``+-1e-17`` there would make the next hit
-    spurious or the iterate infeasible), then the select-and-argmin pass over
-    ``d_j < 0``.  Round-off negatives are clipped (and counted) where
-    ``d_j < 0``, or everywhere with ``clip_all`` (the sparse route's order of
-    operations).
+    ``x += t d``, ``d -= coef prow``, round-off negatives of ``x`` set to 0, and
+    the approach rate ``rate_j = max(-d_j, 0) / x_j`` (the hit time is its
+    inverse; ``x_j = 0`` with ``d_j < 0`` gives a huge finite rate: a hit at
+    ``t = 0``).  Branch-free, so that it runs in SIMD lanes.  Clips are
+    counted where the coordinate approaches its facet (``d_j < 0``).
     """
-    _move_reflect(x, d, prow, coef, t)
-    x[hit] = 0.0
-    if clip_all:
-        _clip_negatives(x, stats)
+    nclip = 0
+    sclip = 0.0
+    for k in range(x.shape[0]):
+        xj = x[k] + t * d[k]
+        dj = d[k] - coef * prow[k]
+        neg = (xj < 0.0) & (dj < 0.0)
+        nclip += neg
+        sclip += neg * max(-xj, 0.0)
+        xj = max(xj, 0.0)
+        x[k] = xj
+        d[k] = dj
+        rate[k] = max(-dj, 0.0) / max(xj, 1e-300)
+    return nclip, sclip
+
+
+@njit(**_FAST)
+def _max_bits(bits):
+    """Largest entry of an int64 array: the bit patterns of non-negative doubles
+    order as the doubles do, and integer max-reductions vectorise."""
+    m = bits[0]
+    for k in range(bits.shape[0]):
+        v = bits[k]
+        m = v if v > m else m
+    return m
+
+
+@njit(cache=True, nogil=True)
+def _first_in(x, d, j0, j1):
+    """Smallest ``t = x_j / -d_j`` over ``d_j < 0``, ``j0 <= j < j1``, and its index."""
     tmin = np.inf
     imin = -1
-    for j in range(x.shape[0]):
+    for j in range(j0, j1):
         dj = d[j]
         if dj < 0.0:
-            xj = x[j]
-            if xj < 0.0:
-                # round-off on a (nearly) simultaneous hit: clip, count, and
-                # let the next bounce (t = 0) reflect off facet j
-                stats[3] += 1.0
-                if -xj > stats[4]:
-                    stats[4] = -xj
-                xj = 0.0
-                x[j] = 0.0
-            tj = -xj / dj
+            tj = x[j] / (-dj)
             if tj < tmin:
                 tmin = tj
                 imin = j
     return tmin, imin
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
+def _reflect(x, d, prow, coef, t, hit, stats, rate):
+    """Move by ``t`` along ``d``, reflect off facet ``hit``; return the next first hit.
+
+    One fused pass over the coordinates (:func:`_pass_block`, blocks of
+    :data:`HIT_BLOCK`): ``x += t d``, ``d -= coef * prow`` (``prow = P e_hit``,
+    ``coef = 2 d_hit / P_hit,hit``), round-off negatives clipped (counted
+    where ``d_j < 0``, largest block sum of their magnitudes in
+    ``stats[4]``), and the block holding the largest approach rate; the hit
+    coordinate is then set to exactly 0 (the step was computed to land on
+    the facet: leaving ``+-1e-17`` there would make the next hit spurious or
+    the iterate infeasible) and the exact first hit ``t_j = x_j / -d_j`` is
+    found in that block.  ``hit = -1`` with ``coef = t = 0`` finds the first
+    hit from ``x`` along ``d`` without moving.  A rate that ties across two
+    blocks to the last bit can pick either: the other coordinate is then
+    met at ``t = 0`` on the next bounce, as a simultaneous hit is.
+    """
+    n = x.shape[0]
+    bits = rate.view(np.int64)
+    best = np.int64(-1)
+    b0 = 0
+    for j0 in range(0, n, HIT_BLOCK):
+        j1 = min(n, j0 + HIT_BLOCK)
+        c, s = _pass_block(x[j0:j1], d[j0:j1], prow[j0:j1], coef, t, rate[:j1 - j0])
+        if c > 0:
+            stats[3] += c
+            if s > stats[4]:
+                stats[4] = s
+        m = _max_bits(bits[:j1 - j0])
+        if m > best:
+            best = m
+            b0 = j0
+    if hit >= 0:
+        x[hit] = 0.0
+    return _first_in(x, d, b0, min(n, b0 + HIT_BLOCK))
+
+
+@njit(cache=True, nogil=True)
 def _normalize(d):
     """d <- d / |d|."""
     nrm = 0.0
@@ -234,7 +285,7 @@ def _normalize(d):
         d[j] *= inv
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _direction_basis(B, u, d):
     """d = B u / |u| (B = Q or Q T): uniform on the unit sphere of the hull
     (in the metric that makes ``T`` whitening)."""
@@ -250,7 +301,7 @@ def _direction_basis(B, u, d):
         d[j] = s * inv
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _direction_projector(P, g, d):
     """d = P g / |P g| with the orthogonal projector P onto the hull."""
     n = P.shape[0]
@@ -262,7 +313,7 @@ def _direction_projector(P, g, d):
     _normalize(d)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _project_dense(x, x0, Q):
     """x <- x0 + Q Q^T (x - x0) in float64 in place (no clipping); returns max |correction|."""
     n, D = Q.shape
@@ -284,7 +335,7 @@ def _project_dense(x, x0, Q):
     return corr
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def billiard_trajectories(x, z, thin, out, stats, c, gtrace, ell, cap, resync_every,
                           dir_mode, sparse_reflect, sparse_resync, dense_arrays, sparse_arrays):
     """Run ``z.shape[0]`` trajectories from ``x`` (in place), on any route.
@@ -339,6 +390,7 @@ def billiard_trajectories(x, z, thin, out, stats, c, gtrace, ell, cap, resync_ev
     d = np.empty(n)
     xstart = np.empty(n)
     prow = np.empty(n)
+    rate = np.empty(HIT_BLOCK)
     r, work, w = np.empty(m), np.empty(m), np.empty(m)
     window = _TWO_PI / resync_every if resync_every > 0 else -1.0
     k_out = 0
@@ -349,7 +401,7 @@ def billiard_trajectories(x, z, thin, out, stats, c, gtrace, ell, cap, resync_ev
         b = zr[ncol + 1]
         xstart[:] = x
         length, nb, capped = _bounce(x, d, ell * 0.5 * (a * a + b * b), cap, sparse_reflect, P, pdiag,
-                                     sparse_arrays, prow, r, work, w, stats)
+                                     sparse_arrays, prow, rate, r, work, w, stats)
         if capped:
             x[:] = xstart
             stats[2] += 1.0
@@ -372,7 +424,7 @@ def billiard_trajectories(x, z, thin, out, stats, c, gtrace, ell, cap, resync_ev
     return k_out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _draw_direction(u, dir_mode, B, P, sparse_arrays, d, r, work, w):
     """d <- the unit direction of the normals ``u`` (``dir_mode``, see :func:`billiard_trajectories`)."""
     if dir_mode == DIR_SPARSE:
@@ -385,8 +437,8 @@ def _draw_direction(u, dir_mode, B, P, sparse_arrays, d, r, work, w):
         _direction_basis(B, u, d)
 
 
-@njit(cache=True)
-def _bounce(x, d, length, cap, sparse_reflect, P, pdiag, sparse_arrays, prow, r, work, w, stats):
+@njit(cache=True, nogil=True)
+def _bounce(x, d, length, cap, sparse_reflect, P, pdiag, sparse_arrays, prow, rate, r, work, w, stats):
     """Follow ``d`` from ``x`` for ``length``, reflecting off the facets met (in place).
 
     Stops before the last straight piece; returns ``(length left, bounces,
@@ -394,7 +446,7 @@ def _bounce(x, d, length, cap, sparse_reflect, P, pdiag, sparse_arrays, prow, r,
     wherever the last bounce left it).
     """
     Mp, Mi, Mx, _, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c = sparse_arrays
-    tmin, imin = _first_hit(x, d)
+    tmin, imin = _reflect(x, d, d, 0.0, 0.0, -1, stats, rate)
     nb = 0
     while not length <= tmin:
         if nb >= cap:
@@ -403,16 +455,16 @@ def _bounce(x, d, length, cap, sparse_reflect, P, pdiag, sparse_arrays, prow, r,
             normal_sparse(imin, Mp, Mi, Mx, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, r, work, w, prow)
             coef = 2.0 * d[imin] / prow[imin]
             length -= tmin
-            tmin, imin = _reflect(x, d, prow, coef, tmin, imin, stats, True)
+            tmin, imin = _reflect(x, d, prow, coef, tmin, imin, stats, rate)
         else:
             coef = 2.0 * d[imin] / pdiag[imin]
             length -= tmin
-            tmin, imin = _reflect(x, d, P[imin], coef, tmin, imin, stats, False)
+            tmin, imin = _reflect(x, d, P[imin], coef, tmin, imin, stats, rate)
         nb += 1
     return length, nb, False
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _resync(x, sparse_resync, Q, x0, sparse_arrays, r, work, w, stats):
     """Re-project ``x`` onto the hull (one sparse solve, or the basis ``Q``) and clip; counted."""
     if sparse_resync:
@@ -430,6 +482,14 @@ def _resync(x, sparse_resync, Q, x0, sparse_arrays, r, work, w, stats):
 # cached per geometry object (frozen, identity-hashed; entries die with it;
 # a worker process keeps the geometry it last received, see geometry.py).
 _CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_BUILD_LOCK = threading.RLock()
+
+
+def release_arrays(geom) -> None:
+    """Drop the dense projectors (and radii) cached for ``geom`` (their memory is freed
+    once no kernel holds them)."""
+    with _BUILD_LOCK:
+        _CACHE.pop(geom, None)
 
 
 def dense_bytes(geom, p_dtype: str = "float64") -> tuple[float, float]:
@@ -445,7 +505,17 @@ def dense_bytes(geom, p_dtype: str = "float64") -> tuple[float, float]:
     if geom.Q is not None:
         return p, 8.0 * n * n + (p if p_dtype == "float32" else 0.0) + 8.0 * n * geom.D
     m = geom.A_red.shape[0]
-    return p, p + 8.0 * 2 * p_block(n, m) * (n + m)
+    return p, p + 8.0 * 2 * p_block(n, m) * (n + m) * build_threads()
+
+
+def build_threads() -> int:
+    """Threads that build a dense ``P`` from the sparse factor: the cores this
+    process may use, at most :data:`MAX_BUILD_THREADS` (the solves release the GIL)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    return max(1, min(MAX_BUILD_THREADS, cores))
 
 
 def p_block(n: int, m: int) -> int:
@@ -459,28 +529,34 @@ def dense_route_arrays(geom, p_dtype):
     Without a basis ``W`` is empty and ``P`` comes from the sparse factor
     (:func:`_projector_from_factor`).
     """
-    entry = _CACHE.setdefault(geom, {})
     key = ("dense", p_dtype)
-    if key not in entry:
-        t0 = time.perf_counter()
-        if geom.Q is None:
-            W = _NO_ROWS
-            P, pdiag = _projector_from_factor(geom, p_dtype)
-        else:
-            W = np.ascontiguousarray(geom.W, dtype=np.float64)
-            pdiag = np.einsum("ij,ij->i", W, W)
-            # a coordinate constant on the hull (P_ii ~ 0, only round-off left in
-            # its row) can never be hit: zero its row so that d_i == 0 exactly.
-            fixed = pdiag <= 1e-24 * max(1.0, float(np.max(pdiag)))
-            if np.any(fixed):
-                W = W.copy()
-                W[fixed] = 0.0
-                pdiag[fixed] = 1.0
-            P = np.ascontiguousarray(W @ W.T, dtype=np.float32 if p_dtype == "float32" else np.float64)
-        for a in (W, P, pdiag):
-            a.setflags(write=False)
-        entry[key] = (W, P, pdiag, time.perf_counter() - t0)
+    with _BUILD_LOCK:   # chains running as threads build one P between them
+        entry = _CACHE.setdefault(geom, {})
+        if key not in entry:
+            entry[key] = _build_dense(geom, p_dtype)
     return entry[key]
+
+
+def _build_dense(geom, p_dtype):
+    """(W, P, diag P, seconds) of :func:`dense_route_arrays`, built now."""
+    t0 = time.perf_counter()
+    if geom.Q is None:
+        W = _NO_ROWS
+        P, pdiag = _projector_from_factor(geom, p_dtype)
+    else:
+        W = np.ascontiguousarray(geom.W, dtype=np.float64)
+        pdiag = np.einsum("ij,ij->i", W, W)
+        # a coordinate constant on the hull (P_ii ~ 0, only round-off left in
+        # its row) can never be hit: zero its row so that d_i == 0 exactly.
+        fixed = pdiag <= 1e-24 * max(1.0, float(np.max(pdiag)))
+        if np.any(fixed):
+            W = W.copy()
+            W[fixed] = 0.0
+            pdiag[fixed] = 1.0
+        P = np.ascontiguousarray(W @ W.T, dtype=np.float32 if p_dtype == "float32" else np.float64)
+    for a in (W, P, pdiag):
+        a.setflags(write=False)
+    return W, P, pdiag, time.perf_counter() - t0
 
 
 def _projector_from_factor(geom, p_dtype):
@@ -504,14 +580,24 @@ def _projector_from_factor(geom, p_dtype):
     k = p_block(n, m)
     P = np.empty((n, n), dtype=np.float32 if p_dtype == "float32" else np.float64)
     pdiag = np.empty(n)
-    for j0 in range(0, n, k):
-        j1 = min(n, j0 + k)
-        Y = solve_many(fac, M[:, j0:j1].toarray())
-        blk = -(MT @ Y)                               # (n, j1 - j0)
-        cols = np.arange(j1 - j0)
-        blk[j0 + cols, cols] += 1.0
-        pdiag[j0:j1] = blk[j0 + cols, cols]
-        P[j0:j1] = blk.T
+
+    def fill(starts):
+        for j0 in starts:
+            j1 = min(n, j0 + k)
+            Y = solve_many(fac, M[:, j0:j1].toarray())
+            blk = -(MT @ Y)                               # (n, j1 - j0)
+            cols = np.arange(j1 - j0)
+            blk[j0 + cols, cols] += 1.0
+            pdiag[j0:j1] = blk[j0 + cols, cols]
+            P[j0:j1] = blk.T
+
+    starts = list(range(0, n, k))
+    nt = min(build_threads(), len(starts))
+    if nt == 1:
+        fill(starts)
+    else:   # disjoint rows per thread; the sparse solves release the GIL
+        with ThreadPoolExecutor(nt) as pool:
+            list(pool.map(fill, [starts[i::nt] for i in range(nt)]))
     fixed = pdiag <= 1e-24 * max(1.0, float(np.max(pdiag)))
     if np.any(fixed):
         P[fixed, :] = 0.0
@@ -540,6 +626,11 @@ def _rounded_radius(geom, pdiag):
     the trajectories (length ``m r sqrt(D)``) would be that much too short.
     Falls back to the distance of the original centre if the LP fails.
     """
+    with _BUILD_LOCK:
+        return _rounded_radius_locked(geom, pdiag)
+
+
+def _rounded_radius_locked(geom, pdiag):
     from polytope.hull import chebyshev_lp
     from polytope.lp import LPStatus
 
@@ -566,28 +657,34 @@ def _check_option_values(o: dict) -> float:
         raise SamplingError(f"billiard: option m must be a positive number, got {o['m']!r}")
     if o["route"] not in ("auto", "dense", "sparse"):
         raise SamplingError(f"billiard: option route must be 'auto', 'dense' or 'sparse', got {o['route']!r}")
-    if o["p_dtype"] not in ("float64", "float32"):
-        raise SamplingError(f"billiard: option p_dtype must be 'float64' or 'float32', got {o['p_dtype']!r}")
+    if o["p_dtype"] not in ("auto", "float64", "float32"):
+        raise SamplingError(f"billiard: option p_dtype must be 'auto', 'float64' or 'float32', got {o['p_dtype']!r}")
     if o["direction"] not in ("auto",) + tuple(_DIR_MODES):
         raise SamplingError("billiard: option direction must be 'auto', 'basis', 'projector' or 'sparse', "
                             f"got {o['direction']!r}")
     re = o["resync_every"]
-    if not (isinstance(re, (int, np.integer)) and re >= 0):
-        raise SamplingError(f"billiard: option resync_every must be an int >= 0, got {re!r}")
+    if not (re is None or (isinstance(re, (int, np.integer)) and re >= 0)):
+        raise SamplingError(f"billiard: option resync_every must be None or an int >= 0, got {re!r}")
     return m
 
 
 def resolve_route(geom, route: str = "auto", direction: str = "auto",
-                  p_dtype: str = "float64", copies: int = 1) -> tuple[str, str]:
-    """The billiard route and direction mode that ``geom`` gets: ``(route, direction)``.
+                  p_dtype: str = "auto", copies: int = 1) -> tuple[str, str, str]:
+    """The billiard route, direction mode and projector storage ``geom`` gets.
 
-    ``route="auto"`` is ``"dense"`` when the dense ``P`` is within
-    ``DENSE_MAX_BYTES`` and its build fits the memory limit
-    (:func:`polytope.memory.fits`), else ``"sparse"``; ``route="dense"`` that
-    does not fit raises.  ``direction="auto"`` is ``"basis"`` with a basis,
-    else ``"sparse"`` (the hybrid: dense reflections, sparse directions);
-    the sparse route always draws ``"sparse"`` directions.  ``copies``:
-    processes that each hold their own ``P`` (the driver's workers).
+    ``route="auto"`` is ``"dense"`` when a dense ``P`` and its build fit the
+    memory limit (:func:`polytope.memory.fits`): in float64 when it is
+    within ``DENSE_MAX_BYTES``, else in float32 (``p_dtype="auto"``); else
+    ``"sparse"``.  ``route="dense"`` that does not fit raises.
+    ``direction="auto"`` is ``"basis"`` with a basis, else ``"sparse"`` (the
+    hybrid: dense reflections, sparse directions); the sparse route always
+    draws ``"sparse"`` directions.  ``copies``: processes that each hold
+    their own ``P`` (worker processes; chains run as threads share one).
+
+    Returns
+    -------
+    (route, direction, p_dtype) : (str, str, str)
+        ``p_dtype`` is ``"float64"`` on the sparse route (no dense array).
 
     Raises
     ------
@@ -597,25 +694,31 @@ def resolve_route(geom, route: str = "auto", direction: str = "auto",
         ``direction="basis"`` without a basis, or ``"projector"`` with rounding.
     """
     n = geom.n_free
-    p_bytes, need = dense_bytes(geom, p_dtype)
     copies = max(1, int(copies))
-    need = need + (copies - 1) * p_bytes
+
+    def need(dtype):
+        p_bytes, build = dense_bytes(geom, dtype)
+        return p_bytes, build + (copies - 1) * p_bytes
+
+    if p_dtype == "auto":
+        p64, need64 = need("float64")
+        p_dtype = "float64" if p64 <= DENSE_MAX_BYTES and memory.fits(need64) else "float32"
     if route == "auto":
-        route = "dense" if p_bytes <= DENSE_MAX_BYTES and memory.fits(need) else "sparse"
+        route = "dense" if memory.fits(need(p_dtype)[1]) else "sparse"
     elif route == "dense":
         each = f", one per process x {copies}" if copies > 1 else ""
         memory.check_fits(f"billiard route 'dense': the projector P ({n} x {n}, {p_dtype}{each}) and its build",
-                          need, hint="route='sparse' needs no dense array (one sparse solve per bounce), "
-                                     "route='auto' falls back to it")
+                          need(p_dtype)[1], hint="route='sparse' needs no dense array (one sparse solve per "
+                                                 "bounce), route='auto' falls back to it")
     if route == "sparse":
-        return route, "sparse"
+        return route, "sparse", "float64"
     if direction == "auto":
         direction = "basis" if geom.Q is not None else "sparse"
     if direction == "basis" and geom.Q is None:
         geom.require_basis("billiard: direction='basis'")
     if direction == "projector" and geom.T is not None:
         raise SamplingError("billiard: direction='projector' needs T = None (no rounding)")
-    return route, direction
+    return route, direction, p_dtype
 
 
 @register_kernel
@@ -634,16 +737,18 @@ class BilliardKernel(Kernel):
         Tune ``m`` in burn-in (:meth:`adapt`); frozen afterwards.
     max_bounces : int or None
         Bounce cap per trajectory (default ``50 D``).
-    resync_every : int, default 16
+    resync_every : int or None
         Mean number of trajectories between float64 re-syncs onto the hull
-        (0: never).
+        (0: never); None: 16 with a float64 projector, 1 (every trajectory's
+        end point) with a float32 one.
     route : {"auto", "dense", "sparse"}
         ``"dense"`` stores the ``n x n`` projector (from ``W`` or, without
         a basis, from the sparse factor); ``"sparse"`` one sparse solve per
-        bounce; ``"auto"`` (:func:`resolve_route`): dense if ``P`` is within
-        2 GB and fits the memory limit, else sparse.
-    p_dtype : {"float64", "float32"}
-        Storage of the dense ``P`` used by the reflections.
+        bounce; ``"auto"`` (:func:`resolve_route`): dense if ``P`` fits the
+        memory limit, else sparse.
+    p_dtype : {"auto", "float64", "float32"}
+        Storage of the dense ``P`` used by the reflections; ``"auto"``:
+        float64 up to ``DENSE_MAX_BYTES`` (2 GB), else float32.
     direction : {"auto", "basis", "projector", "sparse"}
         Dense route: ``d = W u / |u|`` (O(n D), ``"auto"`` with a basis),
         ``d = P g / |P g|`` by the dense ``P`` (O(n^2)) or by one sparse
@@ -661,8 +766,9 @@ class BilliardKernel(Kernel):
 
     name = "billiard"
     needs_basis = False
-    option_defaults = {"m": 4.0, "tune": True, "max_bounces": None, "resync_every": 16,
-                       "route": "auto", "p_dtype": "float64", "direction": "auto"}
+    threads = True
+    option_defaults = {"m": 4.0, "tune": True, "max_bounces": None, "resync_every": None,
+                       "route": "auto", "p_dtype": "auto", "direction": "auto"}
 
     @classmethod
     def prepare(cls, geom, options, processes=1):
@@ -674,8 +780,9 @@ class BilliardKernel(Kernel):
         """
         o = {**cls.option_defaults, **options}
         _check_option_values(o)
-        route, direction = resolve_route(geom, o["route"], o["direction"], o["p_dtype"], copies=processes)
-        return {**options, "route": route, "direction": direction}
+        route, direction, p_dtype = resolve_route(geom, o["route"], o["direction"], o["p_dtype"],
+                                                  copies=processes)
+        return {**options, "route": route, "direction": direction, "p_dtype": p_dtype}
 
     def __init__(self, geom, **options):
         super().__init__(geom, **options)
@@ -684,8 +791,12 @@ class BilliardKernel(Kernel):
         n, D = geom.n_free, geom.D
         if D < 1:
             raise SamplingError(f"billiard: needs dim >= 1, got dim {D}")
-        self.route, direction = resolve_route(geom, o["route"], o["direction"], o["p_dtype"])
-        o["route"], o["direction"] = self.route, direction
+        self.route, direction, p_dtype = resolve_route(geom, o["route"], o["direction"], o["p_dtype"])
+        o["route"], o["direction"], o["p_dtype"] = self.route, direction, p_dtype
+        # float32 normals move the direction off the hull at their round-off:
+        # every trajectory's end point is re-projected in float64 by default
+        re = o["resync_every"]
+        self.resync_every = int(re) if re is not None else (1 if p_dtype == "float32" else RESYNC_EVERY)
         cap = o["max_bounces"]
         if cap is None:
             cap = 50 * D
@@ -697,7 +808,7 @@ class BilliardKernel(Kernel):
         self._ncol = D if self._dir_mode == DIR_BASIS else n
         self.p_build_time = 0.0
         if self.route == "dense":
-            self._setup_dense(o["p_dtype"])
+            self._setup_dense(p_dtype)
         else:
             self._setup_sparse()
         if not (np.isfinite(self.radius) and self.radius > 0):
@@ -715,8 +826,9 @@ class BilliardKernel(Kernel):
 
     def _setup_dense(self, p_dtype):
         geom = self.geom
-        built = ("dense", p_dtype) not in _CACHE.get(geom, {})
-        W, P, pdiag, seconds = dense_route_arrays(geom, p_dtype)
+        with _BUILD_LOCK:
+            built = ("dense", p_dtype) not in _CACHE.get(geom, {})
+            W, P, pdiag, seconds = dense_route_arrays(geom, p_dtype)
         self.p_build_time = seconds if built else 0.0
         if geom.Q is None:
             self._dense = (W, P, pdiag, _NO_ROWS, _NO_VALUES)
@@ -740,9 +852,10 @@ class BilliardKernel(Kernel):
     def _factor(self):
         """The geometry's sparse factor (its build time counted if made here)."""
         geom = self.geom
-        made = geom.factor is None and "projector" not in geom.__dict__
-        t0 = time.perf_counter()
-        fac = geom.projector
+        with _BUILD_LOCK:
+            made = geom.factor is None and "projector" not in geom.__dict__
+            t0 = time.perf_counter()
+            fac = geom.projector
         if made:
             self.p_build_time += time.perf_counter() - t0
         if fac.n != geom.n_free:
@@ -797,7 +910,7 @@ class BilliardKernel(Kernel):
             dst = out[k_done:k_done + k]
             buf = dst if dst.flags.c_contiguous and dst.dtype == np.float64 else np.empty((k, n))
             billiard_trajectories(xc, z, thin, buf, stats, self._g_c, g, self.ell, self.cap,
-                                  int(self.options["resync_every"]), self._dir_mode, sparse_reflect,
+                                  self.resync_every, self._dir_mode, sparse_reflect,
                                   sparse_resync, self._dense, sparse_arrays)
             if buf is not dst:
                 dst[...] = buf
