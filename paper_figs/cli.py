@@ -37,14 +37,14 @@ from .run.views import SampleView
 __all__ = ["main", "build", "parse_args", "run_study", "FIGURE_NAMES", "DEFAULT_FIGURES", "STUDY_COMMANDS",
            "figure_modules", "figure_settings", "settings_overrides", "BuildData", "BuildSummary", "SampleView"]
 
-FIGURE_NAMES = ("fig1", "fig2", "fig3", "fig4", "yield", "convergence", "friction", "tails")
+FIGURE_NAMES = ("fig1", "fig2", "fig3", "fig4", "yield", "convergence", "friction", "tails", "surface")
 #: What ``python -m paper_figs`` builds without figure names: the paper's figures, the
-#: approach to yield and the convergence figure.  Friction and the tails of P(f) are
-#: built when named (each takes longer than the rest of the build).
+#: approach to yield and the convergence figure.  Friction, the tails of P(f) and the yield
+#: surface are built when named (each takes longer than the rest of the build).
 DEFAULT_FIGURES = ("fig1", "fig2", "fig3", "fig4", "yield", "convergence")
 _MODULES = {"fig1": "fig1", "fig2": "fig2", "fig3": "fig3", "fig4": "fig4",
             "yield": "fig_yield", "convergence": "fig_convergence", "friction": "fig_friction",
-            "tails": "fig_tails"}
+            "tails": "fig_tails", "surface": "fig_surface"}
 
 
 #: The studies ``python -m paper_figs COMMAND ...`` runs instead of a figure build:

@@ -111,6 +111,8 @@ def test_friction_raises_the_bound_between_its_construction_and_the_untruncated_
     for mu in (0.1, 0.3, 0.6, 1.0):
         b = fabric_bound(0.0, mu=mu, reading="free")
         assert b.t_max >= np.hypot(1, mu) * 2 ** -0.5 - 10 * TOL
+        # ... and no more: Coulomb's cone only turns and stretches positivity's optimum (found, not derived)
+        assert b.t_max == pytest.approx(np.hypot(1, mu) * 2 ** -0.5, abs=tolerance("free", mu))
         assert last - 10 * TOL <= b.t_max <= untruncated_bound(mu) + 10 * TOL
         fn, ft = b.curve(np.linspace(0, np.pi, 721))
         assert np.all(np.abs(ft) <= mu * fn + 1e-8)
