@@ -44,6 +44,32 @@ def default_packings(N: int) -> int:
     return 16 if N <= 1024 else 8 if N <= 2048 else 4 if N <= 4096 else 2
 
 
+#: sizes ``--large`` adds to the study, and the smallest size whose ensembles run
+#: one at a time with their chains as threads (one dense projector per ensemble)
+LARGE_NS = (8192, 16384)
+LARGE_MIN_N = 8192
+
+
+#: measured cost of one large ensemble (benchmarks/scale.md), quoted by ``--help``
+LARGE_COST = "about 7 GB (z = 5) to 10 GB (z = 6) and, measured at z = 5, see benchmarks/scale.md per ensemble"
+
+
+def large_sampled(N: int) -> int:
+    """Packings per (N, z) sampled with ``--large``: 4 at N = 4096, 2 at 8192 and 16384, else as default."""
+    return 4 if N == 4096 else 2 if N >= LARGE_MIN_N else default_sampled(N)
+
+
+def sampler_threads() -> int:
+    """Chain threads of one large ensemble: the cores this process may use (at most 4 chains)."""
+    import os
+
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    return max(1, min(4, cores))
+
+
 def default_sampled(N: int) -> int:
     """Packings per (N, z) sampled: 3 up to N = 1024, 2 at 2048, 1 at 4096, none above.
 
@@ -274,8 +300,7 @@ def run_scaling(settings: ScalingSettings, *, cache=None, executor=None, on_done
     lp_notes = _drop_failed_lps(plan, payloads)
     tasks, where, notes = _sample_tasks(plan, payloads)
     notes = lp_notes + notes
-    s_out = run_tasks(sorted(tasks, key=lambda t: -t.cost_hint()), run_sample_task, executor, cache,
-                 args_for=lambda t: (payloads[t.packing.key],), on_done=on_done, what="ensembles")
+    s_out = _run_ensembles(tasks, payloads, executor, cache, on_done)
     views = {k: SampleView(s_out[t.key].task, s_out[t.key].payload, s_out[t.key].cached)
              for k, t in where.items()}
     notes += [f"N = {k[0]}, z = {k[1]:g}, seed {k[2]}, {k[3]:g} tau_m: {v.uncertain}"
@@ -287,6 +312,29 @@ def run_scaling(settings: ScalingSettings, *, cache=None, executor=None, on_done
                 packings=len(pk_tasks), ensembles=len(tasks),
                 computed=sum(not o.cached for o in list(pk_out.values()) + list(s_out.values())))
     return ScalingStudy(tables, tuple(notes + more), settings, cost)
+
+
+def _run_ensembles(tasks, payloads, executor, cache, on_done) -> dict:
+    """The ensembles: below :data:`LARGE_MIN_N` on ``executor``; from it one at a time in
+    this process, chains as :func:`sampler_threads` threads sharing one projector (two
+    concurrent N = 16384 ensembles would need two 7-10 GB projectors)."""
+    import dataclasses
+
+    from .run.executors import make_executor
+    from .run.study import run_tasks
+    from .run.workers import run_sample_task
+
+    small = [t for t in tasks if t.packing.N < LARGE_MIN_N]
+    large = [dataclasses.replace(t, jobs=sampler_threads()) for t in tasks if t.packing.N >= LARGE_MIN_N]
+    order = lambda ts: sorted(ts, key=lambda t: -t.cost_hint())  # noqa: E731
+    args = lambda t: (payloads[t.packing.key],)  # noqa: E731
+    out = run_tasks(order(small), run_sample_task, executor, cache, args_for=args, on_done=on_done,
+                    what="ensembles")
+    if large:
+        with make_executor(1) as serial:
+            out.update(run_tasks(order(large), run_sample_task, serial, cache, args_for=args,
+                                 on_done=on_done, what="large ensembles"))
+    return out
 
 
 # --------------------------------------------------------------------------- tables
@@ -451,6 +499,10 @@ def parse_args(argv=None):
     ap.add_argument("--sampled", type=int, nargs="+", default=None, metavar="KS",
                     help="of them, sampled for L (0: exact interval only): one number or one per N "
                          "(default: 3 up to N = 1024, 2 at 2048, 1 at 4096, 0 above)")
+    ap.add_argument("--large", action="store_true",
+                    help="add N = 8192 and 16384 (K = K_s = 2 per z) and sample K_s = 4 packings at N = 4096; "
+                         "the ensembles from N = 8192 on run one at a time, their chains as threads sharing "
+                         "one float32 projector (N = 16384: " + LARGE_COST + ")")
     ap.add_argument("--tau-fractions", type=float, nargs="+", default=None, metavar="F",
                     help=f"sampled tau/tau_m, 0 first (default: {' '.join(f'{f:g}' for f in d.tau_fractions)})")
     ap.add_argument("--ellipse-max-N", type=int, default=None, metavar="N",
@@ -475,13 +527,19 @@ def settings_from_args(a) -> ScalingSettings:
     """The settings of parsed options (raises ConfigError naming the bad option)."""
     base = settings_named("quick" if a.quick else "paper")
     Ns = tuple(a.N) if a.N is not None else base.Ns
+    if getattr(a, "large", False):
+        if a.quick:
+            raise ConfigError("--large and --quick exclude each other")
+        Ns = tuple(sorted(set(Ns) | set(LARGE_NS)))
+        base = base.replace(Ns=Ns, packings=tuple(default_packings(N) for N in Ns),
+                            sampled=tuple(large_sampled(N) for N in Ns))
     kw = dict(Ns=Ns, seed0=int(a.seed0))
     if a.z is not None:
         kw["z_values"] = tuple(a.z)
     for opt, name, default in (("--packings", "packings", base.packings), ("--sampled", "sampled", base.sampled)):
         v = getattr(a, name)
         if v is None:
-            kw[name] = default if a.N is None else None
+            kw[name] = default if (a.N is None or getattr(a, "large", False)) else None
         elif len(v) == 1:
             kw[name] = tuple(v) * len(Ns)
         elif len(v) == len(Ns):

@@ -228,6 +228,36 @@ def test_the_study_on_a_dask_cluster_of_two_worker_processes(tmp_path):
     pd.testing.assert_frame_equal(st.tables["packings"], local.tables["packings"])
 
 
+def test_large_ensembles_run_one_at_a_time_with_chain_threads(tiny_study, monkeypatch):
+    """From LARGE_MIN_N on, ensembles run in this process, one at a time, their chains as
+    threads (no worker process): the same numbers as the executor's run."""
+    import concurrent.futures as cf
+
+    st, _ = tiny_study
+    seen = []
+    real = fs.sampler_threads
+    monkeypatch.setattr(fs, "LARGE_MIN_N", 64)
+    monkeypatch.setattr(fs, "sampler_threads", lambda: seen.append(1) or max(2, real()))
+
+    def no_processes(*a, **k):
+        raise AssertionError("a worker process was started")
+
+    monkeypatch.setattr(cf, "ProcessPoolExecutor", no_processes)
+    again = fs.run_scaling(TINY, cache=Cache(None), executor=make_executor(1))
+    assert len(seen) == 2 * len(TINY.fractions_at(64))    # every ensemble at N = 64
+    pd.testing.assert_frame_equal(again.tables["by_N_z"], st.tables["by_N_z"])
+
+
+def test_large_option_adds_the_sizes_and_packings():
+    a = fs.parse_args(["--large", "--no-cache"])
+    s = fs.settings_from_args(a)
+    assert s.Ns == (256, 512, 1024, 2048, 4096, 8192, 16384)
+    assert dict(zip(s.Ns, s.Ks_list())) == {256: 3, 512: 3, 1024: 3, 2048: 2, 4096: 4, 8192: 2, 16384: 2}
+    assert dict(zip(s.Ns, s.K_list()))[16384] == 2
+    with pytest.raises(ConfigError, match="--large and --quick"):
+        fs.settings_from_args(fs.parse_args(["--large", "--quick", "--no-cache"]))
+
+
 def test_settings_and_command_line_errors(capsys):
     with pytest.raises(ConfigError, match="sampled packings"):
         fs.ScalingSettings(Ns=(64,), packings=(2,), sampled=(3,))

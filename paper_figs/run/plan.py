@@ -239,6 +239,9 @@ class SampleTask:
     ladder: tuple = ()
     ladder_steps: tuple = ()
     continue_short_burn_in: bool = True
+    #: chains run as this many threads by the sampler (not an input: the result
+    #: is the same for any number; large ensembles share one projector this way)
+    jobs: int = 1
     kind = "sample"
 
     def inputs(self) -> dict:

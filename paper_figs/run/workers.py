@@ -172,7 +172,7 @@ def _runner(task, P, labels):
         # reported as UNCERTAIN in the report; keep them out of the worker's stderr
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            r = polytope.sample(P, chains=task.chains, keep_samples=False, **kw)
+            r = polytope.sample(P, chains=task.chains, keep_samples=False, jobs=getattr(task, "jobs", 1), **kw)
         if r.dim == 0:
             # a single network (e.g. the optimal face at tau_m is a vertex): exact observables
             r = dataclasses.replace(r, observables=obs.at_point(task, r.mean, labels))
