@@ -122,6 +122,11 @@ class ContactNetwork:
         Centres of every disk (rattlers included), as given.
     radii : (n_total,) float or None
         Radii of every disk, when known.
+    md_tangential : (n_contacts,) float or None
+        Tangential forces of a frictional simulation (along ``normal`` rotated
+        by +90 degrees, on ``pairs[c, 0]``; :mod:`yielding.friction`), with
+        its normal forces in ``md_forces`` (:func:`yielding.dem.dem_packing`);
+        ``None`` otherwise.
     """
 
     n_total: int
@@ -140,6 +145,7 @@ class ContactNetwork:
     boundary: np.ndarray = field(default_factory=lambda: readonly(np.zeros(0, dtype=np.int64)))
     positions: np.ndarray | None = None
     radii: np.ndarray | None = None
+    md_tangential: np.ndarray | None = None
 
     @property
     def n_particles(self) -> int:

@@ -121,3 +121,8 @@ class InvalidFileError(InvalidPackingError):
 
     def __reduce__(self):
         return (type(self), (self.path, self.line, self.problem))
+
+
+class DEMUnavailableError(YieldingError, ImportError):
+    """The optional DEM engine (LAMMPS from the package index, with its MPI runtime) cannot be
+    loaded: install the extra with ``pip install -e ".[dem]"``."""
