@@ -262,13 +262,15 @@ def _bound_tables(s):
 
 def _bound_check(per0):
     """Per packing: the LP along and across the fabric against the two bounds."""
-    cols = ["N", "z_target", "z", "strain", "seed", "a", "t_along", "t_across", "bound_minor_along",
+    cols = ["N", "z_target", "z", "strain", "seed", "a", "t_along", "t_across", "t_max", "bound_minor_along",
             "bound_minor_across", "bound_free_along", "bound_free_across"]
     d = per0[cols].copy()
     d["ratio_minor_along"] = d["t_along"] / d["bound_minor_along"]
     d["ratio_free_along"] = d["t_along"] / d["bound_free_along"]
     d["holds_minor"] = (d["t_along"] <= d["bound_minor_along"]) & (d["t_across"] <= d["bound_minor_across"])
     d["holds_free"] = (d["t_along"] <= d["bound_free_along"]) & (d["t_across"] <= d["bound_free_across"])
+    # the bound is largest along the fabric: no direction of the LP surface may exceed it there
+    d["max_below_free"] = d["t_max"] <= d["bound_free_along"]
     return d
 
 
@@ -337,6 +339,8 @@ def compute(config, settings, data) -> FigureResult:
     per, curves = _per_packing(config, s, data)
     per0 = per[per["mu"] == 0.0]
     fit = _harmonic_fit(per0)
+    fits = pd.DataFrame([dict(z_target="all", **fit)] + [dict(z_target=f"{z:g}", **_harmonic_fit(g))
+                                                          for z, g in per0.groupby("z_target")])
     means = _mean_table(per)
     curve, iso = _bound_tables(s)
     check = _bound_check(per0)
@@ -352,16 +356,17 @@ def compute(config, settings, data) -> FigureResult:
         "harmonic of t_m(theta) by least squares (YieldSurface.harmonics).",
         f"Second harmonic against fabric, as vectors h = kappa A over {fit['n_packings']} packings: Re kappa = "
         f"{fit['kappa']:.3g} +- {fit['kappa_stderr']:.2g}, Im kappa = {fit['kappa_im']:.2g}, phase offset "
-        f"{fit['phase_offset']:.3g} +- {fit['phase_offset_stderr']:.2g} rad; the minor-axis bound's own "
-        "ratio is 5/24 = 0.208.",
+        f"{fit['phase_offset']:.3g} +- {fit['phase_offset_stderr']:.2g} rad; per z Re kappa = "
+        + ", ".join(f"{r.kappa:.3g} +- {r.kappa_stderr:.2g} (z = {r.z_target})" for r in fits.iloc[1:].itertuples())
+        + "; the minor-axis bound's own ratio is 5/24 = 0.208.",
         "Bound: the paper's truncated series with the fabric's second harmonic (analysis.fabric_bound); "
         "mu_macro: the direction mean t_0 of t_m(theta); errors: two-level over packings (analysis.packing_mean).",
     ]
     tables = {"a_surfaces": curves, "b_harmonics": per0.drop(columns=[c for c in per0 if c.startswith("bound_")]),
-              "b_fit": pd.DataFrame([fit]), "c_bound_check": check, "c_bound_curve": curve, "c_bound_iso": iso,
+              "b_fit": fits, "c_bound_check": check, "c_bound_curve": curve, "c_bound_iso": iso,
               "c_lattices": lat, "c_bound_friction": fric, "d_mu_macro": means, "per_packing": per,
               "claims": _claims(check, fit, iso, means, lat, fric)}
-    return FigureResult(tables=tables, notes=notes, uncertain=uncertain, extra=dict(fit=fit))
+    return FigureResult(tables=tables, notes=notes, uncertain=uncertain, extra=dict(fit=fit, fits=fits))
 
 
 def _polar(ax, curves, strain, title):
@@ -379,20 +384,30 @@ def _polar(ax, curves, strain, title):
     ax.legend(fontsize=6, loc="lower left", bbox_to_anchor=(-0.15, -0.15))
 
 
-def _draw_harmonics(ax_amp, ax_ph, per0, fit):
+def _draw_harmonics(ax_amp, ax_ph, per0, fits):
     import numpy as np
+    from matplotlib import colormaps
 
-    for i, e in enumerate(sorted(per0["strain"].unique())):
-        d = per0[per0["strain"] == e]
-        dphi = np.mod(d["phase"] - d["theta_c"] + np.pi / 2, np.pi) - np.pi / 2
-        ax_amp.plot(d["a"], d["t2_rel"], "o", ms=3, color=f"C{i}", label=f"strain {e:g}")
-        ax_ph.plot(d["a"], np.degrees(dphi), "o", ms=3, color=f"C{i}", label=f"strain {e:g}")
+    zs = sorted(per0["z_target"].unique())
+    marks = dict(zip(sorted(per0["strain"].unique()), "ovs^D"))
+    for i, z in enumerate(zs):
+        col = colormaps["viridis"](i / max(1, len(zs) - 1))
+        for e, mk in marks.items():
+            d = per0[(per0["z_target"] == z) & (per0["strain"] == e)]
+            dphi = np.mod(d["phase"] - d["theta_c"] + np.pi / 2, np.pi) - np.pi / 2
+            ax_amp.plot(d["a"], d["t2_rel"], mk, ms=3, color=col)
+            ax_ph.plot(d["a"], np.degrees(dphi), mk, ms=3, color=col)
+        k = fits[fits["z_target"] == f"{z:g}"].iloc[0]
+        a = np.linspace(0, float(per0[per0["z_target"] == z]["a"].max()), 5)
+        ax_amp.plot(a, k["kappa"] * a, "-", lw=1, color=col, label=rf"$z = {z:g}$: Re $\kappa = {k['kappa']:.2g}$")
+    for e, mk in marks.items():
+        ax_ph.plot([], [], mk, color="0.3", ms=3, label=f"strain {e:g}")
+    fit = fits.iloc[0]
     a = np.linspace(0, float(per0["a"].max()) * 1.1, 10)
-    ax_amp.plot(a, fit["kappa"] * a, "k-", lw=1, label=rf"$h = \kappa A$: Re $\kappa = {fit['kappa']:.2f}$")
     ax_amp.plot(a, 5 / 24 * a, "k:", lw=1, label=r"bound's $5a/24$")
     ax_amp.set_xlabel(r"fabric anisotropy $a$")
     ax_amp.set_ylabel(r"$t_2 / t_0$ of $t_m(\theta)$")
-    ax_amp.set_title("(b) second harmonic of the yield surface against the fabric", fontsize=9)
+    ax_amp.set_title(r"(b) second harmonic of $t_m(\theta)$ against the fabric (lines: $h = \kappa A$)", fontsize=9)
     ax_amp.legend(fontsize=7)
     off, se = np.degrees(fit["phase_offset"]), np.degrees(fit["phase_offset_stderr"])
     ax_ph.axhline(0.0, color="k", lw=0.8, ls="--")
@@ -439,6 +454,7 @@ def _draw_mu_macro(ax, means, iso):
     ax.plot(zz, 2 * (zz - 4) / zz, "k--", lw=1, label=r"$2(z-4)/z$")
     for r in iso[iso["reading"] == "minor_axis"].itertuples():
         ax.axhline(r.t_bound, color="0.6", lw=0.7, ls=":")
+        ax.text(4.02, r.t_bound, rf"bound, $\mu = {r.mu:g}$", fontsize=6, color="0.4", va="bottom")
     ax.set_xlabel(r"$z$")
     ax.set_ylabel(r"$\mu_{macro} = q_m/p$ (direction mean)")
     ax.set_title(r"(d) macroscopic friction (dotted: the bound at each $\mu$)", fontsize=9)
@@ -462,7 +478,7 @@ def draw(result: FigureResult, axes: dict) -> None:
     strains = sorted(curves["strain"].unique(), key=abs)
     _polar(axes["a_iso"], curves, 0.0, r"(a) $q_m(\theta)/p$, isotropic packings")
     _polar(axes["a_aniso"], curves, strains[-1], rf"(a) $q_m(\theta)/p$, sheared to strain {strains[-1]:g}")
-    _draw_harmonics(axes["b_amp"], axes["b_phase"], t["b_harmonics"], result.extra["fit"])
+    _draw_harmonics(axes["b_amp"], axes["b_phase"], t["b_harmonics"], t["b_fit"])
     _draw_bound(axes["c"], t["c_bound_check"], t["c_bound_curve"], t["c_lattices"])
     _draw_mu_macro(axes["d"], t["d_mu_macro"], t["c_bound_iso"])
     axes["c"].figure.suptitle(rf"The yield surface of jammed disk networks ($N = {int(curves['N'].iloc[0])}$): "

@@ -24,6 +24,18 @@ minimised configuration rescaled to the new box, which is both faster and
 follows ``z(phi)`` continuously. The returned packing is an evaluated trial
 whose measured ``z`` is within ``z_tol`` of the target.
 
+Anisotropic preparation
+-----------------------
+``shear_strain=e`` prepares the packing under a deviatoric load: the jammed
+packing is sheared athermally and quasi-statically (affine steps of at most
+:data:`SHEAR_STEP`, each followed by a FIRE minimisation; Maloney and Lemaitre,
+PRE 74, 016118 (2006), doi:10.1103/PhysRevE.74.016118) at constant area from the
+square box to ``(L e^-e, L e^e)``, and with a target ``z`` the packing fraction
+is searched again at that box shape. The frozen packing holds the load (its
+own forces have ``sigma_xx > sigma_yy`` for ``e > 0``) and a fabric gathered
+along the compressed axis; its size is measured (``analysis.fabric_tensor``),
+not set: once the packing flows it no longer grows with ``e``.
+
 Minimisation
 ------------
 FIRE (Bitzek et al. 2006, doi:10.1103/PhysRevLett.97.170201, with the
