@@ -140,7 +140,7 @@ def test_basis_on_demand_that_does_not_fit_is_refused(method, limit):
         sample(P, method, n_steps=10, rng=0)
 
 
-@pytest.mark.parametrize("rounding", ["pilot", "ellipsoid", "dikin", np.eye(3)])
+@pytest.mark.parametrize("rounding", ["pilot", "ellipsoid", np.eye(3)])
 def test_rounding_without_basis_gets_one_on_demand(rounding, limit):
     P = without_basis(*cube(3))
     with warnings.catch_warnings():
@@ -254,3 +254,59 @@ def test_xspace_jobs_identical_to_serial():
         r1 = sample(P, "billiard", jobs=1, **kw)
         r2 = sample(P, "billiard", jobs=2, **kw)
     assert np.array_equal(r1.state.x, r2.state.x) and r2.counters["billiard_route"] == "hybrid"
+
+
+# ------------------------------------------------------------ Dikin rounding without a basis
+def _slab(u):
+    """The box ``0 <= x_i <= u_i`` in standard form (``x + s = u``): a slab for unequal ``u``."""
+    D = len(u)
+    return np.hstack([np.eye(D), np.eye(D)]), np.asarray(u, dtype=float)
+
+
+def test_dikin_metric_spread_matches_the_basis_dikin_spread():
+    from polytope.sampling.rounding import dikin_metric, dikin_spread
+
+    A, b = _slab([1.0, 1.0, 30.0, 0.05, 2.0])
+    spread_basis = dikin_spread(build_geometry(Polytope(A, b)))
+    xc, spread = dikin_metric(build_geometry(without_basis(A, b)), tol=1e-6)
+    assert spread == pytest.approx(spread_basis, rel=1e-4)
+    assert np.allclose(xc[:5], b / 2, rtol=1e-6)           # the box's analytic centre
+
+
+def test_dikin_rounding_without_a_basis_is_a_diagonal_metric_and_uniform():
+    """rounding='dikin' on a hull without a basis: no basis is built, the walk runs in
+    y = x / x_c, and the box's moments (mean u/2, variance u^2/12) come out within their errors."""
+    import polytope.sampling.geometry as gmod
+
+    u = np.array([1.0, 40.0, 0.02, 3.0])
+    A, b = _slab(u)
+    P = without_basis(A, b)
+
+    def no_basis(*a, **k):
+        raise AssertionError("a dense basis was built")
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(gmod, "dense_basis", no_basis)
+    try:
+        res = sample(P, "billiard", rounding="dikin", chains=4, n_steps=3000, rng=5)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")      # 10 more samples: not converged on their own
+            again = sample(P, "billiard", state=res.state, n_steps=10, rng=5)
+    finally:
+        mp.undo()
+    assert "diagonal metric" in res.counters["rounding"]
+    assert res.state.metric is not None and again.state.metric is not None
+    z = (res.mean[:4] - u / 2) / res.mean_stderr[:4]
+    assert np.all(np.abs(z) < 4.5), z
+    assert np.abs(A @ res.mean - b).max() < 1e-9 * b.max()
+
+
+def test_dikin_without_a_basis_needs_no_memory_for_one(limit):
+    """The diagonal metric needs no dense basis: a limit that refuses one does not refuse it."""
+    P = without_basis(*cube(3))
+    limit("100B")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = sample(P, "billiard", chains=2, n_steps=40, burn_in=20, rounding="dikin", rng=0,
+                   options={"route": "sparse"})
+    assert r.state.T is None and r.state.metric is not None

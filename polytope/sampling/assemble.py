@@ -99,7 +99,7 @@ def _chain_state(chs, geom: SamplerGeometry, opts: SampleOptions, m, thin: int, 
         kernel_params=tuple(dict(c.walker.params) for c in chs),
         kernel_states=tuple(dict(c.walker.kstate) for c in chs),
         T=geom.T, pilot_mean=readonly(geom.to_full(m)), thin=thin, block_samples=block_samples,
-        samples_done=chs[0].walker.counter, dim=opts.dim,
+        samples_done=chs[0].walker.counter, dim=opts.dim, metric=geom.metric,
     )
 
 

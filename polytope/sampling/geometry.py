@@ -77,6 +77,13 @@ class SamplerGeometry:
     factor : SparseProjector or None
         A factorisation of ``(A_red, b_red)`` already made (the hull's
         ``hull.factor``); None: made on first use by :attr:`projector`.
+    metric : (n_free,) float64 or None
+        Diagonal rounding of a geometry without a basis: the walk runs in
+        ``y = x / metric`` (:attr:`scaled`), the polytope ``{A_red S y =
+        b_red, y >= 0}`` with ``S = diag(metric)``.  With ``metric`` the
+        analytic centre ``x_c`` this is the Dikin rounding without a basis:
+        the metric ``|S^-1 dx|`` on the hull is the Dikin ellipsoid's
+        (:func:`polytope.sampling.rounding.dikin_metric`).
     """
 
     n: int
@@ -90,8 +97,12 @@ class SamplerGeometry:
     b_red: np.ndarray | None = None
     dim: int | None = None
     factor: object = dataclasses.field(default=None, repr=False)
+    metric: np.ndarray | None = dataclasses.field(default=None, repr=False)
 
     def __post_init__(self):
+        if self.metric is not None and self.Q is not None:
+            raise SamplingError("SamplerGeometry: a diagonal metric is for a geometry without a basis "
+                                "(with a basis use a rounding map T)")
         if self.Q is None:
             if self.dim is None or self.A_red is None or self.b_red is None:
                 raise SamplingError("SamplerGeometry without a basis (Q = None) needs dim, A_red and b_red")
@@ -176,6 +187,34 @@ class SamplerGeometry:
     def scale(self) -> float:
         """Typical coordinate size (for relative tolerances)."""
         return float(max(1e-300, np.max(np.abs(self.x0)) if self.n_free else 1.0))
+
+    def with_metric(self, s) -> "SamplerGeometry":
+        """Same polytope, walked in ``y = x / s`` (``s (n_free,) > 0``; None removes it)."""
+        if s is not None:
+            s = check_array("diagonal metric", s, shape=(self.n_free,), frozen=True, error=SamplingError)
+            if not np.all(np.isfinite(s) & (s > 0)):
+                raise SamplingError("diagonal metric: every entry must be positive and finite")
+        return dataclasses.replace(self, metric=s)
+
+    @cached_property
+    def scaled(self) -> "SamplerGeometry":
+        """The geometry of ``y = x / metric``: ``{A_red S y = b_red, y >= 0}``, no basis.
+
+        Its centre is ``center / metric`` and its radius 1 when ``metric`` is the
+        centre itself (the Dikin ellipsoid at ``x_c`` becomes the unit ball at
+        ``y = 1``, inside ``y >= 0``); otherwise ``min(center / metric)``, a
+        lower bound of the inscribed radius (``|P e_i| <= 1``).
+        """
+        if self.metric is None:
+            return self
+        import scipy.sparse as sp
+
+        s = np.asarray(self.metric)
+        c = np.asarray(self.center) / s
+        return SamplerGeometry(
+            n=self.n, free=self.free, Q=None, x0=readonly(np.asarray(self.x0) / s), T=None,
+            r_cheb=float(np.min(c)), center=readonly(c),
+            A_red=sp.csr_array(sp.csr_array(self.A_red) @ sp.diags_array(s)), b_red=self.b_red, dim=self.dim)
 
     def with_rounding(self, T) -> "SamplerGeometry":
         """Same polytope with rounding map ``T (D, D)`` (``None`` removes it)."""

@@ -20,7 +20,7 @@ from .kernels import KERNELS
 from .observables import OBSERVABLE_TYPES
 from .result import ChainState
 
-__all__ = ["SampleOptions", "validate_options", "check_rng", "needs_basis", "no_basis",
+__all__ = ["SampleOptions", "validate_options", "check_rng", "needs_basis", "no_basis", "metric_rounding",
            "DEFAULT_CHAINS", "BUILTIN_TARGETS"]
 
 #: default number of chains of a fresh run
@@ -151,6 +151,16 @@ def needs_basis(method: str, rounding, state=None) -> bool:
     return bool(KERNELS[method].needs_basis or asks or T is not None)
 
 
+def metric_rounding(hull, method: str, rounding, state=None) -> bool:
+    """Whether the Dikin rounding (``"dikin"`` or ``"auto"``) of a hull without a basis is
+    applied as a diagonal metric (:func:`~polytope.sampling.rounding.dikin_metric`): no
+    basis is then built for it.  The billiard walk runs on such a metric."""
+    if state is not None and getattr(state, "T", None) is not None:
+        return False
+    return (no_basis(hull) and isinstance(rounding, str) and rounding in ("dikin", "auto")
+            and KERNELS[method].diagonal_metric)
+
+
 def _check_basis_needs(hull, method: str, rounding, state=None) -> None:
     """On a hull without a basis, check that the basis a method or rounding needs fits memory.
 
@@ -158,6 +168,8 @@ def _check_basis_needs(hull, method: str, rounding, state=None) -> None:
     one that cannot fit is refused here, before any sampling, naming what asked for it.
     """
     if not no_basis(hull) or hull.dim < 1 or not needs_basis(method, rounding, state):
+        return
+    if metric_rounding(hull, method, rounding, state) and not KERNELS[method].needs_basis:
         return
     what = f"method={method!r}" if KERNELS[method].needs_basis else "a rounding map"
     check_dense_basis_fits(hull, what)

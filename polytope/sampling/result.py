@@ -69,6 +69,9 @@ class ChainState:
     samples_done : int
         Kept samples per chain since the end of burn-in (all runs).
     dim : int
+    metric : (n_free,) float64 or None
+        Diagonal metric of a geometry without a basis (the Dikin rounding:
+        ``SamplerGeometry.metric``).
     """
 
     method: str
@@ -83,6 +86,7 @@ class ChainState:
     block_samples: int
     samples_done: int
     dim: int
+    metric: np.ndarray | None = None
 
     @property
     def chains(self) -> int:

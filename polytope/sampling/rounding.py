@@ -29,9 +29,11 @@ coordinates (the map only changes how the chain moves).
   used.  Measured on force spaces (``benchmarks/near_yield.md``): the spread
   is 2-3 at tau = 0 for most networks and grows as the force space becomes
   a slab near yield (5-11 at 0.5 tau_m, 35-50 at 0.9, 10^3 and more at
-  0.999).  It needs the hull's dense basis, built for it when it takes at
-  most 1 GB; above that (large force spaces on the sparse route) no
-  rounding is used.
+  0.999).  On a hull with a dense basis the map is ``T``; on a hull
+  without one (large force spaces, the sparse hull route) the billiard walk
+  takes the same rounding as a diagonal metric, walking in ``y = x / x_c``
+  (:func:`dikin_metric`, the spread by Lanczos): no basis is built.  Other
+  samplers build the basis for it when it takes at most 1 GB.
 - ``"ellipsoid"``: maximum-volume inscribed ellipsoid ``{c + B u : |u| <= 1}``
   of ``{y : -Q_i y <= x0_i}`` (Boyd & Vandenberghe, Convex Optimization,
   sec. 8.4.2), solved with cvxpy; ``T = B / mean(eig B)``.  Only for
@@ -45,7 +47,7 @@ import numpy as np
 from polytope.errors import SamplingError
 
 __all__ = ["rounding_matrix", "pilot_rounding", "ellipsoid_rounding", "dikin_rounding", "dikin_spread",
-           "auto_rounding", "ROUNDINGS", "AUTO_SPREAD"]
+           "auto_rounding", "dikin_metric", "ROUNDINGS", "AUTO_SPREAD"]
 
 #: names of the rounding maps :func:`rounding_matrix` computes
 ROUNDINGS = ("pilot", "ellipsoid", "dikin")
@@ -145,6 +147,63 @@ def _dikin(geom) -> tuple:
                             "unbounded along the hull?)")
     s = 1.0 / np.sqrt(lam)
     return V * (s / np.sqrt(np.mean(s * s)))[None, :], float(s.max() / s.min())
+
+
+def dikin_metric(geom, *, spread: bool = True, tol: float = 1e-2) -> tuple:
+    """``(x_c, spread)``: the Dikin rounding of a geometry without a basis, as a diagonal metric.
+
+    At the analytic centre ``x_c`` the Dikin ellipsoid is ``{x_c + d : A d = 0,
+    |X_c^-1 d| <= 1}``: in ``y = x / x_c`` it is the unit ball of the hull
+    at ``y = 1``.  Walking in ``y`` (``SamplerGeometry.with_metric(x_c)``) is
+    therefore the walk whitened by :func:`dikin_rounding`: both give the hull
+    the metric ``|X_c^-1 dx|``, and a billiard walk depends on its metric
+    only.  No basis is needed: the scaled polytope ``{A X_c y = b, y >= 0}``
+    is sparse like the original.
+
+    ``spread`` is that of :func:`dikin_spread`, ``sqrt(lambda_max /
+    lambda_min)`` of ``H = P X_c^-2 P`` on the hull, by Lanczos (ARPACK) with
+    the projector ``P`` applied by sparse solves (relative tolerance
+    ``tol``; the complement of the hull is shifted above ``lambda_max``).
+    ``inf`` if the smallest eigenvalue does not converge; ``nan`` when not
+    asked for (``spread=False``).
+    """
+    import scipy.sparse.linalg as spla
+    from polytope.centre import centre_of
+
+    xc, _, _ = centre_of(geom.A_red, geom.center)
+    if not spread:
+        return readonly_copy(xc), float("nan")
+    fac = geom.projector
+    w = 1.0 / np.asarray(xc) ** 2
+    n = w.shape[0]
+    shift = 2.0 * float(w.max())
+
+    def h(v):
+        return fac.project(w * fac.project(np.ravel(v)))
+
+    def shifted(v):
+        v = np.ravel(v)
+        pv = fac.project(v)
+        return fac.project(w * pv) + shift * (v - pv)
+
+    kw = dict(k=1, tol=tol, maxiter=max(300, n // 10), ncv=min(n, 24))
+    try:
+        lmax = float(spla.eigsh(spla.LinearOperator((n, n), matvec=h), which="LA",
+                                return_eigenvectors=False, **kw)[0])
+        lmin = float(spla.eigsh(spla.LinearOperator((n, n), matvec=shifted), which="SA",
+                                return_eigenvectors=False, **kw)[0])
+    except spla.ArpackNoConvergence:
+        return readonly_copy(xc), float("inf")
+    if not (lmin > 0 and lmax >= lmin):
+        raise SamplingError("rounding='dikin': the barrier's Hessian is singular on the hull "
+                            "(a coordinate is unbounded along the hull?)")
+    return readonly_copy(xc), float(np.sqrt(lmax / lmin))
+
+
+def readonly_copy(a) -> np.ndarray:
+    a = np.array(a, dtype=np.float64)
+    a.setflags(write=False)
+    return a
 
 
 def rounding_matrix(geom, kind: str, samples=None) -> np.ndarray:

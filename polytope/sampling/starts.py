@@ -20,7 +20,7 @@ from .geometry import SamplerGeometry, build_geometry
 from .kernels import KERNELS
 from .options import SampleOptions, needs_basis
 from .result import ChainState
-from .rounding import auto_rounding, rounding_matrix
+from .rounding import AUTO_SPREAD, auto_rounding, rounding_matrix
 
 __all__ = ["Start", "start_chains", "dispersed_starts", "check_inside", "BLOCK_WORK", "MAX_BLOCK_STEPS",
            "MAX_BLOCK_DOUBLES", "DEFAULT_BURN_SAMPLES", "START_FRACTION", "START_NUDGE"]
@@ -144,8 +144,12 @@ def _geometry(P, opts: SampleOptions):
     measured on a geometry with the basis; when no rounding is chosen the geometry is the one
     ``rounding=None`` builds, so the run is then exactly that of ``rounding=None``.
     """
-    from .options import no_basis
+    from .options import metric_rounding, no_basis
 
+    if opts.state is None and metric_rounding(P.hull, opts.method, opts.rounding):
+        return _metric_geometry(P, opts)
+    if getattr(opts.state, "metric", None) is not None:
+        return build_geometry(P), None       # the state's metric is applied by start_chains
     auto = isinstance(opts.rounding, str) and opts.rounding == "auto" and opts.state is None
     plain = needs_basis(opts.method, None if auto else opts.rounding, opts.state)
     if not auto:
@@ -165,6 +169,27 @@ def _geometry(P, opts: SampleOptions):
     return (with_basis if plain else build_geometry(P, need_basis=False)), what
 
 
+def _metric_geometry(P, opts: SampleOptions):
+    """Geometry without a basis and the Dikin rounding as a diagonal metric (or none, for
+    ``"auto"`` on a round body); what was decided."""
+    from .rounding import dikin_metric
+
+    geom = build_geometry(P)
+    xc, spread = dikin_metric(geom, spread=opts.rounding == "auto")
+    if opts.rounding == "auto" and not spread >= AUTO_SPREAD:
+        return geom, f"auto: none (axis spread {spread:.3g} < {AUTO_SPREAD:g})"
+    how = (f"auto: dikin (axis spread {spread:.3g} >= {AUTO_SPREAD:g})" if opts.rounding == "auto"
+           else "dikin")
+    return with_centre_metric(geom, xc), how + ", as the diagonal metric of the analytic centre (no basis)"
+
+
+def with_centre_metric(geom, xc):
+    """``geom`` walked in ``y = x / x_c``, centred at ``x_c`` (there ``y = 1``)."""
+    import dataclasses
+
+    return dataclasses.replace(geom, center=xc).with_metric(xc)
+
+
 def start_chains(P, opts: SampleOptions, rng) -> Start:
     """Geometry (with the initial rounding map), start points and one generator per chain.
 
@@ -181,6 +206,8 @@ def start_chains(P, opts: SampleOptions, rng) -> Start:
     st = opts.state
     if st is not None:
         geom = geom.with_rounding(st.T)
+        if getattr(st, "metric", None) is not None:
+            geom = with_centre_metric(geom, st.metric)
         # the stored points are the chain: checked, then kept bit-exact
         X0 = np.ascontiguousarray(check_inside(P, geom, st.x)[:, geom.free])
         rngs = _generators(st)
@@ -191,7 +218,9 @@ def start_chains(P, opts: SampleOptions, rng) -> Start:
         burn = 0 if opts.burn_in is None else opts.burn_in
     else:
         # rounding="auto" was decided (and applied) by _geometry
-        if isinstance(opts.rounding, str) and opts.rounding in ("ellipsoid", "dikin"):
+        if geom.metric is not None:
+            pass                      # the Dikin rounding as a diagonal metric (_geometry)
+        elif isinstance(opts.rounding, str) and opts.rounding in ("ellipsoid", "dikin"):
             geom = geom.with_rounding(rounding_matrix(geom, opts.rounding))
         elif opts.rounding is not None and not isinstance(opts.rounding, str):
             geom = geom.with_rounding(opts.rounding)

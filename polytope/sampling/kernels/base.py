@@ -83,6 +83,9 @@ class Kernel:
     name: str = "base"
     #: ``run`` releases the GIL: ``jobs > 1`` runs chains as threads sharing one process
     threads: bool = False
+    #: runs on a geometry with a diagonal metric (``SamplerGeometry.metric``: the
+    #: Dikin rounding of a geometry without a basis)
+    diagonal_metric: bool = False
     #: options accepted by ``__init__`` with their defaults
     option_defaults: dict = {}
     #: per-chain counters advanced by ``run`` / ``adapt`` (see :meth:`init_state`)

@@ -767,6 +767,7 @@ class BilliardKernel(Kernel):
     name = "billiard"
     needs_basis = False
     threads = True
+    diagonal_metric = True
     option_defaults = {"m": 4.0, "tune": True, "max_bounces": None, "resync_every": None,
                        "route": "auto", "p_dtype": "auto", "direction": "auto"}
 
@@ -780,12 +781,18 @@ class BilliardKernel(Kernel):
         """
         o = {**cls.option_defaults, **options}
         _check_option_values(o)
-        route, direction, p_dtype = resolve_route(geom, o["route"], o["direction"], o["p_dtype"],
+        route, direction, p_dtype = resolve_route(geom.scaled, o["route"], o["direction"], o["p_dtype"],
                                                   copies=processes)
         return {**options, "route": route, "direction": direction, "p_dtype": p_dtype}
 
     def __init__(self, geom, **options):
         super().__init__(geom, **options)
+        # a diagonal metric (the Dikin rounding without a basis): the walk runs in
+        # y = x / s on the scaled polytope, whose geometry replaces geom here
+        self._s = None if geom.metric is None else np.ascontiguousarray(geom.metric, dtype=np.float64)
+        if self._s is not None:
+            with _BUILD_LOCK:
+                self.geom = geom = geom.scaled
         o = self.options
         self.m = _check_option_values(o)
         n, D = geom.n_free, geom.D
@@ -894,6 +901,8 @@ class BilliardKernel(Kernel):
         xc = np.ascontiguousarray(x, dtype=np.float64)
         if xc is x and not x.flags.writeable:
             raise SamplingError("billiard.run: x must be writeable")
+        if self._s is not None:
+            xc = xc / self._s                    # y = x / s: the walk's coordinates
         stats = np.zeros(N_STATS)
         ncol = self._ncol
         per_block = max(1, _BLOCK_DOUBLES // ((ncol + 2) * thin))
@@ -912,12 +921,16 @@ class BilliardKernel(Kernel):
             billiard_trajectories(xc, z, thin, buf, stats, self._g_c, g, self.ell, self.cap,
                                   self.resync_every, self._dir_mode, sparse_reflect,
                                   sparse_resync, self._dense, sparse_arrays)
-            if buf is not dst:
-                dst[...] = buf
             if record:
                 self._record(g, stats - s0, buf)
+            if self._s is not None:
+                buf *= self._s
+            if buf is not dst:
+                dst[...] = buf
             k_done += k
-        if xc is not x:
+        if self._s is not None:
+            x[...] = xc * self._s
+        elif xc is not x:
             x[...] = xc
         built, self._report_build = self._report_build, 0.0
         return {"steps": int(stats[0]), "bounces": int(stats[1]), "capped": int(stats[2]),
