@@ -116,9 +116,8 @@ def sample(P, method: str = "auto", *, chains: int | None = None, n_steps: int |
         Affine rounding of the directions (the maps: :mod:`polytope.sampling.rounding`;
         ``"pilot"`` is refitted in burn-in).  Estimates stay in the original
         coordinates; the map is ``state.T``.  ``"auto"``: the run of ``"dikin"`` when the
-        Dikin axes spread by 4 or more (a slab, e.g. near yield), else of ``None``.  On a
-        hull without a dense basis the billiard walk applies ``"dikin"`` as the diagonal
-        metric of the analytic centre (``state.metric``; no basis is built).
+        Dikin axes spread by 4 or more (a slab, e.g. near yield), else of ``None``.  Without a
+        basis the billiard applies ``"dikin"`` as a diagonal metric (``state.metric``).
     state : ChainState or array_like, optional
         A ``ChainState`` continues a previous run exactly (generators,
         rounding, kernel parameters and counters, pilot mean); an array
