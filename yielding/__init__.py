@@ -12,6 +12,8 @@ yield_stress  the exact feasible interval [tau_min, tau_max] (two LPs over F)
 force_space   the force spaces F_tau at a given shear stress
 slice         a 3D slice of F cut into the polygons F_tau, from tau_0 to tau_m
 io            every file format: packings (npz, text, LAMMPS dumps, extxyz, CSV, x y r) and force networks
+friction      Coulomb friction: the frictional force spaces and their LPs
+dem           frictional packings from LAMMPS (the optional extra "dem"), with their DEM forces
 """
 
 from .packing import Packing
@@ -26,6 +28,7 @@ from .io import ForceNetworks, load_packing, read_networks, read_packing, write_
 from .friction import (FrictionalForceSpace, FrictionalYieldStress, FrictionDimension, friction_dimension,
                        frictional_force_space, frictional_stress_tensor, frictional_yield_stress,
                        tangential_balance_matrix, torque_balance_matrix)
+from .dem import DEMPacking, dem_packing
 
 __all__ = [
     "Packing",
@@ -58,6 +61,8 @@ __all__ = [
     "frictional_stress_tensor",
     "torque_balance_matrix",
     "tangential_balance_matrix",
+    "DEMPacking",
+    "dem_packing",
 ]
 
 from polytope import __version__  # noqa: E402  (one version for the distribution's four packages)
