@@ -211,7 +211,8 @@ def fabric_bound(anisotropy: float, theta: float = np.pi / 4, *, fabric_directio
             = \langle \pi\rho\, (\bar f_n + i \bar f_t)\, e^{i\psi} \rangle = 2 q\, e^{2 i\theta},
 
     so ``t = q/p`` is the modulus of the first harmonic of ``pi rho (fbar_n + i fbar_t)``
-    over its mean.  *The truncation.*  ``fbar_n`` and ``fbar_t`` are kept to second order,
+    over the mean of ``pi rho fbar_n`` (the paper's Eq. 3 is ``a = 0``, ``fbar_t = 0``:
+    ``fbar = 1 + 2 tau sin 2phi + ...`` gives ``t = tau`` at ``theta = pi/4``).  *The truncation.*  ``fbar_n`` and ``fbar_t`` are kept to second order,
     ``sum_{k <= 2} [alpha_k cos k psi + beta_k sin k psi]`` (the paper's Eq. 3: harmonics
     above ``cos 4 phi`` are dropped).  Unlike the isotropic case the fabric couples the
     harmonics: ``pi rho fbar`` has a third, and ``a`` enters both ``p`` (through
