@@ -53,14 +53,14 @@ class Settings(FigureSettings):
     """
 
     PRESETS: ClassVar[dict] = {
-        "quick": {"N": 128, "n_packings": 3, "n_theta": 12, "strains": (0.0, 0.1)},
-        "tiny": {"N": 64, "n_packings": 2, "n_theta": 8, "strains": (0.0, 0.1)},
+        "quick": {"N": 128, "n_packings": 3, "n_theta": 12, "strains": (0.0, 0.1), "mus": (0.3,)},
+        "tiny": {"N": 64, "n_packings": 2, "n_theta": 8, "strains": (0.0, 0.1), "mus": (0.3,)},
     }
     N: int | None = None
     strains: tuple[float, ...] = (0.0, 0.1, -0.1)
     n_packings: int = 4
     n_theta: int = 36
-    mus: tuple[float, ...] = (0.3,)
+    mus: tuple[float, ...] = (0.3, 1.0)
 
     def __post_init__(self):
         if self.N is not None:
