@@ -157,6 +157,11 @@ def measure(N: int, z: float, *, dense: bool, sample_L: bool, budget: float, job
     row["n_free"] = int(np.count_nonzero(F.hull.free))
     row.update(_bandwidth_floor(row["n_free"]))
     for label, opts in (("auto", {}),) + tuple(r for r in ROUTES if r[0] in routes):
+        auto = (row.get("bounce_auto_route"), row.get("bounce_auto_p_dtype"))
+        if label == "dense32" and auto in (("hybrid", "float32"), ("dense", "float32")):
+            row.update({f"bounce_dense32_{k}": row[f"bounce_auto_{k}"] for k in ("route", "p_dtype",
+                        "us_per_bounce", "build_s", "per_floor")})     # the same route: not run twice
+            continue
         try:
             b = _bounce_cost(F, label, opts, n_traj, seed)
         except polytope.errors.MemoryLimitError as e:

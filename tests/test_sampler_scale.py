@@ -310,3 +310,23 @@ def test_dikin_without_a_basis_needs_no_memory_for_one(limit):
         r = sample(P, "billiard", chains=2, n_steps=40, burn_in=20, rounding="dikin", rng=0,
                    options={"route": "sparse"})
     assert r.state.T is None and r.state.metric is not None
+
+
+def test_large_dispersed_starts_need_no_lp(monkeypatch):
+    """Above START_LP_MAX free coordinates the starts come from random directions: no LP,
+    each strictly inside at half the way to the boundary."""
+    from polytope.sampling import starts as st
+
+    A, b = sparse_polytope()
+    P = without_basis(A, b)
+    g = build_geometry(P)
+    monkeypatch.setattr(st, "START_LP_MAX", 0)
+    monkeypatch.setattr(type(P), "maximize", lambda *a, **k: (_ for _ in ()).throw(AssertionError("an LP")))
+    X = st.dispersed_starts(P, g, 4, np.random.default_rng(1))
+    assert np.allclose(X[0], g.center)
+    assert np.abs(X @ np.asarray(g.A_red.todense()).T - g.b_red).max() < 1e-10
+    M = np.asarray(g.A_red.todense())
+    pnorm = np.sqrt(np.diag(np.eye(M.shape[1]) - np.linalg.pinv(M) @ M))   # |P e_i|
+    dist = (X / pnorm).min(axis=1)                 # distance to the nearest facet within the hull
+    assert dist.min() >= (1 - st.START_FRACTION) * g.r_cheb * (1 - 1e-9)
+    assert np.all(np.abs(X[1:] - g.center).max(axis=1) > 0)

@@ -23,7 +23,7 @@ from .result import ChainState
 from .rounding import AUTO_SPREAD, auto_rounding, rounding_matrix
 
 __all__ = ["Start", "start_chains", "dispersed_starts", "check_inside", "BLOCK_WORK", "MAX_BLOCK_STEPS",
-           "MAX_BLOCK_DOUBLES", "DEFAULT_BURN_SAMPLES", "START_FRACTION", "START_NUDGE"]
+           "MAX_BLOCK_DOUBLES", "DEFAULT_BURN_SAMPLES", "START_FRACTION", "START_NUDGE", "START_LP_MAX"]
 
 #: flops of kernel work per driver block; blocks are the unit of re-sync,
 #: time checks and observable updates.
@@ -39,6 +39,9 @@ DEFAULT_BURN_SAMPLES = 200
 #: dispersed starts: stays at distance >= (1 - START_FRACTION) r_cheb from
 #: every facet.
 START_FRACTION = 0.5
+#: above this many free coordinates the dispersed starts come from random directions,
+#: not from LPs with random objectives (see :func:`dispersed_starts`)
+START_LP_MAX = 5000
 #: user start points are moved this fraction of the way to the Chebyshev centre
 START_NUDGE = 1e-9
 
@@ -48,13 +51,21 @@ def dispersed_starts(P, geom: SamplerGeometry, chains: int, rng) -> np.ndarray:
 
     Chain 0 starts at the Chebyshev centre ``c``; chain k > 0 at
     ``c + START_FRACTION (v_k - c)`` with ``v_k`` the vertex maximising a
-    random Gaussian linear functional (one LP each).  By convexity these lie at
-    distance >= ``(1 - START_FRACTION) r_cheb`` from every facet.
+    random Gaussian linear functional (one LP each), or, above
+    :data:`START_LP_MAX` free coordinates, the boundary point of a random
+    direction of the hull from ``c`` (one projection each: an LP with a random
+    objective took 35-49 s at 10 000 coordinates and over 10 minutes at 41 000).  By convexity these
+    lie at distance >= ``(1 - START_FRACTION) r_cheb`` from every facet.
     """
     rng = np.random.default_rng(rng)
     c = np.asarray(geom.center, dtype=np.float64)
     out = np.empty((chains, geom.n_free))
     out[0] = c
+    if geom.n_free > START_LP_MAX:
+        for k in range(1, chains):
+            out[k] = c + START_FRACTION * (_boundary_point(geom, c, rng) - c)
+        out, _ = geom.resync(out)
+        return np.maximum(out, 0.0)
     for k in range(1, chains):
         res = P.maximize(rng.standard_normal(P.n))
         if res.status.name == "OPTIMAL" and res.x is not None:
@@ -64,6 +75,15 @@ def dispersed_starts(P, geom: SamplerGeometry, chains: int, rng) -> np.ndarray:
             out[k] = c
     out, _ = geom.resync(out)
     return np.maximum(out, 0.0)
+
+
+def _boundary_point(geom: SamplerGeometry, c: np.ndarray, rng) -> np.ndarray:
+    """Where the ray from ``c`` along a random direction of the hull leaves the polytope."""
+    g = rng.standard_normal(geom.n_free)
+    d = geom.Q @ (geom.Q.T @ g) if geom.Q is not None else geom.projector.project(g)
+    neg = d < 0
+    t = float(np.min(c[neg] / -d[neg])) if np.any(neg) else 0.0
+    return c + t * d
 
 
 def check_inside(P, geom, X, tol=1e-9) -> np.ndarray:
