@@ -20,7 +20,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse as sp
 
+from polytope import Polytope, sample
 from polytope.lp import solve_lp
 from yielding.dem import DEMSettings, dem_packing
 from yielding.errors import EmptyForceSpaceError
@@ -38,6 +40,40 @@ def _t_range(dem) -> tuple[float, float, float]:
     ends = [solve_lp(sign * obj, A_eq=F.A, b_eq=F.b, lb=0.0, backend="highs") for sign in (+1, -1)]
     lo, hi = (sign * r.fun if r.x is not None else float("nan") for sign, r in zip((+1, -1), ends))
     return t, lo, hi
+
+
+def _ensemble_statistics(f_n, f_t, mu) -> dict:
+    """Per network (last axis: contacts): var(f_n)/<f_n>^2, <|f_t|/(mu f_n)>, the fraction within 1 % of the cap."""
+    fbar = f_n.mean(axis=-1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mob = np.where(f_n > 0, np.abs(f_t) / (mu * f_n), 0.0)
+    return {"var_fn": (((f_n - fbar) / fbar) ** 2).mean(axis=-1), "mobilisation": mob.mean(axis=-1),
+            "near_cap": (mob >= 0.99).mean(axis=-1)}
+
+
+def typicality(dem, seconds: float, seed: int) -> dict:
+    """The DEM network against the flat ensemble of its own force space at its own stress (t fixed):
+    each statistic's ensemble mean and sd, and the DEM's percentile among the sampled networks."""
+    F, obj, x, t = dem.own_force_space()
+    P = Polytope(sp.vstack([F.A, sp.csr_array(obj[None, :])], format="csr"), np.r_[F.b, t])
+    t0 = time.perf_counter()
+    res = sample(P, time_budget=seconds, max_keep=250, rng=seed)
+    n_c, mu = dem.network.n_contacts, dem.mu
+    X = res.samples.reshape(-1, P.n)
+    ens = _ensemble_statistics(X[:, :n_c] + X[:, n_c:], mu * (X[:, :n_c] - X[:, n_c:]), mu)
+    own = _ensemble_statistics(x[:n_c] + x[n_c:], mu * (x[:n_c] - x[n_c:]), mu)
+    row = {"N": dem.packing.n, "mu": mu, "dim": P.dim, "L": res.L, "converged": bool(res.converged),
+           "sample_s": time.perf_counter() - t0}
+    for k in ens:
+        row[f"{k}_dem"] = float(own[k])
+        row[f"{k}_ens"] = float(ens[k].mean())
+        row[f"{k}_sd"] = float(ens[k].std())
+        row[f"{k}_pct"] = float((ens[k] < own[k]).mean())
+    centre, half = X.mean(axis=0), 0.5 * res.L ** 2
+    d2, d2_ens = float(((x - centre) ** 2).sum()) / half, ((X - centre) ** 2).sum(axis=1) / half
+    row.update({"dist2/(L^2/2)": d2, "dist2_ens": float(d2_ens.mean()), "dist2_sd": float(d2_ens.std()),
+                "dist2_pct": float((d2_ens < d2).mean())})
+    return row
 
 
 def _tau_m(net, mu):
@@ -109,15 +145,24 @@ def main(argv=None):
     ap.add_argument("--drag", type=float, default=DEMSettings().drag, help="the global drag (DEMSettings.drag)")
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "dem.md")
     ap.add_argument("--table", default="main", help="which table of --out this run replaces")
+    ap.add_argument("--typicality", type=float, default=0.0, metavar="SECONDS",
+                    help="also sample each packing's own force space for SECONDS (table <table>-typicality)")
     a = ap.parse_args(argv)
-    rows = []
+    rows, typical = [], []
+    command = "OMP_NUM_THREADS=1 nice -n 10 python -m benchmarks.dem " + shlex.join(
+        sys.argv[1:] if argv is None else argv)
     for N in a.N:
         for mu in a.mu:
-            rows.append(measure(N, mu, a.seed, a.pressure, CACHE / "dem", DEMSettings(drag=a.drag)))
+            settings = DEMSettings(drag=a.drag)
+            rows.append(measure(N, mu, a.seed, a.pressure, CACHE / "dem", settings))
             print(" ".join(f"{k}={_fmt(v)}" for k, v in rows[-1].items()), flush=True)
-    write_report(rows, "OMP_NUM_THREADS=1 nice -n 10 python -m benchmarks.dem " + shlex.join(sys.argv[1:]
-                                                                                            if argv is None else argv),
-                 a.out, a.table)
+            if a.typicality > 0:
+                d = dem_packing(N, mu, pressure=a.pressure, rng=a.seed, cache_dir=CACHE / "dem", settings=settings)
+                typical.append(typicality(d, a.typicality, a.seed))
+                print(" ".join(f"{k}={_fmt(v)}" for k, v in typical[-1].items()), flush=True)
+    write_report(rows, command, a.out, a.table)
+    if typical:
+        write_report(typical, command, a.out, a.table + "-typicality")
 
 
 if __name__ == "__main__":

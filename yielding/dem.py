@@ -34,15 +34,21 @@ secant in ``ln L`` on the quenched states, bisection once the target is
 bracketed; an unjammed state continues the compression) and quenched again.
 The quench stops when the largest net force on any grain is below ``ftol``
 times the mean normal force and the largest net torque below ``ftol`` times
-the mean normal force times the small radius; a time step is not re-run, so
-the forces read back are those of the quenched state.
+the mean normal force times the small radius (or below the round-off floor
+``16 eps_mach L k_n``, where that is larger), both computed from the contact
+forces read back; the state is not run further, so those are the forces of the
+packing returned.  Which contacts stay fully mobilised depends on the quench as
+well as on mu: an underdamped relaxation (small ``drag``) unloads contacts that
+slid during the compression, an overdamped one keeps them at the cap, at a much
+larger cost (``benchmarks/dem.md``).
 
 Contacts and rattlers
 ---------------------
 Contacts are the overlapping pairs (``d < R_i + R_j``), whose forces are
-read with ``compute pair/local`` (the total force on the first grain and its
-tangential part, ``p1 p2``); the normal and tangential components are taken
-along the package's ``normal`` and ``t = normal`` rotated by +90 degrees.
+read with ``compute pair/local dist fx fy p1 p2`` (``fx fy``: the normal part of
+the force on the first grain, with its damping; ``p1 p2``: its tangential
+part); normal and tangential components are taken along the package's
+``normal`` and ``t = normal`` rotated by +90 degrees.
 Rattlers are removed iteratively as :mod:`yielding.contacts` does, with the
 frictional count: a grain with friction can balance force and torque on two
 contacts (the forces along the chord between the contact points, within the
