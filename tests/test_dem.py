@@ -58,6 +58,14 @@ def test_bad_input_names_the_argument(kw, name):
         dem_packing(N, mu, **args)
 
 
+@pytest.mark.parametrize("field, value", [("rate", 0.0), ("drag", -1.0), ("eta_n", float("nan")),
+                                          ("chunk", 0), ("phi_start", 0.9), ("pressure_tol", 1.0),
+                                          ("ftol", "small")])
+def test_bad_settings_name_the_field(field, value):
+    with pytest.raises(InvalidOptionError, match=f"DEMSettings.{field}"):
+        DEMSettings(**{field: value})
+
+
 def test_cache_needs_an_int_seed(tmp_path):
     with pytest.raises(InvalidOptionError, match="rng"):
         dem_packing(64, 0.5, rng=np.random.default_rng(1), cache_dir=tmp_path)

@@ -150,6 +150,23 @@ class DEMSettings:
     max_quench_steps: int = 2_000_000
     max_adjust: int = 20
 
+    def __post_init__(self):
+        positive = ("kt_ratio", "drag", "dt_fraction", "phi_start", "rate", "ftol")
+        for name in positive + ("eta_n", "x_gamma_t"):
+            v = getattr(self, name)
+            lo_open = name in positive
+            check_scalar(f"DEMSettings.{name}", v, lo=0.0, lo_open=lo_open, error=InvalidOptionError,
+                         message=f"DEMSettings.{name} must be a finite number {'>' if lo_open else '>='} 0, "
+                                 "got {value!r}")
+        for name in ("chunk", "compress_chunk", "max_quench_steps", "max_adjust"):
+            check_scalar(f"DEMSettings.{name}", getattr(self, name), kind="int", lo=1, error=InvalidOptionError,
+                         message=f"DEMSettings.{name} must be an integer >= 1, got {{value!r}}")
+        if not self.phi_start < 0.8:
+            raise InvalidOptionError(f"DEMSettings.phi_start must be below 0.8 (an unjammed start), "
+                                     f"got {self.phi_start!r}")
+        if not self.pressure_tol > 1.0:
+            raise InvalidOptionError(f"DEMSettings.pressure_tol must be > 1, got {self.pressure_tol!r}")
+
     def key(self) -> dict:
         """The settings as a plain dict (cache key, ``meta``)."""
         return dataclasses.asdict(self)
@@ -210,7 +227,7 @@ class DEMPacking:
     packing : Packing
         Positions, radii, box; ``meta`` holds ``generator``, ``mu``, ``pressure`` (LAMMPS's
         virial pressure, units of ``k_n``), ``pressure_target``, ``phi``, ``z``,
-        ``n_rattlers``, ``n_contacts``, ``n_mobilised``, ``max_force_ratio``,
+        ``n_rattlers``, ``n_contacts``, ``n_mobilised`` (at :data:`MOBILISED_DEM_EPS`), ``max_force_ratio``,
         ``max_torque_ratio`` (the quench criterion reached), ``max_speed``, ``max_spin``,
         ``steps``, ``seconds``, ``seed``, ``settings``, ``lammps_version``.
     network : ContactNetwork
@@ -222,7 +239,8 @@ class DEMPacking:
     f_n_all, f_t_all : (P,) float
         Their normal and tangential forces.
     force, torque : (N, 2) float, (N,) float
-        LAMMPS's net force and torque on every grain at the end.
+        LAMMPS's net force and torque on every grain at the end, the drag fixes' ``-drag v`` and
+        ``-drag omega`` taken out (the contact forces' sum, as LAMMPS computed it).
     stress : (2, 2) float
         LAMMPS's virial stress ``[[p_xx, p_xy], [p_xy, p_yy]]`` (``compute pressure NULL
         virial``, positive in compression, per unit box area; its ``p_xy`` is ``(1/A) sum_c
