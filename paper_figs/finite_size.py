@@ -51,7 +51,9 @@ LARGE_MIN_N = 8192
 
 
 #: measured cost of one large ensemble (benchmarks/scale.md), quoted by ``--help``
-LARGE_COST = "about 7 GB (z = 5) to 10 GB (z = 6) and, measured at z = 5, see benchmarks/scale.md per ensemble"
+LARGE_COST = ("measured at z = 5: 8.3 GB peak and 15 min wall for L(0) to 1 %% on a loaded 2-core "
+              "machine, about 900 CPU-s; z = 6 needs a 9.7 GB projector; estimated from these "
+              "per-ensemble costs, the five default z take about 4 hours; benchmarks/scale.md")
 
 
 def large_sampled(N: int) -> int:
@@ -75,10 +77,10 @@ def default_sampled(N: int) -> int:
 
     Notes
     -----
-    A converged ensemble at tau = 0 costs about 500 CPU-s at N = 4096, z = 6
-    (``benchmarks/scale.md``), and the bounces a walk needs grow with the
-    dimension N (z - 4) / 2; at N = 16384 one ensemble would take tens of
-    CPU-hours, so only the exact interval is computed there.
+    A converged ensemble at tau = 0 costs about 100 CPU-s at N = 4096 and
+    about 900 CPU-s at N = 16384, z = 5 (``benchmarks/scale.md``); the
+    default study keeps to one packing at 4096 and none above, and
+    ``--large`` samples K_s = 4 at 4096 and 2 at 8192 and 16384.
     """
     return 3 if N <= 1024 else 2 if N <= 2048 else 1 if N <= 4096 else 0
 
