@@ -108,7 +108,7 @@ def _bounce_cost(P, label: str, options: dict, n_traj: int, seed: int) -> dict:
 
 def _bandwidth_floor(n: int) -> dict:
     """Copy bandwidth of this machine (numpy, 2 x 0.4 GB, best of 3) and the
-    issue's floor: ``5 n`` doubles streamed per bounce."""
+    floor: ``5 n`` doubles streamed per bounce."""
     a = np.ones(50_000_000)
     b = np.empty_like(a)
     best = np.inf
