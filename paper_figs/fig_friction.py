@@ -140,13 +140,19 @@ class FrictionSampleTask(PackingBoundTask):
     settings: Settings
     chains: int
     seed: int
+    #: the sampler's rounding: the build's near-yield rule (``rounding_for``), as for the
+    #: frictionless ensembles; None below ``near_yield_from * tau_m(mu)``
+    rounding: str | None = None
 
     def inputs(self) -> dict:
         s = self.settings
-        return {"kind": "friction_sample", "packing": self.packing.inputs(), "mu": _mu_json(self.mu),
-                "tau_fraction": float(self.tau_fraction), "time_budget": s.time_budget,
-                "target_rel_error": s.target_rel_error, "max_keep": s.max_keep, "n_phi_bins": s.n_phi_bins,
-                "n_f_bins": s.n_f_bins, "f_max": s.f_max, "chains": int(self.chains), "seed": int(self.seed)}
+        d = {"kind": "friction_sample", "packing": self.packing.inputs(), "mu": _mu_json(self.mu),
+             "tau_fraction": float(self.tau_fraction), "time_budget": s.time_budget,
+             "target_rel_error": s.target_rel_error, "max_keep": s.max_keep, "n_phi_bins": s.n_phi_bins,
+             "n_f_bins": s.n_f_bins, "f_max": s.f_max, "chains": int(self.chains), "seed": int(self.seed)}
+        if self.rounding is not None:
+            d["rounding"] = self.rounding
+        return d
 
     def label(self) -> str:
         return (f"friction ensemble N={self.packing.N} z={self.packing.z:g} mu={self.mu:g} "
@@ -177,7 +183,7 @@ class FrictionSampleTask(PackingBoundTask):
             warnings.simplefilter("always")
             res = polytope.sample(space.P, chains=self.chains, time_budget=s.time_budget,
                                   target_rel_error=s.target_rel_error, max_keep=s.max_keep,
-                                  observables=obs, rng=np.random.default_rng(seed), rounding=None)
+                                  observables=obs, rng=np.random.default_rng(seed), rounding=self.rounding)
         row = friction_summary(space, res)
         fb = fbar_table(space, res, net.phi, s.n_phi_bins)
         pf = p_fn_table(space, res, np.linspace(0.0, s.f_max, s.n_f_bins + 1))
@@ -206,8 +212,11 @@ def _yield_tasks(config, s):
 
 
 def _sample_tasks(config, s):
+    from .run.plan import rounding_for
+
     pk = PackingTask.of(config, sample_z(config, s))
-    return [FrictionSampleTask(pk, float(mu), float(f), s, int(config.chains), int(config.seed))
+    return [FrictionSampleTask(pk, float(mu), float(f), s, int(config.chains), int(config.seed),
+                               rounding=rounding_for(config, float(f), 1.0, False))
             for mu in s.sample_mus for f in s.tau_fractions]
 
 
