@@ -51,9 +51,9 @@ LARGE_MIN_N = 8192
 
 
 #: measured cost of one large ensemble (benchmarks/scale.md), quoted by ``--help``
-LARGE_COST = ("measured at z = 5: 8.3 GB peak and 15 min wall for L(0) to 1 %% on a loaded 2-core "
-              "machine, about 900 CPU-s; z = 6 needs a 9.7 GB projector; estimated from these "
-              "per-ensemble costs, the five default z take about 4 hours; benchmarks/scale.md")
+LARGE_COST = ("measured on a loaded 2-core machine, L(0) to 1 %%: 8.3 GB peak and 15 min wall at "
+              "z = 5, 10.6 GB and 18 min at z = 6; estimated from these per-ensemble costs, the "
+              "five default z take about 4 hours; benchmarks/scale.md")
 
 
 def large_sampled(N: int) -> int:
