@@ -403,7 +403,7 @@ def packing_mean_wide(per: pd.DataFrame, values: Sequence[str], *, by: Sequence[
         for k in fields:                                            # float even when empty
             out[f"{v}_{k}"] = pd.to_numeric(out[f"{v}_{k}"]).astype(float)
         out[f"{v}_K"] = pd.to_numeric(out[f"{v}_K"]).fillna(0).astype(int)
-        out[f"{v}_error_kind"] = out[f"{v}_error_kind"].fillna("not measured")
+        out[f"{v}_error_kind"] = out[f"{v}_error_kind"].astype(object).fillna("not measured")
     return out
 
 

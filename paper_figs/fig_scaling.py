@@ -210,7 +210,8 @@ def _draw_sd(ax, by, sd, col):
     ax.minorticks_off()
     ax.set_xlabel(r"$N$")
     ax.set_ylabel(r"packing sd of $\tau_m$")
-    ax.legend(fontsize=7, title=r"$\mathrm{sd} \propto N^{b}$", title_fontsize=7)
+    if ax.get_legend_handles_labels()[0]:          # no fit (e.g. one N): no legend
+        ax.legend(fontsize=7, title=r"$\mathrm{sd} \propto N^{b}$", title_fontsize=7)
 
 
 def _draw_tau_z(ax, by, zc):
