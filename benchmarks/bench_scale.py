@@ -81,7 +81,7 @@ ROUTES = (("dense64", {"route": "dense", "p_dtype": "float64"}),
           ("sparse", {"route": "sparse"}))
 
 
-def _bounce_cost(P, label: str, options: dict, n_traj: int, seed: int) -> dict:
+def _bounce_cost(P, options: dict, n_traj: int, seed: int) -> dict:
     """Microseconds per bounce of a short billiard run (one core, tuning off), the
     projector's build seconds and storage."""
     from polytope.sampling import KERNELS
@@ -163,7 +163,7 @@ def measure(N: int, z: float, *, dense: bool, sample_L: bool, budget: float, job
                         "us_per_bounce", "build_s", "per_floor")})     # the same route: not run twice
             continue
         try:
-            b = _bounce_cost(F, label, opts, n_traj, seed)
+            b = _bounce_cost(F, opts, n_traj, seed)
         except polytope.errors.MemoryLimitError as e:
             b = dict(route=f"refused ({e.needed / 1e9:.1f} GB)", us_per_bounce=np.nan)
         b["per_floor"] = b["us_per_bounce"] / row["floor_us"]

@@ -62,14 +62,11 @@ def large_sampled(N: int) -> int:
 
 
 def sampler_threads() -> int:
-    """Chain threads of one large ensemble: the cores this process may use (at most 4 chains)."""
-    import os
+    """Chain threads of one large ensemble: the cores this process may use, at most 4
+    (the billiard's own rule for the threads that build its projector)."""
+    from polytope.sampling.kernels.billiard import build_threads
 
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        cores = os.cpu_count() or 1
-    return max(1, min(4, cores))
+    return build_threads()
 
 
 def default_sampled(N: int) -> int:

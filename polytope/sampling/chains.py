@@ -408,8 +408,7 @@ class Runner:
     def __init__(self, jobs: int, chains: int, threads: bool = False):
         self.jobs = max(1, min(int(jobs), chains))
         self.pool = None
-        self.threads = bool(threads)
-        if self.jobs > 1 and self.threads:
+        if self.jobs > 1 and threads:
             import concurrent.futures as cf
 
             self.pool = cf.ThreadPoolExecutor(self.jobs, thread_name_prefix="polytope-chain")

@@ -45,6 +45,7 @@ from __future__ import annotations
 import numpy as np
 
 from polytope.errors import SamplingError
+from polytope.validation import readonly
 
 __all__ = ["rounding_matrix", "pilot_rounding", "ellipsoid_rounding", "dikin_rounding", "dikin_spread",
            "auto_rounding", "dikin_metric", "ROUNDINGS", "AUTO_SPREAD"]
@@ -171,8 +172,9 @@ def dikin_metric(geom, *, spread: bool = True, tol: float = 1e-2) -> tuple:
     from polytope.centre import centre_of
 
     xc, _, _ = centre_of(geom.A_red, geom.center)
+    xc = readonly(np.array(xc, dtype=np.float64))
     if not spread:
-        return readonly_copy(xc), float("nan")
+        return xc, float("nan")
     fac = geom.projector
     w = 1.0 / np.asarray(xc) ** 2
     n = w.shape[0]
@@ -193,17 +195,11 @@ def dikin_metric(geom, *, spread: bool = True, tol: float = 1e-2) -> tuple:
         lmin = float(spla.eigsh(spla.LinearOperator((n, n), matvec=shifted), which="SA",
                                 return_eigenvectors=False, **kw)[0])
     except spla.ArpackNoConvergence:
-        return readonly_copy(xc), float("inf")
+        return xc, float("inf")
     if not (lmin > 0 and lmax >= lmin):
         raise SamplingError("rounding='dikin': the barrier's Hessian is singular on the hull "
                             "(a coordinate is unbounded along the hull?)")
-    return readonly_copy(xc), float(np.sqrt(lmax / lmin))
-
-
-def readonly_copy(a) -> np.ndarray:
-    a = np.array(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a
+    return xc, float(np.sqrt(lmax / lmin))
 
 
 def rounding_matrix(geom, kind: str, samples=None) -> np.ndarray:
