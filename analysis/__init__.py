@@ -7,7 +7,7 @@ parameters N, z, tau, seed when known).
 
 Modules
 -------
-angular       P_phi(f), P(f), fbar(phi), Fourier series, b2 fit, the 2/3 bound, the fabric tensor
+angular       P_phi(f), P(f), fbar(phi), Fourier series and the stress identity, b2 fit, the 2/3 bound, the fabric tensor
 fabric_bound  the truncated-series bound on q/p for an anisotropic fabric and Coulomb friction
 force_space_size  L(tau) from the sampler's mean squared distance over a tau sweep
 ellipse       the ellipse law (L/L_m)^2 + (tau/tau_m)^2 = 1
@@ -24,7 +24,8 @@ plotting      plot_x(df, ax=None) -> Axes helpers (matplotlib imported lazily)
 from .angular import (SecondOrderBound, angle_bin_centres, angle_bin_edges, angle_bin_offset, angle_labels,
                       b2_sweep, fabric_moments, fabric_tensor, fbar_binned, fbar_truncated, fit_b2, force_edges,
                       fourier_basis, fourier_coefficients, fourier_names, limit_curve,
-                      min_over_phi, p_f, p_phi_f, second_order_bound, tau_bound_given_b2)
+                      min_over_phi, p_f, p_phi_f, second_order_bound, tau_bound_given_b2,
+                      stress_fourier_identity, force_length_covariance)
 from .fabric_bound import (FabricBound, fabric_bound, fabric_bound_aligned, fabric_bound_surface,
                            untruncated_bound)
 from .convergence import convergence_table, fit_sqrt_law, pool_chunks
@@ -43,14 +44,15 @@ from .paper_scalings import (SPREAD_VALUES, Z_C, L_m_prediction, fit_proportiona
 from .tau_sweep import size_and_fit, sweep_tables, z_eff_table
 from .force_space_size import approach_exponent, default_taus, size_from_l2, size_row, size_sweep
 from .friction import fbar_table, friction_observables, friction_summary, p_fn_table
-from .tails import (TailDesign, design_tail, ensemble_tail, fit_tail, overlap_check, pps_probabilities,
-                    proxy_log_size, tail_depth)
+from .tails import (TailDesign, design_tail, ensemble_tail, fit_tail, local_exponent, lp_candidates, overlap_check,
+                    proxy_order,
+                    pps_probabilities, proxy_log_size, tail_depth)
 
 __all__ = [
     "SecondOrderBound", "angle_bin_centres", "angle_bin_edges", "angle_bin_offset", "angle_labels", "b2_sweep",
     "fabric_moments", "fabric_tensor", "fbar_binned", "fbar_truncated", "fit_b2", "force_edges", "fourier_basis",
     "fourier_coefficients", "fourier_names", "limit_curve", "min_over_phi", "p_f", "p_phi_f",
-    "second_order_bound", "tau_bound_given_b2",
+    "second_order_bound", "tau_bound_given_b2", "stress_fourier_identity", "force_length_covariance",
     "FabricBound", "fabric_bound", "fabric_bound_aligned", "fabric_bound_surface", "untruncated_bound",
     "convergence_table", "fit_sqrt_law", "pool_chunks",
     "DEFAULT_THRESHOLD", "DEFAULT_THRESHOLDS", "threshold_name", "threshold_observables",
@@ -66,7 +68,7 @@ __all__ = [
     "approach_exponent", "default_taus", "size_from_l2", "size_row", "size_sweep",
     "fbar_table", "friction_observables", "friction_summary", "p_fn_table",
     "TailDesign", "design_tail", "ensemble_tail", "fit_tail", "overlap_check", "pps_probabilities",
-    "proxy_log_size", "tail_depth",
+    "proxy_log_size", "tail_depth", "local_exponent", "lp_candidates", "proxy_order",
 ]
 
 from yielding import __version__  # noqa: E402  (one version for the distribution's four packages)

@@ -23,16 +23,19 @@ What the Fourier coefficients of fbar measure
 ---------------------------------------------
 The stress constraints of the force space read (:func:`yielding.stress_rows`)
 ``V^{-1} sum_c f_c |r_c| (1, cos 2phi_c, sin 2phi_c) = (1, 0, tau)`` with
-``V = sum_c |r_c|``. If contact angles were uniform and branch lengths
-equal, the continuum form ``sigma_ab = pi^{-1} int dphi fbar(phi) n_a n_b``
-(Snoeijer et al. 2006, Eq. 2) gives exactly ``a_0 = 1, a_1 = 2 tau, b_1 = 0``.
-The *moment* estimator ``a_1 = 2 <f sin 2phi>`` therefore just reproduces the
-constraint and carries no information. The regression on the contacts' own
-angles (:func:`fourier_coefficients`) instead estimates the conditional mean
-``E[f | phi]``, which is what ``fbar(phi)`` means; its deviation from
-``(1, 2 tau, 0)`` measures the anisotropy of the fabric (angle density and
-branch lengths, :func:`fabric_moments`), plus the finite-size scatter that the
-error describes.
+``V = sum_c |r_c|``: they fix the *length-weighted* moments of the forces,
+``(a_0, a_1, b_1) = (1, 2 tau, 0)`` for ``f_c |r_c| / <|r|>``, exactly and for
+every force network (:func:`stress_fourier_identity`, a consistency check).
+The continuum form ``sigma_ab = pi^{-1} int dphi fbar(phi) n_a n_b``
+(Snoeijer et al. 2006, Eq. 2) gives the same values for fbar itself only if
+the angles are uniform and the forces do not depend on the branch lengths.
+The regression on the contacts' own angles (:func:`fourier_coefficients`)
+estimates the conditional mean ``E[f | phi]``, which is what ``fbar(phi)``
+means; its deviation from ``(1, 2 tau, 0)`` is, exactly, a fabric term (the
+angle density) minus the force-length covariance by angle
+(:func:`stress_fourier_identity`, Notes; :func:`force_length_covariance`),
+plus nothing else: it is a measurement of those two, with the finite-size
+scatter that the error describes.
 
 Which error to use: ``*_stderr`` (sandwich) is the error of ``a_k`` as an
 estimate of the fbar of packings like this one, treating the
@@ -62,7 +65,8 @@ from .errors import FitError, InvalidInputError
 __all__ = [
     "angle_labels", "angle_bin_offset", "angle_bin_edges", "angle_bin_centres", "force_edges",
     "p_phi_f", "p_f", "fbar_binned", "fourier_basis", "fourier_names",
-    "fourier_coefficients", "fit_b2", "b2_sweep", "fabric_moments", "fabric_tensor",
+    "fourier_coefficients", "stress_fourier_identity", "force_length_covariance", "fit_b2",
+    "b2_sweep", "fabric_moments", "fabric_tensor",
     "fbar_truncated", "min_over_phi", "tau_bound_given_b2", "SecondOrderBound",
     "second_order_bound", "limit_curve", "to_arviz",
 ]
@@ -600,6 +604,184 @@ def _add_deviations(row: dict, tau: float) -> None:
         row[f"d{c}_stderr"] = row[f"{c}_stderr"]
         se_c = row[f"{c}_stderr"]
         row[f"d{c}_pull"] = d / se_c if (np.isfinite(se_c) and se_c > 0) else np.nan
+
+
+# --------------------------------------------------------------------------
+# the exact identity of the stress constraints, and what separates a_k from it
+# --------------------------------------------------------------------------
+
+#: The coefficients the stress constraints fix: name -> (basis column, factor of its moment).
+_IDENTITY_COEFS = (("a0", 0, 1.0), ("a1", 1, 2.0), ("b1", 2, 2.0))
+
+
+def _force_rows(forces, n_contacts: int) -> tuple[np.ndarray, bool]:
+    """``(F (n_networks, n_contacts), given as one network)`` from a result's ``mean`` or an array."""
+    if hasattr(forces, "mean") and not isinstance(forces, np.ndarray):
+        return _contact_means(forces, n_contacts)[0][None, :], True
+    F = as_float_array(forces, "forces", ndim=None)
+    one = F.ndim == 1
+    F = np.atleast_2d(F)
+    if F.ndim != 2 or F.shape[1] != n_contacts:
+        raise InvalidInputError(f"forces must have shape ({n_contacts},) or (n_networks, {n_contacts}) "
+                                f"(one column per contact angle); got {F.shape}")
+    return F, one
+
+
+def _branch_lengths(network, n_contacts: int) -> np.ndarray:
+    """The contacts' branch lengths ``network.length``, validated (positive, one per angle)."""
+    length = as_float_array(get_attr(network, "length", "network"), "network.length", nonneg=True)
+    if length.shape != (n_contacts,) or np.any(length <= 0):
+        raise InvalidInputError(f"network.length must hold {n_contacts} positive branch lengths (one per "
+                                f"contact angle); got shape {length.shape}, minimum "
+                                f"{float(length.min()) if length.size else float('nan'):.3g}")
+    return length
+
+
+def stress_fourier_identity(forces, network, *, tau: float | None = None, kmax: int = 2,
+                            params: Mapping[str, Any] | None = None) -> pd.DataFrame:
+    r"""The Fourier moments of fbar that the stress constraints fix exactly, and the parts of the
+    plain coefficients ``a_0, a_1, b_1`` that differ from them.
+
+    Parameters
+    ----------
+    forces : SampleResult, or (n_contacts,) or (n_networks, n_contacts) array of float
+        A sampler's result (its per-contact ``mean``), one force network, or one per row
+        (e.g. sampled points of ``F_tau``: the identity then holds row by row).
+    network : ContactNetwork
+        ``phi`` and ``length`` (branch lengths ``|r_c|``) of the contacts, in the order of the
+        force coordinates.
+    tau : float, optional
+        The imposed shear stress; adds the residuals of the identity ``a0_w - 1, a1_w - 2 tau,
+        b1_w`` and ``a1_over_2tau``.
+    kmax : int
+        Highest harmonic of the regressions (>= 1), as in :func:`fourier_coefficients`.
+    params : mapping, optional
+        Columns added to every row.
+
+    Returns
+    -------
+    DataFrame
+        One row per force network. For ``c`` in ``a0, a1, b1``: ``c_w`` the length-weighted
+        moment (the identity: ``1, 2 tau, 0``); ``c`` the plain regression coefficient of
+        :func:`fourier_coefficients` (``method="contacts"``); ``c_fabric`` and ``c_corr``, with
+        ``c = c_w + c_fabric - c_corr`` exactly (Notes); ``c_moment`` the plain moment. With `tau`:
+        ``c_w_residual`` (the identity's residual: rounding and the solver's tolerance only),
+        ``tau`` and ``a1_over_2tau`` (``a1 / 2 tau``). Also ``n_contacts, kmax``.
+
+    Notes
+    -----
+    *The identity.* The stress rows (:func:`yielding.stress_rows`) are
+    ``sigma_ab = V^{-1} sum_c f_c l_c n_a n_b`` with ``l_c = |r_c|`` and ``V = sum_c l_c =
+    N_c <l>``; with ``n n = (I + D(phi))/2``, ``D = [[cos 2phi, sin 2phi], [sin 2phi, -cos 2phi]]``,
+    the constraints ``sigma_xx = sigma_yy = 1/2``, ``sigma_xy = tau/2`` read, for
+    ``g_c = f_c l_c / <l>``,
+
+    ``<g> = 1,   2 <g sin 2phi> = 2 tau,   2 <g cos 2phi> = 0``
+
+    (``<.>`` the plain mean over contacts): the length-weighted Fourier moments
+    ``a0_w, a1_w, b1_w`` equal ``1, 2 tau, 0`` for every force network of ``F_tau``, and so for
+    any average over it. This is a consistency check of a sampler, not a measurement.
+
+    *What the plain coefficients are.* :func:`fourier_coefficients` regresses ``f`` (not ``g``)
+    on the basis ``X`` of the contacts' own angles: ``a = M^{-1} m_f`` with
+    ``M = X^T X / N_c`` (the fabric's Gram matrix) and ``m_f = X^T f / N_c``. With
+    ``dl_c = l_c / <l> - 1`` and ``f = g - f dl``,
+
+    ``a = M^{-1} m_g - M^{-1} m_{f dl} = a_w + (M^{-1} m_g - a_w) - M^{-1} m_{f dl}``,
+
+    where ``a_w`` holds the identity's values (and the plain moments of ``g`` beyond ``b_1``).
+    The *fabric* term ``c_fabric = [M^{-1} m_g]_c - c_w`` vanishes for a uniform angle density
+    (``M = diag(1, 1/2, ..., 1/2)``); the *correlation* term ``c_corr = [M^{-1} m_{f dl}]_c``
+    is the force-length covariance by angle, ``m_{f dl} = X^T (f dl) / N_c``: it vanishes when
+    the forces do not depend on the branch lengths. So ``a_1 = 2 tau`` is *not* an identity for
+    bidisperse disks: ``a_1 - 2 tau = a1_fabric - a1_corr`` exactly, where
+    ``a1_corr ~ 2 <f dl sin 2phi>`` is positive when the longer branches carry the larger forces
+    along the major axis. The same holds for ``a_0 - 1`` and ``b_1``. ``c_moment`` are the plain
+    moments ``<f>, 2 <f sin 2phi>, 2 <f cos 2phi>`` (``= c_w - `` the moments of ``f dl``).
+    The per-angle covariance itself is :func:`force_length_covariance`.
+    """
+    p = _phi_array(network)
+    length = _branch_lengths(network, p.size)
+    F, _ = _force_rows(forces, p.size)
+    kmax = as_positive_int(kmax, "kmax")
+    X = fourier_basis(p, kmax)
+    dl = length / length.mean() - 1.0
+    Minv = np.linalg.inv(X.T @ X / p.size)
+    m_g = (F * (1.0 + dl)) @ X / p.size            # (n_networks, n_basis)
+    m_fdl = (F * dl) @ X / p.size
+    reg_g, reg_fdl = m_g @ Minv.T, m_fdl @ Minv.T
+    rows = {"n_contacts": np.full(F.shape[0], p.size), "kmax": np.full(F.shape[0], kmax)}
+    for c, j, k in _IDENTITY_COEFS:
+        rows[f"{c}_w"] = k * m_g[:, j]
+        rows[c] = reg_g[:, j] - reg_fdl[:, j]
+        rows[f"{c}_fabric"] = reg_g[:, j] - k * m_g[:, j]
+        rows[f"{c}_corr"] = reg_fdl[:, j]
+        rows[f"{c}_moment"] = k * (m_g[:, j] - m_fdl[:, j])
+    df = pd.DataFrame(rows)
+    if tau is not None:
+        tau = as_finite_real(tau, "tau")
+        for c, v in _expected(tau).items():
+            df[f"{c}_w_residual"] = df[f"{c}_w"] - v
+        df["tau"] = tau
+        df["a1_over_2tau"] = df["a1"] / (2.0 * tau) if tau != 0 else np.nan
+    return add_params(df, params)
+
+
+def force_length_covariance(forces, network, n_bins: int = 16, *,
+                            params: Mapping[str, Any] | None = None) -> pd.DataFrame:
+    r"""The covariance of contact force and branch length within each angle bin.
+
+    Parameters
+    ----------
+    forces : SampleResult or (n_contacts,) array of float
+        A result (its per-contact ``mean``) or one force network.
+    network : ContactNetwork
+        ``phi`` and ``length`` of the contacts.
+    n_bins : int
+        Angle bins (:func:`angle_labels`).
+    params : mapping, optional
+        Columns added to every row.
+
+    Returns
+    -------
+    DataFrame
+        One row per non-empty bin: ``label, phi`` (centre), ``n_contacts``, ``fbar`` (mean
+        force), ``lbar`` (mean branch length over ``<l>`` of all contacts), ``cov_fl`` (the
+        covariance of ``f`` and ``l / <l>`` over the bin's contacts), ``corr_fl`` (its
+        correlation coefficient, nan when f does not vary), ``f_dl`` (the bin's mean of
+        ``f (l/<l> - 1)`` = ``cov_fl + fbar (lbar - 1)``).
+
+    Notes
+    -----
+    Within a bin the covariance is linear in the forces, so that of the mean forces is the
+    ensemble mean of every sample's covariance (the correlation coefficient is not). The bin
+    means ``f_dl`` are what the plain Fourier coefficients miss against the identity
+    (:func:`stress_fourier_identity`): ``2 <f dl sin 2phi> = sum_b (n_b / N_c) f_dl_b sin 2phi_b``
+    up to the angle spread within the bins, split into the force-length covariance
+    (``cov_fl``) and the angle dependence of the mean branch length (``lbar - 1``).
+    """
+    p = _phi_array(network)
+    length = _branch_lengths(network, p.size)
+    F, one = _force_rows(forces, p.size)
+    if not one:
+        raise InvalidInputError(f"force_length_covariance takes one force network or a result; got "
+                                f"{F.shape[0]} networks")
+    f, x = F[0], length / length.mean()
+    lab = angle_labels(p, n_bins)
+    n = np.bincount(lab, minlength=n_bins).astype(float)
+    keep = n > 0
+
+    def bmean(v):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.bincount(lab, weights=v, minlength=n_bins) / n
+    fb, lb = bmean(f), bmean(x)
+    cov = bmean(f * x) - fb * lb
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.sqrt((bmean(f * f) - fb ** 2) * (bmean(x * x) - lb ** 2))
+    df = pd.DataFrame({"label": np.flatnonzero(keep), "phi": angle_bin_centres(n_bins)[keep],
+                       "n_contacts": n[keep].astype(int), "fbar": fb[keep], "lbar": lb[keep],
+                       "cov_fl": cov[keep], "corr_fl": corr[keep], "f_dl": bmean(f * (x - 1.0))[keep]})
+    return add_params(df, params)
 
 
 def fit_b2(result, phi, tau: float, *, method: str = "contacts", name: str = "fbar",

@@ -10,8 +10,9 @@ import pytest
 
 from analysis import (InvalidInputError, angle_bin_centres, angle_bin_edges, angle_labels, b2_sweep,
                       fabric_moments, fbar_binned, fbar_truncated, fit_b2, force_edges,
-                      fourier_basis, fourier_coefficients, fourier_names, limit_curve, p_f,
-                      p_phi_f, second_order_bound, tau_bound_given_b2)
+                      force_length_covariance, fourier_basis, fourier_coefficients, fourier_names,
+                      limit_curve, p_f, p_phi_f, second_order_bound, stress_fourier_identity,
+                      tau_bound_given_b2)
 from analysis.errors import FitError
 
 
@@ -367,6 +368,103 @@ def test_fabric_moments_uniform_angles():
     df = fabric_moments(net)
     for c in ("cos2", "sin2", "cos2_w", "sin2_w", "length_cv"):
         assert df[c].item() == pytest.approx(0.0, abs=1e-14)
+
+
+# ---------------------------------------------------------------------------
+# the stress identity of the length-weighted moments
+# ---------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def sampled_bidisperse():
+    """Force networks of F_tau of a bidisperse N = 64 packing (chain states, LP vertices)."""
+    from polytope.sampling import sample
+    from yielding import contact_network, force_space, generate_packing, yield_stress
+
+    net = contact_network(generate_packing(64, z=5.0, rng=1))
+    tau = 0.6 * float(yield_stress(net).tau_max)
+    P = force_space(net, tau)
+    res = sample(P, method="billiard", n_steps=300, chains=8, rng=4)
+    rng = np.random.default_rng(0)
+    vertices = [P.maximize(rng.normal(size=net.n_contacts)).x for _ in range(4)]
+    return net, tau, P, res, np.vstack([np.asarray(res.state.x), vertices])
+
+
+def test_check_length_weighted_moments_are_the_stress_on_every_sampled_network(sampled_bidisperse):
+    """A consistency check (it follows from the stress rows): a0_w, a1_w, b1_w = 1, 2 tau, 0 for
+    each network of F_tau, to its own residual of the equality constraints."""
+    net, tau, P, res, F = sampled_bidisperse
+    assert np.ptp(net.length) / np.mean(net.length) > 0.2          # bidisperse: lengths differ
+    df = stress_fourier_identity(F, net, tau=tau)
+    assert len(df) == F.shape[0] == 12
+    eq = np.array([P.residuals(x)[0] for x in F])
+    # a0_w = sigma_xx + sigma_yy, a1_w = 4 sigma_xy, b1_w = 2 (sigma_xx - sigma_yy)
+    for c in ("a0", "a1", "b1"):
+        assert np.all(np.abs(df[f"{c}_w_residual"]) <= 4 * eq + 1e-13), (c, df[f"{c}_w_residual"].max())
+    mean = stress_fourier_identity(res, net, tau=tau).iloc[0]
+    assert abs(mean["a1_w_residual"]) <= 4 * P.residuals(res.mean)[0] + 1e-13
+    # the plain moment is not the identity on this packing: force and length correlate
+    assert np.all(np.abs(df["a1_moment"] - 2 * tau) > 100 * (4 * eq + 1e-13))
+
+
+def test_plain_a1_is_the_weighted_moment_plus_fabric_minus_correlation(sampled_bidisperse):
+    """The decomposition a = a_w + a_fabric - a_corr is exact, and its a is fourier_coefficients'."""
+    net, tau, _, res, F = sampled_bidisperse
+    df = stress_fourier_identity(F, net, tau=tau)
+    for c in ("a0", "a1", "b1"):
+        np.testing.assert_allclose(df[c], df[f"{c}_w"] + df[f"{c}_fabric"] - df[f"{c}_corr"], atol=1e-13)
+    one = stress_fourier_identity(res, net, tau=tau).iloc[0]
+    plain = fourier_coefficients(res, net, kmax=2, tau=tau).iloc[0]
+    for c in ("a0", "a1", "b1"):
+        assert one[c] == pytest.approx(plain[c], abs=1e-13)
+    assert one["a1_over_2tau"] == pytest.approx(plain["a1"] / (2 * tau), rel=1e-12)
+
+
+def test_plain_a1_differs_from_2tau_when_force_and_length_correlate():
+    """Hand-worked: 12 uniform angles (an isotropic fabric to the 4th harmonic), branch lengths
+    l = 1 + e sin 2phi and forces f = c (1 + 2 t sin 2phi) normalised so that <f l>/<l> = 1:
+    c = 1/(1 + t e), the carried tau = c (t + e/2), the plain a_1 = 2 c t, so
+    a_1 / 2 tau = t / (t + e/2) (0.75 at t = 0.3, e = 0.2) while a1_w = 2 tau exactly."""
+    t, e = 0.3, 0.2
+    phi = np.arange(12) * np.pi / 12
+    s = np.sin(2 * phi)
+    net = SimpleNamespace(phi=phi, length=1.0 + e * s)
+    c = 1.0 / (1.0 + t * e)
+    f = c * (1.0 + 2.0 * t * s)
+    tau = c * (t + e / 2)
+    assert np.sum(f * net.length * s) / np.sum(net.length) == pytest.approx(tau, abs=1e-15)
+    r = stress_fourier_identity(f, net, tau=tau).iloc[0]
+    assert r["a1_w"] == pytest.approx(2 * tau, abs=1e-14) and r["a0_w"] == pytest.approx(1.0, abs=1e-14)
+    assert r["a1_over_2tau"] == pytest.approx(t / (t + e / 2), abs=1e-13)
+    assert r["a0"] == pytest.approx(c, abs=1e-13)                     # a_0 = 1 is not an identity either
+    assert r["a1_fabric"] == pytest.approx(0.0, abs=1e-13)            # uniform angles: all correlation
+    assert r["a1_corr"] == pytest.approx(2 * tau - 2 * c * t, abs=1e-13)
+    # without the correlation (equal lengths) the plain a_1 is 2 tau
+    eq = SimpleNamespace(phi=phi, length=np.ones(12))
+    assert stress_fourier_identity(f, eq, tau=float(np.mean(f * s))).iloc[0]["a1_over_2tau"] == pytest.approx(1.0)
+
+
+def test_force_length_covariance_by_angle_hand_worked():
+    """Two bins of two contacts each: the covariance of f and l/<l>, its correlation, f dl."""
+    phi = np.array([np.pi / 4 - 0.1, np.pi / 4 + 0.1, 3 * np.pi / 4 - 0.1, 3 * np.pi / 4 + 0.1])
+    length = np.array([1.0, 3.0, 2.0, 2.0])                  # <l> = 2
+    f = np.array([1.0, 2.0, 0.5, 0.7])
+    d = force_length_covariance(f, SimpleNamespace(phi=phi, length=length), 2).set_index("label")
+    major = d.loc[int(angle_labels(np.array([np.pi / 4]), 2)[0])]
+    # x = l/<l> = 0.5, 1.5: cov = <f x> - <f><x> = 1.75 - 1.5 = 0.25, corr = 1 (two points)
+    assert major["cov_fl"] == pytest.approx(0.25) and major["corr_fl"] == pytest.approx(1.0)
+    assert major["f_dl"] == pytest.approx(0.25) and major["lbar"] == pytest.approx(1.0)
+    minor = d.loc[int(angle_labels(np.array([3 * np.pi / 4]), 2)[0])]
+    assert minor["cov_fl"] == pytest.approx(0.0, abs=1e-15) and np.isnan(minor["corr_fl"])
+
+
+def test_stress_identity_bad_input():
+    net = SimpleNamespace(phi=np.zeros(3), length=np.ones(3))
+    with pytest.raises(InvalidInputError, match="forces must have shape"):
+        stress_fourier_identity(np.ones(4), net)
+    with pytest.raises(InvalidInputError, match="network.length"):
+        stress_fourier_identity(np.ones(3), SimpleNamespace(phi=np.zeros(3), length=np.array([1.0, 0.0, 1.0])))
+    with pytest.raises(InvalidInputError, match="one force network"):
+        force_length_covariance(np.ones((2, 3)), net)
 
 
 # ---------------------------------------------------------------------------
