@@ -2,8 +2,8 @@
 
 Each build writes ``claims.csv`` beside ``report.md``; this command reads two or more of them
 (e.g. ``--quick`` at N = 256 and the full build at N = 1024) and prints one row per claim with
-each build's verdict and K, and whether the verdict is the same in all of them
-(:func:`paper_figs.report.compare_claims`).
+each build's verdict and K, whether the verdict is the same in all of them, and, where it is
+not, each build's measured value (:func:`paper_figs.claims.compare_claims`).
 """
 
 from __future__ import annotations
@@ -29,7 +29,8 @@ def _read(path: Path):
 
 def main(argv=None) -> int:
     """Entry point; returns the exit status."""
-    from .report import compare_claims, markdown_table
+    from .claims import compare_claims
+    from .report import markdown_table
 
     ap = argparse.ArgumentParser(prog="python -m paper_figs claims", description=__doc__.splitlines()[0])
     ap.add_argument("builds", nargs="+", type=Path, help="build directories (or claims.csv files), two or more")

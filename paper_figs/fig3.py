@@ -107,11 +107,19 @@ def _no_errors_unless(df, ok: bool):
 def fourier_row(result, net, tau: float, params: dict):
     """The free Fourier fit (kmax = 2, per contact) in the paper's terms: one row with ``a0,
     a1_over_2tau`` (tau > 0), ``b1``, ``b2`` (paper sign: minus the cos 4phi coefficient),
-    ``a2``, each with ``_stderr`` (sandwich), and the pulls of ``a0 - 1, a1 - 2 tau, b1``."""
+    ``a2``, each with ``_stderr`` (sandwich), and the pulls of ``a0 - 1, a1 - 2 tau, b1``.
+
+    Beside them the stress identity (:func:`analysis.stress_fourier_identity`): the largest
+    ``|residual|`` of the length-weighted moments ``(a0_w, a1_w, b1_w) = (1, 2 tau, 0)``
+    (``identity_residual``, a check: rounding and the sampler's equality residual only), and the
+    two exact parts of each plain coefficient's deviation, ``<c>_fabric`` and ``<c>_corr`` (the
+    force-length correlation), ``a1 - 2 tau = a1_fabric - a1_corr``; for tau > 0 also
+    ``a1_fabric_over_2tau`` and ``a1_corr_over_2tau``."""
     import pandas as pd
-    from analysis.angular import fourier_coefficients
+    from analysis.angular import fourier_coefficients, stress_fourier_identity
 
     f = fourier_coefficients(result, net, kmax=2, tau=tau, method="contacts").iloc[0]
+    ident = stress_fourier_identity(result, net, tau=tau, kmax=2).iloc[0]
     row = dict(params)
     row.update(a0=f["a0"], a0_stderr=f["a0_stderr"],
                a1_over_2tau=f["a1"] / (2 * tau) if tau > 0 else float("nan"),
@@ -120,6 +128,11 @@ def fourier_row(result, net, tau: float, params: dict):
                b2=-f["b2"], b2_stderr=f["b2_stderr"], a2=f["a2"], a2_stderr=f["a2_stderr"],
                a0_pull=f["da0_pull"], a1_pull=f["da1_pull"], b1_pull=f["db1_pull"],
                n_contacts=int(f["n_contacts"]))
+    row["identity_residual"] = max(abs(float(ident[f"{c}_w_residual"])) for c in ("a0", "a1", "b1"))
+    for c in ("a0", "a1", "b1"):
+        row[f"{c}_fabric"], row[f"{c}_corr"] = float(ident[f"{c}_fabric"]), float(ident[f"{c}_corr"])
+    for part in ("fabric", "corr"):
+        row[f"a1_{part}_over_2tau"] = row[f"a1_{part}"] / (2 * tau) if tau > 0 else float("nan")
     return pd.DataFrame([row])
 
 
@@ -204,9 +217,11 @@ def compute(config, settings, data) -> FigureResult:
              "its Birge-scaled error as sampling error).",
              "ef_fourier: the free fit a_0 + a_1 sin 2phi + b_1 cos 2phi + a_2 sin 4phi - b_2 cos 4phi "
              "over the contacts' own angles (b2 in the paper's sign); errors are sandwich errors "
-             "holding the contact-to-contact scatter, conservative for a_0, a_1, b_1 (the stress "
-             "constraints tie them to 1, 2 tau, 0 up to the fabric's anisotropy). Panels (e, f) draw "
-             "the build's own packing.",
+             "holding the contact-to-contact scatter. The stress constraints fix the length-weighted "
+             "moments (a_0, a_1, b_1) of f l/<l> to (1, 2 tau, 0) exactly (identity_residual: a check); "
+             "the plain coefficients differ from them by a fabric part and a force-length correlation "
+             "part, exactly: a_1 - 2 tau = a1_fabric - a1_corr (analysis.stress_fourier_identity). "
+             "Panels (e, f) draw the build's own packing.",
              "An ensemble that did not converge has infinite errors in these tables (converged = NO) "
              "and is drawn hollow without error bars; a mean over packings with one of them has no "
              "error bar either.",
