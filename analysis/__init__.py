@@ -45,8 +45,7 @@ from .tau_sweep import size_and_fit, sweep_tables, z_eff_table
 from .force_space_size import approach_exponent, default_taus, size_from_l2, size_row, size_sweep
 from .friction import fbar_table, friction_observables, friction_summary, p_fn_table
 from .tails import (TailDesign, design_tail, ensemble_tail, fit_tail, local_exponent, lp_candidates, overlap_check,
-                    proxy_order,
-                    pps_probabilities, proxy_log_size, tail_depth)
+                    pps_probabilities, proxy_log_size, proxy_order, tail_depth)
 
 __all__ = [
     "SecondOrderBound", "angle_bin_centres", "angle_bin_edges", "angle_bin_offset", "angle_labels", "b2_sweep",

@@ -6,8 +6,9 @@ contact forces is their average, ``P(f) = (1/n) sum_j p_j(f)``; this module
 chooses which contacts to measure and how deep (:func:`design_tail`),
 combines them into an unbiased estimate of ``P(f)`` with its covariance
 (:func:`ensemble_tail`), checks it against a direct histogram of all
-contacts (:func:`overlap_check`), and fits ``ln P = k - c f^a`` over the tail
-(:func:`fit_tail`).
+contacts (:func:`overlap_check`), fits ``ln P = k - c f^a`` and ``ln P = k - c (f -
+f_0)^2`` over the tail (:func:`fit_tail`), and gives the local exponent
+``a(f) = d ln(-ln P) / d ln f`` with its errors (:func:`local_exponent`).
 
 Notes
 -----
@@ -46,6 +47,19 @@ between-contact error whatever the proxy's quality, which affects only its
 size.  Each distinct contact is measured once (a contact drawn twice is
 reused); its stitching covariance enters by the delta method on top of the
 spread, which already holds part of it (conservative).
+
+*The LP maximum of each contact.*  A contact's force is bounded on the
+force space by its LP maximum ``f_max_j = max x_j`` over F_tau, and the
+Gaussian extrapolation knows nothing of it: deep in the tail it gives
+weight to contacts that cannot reach that far and misranks those that
+reach farthest.  With the maxima (``f_max=``), the proxy is zero at ``f >=
+f_max_j`` (the levels' depths follow the truncated average), and a share
+``rho`` of each level goes uniformly to the contacts whose maximum lies in
+the level's deeper half.  At N <= 256 every contact's maximum is solved;
+at larger N those of the contacts the Gaussian proxy ranks highest plus a
+uniform random share of the rest (:func:`lp_candidates`), the others
+stay untruncated with no reach share.  The estimator stays unbiased
+either way (every ``pi > 0``): the maxima only move draws to where P is.
 
 *How deep each contact goes.*  A contact drawn at level l goes to ``b_{l+1}``
 (``t_stop``) or until its density falls below ``eta min_{k <= l} n
@@ -89,56 +103,88 @@ import pandas as pd
 from ._common import add_params
 from .errors import FitError, InvalidInputError
 
-__all__ = ["check_levels", "tail_depth", "proxy_log_size", "pps_probabilities", "design_tail", "TailDesign", "ensemble_tail",
-           "overlap_check", "fit_tail"]
+__all__ = ["check_levels", "tail_depth", "proxy_log_size", "pps_probabilities", "design_tail", "TailDesign",
+           "lp_candidates", "proxy_order", "ensemble_tail", "overlap_check", "fit_tail", "local_exponent"]
 
 
-def tail_depth(mean, sd, floor: float) -> float:
-    r"""The force ``f*`` where the Gaussian extrapolation of the contacts' average reaches ``floor``.
+def tail_depth(mean, sd, floor: float, f_max=None) -> float:
+    r"""The force ``f*`` where the (truncated) Gaussian extrapolation of the contacts' average reaches ``floor``.
 
     Parameters
     ----------
     mean, sd : (n,) float
         Per-contact mean and standard deviation of the force (direct sample).
     floor : float in (0, 1)
+    f_max : (n,) float, optional
+        Each contact's largest force on the force space (its LP maximum; inf
+        where not known): its proxy is zero beyond (:func:`proxy_log_size`).
 
     Returns
     -------
     float
-        Root of ``(1/n) sum_j N(f; m_j, s_j) = floor`` above ``max m_j``.
+        Root of ``(1/n) sum_j w_j(f) = floor`` above ``max m_j``; with
+        ``f_max`` the average can jump below the floor where a contact's
+        reach ends, and the root is that jump.
 
     Examples
     --------
     >>> round(tail_depth([1.0], [1.0], 0.05 / np.sqrt(2 * np.pi)), 4)
     3.4477
+    >>> round(tail_depth([1.0], [1.0], 0.05 / np.sqrt(2 * np.pi), f_max=[3.0]), 4)
+    3.0
     """
     from scipy.optimize import brentq
 
     m, s = _moments(mean, sd)
+    fm = _reach(f_max, m.size)
     lf = np.log(floor)
 
     def g(f):
-        lw = proxy_log_size(m, s, f)
+        lw = proxy_log_size(m, s, f, fm)
         top = lw.max()
+        if not np.isfinite(top):
+            return -1e6                    # beyond every contact's reach: far below any floor
         return top + np.log(np.mean(np.exp(lw - top))) - lf
 
     lo = float(m.max())
     hi = lo + 1.0
     while g(hi) > 0:
         hi = lo + 2.0 * (hi - lo)
-    return float(brentq(g, lo, hi)) if g(lo) > 0 else lo
+    return float(brentq(g, lo, hi, xtol=1e-10)) if g(lo) > 0 else lo
 
 
-def proxy_log_size(mean, sd, f: float) -> np.ndarray:
-    r"""``ln N(f; m_j, s_j)``: the Gaussian extrapolation of each contact's density at f.
+def proxy_log_size(mean, sd, f: float, f_max=None) -> np.ndarray:
+    r"""``ln N(f; m_j, s_j)``: the Gaussian extrapolation of each contact's density at f, -inf beyond its reach.
+
+    Parameters
+    ----------
+    mean, sd : (n,) float
+    f : float
+    f_max : (n,) float, optional
+        The contacts' LP maxima: a contact's force never exceeds it, so its
+        density is zero at ``f >= f_max`` (inf: not known, no truncation).
 
     Examples
     --------
     >>> proxy_log_size([0.0], [1.0], 0.0).round(4).tolist()
     [-0.9189]
+    >>> proxy_log_size([0.0, 0.0], [1.0, 1.0], 2.0, f_max=[1.5, np.inf]).round(4).tolist()
+    [-inf, -2.9189]
     """
     m, s = _moments(mean, sd)
-    return -0.5 * ((f - m) / s) ** 2 - np.log(s * np.sqrt(2 * np.pi))
+    lw = -0.5 * ((f - m) / s) ** 2 - np.log(s * np.sqrt(2 * np.pi))
+    return lw if f_max is None else np.where(f < _reach(f_max, m.size), lw, -np.inf)
+
+
+def _reach(f_max, n: int) -> np.ndarray:
+    """The LP maxima as a (n,) float array (inf: not known), checked."""
+    if f_max is None:
+        return np.full(n, np.inf)
+    fm = np.asarray(f_max, dtype=np.float64)
+    if fm.shape != (n,) or np.any(np.isnan(fm)) or np.any(fm <= 0):
+        raise InvalidInputError(f"f_max must be ({n},), > 0 and not nan (inf where not known); got shape "
+                                f"{fm.shape}" + (f", smallest {np.nanmin(fm):.3g}" if fm.size else ""))
+    return fm
 
 
 def _moments(mean, sd):
@@ -185,12 +231,13 @@ class TailDesign(dict):
     drawn contacts), ``deepest`` (per distinct contact: the deepest level it was drawn in), ``t_stop`` (per
     distinct contact: ``b_{l+1}`` of that level, inf for the last), ``floor`` (per distinct contact: the
     density below which its terms are negligible, ``eta min_l n pi_mix^l P_l`` over its levels), ``pi_mix``
-    ((n,) the pooled draws' probabilities of all levels).
+    ((n,) the pooled draws' probabilities of all levels), ``f_max`` ((n,) the LP maxima the design used,
+    inf where not known).
     """
 
 
 def design_tail(mean, sd, *, floor: float, levels=((1e-8, 16), (None, 6)), p_start: float = 1e-2,
-                defensive: float = 0.2, eta: float = 0.01, rng=None) -> TailDesign:
+                defensive: float = 0.2, eta: float = 0.01, rng=None, f_max=None, reach: float = 0.2) -> TailDesign:
     r"""Which contacts to measure, and how deep: probability-proportional-to-size draws by depth level.
 
     Parameters
@@ -212,6 +259,15 @@ def design_tail(mean, sd, *, floor: float, levels=((1e-8, 16), (None, 6)), p_sta
     eta : float in (0, 1)
         A contact's term below ``eta`` times P is negligible.
     rng : None, int, SeedSequence or Generator
+    f_max : (n,) float, optional
+        Each contact's LP maximum force on the force space (inf where not
+        solved, e.g. :func:`lp_candidates` at large N): the proxy is zero
+        beyond it, and the contacts that reach into a level get a share.
+    reach : float in [0, 1 - defensive)
+        Share of each level's probabilities spread uniformly over the
+        contacts whose LP maximum lies beyond the middle of the level's range
+        of depths (if none, beyond its start; with no such contact, or no
+        ``f_max``, the share goes to the proxy).
 
     Returns
     -------
@@ -220,7 +276,20 @@ def design_tail(mean, sd, *, floor: float, levels=((1e-8, 16), (None, 6)), p_sta
     Raises
     ------
     InvalidInputError
-        Bad moments, levels or settings.
+        Bad moments, levels, LP maxima or settings.
+
+    Notes
+    -----
+    Level l's probabilities are ``pi^l = (1 - epsilon - rho) w / sum w +
+    rho 1[j in R_l] / |R_l| + epsilon / n``, ``w`` the largest share of the
+    truncated Gaussian proxy over the level's depths, ``R_l`` the contacts
+    that can reach the level's deeper half.  A contact's force cannot exceed
+    its LP maximum, so its proxy is zero there; the proxy's depths (and so
+    the levels' ranges) follow the truncated average.  The Hansen-Hurwitz
+    estimator of :func:`ensemble_tail` is unbiased for any ``pi > 0``; the
+    reach share only lowers its variance where the Gaussian proxy misranks
+    the contacts that carry the deepest decades (a contact whose density
+    falls slower than a Gaussian and reaches far).
 
     Examples
     --------
@@ -228,18 +297,26 @@ def design_tail(mean, sd, *, floor: float, levels=((1e-8, 16), (None, 6)), p_sta
     ...                 levels=((1e-4, 3), (None, 2)), rng=0)
     >>> len(d["draws"][0]), len(d["draws"][1]), bool(np.all(np.diff(d["bounds"]) > 0))
     (3, 2, True)
+
+    A contact that cannot reach the deep level gets only the defensive share there:
+
+    >>> d = design_tail([1.0, 1.0], [0.5, 0.5], floor=1e-12, levels=((1e-4, 2), (None, 2)),
+    ...                 f_max=[2.5, 9.0], rng=0)
+    >>> d["pi"][1].round(3).tolist()
+    [0.1, 0.9]
     """
     m, s = _moments(mean, sd)
     n = m.size
-    lv = check_levels(levels, floor, p_start=p_start, defensive=defensive, eta=eta)
+    fm = _reach(f_max, n)
+    lv = check_levels(levels, floor, p_start=p_start, defensive=defensive, eta=eta, reach=reach)
     p_lev = np.array([floor if p is None else p for p, _ in lv])
-    cuts = np.array([tail_depth(m, s, p) for p in p_lev])
+    cuts = np.array([tail_depth(m, s, p, fm) for p in p_lev])
     if np.any(np.diff(cuts) <= 0):
         raise InvalidInputError(f"the levels' depths must increase; got {cuts.round(3).tolist()} for P levels "
                                 f"{p_lev.tolist()}")
-    starts = np.r_[tail_depth(m, s, p_start), cuts[:-1]]
+    starts = np.r_[tail_depth(m, s, p_start, fm), cuts[:-1]]
     depth = np.column_stack([starts, cuts])
-    pi = np.array([pps_probabilities(_level_log_size(m, s, a, b), defensive) for a, b in depth])
+    pi = np.array([_level_probabilities(m, s, fm, a, b, defensive, reach) for a, b in depth])
     g = np.random.default_rng(rng)
     ms = np.array([k for _, k in lv], dtype=np.int64)
     draws = [np.sort(g.choice(n, size=int(k), replace=True, p=p)) for k, p in zip(ms, pi)]
@@ -250,11 +327,76 @@ def design_tail(mean, sd, *, floor: float, levels=((1e-8, 16), (None, 6)), p_sta
     fl = np.array([min(eta * n * mix[k, j] * p_lev[k] for k in range(l + 1)) for j, l in zip(contacts, deepest)])
     return TailDesign(n=n, bounds=bounds, depth=depth, p_levels=p_lev, m=ms, pi=pi, draws=draws,
                       contacts=contacts, deepest=deepest, t_stop=bounds[deepest + 1], floor=np.minimum(fl, 1e-2),
-                      pi_mix=mix[0])
+                      pi_mix=mix[0], f_max=fm)
+
+
+def _level_probabilities(m, s, fm, a, b, defensive: float, reach: float) -> np.ndarray:
+    """One level's draw probabilities: proxy share, reach share and the defensive uniform share."""
+    n = m.size
+    lw = _level_log_size(m, s, a, b, fm)
+    known = np.isfinite(fm)
+    R = known & (fm > 0.5 * (a + b))
+    R = R if R.any() else known & (fm > a)
+    w = np.exp(lw - lw.max()) if np.isfinite(lw).any() else np.ones(n)
+    share = w / w.sum()
+    rho = reach if R.any() else 0.0
+    r = R / max(R.sum(), 1)
+    return (1.0 - defensive - rho) * share + rho * r + defensive / n
+
+
+def lp_candidates(mean, sd, *, floor: float, k_top: int, k_random: int, p_start: float = 1e-2,
+                  rng=None) -> np.ndarray:
+    r"""The contacts whose LP maximum a design of a large packing solves: the proxy's top ranks and a random share.
+
+    Parameters
+    ----------
+    mean, sd : (n,) float
+        Direct-sample moments of the candidates (as :func:`design_tail`).
+    floor : float in (0, 1)
+    k_top : int >= 0
+        The contacts of the largest Gaussian-proxy share of P anywhere
+        between the depths of ``p_start`` and of ``floor``.
+    k_random : int >= 0
+        And this many drawn uniformly without replacement from the rest, so
+        that a contact the proxy misranks can still be found.
+    p_start : float
+    rng : None, int, SeedSequence or Generator
+
+    Returns
+    -------
+    (k,) int
+        Sorted positions among the candidates, ``k = min(n, k_top + k_random)``.
+
+    Examples
+    --------
+    >>> lp_candidates([1.0, 1.0, 1.0, 1.0], [0.3, 0.9, 0.4, 0.5], floor=1e-10, k_top=1, k_random=0).tolist()
+    [1]
+    """
+    if int(k_top) < 0 or int(k_random) < 0:
+        raise InvalidInputError(f"k_top and k_random must be >= 0; got {k_top!r}, {k_random!r}")
+    order = proxy_order(mean, sd, floor=floor, p_start=p_start)
+    top = order[:int(k_top)]
+    rest = np.setdiff1d(np.arange(order.size), top)
+    extra = np.random.default_rng(rng).choice(rest, size=min(int(k_random), rest.size), replace=False)
+    return np.sort(np.r_[top, extra]).astype(np.int64)
+
+
+def proxy_order(mean, sd, *, floor: float, p_start: float = 1e-2) -> np.ndarray:
+    r"""The contacts by the Gaussian proxy's largest share of P anywhere between the depths of ``p_start``
+    and ``floor`` (17 depths), largest first.
+
+    Examples
+    --------
+    >>> proxy_order([1.0, 1.0, 1.0], [0.3, 0.9, 0.5], floor=1e-10).tolist()
+    [1, 2, 0]
+    """
+    m, s = _moments(mean, sd)
+    size = _level_log_size(m, s, tail_depth(m, s, p_start), tail_depth(m, s, floor), None, k=17)
+    return np.argsort(-size, kind="stable")
 
 
 def check_levels(levels, floor: float, *, p_start: float = 1e-2, defensive: float = 0.2,
-                 eta: float = 0.01) -> list:
+                 eta: float = 0.01, reach: float = 0.0) -> list:
     """The depth levels of :func:`design_tail`, checked: ``[(P_level or None, m), ...]``.
 
     Raises
@@ -262,7 +404,8 @@ def check_levels(levels, floor: float, *, p_start: float = 1e-2, defensive: floa
     InvalidInputError
         Levels that are not pairs, a None that is not last (or no None), P
         levels that do not decrease from ``p_start`` to ``floor``, a level
-        with fewer than 2 draws, or ``defensive`` / ``eta`` out of range.
+        with fewer than 2 draws, or ``defensive`` / ``eta`` / ``reach`` out of
+        range.
 
     Examples
     --------
@@ -282,12 +425,18 @@ def check_levels(levels, floor: float, *, p_start: float = 1e-2, defensive: floa
         raise InvalidInputError(f"levels: every level needs m >= 2 draws (their spread is the error); got {lv}")
     if not (0.0 < defensive <= 1.0 and 0.0 < eta < 1.0):
         raise InvalidInputError(f"defensive must be in (0, 1] and eta in (0, 1); got {defensive!r}, {eta!r}")
+    if not 0.0 <= reach < 1.0 - defensive:
+        raise InvalidInputError(f"reach must be in [0, 1 - defensive) = [0, {1.0 - defensive:g}); got {reach!r}")
     return lv
 
 
-def _level_log_size(m, s, a, b, k: int = 9) -> np.ndarray:
-    """ln of each contact's largest proxy share of the average over the depths [a, b] (k points)."""
-    L = np.array([proxy_log_size(m, s, f) for f in np.linspace(a, b, k)])      # (k, n)
+def _level_log_size(m, s, a, b, fm, k: int = 9) -> np.ndarray:
+    """ln of each contact's largest proxy share of the average over the depths [a, b] (k points); -inf for a
+    contact whose proxy is zero at every one of them."""
+    L = np.array([proxy_log_size(m, s, f, fm) for f in np.linspace(a, b, k)])      # (k, n)
+    L = L[np.isfinite(L).any(axis=1)]
+    if L.size == 0:
+        return np.full(m.size, -np.inf)
     top = L.max(axis=1, keepdims=True)
     share = L - top - np.log(np.exp(L - top).sum(axis=1, keepdims=True))
     return share.max(axis=0)
@@ -474,9 +623,13 @@ def overlap_check(table: pd.DataFrame, *, census_rel: float = 0.3, min_rel: floa
                 mean_z=float(np.mean(z[ok])), f_min=float(f.min()), f_max=float(f.max()))
 
 
+#: the functional forms of :func:`fit_tail`
+TAIL_FORMS = ("stretched", "shifted_gaussian")
+
+
 def fit_tail(f, lnP, cov, *, f_fit: float = 2.0, floor: float = 0.0, a0: float = 2.0, p_max: float = np.inf,
-             params: Mapping[str, Any] | None = None) -> pd.DataFrame:
-    r"""Fit ``ln P = k - c f^a`` over the tail by generalised least squares.
+             form: str = "stretched", params: Mapping[str, Any] | None = None) -> pd.DataFrame:
+    r"""Fit ``ln P = k - c f^a`` (or ``ln P = k - c (f - f_0)^2``) over the tail by generalised least squares.
 
     Parameters
     ----------
@@ -487,17 +640,24 @@ def fit_tail(f, lnP, cov, *, f_fit: float = 2.0, floor: float = 0.0, a0: float =
         The tail: bins with ``f >= f_fit`` (and ``lnP >= ln floor``).
     floor : float
     a0 : float
-        Start of the exponent.
+        Start of the exponent (stretched form).
     p_max : float
         And only bins with ``P <= p_max`` (e.g. the deep tail beyond a direct
         histogram, whose small errors would otherwise dominate the fit).
+    form : {"stretched", "shifted_gaussian"}
+        ``k - c f^a`` (three parameters, nonlinear) or ``k - c (f - f_0)^2``
+        (three parameters, a quadratic in f: linear GLS, then the delta
+        method for ``c, f_0, k``).
     params : mapping, optional
 
     Returns
     -------
     DataFrame
-        One row: ``a, a_stderr, a_stderr_scaled, c, c_stderr, k, k_stderr, chi2, dof,
-        f_min, f_max, lnP_min, n_points``.
+        One row: ``form, a, a_stderr, a_stderr_scaled, c, c_stderr, k, k_stderr, f0, f0_stderr, chi2, dof,
+        f_min, f_max, lnP_min, n_points``; the stretched form has ``f0 = 0`` (stderr nan), the shifted
+        Gaussian ``a = 2`` (stderr nan).  Errors from the inverse GLS normal matrix; ``a_stderr_scaled`` and
+        ``f0_stderr`` also come scaled by ``sqrt(max(1, chi2/dof))`` (``*_scaled``), a chi2/dof far above
+        1 says the form does not describe the range.
 
     Raises
     ------
@@ -511,9 +671,23 @@ def fit_tail(f, lnP, cov, *, f_fit: float = 2.0, floor: float = 0.0, a0: float =
     >>> r = fit_tail(f, 1.0 - 0.5 * f ** 2.0, np.full(25, 0.1))
     >>> round(float(r["a"].iloc[0]), 6), round(float(r["c"].iloc[0]), 6)
     (2.0, 0.5)
+    >>> r = fit_tail(f, 1.0 - 0.5 * (f - 1.5) ** 2, np.full(25, 0.1), form="shifted_gaussian")
+    >>> round(float(r["f0"].iloc[0]), 6), round(float(r["c"].iloc[0]), 6), round(float(r["k"].iloc[0]), 6)
+    (1.5, 0.5, 1.0)
     """
-    from scipy.optimize import least_squares
+    if form not in TAIL_FORMS:
+        raise InvalidInputError(f"form must be one of {TAIL_FORMS}; got {form!r}")
+    fs, ys, L = _tail_rows(f, lnP, cov, f_fit, floor, p_max)
+    fit = _fit_stretched(fs, ys, L, a0) if form == "stretched" else _fit_shifted(fs, ys, L)
+    dof = fs.size - 3
+    scale = np.sqrt(max(1.0, fit["chi2"] / dof)) if dof > 0 else np.nan
+    row = dict(form=form, **fit, dof=dof, f_min=fs.min(), f_max=fs.max(), lnP_min=ys.min(), n_points=int(fs.size))
+    row.update(a_stderr_scaled=row["a_stderr"] * scale, f0_stderr_scaled=row["f0_stderr"] * scale)
+    return add_params(pd.DataFrame([row]), params)
 
+
+def _tail_rows(f, lnP, cov, f_fit, floor, p_max):
+    """The bins of the fit range and the Cholesky factor of their covariance of ln P."""
     f = np.asarray(f, dtype=np.float64)
     y = np.asarray(lnP, dtype=np.float64)
     C = np.asarray(cov, dtype=np.float64)
@@ -522,11 +696,19 @@ def fit_tail(f, lnP, cov, *, f_fit: float = 2.0, floor: float = 0.0, a0: float =
                          & (y <= np.log(p_max)) & np.isfinite(np.diag(C)))
     if sel.size < 4:
         raise FitError(f"fit_tail: {sel.size} bins with f >= {f_fit:g} and P <= {p_max:g} (need >= 4)")
-    fs, ys, Cs = f[sel], y[sel], C[np.ix_(sel, sel)]
+    return f[sel], y[sel], _cholesky(C[np.ix_(sel, sel)], "fit_tail")
+
+
+def _cholesky(C, who: str):
     try:
-        L = np.linalg.cholesky(Cs + 1e-12 * np.diag(np.diag(Cs)))
+        return np.linalg.cholesky(C + 1e-12 * np.diag(np.diag(C)))
     except np.linalg.LinAlgError as e:
-        raise FitError("fit_tail: the covariance of ln P is not positive definite") from e
+        raise FitError(f"{who}: the covariance of ln P is not positive definite") from e
+
+
+def _fit_stretched(fs, ys, L, a0) -> dict:
+    """``k - c f^a`` by Levenberg-Marquardt on the whitened residuals."""
+    from scipy.optimize import least_squares
 
     def resid(p):
         k, lc, a = p
@@ -540,11 +722,107 @@ def fit_tail(f, lnP, cov, *, f_fit: float = 2.0, floor: float = 0.0, a0: float =
     c = np.exp(lc)
     Jm = np.column_stack([np.ones_like(fs), -fs ** a, -c * fs ** a * np.log(fs)])   # d model / d (k, c, a)
     Jw = np.linalg.solve(L, Jm)
-    cov_p = np.linalg.inv(Jw.T @ Jw)
-    chi2 = float(sol.fun @ sol.fun)
-    dof = sel.size - 3
-    se = np.sqrt(np.diag(cov_p))
-    scale = np.sqrt(max(1.0, chi2 / dof)) if dof > 0 else np.nan
-    row = dict(a=a, a_stderr=se[2], a_stderr_scaled=se[2] * scale, c=c, c_stderr=se[1], k=k, k_stderr=se[0],
-               chi2=chi2, dof=dof, f_min=fs.min(), f_max=fs.max(), lnP_min=ys.min(), n_points=int(sel.size))
-    return add_params(pd.DataFrame([row]), params)
+    se = np.sqrt(np.diag(np.linalg.inv(Jw.T @ Jw)))
+    return dict(a=a, a_stderr=se[2], c=c, c_stderr=se[1], k=k, k_stderr=se[0], f0=0.0, f0_stderr=np.nan,
+                chi2=float(sol.fun @ sol.fun))
+
+
+def _fit_shifted(fs, ys, L) -> dict:
+    """``k - c (f - f_0)^2 = A + B f + C f^2`` by linear GLS; ``c = -C``, ``f_0 = -B / 2C``, ``k = A - B^2 / 4C``."""
+    beta, V, chi2 = _gls(np.column_stack([np.ones_like(fs), fs, fs ** 2]), ys, L)
+    A, B, Cq = beta
+    c, f0, k = -Cq, -B / (2 * Cq), A - B ** 2 / (4 * Cq)
+    J = np.array([[0.0, 0.0, -1.0],                                    # d (c, f0, k) / d (A, B, C)
+                  [0.0, -1.0 / (2 * Cq), B / (2 * Cq ** 2)],
+                  [1.0, -B / (2 * Cq), B ** 2 / (4 * Cq ** 2)]])
+    se = np.sqrt(np.diag(J @ V @ J.T))
+    return dict(a=2.0, a_stderr=np.nan, c=c, c_stderr=se[0], k=k, k_stderr=se[2], f0=f0, f0_stderr=se[1],
+                chi2=chi2)
+
+
+def _gls(X, y, L):
+    """Generalised least squares with ``cov = L L^T``: coefficients, their covariance, chi2."""
+    Xw, yw = np.linalg.solve(L, X), np.linalg.solve(L, y)
+    V = np.linalg.inv(Xw.T @ Xw)
+    beta = V @ Xw.T @ yw
+    r = yw - Xw @ beta
+    return beta, V, float(r @ r)
+
+
+def local_exponent(f, lnP, cov, *, window: int = 7, f_from: float = 2.0, floor: float = 0.0,
+                   params: Mapping[str, Any] | None = None) -> pd.DataFrame:
+    r"""The local exponent ``a(f) = d ln(-ln P) / d ln f`` and slope ``c_2(f) = -d ln P / d f^2``, with errors.
+
+    Parameters
+    ----------
+    f, lnP : (m,) float
+        Bin centres and ``ln P`` (e.g. the table of :func:`ensemble_tail`).
+    cov : (m, m) or (m,) float
+        Covariance of ``lnP`` (a vector: standard errors, independent bins).
+    window : int >= 3
+        Consecutive kept bins of each local straight-line fit (sliding by one bin).
+    f_from : float
+        Only bins with ``f >= f_from``, ``P < 1`` and ``P >= floor``.
+    floor : float
+    params : mapping, optional
+
+    Returns
+    -------
+    DataFrame
+        One row per window: ``f`` (geometric mean of its bins' f), ``f_lo, f_hi``, ``lnP`` (mean over the
+        window), ``log10P``, ``a, a_stderr, a_chi2`` (GLS slope of ``ln(-ln P)`` on ``ln f``), ``c2, c2_stderr,
+        c2_chi2`` (minus the GLS slope of ``ln P`` on ``f^2``), ``dof`` (window - 2), ``n_points``.
+
+    Raises
+    ------
+    InvalidInputError
+        ``window`` below 3 or bad shapes.
+    FitError
+        Fewer bins than one window in the range, or a covariance that is not positive definite.
+
+    Notes
+    -----
+    The errors propagate the full covariance ``C`` of ``ln P`` over each window:
+    ``y = ln(-ln P)`` has ``dy = d ln P / ln P``, so ``cov(y) = D C D`` with ``D =
+    diag(1 / ln P)``; each slope's variance is the GLS one, ``(X^T cov^-1 X)^-1``.  Neighbouring
+    windows share bins, so their slopes are correlated.  For ``ln P = k - c f^a`` exactly,
+    ``a(f) = a (1 - k / ln P)``: the local exponent tends to ``a`` as ``ln P -> -inf`` and is
+    biased by the normalisation ``k`` at moderate depths (read it against ``-log10 P``); ``c_2`` is
+    constant for a Gaussian tail of any shift only far beyond the shift (``c_2(f) = c (1 - f_0 / f)``
+    for ``k - c (f - f_0)^2``), and grows like ``f^(a - 2)`` for ``a > 2``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> f = np.linspace(2, 8, 30)
+    >>> t = local_exponent(f, -0.4 * f ** 2.5, np.full(30, 0.05), window=5)
+    >>> bool(np.allclose(t["a"], 2.5)), bool(np.all(np.diff(t["c2"]) > 0))
+    (True, True)
+    """
+    window = int(window)
+    if window < 3:
+        raise InvalidInputError(f"window must be >= 3 bins; got {window}")
+    f = np.asarray(f, dtype=np.float64)
+    y = np.asarray(lnP, dtype=np.float64)
+    C = np.asarray(cov, dtype=np.float64)
+    C = np.diag(C ** 2) if C.ndim == 1 else C
+    if f.ndim != 1 or y.shape != f.shape or C.shape != (f.size, f.size):
+        raise InvalidInputError(f"f, lnP must be (m,) and cov (m, m) or (m,); got {f.shape}, {y.shape}, {C.shape}")
+    lf = np.log(floor) if floor > 0 else -np.inf
+    sel = np.flatnonzero((f >= f_from) & np.isfinite(y) & (y < 0) & (y >= lf) & np.isfinite(np.diag(C)))
+    if sel.size < window:
+        raise FitError(f"local_exponent: {sel.size} bins with f >= {f_from:g} (need one window of {window})")
+    rows = [_local_row(f[w], y[w], C[np.ix_(w, w)]) for w in (sel[i:i + window] for i in range(sel.size - window + 1))]
+    return add_params(pd.DataFrame(rows), params)
+
+
+def _local_row(f, y, C) -> dict:
+    """The two local slopes over one window of bins."""
+    X1 = np.column_stack([np.ones_like(f), np.log(f)])
+    D = np.diag(1.0 / y)
+    b1, V1, chi1 = _gls(X1, np.log(-y), _cholesky(D @ C @ D, "local_exponent"))
+    b2, V2, chi2 = _gls(np.column_stack([np.ones_like(f), f ** 2]), y, _cholesky(C, "local_exponent"))
+    return dict(f=float(np.exp(np.mean(np.log(f)))), f_lo=float(f.min()), f_hi=float(f.max()),
+                lnP=float(y.mean()), log10P=float(y.mean() / np.log(10)), a=b1[1], a_stderr=np.sqrt(V1[1, 1]),
+                a_chi2=chi1, c2=-b2[1], c2_stderr=np.sqrt(V2[1, 1]), c2_chi2=chi2, dof=f.size - 2,
+                n_points=int(f.size))

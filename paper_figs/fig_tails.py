@@ -8,11 +8,18 @@ ends near f = 3-5; windows on single contact forces
 (:func:`polytope.sampling.windowed.windowed_marginal`) go down to the floor.
 
 (a) ``P(f)`` at ``tau = 0`` for each N of the settings, windowed (points with
-    errors) over the direct histogram of all contacts (grey), with the fit of
-    ``ln P = k - c f^a`` (lines) over ``f >= 2``;
+    errors) over the direct histogram of all contacts (grey), with the fits of
+    ``ln P = k - c f^a`` (solid) and ``ln P = k - c (f - f_0)^2`` (dotted) over
+    ``f >= 2``;
 (b) under shear (``tau = tau_m / 2``) ``P_phi(f)`` of the contacts within
     ``pi/16`` of the major axis ``phi = pi/4`` (the compressive principal
-    direction of ``sigma_xy > 0``) and of the minor axis ``3 pi/4``.
+    direction of ``sigma_xy > 0``) and of the minor axis ``3 pi/4``, in units
+    of each axis's mean force ``fbar(phi)``;
+(c-e) the local exponent ``a(f) = d ln(-ln P) / d ln f`` at ``tau = 0``
+    against f, against the depth ``log10 P`` and against ``f / f_max(N)``,
+    ``f_max(N)`` the largest LP maximum of a contact force on the force
+    space (the finite-N cutoff: no contact force exceeds it);
+(f) the local exponent on the two axes against ``f / fbar(phi)``.
 
 A case (N, tau, axis) runs as ``parts`` tasks (``TailTask``).  Every part
 samples F_tau twice with fixed seeds, so all parts see the same samples: the
@@ -40,7 +47,7 @@ from .run.plan import PackingBoundTask, PackingTask
 
 NAME = "tails"
 TITLE = "Tail of the force distribution P(f) by windowed sampling"
-FIGSIZE = (11, 4.4)
+FIGSIZE = (14, 8.6)
 
 #: half-width of the angle bins of the major and minor axes (part of what the axes are: a task's
 #: key does not carry it)
@@ -50,8 +57,8 @@ AXES = {"all": None, "major": math.pi / 4, "minor": 3 * math.pi / 4}
 
 @dataclass(frozen=True)
 class Settings(FigureSettings):
-    """What the tail figure computes: "paper" (N = 256 and 1024 to 1e-30), "quick" (N = 256 to
-    1e-10), "tiny" (N = 64 to 1e-5, few windows).
+    """What the tail figure computes: "paper" (N = 256 and 1024 to 1e-30, N = 4096 to 1e-14), "quick"
+    (N = 256 to 1e-10), "tiny" (N = 64 to 1e-5, few windows).
 
     Every field but those of ``COMPUTE_ONLY`` enters every task's key
     (:meth:`inputs`); ``z`` enters it through the packing.
@@ -88,6 +95,20 @@ class Settings(FigureSettings):
         The fit of ``ln P = k - c f^a`` starts at ``f = f_fit``.
     max_abs_z : float
         A windowed P(f) departing from the census by more sigma is reported.
+    large_N, large_floor : int, float
+        Sizes ``N >= large_N`` (0: none) stop at ``large_floor`` instead of
+        ``floor``: the levels above it are kept, the first at or below it
+        becomes the last (:meth:`for_N`).
+    lp_all_N, lp_top, lp_random, reach
+        The design knows each candidate contact's LP maximum force: every
+        contact's at ``N <= lp_all_N``, beyond only those of the ``lp_top``
+        contacts the Gaussian proxy ranks highest and ``lp_random`` drawn
+        uniformly from the rest (:func:`analysis.tails.lp_candidates`);
+        ``reach`` is the share of each level given to the contacts that can
+        reach it (:func:`analysis.tails.design_tail`).
+    window : int
+        Bins of each local fit of the local exponent
+        (:func:`analysis.tails.local_exponent`).
     """
 
     PRESETS: ClassVar[dict] = {
@@ -97,8 +118,8 @@ class Settings(FigureSettings):
                  "max_windows": 8},
     }
     #: fields that only the figure's compute reads (not the tasks)
-    COMPUTE_ONLY: ClassVar[tuple] = ("z", "census_rel", "check_census_rel", "f_fit", "max_abs_z")
-    Ns: tuple[int, ...] = (256, 1024)
+    COMPUTE_ONLY: ClassVar[tuple] = ("z", "census_rel", "check_census_rel", "f_fit", "max_abs_z", "window")
+    Ns: tuple[int, ...] = (256, 1024, 4096)
     shear_N: int = 256
     floor: float = 1e-30
     levels: tuple = ((1e-5, 8), (1e-14, 4), (None, 3))
@@ -119,12 +140,39 @@ class Settings(FigureSettings):
     check_census_rel: float = 0.3
     f_fit: float = 2.0
     max_abs_z: float = 5.0
+    large_N: int = 4096
+    large_floor: float = 1e-14
+    lp_all_N: int = 256
+    lp_top: int = 64
+    lp_random: int = 32
+    reach: float = 0.2
+    window: int = 7
 
     def __post_init__(self):
         try:
-            check_levels(self.levels, self.floor, defensive=self.defensive, eta=self.eta)
+            for N in {int(n) for n in self.Ns} | {int(self.shear_N)}:
+                floor, levels = self.for_N(N)
+                check_levels(levels, floor, defensive=self.defensive, eta=self.eta, reach=self.reach)
         except InvalidInputError as e:
             raise ConfigError(f"tails: {e}") from None
+        if not (self.window >= 3 and self.lp_top >= 0 and self.lp_random >= 0):
+            raise ConfigError(f"tails: window must be >= 3 and lp_top, lp_random >= 0; got {self.window}, "
+                              f"{self.lp_top}, {self.lp_random}")
+
+    def for_N(self, N: int) -> tuple:
+        """``(floor, levels)`` of size N: ``floor`` and ``levels``, or at ``N >= large_N`` the levels
+        down to ``large_floor``.
+
+        Examples
+        --------
+        >>> Settings().for_N(4096)
+        (1e-14, ((1e-05, 8), (None, 4)))
+        """
+        if not (self.large_N and int(N) >= self.large_N and self.large_floor > self.floor):
+            return self.floor, tuple(self.levels)
+        keep = [(p, m) for p, m in self.levels if p is not None and p > self.large_floor]
+        cut = self.levels[len(keep)]
+        return float(self.large_floor), tuple(keep) + ((None, int(cut[1])),)
 
     def inputs(self) -> dict:
         """The fields the tasks read, as JSON-like values (lists, None), in field order."""
@@ -153,8 +201,9 @@ class TailTask(PackingBoundTask):
 
     def cost_hint(self) -> float:
         s = self.settings
-        draws = sum(m for _, m in s.levels)
-        return float(self.packing.N) * s.n_samples * math.log(1 / s.floor) * draws / s.parts
+        floor, levels = s.for_N(self.packing.N)
+        draws = sum(m for _, m in levels)
+        return float(self.packing.N) * s.n_samples * math.log(1 / floor) * draws / s.parts
 
     def run(self, payload) -> dict:
         import time
@@ -200,10 +249,40 @@ def _census(task: TailTask, P, cand, edges):
                      observables=(LabelHistogram(labels, edges, name="census", n_labels=2),), rounding=None)
     sd = np.sqrt(np.asarray(res.var)[cand])
     live = cand[sd > 0]          # contacts that carry no force in any state have no tail
-    design = design_tail(np.asarray(res.mean)[live], np.sqrt(np.asarray(res.var)[live]), floor=s.floor,
-                         levels=s.levels, defensive=s.defensive, eta=s.eta,
-                         rng=np.random.SeedSequence(_case_seed(task) + [1]))
-    return res, live, design
+    m, sd = np.asarray(res.mean)[live], np.sqrt(np.asarray(res.var)[live])
+    floor, levels = s.for_N(task.packing.N)
+    lp = _lp_maxima(task, P, live, m, sd, floor)
+    design = design_tail(m, sd, floor=floor, levels=levels, defensive=s.defensive, eta=s.eta,
+                         rng=np.random.SeedSequence(_case_seed(task) + [1]), f_max=lp["f_max"], reach=s.reach)
+    return res, live, design, lp
+
+
+def _lp_maxima(task: TailTask, P, live, m, sd, floor: float) -> dict:
+    """Each candidate's LP maximum force (inf where not solved): all at ``N <= lp_all_N``, else the
+    proxy's top ranks and a random share; warm-started HiGHS re-solves
+    (:meth:`polytope.Polytope.facet_bounds`).  A maximum whose LP did not end optimal stays inf
+    (not known) and is counted."""
+    import time
+
+    import numpy as np
+    from analysis.tails import lp_candidates
+    from polytope.lp import LPStatus
+
+    s = task.settings
+    if task.packing.N <= s.lp_all_N:
+        sel = np.arange(live.size)
+    else:
+        sel = lp_candidates(m, sd, floor=floor, k_top=s.lp_top, k_random=s.lp_random,
+                            rng=np.random.SeedSequence(_case_seed(task) + [4]))
+    c0 = time.process_time()
+    fb = P.facet_bounds(indices=live[sel])
+    cpu = time.process_time() - c0
+    hi = np.asarray(fb.hi)[live[sel]]
+    good = np.array([st is LPStatus.OPTIMAL for st in fb.statuses[1][live[sel]]]) & np.isfinite(hi) & (hi > 0)
+    f_max = np.full(live.size, np.inf)
+    f_max[sel[good]] = hi[good]
+    return dict(f_max=f_max, lp_solved=sel[good], lp_failed=int((~good).sum()), lp_cpu=float(cpu),
+                lp_n=int(fb.n_lp), lp_pivots=int(fb.n_pivots))
 
 
 def _share(design, part: int, parts: int):
@@ -256,10 +335,11 @@ def _run_tail_task(task: TailTask, payload) -> dict:
     s = task.settings
     net = network_from_payload(payload)
     P = yielding.force_space(net, task.tau_fraction * float(payload["tau_max"]))
-    f_end = 3.0 * math.sqrt(math.log(1.0 / s.floor))     # beyond the reach at the floor (mean force 1)
+    floor, _ = s.for_N(task.packing.N)
+    f_end = 3.0 * math.sqrt(math.log(1.0 / floor))     # beyond the reach at the floor (mean force 1)
     edges = np.arange(0.0, f_end + s.df, s.df)
     c0 = time.process_time()
-    cres, live, design = _census(task, P, _candidates(task, P, net), edges)
+    cres, live, design, lp = _census(task, P, _candidates(task, P, net), edges)
     with warnings.catch_warnings():   # recorded in the payload (direct_converged)
         warnings.simplefilter("ignore", ConvergenceWarning)
         direct = sample(P, "billiard", chains=s.chains, n_steps=s.direct_samples, max_keep=s.direct_samples,
@@ -271,10 +351,10 @@ def _run_tail_task(task: TailTask, payload) -> dict:
         row = {k: design[k][i] for k in ("contacts", "floor", "t_stop")}
         wm = _measure(task, P, int(live[row["contacts"]]), row, direct, edges)
         rows.append((i, wm))
-    return _payload(edges, cres, live, design, direct, rows, samples_cpu)
+    return _payload(edges, cres, live, design, direct, rows, samples_cpu, lp)
 
 
-def _payload(edges, cres, live, design, direct, rows, samples_cpu) -> dict:
+def _payload(edges, cres, live, design, direct, rows, samples_cpu, lp) -> dict:
     """The flat payload: the census, the design, and per measured contact its windowed density."""
     import numpy as np
 
@@ -288,11 +368,14 @@ def _payload(edges, cres, live, design, direct, rows, samples_cpu) -> dict:
     levels_of_draws = np.concatenate([np.full(len(d), l) for l, d in enumerate(design["draws"])])
     return dict(
         edges=edges, n_candidates=int(design["n"]), live=np.asarray(live), bounds=design["bounds"],
-        m=design["m"], pi=design["pi"], draws=np.concatenate(design["draws"]), draw_level=levels_of_draws,
+        m=design["m"], pi=design["pi"], p_levels=design["p_levels"], draws=np.concatenate(design["draws"]), draw_level=levels_of_draws,
         depth=design["depth"], design_floor=design["floor"], design_t_stop=design["t_stop"],
         design_deepest=design["deepest"], design_contacts=design["contacts"],
         census_density=np.asarray(h.density[1]), census_stderr=np.asarray(h.density_stderr[1]),
         census_converged=bool(cres.converged), direct_converged=bool(direct.converged),
+        census_mean=np.asarray(cres.mean)[live], census_sd=np.sqrt(np.asarray(cres.var)[live]),
+        f_max=lp["f_max"], lp_solved=lp["lp_solved"], lp_failed=lp["lp_failed"], lp_cpu=lp["lp_cpu"],
+        lp_n=lp["lp_n"], lp_pivots=lp["lp_pivots"],
         samples_cpu=float(samples_cpu),
         rows=np.array([i for i, _ in rows], dtype=np.int64),
         density=stack(lambda w: w.density), window=stack(lambda w: w.window, np.int64),
@@ -365,7 +448,8 @@ def _merge_parts(pays) -> tuple:
             measured[j] = (np.asarray(p["density"][r]), cov)
             rows.append(dict(contact=int(np.asarray(p0["live"])[j]), deepest_level=int(p0["design_deepest"][i]),
                              draws=int(np.sum(np.asarray(p0["draws"]) == j)),
-                             pi_max=float(np.asarray(p0["pi"])[:, j].max()), floor=float(p0["design_floor"][i]),
+                             pi_max=float(np.asarray(p0["pi"])[:, j].max()), f_max=float(np.asarray(p0["f_max"])[j]),
+                             floor=float(p0["design_floor"][i]),
                              t_stop=float(p0["design_t_stop"][i]), n_windows=int(p["n_windows"][r]),
                              reached=reached[r], f_last_window=float(p["lo_last"][r]), t_max=float(p["t_max"][r]),
                              max_rhat=float(p["max_rhat"][r]), max_rhat_t=float(p["max_rhat_t"][r]),
@@ -375,37 +459,32 @@ def _merge_parts(pays) -> tuple:
 
 
 def _case_tables(s, data, case, tasks):
-    """(P(f) table, direct table, fit row, per-contact rows, check row, problems) of one case."""
+    """(P(f) table, direct table, fit rows, per-contact rows, local exponents, check row, problems) of one case."""
     import numpy as np
     import pandas as pd
-    from analysis.errors import FitError
-    from analysis.tails import ensemble_tail, fit_tail, overlap_check
+    from analysis.tails import ensemble_tail, overlap_check
 
     N, tf, ax = case
+    floor, _ = s.for_N(N)
     pays = [data.own_result(t) for t in tasks]
     p0 = pays[0]
     edges = np.asarray(p0["edges"])
     params = dict(N=N, z_target=float(s.z), tau_fraction=tf, axis=ax)
     design, measured, rows = _merge_parts(pays)
     dd, ds = np.asarray(p0["census_density"]), np.asarray(p0["census_stderr"])
-    table, lnC = ensemble_tail(edges, design, measured, floor=s.floor, census=(dd, ds),
+    table, lnC = ensemble_tail(edges, design, measured, floor=floor, census=(dd, ds),
                                 census_rel=s.census_rel, params=params)
+    scales = _scales(p0)
+    for col, v in (("f_over_fmax", scales["f_max_N"]), ("f_over_fbar", scales["fbar"])):
+        table[col] = table["f"] / v
     fc = 0.5 * (edges[1:] + edges[:-1])
     ok = dd > 0
-    direct = pd.DataFrame({"f": fc[ok], "P": dd[ok], "P_stderr": ds[ok]})
+    direct = pd.DataFrame({"f": fc[ok], "P": dd[ok], "P_stderr": ds[ok], "f_over_fbar": fc[ok] / scales["fbar"]})
     for k, v in params.items():
         direct.insert(0, k, v)
-    problems, fits = [], []
-    win = (table["source"] == "windowed").to_numpy()
-    for name, rows_ in ((f"f >= {s.f_fit:g}", np.ones(len(table), bool)), ("beyond the census", win)):
-        idx = np.flatnonzero(rows_)
-        try:
-            fits.append(fit_tail(table["f"].to_numpy()[idx], table["lnP"].to_numpy()[idx], lnC[np.ix_(idx, idx)],
-                                 f_fit=s.f_fit, floor=s.floor, params=dict(params, range=name)))
-        except FitError as e:
-            problems.append(f"N = {N}, tau = {tf:g} tau_m, {ax}: no fit over {name} ({e})")
-            fits.append(pd.DataFrame([dict(params, range=name)]))
-    fit = pd.concat(fits, ignore_index=True)
+    fit, problems = _fits(s, table, lnC, floor, params, 1.0 if ax == "all" else scales["fbar"])
+    local, prob = _local(s, table, lnC, floor, params, scales)
+    problems += prob
     contacts = pd.DataFrame([dict(params, **r) for r in rows])
     chk = overlap_check(table, census_rel=s.check_census_rel, f_from=float(np.asarray(p0["depth"])[0, 0]))
     junction = table[(table["source"] == "windowed") & np.isfinite(table["carried"])]
@@ -416,7 +495,75 @@ def _case_tables(s, data, case, tasks):
                  f_junction=float(junction["f"].iloc[0]) if len(junction) else np.nan,
                  cpu_time=float(sum(p["cpu_time"] for p in pays)), samples_cpu=float(p0["samples_cpu"]))
     problems += _case_problems(case, contacts, chk, pays, s.max_abs_z)
-    return table, direct, fit, contacts, check, problems
+    cutoff = pd.DataFrame([dict(params, **scales, floor=floor, f_deepest=float(table["f"].max()))])
+    return table, direct, fit, contacts, local, cutoff, check, problems
+
+
+def _scales(p0) -> dict:
+    """The case's force scales: the largest LP maximum (of the contacts solved), the mean force of its
+    candidates (census), and the LP's cost and the Gaussian proxy's ranks of the largest maxima."""
+    import numpy as np
+    from analysis.tails import proxy_order
+
+    fm = np.asarray(p0["f_max"], dtype=float)
+    m, sd = np.asarray(p0["census_mean"]), np.asarray(p0["census_sd"])
+    known = np.isfinite(fm)
+    order = np.argsort(-np.where(known, fm, -np.inf))[:min(5, int(known.sum()))]
+    # the Gaussian proxy's rank of each contact (1: the largest share of P anywhere in the tail)
+    rank = np.empty(m.size, np.int64)
+    rank[proxy_order(m, sd, floor=float(np.asarray(p0["p_levels"])[-1]))] = np.arange(1, m.size + 1)
+    return dict(f_max_N=float(fm[known].max()) if known.any() else np.nan, fbar=float(np.mean(m)),
+                lp_solved=int(known.sum()), lp_all=bool(known.all()), lp_failed=int(p0["lp_failed"]),
+                lp_cpu=float(p0["lp_cpu"]), lp_n=int(p0["lp_n"]), lp_pivots=int(p0["lp_pivots"]),
+                top_f_max=",".join(f"{fm[i]:.3f}" for i in order),
+                top_proxy_ranks=",".join(str(int(rank[i])) for i in order))
+
+
+def _fits(s, table, lnC, floor, params, u: float):
+    """Both forms over ``x >= f_fit`` and beyond the census, ``x = f / u`` (u: 1 at tau = 0, the axis's mean
+    force on a sheared axis; the fit is of the density of x)."""
+    import numpy as np
+    import pandas as pd
+    from analysis.errors import FitError
+    from analysis.tails import TAIL_FORMS, fit_tail
+
+    problems, fits = [], []
+    win = (table["source"] == "windowed").to_numpy()
+    x, y = table["f"].to_numpy() / u, table["lnP"].to_numpy() + np.log(u)
+    for name, rows_ in ((f"f >= {s.f_fit:g}", np.ones(len(table), bool)), ("beyond the census", win)):
+        idx = np.flatnonzero(rows_)
+        for form in TAIL_FORMS:
+            p = dict(params, range=name, unit=u)
+            try:
+                fits.append(fit_tail(x[idx], y[idx], lnC[np.ix_(idx, idx)], f_fit=s.f_fit, floor=floor * u, form=form,
+                                     params=p))
+            except FitError as e:
+                problems.append(f"N = {params['N']}, tau = {params['tau_fraction']:g} tau_m, {params['axis']}: "
+                                f"no {form} fit over {name} ({e})")
+                fits.append(pd.DataFrame([dict(p, form=form)]))
+    return pd.concat(fits, ignore_index=True), problems
+
+
+def _local(s, table, lnC, floor, params, scales):
+    """The local exponent over the case's tail, with f in units of the cutoff and of the mean force.  At
+    tau = 0 of ``P(f)`` in units of the mean force of all contacts (1); on a sheared axis of the density of
+    ``x = f / fbar(phi)``, ``fbar P_phi(f)``, over ``x >= f_fit`` (the axes' mean forces differ)."""
+    import numpy as np
+    import pandas as pd
+    from analysis.errors import FitError
+    from analysis.tails import local_exponent
+
+    u = 1.0 if params["axis"] == "all" else scales["fbar"]
+    try:
+        t = local_exponent(table["f"].to_numpy() / u, table["lnP"].to_numpy() + np.log(u), lnC, window=s.window,
+                           f_from=s.f_fit, floor=floor * u, params=params)
+    except FitError as e:
+        return pd.DataFrame([params]), [f"N = {params['N']}, {params['axis']}: no local exponent ({e})"]
+    t.insert(t.columns.get_loc("f") + 1, "unit", u)
+    t["f_over_fbar"] = t["f"] / scales["fbar"] * u
+    t["f"] *= u
+    t["f_over_fmax"] = t["f"] / scales["f_max_N"]
+    return t, []
 
 
 def _case_problems(case, contacts, chk, pays, max_abs_z: float) -> list:
@@ -442,11 +589,12 @@ def compute(config, settings, data) -> FigureResult:
 
     s = settings
     tasks = own_tasks(config, s, data)
-    out = {k: [] for k in ("a_p_f", "b_direct", "c_fits", "d_contacts", "e_overlap_check")}
+    names = ("a_p_f", "b_direct", "c_fits", "d_contacts", "f_local_exponent", "g_cutoff")
+    out = {k: [] for k in names + ("e_overlap_check",)}
     uncertain = []
     for i, case in enumerate(_cases(s)):
         *tabs, check, probs = _case_tables(s, data, case, tasks[i * s.parts:(i + 1) * s.parts])
-        for k, t in zip(("a_p_f", "b_direct", "c_fits", "d_contacts"), tabs):
+        for k, t in zip(names, tabs):
             out[k].append(t)
         out["e_overlap_check"].append(pd.DataFrame([check]))
         uncertain += probs
@@ -467,10 +615,22 @@ def compute(config, settings, data) -> FigureResult:
         "check_bins); "
         "carried_at_junction is the share of the census carried by the distinct measured contacts where "
         "the windowed estimate takes over.",
-        f"Fit: ln P = k - c f^a by generalised least squares over f >= {s.f_fit:g} and P >= the floor (solid "
-        "lines), and "
-        "over the rows beyond the census only (column range; dashed), with the full covariance of ln P; "
-        "a_stderr_scaled = a_stderr sqrt(max(1, chi2/dof)).",
+        f"Fits (c_fits, column form): ln P = k - c f^a (stretched; solid lines) and ln P = k - c (f - f0)^2 "
+        f"(shifted_gaussian; dotted) by generalised least squares over f >= {s.f_fit:g} and P >= the floor, and "
+        "over the rows beyond the census only (column range), with the full covariance of ln P; "
+        "a_stderr_scaled = a_stderr sqrt(max(1, chi2/dof)); on the sheared axes of the density of x = f / fbar(phi) "
+        "over x >= f_fit (column unit = fbar; c, k, f0 in those units). A chi2/dof far above 1 says the form does not "
+        "describe the range; the errors are not rescaled into agreement.",
+        f"Local exponent (f_local_exponent): a(f) = d ln(-ln P)/d ln f and c2(f) = -d ln P/d f^2, GLS slopes over "
+        f"{s.window} consecutive bins (sliding by one; neighbouring rows share bins), errors from the full "
+        "covariance of ln P. For ln P = k - c f^a, a(f) = a (1 - k/ln P): read a against -log10 P. On the sheared "
+        "axes of the density of f / fbar(phi) (column unit = fbar; lnP, log10P of that density), over "
+        f"f / fbar >= {s.f_fit:g}.",
+        "Cutoff (g_cutoff): f_max_N is the largest LP maximum of a contact force on the case's force space "
+        "(lp_all: every candidate solved; else the largest of the lp_solved contacts the Gaussian proxy ranks "
+        "highest plus a random share, a lower bound); top_proxy_ranks are the Gaussian proxy's ranks of the "
+        "contacts of the largest LP maxima (top_f_max); fbar the mean force of the case's contacts; the "
+        "sheared axes are drawn in f / fbar.",
         f"Major/minor axes: contacts with |phi - pi/4| or |phi - 3 pi/4| <= pi/16 at tau = "
         f"{s.shear_fraction:g} tau_m (sigma_xy > 0: pi/4 is the compressive principal direction).",
     ]
@@ -483,40 +643,64 @@ def _label(fit, base):
 
     parts = []
     for r in fit.itertuples():
-        if np.isfinite(getattr(r, "a", np.nan)):
-            where = rf"$f \geq {r.range[5:]}$" if r.range.startswith("f >= ") else r.range
-            parts.append(rf"$a = {r.a:.2f} \pm {r.a_stderr_scaled:.2f}$ ({where})")
+        if r.range.startswith("f >= ") and np.isfinite(getattr(r, "chi2", np.nan)):
+            what = rf"$a = {r.a:.2f}$" if r.form == "stretched" else rf"$f_0 = {r.f0:.2f}$"
+            parts.append(rf"{what} ($\chi^2/\nu$ {r.chi2 / r.dof:.3g})")
     return f"{base}: " + ", ".join(parts) if parts else base
 
 
-def _panel(ax, res, sel, title):
+def _select(t, key):
     import numpy as np
 
-    t, d, fit = res.tables["a_p_f"], res.tables["b_direct"], res.tables["c_fits"]
+    m = np.ones(len(t), bool)
+    for k, v in key.items():
+        m &= (t[k] == v).to_numpy()
+    return t[m]
+
+
+def _panel(ax, res, sel, title, x="f"):
+    """P(f) of the cases ``sel`` with the direct histogram and the fits over f >= f_fit."""
+    import numpy as np
+
     for i, (key, lab) in enumerate(sel):
-        m = np.ones(len(t), bool)
-        md = np.ones(len(d), bool)
-        mf = np.ones(len(fit), bool)
-        for k, v in key.items():
-            m &= (t[k] == v).to_numpy()
-            md &= (d[k] == v).to_numpy()
-            mf &= (fit[k] == v).to_numpy()
-        tt, dd, ff = t[m], d[md], fit[mf]
+        tt, dd, ff = (_select(res.tables[k], key) for k in ("a_p_f", "b_direct", "c_fits"))
+        scale = float((tt["f"] / tt[x]).iloc[0]) if len(tt) else 1.0
         col = f"C{i}"
         ok = (dd["P_stderr"] > 0) & (dd["P_stderr"] <= 0.5 * dd["P"])   # bins of more than a few counts
-        ax.plot(dd["f"][ok], dd["P"][ok], "-", color="0.6", lw=2.5, alpha=0.7, zorder=1,
+        ax.plot(dd["f"][ok] / scale, dd["P"][ok] * scale, "-", color="0.6", lw=2.5, alpha=0.7, zorder=1,
                 label="direct histogram (error <= 50 %)" if i == 0 else None)
         lo = tt["P"] * np.exp(-tt["lnP_stderr"])
         hi = tt["P"] * np.exp(tt["lnP_stderr"])
-        ax.errorbar(tt["f"], tt["P"], yerr=[tt["P"] - lo, hi - tt["P"]], fmt="o", ms=2.5, color=col,
-                    elinewidth=0.8, label=_label(ff, lab), zorder=2)
-        for r, ls in zip(ff.itertuples(), ("-", "--")):
-            if np.isfinite(getattr(r, "a", np.nan)):
-                xx = np.linspace(r.f_min, r.f_max, 100)
-                ax.plot(xx, np.exp(r.k - r.c * xx ** r.a), ls, color=col, lw=1)
+        ax.errorbar(tt[x], tt["P"] * scale, yerr=[(tt["P"] - lo) * scale, (hi - tt["P"]) * scale], fmt="o", ms=2,
+                    color=col, elinewidth=0.6, label=_label(ff, lab), zorder=2)
+        for r in ff.itertuples():
+            if r.range.startswith("f >= ") and np.isfinite(getattr(r, "chi2", np.nan)):
+                xx = np.linspace(r.f_min, r.f_max, 100)          # in the fit's unit of force
+                yy = r.k - r.c * (xx ** r.a if r.form == "stretched" else (xx - r.f0) ** 2)
+                ax.plot(xx * r.unit / scale, np.exp(yy) / r.unit * scale, "-" if r.form == "stretched" else ":",
+                        color=col, lw=1)
     ax.set_yscale("log")
-    ax.set_xlabel(r"$f / \langle f \rangle$")
-    ax.set_ylabel(r"$P(f)$")
+    ax.set_xlabel(r"$f / \langle f \rangle$" if x == "f" else r"$f / \bar f(\phi)$")
+    ax.set_ylabel(r"$P(f)$" if x == "f" else r"$\bar f\, P_\phi(f)$")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=6)
+
+
+def _exponent_panel(ax, res, sel, x, xlabel, title):
+    """The local exponent a(f) of the cases ``sel`` against column ``x`` of its table."""
+    import numpy as np
+
+    t = res.tables["f_local_exponent"]
+    for i, (key, lab) in enumerate(sel):
+        tt = _select(t, key)
+        if "a" not in tt or not np.isfinite(tt["a"]).any():
+            continue
+        ok = tt["a_stderr"] < 1.0           # windows that say something (the census bins and the deep tail)
+        ax.errorbar(tt[x][ok], tt["a"][ok], yerr=tt["a_stderr"][ok], fmt="o-", ms=2, lw=0.6, elinewidth=0.5,
+                    color=f"C{i}", label=lab)
+    ax.axhline(2.0, color="0.5", lw=0.8, ls="--", label="$a = 2$")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(r"$a(f) = d\ln(-\ln P)/d\ln f$")
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=6.5)
 
@@ -526,24 +710,35 @@ def _tau_text(fraction: float) -> str:
 
 
 def layout(fig) -> dict:
-    """The panels ``a`` (tau = 0) and ``b`` (under shear) side by side on ``fig``, laid out tight."""
+    """Panels ``a-f`` on ``fig`` (two rows of three), laid out tight."""
     fig.set_layout_engine("tight")
-    axs = fig.subplots(1, 2)
-    return dict(zip("ab", axs))
+    axs = fig.subplots(2, 3)
+    return dict(zip("abcdef", axs.ravel()))
 
 
 def draw(result: FigureResult, axes: dict) -> None:
     """Draw the figure into the panels of :func:`layout`."""
     t = result.tables["a_p_f"]
+    cut = result.tables["g_cutoff"]
     zero = sorted(int(N) for N in t[t["axis"] == "all"]["N"].unique())
     shear = t[t["axis"] != "all"]
     z = float(t["z_target"].iloc[0])
-    _panel(axes["a"], result, [(dict(N=N, axis="all"), rf"$N = {N}$") for N in zero],
-           rf"(a) $\tau = 0$, $z = {z:g}$: all contacts")
+    sel0 = [(dict(N=N, axis="all"), rf"$N = {N}$") for N in zero]
+    _panel(axes["a"], result, sel0, rf"(a) $\tau = 0$, $z = {z:g}$: all contacts")
+    fmax = {int(r.N): r.f_max_N for r in cut[cut["axis"] == "all"].itertuples()}
+    sel_c = [(k, rf"{lab}, $f_{{max}} = {fmax.get(k['N'], float('nan')):.2f}$") for k, lab in sel0]
+    _exponent_panel(axes["c"], result, sel_c, "f", r"$f / \langle f \rangle$", r"(c) local exponent, $\tau = 0$")
+    _exponent_panel(axes["d"], result, sel0, "log10P", r"$\log_{10} P$", r"(d) against the depth")
+    axes["d"].invert_xaxis()
+    _exponent_panel(axes["e"], result, sel_c, "f_over_fmax", r"$f / f_{max}(N)$ (largest LP maximum)",
+                    r"(e) against the finite-$N$ cutoff")
     if len(shear):
         Ns = int(shear["N"].iloc[0])
         tf = float(shear["tau_fraction"].iloc[0])
-        _panel(axes["b"], result, [(dict(N=Ns, axis="major"), r"major axis $\phi = \pi/4$"),
-                                   (dict(N=Ns, axis="minor"), r"minor axis $\phi = 3\pi/4$")],
-               rf"(b) $\tau = {_tau_text(tf)}$, $N = {Ns}$: $P_\phi(f)$")
-    axes["a"].figure.suptitle(r"Tail of the force distribution: $\ln P = k - c f^a$", fontsize=10)
+        sel1 = [(dict(N=Ns, axis="major"), r"major axis $\phi = \pi/4$"),
+                (dict(N=Ns, axis="minor"), r"minor axis $\phi = 3\pi/4$")]
+        _panel(axes["b"], result, sel1, rf"(b) $\tau = {_tau_text(tf)}$, $N = {Ns}$: $P_\phi(f)$", x="f_over_fbar")
+        _exponent_panel(axes["f"], result, sel1, "f_over_fbar", r"$f / \bar f(\phi)$",
+                        rf"(f) local exponent, $\tau = {_tau_text(tf)}$")
+    axes["a"].figure.suptitle(r"Tail of the force distribution: $P(f)$, the local exponent and the cutoff",
+                              fontsize=10)

@@ -72,5 +72,17 @@ def test_tiny_tails_build(tmp_path):
     c = t["d_contacts"]
     assert (c["n_windows"] >= 1).all() and set(c["reached"]) <= {"floor", "t_stop", "t_max", "max_windows"}
     assert set(p["source"]) == {"direct", "windowed"}
-    assert len(t["c_fits"]) == 6 and set(t["c_fits"]["range"]) == {"f >= 2", "beyond the census"}
+    fits = t["c_fits"]
+    assert len(fits) == 12 and set(fits["range"]) == {"f >= 2", "beyond the census"}
+    assert set(fits["form"]) == {"stretched", "shifted_gaussian"}
+    cut = t["g_cutoff"]
+    assert len(cut) == 3 and cut["lp_all"].all() and (cut["lp_failed"] == 0).all()   # N = 64: every contact's LP
+    for r in cut.itertuples():
+        rows = p[(p["axis"] == r.axis) & (p["N"] == r.N)]
+        # no contact force exceeds its LP maximum: P vanishes beyond the largest one
+        assert rows["f_lo"].max() < r.f_max_N
+        assert np.allclose(rows["f_over_fmax"], rows["f"] / r.f_max_N)
+    loc = t["f_local_exponent"]
+    assert set(loc["axis"]) == {"all", "major", "minor"}
+    assert np.all(np.isfinite(loc["a"])) and np.all(loc["a_stderr"] > 0) and (loc["f"] >= 2).all()
     assert (tmp_path / "report.md").exists()

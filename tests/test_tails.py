@@ -6,8 +6,9 @@ import pytest
 from scipy import stats
 
 from analysis.errors import FitError, InvalidInputError
-from analysis.tails import (design_tail, ensemble_tail, fit_tail, overlap_check, pps_probabilities,
-                            tail_depth)
+from analysis.tails import (design_tail, ensemble_tail, fit_tail, local_exponent, lp_candidates, overlap_check,
+                            pps_probabilities, proxy_log_size, proxy_order, tail_depth)
+from polytope import Polytope
 
 
 def test_fit_recovers_a_and_c_within_errors():
@@ -256,3 +257,149 @@ def test_all_contacts_windowed_matches_census_N128():
     assert chk["chi2"] < stats.chi2.ppf(1.0 - 3e-7, chk["bins"])
     assert chk["max_abs_z"] < 5.0
     assert t["P"].min() < 1e-11
+
+
+# --------------------------------------------------------------------------
+# the LP maximum in the proxy, the two fit forms, the local exponent
+# --------------------------------------------------------------------------
+def _box(u):
+    """``{x_i + x_{i+k} = u_i, x >= 0}`` in R^(2k): each coordinate's maximum is its ``u``."""
+    k = len(u)
+    return Polytope(np.hstack([np.eye(k), np.eye(k)]), np.asarray(u, float))
+
+
+def test_lp_maxima_of_the_figure_on_an_exact_polytope():
+    """The figure's LP maxima on a polytope whose every coordinate's maximum is known, all of them at small
+    N, the proxy's top ranks and a random share at large N (the others unknown: inf)."""
+    from paper_figs import fig_tails
+    from paper_figs.run.config import tiny_config
+    from paper_figs.run.plan import PackingTask
+
+    u = np.array([1.5, 2.5, 4.0, 3.0, 6.0])
+    P = _box(u)
+    live = np.arange(5)
+    m, sd = np.full(5, 1.0), np.array([0.2, 0.3, 0.5, 0.25, 0.4])
+    s = fig_tails.Settings.preset("tiny")
+    task = fig_tails.TailTask(PackingTask(64, 5.0, 0, tiny_config().potential), 0.0, "all", 0, s)
+    lp = fig_tails._lp_maxima(task, P, live, m, sd, 1e-10)
+    assert lp["f_max"] == pytest.approx(u, rel=1e-9) and lp["lp_failed"] == 0 and lp["lp_solved"].tolist() == [0, 1, 2, 3, 4]
+    big = fig_tails.TailTask(PackingTask(1024, 5.0, 0, tiny_config().potential), 0.0, "all", 0,
+                             s.replace(lp_top=2, lp_random=1))
+    lp = fig_tails._lp_maxima(big, P, live, m, sd, 1e-10)
+    solved = np.isfinite(lp["f_max"])
+    assert solved.sum() == 3 and lp["f_max"][solved] == pytest.approx(u[solved], rel=1e-9)
+    assert solved[[2, 4]].all()                      # the proxy's two largest sd: its top ranks
+
+
+def test_proxy_is_zero_beyond_the_lp_maximum_by_hand():
+    """Three contacts of equal moments whose LP maxima are 2, 3.5 and 9: by hand, the first gets only the
+    defensive share where it cannot reach, the deep level's reach share goes to those that reach its deeper
+    half, and the truncated proxy's depths lie where the truncated average reaches each level."""
+    m, s = np.ones(3), np.full(3, 0.5)
+    fm = np.array([2.0, 3.5, 9.0])
+    lw = proxy_log_size(m, s, 3.0, fm)
+    assert lw[0] == -np.inf and lw[1] == lw[2] == pytest.approx(stats.norm.logpdf(3.0, 1.0, 0.5))
+    d = design_tail(m, s, floor=1e-12, levels=((1e-4, 2), (None, 2)), f_max=fm, reach=0.3, defensive=0.2, rng=0)
+    a1, b1 = d["depth"][1]
+    # depth of 1e-4: the truncated average (1/3) sum_j N(f; 1, 0.5) 1[f < f_max_j]
+    avg = lambda f: np.mean(np.exp(proxy_log_size(m, s, f, fm)))      # noqa: E731
+    assert avg(d["depth"][0, 1]) == pytest.approx(1e-4, rel=1e-6)
+    assert a1 > 2.0                                      # contact 0 cannot reach level 1
+    assert d["pi"][1][0] == pytest.approx(0.2 / 3)       # the defensive share alone
+    if 3.5 > 0.5 * (a1 + b1):                            # both reach the deeper half: equal shares
+        assert d["pi"][1][1] == pytest.approx(d["pi"][1][2])
+    else:                                                # only contact 2 gets the reach share
+        assert d["pi"][1][2] >= 0.3 + 0.2 / 3
+    assert d["f_max"].tolist() == fm.tolist()
+    with pytest.raises(InvalidInputError, match="f_max"):
+        design_tail(m, s, floor=1e-12, f_max=[1.0, np.nan, 2.0])
+    with pytest.raises(InvalidInputError, match="reach"):
+        design_tail(m, s, floor=1e-12, reach=0.9)
+
+
+def test_estimator_unbiased_with_lp_maxima():
+    """Truncated Gaussian 'contacts' (each density zero beyond its own maximum, a spread of maxima) drawn by
+    the design with the maxima: the estimate's mean over designs equals the known P(f) within 5 standard
+    errors plus the eta bound, down to P ~ 1e-10 (the maxima move draws, never the expectation)."""
+    rng = np.random.default_rng(5)
+    n, reps = 200, 150
+    m = rng.normal(1.0, 0.15, n).clip(0.3)
+    s = 0.3 * np.exp(rng.normal(0.0, 0.35, n))
+    fm = m + s * rng.uniform(2.0, 7.0, n)
+    edges = np.linspace(0.0, 6.0, 49)
+    cdf = stats.norm.cdf(np.minimum(edges[None, :], fm[:, None]), m[:, None], s[:, None])
+    D = np.diff(cdf, axis=1) / np.diff(edges) / stats.norm.cdf(fm, m, s)[:, None]
+    P_true = D.mean(axis=0)
+    est = np.zeros((reps, 48))
+    for r in range(reps):
+        d = design_tail(m * (1 + 0.05 * rng.normal(size=n)), s * (1 + 0.1 * rng.normal(size=n)), floor=1e-12,
+                        levels=((1e-4, 8), (None, 4)), f_max=fm, rng=r)
+        meas = {int(j): (_stopped(D[j], edges, fl, ts, m[j] + 1.3 * s[j]), np.zeros((48, 48)))
+                for j, fl, ts in zip(d["contacts"], d["floor"], d["t_stop"])}
+        t, _ = ensemble_tail(edges, d, meas)
+        idx = np.searchsorted(0.5 * (edges[1:] + edges[:-1]), t["f"].to_numpy())
+        est[r, idx] = t["P_windowed"]
+    live = P_true > 0
+    assert P_true[live].min() < 1e-9
+    sem = est.std(axis=0, ddof=1) / np.sqrt(reps)
+    assert np.all(np.abs(est.mean(axis=0) - P_true)[live] < 5.0 * sem[live] + 0.01 * P_true[live])
+    assert np.all(est[:, ~live] == 0)                    # nothing beyond the largest maximum
+
+
+def test_lp_candidates_top_and_random():
+    m, s = np.ones(10), np.linspace(0.1, 1.0, 10)
+    c = lp_candidates(m, s, floor=1e-10, k_top=3, k_random=2, rng=1)
+    assert c.size == 5 and {7, 8, 9} <= set(c.tolist()) and np.all(np.diff(c) > 0)
+    assert proxy_order(m, s, floor=1e-10)[:3].tolist() == [9, 8, 7]
+    assert lp_candidates(m, s, floor=1e-10, k_top=8, k_random=8).size == 10
+    with pytest.raises(InvalidInputError, match=">= 0"):
+        lp_candidates(m, s, floor=1e-10, k_top=-1, k_random=0)
+
+
+def test_shifted_gaussian_fit_recovers_its_parameters():
+    rng = np.random.default_rng(8)
+    f = np.linspace(2.0, 9.0, 50)
+    se = np.full(f.size, 0.2)
+    y = 1.2 - 0.7 * (f - 0.6) ** 2 + rng.normal(0.0, se)
+    r = fit_tail(f, y, se, form="shifted_gaussian").iloc[0]
+    assert r["form"] == "shifted_gaussian" and r["a"] == 2.0
+    for k, v in (("c", 0.7), ("f0", 0.6), ("k", 1.2)):
+        assert abs(r[k] - v) < 5 * r[f"{k}_stderr"]
+    assert stats.chi2.ppf(3e-7, r["dof"]) < r["chi2"] < stats.chi2.ppf(1 - 3e-7, r["dof"])
+    # the stretched form over the same shifted Gaussian has a > 2 (a shift reads as a steeper exponent)
+    q = fit_tail(f, y, se).iloc[0]
+    assert q["a"] > 2.0 + 5 * q["a_stderr"]
+    with pytest.raises(InvalidInputError, match="form"):
+        fit_tail(f, y, se, form="gauss")
+
+
+def test_local_exponent_errors_match_the_spread():
+    """ln P = k - c f^a with correlated noise of known covariance: over repeated draws the local exponents'
+    mean is a (1 - k / ln P) within 5 standard errors of the mean, and the spread of each window's estimate
+    equals its propagated standard error (ratio within 1 +- 5 sigma of a sample sd over the repeats)."""
+    rng = np.random.default_rng(2)
+    f = np.linspace(2.0, 7.0, 26)
+    k, c, a = 0.5, 0.8, 2.3
+    y0 = k - c * f ** a
+    idx = np.arange(f.size)
+    C = 0.05 ** 2 * (0.5 ** np.abs(idx[:, None] - idx[None, :]))         # neighbouring bins correlated
+    Lc = np.linalg.cholesky(C)
+    reps = 200
+    A = np.array([local_exponent(f, y0 + Lc @ rng.normal(size=f.size), C, window=7)["a"].to_numpy()
+                  for _ in range(reps)])
+    t0 = local_exponent(f, y0, C, window=7)
+    lnP_c = np.array([y0[i:i + 7].mean() for i in range(f.size - 6)])
+    # independent bins: the weighted straight line of ln(-ln P) on ln f, weights |ln P| / sigma
+    td = local_exponent(f, y0, np.full(f.size, 0.05), window=7)
+    expect = [np.polyfit(np.log(f[i:i + 7]), np.log(-y0[i:i + 7]), 1, w=-y0[i:i + 7] / 0.05)[0]
+              for i in range(f.size - 6)]
+    assert td["a"].to_numpy() == pytest.approx(expect, rel=1e-9)
+    assert np.all(np.abs(t0["a"] - a * (1 - k / lnP_c)) < 0.02)               # a (1 - k / ln P)
+    sd = A.std(axis=0, ddof=1)
+    assert np.all(np.abs(A.mean(axis=0) - t0["a"]) < 5 * sd / np.sqrt(reps))
+    ratio = sd / t0["a_stderr"].to_numpy()
+    assert np.all(np.abs(ratio - 1) < 5 / np.sqrt(2 * (reps - 1))), ratio.round(3)
+    with pytest.raises(InvalidInputError, match="window"):
+        local_exponent(f, y0, C, window=2)
+    with pytest.raises(FitError, match="one window"):
+        local_exponent(f[:5], y0[:5], C[:5, :5], window=7)
