@@ -28,6 +28,14 @@ the ``O(1/ESS)`` low bias of a pooled variance), with error ``2 MCSE`` of the
 mean of ``h = |f - fbar|^2`` (Geyer ESS over split chains, Vehtari et al.
 2021, doi:10.1214/20-BA1221), as :mod:`polytope.sampling.estimates` does.
 
+One network against its ensemble
+--------------------------------
+:func:`network_histograms` and :func:`network_typicality` put one network of
+the space (a DEM packing's own forces, :meth:`yielding.DEMPacking.own_stress_space`)
+beside the kept samples: its ``P(f_n)`` and ``P(|f_t| / mu f_n)`` against the
+ensemble's, and its percentile in the ensemble's own distribution of a few
+statistics (the test is calibrated by the ensemble, not by a Gaussian law).
+
 Errors are ``inf`` where the run did not converge, as everywhere in the
 package.
 """
@@ -44,7 +52,8 @@ from polytope.sampling.diagnostics import ess_bulk, mcse_mean, rhat
 from .angular import angle_bin_centres, angle_labels
 from .errors import InvalidInputError
 
-__all__ = ["FBAR_NAME", "friction_observables", "friction_summary", "fbar_table", "p_fn_table"]
+__all__ = ["FBAR_NAME", "NEAR_CAP", "friction_observables", "friction_summary", "fbar_table", "p_fn_table",
+           "network_histograms", "network_typicality"]
 
 #: Name of the LabelMean of :func:`friction_observables`.
 FBAR_NAME = "friction_fbar"
@@ -150,17 +159,25 @@ def p_fn_table(space, result, edges) -> pd.DataFrame:
     """
     e = np.asarray(edges, dtype=np.float64)
     f_n, _ = _kept_forces(space, result)
-    ch, k, n_c = f_n.shape
-    idx = np.clip(np.searchsorted(e, f_n, side="right") - 1, -1, e.size - 1)
-    idx = np.where(f_n == e[-1], e.size - 2, idx)
-    inside = (idx >= 0) & (idx < e.size - 1)
-    width = np.diff(e)
-    dens = np.zeros((ch, k, e.size - 1))
-    for b in range(e.size - 1):
-        dens[:, :, b] = ((idx == b) & inside).sum(axis=2) / (n_c * width[b])
+    dens = _densities(f_n, np.ones(f_n.shape, dtype=bool), e)
     rows = [(e[b], e[b + 1], 0.5 * (e[b] + e[b + 1]), *_trace_stats(dens[:, :, b], result.converged)[:2])
             for b in range(e.size - 1)]
     return pd.DataFrame(rows, columns=["f_lo", "f_hi", "f", "p", "p_stderr"])
+
+
+def _densities(values, valid, edges) -> np.ndarray:
+    """Per network (leading axes), the histogram density of ``values[valid]`` over ``edges``
+    (the last edge closed), normalised by the number of valid entries: ``(..., n_bins)``."""
+    e = np.asarray(edges, dtype=np.float64)
+    idx = np.clip(np.searchsorted(e, values, side="right") - 1, -1, e.size - 1)
+    idx = np.where(values == e[-1], e.size - 2, idx)
+    inside = valid & (idx >= 0) & (idx < e.size - 1)
+    count = np.maximum(valid.sum(axis=-1), 1)
+    width = np.diff(e)
+    dens = np.zeros(values.shape[:-1] + (e.size - 1,))
+    for b in range(e.size - 1):
+        dens[..., b] = ((idx == b) & inside).sum(axis=-1) / (count * width[b])
+    return dens
 
 
 def _pairwise_L2(f: np.ndarray) -> float:
@@ -253,3 +270,186 @@ def friction_summary(space, result, *, eps: float | None = None) -> dict:
     row["ft_abs_mean"] = float(np.abs(f_t).mean())
     row["mobilised_eps"] = eps
     return row
+
+
+# ---------------------------------------------------------------- one network against the ensemble
+
+#: Fraction of the cap beyond which a contact counts as near it in :func:`network_typicality`.
+NEAR_CAP = 0.99
+
+
+def _mobilisations(space, f_n, f_t) -> tuple[np.ndarray, np.ndarray]:
+    """``|f_t| / (mu f_n)`` and the mask of carrying contacts (``f_n > 0``)."""
+    carrying = f_n > 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        m = np.where(carrying, np.abs(f_t) / (space.mu * np.where(carrying, f_n, 1.0)), 0.0)
+    return m, carrying
+
+
+def _coulomb(space) -> None:
+    if space.representation != "coulomb":
+        raise InvalidInputError(f"a network against its ensemble needs a Coulomb space (0 < mu < inf); "
+                                f"got the {space.representation!r} representation (mu = {space.mu:g})")
+
+
+def _network_point(space, x) -> np.ndarray:
+    x = np.asarray(x, dtype=np.float64)
+    if x.shape != (space.P.n,):
+        raise InvalidInputError(f"x must be one point of the space, shape ({space.P.n},); got {x.shape}")
+    return x
+
+
+def network_histograms(space, result, x, fn_edges, mob_edges) -> pd.DataFrame:
+    """``P(f_n)`` and ``P(|f_t| / mu f_n)`` of the ensemble and of one network ``x`` of the space.
+
+    Parameters
+    ----------
+    space : FrictionalForceSpace
+        A Coulomb space (``0 < mu < inf``).
+    result : polytope.sampling.SampleResult
+        Of ``space.P``, with kept samples.
+    x : (n,) float
+        The network, in the space's coordinates.
+    fn_edges, mob_edges : (n_bins + 1,) float
+        Bins of ``f_n`` (over all contacts) and of ``|f_t| / (mu f_n)`` (over the carrying ones).
+
+    Returns
+    -------
+    DataFrame
+        Per bin: ``quantity`` (``"f_n"`` or ``"mobilisation"``), ``lo, hi, centre``; ``p``, the
+        ensemble's density (mean over the kept networks), ``p_stderr`` its MCSE (inf unless
+        converged), ``p_sd`` the sd of one network's histogram over the ensemble (the spread one
+        network's histogram has about ``p``), and ``p_network``, the histogram of ``x``.
+    """
+    _coulomb(space)
+    x = _network_point(space, x)
+    f_n, f_t = _kept_forces(space, result)
+    g_n, g_t = space.forces(x)
+    m, carrying = _mobilisations(space, f_n, f_t)
+    gm, gc = _mobilisations(space, g_n, g_t)
+    parts = []
+    for name, ens, own, e in (("f_n", _densities(f_n, np.ones(f_n.shape, bool), fn_edges),
+                               _densities(g_n, np.ones(g_n.shape, bool), fn_edges), fn_edges),
+                              ("mobilisation", _densities(m, carrying, mob_edges), _densities(gm, gc, mob_edges),
+                               mob_edges)):
+        e = np.asarray(e, dtype=np.float64)
+        stats = [_trace_stats(ens[:, :, b], result.converged)[:2] for b in range(e.size - 1)]
+        parts.append(pd.DataFrame({"quantity": name, "lo": e[:-1], "hi": e[1:], "centre": 0.5 * (e[:-1] + e[1:]),
+                                   "p": [s[0] for s in stats], "p_stderr": [s[1] for s in stats],
+                                   "p_sd": ens.reshape(-1, e.size - 1).std(axis=0), "p_network": own}))
+    return pd.concat(parts, ignore_index=True)
+
+
+def _chi2(dens: np.ndarray, own: np.ndarray) -> tuple[np.ndarray, float]:
+    """``sum_b (h_b - p_b)^2 / var_b`` over bins with ``var_b > 0``, for every kept network and ``own``."""
+    flat = dens.reshape(-1, dens.shape[-1])
+    p, var = flat.mean(axis=0), flat.var(axis=0)
+    use = var > 0
+    ens = (((flat[:, use] - p[use]) ** 2) / var[use]).sum(axis=1)
+    return ens.reshape(dens.shape[:-1]), float((((own[use] - p[use]) ** 2) / var[use]).sum())
+
+
+def _distances(f: np.ndarray, g: np.ndarray, c: np.ndarray) -> dict:
+    """Distance statistics of every kept network ``f (chains, k, p)`` and of ``g (p,)`` from the
+    ensemble's centre ``c``: ``dist2`` (squared, over the ensemble's mean square) and
+    ``dist_along`` (the distance over the ensemble's sd along the direction to the network)."""
+    shape = f.shape[:2]
+    D = f.reshape(-1, f.shape[-1]) - c
+    d = g - c
+    sq = (D ** 2).sum(axis=1)
+    tiny = np.finfo(float).tiny
+    along = sq / np.maximum(_sd_of_others(D @ D.T, shape), tiny)
+    d_along = float(d @ d) / max(float((D @ d).std()), tiny)
+    return {"dist2": ((sq / sq.mean()).reshape(shape), float(d @ d) / float(sq.mean())),
+            "dist_along": (along.reshape(shape), d_along)}
+
+
+def _sd_of_others(G: np.ndarray, shape) -> np.ndarray:
+    """Per column ``i`` of the Gram matrix ``G`` (the projections of every kept network onto
+    network ``i``'s direction, times its length): their sd over the networks of the other chains
+    (over the others but ``i`` with one chain), so that ``i`` and its correlated neighbours do
+    not widen their own spread."""
+    ch, k = shape
+    if ch == 1:
+        n = G.shape[0] - 1
+        s1, s2 = G.sum(axis=0) - np.diag(G), (G ** 2).sum(axis=0) - np.diag(G) ** 2
+    else:
+        Gc = G.reshape(ch, k, ch * k)
+        own = np.repeat(np.arange(ch), k)
+        s1c, s2c = Gc.sum(axis=1), (Gc ** 2).sum(axis=1)          # (chains, networks)
+        cols = np.arange(ch * k)
+        n = (ch - 1) * k
+        s1, s2 = s1c.sum(axis=0) - s1c[own, cols], s2c.sum(axis=0) - s2c[own, cols]
+    return np.sqrt(np.maximum(s2 / n - (s1 / n) ** 2, 0.0))
+
+
+def _statistics(space, f_n, f_t, carrying_m) -> dict:
+    """Per network: ``var(f_n)/<f_n>^2``, the mean mobilisation, the fraction near the cap."""
+    m, carrying = carrying_m
+    fbar = f_n.mean(axis=-1, keepdims=True)
+    n_carry = np.maximum(carrying.sum(axis=-1), 1)
+    return {"var_fn": (((f_n - fbar) / fbar) ** 2).mean(axis=-1),
+            "mobilisation": np.where(carrying, m, 0.0).sum(axis=-1) / n_carry,
+            "near_cap": (carrying & (m >= NEAR_CAP)).sum(axis=-1) / n_carry}
+
+
+def network_typicality(space, result, x, fn_edges, mob_edges, *, alpha: float = 0.01) -> pd.DataFrame:
+    """Is the network ``x`` a typical member of the flat ensemble of its space?
+
+    Parameters
+    ----------
+    space, result, x, fn_edges, mob_edges
+        As :func:`network_histograms`.
+    alpha : float
+        Level of the test.
+
+    Returns
+    -------
+    DataFrame
+        One row per statistic ``s``: ``network`` (its value at ``x``), ``ens_mean``, ``ens_sd``
+        (over the kept networks), ``z = (network - ens_mean) / ens_sd``, ``pct`` the fraction of
+        the ensemble below the network (ties counted half) with ``pct_stderr`` (MCSE of the indicator over the chains;
+        inf unless converged), ``side`` and ``typical`` (1.0 or 0.0; NaN where the run did not
+        converge: no verdict).
+
+    Notes
+    -----
+    Statistics: ``var_fn`` = var(f_n)/<f_n>^2; ``mobilisation``, the mean of ``|f_t| / (mu
+    f_n)`` over carrying contacts; ``near_cap``, the fraction with ``|f_t| >= 0.99 mu f_n``
+    (two-sided: typical when ``alpha/2 <= pct <= 1 - alpha/2``); ``chi2_fn`` and ``chi2_mob``,
+    ``sum_b (h_b - p_b)^2 / var_b`` of the network's histogram ``h`` against the ensemble's
+    ``P(f_n)`` (``P(|f_t|/mu f_n)``) with the per-network variance ``var_b`` of the bins;
+    ``dist2``, the squared distance in ``(f_n, f_t)`` to the ensemble's centre (the sampler's
+    mean over every sample) over the
+    ensemble's mean square (``L^2 / 2``); ``dist_along``, that distance over the ensemble's sd
+    along the direction to the network (for a kept network, the sd over the other chains'
+    networks; one-sided: typical when ``pct <= 1 - alpha``). Every
+    statistic is computed for each kept network the same way, so its distribution over the
+    ensemble calibrates the network's value: no Gaussian or chi2 law is assumed (bins are
+    correlated, the space is a polytope). The kept networks of one chain are correlated: the
+    error of ``pct`` is the indicator's MCSE over the chains.
+    """
+    _coulomb(space)
+    x = _network_point(space, x)
+    f_n, f_t = _kept_forces(space, result)
+    g_n, g_t = space.forces(x)
+    mm, gm = _mobilisations(space, f_n, f_t), _mobilisations(space, g_n, g_t)
+    ens, own = _statistics(space, f_n, f_t, mm), _statistics(space, g_n, g_t, gm)
+    pairs = {k: (ens[k], float(own[k])) for k in ens}
+    ones, one = np.ones(f_n.shape, bool), np.ones(g_n.shape, bool)
+    pairs["chi2_fn"] = _chi2(_densities(f_n, ones, fn_edges), _densities(g_n, one, fn_edges))
+    pairs["chi2_mob"] = _chi2(_densities(mm[0], mm[1], mob_edges), _densities(gm[0], gm[1], mob_edges))
+    c_n, c_t = space.forces(np.asarray(result.mean))      # the centre from every sample, not the kept ones
+    pairs.update(_distances(np.concatenate([f_n, f_t], axis=2), np.concatenate([g_n, g_t]),
+                            np.concatenate([c_n, c_t])))
+    rows = []
+    for name, (per, val) in pairs.items():
+        side = "two-sided" if name in ens else "upper"
+        below = (per < val) + 0.5 * (per == val)          # mid-rank: ties count half
+        pct, se = _trace_stats(below, result.converged)[:2]
+        sd = float(per.std())
+        ok = (alpha / 2 <= pct <= 1 - alpha / 2) if side == "two-sided" else (pct <= 1 - alpha)
+        rows.append(dict(statistic=name, network=val, ens_mean=float(per.mean()), ens_sd=sd,
+                         z=(val - float(per.mean())) / sd if sd > 0 else math.nan, pct=pct, pct_stderr=se,
+                         side=side, typical=float(ok) if result.converged else math.nan))
+    return pd.DataFrame(rows)

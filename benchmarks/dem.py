@@ -2,13 +2,16 @@
 
     OMP_NUM_THREADS=1 nice -n 10 python -m benchmarks.dem [--N 256 1024] [--mu 0.001 0.01 ...]
 
-Generates (or reads from ``benchmarks/out/cache/dem/``) one packing per (N, mu) with
+Generates (or reads from ``benchmarks/out/cache/dem/``) one packing per (N, mu, seed) with
 :func:`yielding.dem.dem_packing` at the target pressure, and reports per packing: the reached
 pressure and phi, z and the rattlers, the fraction of fully mobilised contacts at three
 thresholds, the generalised isostatic excess ``2 N_c - N_m - (3 N' + 1)``, the residuals of the
 DEM network in its own force space against their bounds, the DEM's own ``t = q/p`` against the
 largest ``t`` along its direction, ``tau_m(mu)`` by ``frictional_yield_stress`` with the yield
-vertex's counts, and the wall times. Writes ``benchmarks/dem.md`` (``--out``).
+vertex's counts, and the wall times. Writes ``benchmarks/dem.md`` (``--out``). With
+``--typicality SECONDS`` it also samples each packing's own force space at its own stress
+tensor and tests the DEM network's typicality (table ``<table>-typicality``), and with more
+than one seed summarises per (N, mu): mean and sd over the packings (``<table>-summary``).
 """
 
 from __future__ import annotations
@@ -20,10 +23,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-import scipy.sparse as sp
 
-from polytope import Polytope, sample
-from polytope.lp import solve_lp
+from polytope import sample
 from yielding.dem import DEMSettings, dem_packing
 from yielding.errors import EmptyForceSpaceError
 from yielding.friction import frictional_yield_stress
@@ -34,45 +35,31 @@ MUS = (0.001, 0.01, 0.1, 0.3, 1.0, 10.0)
 EPS = (1e-6, 1e-3, 1e-2)
 
 
-def _t_range(dem) -> tuple[float, float, float]:
-    """The DEM's own t and the least and largest t of its own force space along its direction."""
-    F, obj, x, t = dem.own_force_space()
-    ends = [solve_lp(sign * obj, A_eq=F.A, b_eq=F.b, lb=0.0, backend="highs") for sign in (+1, -1)]
-    lo, hi = (sign * r.fun if r.x is not None else float("nan") for sign, r in zip((+1, -1), ends))
-    return t, lo, hi
-
-
-def _ensemble_statistics(f_n, f_t, mu) -> dict:
-    """Per network (last axis: contacts): var(f_n)/<f_n>^2, <|f_t|/(mu f_n)>, the fraction within 1 % of the cap."""
-    fbar = f_n.mean(axis=-1, keepdims=True)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        mob = np.where(f_n > 0, np.abs(f_t) / (mu * f_n), 0.0)
-    return {"var_fn": (((f_n - fbar) / fbar) ** 2).mean(axis=-1), "mobilisation": mob.mean(axis=-1),
-            "near_cap": (mob >= 0.99).mean(axis=-1)}
+STATS = ("var_fn", "mobilisation", "near_cap", "chi2_fn", "chi2_mob", "dist2", "dist_along")
 
 
 def typicality(dem, seconds: float, seed: int) -> dict:
-    """The DEM network against the flat ensemble of its own force space at its own stress (t fixed):
-    each statistic's ensemble mean and sd, and the DEM's percentile among the sampled networks."""
-    F, obj, x, t = dem.own_force_space()
-    P = Polytope(sp.vstack([F.A, sp.csr_array(obj[None, :])], format="csr"), np.r_[F.b, t])
+    """The DEM network against the flat ensemble of its own force space at its own stress tensor
+    (:meth:`yielding.DEMPacking.own_stress_space`): the sampler's verdict, L, and per statistic of
+    :func:`analysis.friction.network_typicality` the DEM's value, the ensemble's mean, the DEM's
+    percentile and whether it is typical at level 0.01."""
+    from analysis.friction import friction_summary, network_typicality
+
+    space, x = dem.own_stress_space()
     t0 = time.perf_counter()
-    res = sample(P, time_budget=seconds, max_keep=250, rng=seed)
-    n_c, mu = dem.network.n_contacts, dem.mu
-    X = res.samples.reshape(-1, P.n)
-    ens = _ensemble_statistics(X[:, :n_c] + X[:, n_c:], mu * (X[:, :n_c] - X[:, n_c:]), mu)
-    own = _ensemble_statistics(x[:n_c] + x[n_c:], mu * (x[:n_c] - x[n_c:]), mu)
-    row = {"N": dem.packing.n, "mu": mu, "dim": P.dim, "L": res.L, "converged": bool(res.converged),
-           "sample_s": time.perf_counter() - t0}
-    for k in ens:
-        row[f"{k}_dem"] = float(own[k])
-        row[f"{k}_ens"] = float(ens[k].mean())
-        row[f"{k}_sd"] = float(ens[k].std())
-        row[f"{k}_pct"] = float((ens[k] < own[k]).mean())
-    centre, half = X.mean(axis=0), 0.5 * res.L ** 2
-    d2, d2_ens = float(((x - centre) ** 2).sum()) / half, ((X - centre) ** 2).sum(axis=1) / half
-    row.update({"dist2/(L^2/2)": d2, "dist2_ens": float(d2_ens.mean()), "dist2_sd": float(d2_ens.std()),
-                "dist2_pct": float((d2_ens < d2).mean())})
+    res = sample(space.P, time_budget=seconds, max_keep=250, rng=seed)
+    summ = friction_summary(space, res)
+    typ = network_typicality(space, res, x, np.linspace(0.0, 4.0, 31), np.linspace(0.0, 1.0, 21)).set_index("statistic")
+    row = {"N": dem.packing.n, "mu": dem.mu, "seed": seed, "z": dem.z, "m(1e-6)": float(dem.mobilised().mean()),
+           "t_dem": space.tau, "dim": space.P.dim, "L": summ["L"], "L_se": summ["L_stderr"],
+           "converged": bool(res.converged), "rhat": float(res.rhat), "ess": float(res.ess),
+           "n_kept": int(summ["n_kept"]) * int(res.chains), "sample_s": time.perf_counter() - t0}
+    for st in STATS:
+        row[f"{st}_dem"], row[f"{st}_ens"] = float(typ.loc[st, "network"]), float(typ.loc[st, "ens_mean"])
+        row[f"{st}_pct"] = float(typ.loc[st, "pct"])
+    row["typical"] = (f"{int(np.nansum(typ['typical']))}/{int(typ['typical'].notna().sum())}"
+                      if res.converged else "no verdict")
+    row["atypical_in"] = " ".join(st for st in STATS if typ.loc[st, "typical"] == 0.0) or "-"
     return row
 
 
@@ -92,11 +79,11 @@ def measure(N: int, mu: float, seed: int, pressure: float, cache: Path, settings
     load = time.perf_counter() - t0
     net, m = d.network, d.packing.meta
     res = d.residuals()
-    t_dem, t_lo, t_hi = _t_range(d)
+    t_dem, t_lo, t_hi = d.own_stress_range()
     t1 = time.perf_counter()
     ys = _tau_m(net, mu)
     lp = time.perf_counter() - t1
-    row = {"N": N, "mu": mu, "p": m["pressure"], "phi": m["phi"], "z": d.z, "N'": net.n_particles,
+    row = {"N": N, "mu": mu, "seed": seed, "p": m["pressure"], "phi": m["phi"], "z": d.z, "N'": net.n_particles,
            "rattlers": net.n_rattlers, "N_c": net.n_contacts}
     for eps in EPS:
         row[f"m({eps:g})"] = float(d.mobilised(eps).mean())
@@ -110,6 +97,27 @@ def measure(N: int, mu: float, seed: int, pressure: float, cache: Path, settings
                 "vertex_Nc": ys.n_carrying_max if ys else -1, "vertex_Nm": ys.n_mobilised_max if ys else -1,
                 "dem_s": m["seconds"], "steps": m["steps"], "cached": load < 0.5 * m["seconds"], "lp_s": lp})
     return row
+
+
+def summary(rows, typical) -> list:
+    """Per (N, mu): the packings' z, mobilised fraction, t_dem and t_max (mean and sd), and how
+    many typicality tests the DEM networks passed (of those with a verdict)."""
+    out = []
+    for key in dict.fromkeys((r["N"], r["mu"]) for r in rows):
+        rs = [r for r in rows if (r["N"], r["mu"]) == key]
+        row = {"N": key[0], "mu": key[1], "packings": len(rs)}
+        for c in ("z", "m(0.001)", "t_dem", "t_max(theta)", "tau_m"):
+            v = np.array([r[c] for r in rs], dtype=float)
+            row[c], row[f"{c}_sd"] = float(np.nanmean(v)) if np.isfinite(v).any() else float("nan"), (
+                float(np.nanstd(v, ddof=1)) if np.isfinite(v).sum() > 1 else float("nan"))
+        ts = [t for t in typical if (t["N"], t["mu"]) == key]
+        if ts:
+            done = [t["typical"].split("/") for t in ts if t["typical"] != "no verdict"]
+            row["converged"] = f"{sum(t['converged'] for t in ts)}/{len(ts)}"
+            row["typical_tests"] = f"{sum(int(a) for a, _ in done)}/{sum(int(b) for _, b in done)}"
+            row["atypical_in"] = "; ".join(t["atypical_in"] for t in ts)
+        out.append(row)
+    return out
 
 
 def _fmt(v) -> str:
@@ -140,7 +148,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--N", type=int, nargs="+", default=[256])
     ap.add_argument("--mu", type=float, nargs="+", default=list(MUS))
-    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--seed", type=int, nargs="+", default=[1], help="one packing per seed, N and mu")
     ap.add_argument("--pressure", type=float, default=1e-4)
     ap.add_argument("--drag", type=float, default=DEMSettings().drag, help="the global drag (DEMSettings.drag)")
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "dem.md")
@@ -153,16 +161,19 @@ def main(argv=None):
         sys.argv[1:] if argv is None else argv)
     for N in a.N:
         for mu in a.mu:
-            settings = DEMSettings(drag=a.drag)
-            rows.append(measure(N, mu, a.seed, a.pressure, CACHE / "dem", settings))
-            print(" ".join(f"{k}={_fmt(v)}" for k, v in rows[-1].items()), flush=True)
-            if a.typicality > 0:
-                d = dem_packing(N, mu, pressure=a.pressure, rng=a.seed, cache_dir=CACHE / "dem", settings=settings)
-                typical.append(typicality(d, a.typicality, a.seed))
-                print(" ".join(f"{k}={_fmt(v)}" for k, v in typical[-1].items()), flush=True)
+            for seed in a.seed:
+                settings = DEMSettings(drag=a.drag)
+                rows.append(measure(N, mu, seed, a.pressure, CACHE / "dem", settings))
+                print(" ".join(f"{k}={_fmt(v)}" for k, v in rows[-1].items()), flush=True)
+                if a.typicality > 0:
+                    d = dem_packing(N, mu, pressure=a.pressure, rng=seed, cache_dir=CACHE / "dem", settings=settings)
+                    typical.append(typicality(d, a.typicality, seed))
+                    print(" ".join(f"{k}={_fmt(v)}" for k, v in typical[-1].items()), flush=True)
     write_report(rows, command, a.out, a.table)
     if typical:
         write_report(typical, command, a.out, a.table + "-typicality")
+    if len(a.seed) > 1:
+        write_report(summary(rows, typical), command, a.out, a.table + "-summary")
 
 
 if __name__ == "__main__":

@@ -247,6 +247,9 @@ class BuildData:
     packing_errors: dict = field(default_factory=dict)  # PackingTask.key -> error of a failed one
     own: dict = field(default_factory=dict)           # key of a figure's own task -> payload
     own_errors: dict = field(default_factory=dict)    # key of a figure's own task -> error
+    #: the build cache's directory (None without a cache): own tasks keep inputs that outlive a
+    #: source edit there (the DEM packings of the friction figure, under ``dem/``)
+    cache_root: Path | None = None
     _networks: dict = field(default_factory=dict)
 
     def packing(self, z: float, seed: int | None = None) -> dict:
@@ -363,7 +366,7 @@ def _run_packings(config, needs_of: dict, extra_of: dict, fn, executor, cache, p
     from .run.plan import plan_packings
 
     all_needs = [nd for v in needs_of.values() for nd in v]
-    data = BuildData(config)
+    data = BuildData(config, cache_root=cache.root if cache.enabled else None)
     main = plan_packings(config, all_needs) if all_needs else []
     main_keys = {t.key for t in main}
     # de-duplicated by content key; an extra packing equal to a main one is the main one

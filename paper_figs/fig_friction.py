@@ -1,7 +1,8 @@
-r"""Friction: the yield stress tau_m(mu, z), and the frictional force space L(tau), mobilisation.
+r"""Friction: the yield stress tau_m(mu, z), L(tau), mobilisation; frictional DEM packings.
 
-The same contact networks as the paper's figures (one packing per z of the
-build), with Coulomb friction ``|f_t| <= mu f_n`` and torque balance
+Panels (a) to (d): the same contact networks as the paper's figures (one
+packing per z of the build, generated without friction, z >= 4.25), with
+Coulomb friction ``|f_t| <= mu f_n`` and torque balance
 (:mod:`yielding.friction`):
 
 (a) the exact yield stress ``tau_m(mu)`` for each z (LP), log mu axis with
@@ -12,6 +13,18 @@ build), with Coulomb friction ``|f_t| <= mu f_n`` and torque balance
     ``mu = 1`` (L over all ``2 N_c`` components ``(f_n, f_t)``);
 (d) the mean mobilisation ``|f_t| / (mu f_n)`` and the fraction of fully
     mobilised contacts (``|f_t| >= (1 - 10^-3) mu f_n``) against tau at ``mu = 1``.
+
+Panels (e) to (i): jammed frictional packings from LAMMPS (:func:`yielding.dem_packing`,
+``dem_seeds`` packings per mu, :mod:`paper_figs.friction_dem`), each with the flat ensemble
+of its own force space at its own stress tensor:
+
+(e) z(mu) against the published limits 4 (mu -> 0) and 3 (mu -> inf), and the
+    fully mobilised fraction;
+(f) the largest ``q/p`` of the frictional network along its own principal
+    direction, the DEM's own ``q/p``, and ``tau_m(mu)`` at ``sigma_xx = sigma_yy``
+    where that space is not empty;
+(g, h) ``P(f_n)`` and ``P(|f_t| / mu f_n)`` of the ensemble against the DEM's own;
+(i) the DEM network's percentile in the ensemble's distribution of five statistics.
 
 Snoeijer et al., PRL 96, 098001 (2006), doi:10.1103/PhysRevLett.96.098001.
 """
@@ -28,8 +41,9 @@ from .run.figure import FigureResult, FigureSettings
 from .run.plan import PackingBoundTask, PackingTask
 
 NAME = "friction"
-TITLE = "Friction: the yield stress tau_m(mu, z), L(tau) and the mobilisation of the contacts"
-FIGSIZE = (10, 8)
+TITLE = ("Friction: the yield stress tau_m(mu, z), L(tau) and the mobilisation of the contacts; "
+         "frictional DEM packings in their own force space")
+FIGSIZE = (15, 13)
 
 
 @dataclass(frozen=True)
@@ -52,12 +66,27 @@ class Settings(FigureSettings):
         networks per chain.
     n_phi_bins, n_f_bins, f_max
         Contact-angle bins over [0, pi) of fbar(phi); bins of P(f_n) over [0, f_max].
+    dem_N : int or None
+        Grains of the DEM packings; None: the build's N.
+    dem_mus, dem_seeds
+        Friction coefficients and seeds of the DEM packings (one packing per pair).
+    dem_pressure : float
+        Their target pressure (units of k_n).
+    dem_time_budget, dem_max_keep
+        Sampler budget (s) and kept networks per chain of each DEM packing's own ensemble.
+    n_mob_bins : int
+        Bins of P(|f_t| / mu f_n) over [0, 1].
+    dem_show_mus : tuple of float
+        The mu whose histograms panels (g, h) draw (those among ``dem_mus``).
     """
 
     PRESETS: ClassVar[dict] = {
-        "quick": {"tau_fractions": (0.0, 0.45, 0.9), "time_budget": 30.0, "max_keep": 64, "n_phi_bins": 10},
+        "quick": {"tau_fractions": (0.0, 0.45, 0.9), "time_budget": 30.0, "max_keep": 64, "n_phi_bins": 10,
+                  "dem_time_budget": 30.0},
         "tiny": {"tau_fractions": (0.0, 0.5), "time_budget": 1.0, "target_rel_error": 0.05, "max_keep": 32,
-                 "n_phi_bins": 6, "n_f_bins": 10},
+                 "n_phi_bins": 6, "n_f_bins": 10, "dem_N": 64, "dem_mus": (0.3, 1.0), "dem_seeds": (1,),
+                 "dem_pressure": 1e-3, "dem_time_budget": 1.0, "dem_max_keep": 32, "n_mob_bins": 5,
+                 "dem_show_mus": (1.0,)},
     }
     mus: tuple[float, ...] = (0.0, 0.1, 0.3, 1.0, math.inf)
     sample_z: float | None = None
@@ -69,10 +98,20 @@ class Settings(FigureSettings):
     n_phi_bins: int = 16
     n_f_bins: int = 30
     f_max: float = 4.0
+    dem_N: int | None = None
+    dem_mus: tuple[float, ...] = (0.001, 0.01, 0.1, 0.3, 1.0, 10.0)
+    dem_seeds: tuple[int, ...] = (1, 2, 3)
+    dem_pressure: float = 1e-4
+    dem_time_budget: float = 60.0
+    dem_max_keep: int = 250
+    n_mob_bins: int = 20
+    dem_show_mus: tuple[float, ...] = (0.001, 0.1, 10.0)
 
     def __post_init__(self):
         if self.sample_z is not None:     # command-line text of an optional field
             object.__setattr__(self, "sample_z", float(self.sample_z))
+        if self.dem_N is not None:
+            object.__setattr__(self, "dem_N", int(self.dem_N))
 
 
 def sample_z(config, settings) -> float:
@@ -221,8 +260,12 @@ def _sample_tasks(config, s):
 
 
 def own_tasks(config, settings, data) -> list:
-    """The yield-stress LPs of every packing and the sampled frictional ensembles."""
-    return _yield_tasks(config, settings) + _sample_tasks(config, settings)
+    """The yield-stress LPs of every packing, the sampled frictional ensembles and the DEM packings
+    with their own ensembles (kept under the build cache's ``dem/``)."""
+    from .friction_dem import dem_tasks
+
+    return (_yield_tasks(config, settings) + _sample_tasks(config, settings)
+            + dem_tasks(config, settings, getattr(data, "cache_root", None)))
 
 
 def _yield_table(config, data, s):
@@ -276,7 +319,7 @@ def _sample_tables(config, data, s):
 
 
 def compute(config, settings, data) -> FigureResult:
-    """The tables of the four panels from the own tasks' payloads."""
+    """The tables of the nine panels from the own tasks' payloads."""
     s = settings
     ytab = _yield_table(config, data, s)
     samp, fbar, pfn, uncertain = _sample_tables(config, data, s)
@@ -301,11 +344,36 @@ def compute(config, settings, data) -> FigureResult:
         f"Fully mobilised: |f_t| >= (1 - 1e-3) mu f_n. Mobilisation |f_t|/(mu f_n): per network, the mean "
         f"over contacts with f_n > 0, then the ensemble mean (from {s.max_keep} kept networks per chain).",
     ]
-    return FigureResult(tables={"a_tau_m_of_mu": ytab,
-                                "b_yield_line": ytab[["N", "z_target", "z", "mu", "tau_m", "status_max",
-                                                      "tau_m_pred_frictionless"]].sort_values(["mu", "z"]),
-                                "c_L_of_tau": samp, "d_mobilisation": mob, "fbar_phi": fbar, "p_fn": pfn},
-                        max_rel_error=mre, max_rel_error_what=mwhat, notes=notes, uncertain=uncertain)
+    tables = {"a_tau_m_of_mu": ytab,
+              "b_yield_line": ytab[["N", "z_target", "z", "mu", "tau_m", "status_max",
+                                    "tau_m_pred_frictionless"]].sort_values(["mu", "z"]),
+              "c_L_of_tau": samp, "d_mobilisation": mob, "fbar_phi": fbar, "p_fn": pfn}
+    extra = _dem_results(config, s, data, tables, notes, uncertain)
+    return FigureResult(tables=tables, max_rel_error=mre, max_rel_error_what=mwhat, notes=notes,
+                        uncertain=uncertain, extra=extra)
+
+
+def _dem_results(config, s, data, tables, notes, uncertain) -> dict:
+    """The DEM packings' tables (panels e to i) into ``tables``; what ``draw`` needs when there is none."""
+    from .friction_dem import TYPICALITY_ALPHA, dem_tables
+
+    dem, hist, typ, unc = dem_tables(config, s, data)
+    uncertain.extend(unc)
+    tables.update({"e_dem_packings": dem, "gh_dem_histograms": hist, "i_dem_typicality": typ})
+    notes.append(
+        "Panels (a) to (d): networks of packings generated without friction (z >= 4.25), with friction "
+        "imposed on their contacts. Panels (e) to (i): frictional packings from LAMMPS (GRANULAR, Hookean "
+        f"normal force, tangential history with the Coulomb cap), {len(s.dem_seeds)} per mu, at pressure "
+        f"{s.dem_pressure:g} k_n; each DEM network is sampled against in the flat ensemble of its own force "
+        "space at its own stress tensor (pressure, principal direction and q/p fixed), where it is a point.")
+    notes.append(
+        "Typicality: the DEM network's percentile (ties half) in the ensemble's own distribution of each "
+        f"statistic; typical at level {TYPICALITY_ALPHA:g}: within [a/2, 1 - a/2] (var f_n, mobilisation, "
+        "near-cap fraction), below 1 - a (chi2 of its histograms against the ensemble's with the per-network "
+        "bin variances, squared distance to the ensemble's centre, that distance over the sd along it).")
+    if len(dem):
+        return {"dem_empty": "", "dem_show_mus": tuple(s.dem_show_mus)}
+    return {"dem_empty": "no DEM packing: " + ("; ".join(unc) if unc else "none asked for")}
 
 
 def _mu_positions(mus):
@@ -404,10 +472,11 @@ def _draw_mobilisation(ax, mob):
 
 
 def layout(fig) -> dict:
-    """The panels ``a``, ``b`` (top), ``c``, ``d`` (bottom) on ``fig``, laid out tight."""
+    """The panels ``a`` to ``i`` on ``fig`` (three rows of three), laid out tight: ``a`` to ``d`` on
+    the frictionless-generated networks, ``e`` to ``i`` on the DEM packings."""
     fig.set_layout_engine("tight")
-    axs = fig.subplots(2, 2)
-    return dict(zip("abcd", axs.flat))
+    axs = fig.subplots(3, 3)
+    return dict(zip("abcdefghi", axs.flat))
 
 
 def draw(result: FigureResult, axes: dict) -> None:
@@ -422,5 +491,21 @@ def draw(result: FigureResult, axes: dict) -> None:
     _draw_yield_line(axes["b"], ytab)
     _draw_size(axes["c"], result.tables["c_L_of_tau"])
     _draw_mobilisation(axes["d"], result.tables["d_mobilisation"])
-    axes["a"].figure.suptitle(r"Coulomb friction $|f_t| \leq \mu f_n$ in the force network ensemble "
-                              rf"($N = {int(ytab['N'].iloc[0])}$)", fontsize=10)
+    for k in "abcd":
+        axes[k].set_title(axes[k].get_title() + "\n[frictionless-generated networks]", fontsize=8)
+    _draw_dem(result, axes)
+    axes["a"].figure.suptitle(r"Coulomb friction $|f_t| \leq \mu f_n$ in the force network ensemble: "
+                              rf"(a-d) packings generated without friction ($N = {int(ytab['N'].iloc[0])}$), "
+                              r"(e-i) frictional DEM packings", fontsize=10)
+
+
+def _draw_dem(result, axes) -> None:
+    from . import friction_dem as fd
+
+    t, empty = result.tables, result.extra.get("dem_empty", "")
+    fd.draw_z(axes["e"], t["e_dem_packings"], empty)
+    fd.draw_stress_range(axes["f"], t["e_dem_packings"], empty)
+    show = Settings().dem_show_mus if empty else tuple(result.extra.get("dem_show_mus", ()))
+    fd.draw_histogram(axes["g"], t["gh_dem_histograms"], "f_n", show, "g", empty)
+    fd.draw_histogram(axes["h"], t["gh_dem_histograms"], "mobilisation", show, "h", empty)
+    fd.draw_typicality(axes["i"], t["i_dem_typicality"], empty)

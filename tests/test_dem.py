@@ -136,6 +136,29 @@ def test_dem_network_is_a_point_of_its_own_force_space(dem):
     assert t <= -lp.fun * (1 + 1e-9)
 
 
+def test_dem_network_is_a_point_of_the_space_at_its_whole_stress(dem):
+    """The space at the DEM's stress tensor (pressure, principal direction and q/p imposed) holds
+    the DEM network: balance and torque rows to the quench residual, the three stress rows to
+    round-off, Coulomb to its bound; its dimension is the generic count 2 N_c - 3 N' - 1 (a check);
+    the DEM's q/p lies in the LP range along its own direction."""
+    space, x = dem.own_stress_space()
+    F, obj, x0, t = dem.own_force_space()
+    assert np.array_equal(x, x0) and space.tau == t and space.representation == "coulomb"
+    r, net = dem.residuals(), dem.network
+    f_n, f_t = space.forces(x)
+    scale = f_n.sum() / np.asarray(net.md_forces).sum()
+    fbar = _fbar(net.md_forces) * scale
+    res = space.P.A @ x - space.P.b
+    n_b = net.balanced.size
+    assert np.abs(res[: 2 * n_b]).max() <= r.force_bound * fbar
+    assert np.abs(res[2 * n_b: 3 * n_b]).max() <= r.torque_bound * fbar * net.radii.min()
+    assert res.size == 3 * n_b + 3 and np.abs(res[3 * n_b:]).max() <= 1e3 * np.finfo(float).eps
+    assert np.max(np.abs(f_t) - dem.mu * f_n) <= r.coulomb_bound * fbar
+    assert space.P.dim == 2 * net.n_contacts - 3 * net.n_particles - 1
+    t_dem, lo, hi = dem.own_stress_range()
+    assert t_dem == t and lo <= t <= hi * (1 + 1e-9)
+
+
 def test_stress_tensor_of_the_network_is_the_dem_stress(dem):
     """frictional_stress_tensor of the kept network, times V / A (it is normalised by V = sum |r_c|),
     is LAMMPS's virial stress up to what the rattler contacts carried (a branch is at most 1.4 long)."""

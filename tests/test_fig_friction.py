@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import math
+import sys
+import types
 
 import numpy as np
 import pytest
 from _tiny_build import tiny_figure
 
-from paper_figs import fig_friction
+from paper_figs import fig_friction, friction_dem as fig_friction_dem
 from paper_figs.run.config import tiny_config
 
 
@@ -60,3 +62,67 @@ def test_tiny_friction_build(tmp_path):
     assert np.all((d["mobilisation"] >= 0) & (d["mobilisation"] <= 1))
     assert (tmp_path / "report.md").exists()
     assert not math.isnan(float(a[a["mu"] == 0.0]["tau_m"].iloc[0]))
+    e = t["e_dem_packings"]                 # the DEM panels: a row per packing, or none without LAMMPS
+    try:
+        import lammps  # noqa: F401
+        assert sorted(e["mu"]) == sorted(fig_friction.Settings.preset("tiny").dem_mus)
+        assert set(t["i_dem_typicality"]["statistic"]) >= {"chi2_fn", "dist2"}
+    except ImportError:
+        assert e.empty and st.result.extra["dem_empty"]
+
+
+# ---------------------------------------------------------------- the DEM packings' panels
+
+def dem_tasks(cfg, s, data=None):
+    return [t for t in fig_friction.own_tasks(cfg, s, data) if isinstance(t, fig_friction_dem.DEMEnsembleTask)]
+
+
+def test_dem_tasks_one_per_mu_and_seed_keyed_by_their_inputs(tmp_path):
+    cfg = tiny_config()
+    s = fig_friction.Settings.preset("tiny")
+    tasks = dem_tasks(cfg, s)
+    assert [(t.N, t.mu, t.seed) for t in tasks] == [(64, mu, 1) for mu in s.dem_mus]
+    assert dem_tasks(cfg, fig_friction.Settings())[0].N == cfg.N           # None: the build's N
+    # where the packings are kept is not an input: a build with a cache finds the same results
+    with_cache = dem_tasks(cfg, s, types.SimpleNamespace(cache_root=tmp_path))
+    assert [t.key for t in with_cache] == [t.key for t in tasks]
+    assert with_cache[0].cache_dir == str(tmp_path / "dem") and tasks[0].cache_dir is None
+    longer = dem_tasks(cfg, s.replace(dem_time_budget="2"))
+    assert {t.key for t in tasks}.isdisjoint(t.key for t in longer)
+    assert fig_friction.Settings.preset("tiny", dem_N="32").dem_N == 32
+
+
+def test_without_lammps_the_dem_panels_say_so(monkeypatch):
+    """A DEM task without LAMMPS returns its error; the figure's DEM tables are empty and the
+    panels carry the message, the frictionless panels are unaffected."""
+    monkeypatch.setitem(sys.modules, "lammps", None)
+    cfg = tiny_config()
+    s = fig_friction.Settings.preset("tiny")
+    t = dem_tasks(cfg, s)[0]
+    p = t.run()
+    assert "DEMUnavailableError" in p["error"] and 'pip install -e ".[dem]"' in p["error"]
+    data = types.SimpleNamespace(own_result=lambda task: p)
+    dem, hist, typ, unc = fig_friction_dem.dem_tables(cfg, s, data)
+    assert dem.empty and hist.empty and typ.empty and len(unc) == len(s.dem_mus)
+
+
+def test_a_dem_packing_in_its_own_ensemble(tmp_path):
+    """With LAMMPS: the task's packing is stable (z > 3, residuals within their bounds, the
+    generalised isostatic count), its own q/p lies in its LP range, its space has the counted
+    dimension, the histograms are densities and the typicality table has every statistic."""
+    pytest.importorskip("lammps")
+    cfg = tiny_config()
+    s = fig_friction.Settings.preset("tiny", dem_mus="1")
+    t = dem_tasks(cfg, s, types.SimpleNamespace(cache_root=tmp_path))[0]
+    p = t.run()
+    assert p["error"] == "" and p["residuals_within_bounds"] and p["isostatic_excess"] >= 0
+    assert 3.0 < p["z"] < 4.2 and p["t_min"] <= p["t_dem"] <= p["t_max"]
+    assert p["dim"] == p["dim_counted"] and len(list((tmp_path / "dem").glob("*.npz"))) == 1
+    w = p["hist_mobilisation.hi"] - p["hist_mobilisation.lo"]
+    assert float((p["hist_mobilisation.p_network"] * w).sum()) == pytest.approx(1.0, abs=1e-12)
+    stats = {k.split(".")[1] for k in p if k.startswith("typ.")}
+    assert stats == {"var_fn", "mobilisation", "near_cap", "chi2_fn", "chi2_mob", "dist2", "dist_along"}
+    for st in stats:
+        pct = p[f"typ.{st}.pct"]
+        assert 0.0 <= pct <= 1.0
+        assert math.isnan(p[f"typ.{st}.typical"]) != bool(p["converged"])

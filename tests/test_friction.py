@@ -296,6 +296,76 @@ def test_kept_sample_L_agrees_with_the_sampler_at_mu_one(net64):
     assert abs(row["L2_kept"] - row["L2"]) <= 5 * math.hypot(row["L2_kept_stderr"], row["L2_stderr"])
 
 
+# ------------------------------------------------------------------ one network against its ensemble
+
+@pytest.fixture(scope="module")
+def ensemble64(net64):
+    """F_tau(0.5) at 0.3 tau_m(0.5), sampled (fixed seed, converged), and an independent run's network."""
+    mu = 0.5
+    ys = frictional_yield_stress(net64, mu)
+    S = frictional_force_space(net64, 0.3 * ys.tau_max, mu, interval=ys)
+    res = sample(S.P, chains=4, n_steps=1500, rng=11, max_keep=200)
+    import warnings
+
+    from polytope.errors import ConvergenceWarning
+    with warnings.catch_warnings():
+        # one draw after the burn-in, from a chain of its own: its estimates are not used
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        other = sample(S.P, chains=1, n_steps=300, rng=12, max_keep=4)
+    return S, res, np.asarray(other.samples)[0, -1]
+
+
+EDGES_FN, EDGES_MOB = np.linspace(0.0, 4.0, 21), np.linspace(0.0, 1.0, 11)
+
+
+def test_histograms_of_a_network_and_the_ensemble_are_densities(ensemble64):
+    """Check: P(|f_t|/mu f_n) integrates to 1 over [0, 1]; P(f_n) to the fraction of f_n below 4."""
+    from analysis.friction import network_histograms
+
+    S, res, x = ensemble64
+    h = network_histograms(S, res, x, EDGES_FN, EDGES_MOB)
+    mob, fn = h[h["quantity"] == "mobilisation"], h[h["quantity"] == "f_n"]
+    w = (mob["hi"] - mob["lo"]).to_numpy()
+    assert float((mob["p"] * w).sum()) == pytest.approx(1.0, abs=1e-12)
+    assert float((mob["p_network"] * w).sum()) == pytest.approx(1.0, abs=1e-12)
+    f_n, _ = S.forces(x)
+    inside = float((f_n <= 4.0).mean())
+    assert float((fn["p_network"] * (fn["hi"] - fn["lo"])).sum()) == pytest.approx(inside, abs=1e-12)
+    assert np.all(h["p_sd"] >= 0) and np.all(np.isfinite(h["p_stderr"]))
+
+
+def test_an_independent_member_is_typical_and_a_vertex_is_not(ensemble64):
+    """Criterion: a network drawn independently from the flat measure is typical at level 0.01 in
+    every statistic (each fails with probability 0.01); an LP vertex of the space, where at least
+    half of the 2 N_c coordinates vanish (contacts at the Coulomb cap or open), lies farther from the
+    centre than the ensemble and has more contacts at the cap than it."""
+    from analysis.friction import network_typicality
+
+    S, res, x = ensemble64
+    assert res.converged
+    member = network_typicality(S, res, x, EDGES_FN, EDGES_MOB).set_index("statistic")
+    assert member["typical"].eq(1.0).all(), member
+    rng = np.random.default_rng(3)
+    from polytope.lp import solve_lp
+
+    v = solve_lp(rng.normal(size=S.P.n), A_eq=S.P.A, b_eq=S.P.b, lb=0.0, backend="highs").x
+    vertex = network_typicality(S, res, v, EDGES_FN, EDGES_MOB).set_index("statistic")
+    for st in ("dist2", "near_cap"):
+        assert vertex.loc[st, "pct"] == 1.0 and vertex.loc[st, "typical"] == 0.0
+
+
+def test_a_network_against_its_ensemble_needs_a_coulomb_point(ensemble64, net64):
+    from analysis.errors import InvalidInputError
+    from analysis.friction import network_typicality
+
+    S, res, x = ensemble64
+    with pytest.raises(InvalidInputError, match="x must be one point"):
+        network_typicality(S, res, x[:-1], EDGES_FN, EDGES_MOB)
+    S0 = frictional_force_space(net64, 0.0, 0.0)
+    with pytest.raises(InvalidInputError, match="Coulomb"):
+        network_typicality(S0, res, x, EDGES_FN, EDGES_MOB)
+
+
 # ------------------------------------------------------------------ bad input
 
 @pytest.mark.parametrize("mu", [-0.1, float("nan"), "1", True, 1j])

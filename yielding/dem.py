@@ -90,7 +90,8 @@ from .generate import DIAMETER_RATIO
 from .packing import Packing
 
 __all__ = ["DEMSettings", "DEMPacking", "DEMResiduals", "dem_packing", "load_lammps",
-           "frictional_rattlers", "dem_residuals", "own_force_space", "PROTOCOL_VERSION",
+           "frictional_rattlers", "dem_residuals", "own_force_space", "own_stress_space",
+           "own_stress_range", "PROTOCOL_VERSION",
            "MOBILISED_DEM_EPS"]
 
 #: Bumped whenever the protocol changes what a seed produces (part of the cache key).
@@ -303,6 +304,35 @@ class DEMPacking:
             Its ``t``: ``objective @ x``.
         """
         return own_force_space(self)
+
+    def own_stress_space(self):
+        """The frictional force space at the DEM's whole stress tensor, and the DEM network in it.
+
+        Returns
+        -------
+        space : yielding.FrictionalForceSpace
+            :meth:`own_force_space`'s F with ``t = q / p`` fixed at the DEM's own value as well:
+            every balanced Coulomb network of the contacts carrying the DEM's stress tensor
+            (``sigma_xx != sigma_yy`` and ``sigma_xy != 0`` in general) up to its scale, the
+            pressure normalised as in F. ``space.tau`` holds that ``t``. Generic dimension
+            ``2 N_c - 3 N' - 1``: the three stress rows replace the frictionless shear space's
+            two and the symmetric shear, and two of the balance rows are dependent.
+        x : (2 N_c,) float
+            The DEM network in its coordinates (:meth:`own_force_space`).
+        """
+        return own_stress_space(self)
+
+    def own_stress_range(self):
+        """``(t_dem, t_min, t_max)``: the DEM's own ``t = q / p`` and the least and largest ``t``
+        of :meth:`own_force_space` (two LPs): the yield stress ratio of the frictional network
+        along the principal direction of its own stress, at its own pressure.
+
+        Raises
+        ------
+        yielding.errors.LPError
+            An LP did not end optimal (a solver failure is not reported as a range).
+        """
+        return own_stress_range(self)
 
     def save(self, path) -> None:
         """Write to ``path`` (``.npz``); :meth:`load` reads it back."""
@@ -623,3 +653,32 @@ def own_force_space(dem):
     x = np.concatenate([0.5 * (fn + ft / dem.mu), 0.5 * (fn - ft / dem.mu)])
     return F, objective, x, float(objective @ x)
 
+
+
+def own_stress_space(dem):
+    """The space and point of :meth:`DEMPacking.own_stress_space`."""
+    import scipy.sparse as sp
+
+    from polytope import Polytope
+
+    from .friction import _space
+
+    F, obj, x, t = own_force_space(dem)
+    P = Polytope(sp.vstack([F.A, sp.csr_array(obj[None, :])], format="csr"), np.r_[F.b, t])
+    return _space(P, dem.mu, t, dem.network.n_contacts), x
+
+
+def own_stress_range(dem) -> tuple[float, float, float]:
+    """The range of :meth:`DEMPacking.own_stress_range`."""
+    from polytope.errors import LPError
+    from polytope.lp import LPStatus, solve_lp
+
+    F, obj, x, t = own_force_space(dem)
+    ends = []
+    for sign in (+1, -1):
+        r = solve_lp(sign * obj, A_eq=F.A, b_eq=F.b, lb=0.0, backend="highs")
+        if r.status is not LPStatus.OPTIMAL:
+            raise LPError(r.status, f"the {'least' if sign > 0 else 'largest'} t of the DEM network's own "
+                          f"force space (N = {dem.packing.n}, mu = {dem.mu:g})", "highs")
+        ends.append(sign * float(r.fun))
+    return t, ends[0], ends[1]
