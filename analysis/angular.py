@@ -474,7 +474,8 @@ def _contact_means(result, n_contacts):
 
 
 def _expected(tau):
-    """Stress-constraint values of (a0, a1, b1) for an isotropic fabric."""
+    """``(a0, a1, b1) = (1, 2 tau, 0)``: exactly the length-weighted moments (:func:`stress_fourier_identity`);
+    the plain coefficients only for uniform angles and forces independent of the branch lengths."""
     return {"a0": 1.0, "a1": 2.0 * tau, "b1": 0.0}
 
 

@@ -343,7 +343,9 @@ def _deviation_parts(d, col) -> str:
     else:
         get = lambda c: dd[c].to_numpy(float)  # noqa: E731
     corr, fab = get(cols[0]), get(cols[1])
-    sign = "positive in every ensemble" if np.all(dd[cols[0]] > 0) else "its sign varies over the ensembles"
+    pos, n = int(np.sum(dd[cols[0]] > 0)), len(dd)
+    sign = ("positive in every ensemble" if pos == n else "negative in every ensemble" if pos == 0
+            else f"positive in {pos} of {n} ensembles")
     name = {"a1_over_2tau": "a_1/(2 tau) - 1", "a0": "a_0 - 1", "b1": "b_1"}[col]
     return (f"; exactly {name} = fabric - force-length part, force-length {fmt(corr.min(), 3)} to "
             f"{fmt(corr.max(), 3)} ({sign}), fabric {fmt(fab.min(), 3)} to {fmt(fab.max(), 3)}")

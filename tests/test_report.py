@@ -195,10 +195,11 @@ def _fourier_table(residual=1e-14, corr=0.015, fabric=(-0.02, 0.01, 0.0, 0.01)):
     """ef_fourier of 4 packings at z = 5, tau = 0.3: a_1/(2 tau) = 1 + fabric - corr, exactly."""
     rows = []
     for seed, fab in enumerate(fabric):
-        r = 1.0 + fab - corr
+        c = corr[seed] if np.ndim(corr) else corr
+        r = 1.0 + fab - c
         rows.append(dict(z_target=5.0, tau_target=0.3, tau=0.3, seed=seed, converged=True,
                          a0=1.0, a0_stderr=0.01, a1_over_2tau=r, a1_over_2tau_stderr=0.03, b1=0.0, b1_stderr=0.01,
-                         identity_residual=residual, a0_corr=0.003, a0_fabric=0.0, a1_corr_over_2tau=corr,
+                         identity_residual=residual, a0_corr=0.003, a0_fabric=0.0, a1_corr_over_2tau=c,
                          a1_fabric_over_2tau=fab, b1_corr=0.0, b1_fabric=0.0))
     return pd.DataFrame(rows)
 
@@ -223,6 +224,9 @@ def test_the_stress_identity_is_a_consistency_check_and_a_1_a_measurement_with_i
     # the parts: force-length 0.015 in every packing, the fabric part's packing mean 0
     assert "force-length 0.015 to 0.015 (positive in every ensemble)" in a1["package"]
     assert "fabric 0 to 0" in a1["package"]
+    mixed = _built("fig3", {"ef_fourier": _fourier_table(corr=(0.02, -0.01, 0.03, 0.01)), "cd_b2": pd.DataFrame(),
+                            "cd_b2_mean": _b2_mean({5.0: True})})
+    assert "(positive in 3 of 4 ensembles)" in claims_table([mixed], N=64).set_index("claim").loc["fbar: a_1", "package"]
     bad = _built("fig3", {"ef_fourier": _fourier_table(residual=1e-6), "cd_b2_mean": _b2_mean({5.0: True}),
                           "cd_b2": pd.DataFrame()})
     assert claims_table([bad], N=64).set_index("claim").loc["stress identity of fbar (length-weighted)",
