@@ -186,8 +186,7 @@ def _ellipse_row(t4, N) -> dict:
              if len(low) and len(high) else "")
     largest = float(dev["largest"].max())
     exact = "not exact" if len(c2) and c2.max() > 3 else "exact within the errors"
-    agree = (f"approximately ({exact}; largest {fmt(100 * largest, 2)} % <= {100 * APPROX_MARGIN:g} %)"
-             if largest <= APPROX_MARGIN else f"no (largest deviation {fmt(100 * largest, 2)} %)")
+    agree = f"approximately ({exact})" if largest <= APPROX_MARGIN else f"no ({exact})"
     chi = f"; chi2/dof of the fits {fmt(c2.min(), 3)} to {fmt(c2.max(), 3)}" if len(c2) else ""
     return _row("ellipse law", SIZE, paper, "; ".join(parts) + order + chi, N, agree,
                 "the size of |L - L_ellipse| / L_m over each packing's sampled tau below its fitted tau_m "
@@ -515,7 +514,7 @@ def claims_table(statuses: list, *, N=None):
                              "no value", fig, DASH))
     rows += _claims_bound(res.get("fig4"), N)
     names = {"fig2": "P(f), P_phi(f)", "fig3": "fbar Fourier coefficients, b_2",
-             "fig4": "tau_m, L_m, ellipse, the LP vertex", "yield": "z_eff near tau_m"}
+             "fig4": "tau_m, L_m, ellipse, the LP vertex", "yield": "z_eff at yield"}
     wanted = {st.name for st in statuses}
     for fig, what in names.items():
         if fig not in res and fig in wanted:
@@ -537,7 +536,7 @@ def compare_claims(tables):
     DataFrame
         One row per claim (in the order of the builds): ``claim``, ``kind`` (from the first build
         that has it), per build ``N=<N>`` (its verdict and K), ``same verdict`` (``yes`` when every
-        build gives the same verdict, else ``no``; ``not in every build`` when a build lacks the
+        build gives the same verdict word, the text before any parenthesis, else ``no``; ``not in every build`` when a build lacks the
         claim) and ``why`` (for ``no``: each build's measured value, for the criterion to be
         read against).
     """
@@ -557,11 +556,11 @@ def compare_claims(tables):
         out[cols[-1]] = [f"{idx[i].loc[c, 'agree']} (K = {idx[i].loc[c, 'K']})" if c in idx[i].index else DASH
                          for c in out["claim"]]
 
-    def same(row):
+    def same(row):       # the verdict's word: "approximately (not exact) (K = 4)" -> "approximately"
         v = [row[c] for c in cols]
         if DASH in v:
             return "not in every build"
-        return "yes" if len({x.rsplit(" (K", 1)[0] for x in v}) == 1 else "no"
+        return "yes" if len({x.split(" (")[0] for x in v}) == 1 else "no"
 
     out["same verdict"] = out.apply(same, axis=1)
     value = lambda t, c: str(t.loc[c, "package"]) if "package" in t else "(no value recorded)"  # noqa: E731

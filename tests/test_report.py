@@ -171,6 +171,9 @@ def test_claims_of_two_builds_side_by_side(tmp_path, capsys):
     assert t.loc["ellipse law", "N=1024"] == "yes (K = 2-4)" and t.loc["ellipse law", "same verdict"] == "yes"
     assert t.loc["ellipse law", "why"] == "\u2014"
     assert t.loc["only here", "same verdict"] == "not in every build"
+    # the same verdict word with other qualifiers is the same verdict
+    a.loc[1, "agree"], b.loc[1, "agree"] = "no (one A does not describe every z)", "no (largest 20 %)"
+    assert compare_claims([a, b]).set_index("claim").loc["ellipse law", "same verdict"] == "yes"
     # a claims table of an older build (no kind, no package) still compares
     old = b.drop(columns=["kind", "package"])
     t2 = compare_claims([a, old]).set_index("claim")
@@ -268,7 +271,7 @@ def test_ellipse_deviation_is_reported_as_its_size():
           "a_ellipse_fits": fits, "a_L_of_tau": pts.assign(dim=0)}
     row = claims_table([_built("fig4", t4)], N=64).set_index("claim").loc["ellipse law"]
     assert row["kind"] == "size" and "largest 3 %" in row["package"]
-    assert row["agree"] == "approximately (not exact; largest 3 % <= 15 %)"       # chi2/dof 5 > 3
+    assert row["agree"] == "approximately (not exact)"                             # chi2/dof 5 > 3
     fits, pts = _ellipse_tables(0.2)
     t4.update(a_ellipse_fits=fits, a_L_of_tau=pts.assign(dim=0))
     assert claims_table([_built("fig4", t4)], N=64).set_index("claim").loc["ellipse law", "agree"].startswith("no")
