@@ -318,7 +318,8 @@ def _coefficient_row(d, col, target, claim, paper, N):
     parts = _deviation_parts(d, col)
     zs = ", ".join(f"{z:g}" for z in sorted(d["z_target"].unique()))
     return _row(f"fbar: {claim}", TEST, paper, value + parts, N, "yes" if np.abs(p[ok]).max() <= lim else "no",
-                f"yes if every |pull| <= {fmt(lim, 3)} (3 sigma{', t with K - 1 dof' if lim != 3.0 else ''}); the plain "
+                f"yes if every |pull| <= {fmt(lim, 3)} "
+                f"(3 sigma{', t with K - 1 dof' if lim != 3.0 else ''}); the plain "
                 f"regression over the contacts' own angles (not an identity: its length-weighted version is), "
                 f"{int(ok.sum())} converged {how} at z = {zs}", _k_text(K[ok]))
 
@@ -403,7 +404,8 @@ def _b2_rows(t3, N) -> list:
         n_sig = (hi["b2"] - lo["b2"]) / sig if sig > 0 else float("inf")
         paper = "b_2 grows with tau" + (", towards 1/3 (the limit curve)" if z == zs[-1] and len(zs) > 1 else "")
         rows.append(_row(f"fbar: b_2 at z = {z:g}", TEST, paper,
-                         f"{_pm(lo['b2'], lo['b2_stderr'])} at tau = {fmt(lo['tau'], 3)}, {_pm(hi['b2'], hi['b2_stderr'])} "
+                         f"{_pm(lo['b2'], lo['b2_stderr'])} at tau = {fmt(lo['tau'], 3)}, "
+                         f"{_pm(hi['b2'], hi['b2_stderr'])} "
                          f"at tau = {fmt(hi['tau'], 3)} ({fmt(n_sig, 3)} sigma)", N, "yes" if n_sig > 3 else "no",
                          f"grows: b_2 at the largest tau exceeds b_2 at the smallest by more than 3 sigma (sigma: "
                          f"the two errors in quadrature); the one-parameter fit to the angle bins, {how}",
@@ -473,7 +475,8 @@ def _claims_distributions(t2, N, n_sigma: float) -> list:
                              f"tau = {fmt(ma['tau'], 3)}: major axis {_shape_word(ma['peaked'], 'peaked')}, "
                              f"minor axis {_shape_word(mi['monotonic'], 'monotonic')}", N,
                              "yes" if ok else "no",
-                             f"c_shape: the angle bins centred on pi/4 and 3pi/4, the same {n_sigma:g}-sigma rule; {one}"))
+                             f"c_shape: the angle bins centred on pi/4 and 3pi/4, the same {n_sigma:g}-sigma "
+                             f"rule; {one}"))
     return rows
 
 
@@ -536,9 +539,9 @@ def compare_claims(tables):
     DataFrame
         One row per claim (in the order of the builds): ``claim``, ``kind`` (from the first build
         that has it), per build ``N=<N>`` (its verdict and K), ``same verdict`` (``yes`` when every
-        build gives the same verdict word, the text before any parenthesis, else ``no``; ``not in every build`` when a build lacks the
-        claim) and ``why`` (for ``no``: each build's measured value, for the criterion to be
-        read against).
+        build gives the same verdict word, the text before any parenthesis, else ``no``; ``not in
+        every build`` when a build lacks the claim) and ``why`` (for ``no``: each build's measured
+        value, for the criterion to be read against).
     """
     import pandas as pd
 
