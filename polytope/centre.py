@@ -183,7 +183,11 @@ def centre_of(A_red, x_free, *, tol: float = DECREMENT_TOL, max_iter: int = MAX_
     if not np.all(x > 0):
         raise StartPointError("analytic_centre: the start point is not strictly positive on the "
                               f"free coordinates (min {float(np.min(x)) if x.size else 0.0:.3g})")
-    A = sp.csr_matrix(A_red)
+    from .sparse_factor import conditioned_rows
+
+    # rows well conditioned in the start's metric: the same constraint set, but a slab whose
+    # coordinates span decades keeps A X^2 A^T solvable to working precision
+    A = sp.csr_matrix(conditioned_rows(A_red, np.zeros(A_red.shape[0]), x)[0])
     dec, it = float("inf"), 0
     for it in range(1, max_iter + 1):
         d, dec = _newton_step(A, x)

@@ -53,7 +53,7 @@ from numba import njit
 from .errors import SamplingError
 from .validation import check_array
 
-__all__ = ["SparseProjector", "RowRank", "independent_rows", "lu_solve", "lu_solve_many",
+__all__ = ["SparseProjector", "RowRank", "independent_rows", "conditioned_rows", "lu_solve", "lu_solve_many",
            "project_sparse", "normal_sparse", "resync_sparse", "PIVOT_RTOL", "PIVOT_GAP_MIN"]
 
 #: Pivots of ``M M^T`` below ``PIVOT_RTOL * max pivot`` mark dependent rows.
@@ -68,6 +68,13 @@ PIVOT_GAP_MIN = 1e6
 #: pivot (on which SuperLU stops): a dependent row k then has a pivot
 #: ``shift (1 + |w_k|^2)``, w_k its coefficients on the rows before it.
 _RANK_SHIFT = 64 * np.finfo(float).eps
+#: :func:`conditioned_rows`: eigenvalues of the Gram matrix of the unit rows below this
+#: fraction of the largest are weak modes, replaced by rows of their own.
+COND_RTOL = 1e-7
+#: :func:`conditioned_rows`: at most this many weak modes (more: the rows are rank deficient).
+COND_MAX_MODES = 256
+#: :func:`conditioned_rows`: Gram matrices up to this size are diagonalised densely.
+COND_DENSE_MAX = 1500
 
 
 class SparseProjector:
@@ -791,3 +798,99 @@ def resync_sparse(x, Mp, Mi, Mx, bvec, Lp, Li, Lx, Up, Ui, Ux, perm_r, perm_c, r
             corr = abs(s)
         x[j] = x[j] - s
     return corr
+
+
+def conditioned_rows(A, b, s=None, *, rtol: float = COND_RTOL) -> tuple:
+    r"""Rows with the same solution set ``{A x = b}`` whose Gram matrix under the metric ``s`` is well conditioned.
+
+    Parameters
+    ----------
+    A : (m, n) sparse or dense array
+        Independent rows.
+    b : (m,) float64
+    s : (n,) float64 > 0, optional
+        Column metric: the conditioning is that of ``A diag(s)`` (the rows'
+        Gram matrix in ``y = x / s``). None: ``s = 1``.
+    rtol : float
+        Eigenvalues of the Gram matrix of the unit rows below ``rtol`` times
+        the largest are weak modes.
+
+    Returns
+    -------
+    A_new : (m, n) scipy.sparse.csr_array
+        ``T A`` for an invertible ``T``: each row of ``A diag(s)`` scaled to
+        unit norm, and each weak mode ``u`` (an eigenvector of the unit rows'
+        Gram matrix ``K`` with eigenvalue ``lambda < rtol lambda_max``)
+        replacing one row by ``u^T A / |u^T A diag(s)|`` (dense).
+    b_new : (m,) float64
+        ``T b``.
+    n_modes : int
+        Number of rows replaced.
+
+    Raises
+    ------
+    SamplingError
+        If more than ``COND_MAX_MODES`` modes are weak (the rows are not
+        independent).
+
+    Notes
+    -----
+    The solution set, the null space and the orthogonal projector onto it
+    in the metric are those of any invertible row transformation of ``A``;
+    only the conditioning of ``K = A S^2 A^T`` changes. A polytope thinned
+    to a slab of width eps (a slice of ``{x >= 0, A x = b}`` near an
+    optimal face of a linear objective) walked in the metric of its
+    analytic centre has ``K`` with eigenvalues ``O(eps^2)``: a row
+    combination that vanishes on the coordinates of order one (the
+    objective's reduced-cost row, which by LP duality is zero on the
+    face's support) has norm ``O(eps)``. Its eigenvector ``u`` is
+    orthogonal in ``K`` to the others, and the unit row ``u^T A S / sqrt(lambda)``
+    has inner product ``sqrt(lambda) u_q`` with row ``q``: replacing the row
+    ``q`` on which the modes weigh most (pivoted QR of the modes' matrix,
+    so that ``T`` stays well conditioned) by it removes the small
+    eigenvalue, at the price of one dense row per mode.
+    """
+    A = sp.csr_array(A, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    As = A if s is None else sp.csr_array(A @ sp.diags_array(np.asarray(s, dtype=np.float64)))
+    norms = np.sqrt(np.asarray(As.multiply(As).sum(axis=1)).ravel())
+    if A.shape[0] == 0 or not np.all(norms > 0):
+        raise SamplingError("conditioned_rows: A has an empty row (every row must constrain a coordinate)")
+    w = 1.0 / norms
+    A, As, b = sp.csr_array(sp.diags_array(w) @ A), sp.csr_array(sp.diags_array(w) @ As), b * w
+    U = _weak_modes(As, rtol)
+    if U.shape[1] == 0:
+        return A, b, 0
+    import scipy.linalg as sla
+
+    rows = sla.qr(U.T, pivoting=True, mode="economic")[2][:U.shape[1]]
+    new_s = (As.T @ U).T
+    scale = 1.0 / np.linalg.norm(new_s, axis=1)
+    new = ((A.T @ U).T) * scale[:, None]
+    keep = np.ones(A.shape[0], bool)
+    keep[rows] = False
+    out = A.tolil()
+    out[rows] = new
+    b_new = b.copy()
+    b_new[rows] = (U.T @ b) * scale
+    return sp.csr_array(out), b_new, int(U.shape[1])
+
+
+def _weak_modes(As, rtol: float):
+    """Orthonormal eigenvectors ``(m, k)`` of ``As As^T`` with eigenvalue below ``rtol`` x the largest."""
+    m = As.shape[0]
+    K = (As @ As.T).tocsc()
+    if m <= COND_DENSE_MAX:
+        lam, V = np.linalg.eigh(K.toarray())
+        return V[:, lam < rtol * lam[-1]]
+    lam_max = float(spla.eigsh(K, k=1, which="LA", tol=1e-3, return_eigenvectors=False)[0])
+    k = 8
+    while True:
+        lam, V = spla.eigsh(K, k=min(k, m - 1), sigma=0.0, which="LM")
+        weak = lam < rtol * lam_max
+        if not weak.all() or k >= m - 1:
+            return V[:, weak]
+        if k >= COND_MAX_MODES:
+            raise SamplingError(f"conditioned_rows: more than {COND_MAX_MODES} weak modes: the rows of A "
+                                "are not independent")
+        k *= 2

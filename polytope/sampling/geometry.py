@@ -209,12 +209,17 @@ class SamplerGeometry:
             return self
         import scipy.sparse as sp
 
+        from polytope.sparse_factor import conditioned_rows
+
         s = np.asarray(self.metric)
         c = np.asarray(self.center) / s
+        # the same hull in rows that stay well conditioned in the metric (a thin slab's
+        # reduced-cost row would otherwise make A S^2 A^T singular to working precision)
+        A, b, _ = conditioned_rows(self.A_red, self.b_red, s)
         return SamplerGeometry(
             n=self.n, free=self.free, Q=None, x0=readonly(np.asarray(self.x0) / s), T=None,
             r_cheb=float(np.min(c)), center=readonly(c),
-            A_red=sp.csr_array(sp.csr_array(self.A_red) @ sp.diags_array(s)), b_red=self.b_red, dim=self.dim)
+            A_red=sp.csr_array(A @ sp.diags_array(s)), b_red=readonly(b), dim=self.dim)
 
     def with_rounding(self, T) -> "SamplerGeometry":
         """Same polytope with rounding map ``T (D, D)`` (``None`` removes it)."""
