@@ -117,8 +117,10 @@ class Settings(FigureSettings):
                  "window_burn_in": 20, "census_samples": 600, "direct_samples": 300, "chains": 2, "df": 0.25,
                  "max_windows": 8},
     }
-    #: fields that only the figure's compute reads (not the tasks)
-    COMPUTE_ONLY: ClassVar[tuple] = ("z", "census_rel", "check_census_rel", "f_fit", "max_abs_z", "window")
+    #: fields that the tasks do not read (the figure's planning and compute): a case's task keeps its key when
+    #: sizes are added or removed
+    COMPUTE_ONLY: ClassVar[tuple] = ("Ns", "shear_N", "z", "census_rel", "check_census_rel", "f_fit", "max_abs_z",
+                                     "window")
     Ns: tuple[int, ...] = (256, 1024, 4096)
     shear_N: int = 256
     floor: float = 1e-30
@@ -258,22 +260,55 @@ def _census(task: TailTask, P, cand, edges):
 
 
 def _lp_maxima(task: TailTask, P, live, m, sd, floor: float) -> dict:
-    """Each candidate's LP maximum force (inf where not solved): all at ``N <= lp_all_N``, else the
-    proxy's top ranks and a random share; warm-started HiGHS re-solves
-    (:meth:`polytope.Polytope.facet_bounds`).  A maximum whose LP did not end optimal stays inf
-    (not known) and is counted."""
+    """The LP maxima of a task's candidates (:func:`lp_maxima` with the task's settings and seed)."""
+    import numpy as np
+
+    return lp_maxima(P, live, m, sd, floor, task.settings, task.packing.N,
+                     rng=np.random.SeedSequence(_case_seed(task) + [4]))
+
+
+def lp_maxima(P, live, m, sd, floor: float, settings: Settings, N: int, rng=None) -> dict:
+    """Each candidate contact's LP maximum force (inf where not solved), and the LP's cost.
+
+    Parameters
+    ----------
+    P : Polytope
+        The force space.
+    live : (k,) int
+        The candidates (coordinates of P).
+    m, sd : (k,) float
+        Their census moments (the Gaussian proxy ranks them).
+    floor : float
+    settings : Settings
+        ``lp_all_N, lp_top, lp_random``: every candidate at ``N <= lp_all_N``,
+        else the proxy's ``lp_top`` ranks and ``lp_random`` drawn uniformly
+        from the rest (:func:`analysis.tails.lp_candidates`).
+    N : int
+    rng : None, int, SeedSequence or Generator
+
+    Returns
+    -------
+    dict
+        ``f_max`` ((k,), inf where not solved or where the LP did not end
+        optimal: not known), ``lp_solved`` (positions solved), ``lp_failed``,
+        ``lp_cpu``, ``lp_n``, ``lp_pivots``.
+
+    Notes
+    -----
+    The maxima are warm-started HiGHS re-solves of the LP dual in one model
+    (:meth:`polytope.Polytope.facet_bounds` with ``indices``).
+    """
     import time
 
     import numpy as np
     from analysis.tails import lp_candidates
     from polytope.lp import LPStatus
 
-    s = task.settings
-    if task.packing.N <= s.lp_all_N:
+    s = settings
+    if N <= s.lp_all_N:
         sel = np.arange(live.size)
     else:
-        sel = lp_candidates(m, sd, floor=floor, k_top=s.lp_top, k_random=s.lp_random,
-                            rng=np.random.SeedSequence(_case_seed(task) + [4]))
+        sel = lp_candidates(m, sd, floor=floor, k_top=s.lp_top, k_random=s.lp_random, rng=rng)
     c0 = time.process_time()
     fb = P.facet_bounds(indices=live[sel])
     cpu = time.process_time() - c0

@@ -27,7 +27,8 @@ def test_settings_enter_the_task_keys():
     assert a.inputs()["kind"] == "tail_part" and a.packing_key == pk.key
     assert a.inputs()["settings"]["levels"][-1][0] is None        # JSON-like: lists, None for the floor
     # what only compute reads is not in the key; z enters it through the packing
-    for change in (dict(max_abs_z=3.0), dict(f_fit=1.5), dict(census_rel=0.2), dict(check_census_rel=0.5)):
+    for change in (dict(max_abs_z=3.0), dict(f_fit=1.5), dict(census_rel=0.2), dict(check_census_rel=0.5),
+                   dict(Ns=(64, 256)), dict(window=5)):
         assert fig_tails.TailTask(pk, 0.0, "all", 0, s.replace(**change)).key == a.key
     assert set(s.inputs()) == {f.name for f in dataclasses.fields(s)} - set(s.COMPUTE_ONLY)
     assert fig_tails.packings(cfg, s.replace(z=6.0))[0].key != pk.key

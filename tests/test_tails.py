@@ -403,3 +403,71 @@ def test_local_exponent_errors_match_the_spread():
         local_exponent(f, y0, C, window=2)
     with pytest.raises(FitError, match="one window"):
         local_exponent(f[:5], y0[:5], C[:5, :5], window=7)
+
+
+def _deep_census(N, seed, levels, floor, n_samples=150):
+    """The design's P(f) of all contacts (LP maxima in the proxy) against windows on every contact down to
+    its negligible density (the full census of the deep tail), with independent windows and direct samples."""
+    import warnings
+
+    import yielding
+    from polytope import sample
+    from polytope.errors import ConvergenceWarning
+    from polytope.sampling.windowed import windowed_marginal
+
+    net = yielding.contact_network(yielding.generate_packing(N, z=5.0, rng=seed))
+    P = yielding.force_space(net, 0.0)
+    edges = np.arange(0.0, 9.0, 0.2)
+    warnings.simplefilter("ignore", ConvergenceWarning)
+    cen = sample(P, "billiard", n_steps=2000, rng=seed + 1)
+    sd = np.sqrt(cen.var)
+    live = np.flatnonzero(sd > 0)
+    n = live.size
+    f_max = P.facet_bounds(indices=live).hi[live]
+    d = design_tail(cen.mean[live], sd[live], floor=floor, levels=levels, f_max=f_max, rng=seed + 2)
+
+    def windows(j, fl, ts, direct, r):
+        wm = windowed_marginal(P, np.eye(P.n)[live[j]], floor=float(fl), n_samples=n_samples, window_burn_in=40,
+                               t_stop=None if np.isinf(ts) else float(ts), direct=direct, method="billiard",
+                               edges=edges, rng=r)
+        return np.nan_to_num(wm.density, nan=0.0), np.nan_to_num(wm.log_density_cov(), nan=0.0)
+
+    direct = sample(P, "billiard", n_steps=800, max_keep=800, rng=seed + 3)
+    # every contact followed until its term (1/n) p_j is below eta = 1 % of the floor
+    every = [windows(j, 0.01 * n * floor, np.inf, direct, seed + 100 + j) for j in range(n)]
+    dens = np.array([p for p, _ in every])
+    Pc = dens.mean(axis=0)
+    Cc = sum(np.outer(p, p) * c for p, c in every) / n ** 2
+    direct2 = sample(P, "billiard", n_steps=800, max_keep=800, rng=seed + 4)
+    meas = {int(j): windows(j, fl, ts, direct2, seed + 5000 + int(j))
+            for j, fl, ts in zip(d["contacts"], d["floor"], d["t_stop"])}
+    t, lnC = ensemble_tail(edges, d, meas, floor=floor)
+    return t, lnC, Pc, Cc, dens, d, f_max, edges
+
+
+@pytest.mark.slow
+def test_design_matches_the_full_census_of_the_deep_tail_N64():
+    """N = 64 to 1e-30: the design's estimate (LP maxima in the proxy, 8 + 4 + 3 draws) against windows on
+    every one of the packing's contacts (P = (1/n) sum_j p_j with no sampling of contacts, its error the
+    stitching of each), over every bin from the first level's depth to the floor: the full-covariance chi2 of
+    ln P_design - ln P_census below its 5-sigma quantile, every |z| < 5, and the census reaches 1e-28."""
+    floor = 1e-30
+    t, lnC, Pc, Cc, dens, d, f_max, edges = _deep_census(64, 5, ((1e-5, 8), (1e-14, 4), (None, 3)), floor)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    idx = np.searchsorted(centres, t["f"].to_numpy())
+    ok = (t["f"].to_numpy() >= d["depth"][0, 0]) & (Pc[idx] >= floor) & (t["P_windowed"].to_numpy() > 0)
+    i, k = idx[ok], np.flatnonzero(ok)
+    r = np.log(t["P_windowed"].to_numpy()[k]) - np.log(Pc[i])
+    C = lnC[np.ix_(k, k)] + Cc[np.ix_(i, i)] / np.outer(Pc[i], Pc[i])
+    chi2 = float(r @ np.linalg.solve(C, r))
+    z = r / np.sqrt(np.diag(C))
+    deep = i[-1]
+    carriers = np.argsort(-dens[:, deep])[:3]
+    print(f"\nbins {k.size} (f = {centres[i[0]]:.2f}-{centres[deep]:.2f}), chi2 {chi2:.1f}, max |z| "
+          f"{np.abs(z).max():.2f}, mean z {z.mean():+.2f}; deepest census P {Pc[deep]:.3g}; its carriers "
+          f"{carriers.tolist()} (shares {(dens[carriers, deep] / dens[:, deep].sum()).round(3).tolist()}, f_max "
+          f"{f_max[carriers].round(3).tolist()}), drawn: {sorted(set(carriers) & set(d['contacts'].tolist()))}; "
+          f"design contacts {d['contacts'].tolist()}")
+    assert k.size >= 15 and Pc[deep] < 1e-28
+    assert chi2 < stats.chi2.ppf(1.0 - 3e-7, k.size)
+    assert np.max(np.abs(z)) < 5.0
