@@ -303,3 +303,27 @@ def test_z_eff_at_yield_is_the_sharpness_of_the_drop_and_names_the_missing_eps()
     rows[1]["z_eff"] = 4.5                                              # 25 % left at 1e-2: not sharp
     st = _built("yield", {"b_z_eff_of_eps": pd.DataFrame(rows)})
     assert claims_table([st], N=64).set_index("claim").loc["z_eff at yield", "agree"] == "no"
+
+
+def test_claims_computed_afresh_from_a_builds_tables(tmp_path, capsys):
+    """--from-tables: the claims of a build from its CSV tables with this version's criteria,
+    Fig. 2's n_sigma from the report header when --set changed it; missing figures say so."""
+    from paper_figs.__main__ import main as entry
+    from paper_figs.compare import claims_from_tables
+
+    shape = pd.DataFrame([dict(N=64, tau=0.0, peaked=True, monotonic=False, f_mode=0.9),
+                          dict(N=64, tau=0.3, peaked=False, monotonic=True, f_mode=0.1)])
+    for name, header in (("a", "- **figure settings**: preset 'tiny', unchanged"),
+                         ("b", "- **figure settings**: preset 'tiny'; changed by --set: fig2: n_sigma = 3.0 (preset 2.0)")):
+        (tmp_path / name).mkdir()
+        shape.to_csv(tmp_path / name / "fig2_d_p_f_shape.csv", index=False)
+        (tmp_path / name / "report.md").write_text(header + "\n")
+    a, b = (claims_from_tables(tmp_path / n).set_index("claim") for n in "ab")
+    assert a.loc["total P(f)", "agree"] == "yes" and a.loc["total P(f)", "N"] == 64
+    assert "beyond 2 standard errors" in a.loc["total P(f)", "criterion"]
+    assert "beyond 3 standard errors" in b.loc["total P(f)", "criterion"]
+    assert a.loc["z_eff at yield", "package"] == "yield not built"
+    assert entry(["claims", "--from-tables", str(tmp_path / "a"), str(tmp_path / "b")]) == 0
+    assert "| total P(f) | test | yes (K = 1) | yes (K = 1) | yes |" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="not a build directory"):
+        claims_from_tables(tmp_path / "nowhere")
