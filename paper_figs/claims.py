@@ -185,7 +185,8 @@ def _ellipse_row(t4, N) -> dict:
     order = (f"; mean rms {fmt(100 * low.mean(), 2)} % at z < 5 against {fmt(100 * high.mean(), 2)} % at z >= 5"
              if len(low) and len(high) else "")
     largest = float(dev["largest"].max())
-    exact = "not exact" if len(c2) and c2.max() > 3 else "exact within the errors"
+    exact = ("untested: no fit has a degree of freedom" if not len(c2)
+             else "not exact" if c2.max() > 3 else "exact within the errors")
     agree = f"approximately ({exact})" if largest <= APPROX_MARGIN else f"no ({exact})"
     chi = f"; chi2/dof of the fits {fmt(c2.min(), 3)} to {fmt(c2.max(), 3)}" if len(c2) else ""
     return _row("ellipse law", SIZE, paper, "; ".join(parts) + order + chi, N, agree,

@@ -272,6 +272,9 @@ def test_ellipse_deviation_is_reported_as_its_size():
     row = claims_table([_built("fig4", t4)], N=64).set_index("claim").loc["ellipse law"]
     assert row["kind"] == "size" and "largest 3 %" in row["package"]
     assert row["agree"] == "approximately (not exact)"                             # chi2/dof 5 > 3
+    t4["a_ellipse_fits"] = fits.assign(chi2_dof=np.nan)                        # no degree of freedom
+    row = claims_table([_built("fig4", t4)], N=64).set_index("claim").loc["ellipse law"]
+    assert row["agree"] == "approximately (untested: no fit has a degree of freedom)"
     fits, pts = _ellipse_tables(0.2)
     t4.update(a_ellipse_fits=fits, a_L_of_tau=pts.assign(dim=0))
     assert claims_table([_built("fig4", t4)], N=64).set_index("claim").loc["ellipse law", "agree"].startswith("no")
