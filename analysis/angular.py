@@ -845,8 +845,9 @@ def b2_sweep(items: Sequence[tuple[float, Any]], phi, *, method: str = "contacts
 
 
 def fabric_moments(network, *, params: Mapping[str, Any] | None = None) -> pd.DataFrame:
-    r"""Anisotropy of the contact fabric: the quantities that make ``a_0, a_1,
-    b_1`` differ from ``1, 2 tau, 0``.
+    r"""Anisotropy of the contact fabric: with the force-length correlation, what makes the
+    plain ``a_0, a_1, b_1`` differ from ``1, 2 tau, 0`` (the exact split:
+    :func:`stress_fourier_identity`).
 
     Returns
     -------
