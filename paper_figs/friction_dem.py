@@ -299,18 +299,22 @@ def draw_histogram(ax, hist, quantity: str, show_mus, letter: str, empty: str = 
     """(g, h) the ensemble's P against the DEM network's own histogram (pooled over seeds)."""
     if _no_data(ax, empty):
         return
+    import numpy as np
+
+    floor = 1e-3           # the lowest density drawn (log axis)
     d = hist[hist["quantity"] == quantity]
     for i, mu in enumerate(_shown(d["mu"].unique(), show_mus)):
         g = d[d["mu"] == mu].groupby("centre")
         ens, own = g["p"].mean(), g["p_network"].mean()
         sd = g["p_sd"].mean() / math.sqrt(g.size().iloc[0])     # of a mean of that many networks
         ax.plot(ens.index, ens.to_numpy(), "-", color=f"C{i}", lw=1.5, label=rf"ensemble, $\mu = {mu:g}$")
-        ax.fill_between(ens.index, ens - sd, ens + sd, color=f"C{i}", alpha=0.2, lw=0)
+        ax.fill_between(ens.index, np.maximum(ens - sd, floor), ens + sd, color=f"C{i}", alpha=0.2, lw=0)
         ax.plot(own.index, own.to_numpy(), "o", color=f"C{i}", ms=3, mfc="none", label=rf"DEM, $\mu = {mu:g}$")
     what = r"$f_n$ (units of the branch-weighted mean)" if quantity == "f_n" else r"$|f_t| / \mu f_n$"
     ax.set_xlabel(what)
     ax.set_ylabel("density")
-    ax.set_yscale("log" if quantity == "f_n" else "linear")
+    ax.set_yscale("log")
+    ax.set_ylim(bottom=floor)
     ax.legend(fontsize=6, ncol=2)
     title = r"$P(f_n)$" if quantity == "f_n" else r"$P(|f_t| / \mu f_n)$"
     ax.set_title(rf"({letter}) {title}: flat ensemble at the DEM stress (lines)" + "\n"
