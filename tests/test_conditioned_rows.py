@@ -110,3 +110,28 @@ def test_near_yield_slab_of_a_packing_has_a_solvable_metric_projector():
     assert P.solve_residual < 1e-10
     # the scaled rows describe the same hull: the centre (y = 1) solves them
     np.testing.assert_allclose(g.A_red @ np.ones(g.n_free), g.b_red, rtol=0, atol=1e-8)
+
+
+def test_continued_state_is_checked_against_the_walk_drift_not_a_start_tolerance():
+    """A chain's stored last point carries the drift since its last re-sync: a continuation
+    accepts it up to ``STATE_TOL`` and refuses a state that is really off the polytope."""
+    import dataclasses
+
+    from polytope.errors import StartPointError
+    from polytope.sampling.starts import STATE_TOL
+
+    A, b = _slab(4, np.array([1.0, 2.0, 3.0]), 0.1)
+    P = Polytope(A, b)
+    quiet = pytest.warns(Warning)               # short runs: not converged, and say so
+    with quiet:
+        r = sample(P, method="billiard", n_steps=50, chains=2, rng=3)
+    off = np.zeros(P.n)
+    off[0] = 1.0                                   # moves row 0 and row 1 by the same amount
+    for shift, ok in ((0.1 * STATE_TOL, True), (100 * STATE_TOL, False)):
+        st = dataclasses.replace(r.state, x=np.asarray(r.state.x) + shift * off)
+        if ok:
+            with pytest.warns(Warning):
+                assert sample(P, method="billiard", n_steps=20, state=st).n_steps == 20
+        else:
+            with pytest.raises(StartPointError, match="outside the polytope"):
+                sample(P, method="billiard", n_steps=20, state=st)

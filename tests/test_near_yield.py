@@ -212,3 +212,39 @@ def test_near_yield_setup_bad_input():
         near_yield_setup(net, 0.1, interval=ys, chains=0)
     with pytest.raises(InfeasibleStressError, match="end point"):
         near_yield_setup(net, 0.35, interval=ys)
+
+
+def test_below_the_vertex_gap_L_is_linear_in_eps_and_beyond_it_not():
+    """N = 64, z = 4.5: the yield vertex's cone gap (LP) predicts where L / eps stops being
+    constant; sampled L at 0.1 and 0.9 of the gap agree within 4 sigma, at 3 gaps L / eps is
+    more than 5 sigma lower (the slice has met the next vertex)."""
+    import numpy as np
+    from polytope import sample
+    from yielding import contact_network, force_space, generate_packing, yield_stress
+    from yielding.near_yield import vertex_gap
+
+    net = contact_network(generate_packing(64, z=4.5, rng=1))
+    ys = yield_stress(net)
+    g = vertex_gap(net, interval=ys)
+    assert 0.0 < g.eps_gap < 0.1
+    ratio = {}
+    for f in (0.1, 0.9, 3.0):
+        eps = f * g.eps_gap
+        r = sample(force_space(net, (1 - eps) * ys.tau_max), rounding="dikin", target_rel_error=0.01,
+                   time_budget=120, rng=2)
+        assert r.converged
+        ratio[f] = (r.L / eps, r.L_stderr / eps)
+    (a, sa), (b, sb), (c, sc) = ratio[0.1], ratio[0.9], ratio[3.0]
+    assert abs(a - b) < 4 * np.hypot(sa, sb)
+    assert b - c > 5 * np.hypot(sb, sc)
+
+
+def test_vertex_gap_refuses_a_face_that_is_not_a_vertex():
+    from polytope.errors import LPError
+    from yielding import contact_network, generate_packing, yield_stress
+    from yielding.near_yield import face_at_yield, vertex_gap
+
+    net = contact_network(generate_packing(64, z=6.0, rng=2))
+    assert face_at_yield(net).face.dim > 0
+    with pytest.raises(LPError, match="UNBOUNDED"):
+        vertex_gap(net, interval=yield_stress(net))

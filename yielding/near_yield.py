@@ -32,7 +32,7 @@ from .balance import force_space_free_shear
 from .errors import InfeasibleStressError, InvalidOptionError, InvalidStressError
 from .force_space import checked_interval, force_space
 
-__all__ = ["near_yield_setup", "face_at_yield"]
+__all__ = ["near_yield_setup", "face_at_yield", "vertex_gap", "VertexGap"]
 
 #: steps per chain of the face's own sampler run (CHR for k <= 50): its covariance
 FACE_STEPS = 2000
@@ -60,6 +60,72 @@ def face_at_yield(network, *, interval=None):
         checked_interval(interval, network)
     F, c_xy = force_space_free_shear(network)
     return F.optimal_face(c_xy, sense="max")
+
+
+@dataclasses.dataclass(frozen=True)
+class VertexGap:
+    """Result of :func:`vertex_gap`.
+
+    Attributes
+    ----------
+    eps_gap : float
+        ``gap / tau_m``: the largest ``1 - tau/tau_m`` at which F_tau is the
+        scaled slice of the tangent cone of the yield vertex.
+    gap : float
+        The same in units of tau: ``tau_m`` minus the tau of the next vertex of F.
+    tau_m : float
+    limiting_contact : int
+        The contact whose force reaches zero first along the cone (where the
+        next vertex is).
+    n_lp : int
+        LPs solved (one per contact carrying force at the vertex).
+    """
+
+    eps_gap: float
+    gap: float
+    tau_m: float
+    limiting_contact: int
+    n_lp: int
+
+
+def vertex_gap(network, *, interval=None) -> VertexGap:
+    """How close to tau_m F_tau is the slice of the yield vertex's tangent cone.
+
+    Parameters
+    ----------
+    network : ContactNetwork
+    interval : YieldStress, optional
+        :func:`yielding.yield_stress` of ``network`` (its vertex ``f_max`` is
+        used); computed when None.
+
+    Returns
+    -------
+    VertexGap
+
+    Raises
+    ------
+    polytope.errors.LPError
+        The optimal face at tau_m is not a single network (an LP over the
+        cone slice is unbounded): the gap is defined at a vertex only.
+
+    Notes
+    -----
+    With F the force space at free shear and v the vertex carrying tau_m,
+    :func:`polytope.vertex_cone.vertex_cone_gap` gives the decrease of tau
+    below tau_m over which ``F_tau = v + (tau_m - tau) T_1`` exactly (T_1 the
+    unit slice of the tangent cone): there every force is linear in
+    ``tau_m - tau`` and ``L`` is proportional to eps. Beyond it the slice
+    meets the next vertex of F.
+    """
+    from polytope.vertex_cone import vertex_cone_gap
+
+    from .yield_stress import yield_stress
+
+    ys = yield_stress(network) if interval is None else interval
+    F, c_xy = force_space_free_shear(network)
+    g = vertex_cone_gap(F.A, F.b, 2.0 * np.asarray(c_xy), np.asarray(ys.f_max))
+    tau_m = float(ys.tau_max)
+    return VertexGap(eps_gap=g.gap / tau_m, gap=g.gap, tau_m=tau_m, limiting_contact=g.limiting, n_lp=g.n_lp)
 
 
 def _face_scale(of, geom_free, Q_face, rng) -> np.ndarray:

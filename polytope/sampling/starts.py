@@ -86,6 +86,11 @@ def _boundary_point(geom: SamplerGeometry, c: np.ndarray, rng) -> np.ndarray:
     return c + t * d
 
 
+#: Feasibility tolerance of a continued chain's stored points (:func:`check_inside`): the
+#: drift of the billiard's incremental updates between re-syncs, not a start point's 1e-9.
+STATE_TOL = 1e-7
+
+
 def check_inside(P, geom, X, tol=1e-9) -> np.ndarray:
     """Raise ``StartPointError`` unless every row of ``X (chains, n)`` lies in P; return ``X``."""
     X = check_array("state: start points", X, error=StartPointError)
@@ -228,8 +233,10 @@ def start_chains(P, opts: SampleOptions, rng) -> Start:
         geom = geom.with_rounding(st.T)
         if getattr(st, "metric", None) is not None:
             geom = with_centre_metric(geom, st.metric)
-        # the stored points are the chain: checked, then kept bit-exact
-        X0 = np.ascontiguousarray(check_inside(P, geom, st.x)[:, geom.free])
+        # the stored points are the chain: checked, then kept bit-exact. A chain's last point
+        # carries the drift since its last re-sync (every ~16 trajectories, at random), which
+        # near yield reaches a few 1e-9: checked against that bound, not a user's start tolerance
+        X0 = np.ascontiguousarray(check_inside(P, geom, st.x, tol=STATE_TOL)[:, geom.free])
         rngs = _generators(st)
         params = [kcls.prepare(geom, p, processes=_processes(opts)) for p in st.kernel_params]
         kstates = [dict(k) for k in st.kernel_states]
