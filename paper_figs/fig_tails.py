@@ -57,8 +57,9 @@ AXES = {"all": None, "major": math.pi / 4, "minor": 3 * math.pi / 4}
 
 @dataclass(frozen=True)
 class Settings(FigureSettings):
-    """What the tail figure computes: "paper" (N = 256 and 1024 to 1e-30, N = 4096 to 1e-14), "quick"
-    (N = 256 to 1e-10), "tiny" (N = 64 to 1e-5, few windows).
+    """What the tail figure computes: "paper" (N = 256 and 1024 to 1e-30; with ``Ns=256,1024,4096`` also
+    N = 4096 to ``large_floor``, see benchmarks/tails.md for its cost), "quick" (N = 256 to 1e-10), "tiny"
+    (N = 64 to 1e-5, few windows).
 
     Every field but those of ``COMPUTE_ONLY`` enters every task's key
     (:meth:`inputs`); ``z`` enters it through the packing.
@@ -121,7 +122,7 @@ class Settings(FigureSettings):
     #: sizes are added or removed
     COMPUTE_ONLY: ClassVar[tuple] = ("Ns", "shear_N", "z", "census_rel", "check_census_rel", "f_fit", "max_abs_z",
                                      "window")
-    Ns: tuple[int, ...] = (256, 1024, 4096)
+    Ns: tuple[int, ...] = (256, 1024)
     shear_N: int = 256
     floor: float = 1e-30
     levels: tuple = ((1e-5, 8), (1e-14, 4), (None, 3))

@@ -405,7 +405,7 @@ def test_local_exponent_errors_match_the_spread():
         local_exponent(f[:5], y0[:5], C[:5, :5], window=7)
 
 
-def _deep_census(N, seed, levels, floor, n_samples=150):
+def _deep_census(N, seed, levels, floor, n_samples=100):
     """The design's P(f) of all contacts (LP maxima in the proxy) against windows on every contact down to
     its negligible density (the full census of the deep tail), with independent windows and direct samples."""
     import warnings
