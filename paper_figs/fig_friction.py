@@ -360,12 +360,16 @@ def _dem_results(config, s, data, tables, notes, uncertain) -> dict:
     dem, hist, typ, unc = dem_tables(config, s, data)
     uncertain.extend(unc)
     tables.update({"e_dem_packings": dem, "gh_dem_histograms": hist, "i_dem_typicality": typ})
+    if len(typ):
+        tables["i_dem_typical_per_mu"] = typ.groupby(["N", "mu"], as_index=False).agg(
+            packings=("seed", "nunique"), tests=("typical", "size"), decided=("typical", "count"),
+            typical=("typical", "sum"))
     notes.append(
-        "Panels (a) to (d): networks of packings generated without friction (z >= 4.25), with friction "
-        "imposed on their contacts. Panels (e) to (i): frictional packings from LAMMPS (GRANULAR, Hookean "
+        "Panels (a) to (d): networks of packings generated without friction (the build's z, >= 4.25), with "
+        "friction imposed on their contacts. Panels (e) to (i): frictional packings from LAMMPS (GRANULAR, Hookean "
         f"normal force, tangential history with the Coulomb cap), {len(s.dem_seeds)} per mu, at pressure "
-        f"{s.dem_pressure:g} k_n; each DEM network is sampled against in the flat ensemble of its own force "
-        "space at its own stress tensor (pressure, principal direction and q/p fixed), where it is a point.")
+        f"{s.dem_pressure:g} k_n; each DEM network is compared with the flat ensemble of its own force "
+        "space at its own stress tensor (pressure, principal direction and q/p fixed), of which it is a point.")
     notes.append(
         "Typicality: the DEM network's percentile (ties half) in the ensemble's own distribution of each "
         f"statistic; typical at level {TYPICALITY_ALPHA:g}: within [a/2, 1 - a/2] (var f_n, mobilisation, "
