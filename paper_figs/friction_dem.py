@@ -84,17 +84,19 @@ class DEMEnsembleTask:
 
     def run(self) -> dict:
         """The payload: the packing's numbers, its LPs, the ensemble and the typicality (flat)."""
+        from polytope.errors import LPError
         from yielding.errors import DEMUnavailableError, PackingGenerationError
 
         w0, c0 = time.perf_counter(), time.process_time()
         try:
             dem, dem_s = self._packing()
-        except (DEMUnavailableError, PackingGenerationError) as e:   # no packing: said, not raised
+            out = _packing_row(dem)
+            out["dem_load_seconds"] = dem_s
+            out.update(_stress_range(dem))
+        except (DEMUnavailableError, PackingGenerationError, LPError) as e:
+            # no packing, or a solver failure on its LPs: said (an uncertain result), never drawn
             return {"error": f"{type(e).__name__}: {e}", "wall_time": time.perf_counter() - w0,
                     "cpu_time": time.process_time() - c0}
-        out = _packing_row(dem)
-        out["dem_load_seconds"] = dem_s
-        out.update(_stress_range(dem))
         out.update(self._ensemble(dem))
         out.update(error="", wall_time=time.perf_counter() - w0, cpu_time=time.process_time() - c0)
         return out
@@ -195,7 +197,7 @@ def dem_tables(config, s, data):
     for t in dem_tasks(config, s):
         p = data.own_result(t)
         if p["error"]:
-            uncertain.append(f"{t.label()}: no packing ({p['error']})")
+            uncertain.append(f"{t.label()}: not drawn ({p['error']})")
             continue
         rows.append(dict(N=t.N, mu=t.mu, seed=t.seed, **{k: p[k] for k in _SCALARS}))
         if not p["converged"]:
