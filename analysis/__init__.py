@@ -42,7 +42,7 @@ from .errors import AnalysisError, AnalysisWarning, FitError, InvalidInputError
 from .paper_scalings import (SPREAD_VALUES, Z_C, L_m_prediction, fit_proportional, fit_scalings,
                              scaling_table, tau_m_prediction, tau_m_spread, tau_m_spread_fit)
 from .tau_sweep import size_and_fit, sweep_tables, z_eff_table
-from .force_space_size import approach_exponent, default_taus, size_from_l2, size_row, size_sweep
+from .force_space_size import approach_exponent, default_taus, local_slopes, size_from_l2, size_row, size_sweep
 from .friction import (fbar_table, friction_observables, friction_summary, network_histograms,
                        network_typicality, p_fn_table)
 from .tails import (TailDesign, design_tail, ensemble_tail, fit_tail, local_exponent, lp_candidates, overlap_check,
@@ -65,7 +65,7 @@ __all__ = [
     "Z_C", "L_m_prediction", "fit_proportional", "fit_scalings", "scaling_table",
     "tau_m_prediction", "SPREAD_VALUES", "tau_m_spread", "tau_m_spread_fit",
     "size_and_fit", "sweep_tables", "z_eff_table",
-    "approach_exponent", "default_taus", "size_from_l2", "size_row", "size_sweep",
+    "approach_exponent", "default_taus", "local_slopes", "size_from_l2", "size_row", "size_sweep",
     "fbar_table", "friction_observables", "friction_summary", "p_fn_table", "network_histograms",
     "network_typicality",
     "TailDesign", "design_tail", "ensemble_tail", "fit_tail", "overlap_check", "pps_probabilities",

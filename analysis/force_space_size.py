@@ -19,7 +19,7 @@ from polytope.validation import plain
 from ._common import add_params, as_finite_real, as_float_array, as_positive_int, get_attr
 from .errors import InvalidInputError
 
-__all__ = ["size_from_l2", "size_row", "size_sweep", "default_taus", "approach_exponent"]
+__all__ = ["size_from_l2", "size_row", "size_sweep", "default_taus", "approach_exponent", "local_slopes"]
 
 
 def size_from_l2(L2, L2_stderr) -> tuple[np.ndarray, np.ndarray]:
@@ -162,11 +162,15 @@ def approach_exponent(eps, L2, L2_stderr, *, L2_face: float = 0.0, L2_face_stder
 
     Notes
     -----
-    Near an end point F_tau is, to first order in eps, the optimal face G at
-    ``tau_m`` thickened by a cross-section of the local cone that shrinks
-    linearly in ``tau_m - tau``. The squared distance of two uniform points
-    then splits into the face's part and the transversal part, ``L^2 ~ L_G^2
-    + c eps^2``: ``alpha = 1`` for the geometry of a polytope near a face.
+    What the geometry of a polytope predicts near its optimal face G
+    depends on G's dimension k (:func:`local_slopes`): at a vertex (k = 0)
+    F_tau is the slice of the vertex's tangent cone, ``L ~ eps`` exactly
+    (alpha = 1), but only below the gap to the next vertex; on a face of
+    dimension k > 0 the facets that bound G are oblique to the shear, G's
+    extent in the slice moves linearly in eps and ``L^2 - L_G^2 ~ eps``
+    (alpha = 1/2). A single exponent over a window is a mixture of the two
+    wherever the window straddles the crossover; :func:`local_slopes` reads
+    the exponent point by point.
     The ellipse law ``(L/L_m)^2 + (tau/tau_m)^2 = 1`` of Snoeijer et al. (2006),
     doi:10.1103/PhysRevLett.96.098001, gives ``alpha = 1/2`` instead. The fit
     is weighted least squares of ``ln(L^2 - L_G^2) = 2 alpha ln eps + c``
@@ -201,3 +205,84 @@ def approach_exponent(eps, L2, L2_stderr, *, L2_face: float = 0.0, L2_face_stder
                chi2_dof=float(fit.chi2_dof), n_points=int(use.sum()), eps_min=float(e[use].min()),
                eps_max=float(e[use].max()), L2_face=face)
     return add_params(pd.DataFrame([row]), params)
+
+
+def local_slopes(eps, L2, L2_stderr, *, L2_face: float = 0.0, L2_face_stderr: float = 0.0,
+                 params: Mapping[str, Any] | None = None) -> pd.DataFrame:
+    r"""Local exponent ``2 alpha(eps) = d ln(L^2 - L_G^2) / d ln eps`` between consecutive points.
+
+    Parameters
+    ----------
+    eps : (n,) float
+        ``1 - tau / tau_m`` of each point, in (0, 1], distinct.
+    L2, L2_stderr : (n,) float
+        ``L^2`` and its standard error (an infinite error: a run that did not
+        converge; the slopes it would enter are left out).
+    L2_face, L2_face_stderr : float
+        ``L_G^2`` of the optimal face at ``tau_m`` and its error (0, 0 for a
+        vertex).
+    params : mapping, optional
+        Added to every row.
+
+    Returns
+    -------
+    DataFrame
+        One row per consecutive pair (sorted by eps): ``eps_lo, eps_hi,
+        eps_mid`` (geometric mean), ``slope`` (= 2 alpha) and
+        ``slope_stderr``, ``resolved`` (both differences ``L^2 - L_G^2`` at
+        least 2 standard errors above zero; otherwise slope and error are
+        NaN) and `params`.
+
+    Raises
+    ------
+    InvalidInputError
+        Arrays of different lengths, eps outside (0, 1] or repeated.
+
+    Notes
+    -----
+    With ``d_i = L^2_i - L_G^2`` and ``r = ln(eps_hi / eps_lo)`` the slope is
+    ``ln(d_hi / d_lo) / r``; the ensembles are independent, the face's error
+    is common to both differences, so
+
+    .. math:: \sigma^2 = [\sigma_{hi}^2/d_{hi}^2 + \sigma_{lo}^2/d_{lo}^2
+              + \sigma_G^2 (1/d_{lo} - 1/d_{hi})^2] / r^2 .
+
+    Geometry of the slice ``F_tau = F cap {tau}`` as ``tau -> tau_m``: at a
+    vertex v (k = 0), for ``tau_m - tau`` below the objective gap to the
+    next vertex (adjacent to v: a vertex that is not optimal has an
+    improving edge), ``F_tau`` is the slice of v's tangent cone, scaled by
+    ``tau_m - tau``: every length is linear in eps, slope 2 exactly. On a
+    face G of dimension k > 0 the tangent cone is ``aff(G) + N``; the
+    facets that bound G within ``aff(G)`` move by ``O(eps)`` across the
+    slice (they are oblique to the objective), so G's part of ``L^2``
+    changes by ``O(eps)`` and the transversal part is ``O(eps^2)``: slope 1,
+    as for the ellipse law ``(L/L_m)^2 + (tau/tau_m)^2 = 1`` (Snoeijer et
+    al., PRL 96, 098001 (2006), doi:10.1103/PhysRevLett.96.098001) near
+    its end point. A vertex with a nearby second vertex looks like a face
+    of dimension 1 above the gap: slope 1 there, 2 below it.
+    """
+    e = as_float_array(eps, "eps")
+    y2 = as_float_array(L2, "L2", nonneg=True)
+    se = as_float_array(L2_stderr, "L2_stderr", finite=False)
+    if not (e.shape == y2.shape == se.shape):
+        raise InvalidInputError(f"eps, L2, L2_stderr must have the same length; got {e.size}, {y2.size}, {se.size}")
+    if np.any((e <= 0) | (e > 1)) or np.unique(e).size != e.size:
+        raise InvalidInputError(f"eps = 1 - tau/tau_m must be distinct values in (0, 1]; got {e.tolist()}")
+    face = as_finite_real(L2_face, "L2_face", lo=0.0, must="finite and >= 0")
+    face_se = as_finite_real(L2_face_stderr, "L2_face_stderr", lo=0.0, must="finite and >= 0")
+    o = np.argsort(e)
+    e, d, se = e[o], y2[o] - face, se[o]
+    rows = []
+    for i in range(e.size - 1):
+        lo, hi = i, i + 1
+        r = float(np.log(e[hi] / e[lo]))
+        ok = all(np.isfinite(se[j]) and d[j] > 2.0 * np.hypot(se[j], face_se) for j in (lo, hi))
+        slope = err = float("nan")
+        if ok:
+            slope = float(np.log(d[hi] / d[lo]) / r)
+            var = (se[hi] / d[hi]) ** 2 + (se[lo] / d[lo]) ** 2 + (face_se * (1 / d[lo] - 1 / d[hi])) ** 2
+            err = float(np.sqrt(var) / r)
+        rows.append(dict(eps_lo=float(e[lo]), eps_hi=float(e[hi]), eps_mid=float(np.sqrt(e[lo] * e[hi])),
+                         slope=slope, slope_stderr=err, resolved=bool(ok)))
+    return add_params(pd.DataFrame(rows, columns=["eps_lo", "eps_hi", "eps_mid", "slope", "slope_stderr",
+                                                  "resolved"]), params)

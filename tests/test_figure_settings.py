@@ -20,7 +20,8 @@ FIG3_TAUS = {"paper": ((5.0, (0.0, 0.1, 0.2, 0.3)), (6.0, (0.0, 0.2, 0.4, 0.5, 0
              "tiny": ((5.0, (0.0, 0.2)), (6.0, (0.0, 0.3)))}
 LADDER = {"paper": (((5.0, 0.0), (5.0, 0.8)), (0.0625, 0.125, 0.25, 0.5)),
           "quick": (((5.0, 0.0),), (0.25, 0.5, 1.0)), "tiny": (((5.0, 0.0),), (0.5, 1.0))}
-YIELD_EPS = {"paper": (1.0, 0.4, 0.2, 0.1, 0.05, 0.01, 0.003, 0.001), "quick": (1.0, 0.05, 0.01, 0.001),
+YIELD_EPS = {"paper": (1.0, 0.4, 0.2, 0.1, 0.05, 0.01, 0.003, 0.001, 1e-4, 1e-5, 1e-6),
+             "quick": (1.0, 0.05, 0.01, 0.001, 1e-4, 1e-6),
              "tiny": (1.0, 0.5, 0.01)}
 CONFIGS = {"paper": default_config, "quick": quick_config, "tiny": tiny_config}
 
@@ -38,8 +39,10 @@ def test_presets_ask_for_the_ensembles_of_each_run(run):
         Need.of(z, Tau.frac(f), replicate=1, ladder=budgets) for z, f in points]
     zs = [float(z) for z in cfg.z_values if z >= 4.5]
     fr = sorted({round(1.0 - e, 12) for e in YIELD_EPS[run]} | {1.0})
+    # the eps ladder on the build's own packing, then the face at tau_m on each extra packing
     assert fig_yield.tasks(cfg, fig_yield.Settings.preset(run)) == [
-        Need(z, Tau.frac(f), fig_yield.OBSERVABLES) for z in zs for f in fr]
+        Need(z, Tau.frac(f), fig_yield.OBSERVABLES) for z in zs for f in fr] + [
+        Need.of(z, Tau.frac(1.0), fig_yield.OBSERVABLES, seed=s) for s in cfg.spread_seeds() for z in zs]
     s4 = fig4.Settings.preset(run)
     (t,) = fig4.own_tasks(cfg, s4, None)
     assert (t.packing.z, t.n_cuts) == (5.0, fig4.SLICE_CUTS)
@@ -71,9 +74,23 @@ def test_settings_are_set_from_text_and_bad_ones_are_refused():
 
 
 @pytest.mark.parametrize("mod, keys", [(fig1, "abcd"), (fig3, "abcdef"), (fig4, "abcde"),
-                                       (fig_yield, "abc"), (fig_convergence, ["error"])])
+                                       (fig_yield, "abcd"), (fig_convergence, ["error"])])
 def test_layout_builds_the_panels_on_the_given_figure(mod, keys):
     fig = Figure(figsize=mod.FIGSIZE)
     axes = mod.layout(fig)
     assert list(axes) == list(keys)
     assert all(ax.figure is fig for ax in axes.values()) and len(fig.axes) == len(keys)
+
+
+def test_yield_ladder_on_several_packings_and_faces_on_every_packing():
+    cfg = default_config(sample_packings=3)
+    s = fig_yield.Settings.preset("tiny", z="5", packings=2)
+    needs = fig_yield.tasks(cfg, s)
+    seeds = {n.seed for n in needs if n.tau != Tau.frac(1.0)}
+    assert seeds == {None, cfg.sample_seeds()[1]}
+    faces = {n.seed for n in needs if n.tau == Tau.frac(1.0)}
+    assert faces == {None, *cfg.spread_seeds()}
+    with pytest.raises(ConfigError, match="packings = 4 but the build samples"):
+        fig_yield.tasks(cfg, s.replace(packings=4))
+    with pytest.raises(ConfigError, match="packings must be an integer"):
+        fig_yield.Settings(packings=0)

@@ -337,8 +337,12 @@ def test_end_to_end_tiny_build_writes_every_file_with_finite_numbers(tmp_path):
     assert np.all(ex == (ep["dim"].fillna(0) == 0)) and np.all((ep["L"] > 0) == ~ex)
     f3 = pd.read_csv(out / "fig3_ab_fbar.csv")
     assert np.all(np.isfinite(f3["fbar"].to_numpy()))
-    # the tau_m spread: main + 2 extra packings per z, LP only
-    assert s.n_extra_packing_tasks == len(cfg.z_values) * cfg.spread_packings
+    # the tau_m spread: main + 2 extra packings per z; LP only, except where the yield figure
+    # samples the face at tau_m on them (then they are packings of its ensembles)
+    from paper_figs import fig_yield
+
+    sampled_z = fig_yield.z_values(cfg, fig_yield.Settings.preset("tiny"))
+    assert s.n_extra_packing_tasks == (len(cfg.z_values) - len(sampled_z)) * cfg.spread_packings
     per = pd.read_csv(out / "fig4_tau_m_spread_packings.csv")
     sp = pd.read_csv(out / "fig4_tau_m_spread.csv")
     assert list(sp["n_packings"]) == [1 + cfg.spread_packings] * len(cfg.z_values)

@@ -266,3 +266,39 @@ def test_approach_exponent_refuses_bad_input_by_name():
         approach_exponent([0.1, 0.01], [1.0, 2.0], [0.1, 0.1], L2_face=5.0)
     with pytest.raises(InvalidInputError, match="same length"):
         approach_exponent([0.1, 0.01], [1.0], [0.1, 0.1])
+
+
+def test_local_slopes_exact_on_a_known_power_law_and_errors_by_monte_carlo():
+    """2 alpha(eps) of L^2 = L_G^2 + c eps^p is p between every pair; its error matches the
+    spread of slopes over noisy draws (fixed seed; the tolerance from the 400 draws' own error)."""
+    from analysis import local_slopes
+
+    eps = np.array([1e-1, 1e-2, 1e-3, 1e-4])
+    face, c, p = 2.0, 50.0, 1.0
+    L2 = face + c * eps ** p
+    exact = local_slopes(eps, L2, np.full(eps.size, 1e-12), L2_face=face)
+    np.testing.assert_allclose(exact["slope"], p, rtol=1e-6)
+    assert exact["eps_lo"].is_monotonic_increasing and exact["resolved"].all()
+    se = 0.02 * (L2 - face)
+    face_se = 1e-4
+    rng = np.random.default_rng(5)
+    draws = [local_slopes(eps, L2 + se * rng.standard_normal(eps.size), se,
+                          L2_face=face + face_se * rng.standard_normal(), L2_face_stderr=face_se)
+             for _ in range(400)]
+    s = np.array([d["slope"].to_numpy() for d in draws])
+    e = np.array([d["slope_stderr"].to_numpy() for d in draws]).mean(axis=0)
+    sd = s.std(axis=0, ddof=1)
+    # the sd of 400 draws has relative error 1/sqrt(2 x 399) = 3.5 %: 5 of them
+    np.testing.assert_allclose(e / sd, 1.0, atol=0.18)
+    assert np.all(np.abs(s.mean(axis=0) - p) < 5 * sd / np.sqrt(400))
+
+
+def test_local_slopes_unresolved_difference_is_nan_not_a_number():
+    from analysis import local_slopes
+
+    t = local_slopes([1e-1, 1e-3, 1e-5], [3.0, 2.0001, 2.0], [0.01, 0.01, 0.01], L2_face=2.0,
+                     L2_face_stderr=0.01)
+    assert t["resolved"].tolist() == [False, False]
+    assert t["slope"].isna().all()
+    with pytest.raises(Exception, match="distinct"):
+        local_slopes([0.1, 0.1], [1.0, 1.0], [0.1, 0.1])
