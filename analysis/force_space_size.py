@@ -170,9 +170,9 @@ def approach_exponent(eps, L2, L2_stderr, *, L2_face: float = 0.0, L2_face_stder
     extent in the slice moves linearly in eps and ``L^2 - L_G^2 ~ eps``
     (alpha = 1/2). A single exponent over a window is a mixture of the two
     wherever the window straddles the crossover; :func:`local_slopes` reads
-    the exponent point by point.
-    The ellipse law ``(L/L_m)^2 + (tau/tau_m)^2 = 1`` of Snoeijer et al. (2006),
-    doi:10.1103/PhysRevLett.96.098001, gives ``alpha = 1/2`` instead. The fit
+    the exponent point by point. The ellipse law ``(L/L_m)^2 + (tau/tau_m)^2
+    = 1`` of Snoeijer et al. (2006), doi:10.1103/PhysRevLett.96.098001, also
+    gives ``alpha = 1/2`` near its end point. The fit
     is weighted least squares of ``ln(L^2 - L_G^2) = 2 alpha ln eps + c``
     with ``sigma_y = sqrt(se^2 + se_G^2) / (L^2 - L_G^2)`` (the face's error is
     common to all points; treating it as independent is conservative for
