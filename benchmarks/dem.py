@@ -38,7 +38,22 @@ EPS = (1e-6, 1e-3, 1e-2)
 STATS = ("var_fn", "mobilisation", "near_cap", "chi2_fn", "chi2_mob", "dist2", "dist_along")
 
 
-def typicality(dem, seconds: float, seed: int) -> dict:
+def _control(space, res, fn_edges, mob_edges, seed: int) -> str:
+    """The typicality test of an independent member of the same ensemble (one draw, after the
+    sampler's burn-in, from a chain of its own): how many tests a flat-ensemble network passes."""
+    import warnings
+
+    from analysis.friction import network_typicality
+    from polytope.errors import ConvergenceWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)     # one draw; its estimates are not used
+        other = sample(space.P, chains=1, n_steps=2000, max_keep=4, rng=seed + 1000)
+    typ = network_typicality(space, res, np.asarray(other.samples)[0, -1], fn_edges, mob_edges)
+    return f"{int(np.nansum(typ['typical']))}/{int(typ['typical'].notna().sum())}" if res.converged else "no verdict"
+
+
+def typicality(dem, seconds: float, seed: int, control: bool = False) -> dict:
     """The DEM network against the flat ensemble of its own force space at its own stress tensor
     (:meth:`yielding.DEMPacking.own_stress_space`): the sampler's verdict, L, and per statistic of
     :func:`analysis.friction.network_typicality` the DEM's value, the ensemble's mean, the DEM's
@@ -49,7 +64,8 @@ def typicality(dem, seconds: float, seed: int) -> dict:
     t0 = time.perf_counter()
     res = sample(space.P, time_budget=seconds, max_keep=250, rng=seed)
     summ = friction_summary(space, res)
-    typ = network_typicality(space, res, x, np.linspace(0.0, 4.0, 31), np.linspace(0.0, 1.0, 21)).set_index("statistic")
+    fe, me = np.linspace(0.0, 4.0, 31), np.linspace(0.0, 1.0, 21)
+    typ = network_typicality(space, res, x, fe, me).set_index("statistic")
     row = {"N": dem.packing.n, "mu": dem.mu, "seed": seed, "z": dem.z, "m(1e-6)": float(dem.mobilised().mean()),
            "t_dem": space.tau, "dim": space.P.dim, "L": summ["L"], "L_se": summ["L_stderr"],
            "converged": bool(res.converged), "rhat": float(res.rhat), "ess": float(res.ess),
@@ -60,6 +76,8 @@ def typicality(dem, seconds: float, seed: int) -> dict:
     row["typical"] = (f"{int(np.nansum(typ['typical']))}/{int(typ['typical'].notna().sum())}"
                       if res.converged else "no verdict")
     row["atypical_in"] = " ".join(st for st in STATS if typ.loc[st, "typical"] == 0.0) or "-"
+    if control:
+        row["control_typical"] = _control(space, res, fe, me, seed)
     return row
 
 
@@ -155,6 +173,8 @@ def main(argv=None):
     ap.add_argument("--table", default="main", help="which table of --out this run replaces")
     ap.add_argument("--typicality", type=float, default=0.0, metavar="SECONDS",
                     help="also sample each packing's own force space for SECONDS (table <table>-typicality)")
+    ap.add_argument("--control", action="store_true",
+                    help="with --typicality: also test an independent member of each ensemble (the null case)")
     a = ap.parse_args(argv)
     rows, typical = [], []
     command = "OMP_NUM_THREADS=1 nice -n 10 python -m benchmarks.dem " + shlex.join(
@@ -167,7 +187,7 @@ def main(argv=None):
                 print(" ".join(f"{k}={_fmt(v)}" for k, v in rows[-1].items()), flush=True)
                 if a.typicality > 0:
                     d = dem_packing(N, mu, pressure=a.pressure, rng=seed, cache_dir=CACHE / "dem", settings=settings)
-                    typical.append(typicality(d, a.typicality, seed))
+                    typical.append(typicality(d, a.typicality, seed, a.control))
                     print(" ".join(f"{k}={_fmt(v)}" for k, v in typical[-1].items()), flush=True)
     write_report(rows, command, a.out, a.table)
     if typical:
