@@ -771,7 +771,10 @@ def local_exponent(f, lnP, cov, *, window: int = 7, f_from: float = 2.0, floor: 
     DataFrame
         One row per window: ``f`` (geometric mean of its bins' f), ``f_lo, f_hi``, ``lnP`` (mean over the
         window), ``log10P``, ``a, a_stderr, a_chi2`` (GLS slope of ``ln(-ln P)`` on ``ln f``), ``c2, c2_stderr,
-        c2_chi2`` (minus the GLS slope of ``ln P`` on ``f^2``), ``dof`` (window - 2), ``n_points``.
+        c2_chi2`` (minus the GLS slope of ``ln P`` on ``f^2``), ``g, g_stderr`` (GLS slope of ``ln P`` on ``ln
+        f``), ``a_free, a_free_stderr`` (``d ln(-g) / d ln f`` between the windows ``h = ceil(window / 2)`` rows
+        before and after, which share no bin; nan within ``h`` rows of the ends), ``dof`` (window - 2),
+        ``n_points``.
 
     Raises
     ------
@@ -789,7 +792,9 @@ def local_exponent(f, lnP, cov, *, window: int = 7, f_from: float = 2.0, floor: 
     ``a(f) = a (1 - k / ln P)``: the local exponent tends to ``a`` as ``ln P -> -inf`` and is
     biased by the normalisation ``k`` at moderate depths (read it against ``-log10 P``); ``c_2`` is
     constant for a Gaussian tail of any shift only far beyond the shift (``c_2(f) = c (1 - f_0 / f)``
-    for ``k - c (f - f_0)^2``), and grows like ``f^(a - 2)`` for ``a > 2``.
+    for ``k - c (f - f_0)^2``), and grows like ``f^(a - 2)`` for ``a > 2``.  The normalisation drops out of
+    ``g = d ln P / d ln f = -a c f^a``: ``a_free = d ln(-g) / d ln f`` equals ``a`` at every depth, at the
+    price of a second difference (larger errors; the two windows' errors are combined as independent).
 
     Examples
     --------
@@ -797,6 +802,9 @@ def local_exponent(f, lnP, cov, *, window: int = 7, f_from: float = 2.0, floor: 
     >>> f = np.linspace(2, 8, 30)
     >>> t = local_exponent(f, -0.4 * f ** 2.5, np.full(30, 0.05), window=5)
     >>> bool(np.allclose(t["a"], 2.5)), bool(np.all(np.diff(t["c2"]) > 0))
+    (True, True)
+    >>> t = local_exponent(f, 3.0 - 0.4 * f ** 2.5, np.full(30, 0.05), window=5)     # k = 3: a(f) biased
+    >>> bool(np.allclose(t["a_free"].dropna(), 2.5, atol=0.01)), bool(np.all(t["a"] > 2.6))
     (True, True)
     """
     window = int(window)
@@ -813,7 +821,20 @@ def local_exponent(f, lnP, cov, *, window: int = 7, f_from: float = 2.0, floor: 
     if sel.size < window:
         raise FitError(f"local_exponent: {sel.size} bins with f >= {f_from:g} (need one window of {window})")
     rows = [_local_row(f[w], y[w], C[np.ix_(w, w)]) for w in (sel[i:i + window] for i in range(sel.size - window + 1))]
-    return add_params(pd.DataFrame(rows), params)
+    return add_params(_free_exponent(pd.DataFrame(rows), (window + 1) // 2), params)
+
+
+def _free_exponent(t: pd.DataFrame, h: int) -> pd.DataFrame:
+    """``a_free`` at row i from the log slopes ``g`` of the windows ``i - h`` and ``i + h`` (no bin shared)."""
+    lg = np.log(-t["g"].to_numpy())
+    se = t["g_stderr"].to_numpy() / np.abs(t["g"].to_numpy())
+    lf = np.log(t["f"].to_numpy())
+    a, e = np.full(len(t), np.nan), np.full(len(t), np.nan)
+    if len(t) > 2 * h:
+        d = lf[2 * h:] - lf[:-2 * h]
+        a[h:-h] = (lg[2 * h:] - lg[:-2 * h]) / d
+        e[h:-h] = np.hypot(se[2 * h:], se[:-2 * h]) / d
+    return t.assign(a_free=a, a_free_stderr=e)
 
 
 def _local_row(f, y, C) -> dict:
@@ -821,8 +842,10 @@ def _local_row(f, y, C) -> dict:
     X1 = np.column_stack([np.ones_like(f), np.log(f)])
     D = np.diag(1.0 / y)
     b1, V1, chi1 = _gls(X1, np.log(-y), _cholesky(D @ C @ D, "local_exponent"))
-    b2, V2, chi2 = _gls(np.column_stack([np.ones_like(f), f ** 2]), y, _cholesky(C, "local_exponent"))
+    L = _cholesky(C, "local_exponent")
+    b2, V2, chi2 = _gls(np.column_stack([np.ones_like(f), f ** 2]), y, L)
+    b3, V3, _ = _gls(X1, y, L)
     return dict(f=float(np.exp(np.mean(np.log(f)))), f_lo=float(f.min()), f_hi=float(f.max()),
                 lnP=float(y.mean()), log10P=float(y.mean() / np.log(10)), a=b1[1], a_stderr=np.sqrt(V1[1, 1]),
-                a_chi2=chi1, c2=-b2[1], c2_stderr=np.sqrt(V2[1, 1]), c2_chi2=chi2, dof=f.size - 2,
-                n_points=int(f.size))
+                a_chi2=chi1, c2=-b2[1], c2_stderr=np.sqrt(V2[1, 1]), c2_chi2=chi2, g=b3[1], g_stderr=np.sqrt(V3[1, 1]),
+                dof=f.size - 2, n_points=int(f.size))

@@ -74,8 +74,9 @@ def main(argv=None) -> int:
     if not entries:
         raise SystemExit(f"no tail parts in {a.caches}")
     s = _settings(entries)
+    first = min(entries.values(), key=lambda e: e[2]["packing"]["N"])[2]["settings"]
     for k, (_, _, inp) in sorted(entries.items()):
-        diff = {f: v for f, v in inp["settings"].items() if f in s.inputs() and v != s.inputs()[f]}
+        diff = {f: v for f, v in inp["settings"].items() if v != first.get(f)}
         if diff:
             print(f"N = {k[0]}, tau = {k[1]:g}, {k[2]}, part {k[3]}: settings differ: {diff}")
     cases = fig_tails._cases(s)

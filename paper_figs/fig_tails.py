@@ -16,7 +16,8 @@ ends near f = 3-5; windows on single contact forces
     direction of ``sigma_xy > 0``) and of the minor axis ``3 pi/4``, in units
     of each axis's mean force ``fbar(phi)``;
 (c-e) the local exponent ``a(f) = d ln(-ln P) / d ln f`` at ``tau = 0``
-    against f, against the depth ``log10 P`` and against ``f / f_max(N)``,
+    against f, against the depth ``log10 P`` and against ``f / f_max(N)``
+    (with the normalisation-free ``a_free``),
     ``f_max(N)`` the largest LP maximum of a contact force on the force
     space (the finite-N cutoff: no contact force exceeds it);
 (f) the local exponent on the two axes against ``f / fbar(phi)``.
@@ -659,7 +660,8 @@ def compute(config, settings, data) -> FigureResult:
         "describe the range; the errors are not rescaled into agreement.",
         f"Local exponent (f_local_exponent): a(f) = d ln(-ln P)/d ln f and c2(f) = -d ln P/d f^2, GLS slopes over "
         f"{s.window} consecutive bins (sliding by one; neighbouring rows share bins), errors from the full "
-        "covariance of ln P. For ln P = k - c f^a, a(f) = a (1 - k/ln P): read a against -log10 P. On the sheared "
+        "covariance of ln P. For ln P = k - c f^a, a(f) = a (1 - k/ln P): read a against -log10 P; a_free = "
+        "d ln(-g)/d ln f, g = d ln P/d ln f, is free of k (panel e, open markers). On the sheared "
         "axes of the density of f / fbar(phi) (column unit = fbar; lnP, log10P of that density), over "
         f"f / fbar >= {s.f_fit:g}.",
         "Cutoff (g_cutoff): f_max_N is the largest LP maximum of a contact force on the case's force space "
@@ -722,8 +724,9 @@ def _panel(ax, res, sel, title, x="f"):
     ax.legend(fontsize=6)
 
 
-def _exponent_panel(ax, res, sel, x, xlabel, title):
-    """The local exponent a(f) of the cases ``sel`` against column ``x`` of its table."""
+def _exponent_panel(ax, res, sel, x, xlabel, title, free: bool = False):
+    """The local exponent a(f) of the cases ``sel`` against column ``x`` of its table; with ``free`` also the
+    normalisation-free ``a_free`` (open markers, every fourth row: neighbours share bins)."""
     import numpy as np
 
     t = res.tables["f_local_exponent"]
@@ -734,6 +737,12 @@ def _exponent_panel(ax, res, sel, x, xlabel, title):
         ok = tt["a_stderr"] < 1.0           # windows that say something (the census bins and the deep tail)
         ax.errorbar(tt[x][ok], tt["a"][ok], yerr=tt["a_stderr"][ok], fmt="o-", ms=2, lw=0.6, elinewidth=0.5,
                     color=f"C{i}", label=lab)
+        if free:
+            ff = tt.iloc[::4]
+            ok = np.isfinite(ff["a_free"]) & (ff["a_free_stderr"] < 1.0)
+            ax.errorbar(ff[x][ok], ff["a_free"][ok], yerr=ff["a_free_stderr"][ok], fmt="s", ms=3, mfc="none",
+                        elinewidth=0.5, color=f"C{i}", alpha=0.7,
+                        label=r"$a_{free} = d\ln(-d\ln P/d\ln f)/d\ln f$" if i == 0 else None)
     ax.axhline(2.0, color="0.5", lw=0.8, ls="--", label="$a = 2$")
     ax.set_xlabel(xlabel)
     ax.set_ylabel(r"$a(f) = d\ln(-\ln P)/d\ln f$")
@@ -767,7 +776,7 @@ def draw(result: FigureResult, axes: dict) -> None:
     _exponent_panel(axes["d"], result, sel0, "log10P", r"$\log_{10} P$", r"(d) against the depth")
     axes["d"].invert_xaxis()
     _exponent_panel(axes["e"], result, sel_c, "f_over_fmax", r"$f / f_{max}(N)$ (largest LP maximum)",
-                    r"(e) against the finite-$N$ cutoff")
+                    r"(e) against the finite-$N$ cutoff", free=True)
     if len(shear):
         Ns = int(shear["N"].iloc[0])
         tf = float(shear["tau_fraction"].iloc[0])

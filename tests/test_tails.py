@@ -385,8 +385,9 @@ def test_local_exponent_errors_match_the_spread():
     C = 0.05 ** 2 * (0.5 ** np.abs(idx[:, None] - idx[None, :]))         # neighbouring bins correlated
     Lc = np.linalg.cholesky(C)
     reps = 200
-    A = np.array([local_exponent(f, y0 + Lc @ rng.normal(size=f.size), C, window=7)["a"].to_numpy()
-                  for _ in range(reps)])
+    T = [local_exponent(f, y0 + Lc @ rng.normal(size=f.size), C, window=7) for _ in range(reps)]
+    A = np.array([t["a"].to_numpy() for t in T])
+    A_free = np.array([t["a_free"].to_numpy() for t in T])
     t0 = local_exponent(f, y0, C, window=7)
     lnP_c = np.array([y0[i:i + 7].mean() for i in range(f.size - 6)])
     # independent bins: the weighted straight line of ln(-ln P) on ln f, weights |ln P| / sigma
@@ -397,6 +398,12 @@ def test_local_exponent_errors_match_the_spread():
     assert np.all(np.abs(t0["a"] - a * (1 - k / lnP_c)) < 0.02)               # a (1 - k / ln P)
     sd = A.std(axis=0, ddof=1)
     assert np.all(np.abs(A.mean(axis=0) - t0["a"]) < 5 * sd / np.sqrt(reps))
+    # the normalisation-free exponent: a itself (to the windows' discretisation) whatever k
+    free = t0["a_free"].dropna()
+    assert len(free) >= 10 and np.all(np.abs(free - a) < 0.02) and np.all(t0["a_free_stderr"].dropna() > 0)
+    ok = np.isfinite(t0["a_free"].to_numpy())
+    ratio_free = A_free[:, ok].std(axis=0, ddof=1) / t0["a_free_stderr"].to_numpy()[ok]
+    assert np.all(np.abs(ratio_free - 1) < 5 / np.sqrt(2 * (reps - 1))), ratio_free.round(3)
     ratio = sd / t0["a_stderr"].to_numpy()
     assert np.all(np.abs(ratio - 1) < 5 / np.sqrt(2 * (reps - 1))), ratio.round(3)
     with pytest.raises(InvalidInputError, match="window"):
