@@ -457,7 +457,9 @@ def test_design_matches_the_full_census_of_the_deep_tail_N64():
     """N = 64 to 1e-30: the design's estimate (LP maxima in the proxy, 8 + 4 + 3 draws) against windows on
     every one of the packing's contacts (P = (1/n) sum_j p_j with no sampling of contacts, its error the
     stitching of each), over every bin from the first level's depth to the floor: the full-covariance chi2 of
-    ln P_design - ln P_census below its 5-sigma quantile, every |z| < 5, and the census reaches 1e-28."""
+    ln P_design - ln P_census below its 5-sigma quantile, every |z| < 5, the compared bins reach below 1e-25
+    (the cutoff f_max = 6.9 ends the tail within a few bins of that), and no bin where the census is above 10x
+    the floor lacks a design estimate."""
     floor = 1e-30
     t, lnC, Pc, Cc, dens, d, f_max, edges = _deep_census(64, 5, ((1e-5, 8), (1e-14, 4), (None, 3)), floor)
     centres = 0.5 * (edges[1:] + edges[:-1])
@@ -475,6 +477,13 @@ def test_design_matches_the_full_census_of_the_deep_tail_N64():
           f"{carriers.tolist()} (shares {(dens[carriers, deep] / dens[:, deep].sum()).round(3).tolist()}, f_max "
           f"{f_max[carriers].round(3).tolist()}), drawn: {sorted(set(carriers) & set(d['contacts'].tolist()))}; "
           f"design contacts {d['contacts'].tolist()}")
-    assert k.size >= 15 and Pc[deep] < 1e-28
+    # no miss: every bin of the first level's depth on where the census is above 10x the floor has a design
+    # estimate (the estimate of a bin that no measured contact reaches is 0, and its row is dropped)
+    need = np.flatnonzero((centres >= d["depth"][0, 0]) & (Pc >= 10 * floor))
+    have = set(idx[t["P_windowed"].to_numpy() > 0].tolist())
+    print(f"census bins >= 10 x floor: f up to {centres[need[-1]]:.2f} (P {Pc[need[-1]]:.3g}); without a design "
+          f"estimate: {[round(float(centres[b]), 2) for b in need if b not in have]}")
+    assert set(need.tolist()) <= have
+    assert k.size >= 15 and Pc[deep] < 1e-25          # the comparison covers the deep tail
     assert chi2 < stats.chi2.ppf(1.0 - 3e-7, k.size)
     assert np.max(np.abs(z)) < 5.0
