@@ -10,6 +10,7 @@ import pytest
 from _tiny_build import tiny_figure
 
 from paper_figs import fig_tails
+from polytope import Polytope
 from paper_figs.run.config import tiny_config
 
 
@@ -56,6 +57,35 @@ def test_parts_share_out_the_design():
     assert sorted(parts[0] + parts[1]) == list(range(len(d["contacts"])))
     cost = [(-np.log(d["p_levels"][d["deepest"][p]])).sum() for p in parts]
     assert abs(cost[0] - cost[1]) <= -np.log(d["p_levels"][-1])    # balanced to within one deepest contact
+
+
+def _box(u):
+    """``{x_i + x_{i+k} = u_i, x >= 0}`` in R^(2k): each coordinate's maximum is its ``u``."""
+    k = len(u)
+    return Polytope(np.hstack([np.eye(k), np.eye(k)]), np.asarray(u, float))
+
+
+def test_lp_maxima_of_the_figure_on_an_exact_polytope():
+    """The figure's LP maxima on a polytope whose every coordinate's maximum is known, all of them at small
+    N, the proxy's top ranks and a random share at large N (the others unknown: inf)."""
+    from paper_figs import fig_tails
+    from paper_figs.run.config import tiny_config
+    from paper_figs.run.plan import PackingTask
+
+    u = np.array([1.5, 2.5, 4.0, 3.0, 6.0])
+    P = _box(u)
+    live = np.arange(5)
+    m, sd = np.full(5, 1.0), np.array([0.2, 0.3, 0.5, 0.25, 0.4])
+    s = fig_tails.Settings.preset("tiny")
+    task = fig_tails.TailTask(PackingTask(64, 5.0, 0, tiny_config().potential), 0.0, "all", 0, s)
+    lp = fig_tails._lp_maxima(task, P, live, m, sd, 1e-10)
+    assert lp["f_max"] == pytest.approx(u, rel=1e-9) and lp["lp_failed"] == 0 and lp["lp_solved"].tolist() == [0, 1, 2, 3, 4]
+    big = fig_tails.TailTask(PackingTask(1024, 5.0, 0, tiny_config().potential), 0.0, "all", 0,
+                             s.replace(lp_top=2, lp_random=1))
+    lp = fig_tails._lp_maxima(big, P, live, m, sd, 1e-10)
+    solved = np.isfinite(lp["f_max"])
+    assert solved.sum() == 3 and lp["f_max"][solved] == pytest.approx(u[solved], rel=1e-9)
+    assert solved[[2, 4]].all()                      # the proxy's two largest sd: its top ranks
 
 
 @pytest.mark.slow
