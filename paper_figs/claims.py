@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 
-from .report import APPROX_MARGIN, fmt
+from .numbers import APPROX_MARGIN, fmt
 
 __all__ = ["claims_table", "compare_claims", "COLUMNS", "CHECK", "TEST", "SIZE", "DERIVATION",
            "IDENTITY_TOL"]

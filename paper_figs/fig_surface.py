@@ -288,7 +288,7 @@ def _friction_check(per, iso):
 
 def _verdict(value, err, target, *, n_sigma: float = 3.0) -> str:
     """``yes`` within n_sigma errors of target, ``approximately`` within the report's margin, else ``no``
-    (the report's verdicts, :data:`paper_figs.report.APPROX_MARGIN`)."""
+    (the report's verdicts, :data:`paper_figs.numbers.APPROX_MARGIN`)."""
     import math
 
     from .report import APPROX_MARGIN

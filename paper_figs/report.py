@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .run.figure import FigureResult
+from .numbers import APPROX_MARGIN, fmt
 
 __all__ = ["FigureResult", "FigureStatus", "fmt", "markdown_table", "write_report", "write_tables",
            "summary_line", "max_rel", "environment", "RHAT_MAX", "MAX_REPORT_ROWS", "APPROX_MARGIN"]
@@ -60,23 +61,6 @@ class FigureStatus:
         if self.state == "failed":
             return "failed: " + self.error
         return self.state
-
-
-def fmt(x, digits: int = 4) -> str:
-    """Format a number for the report (``None`` -> em dash; non-finite stays visible)."""
-    if x is None:
-        return "\u2014"
-    if isinstance(x, bool):
-        return "yes" if x else "NO"
-    if isinstance(x, int):
-        return str(x)
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        return str(x)
-    if not math.isfinite(v):
-        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
-    return f"{v:.{digits}g}"
 
 
 def markdown_table(df, *, max_rows: int = 200, digits: int = 4) -> str:
@@ -357,6 +341,3 @@ def max_rel(values, errors, what):
 
 # ------------------------------------------------------------------ the paper's claims
 
-#: Margin of the paper's approximate laws ("approximately", "well approximated"): a value
-#: within it of the claim counts as agreeing approximately (:mod:`paper_figs.claims`).
-APPROX_MARGIN = 0.15

@@ -661,11 +661,11 @@ def own_stress_space(dem):
 
     from polytope import Polytope
 
-    from .friction import _space
+    from .friction import frictional_space_of
 
     F, obj, x, t = own_force_space(dem)
     P = Polytope(sp.vstack([F.A, sp.csr_array(obj[None, :])], format="csr"), np.r_[F.b, t])
-    return _space(P, dem.mu, t, dem.network.n_contacts), x
+    return frictional_space_of(P, dem.mu, t, dem.network.n_contacts), x
 
 
 def own_stress_range(dem) -> tuple[float, float, float]:

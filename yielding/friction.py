@@ -84,7 +84,7 @@ from .yield_stress import ZERO_TOL
 __all__ = ["frictional_direction_space", "ShearRay", "shear_ray", "MOBILISED_EPS", "FrictionalForceSpace", "FrictionalYieldStress", "FrictionDimension",
            "contact_levers", "tangential_balance_matrix", "torque_balance_matrix",
            "frictional_stress_rows", "frictional_stress_tensor", "frictional_free_shear",
-           "frictional_force_space", "frictional_yield_stress", "friction_dimension",
+           "frictional_force_space", "frictional_space_of", "frictional_yield_stress", "friction_dimension",
            "mobilisation"]
 
 #: A contact is fully mobilised when ``|f_t| >= (1 - MOBILISED_EPS) mu f_n``.
@@ -426,11 +426,28 @@ class FrictionalForceSpace:
         return lab[self.contact_of]
 
 
-def _space(P, mu, tau, n_c) -> FrictionalForceSpace:
+def frictional_space_of(P, mu, tau, n_contacts) -> FrictionalForceSpace:
+    """A :class:`FrictionalForceSpace` around a polytope ``P`` in this module's coordinates at ``mu``.
+
+    Parameters
+    ----------
+    P : polytope.Polytope
+        Over the coordinates of the representation that ``mu`` selects
+        (normal forces only at mu = 0, Coulomb pairs, or split tangential
+        parts at mu = inf), with whatever stress rows the caller imposed.
+    mu : float
+    tau : float
+        The stress coordinate recorded with it.
+    n_contacts : int
+
+    Returns
+    -------
+    FrictionalForceSpace
+    """
     rep = _representation(mu)
     k = {"normal": 1, "coulomb": 2, "split": 3}[rep]
-    return FrictionalForceSpace(P=P, mu=mu, tau=float(tau), representation=rep, n_contacts=n_c,
-                                contact_of=readonly(np.tile(np.arange(n_c), k)))
+    return FrictionalForceSpace(P=P, mu=mu, tau=float(tau), representation=rep, n_contacts=n_contacts,
+                                contact_of=readonly(np.tile(np.arange(n_contacts), k)))
 
 
 def frictional_force_space(network, tau, mu, *, interval=None, backend: str = "highs") -> FrictionalForceSpace:
@@ -493,7 +510,7 @@ def frictional_force_space(network, tau, mu, *, interval=None, backend: str = "h
         P = F.optimal_face(c_xy, sense="max" if t == hi else "min").face
     else:
         P = Polytope(sp.vstack([A, sp.csr_array(c_xy[None, :])], format="csr"), np.r_[b, 0.5 * t])
-    return _space(P, mu, t, n_c)
+    return frictional_space_of(P, mu, t, n_c)
 
 
 def _interval_of(interval, network, mu) -> tuple[float, float]:
@@ -755,7 +772,7 @@ def frictional_yield_stress(network, mu, *, backend: str = "highs", strict: bool
     A, b, c_xy = _system(network, mu)
     F = Polytope(A, b)
     n_c = int(np.asarray(network.pairs).shape[0])
-    space_of = _space(F, mu, 0.0, n_c)
+    space_of = frictional_space_of(F, mu, 0.0, n_c)
     # objective scaled to entries O(1), the ends polished (yielding.interval_lp)
     iv = solve_interval(F, 2.0 * c_xy, scale=n_c, backend=backend, quiet=True,
                      resolve=_resolver(F, mu) if backend == "highs" else None)
