@@ -30,6 +30,10 @@ __all__ = ["VertexConeGap", "vertex_cone_gap"]
 
 #: A coordinate of ``v`` at or below this (relative to ``max |v|``) is in the zero set.
 ZERO_RTOL = 1e-9
+#: HiGHS options of the cone-slice LPs: its default feasibility tolerances (1e-7), which
+#: bound the gap's relative error by about that much; the geometry LPs' 1e-9 is not met on
+#: the long slices of a nearly flat optimum (N = 1024), where it ends without a feasible point.
+LP_OPTIONS = {"primal_feasibility_tolerance": 1e-7, "dual_feasibility_tolerance": 1e-7}
 #: Smallest objective decrease the cone slice is solved at (see :func:`_cone_minima`).
 MIN_SCALE = 1e-12
 
@@ -133,7 +137,7 @@ def _cone_minima(A, c, support, n) -> np.ndarray:
     k = 0
     while k < support.size:
         if h is None:
-            h = highs.new_highs(dict(highs.GEOM_OPTIONS))
+            h = highs.new_highs(LP_OPTIONS)
             rhs = np.r_[np.zeros(m), -scale]
             highs.pass_lp(h, np.zeros(n), rows, rhs, rhs, lo, np.full(n, np.inf))
         i = int(support[k])
