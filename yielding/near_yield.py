@@ -69,8 +69,9 @@ class VertexGap:
     Attributes
     ----------
     eps_gap : float
-        ``gap / tau_m``: the largest ``1 - tau/tau_m`` at which F_tau is the
-        scaled slice of the tangent cone of the yield vertex.
+        ``gap / |tau_m|``: the largest ``1 - tau/tau_m`` at which F_tau is the
+        scaled slice of the tangent cone of the yield vertex (for a positive
+        tau_m).
     gap : float
         The same in units of tau: ``tau_m`` minus the tau of the next vertex of F.
     tau_m : float
@@ -125,7 +126,9 @@ def vertex_gap(network, *, interval=None) -> VertexGap:
     F, c_xy = force_space_free_shear(network)
     g = vertex_cone_gap(F.A, F.b, 2.0 * np.asarray(c_xy), np.asarray(ys.f_max))
     tau_m = float(ys.tau_max)
-    return VertexGap(eps_gap=g.gap / tau_m, gap=g.gap, tau_m=tau_m, limiting_contact=g.limiting, n_lp=g.n_lp)
+    # relative to |tau_m|: a network near z = 4 can have its whole interval below zero
+    return VertexGap(eps_gap=g.gap / abs(tau_m), gap=g.gap, tau_m=tau_m, limiting_contact=g.limiting,
+                     n_lp=g.n_lp)
 
 
 def _face_scale(of, geom_free, Q_face, rng) -> np.ndarray:
