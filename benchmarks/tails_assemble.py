@@ -79,7 +79,7 @@ def main(argv=None) -> int:
         diff = {f: v for f, v in inp["settings"].items() if v != first.get(f)}
         if diff:
             print(f"N = {k[0]}, tau = {k[1]:g}, {k[2]}, part {k[3]}: settings differ: {diff}")
-    cases = fig_tails._cases(s)
+    cases = fig_tails.cases(s)
     missing = [(N, tf, ax, p) for N, tf, ax in cases for p in range(s.parts) if (N, tf, ax, p) not in entries]
     if missing:
         raise SystemExit(f"parts missing: {missing}")

@@ -443,17 +443,19 @@ def packings(config, settings) -> list:
             for N in sorted(set(s.Ns) | {s.shear_N})]
 
 
-def _cases(s) -> list:
-    cases = [(int(N), 0.0, "all") for N in s.Ns]
-    cases += [(int(s.shear_N), s.shear_fraction, ax) for ax in ("major", "minor")]
-    return cases
+def cases(s) -> list:
+    """The figure's cases ``(N, tau / tau_m, axis)`` for settings ``s``: tau = 0 at each of ``s.Ns``
+    (all contacts), then the sheared case's two principal axes."""
+    out = [(int(N), 0.0, "all") for N in s.Ns]
+    out += [(int(s.shear_N), s.shear_fraction, ax) for ax in ("major", "minor")]
+    return out
 
 
 def own_tasks(config, settings, data) -> list:
     """``parts`` tasks per case (N, tau, axis); raises KeyError if a case's packing failed."""
     s = settings
     out = []
-    for N, tf, ax in _cases(s):
+    for N, tf, ax in cases(s):
         pk = PackingTask(N, float(s.z), int(config.seed), config.potential)
         data.packing_of(pk)      # KeyError if that packing failed: the figure fails, the build goes on
         out += [TailTask(pk, tf, ax, k, s) for k in range(s.parts)]
@@ -629,7 +631,7 @@ def compute(config, settings, data) -> FigureResult:
     names = ("a_p_f", "b_direct", "c_fits", "d_contacts", "f_local_exponent", "g_cutoff")
     out = {k: [] for k in names + ("e_overlap_check",)}
     uncertain = []
-    for i, case in enumerate(_cases(s)):
+    for i, case in enumerate(cases(s)):
         *tabs, check, probs = _case_tables(s, data, case, tasks[i * s.parts:(i + 1) * s.parts])
         for k, t in zip(names, tabs):
             out[k].append(t)
