@@ -129,10 +129,10 @@ def tasks(config, settings) -> list:
     """One ensemble per (z, eps) on each ladder packing, and the face at tau_m on every packing."""
     fr = sorted({_fraction(e) for e in settings.eps} | {1.0})
     zs = z_values(config, settings)
-    ladder = [Need.of(z, Tau.frac(f), OBSERVABLES, seed=s) for s in ladder_seeds(config, settings)
-              for z in zs for f in fr]
-    faces = [Need.of(z, Tau.frac(1.0), OBSERVABLES, seed=s) for s in face_seeds(config)[1:]
-             if s not in ladder_seeds(config, settings) for z in zs]
+    seeds = ladder_seeds(config, settings)
+    ladder = [Need.of(z, Tau.frac(f), OBSERVABLES, seed=s) for s in seeds for z in zs for f in fr]
+    faces = [Need.of(z, Tau.frac(1.0), OBSERVABLES, seed=s) for s in face_seeds(config)[1:] if s not in seeds
+             for z in zs]
     return ladder + faces
 
 
@@ -157,8 +157,9 @@ class VertexGapTask(PackingBoundTask):
     def run(self, payload) -> dict:
         import time
 
+        from types import SimpleNamespace
+
         from polytope.errors import LPError
-        from yielding import yield_stress
         from yielding.near_yield import vertex_gap
 
         from .run.codecs import network_from_payload
@@ -166,7 +167,9 @@ class VertexGapTask(PackingBoundTask):
         t0, c0 = time.perf_counter(), time.process_time()
         net = network_from_payload(payload)
         try:
-            g = vertex_gap(net, interval=yield_stress(net))
+            # the packing task's own yield LP: its vertex and tau_m, not solved again
+            ys = SimpleNamespace(tau_max=float(payload["tau_max"]), f_max=payload["f_at_tau_max"])
+            g = vertex_gap(net, interval=ys)
             out = dict(is_vertex=1, eps_gap=float(g.eps_gap), gap=float(g.gap), n_lp=int(g.n_lp))
         except LPError as e:
             if "UNBOUNDED" not in str(e):

@@ -867,8 +867,6 @@ def conditioned_rows(A, b, s=None, *, rtol: float = COND_RTOL) -> tuple:
     new_s = (As.T @ U).T
     scale = 1.0 / np.linalg.norm(new_s, axis=1)
     new = ((A.T @ U).T) * scale[:, None]
-    keep = np.ones(A.shape[0], bool)
-    keep[rows] = False
     out = A.tolil()
     out[rows] = new
     b_new = b.copy()

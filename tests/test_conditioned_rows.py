@@ -85,10 +85,11 @@ def test_thin_slab_moments_exact(delta):
     L2 = 2.0 * var.sum()            # E|X - X'|^2 of two independent points
     # the face's part dominates L^2; the transversal part is checked on its own coordinates
     assert abs(r.mean_sq_distance - L2) < 5 * r.mean_sq_distance_stderr
-    v_tr = r.var[k:] if r.var is not None else None
-    assert v_tr is not None
-    np.testing.assert_allclose(v_tr / var[k:], 1.0, atol=0.25)
-    np.testing.assert_allclose(r.mean[k:] * w, delta / m, rtol=0.1)
+    # and the transversal coordinates on their own, within 5 standard errors at the run's ESS:
+    # a variance to sqrt(2 / ESS) relatively, a mean to sqrt(var / ESS)
+    assert r.var is not None
+    np.testing.assert_allclose(r.var[k:] / var[k:], 1.0, atol=5 * np.sqrt(2.0 / r.ess))
+    assert np.all(np.abs(r.mean[k:] - delta / (m * w)) < 5 * np.sqrt(var[k:] / r.ess))
 
 
 def test_near_yield_slab_of_a_packing_has_a_solvable_metric_projector():

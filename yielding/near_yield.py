@@ -96,8 +96,8 @@ def vertex_gap(network, *, interval=None) -> VertexGap:
     ----------
     network : ContactNetwork
     interval : YieldStress, optional
-        :func:`yielding.yield_stress` of ``network`` (its vertex ``f_max`` is
-        used); computed when None.
+        :func:`yielding.yield_stress` of ``network``, or any object with its
+        ``tau_max`` and ``f_max`` (the vertex); computed when None.
 
     Returns
     -------
