@@ -133,29 +133,29 @@ def _cone_minima(A, c, support, n) -> np.ndarray:
     lo = np.zeros(n)
     lo[support] = -np.inf
     scale, mins = 1.0, np.empty(support.size)
-    h = None
-    k = 0
+    h, prev, k = None, None, 0
     while k < support.size:
-        if h is None:
+        if h is None:                 # (re)load the slice at c . d = -scale, every cost zero
             h = highs.new_highs(LP_OPTIONS)
             rhs = np.r_[np.zeros(m), -scale]
             highs.pass_lp(h, np.zeros(n), rows, rhs, rhs, lo, np.full(n, np.inf))
+            prev = None
         i = int(support[k])
-        cost = np.zeros(n)
-        cost[i] = 1.0
-        h.changeColsCost(n, np.arange(n, dtype=np.int32), cost)
+        if prev is not None:
+            h.changeColCost(prev, 0.0)
+        h.changeColCost(i, 1.0)
+        prev = i
         status, _, fun, msg = highs.run(h)
         if status == "NUMERICAL" and scale > MIN_SCALE:
-            # the slice too long for the absolute tolerance: shrink it and start again
-            scale *= 1e-2
-            h, k = None, 0
+            # the slice too long for the absolute tolerance: shrink it; the minima found so
+            # far scale with it and stand
+            scale, h = scale * 1e-2, None
             continue
         if status != "OPTIMAL":
             raise LPError(status, f"vertex_cone_gap: min d_{i} over the slice of the tangent cone: {msg}; "
                           "v may not be the unique maximiser of c", "highs")
-        if abs(fun) > 10.0:           # rescale the slice to extent ~1 and start again
-            scale /= abs(fun)
-            h, k = None, 0
+        if abs(fun) > 10.0:           # rescale the slice to extent ~1 and solve this one again
+            scale, h = scale / abs(fun), None
             continue
         mins[k] = fun / scale
         k += 1
